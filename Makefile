@@ -1,0 +1,39 @@
+# Two commands set up a fresh machine: `make demo` runs the whole job, `make test` the test suite.
+# Both create .venv when missing and install what is missing, system library included.
+
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+DEMO_DIR ?= reports/demo
+
+.PHONY: demo test lint typecheck bench clean system-deps
+
+system-deps:
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
+		echo "installing libusb-1.0-0 (needed by open3d)"; \
+		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+		$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
+	fi
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e '.[test]'
+	@touch $(STAMP)
+
+demo: system-deps $(STAMP)
+	$(BIN)/tofnav demo -o $(DEMO_DIR)
+
+test: system-deps $(STAMP)
+	$(BIN)/python -m pytest -n 2 tests
+
+lint: $(STAMP)
+	$(BIN)/ruff check tofnav_cli tests benchmarks
+	$(BIN)/mypy
+
+bench: system-deps $(STAMP)
+	$(BIN)/python benchmarks/read_throughput.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info

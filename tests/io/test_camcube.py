@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.errors import InputError
+from tofnav_cli.io.camcube import CamCubeCapture, CamCubeWriter, CaptureInfo, demodulate
+
+CAM = CameraModel(8, 6, 10.0, 10.0, 3.5, 2.5, (-0.1, 0.01, 0.0, 0.0, 0.0))
+F = 20e6
+L = 299_792_458.0 / (2 * F)
+
+
+def samples(distance: np.ndarray, amplitude: float, offset: float) -> list[np.ndarray]:
+    phi = 2 * np.pi * distance / L
+    # m_k = B + M cos(phi - ... ) chosen so that atan2(m0 - m2, m1 - m3) = phi
+    return [offset + amplitude * np.sin(phi), offset + amplitude * np.cos(phi), offset - amplitude * np.sin(phi), offset - amplitude * np.cos(phi)]
+
+
+def test_demodulation_recovers_amplitude_offset_distance() -> None:
+    d = np.linspace(0.1, 7.4, 48, dtype=np.float32).reshape(6, 8)
+    out = demodulate(*samples(d, 300.0, 1000.0), F)
+    assert L == pytest.approx(7.4948, abs=1e-4)
+    assert np.allclose(out.distance, d, atol=1e-4)
+    assert np.allclose(out.amplitude, 300.0, rtol=1e-5)
+    assert np.allclose(out.offset, 1000.0)
+
+
+def test_phase_wraps_beyond_unambiguous_range() -> None:
+    d = np.full((6, 8), L + 1.0, np.float32)
+    out = demodulate(*samples(d, 100.0, 500.0), F)
+    assert np.allclose(out.distance, 1.0, atol=1e-4)
+
+
+@pytest.mark.parametrize("kind", ["distance", "phase"])
+def test_capture_round_trip(tmp_path, kind: str) -> None:
+    d = np.full((6, 8), 2.0, np.float32)
+    d[0, 0] = np.nan
+    info = CaptureInfo(8, 6, F, 800.0, kind, CAM)
+    with CamCubeWriter(tmp_path / "cap", info) as out:
+        for i in range(3):
+            if kind == "distance":
+                out.write_distance(i * 100, d, np.full_like(d, 300), np.full_like(d, 900))
+            else:
+                out.write_phase(i * 100, *samples(np.nan_to_num(d, nan=1.0), 300.0, 900.0))
+    capture = CamCubeCapture(tmp_path / "cap")
+    frames = list(capture.frames())
+    assert [f.stamp_ns for f in frames] == [0, 100, 200]
+    expected = 2.0 if kind == "distance" else None
+    rng = frames[0].range_m
+    if expected:
+        assert np.isnan(rng[0, 0]) and not frames[0].valid[0, 0]
+        assert np.allclose(rng[1:], 2.0, atol=1e-5)
+    else:
+        assert np.allclose(rng[1:], 2.0, atol=1e-4)
+    assert np.allclose(frames[0].amplitude[1:], 300.0, rtol=1e-4)
+
+
+def test_corrupt_frame_is_named(tmp_path) -> None:
+    info = CaptureInfo(8, 6, F, 800.0, "distance", CAM)
+    with CamCubeWriter(tmp_path / "cap", info) as out:
+        z = np.ones((6, 8), np.float32)
+        out.write_distance(0, z, z, z)
+    (tmp_path / "cap" / "frames" / "000000.npz").write_bytes(b"garbage")
+    with pytest.raises(InputError, match="000000.npz: frame 0 is corrupt"):
+        list(CamCubeCapture(tmp_path / "cap").frames())
+
+
+def test_not_a_capture(tmp_path) -> None:
+    with pytest.raises(InputError, match="no capture.toml"):
+        CamCubeCapture(tmp_path)

@@ -1,0 +1,3 @@
+from tofnav_cli.cli.app import main
+
+main()

@@ -1,0 +1,77 @@
+"""What every command shares: error reporting, JSON output, progress on a terminal, command registration."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Iterable, Iterator
+from typing import Any, TypeVar
+
+import typer
+
+from tofnav_cli.errors import TofnavError
+
+T = TypeVar("T")
+
+
+def register_all(app: typer.Typer) -> None:
+    """Attach every command module to the app (each module defines ``register(app)``)."""
+    from tofnav_cli.cli import config_cmd
+
+    config_cmd.register(app)
+
+
+def fail(error: TofnavError) -> typer.Exit:
+    """Print a known error as one line and return the exit to raise."""
+    typer.echo(f"tofnav: error: {error}", err=True)
+    return typer.Exit(error.exit_code)
+
+
+def guarded(func: Any) -> Any:
+    """Decorator for command bodies: a TofnavError becomes one line on stderr and its exit code."""
+    import functools
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except TofnavError as error:
+            raise fail(error) from None
+
+    return wrapper
+
+
+def print_json(obj: Any) -> None:
+    typer.echo(json.dumps(obj, indent=2, sort_keys=True, default=_json_default))
+
+
+def _json_default(value: Any) -> Any:
+    import numpy as np
+
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    return str(value)
+
+
+def progress(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
+    """Wrap an iterable in a rich progress bar on stderr, only when stderr is a terminal."""
+    if not sys.stderr.isatty():
+        yield from items
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as bar:
+        task = bar.add_task(description, total=total)
+        for item in items:
+            yield item
+            bar.advance(task)
