@@ -1,0 +1,151 @@
+"""A measurement model of the PMD CamCube 3.0: four-bucket samples of a correlation with odd harmonics.
+
+Each pixel receives one or more returns (sub-pixel rays: coverage weights at depth edges). Every
+return contributes a phasor of amplitude M_i = reference * IT / IT_ref * reflectance_i / r_i^2 *
+vignetting and phase 4 pi f r_i / c. The four samples are
+
+    m_k = B + sum_i M_i * c(phi_i + theta_k),  theta = (-pi/2, 0, pi/2, pi),  c(x) = cos x + h3 cos 3x
+
+so that :func:`tofnav_cli.io.camcube.demodulate` recovers amplitude, offset and phase (section 3.1.1).
+The third harmonic h3 makes the demodulated distance wiggle with period L/4 (1.87 m at 20 MHz), the
+cyclic error of section 3.1.2. Shot noise (variance gain * m_k) plus read noise is added to every
+sample, so depth noise grows as amplitude falls and as background light raises the offset B. Samples
+above full scale saturate (the pixel is flagged, its distance dropped). A per-pixel fixed-pattern
+offset and a tilt of the image plane are added to the distance (section 3.1.2, pixel error).
+
+Sources of the values: resolution, modulation and integration time from the thesis (4.2); the
+reference amplitude is set so that the thesis amplitude threshold of 200 keeps the ground out to
+about 2 m with the thesis mounting (figure 15); noise figures give about 1 cm of depth noise at 2 m on
+a matt target, the order reported for the CamCube 3.0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.io.camcube import SPEED_OF_LIGHT, demodulate
+
+Array = npt.NDArray[np.float64]
+THETA = (-np.pi / 2.0, 0.0, np.pi / 2.0, np.pi)
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """Parameters of the CamCube measurement model, all in one place."""
+
+    modulation_frequency_hz: float = 20e6  # thesis 4.2
+    integration_time_us: float = 800.0  # thesis 4.2
+    reference_integration_us: float = 800.0  # integration time at which reference_amplitude holds
+    reference_amplitude: float = 20000.0  # amplitude of albedo 1 at 1 m, normal incidence, image centre
+    wiggling_amplitude_m: float = 0.03  # half peak-to-peak of the cyclic distance error
+    offset_per_amplitude: float = 0.5  # B grows with the reflected light
+    background: float = 0.0  # background light (sunlight) in camera units at the reference integration
+    dark_offset: float = 50.0  # B of a pixel in the dark
+    shot_gain: float = 0.3  # sample variance per camera unit of signal
+    read_noise: float = 10.0  # sample noise floor, camera units
+    full_scale: float = 65535.0  # a sample above this saturates (16-bit ADC)
+    vignetting_power: float = 4.0  # amplitude falls as cos(off-axis angle) ** power
+    fixed_pattern_std_m: float = 0.004  # per-pixel distance offset
+    fixed_pattern_tilt_m: float = 0.01  # distance offset across the image width (image-plane rotation)
+
+    @property
+    def unambiguous_range_m(self) -> float:
+        return SPEED_OF_LIGHT / (2.0 * self.modulation_frequency_hz)
+
+    @property
+    def third_harmonic(self) -> float:
+        """h3 such that the cyclic error's amplitude is ``wiggling_amplitude_m`` (small-signal: L h3 / 2 pi)."""
+        return self.wiggling_amplitude_m * 2.0 * np.pi / self.unambiguous_range_m
+
+    @property
+    def integration_scale(self) -> float:
+        return self.integration_time_us / self.reference_integration_us
+
+    def sample_std(self, level: npt.ArrayLike) -> Array:
+        """Noise std of one raw sample at a mean level (camera units)."""
+        out: Array = np.sqrt(self.shot_gain * np.maximum(np.asarray(level, np.float64), 0.0) + self.read_noise**2)
+        return out
+
+    def expected_depth_std(self, amplitude: npt.ArrayLike, offset: npt.ArrayLike) -> Array:
+        """Depth noise std of the four-bucket estimate: L / (2 pi) * sigma / (sqrt(2) M)."""
+        sigma = self.sample_std(offset)
+        out: Array = self.unambiguous_range_m / (2.0 * np.pi) * sigma / (np.sqrt(2.0) * np.asarray(amplitude, np.float64))
+        return out
+
+
+@dataclass
+class Measurement:
+    distance: npt.NDArray[np.float32]  # radial metres, NaN where no return or saturated
+    amplitude: npt.NDArray[np.float32]
+    intensity: npt.NDArray[np.float32]
+    samples: npt.NDArray[np.float32]  # 4 x H x W raw samples m0..m3
+    saturated: npt.NDArray[np.bool_]
+
+
+def fixed_pattern(height: int, width: int, params: SensorParams, seed: int) -> Array:
+    """The per-pixel distance offset of one camera: white part plus a tilt across the image."""
+    rng = np.random.default_rng([seed, 7919])
+    tilt = params.fixed_pattern_tilt_m * (np.arange(width) / max(width - 1, 1) - 0.5)
+    out: Array = rng.normal(0.0, params.fixed_pattern_std_m, (height, width)) + tilt[np.newaxis, :]
+    return out
+
+
+def vignetting(rays: Array, params: SensorParams) -> Array:
+    """Relative illumination of every pixel from the z component of its unit ray."""
+    out: Array = np.clip(rays[..., 2], 0.0, 1.0) ** params.vignetting_power
+    return out
+
+
+def measure(
+    ranges: npt.ArrayLike,
+    reflectance: npt.ArrayLike,
+    vignette: npt.ArrayLike,
+    params: SensorParams,
+    rng: np.random.Generator,
+    pattern: npt.ArrayLike | None = None,
+) -> Measurement:
+    """Simulate one frame.
+
+    Args:
+        ranges: H x W x S radial distance of each sub-pixel return (NaN or inf: no return).
+        reflectance: H x W x S albedo * cos(incidence) of each return (0 for none).
+        vignette: H x W relative illumination (see :func:`vignetting`).
+        params: the model's parameters.
+        rng: seeded generator (the caller owns determinism).
+        pattern: H x W fixed-pattern distance offset in metres.
+    """
+    r = np.asarray(ranges, np.float64)
+    if r.ndim == 2:
+        r = r[..., np.newaxis]
+    refl = np.asarray(reflectance, np.float64).reshape(r.shape)
+    hit = np.isfinite(r) & (r > 0) & (refl > 0)
+    subs = r.shape[2]
+    r_safe = np.where(hit, r, 1.0)
+    m_i = np.where(hit, params.reference_amplitude * params.integration_scale * refl / (r_safe * r_safe), 0.0)
+    m_i *= np.asarray(vignette, np.float64)[..., np.newaxis] / subs
+    phi_i = 4.0 * np.pi * params.modulation_frequency_hz * r_safe / SPEED_OF_LIGHT
+    h3 = params.third_harmonic
+    offset = params.dark_offset + params.background * params.integration_scale + params.offset_per_amplitude * m_i.sum(axis=2)
+    samples = np.empty((4, *r.shape[:2]), np.float64)
+    for k, theta in enumerate(THETA):
+        arg = phi_i + theta
+        samples[k] = offset + (m_i * (np.cos(arg) + h3 * np.cos(3.0 * arg))).sum(axis=2)
+    samples += rng.normal(0.0, 1.0, samples.shape) * params.sample_std(samples)
+    saturated = (samples > params.full_scale).any(axis=0)
+    samples = np.clip(samples, 0.0, params.full_scale)
+    demod = demodulate(samples[0], samples[1], samples[2], samples[3], params.modulation_frequency_hz)
+    distance = demod.distance.astype(np.float64)
+    if pattern is not None:
+        distance = np.mod(distance + np.asarray(pattern, np.float64), params.unambiguous_range_m)
+    no_return = ~hit.any(axis=2)
+    distance[no_return | saturated] = np.nan
+    return Measurement(
+        distance=distance.astype(np.float32),
+        amplitude=demod.amplitude,
+        intensity=demod.offset,
+        samples=samples.astype(np.float32),
+        saturated=saturated,
+    )
