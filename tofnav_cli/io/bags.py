@@ -79,7 +79,8 @@ class BagSource:
 
     @property
     def end_ns(self) -> int:
-        return int(self._reader.end_time) if self.message_count else 0
+        # rosbags' end_time lies 1 ns after the last message
+        return int(self._reader.end_time) - 1 if self.message_count else 0
 
     @property
     def message_count(self) -> int:
@@ -93,6 +94,29 @@ class BagSource:
         for c in self.connections:
             out[c.topic] = out.get(c.topic, 0) + c.msgcount
         return out
+
+    def topic_spans(self) -> dict[str, tuple[int, int]]:
+        """First and last log time of every topic: from the index of a ROS 1 bag, else by one pass."""
+        spans: dict[str, tuple[int, int]] = {}
+
+        def note(topic: str, stamp: int) -> None:
+            first, last = spans.get(topic, (stamp, stamp))
+            spans[topic] = (min(first, stamp), max(last, stamp))
+
+        if not self._reader.is2:
+            for reader in self._reader.readers:
+                for conn in reader.connections:
+                    index = getattr(reader, "indexes", {}).get(conn.id, [])
+                    if index:
+                        note(conn.topic, int(index[0].time))
+                        note(conn.topic, int(index[-1].time))
+            return spans
+        try:
+            for conn, stamp, _ in self._reader.messages(connections=self.connections):
+                note(conn.topic, int(stamp))
+        except Exception as error:  # the storage layer's own errors, see the module doc
+            raise InputError(f"{self.path}: damaged data ({_reason(error)})") from None
+        return spans
 
     def messages(
         self, topics: list[str], start_ns: int | None = None, end_ns: int | None = None

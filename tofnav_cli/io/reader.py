@@ -12,13 +12,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform, ToFFrame
@@ -31,6 +32,8 @@ from tofnav_cli.io.pointcloud2 import decode_pointcloud2, xyz_and_channels
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
 PAIR_BUFFER = 64  # messages kept per image role while waiting for a partner
+STREAM_KINDS = ("frame", "scan", "odom", "tf", "tf_static")
+FRAME_ROLES = ("cloud", "depth", "amplitude", "intensity")
 
 
 @dataclass
@@ -114,6 +117,18 @@ class Recording(ABC):
         """Odometry in time order (none when the recording has no odometry)."""
 
     @abstractmethod
+    def stream(
+        self,
+        kinds: Iterable[str] = STREAM_KINDS,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        max_frames: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        """One time-ordered pass of (kind, log time ns, item): ("frame", ToFFrame), ("scan", LaserScan),
+        ("odom", Odometry), ("tf" | "tf_static", TfGroup) for the kinds asked; stops after ``max_frames``
+        frames. A frame of paired images carries the log time of the message that completed it."""
+
+    @abstractmethod
     def transforms(self) -> TransformBuffer:
         """All /tf_static and /tf edges, plus odometry as odom -> base where /tf lacks that edge."""
 
@@ -180,6 +195,17 @@ class CamCubeRecording(Recording):
     ) -> Iterator[ToFFrame]:
         yield from self.capture.frames(start_ns, end_ns, max_frames)
 
+    def stream(
+        self,
+        kinds: Iterable[str] = STREAM_KINDS,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        max_frames: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        if "frame" in set(kinds):
+            for frame in self.capture.frames(start_ns, end_ns, max_frames):
+                yield "frame", frame.stamp_ns, frame
+
     def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
         yield from ()
 
@@ -232,6 +258,109 @@ class _Pairing:
                 return
             self.pending.popleft()
             yield stamp, depth, found
+
+
+@dataclass
+class TfGroup:
+    """The transforms of one TFMessage."""
+
+    topic: str
+    stamp_ns: int
+    static: bool
+    transforms: list[StampedTransform]
+
+
+def scan_from_message(msg: Any, logged: int) -> LaserScan:
+    return LaserScan(
+        stamp_ns=header_stamp_ns(msg, logged),
+        frame_id=frame_name(msg.header.frame_id),
+        angle_min=float(msg.angle_min),
+        angle_increment=float(msg.angle_increment),
+        range_min=float(msg.range_min),
+        range_max=float(msg.range_max),
+        ranges=np.asarray(msg.ranges, dtype=np.float32),
+        intensities=np.asarray(msg.intensities, dtype=np.float32),
+    )
+
+
+def odometry_from_message(msg: Any, logged: int) -> Odometry:
+    pose, twist = msg.pose.pose, msg.twist.twist
+    q = pose.orientation
+    return Odometry(
+        stamp_ns=header_stamp_ns(msg, logged),
+        frame_id=frame_name(msg.header.frame_id),
+        child_frame_id=frame_name(msg.child_frame_id),
+        position=np.array([pose.position.x, pose.position.y, pose.position.z]),
+        orientation=np.array([q.x, q.y, q.z, q.w]),
+        linear=np.array([twist.linear.x, twist.linear.y, twist.linear.z]),
+        angular=np.array([twist.angular.x, twist.angular.y, twist.angular.z]),
+    )
+
+
+def tf_group_from_message(topic: str, msg: Any, logged: int) -> TfGroup:
+    static = topics.is_static_tf(topic)
+    out = []
+    for tf in msg.transforms:
+        t, q = tf.transform.translation, tf.transform.rotation
+        out.append(
+            StampedTransform(
+                stamp_ns=header_stamp_ns(tf, logged),
+                parent=frame_name(tf.header.frame_id),
+                child=frame_name(tf.child_frame_id),
+                translation=np.array([t.x, t.y, t.z]),
+                rotation=np.array([q.x, q.y, q.z, q.w]),
+                static=static,
+            )
+        )
+    return TfGroup(topic, logged, static, out)
+
+
+class _DepthStream:
+    """Depth images paired with amplitude / intensity images, projected through the camera."""
+
+    def __init__(
+        self, recording: RosRecording, camera: CameraModel, topic_of: dict[str, str], info_topic: str
+    ):
+        self.recording = recording
+        self.camera = camera
+        self.topic_of = topic_of
+        self.info_topic = info_topic
+        self.pairing = _Pairing([r for r in topic_of if r != "depth"], recording.pair_tolerance_ns)
+
+    def add(self, role: str, msg: Any, logged: int) -> list[ToFFrame]:
+        ready = self.pairing.add(role, header_stamp_ns(msg, logged), msg)
+        return [f for f in (self._frame(*item) for item in ready) if f is not None]
+
+    def flush(self) -> list[ToFFrame]:
+        return [f for f in (self._frame(*item) for item in self.pairing.ready(flush=True)) if f is not None]
+
+    def _frame(self, stamp: int, depth_msg: Any, found: dict[str, Any | None]) -> ToFFrame | None:
+        rec, camera = self.recording, self.camera
+        if "amplitude" in found and found["amplitude"] is None:
+            rec.unpaired_depth += 1  # a depth image whose amplitude image never came: no frame
+            return None
+        where = f"{rec.path} {self.topic_of['depth']}"
+        depth = images.depth_metres(depth_msg, where)
+        images.check_size(depth, camera, where, self.info_topic)
+        channels: dict[str, npt.NDArray[np.float32]] = {}
+        for role in ("amplitude", "intensity"):
+            msg = found.get(role)
+            if msg is None:
+                channels[role] = np.zeros(depth.shape, np.float32)
+                continue
+            where = f"{rec.path} {self.topic_of[role]}"
+            channels[role] = images.channel_image(msg, where)
+            images.check_size(channels[role], camera, where, self.info_topic)
+        return ToFFrame(
+            stamp_ns=stamp,
+            frame_id=frame_name(depth_msg.header.frame_id),
+            points=rec.rays.points(camera, depth),
+            amplitude=channels["amplitude"],
+            intensity=channels["intensity"],
+            valid=np.isfinite(depth),
+            camera=camera,
+            organized=True,
+        )
 
 
 class RosRecording(Recording):
@@ -309,121 +438,136 @@ class RosRecording(Recording):
     def frames(
         self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
     ) -> Iterator[ToFFrame]:
+        for _, _, frame in self.stream(("frame",), start_ns, end_ns, max_frames):
+            yield frame
+
+    def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
+        for _, _, scan in self.stream(("scan",), start_ns, end_ns):
+            yield scan
+
+    def odometry(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Odometry]:
+        for _, _, odom in self.stream(("odom",), start_ns, end_ns):
+            yield odom
+
+    def transforms(self) -> TransformBuffer:
+        if self._transforms is not None:
+            return self._transforms
+        buffer = TransformBuffer()
+        odometry: list[Odometry] = []
+        kinds = ("tf", "tf_static", "odom") if self.roles.get("odom") is not None else ("tf", "tf_static")
+        for kind, _, item in self.stream(kinds):
+            if kind == "odom":
+                odometry.append(item)
+            else:
+                for tf in item.transforms:
+                    buffer.add(tf)
+        children = {child for _, child, _ in buffer.edges()}
+        for odom in odometry:
+            if odom.child_frame_id in children or not odom.frame_id or not odom.child_frame_id:
+                continue
+            edge = StampedTransform(
+                odom.stamp_ns, odom.frame_id, odom.child_frame_id, odom.position, odom.orientation
+            )
+            buffer.add(edge)
+        self._transforms = buffer
+        return buffer
+
+    def stream(
+        self,
+        kinds: Iterable[str] = STREAM_KINDS,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        max_frames: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        wanted = set(kinds)
+        unknown = wanted - set(STREAM_KINDS)
+        if unknown:
+            raise ValueError(f"unknown stream kinds {sorted(unknown)}")
         if max_frames is not None and max_frames <= 0:
             return
-        source = self.frame_source()
-        stream = (
-            self._cloud_frames(start_ns, end_ns)
-            if source == "cloud"
-            else self._depth_frames(start_ns, end_ns)
-        )
-        for count, frame in enumerate(stream):
-            frame.index = count
-            yield frame
-            if max_frames is not None and count + 1 >= max_frames:
-                return
+        role_of: dict[str, str] = {}
+        depth: _DepthStream | None = None
+        if "frame" in wanted:
+            if self.frame_source() == "cloud":
+                role_of[self.roles.require("cloud", str(self.path))] = "cloud"
+            else:
+                depth = self._depth_stream()
+                role_of.update({topic: role for role, topic in depth.topic_of.items()})
+        for kind, role in (("scan", "laser"), ("odom", "odom")):
+            topic = self._side_topic(role) if kind in wanted else None
+            if topic is not None:
+                role_of.setdefault(topic, role)
+        for topic in topics.tf_topics(self.topic_types):
+            if ("tf_static" if topics.is_static_tf(topic) else "tf") in wanted:
+                role_of.setdefault(topic, "tf")
+        count = 0
+        logged = 0
+        for topic, _, logged, msg in self.source.messages(list(role_of), start_ns, end_ns):
+            role = role_of[topic]
+            if role in FRAME_ROLES:
+                if role == "cloud":
+                    frames = [self._cloud_frame(msg, logged, topic)]
+                else:
+                    frames = depth.add(role, msg, logged) if depth is not None else []
+                for frame in frames:
+                    frame.index = count
+                    yield "frame", logged, frame
+                    count += 1
+                    if max_frames is not None and count >= max_frames:
+                        return
+            elif role == "laser":
+                yield "scan", logged, scan_from_message(msg, logged)
+            elif role == "odom":
+                yield "odom", logged, odometry_from_message(msg, logged)
+            else:
+                yield (
+                    ("tf_static" if topics.is_static_tf(topic) else "tf"),
+                    logged,
+                    tf_group_from_message(topic, msg, logged),
+                )
+        if depth is not None:
+            for frame in depth.flush():
+                frame.index = count
+                yield "frame", logged, frame
+                count += 1
+                if max_frames is not None and count >= max_frames:
+                    return
 
-    def _cloud_frames(self, start_ns: int | None, end_ns: int | None) -> Iterator[ToFFrame]:
-        topic = self.roles.require("cloud", str(self.path))
+    def _cloud_frame(self, msg: Any, logged: int, topic: str) -> ToFFrame:
         where = f"{self.path} {topic}"
+        cloud = decode_pointcloud2(msg, where)
+        points, amplitude, intensity, valid = xyz_and_channels(cloud, where)
+        organized = cloud.height > 1
         camera = self.camera
-        for _, _, logged, msg in self.source.messages([topic], start_ns, end_ns):
-            cloud = decode_pointcloud2(msg, where)
-            points, amplitude, intensity, valid = xyz_and_channels(cloud, where)
-            organized = cloud.height > 1
-            matches = (
-                camera is not None
-                and organized
-                and (camera.height, camera.width) == (cloud.height, cloud.width)
-            )
-            yield ToFFrame(
-                stamp_ns=header_stamp_ns(msg, logged),
-                frame_id=frame_name(msg.header.frame_id),
-                points=points,
-                amplitude=amplitude,
-                intensity=intensity,
-                valid=valid,
-                camera=camera if matches else None,
-                organized=organized,
-            )
+        matches = (
+            camera is not None and organized and (camera.height, camera.width) == (cloud.height, cloud.width)
+        )
+        return ToFFrame(
+            stamp_ns=header_stamp_ns(msg, logged),
+            frame_id=frame_name(msg.header.frame_id),
+            points=points,
+            amplitude=amplitude,
+            intensity=intensity,
+            valid=valid,
+            camera=camera if matches else None,
+            organized=organized,
+        )
 
-    def _depth_frames(self, start_ns: int | None, end_ns: int | None) -> Iterator[ToFFrame]:
+    def _depth_stream(self) -> _DepthStream:
         path = str(self.path)
         depth_topic = self.roles.require("depth", path)
         info_topic = self.roles.require("camera_info", path)
         camera = self.camera
         if camera is None:
             raise InputError(f"{path}: {info_topic} holds no CameraInfo message")
-        role_of = {depth_topic: "depth"}
+        topic_of = {"depth": depth_topic}
         for role in ("amplitude", "intensity"):
-            if role in self.roles.ambiguous and getattr(self.selection, role) is None:
+            if role in self.roles.ambiguous:
                 self.roles.require(role, path)
             topic = self.roles.get(role)
             if topic is not None and topic != depth_topic:
-                role_of[topic] = role
-        partners = [r for r in role_of.values() if r != "depth"]
-        pairing = _Pairing(partners, self.pair_tolerance_ns)
-        topic_of = {role: topic for topic, role in role_of.items()}
-        for topic, _, logged, msg in self.source.messages(list(role_of), start_ns, end_ns):
-            for stamp, depth_msg, found in pairing.add(role_of[topic], header_stamp_ns(msg, logged), msg):
-                frame = self._depth_frame(
-                    stamp=stamp,
-                    depth_msg=depth_msg,
-                    found=found,
-                    camera=camera,
-                    topic_of=topic_of,
-                    info_topic=info_topic,
-                )
-                if frame is not None:
-                    yield frame
-        for stamp, depth_msg, found in pairing.ready(flush=True):
-            frame = self._depth_frame(
-                stamp=stamp,
-                depth_msg=depth_msg,
-                found=found,
-                camera=camera,
-                topic_of=topic_of,
-                info_topic=info_topic,
-            )
-            if frame is not None:
-                yield frame
-
-    def _depth_frame(
-        self,
-        *,
-        stamp: int,
-        depth_msg: Any,
-        found: dict[str, Any | None],
-        camera: CameraModel,
-        topic_of: dict[str, str],
-        info_topic: str,
-    ) -> ToFFrame | None:
-        if "amplitude" in found and found["amplitude"] is None:
-            self.unpaired_depth += 1  # a depth image whose amplitude image never came: no frame
-            return None
-        depth_topic = topic_of["depth"]
-        depth = images.depth_metres(depth_msg, f"{self.path} {depth_topic}")
-        images.check_size(depth, camera, f"{self.path} {depth_topic}", info_topic)
-        channels: dict[str, np.ndarray[Any, np.dtype[np.float32]]] = {}
-        for role in ("amplitude", "intensity"):
-            msg = found.get(role)
-            if msg is None:
-                channels[role] = np.zeros(depth.shape, np.float32)
-                continue
-            where = f"{self.path} {topic_of[role]}"
-            channels[role] = images.channel_image(msg, where)
-            images.check_size(channels[role], camera, where, info_topic)
-        valid = np.isfinite(depth)
-        return ToFFrame(
-            stamp_ns=stamp,
-            frame_id=frame_name(depth_msg.header.frame_id),
-            points=self.rays.points(camera, depth),
-            amplitude=channels["amplitude"],
-            intensity=channels["intensity"],
-            valid=valid,
-            camera=camera,
-            organized=True,
-        )
+                topic_of[role] = topic
+        return _DepthStream(self, camera, topic_of, info_topic)
 
     def _side_topic(self, role: str) -> str | None:
         topic = self.roles.get(role)
@@ -431,83 +575,11 @@ class RosRecording(Recording):
             self.roles.require(role, str(self.path))
         return topic
 
-    def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
-        topic = self._side_topic("laser")
-        if topic is None:
-            return
-        for _, _, logged, msg in self.source.messages([topic], start_ns, end_ns):
-            yield LaserScan(
-                stamp_ns=header_stamp_ns(msg, logged),
-                frame_id=frame_name(msg.header.frame_id),
-                angle_min=float(msg.angle_min),
-                angle_increment=float(msg.angle_increment),
-                range_min=float(msg.range_min),
-                range_max=float(msg.range_max),
-                ranges=np.asarray(msg.ranges, dtype=np.float32),
-                intensities=np.asarray(msg.intensities, dtype=np.float32),
-            )
-
-    def odometry(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Odometry]:
-        topic = self._side_topic("odom")
-        if topic is None:
-            return
-        for _, _, logged, msg in self.source.messages([topic], start_ns, end_ns):
-            pose, twist = msg.pose.pose, msg.twist.twist
-            yield Odometry(
-                stamp_ns=header_stamp_ns(msg, logged),
-                frame_id=frame_name(msg.header.frame_id),
-                child_frame_id=frame_name(msg.child_frame_id),
-                position=np.array([pose.position.x, pose.position.y, pose.position.z]),
-                orientation=np.array(
-                    [pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w]
-                ),
-                linear=np.array([twist.linear.x, twist.linear.y, twist.linear.z]),
-                angular=np.array([twist.angular.x, twist.angular.y, twist.angular.z]),
-            )
-
-    def tf_messages(self) -> Iterator[tuple[str, int, list[StampedTransform]]]:
-        """(topic, log time, transforms) of every TF topic, in time order."""
-        for topic, _, logged, msg in self.source.messages(topics.tf_topics(self.topic_types)):
-            static = topics.is_static_tf(topic)
-            out = []
-            for tf in msg.transforms:
-                t, q = tf.transform.translation, tf.transform.rotation
-                out.append(
-                    StampedTransform(
-                        stamp_ns=header_stamp_ns(tf, logged),
-                        parent=frame_name(tf.header.frame_id),
-                        child=frame_name(tf.child_frame_id),
-                        translation=np.array([t.x, t.y, t.z]),
-                        rotation=np.array([q.x, q.y, q.z, q.w]),
-                        static=static,
-                    )
-                )
-            yield topic, logged, out
-
-    def transforms(self) -> TransformBuffer:
-        if self._transforms is not None:
-            return self._transforms
-        buffer = TransformBuffer()
-        for _, _, transforms in self.tf_messages():
-            for tf in transforms:
-                buffer.add(tf)
-        children = {child for _, child, _ in buffer.edges()}
-        if self.roles.get("odom") is not None:
-            for odom in self.odometry():
-                if odom.child_frame_id in children or not odom.frame_id or not odom.child_frame_id:
-                    continue
-                buffer.add(
-                    StampedTransform(
-                        odom.stamp_ns, odom.frame_id, odom.child_frame_id, odom.position, odom.orientation
-                    )
-                )
-        self._transforms = buffer
-        return buffer
-
     def info(self) -> dict[str, Any]:
         src = self.source
         duration = (src.end_ns - src.start_ns) / 1e9
         counts = src.counts()
+        spans = src.topic_spans()
         problems: list[str] = []
         summary: dict[str, Any] = {
             "path": str(self.path),
@@ -521,7 +593,7 @@ class RosRecording(Recording):
                     "topic": topic,
                     "type": self.topic_types[topic],
                     "count": counts[topic],
-                    "rate_hz": counts[topic] / duration if duration > 0 else None,
+                    "rate_hz": _rate(counts[topic], spans.get(topic)),
                 }
                 for topic in sorted(self.topic_types)
             ],
@@ -567,6 +639,13 @@ class RosRecording(Recording):
             "frame_size": {"width": width, "height": height, "organized": source == "depth" or height > 1},
             "frame_id": frame_name(msg.header.frame_id),
         }
+
+
+def _rate(count: int, span: tuple[int, int] | None) -> float | None:
+    """Messages per second between a topic's first and last message (None for fewer than two)."""
+    if span is None or count < 2 or span[1] <= span[0]:
+        return None
+    return (count - 1) / ((span[1] - span[0]) / 1e9)
 
 
 def open_recording(path: Path | str, topics: TopicSelection | None = None) -> Recording:

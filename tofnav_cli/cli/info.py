@@ -1,0 +1,123 @@
+"""``tofnav info PATH``: what a capture, bag or MCAP holds, and which topic plays which role."""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import typer
+
+from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.topic_options import (
+    AmplitudeTopic,
+    CameraInfoTopic,
+    CloudTopic,
+    DepthTopic,
+    InputPath,
+    IntensityTopic,
+    JsonFlag,
+    LaserTopic,
+    OdomTopic,
+    selection,
+)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("info")
+    @guarded
+    def info(
+        path: InputPath,
+        *,
+        json_out: JsonFlag = False,
+        cloud_topic: CloudTopic = None,
+        depth_topic: DepthTopic = None,
+        amplitude_topic: AmplitudeTopic = None,
+        intensity_topic: IntensityTopic = None,
+        camera_info_topic: CameraInfoTopic = None,
+        laser_topic: LaserTopic = None,
+        odom_topic: OdomTopic = None,
+    ) -> None:
+        """Format, duration, topics (type, count, rate), frame size, topic roles and TF frames."""
+        from tofnav_cli.io.reader import open_recording
+
+        topics = selection(
+            cloud=cloud_topic,
+            depth=depth_topic,
+            amplitude=amplitude_topic,
+            intensity=intensity_topic,
+            camera_info=camera_info_topic,
+            laser=laser_topic,
+            odom=odom_topic,
+        )
+        with open_recording(path, topics) as recording:
+            summary = recording.info()
+        if json_out:
+            print_json(summary)
+        else:
+            render(summary)
+
+
+def _number(value: float | None, digits: int = 2) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def render(summary: dict[str, Any]) -> None:
+    """The summary as rich tables on stdout."""
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    console = Console() if sys.stdout.isatty() else Console(width=160)
+    head = Table.grid(padding=(0, 2))
+    head.add_row("path", escape(summary["path"]))
+    head.add_row("format", summary["format"])
+    head.add_row("duration", f"{_number(summary['duration_s'], 3)} s")
+    head.add_row("messages", str(summary["message_count"]))
+    size = summary.get("frame_size")
+    if size:
+        kind = "organized" if size["organized"] else "unorganized"
+        head.add_row("frames", f"{summary['frame_count']} x {size['width']}x{size['height']} ({kind})")
+    if summary.get("frame_topic"):
+        head.add_row("frames from", f"{summary['frame_source']} {summary['frame_topic']}")
+    camera = summary.get("camera")
+    if camera:
+        head.add_row(
+            "camera",
+            escape(
+                f"{camera['width']}x{camera['height']} fx {camera['fx']:.3f} fy {camera['fy']:.3f} "
+                f"cx {camera['cx']:.3f} cy {camera['cy']:.3f} "
+                f"{camera['distortion_model']} {camera['distortion']}"
+            ),
+        )
+    for key in ("frame_kind", "modulation_frequency_hz", "integration_time_us", "camera_name"):
+        if key in summary:
+            head.add_row(key.replace("_", " "), str(summary[key]))
+    console.print(head)
+    if summary["topics"]:
+        table = Table(title="Topics")
+        for column in ("topic", "type", "count", "rate (Hz)", "role"):
+            table.add_column(column, justify="right" if column in ("count", "rate (Hz)") else "left")
+        role_of = {topic: role for role, topic in summary["roles"].items() if topic}
+        for role, candidates in summary["ambiguous"].items():
+            for topic in candidates:
+                role_of.setdefault(topic, f"{role}?")
+        for row in summary["topics"]:
+            table.add_row(
+                escape(row["topic"]),
+                row["type"],
+                str(row["count"]),
+                _number(row["rate_hz"]),
+                role_of.get(row["topic"], ""),
+            )
+        console.print(table)
+    if summary["tf_edges"]:
+        tf = Table(title="TF")
+        for column in ("parent", "child", "kind"):
+            tf.add_column(column)
+        for edge in summary["tf_edges"]:
+            tf.add_row(edge["parent"], edge["child"], "static" if edge["static"] else "dynamic")
+        console.print(tf)
+    for role, candidates in summary["ambiguous"].items():
+        console.print(f"ambiguous {role}: {', '.join(candidates)}")
+    for problem in summary["problems"]:
+        console.print(f"problem: {problem}", markup=False)

@@ -1,0 +1,130 @@
+"""``tofnav ingest PATH -o OUT``: any input tofnav reads into the normalized MCAP (docs/formats.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.topic_options import (
+    AmplitudeTopic,
+    CameraInfoTopic,
+    CloudTopic,
+    DepthTopic,
+    InputPath,
+    IntensityTopic,
+    JsonFlag,
+    LaserTopic,
+    OdomTopic,
+    selection,
+)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("ingest")
+    @guarded
+    def ingest(
+        path: InputPath,
+        *,
+        output: Annotated[
+            Path, typer.Option("-o", "--output", help="The normalized recording (.mcap; '/' rosbag2).")
+        ],
+        start: Annotated[
+            float | None, typer.Option("--start", help="Seconds after the first message.")
+        ] = None,
+        end: Annotated[float | None, typer.Option("--end", help="Seconds after the first message.")] = None,
+        max_frames: Annotated[
+            int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")
+        ] = None,
+        config: Annotated[
+            Path | None, typer.Option("--config", help="A TOML file over the defaults.")
+        ] = None,
+        json_out: JsonFlag = False,
+        cloud_topic: CloudTopic = None,
+        depth_topic: DepthTopic = None,
+        amplitude_topic: AmplitudeTopic = None,
+        intensity_topic: IntensityTopic = None,
+        camera_info_topic: CameraInfoTopic = None,
+        laser_topic: LaserTopic = None,
+        odom_topic: OdomTopic = None,
+    ) -> None:
+        """Write /tof/points (x y z amplitude intensity), /tof/camera_info, laser, odometry and TF."""
+        from tofnav_cli.config import load_config
+        from tofnav_cli.errors import InputError
+        from tofnav_cli.io.reader import open_recording
+
+        if start is not None and end is not None and end < start:
+            raise InputError(f"--end {end} is before --start {start}")
+        if output.resolve() == path.resolve():
+            raise InputError(f"{output}: the output would replace the input")
+        resolved = load_config(config)
+        topics = selection(
+            cloud=cloud_topic,
+            depth=depth_topic,
+            amplitude=amplitude_topic,
+            intensity=intensity_topic,
+            camera_info=camera_info_topic,
+            laser=laser_topic,
+            odom=odom_topic,
+        )
+        with open_recording(path, topics) as recording:
+            summary = ingest_recording(
+                recording, output, resolved.to_dict(), start_s=start, end_s=end, max_frames=max_frames
+            )
+        if json_out:
+            print_json(summary)
+        else:
+            counts = ", ".join(f"{topic} {count}" for topic, count in sorted(summary["topics"].items()))
+            typer.echo(f"{summary['output']}: {summary['frames']} frames ({counts})")
+
+
+def ingest_recording(
+    recording: Any,
+    output: Path,
+    config: dict[str, Any],
+    *,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    max_frames: int | None = None,
+) -> dict[str, Any]:
+    """Copy a recording's frames, camera, laser, odometry and TF into a normalized output; atomic."""
+    from tofnav_cli.errors import InputError
+    from tofnav_cli.io import normalized
+    from tofnav_cli.io.writer import RecordingWriter, provenance
+
+    first = recording.start_ns
+    start_ns = None if start_s is None else first + round(start_s * 1e9)
+    end_ns = None if end_s is None else first + round(end_s * 1e9)
+    camera = recording.camera
+    frames = 0
+    with RecordingWriter(output, metadata=provenance(config, recording.path)) as out:
+        for _, logged, group in recording.stream(("tf_static",)):
+            normalized.write_tf_message(out, group.transforms, logged, static=True)
+        items = recording.stream(("frame", "scan", "odom", "tf"), start_ns, end_ns, max_frames)
+        for kind, logged, item in progress(items, "ingest"):
+            if kind == "frame":
+                normalized.write_frame(out, item, log_ns=logged)
+                frame_camera = item.camera or (camera if item.organized else None)
+                if frame_camera is not None:
+                    normalized.write_camera_info(
+                        out, frame_camera, item.stamp_ns, item.frame_id, log_ns=logged
+                    )
+                frames += 1
+            elif kind == "scan":
+                normalized.write_scan(out, item, log_ns=logged)
+            elif kind == "odom":
+                normalized.write_odometry(out, item, log_ns=logged)
+            else:
+                normalized.write_tf_message(out, item.transforms, logged, static=False)
+        if frames == 0:
+            raise InputError(f"{recording.path}: no frames between --start and --end")
+        counts = out.counts
+    return {
+        "input": str(recording.path),
+        "format": recording.format,
+        "output": str(output),
+        "frames": frames,
+        "topics": counts,
+    }
