@@ -29,7 +29,7 @@ def register(app: typer.Typer) -> None:
         path: InputPath,
         *,
         output: Annotated[
-            Path, typer.Option("-o", "--output", help="The normalized recording (.mcap; '/' rosbag2).")
+            str, typer.Option("-o", "--output", help="The normalized recording (.mcap; '/' rosbag2).")
         ],
         start: Annotated[
             float | None, typer.Option("--start", help="Seconds after the first message.")
@@ -57,7 +57,7 @@ def register(app: typer.Typer) -> None:
 
         if start is not None and end is not None and end < start:
             raise InputError(f"--end {end} is before --start {start}")
-        if output.resolve() == path.resolve():
+        if Path(output).resolve() == path.resolve():
             raise InputError(f"{output}: the output would replace the input")
         resolved = load_config(config)
         topics = selection(
@@ -82,7 +82,7 @@ def register(app: typer.Typer) -> None:
 
 def ingest_recording(
     recording: Any,
-    output: Path,
+    output: Path | str,
     config: dict[str, Any],
     *,
     start_s: float | None = None,

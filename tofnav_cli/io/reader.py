@@ -502,9 +502,14 @@ class RosRecording(Recording):
                 role_of.setdefault(topic, "tf")
         count = 0
         logged = 0
+        limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
         for topic, _, logged, msg in self.source.messages(list(role_of), start_ns, end_ns):
+            if limit_ns is not None and logged > limit_ns:
+                return
             role = role_of[topic]
             if role in FRAME_ROLES:
+                if limit_ns is not None:
+                    continue
                 if role == "cloud":
                     frames = [self._cloud_frame(msg, logged, topic)]
                 else:
@@ -514,7 +519,10 @@ class RosRecording(Recording):
                     yield "frame", logged, frame
                     count += 1
                     if max_frames is not None and count >= max_frames:
-                        return
+                        if wanted == {"frame"}:
+                            return
+                        limit_ns = logged
+                        break
             elif role == "laser":
                 yield "scan", logged, scan_from_message(msg, logged)
             elif role == "odom":
@@ -525,7 +533,7 @@ class RosRecording(Recording):
                     logged,
                     tf_group_from_message(topic, msg, logged),
                 )
-        if depth is not None:
+        if depth is not None and limit_ns is None:
             for frame in depth.flush():
                 frame.index = count
                 yield "frame", logged, frame
