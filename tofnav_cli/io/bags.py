@@ -16,7 +16,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from tofnav_cli.errors import InputError, TofnavError
 
-ROS2_SUFFIXES = (".db3", ".mcap")
+FORMAT_LABELS = {"ros1": "a ROS 1 bag", "ros2": "a rosbag2 recording", "mcap": "an MCAP recording"}
 
 
 def bag_format(path: Path) -> str:
