@@ -4,9 +4,10 @@ Builds two 204x204 recordings in a temporary directory with tofnav's writer (MCA
 ``cloud``, an organized PointCloud2 (x y z amplitude intensity float32) per frame, and ``depth``, a 32FC1
 depth Image + a 32FC1 amplitude Image per frame with one CameraInfo. Then times, on each file,
 ``Recording.frames()`` (decoded ToFFrames, points projected for the depth images) and the bare loop
-(rosbags AnyReader.messages + deserialize of the same topics, nothing else).
+(rosbags AnyReader.messages + deserialize of the same topics, nothing else), alternately, best of
+``--repeat`` runs each.
 
-    python benchmarks/read_throughput.py [--frames 1000]
+    python benchmarks/read_throughput.py [--frames 1000] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -107,6 +108,7 @@ def timed(func: Callable[[], int]) -> tuple[float, int]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=1000)
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each reader; the best time counts")
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -117,12 +119,14 @@ def main() -> None:
             path = Path(tmp) / f"{kind}.mcap"
             build(path, args.frames)
             size_mb = path.stat().st_size / 1e6
-            bare_s, messages = timed(lambda path=path, topics=topics: bare_read(path, topics))
-            tof_s, frames = timed(lambda path=path: count_frames(path))
-            if frames != args.frames or messages != args.frames * len(topics):
-                raise SystemExit(
-                    f"{kind}: read {frames} frames and {messages} messages of {args.frames} written"
-                )
+            bare_s, tof_s = float("inf"), float("inf")
+            for _ in range(args.repeat):  # alternate the two readers; keep the best time of each
+                seconds, messages = timed(lambda path=path, topics=topics: bare_read(path, topics))
+                bare_s = min(bare_s, seconds)
+                seconds, frames = timed(lambda path=path: count_frames(path))
+                tof_s = min(tof_s, seconds)
+                if frames != args.frames or messages != args.frames * len(topics):
+                    raise SystemExit(f"{kind}: read {frames} frames and {messages} messages of {args.frames}")
             rows.append((kind, size_mb, args.frames / bare_s, args.frames / tof_s, tof_s / bare_s))
             path.unlink()
     print(

@@ -60,7 +60,9 @@ def depth_metres(msg: Any, where: str) -> npt.NDArray[np.float32]:
         raise InputError(f"{where}: depth image encoding '{encoding}', expected 32FC1 (m) or 16UC1 (mm)")
     raw = image_array(msg, where)
     depth = raw.astype(np.float32) * np.float32(0.001) if encoding == "16UC1" else raw.astype(np.float32)
-    np.copyto(depth, np.float32(np.nan), where=~(depth > 0))  # NaN compares False: NaN stays NaN
+    no_return = np.flatnonzero(depth <= 0)  # NaN compares False and stays NaN
+    if no_return.size:
+        depth.reshape(-1)[no_return] = np.nan
     return depth
 
 

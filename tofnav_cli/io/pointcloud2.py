@@ -142,7 +142,9 @@ def xyz_and_channels(
     # squared norm: NaN fails both tests, inf fails the second, the all-zero point fails the first
     norm2 = np.einsum("...i,...i->...", points, points)
     valid = (norm2 > 0) & (norm2 < np.inf)
-    np.copyto(points, np.float32(np.nan), where=~valid[..., np.newaxis])
+    invalid = np.flatnonzero(~valid)  # few pixels: integer indexing beats a full boolean mask write
+    if invalid.size:
+        points.reshape(-1, 3)[invalid] = np.nan
     amp_name = next((n for n in AMPLITUDE_FIELDS if n in cloud.names), None)
     amplitude = cloud.field(amp_name) if amp_name else np.zeros(shape, np.float32)
     intensity = cloud.field("intensity") if "intensity" in cloud.names else np.zeros(shape, np.float32)
