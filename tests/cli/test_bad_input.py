@@ -75,7 +75,9 @@ def test_flag_naming_a_topic_of_the_wrong_type(tmp_path: Path) -> None:
 
 def test_no_frames_in_a_bag_without_clouds(tmp_path: Path) -> None:
     path = DATA / "ros_numpy_test.bag"
-    result = runner.invoke(app, ["ingest", str(path), "--depth-topic", "/image", "-o", str(tmp_path / "o.mcap")])
+    result = runner.invoke(
+        app, ["ingest", str(path), "--depth-topic", "/image", "-o", str(tmp_path / "o.mcap")]
+    )
     assert result.exit_code == 2 and "camera info" in result.stderr.lower()
     assert list(tmp_path.iterdir()) == []
 
@@ -84,8 +86,10 @@ def test_image_size_disagrees_with_camera_info(tmp_path: Path) -> None:
     def build(msgs) -> list:
         wrong = CameraModel(CAMERA.width + 2, CAMERA.height, CAMERA.fx, CAMERA.fy, CAMERA.cx, CAMERA.cy)
         depth = np.ones((CAMERA.height, CAMERA.width), np.float32)
-        return [("/cam/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(T0, "camera", wrong), T0),
-                ("/cam/depth", "sensor_msgs/msg/Image", msgs.image(T0, "camera", depth, "32FC1"), T0)]
+        return [
+            ("/cam/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(T0, "camera", wrong), T0),
+            ("/cam/depth", "sensor_msgs/msg/Image", msgs.image(T0, "camera", depth, "32FC1"), T0),
+        ]
 
     path = write_bag(tmp_path, "ros1-lz4", build)
     assert_bad(tmp_path, [str(path)], "/cam/depth", "6x4", "8x4", "/cam/camera_info")

@@ -23,7 +23,10 @@ def test_info_json_of_a_real_bag() -> None:
     assert result.exit_code == 0, result.output
     info = json.loads(result.stdout)
     assert {t["topic"]: t["count"] for t in info["topics"]} == {
-        "/luminar_pointcloud": 5, "/base_scan": 5, "/base_pose_ground_truth": 5}
+        "/luminar_pointcloud": 5,
+        "/base_scan": 5,
+        "/base_pose_ground_truth": 5,
+    }
     assert info["roles"]["cloud"] == "/luminar_pointcloud"
 
 
@@ -60,10 +63,15 @@ def test_ingest_depth_recording_read_back_by_mcap_and_rosbags(tmp_path: Path) ->
     assert "configuration" in meta["tofnav"]
     cloud = topics["/tof/points"][1][1]
     assert [f.name for f in cloud.fields] == ["x", "y", "z", "amplitude", "intensity"]
-    assert {f.datatype for f in cloud.fields} == {7} and (cloud.height, cloud.width) == (CAMERA.height, CAMERA.width)
+    assert {f.datatype for f in cloud.fields} == {7} and (cloud.height, cloud.width) == (
+        CAMERA.height,
+        CAMERA.width,
+    )
     values = np.frombuffer(bytes(cloud.data), "<f4").reshape(CAMERA.height, CAMERA.width, 5)
     assert np.allclose(values[..., :3], CAMERA.zdepth_to_points(depth_metres(1)), atol=1e-6, equal_nan=True)
-    assert np.array_equal(values[..., 3], np.arange(CAMERA.height * CAMERA.width).reshape(CAMERA.height, -1) * 10.0 + 1)
+    assert np.array_equal(
+        values[..., 3], np.arange(CAMERA.height * CAMERA.width).reshape(CAMERA.height, -1) * 10.0 + 1
+    )
     info = topics["/tof/camera_info"][0][1]
     assert list(info.d) == pytest.approx(list(CAMERA.distortion)) and info.k[0] == CAMERA.fx
 

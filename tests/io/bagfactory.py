@@ -63,7 +63,7 @@ def write_bag(directory: Path, kind: str, build: Build) -> Path:
     return bag
 
 
-def pointcloud(
+def pointcloud(  # noqa: PLR0917 - the fields of the message, in its order
     msgs: MessageFactory,
     stamp_ns: int,
     fields: list[tuple[str, int, int, int]],
@@ -71,6 +71,7 @@ def pointcloud(
     height: int,
     width: int,
     point_step: int,
+    *,
     row_step: int | None = None,
     big_endian: bool = False,
     frame_id: str = "camera",
@@ -91,5 +92,7 @@ def pointcloud(
     )
 
 
-def image(msgs: MessageFactory, stamp_ns: int, array: np.ndarray, encoding: str, frame_id: str = "camera") -> Any:
+def image(
+    msgs: MessageFactory, stamp_ns: int, array: np.ndarray, encoding: str, frame_id: str = "camera"
+) -> Any:
     return msgs.image(stamp_ns, frame_id, array, encoding)

@@ -12,8 +12,9 @@ MSGS = MessageFactory(2)
 STRUCT_CODES = {1: "b", 2: "B", 3: "h", 4: "H", 5: "i", 6: "I", 7: "f", 8: "d"}
 
 
-def reference(data: bytes, point_step: int, row_step: int, height: int, width: int, fields, big: bool):
+def reference(data: bytes, point_step: int, row_step: int, shape: tuple[int, int], fields, big: bool):  # noqa: PLR0917
     """Point by point with struct: the independent decode the vectorized one must agree with."""
+    height, width = shape
     order = ">" if big else "<"
     out = {name: np.zeros((height, width)) for name, *_ in fields}
     for r in range(height):
@@ -24,7 +25,9 @@ def reference(data: bytes, point_step: int, row_step: int, height: int, width: i
     return out
 
 
-def pack(points: list[list[float]], layout: list[tuple[str, int, int, int]], step: int, big: bool = False) -> bytes:
+def pack(
+    points: list[list[float]], layout: list[tuple[str, int, int, int]], step: int, big: bool = False
+) -> bytes:
     order = ">" if big else "<"
     buf = bytearray(step * len(points))
     for i, values in enumerate(points):
@@ -34,13 +37,20 @@ def pack(points: list[list[float]], layout: list[tuple[str, int, int, int]], ste
 
 
 def test_unaligned_15_byte_points_any_field_order() -> None:
-    layout = [("z", 0, 7, 1), ("r", 4, 2, 1), ("x", 5, 7, 1), ("y", 9, 7, 1), ("g", 13, 2, 1), ("b", 14, 2, 1)]
+    layout = [
+        ("z", 0, 7, 1),
+        ("r", 4, 2, 1),
+        ("x", 5, 7, 1),
+        ("y", 9, 7, 1),
+        ("g", 13, 2, 1),
+        ("b", 14, 2, 1),
+    ]
     rng = np.random.default_rng(1)
     pts = [[*rng.normal(size=1), 7, *rng.normal(size=2), 9, i] for i in range(12)]
     data = pack(pts, layout, 15)
     msg = pointcloud(MSGS, 1, layout, data, 3, 4, 15)
     cloud = decode_pointcloud2(msg, "t")
-    ref = reference(data, 15, 60, 3, 4, layout, False)
+    ref = reference(data, 15, 60, (3, 4), layout, False)
     points, amp, inten, valid = xyz_and_channels(cloud, "t")
     for i, axis in enumerate("xyz"):
         assert np.array_equal(points[..., i], ref[axis].astype(np.float32))
@@ -50,13 +60,24 @@ def test_unaligned_15_byte_points_any_field_order() -> None:
 
 @pytest.mark.parametrize("big", [False, True])
 def test_every_pointfield_datatype_and_byte_order(big: bool) -> None:
-    layout = [("x", 0, 8, 1), ("y", 8, 5, 1), ("z", 12, 3, 1), ("i8", 14, 1, 1), ("u8", 15, 2, 1),
-              ("u16", 16, 4, 1), ("u32", 18, 6, 1), ("intensity", 22, 7, 1)]
-    pts = [[1.5 + i, -70000 - i, -300 + i, -5 - i, 200 + i, 60000 + i, 4_000_000_000 + i, 0.25 * i] for i in range(6)]
+    layout = [
+        ("x", 0, 8, 1),
+        ("y", 8, 5, 1),
+        ("z", 12, 3, 1),
+        ("i8", 14, 1, 1),
+        ("u8", 15, 2, 1),
+        ("u16", 16, 4, 1),
+        ("u32", 18, 6, 1),
+        ("intensity", 22, 7, 1),
+    ]
+    pts = [
+        [1.5 + i, -70000 - i, -300 + i, -5 - i, 200 + i, 60000 + i, 4_000_000_000 + i, 0.25 * i]
+        for i in range(6)
+    ]
     data = pack(pts, layout, 26, big)
     msg = pointcloud(MSGS, 1, layout, data, 2, 3, 26, big_endian=big)
     cloud = decode_pointcloud2(msg, "t")
-    ref = reference(data, 26, 78, 2, 3, layout, big)
+    ref = reference(data, 26, 78, (2, 3), layout, big)
     for name, *_ in layout:
         assert np.array_equal(cloud.records[name].astype(np.float64), ref[name]), name
     points, amp, inten, _ = xyz_and_channels(cloud, "t")
@@ -66,13 +87,25 @@ def test_every_pointfield_datatype_and_byte_order(big: bool) -> None:
 
 
 def test_padding_row_step_nan_and_zero_points() -> None:
-    layout = [("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 8, 7, 1), ("amplitude", 16, 7, 1), ("intensity", 20, 7, 1)]
+    layout = [
+        ("x", 0, 7, 1),
+        ("y", 4, 7, 1),
+        ("z", 8, 7, 1),
+        ("amplitude", 16, 7, 1),
+        ("intensity", 20, 7, 1),
+    ]
     step, width, height, row_step = 32, 3, 2, 32 * 3 + 8  # 4 padding bytes after z, 8 after each row
-    pts = [[1, 2, 3, 10, 20], [np.nan, 0, 1, 11, 21], [0, 0, 0, 12, 22], [4, 5, 6, 13, 23], [7, 8, 9, 14, 24],
-           [1, np.inf, 1, 15, 25]]
-    rows = [pack(pts[r * width:(r + 1) * width], layout, step) + b"\xee" * 8 for r in range(height)]
+    pts = [
+        [1, 2, 3, 10, 20],
+        [np.nan, 0, 1, 11, 21],
+        [0, 0, 0, 12, 22],
+        [4, 5, 6, 13, 23],
+        [7, 8, 9, 14, 24],
+        [1, np.inf, 1, 15, 25],
+    ]
+    rows = [pack(pts[r * width : (r + 1) * width], layout, step) + b"\xee" * 8 for r in range(height)]
     data = b"".join(rows)
-    msg = pointcloud(MSGS, 1, layout, data, height, width, step, row_step)
+    msg = pointcloud(MSGS, 1, layout, data, height, width, step, row_step=row_step)
     points, amp, inten, valid = xyz_and_channels(decode_pointcloud2(msg, "t"), "t")
     assert valid.tolist() == [[True, False, False], [True, True, False]]
     assert np.isnan(points[~valid]).all()
@@ -94,7 +127,7 @@ def test_bad_layouts_name_the_topic() -> None:
     with pytest.raises(InputError, match="/cam/points: 24 bytes"):
         decode_pointcloud2(msg, "/cam/points")
     msg = pointcloud(MSGS, 1, [("x", 0, 7, 1), ("y", 4, 7, 1), ("z", 10, 7, 1)], b"\0" * 12, 1, 1, 12)
-    with pytest.raises(InputError, match="field 'z'.*outside point_step 12"):
+    with pytest.raises(InputError, match=r"field 'z'.*outside point_step 12"):
         decode_pointcloud2(msg, "/cam/points")
     msg = pointcloud(MSGS, 1, [("x", 0, 7, 1), ("y", 4, 7, 1)], b"\0" * 8, 1, 1, 8)
     with pytest.raises(InputError, match="no field z"):

@@ -25,9 +25,13 @@ def cloud_arrays(i: int) -> dict[str, np.ndarray]:
     xyz = rng.uniform(-1, 1, (H, W, 3)).astype(np.float32)
     xyz[..., 2] += 2.0
     xyz[0, 0] = np.nan
-    return {"x": xyz[..., 0], "y": xyz[..., 1], "z": xyz[..., 2],
-            "amplitude": rng.uniform(0, 900, (H, W)).astype(np.float32),
-            "intensity": rng.uniform(0, 50, (H, W)).astype(np.float32)}
+    return {
+        "x": xyz[..., 0],
+        "y": xyz[..., 1],
+        "z": xyz[..., 2],
+        "amplitude": rng.uniform(0, 900, (H, W)).astype(np.float32),
+        "intensity": rng.uniform(0, 50, (H, W)).astype(np.float32),
+    }
 
 
 def cloud_bytes(arrays: dict[str, np.ndarray]) -> bytes:
@@ -40,21 +44,39 @@ def cloud_bytes(arrays: dict[str, np.ndarray]) -> bytes:
 
 def side_messages(msgs, i: int) -> list:
     t = T0 + i * STEP
-    scan = LaserScan(t, "front_laser", -1.0, 0.5, 0.1, 20.0, np.array([1, 2, np.inf, 4, 5], np.float32),
-                     np.arange(5, dtype=np.float32))
+    scan = LaserScan(
+        t,
+        "front_laser",
+        -1.0,
+        0.5,
+        0.1,
+        20.0,
+        np.array([1, 2, np.inf, 4, 5], np.float32),
+        np.arange(5, dtype=np.float32),
+    )
     odom = Odometry(t, "odom", "base_footprint", np.array([0.1 * i, 0, 0]), np.array([0, 0, 0, 1.0]))
-    return [("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), t),
-            ("/odom", "nav_msgs/msg/Odometry", msgs.odometry(odom), t)]
+    return [
+        ("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), t),
+        ("/odom", "nav_msgs/msg/Odometry", msgs.odometry(odom), t),
+    ]
 
 
 def build_cloud(msgs) -> list:
     out = []
-    static = StampedTransform(T0, "base_link", "camera", np.array([0.1, 0, 0.3]), np.array([0, 0, 0, 1.0]), True)
+    static = StampedTransform(
+        T0, "base_link", "camera", np.array([0.1, 0, 0.3]), np.array([0, 0, 0, 1.0]), True
+    )
     out.append(("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message([static]), T0))
     for i in range(3):
         t = T0 + i * STEP
-        out.append(("/cam/points", "sensor_msgs/msg/PointCloud2",
-                    pointcloud(msgs, t, LAYOUT, cloud_bytes(cloud_arrays(i)), H, W, 24), t))
+        out.append(
+            (
+                "/cam/points",
+                "sensor_msgs/msg/PointCloud2",
+                pointcloud(msgs, t, LAYOUT, cloud_bytes(cloud_arrays(i)), H, W, 24),
+                t,
+            )
+        )
         out.extend(side_messages(msgs, i))
     return out
 
@@ -63,7 +85,7 @@ def build_cloud(msgs) -> list:
 def test_cloud_recordings_of_every_kind(tmp_path: Path, kind: str) -> None:
     path = write_bag(tmp_path, kind, build_cloud)
     with open_recording(path) as rec:
-        assert rec.format == {"db3": "ros2", "mcap": "mcap"}.get(kind, kind.split("-")[0])
+        assert rec.format == {"db3": "ros2", "mcap": "mcap"}.get(kind, kind.split("-", maxsplit=1)[0])
         frames = list(rec.frames())
         assert [f.stamp_ns for f in frames] == [T0 + i * STEP for i in range(3)]
         for i, frame in enumerate(frames):
@@ -90,19 +112,30 @@ def test_cloud_recordings_of_every_kind(tmp_path: Path, kind: str) -> None:
 
 def build_depth(encoding: str):
     def build(msgs) -> list:
-        out = [("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(T0, "camera", CAMERA), T0)]
+        out = [
+            ("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(T0, "camera", CAMERA), T0)
+        ]
         for i in range(4):
             t = T0 + i * STEP
             depth = depth_metres(i)
-            raw = np.nan_to_num(depth * 1000, nan=0).round().astype(np.uint16) if encoding == "16UC1" else depth
+            raw = (
+                np.nan_to_num(depth * 1000, nan=0).round().astype(np.uint16) if encoding == "16UC1" else depth
+            )
             out.append(("/camcube/depth", "sensor_msgs/msg/Image", image(msgs, t, raw, encoding), t))
             if i != 2:  # frame 2 has no amplitude image: it is dropped
-                amp = (np.arange(H * W, dtype=np.uint16).reshape(H, W) * 10 + i)
-                out.append(("/camcube/amplitude", "sensor_msgs/msg/Image", image(msgs, t + 2_000_000, amp, "mono16"),
-                            t + 3_000_000))
+                amp = np.arange(H * W, dtype=np.uint16).reshape(H, W) * 10 + i
+                out.append(
+                    (
+                        "/camcube/amplitude",
+                        "sensor_msgs/msg/Image",
+                        image(msgs, t + 2_000_000, amp, "mono16"),
+                        t + 3_000_000,
+                    )
+                )
             inten = np.full((H, W), 5.0 + i, np.float32)
             out.append(("/camcube/intensity", "sensor_msgs/msg/Image", image(msgs, t, inten, "32FC1"), t + 1))
         return out
+
     return build
 
 

@@ -56,9 +56,15 @@ def test_padded_lidar_cloud_decodes_to_the_recorded_values() -> None:
         frames = list(rec.frames())
     assert len(frames) == 5
     for msg, frame in zip(msgs, frames, strict=True):
-        # x y z at 0 4 8, padding 12..15, intensity at 16, point_step 32: an explicit dtype, independent of tofnav
-        dtype = np.dtype({"names": ["x", "y", "z", "intensity"], "formats": ["<f4"] * 4,
-                          "offsets": [0, 4, 8, 16], "itemsize": 32})
+        # x y z at 0 4 8, padding 12..15, intensity at 16, point_step 32: an explicit dtype
+        dtype = np.dtype(
+            {
+                "names": ["x", "y", "z", "intensity"],
+                "formats": ["<f4"] * 4,
+                "offsets": [0, 4, 8, 16],
+                "itemsize": 32,
+            }
+        )
         ref = np.frombuffer(msg.data.tobytes(), dtype=dtype)
         assert frame.points.shape == (1, msg.width, 3) and not frame.organized
         finite = np.isfinite(ref["x"]) & np.isfinite(ref["y"]) & np.isfinite(ref["z"])
