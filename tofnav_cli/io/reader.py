@@ -1,0 +1,668 @@
+"""The one reader layer: every input (ROS 1 / ROS 2 bags, MCAP, CamCube captures) as typed frames.
+
+``open_recording(path, topics)`` returns a :class:`Recording`; its ``frames()`` stream ToF frames one
+message at a time (memory flat with the recording's length) and ``scans()``, ``odometry()`` and
+``transforms()`` give the side streams. Frames of a ROS recording come from an organized or
+unorganized PointCloud2, or from a depth Image paired with amplitude (and intensity) Images by stamp
+and projected through CameraInfo. Explicit topic flags win; without them a depth Image with its
+CameraInfo is preferred over a PointCloud2, because it carries the camera model.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections import deque
+from collections.abc import Iterable, Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform, ToFFrame
+from tofnav_cli.core.transforms import TransformBuffer
+from tofnav_cli.errors import InputError
+from tofnav_cli.io import images, topics
+from tofnav_cli.io.bags import BagSource
+from tofnav_cli.io.camcube import CamCubeCapture, is_capture
+from tofnav_cli.io.pointcloud2 import decode_pointcloud2, xyz_and_channels
+
+PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
+PAIR_BUFFER = 64  # messages kept per image role while waiting for a partner
+STREAM_KINDS = ("frame", "scan", "odom", "tf", "tf_static")
+FRAME_ROLES = ("cloud", "depth", "amplitude", "intensity")
+
+
+@dataclass
+class TopicSelection:
+    """Explicit topic flags; None means: find the topic by its type."""
+
+    cloud: str | None = None
+    depth: str | None = None
+    amplitude: str | None = None
+    intensity: str | None = None
+    camera_info: str | None = None
+    laser: str | None = None
+    odom: str | None = None
+
+    def flags(self) -> dict[str, str | None]:
+        return asdict(self)
+
+    def any(self) -> bool:
+        return any(v is not None for v in self.flags().values())
+
+
+def frame_name(frame_id: str) -> str:
+    """ROS 1 frame ids may start with '/'; tf2 names do not."""
+    return frame_id.lstrip("/")
+
+
+def header_stamp_ns(msg: Any, fallback_ns: int) -> int:
+    """The header stamp in ns, or the log time when the header carries no stamp."""
+    stamp = msg.header.stamp
+    value = int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return value if value > 0 else fallback_ns
+
+
+def camera_summary(camera: CameraModel | None) -> dict[str, Any] | None:
+    if camera is None:
+        return None
+    return {
+        "width": camera.width,
+        "height": camera.height,
+        "fx": camera.fx,
+        "fy": camera.fy,
+        "cx": camera.cx,
+        "cy": camera.cy,
+        "distortion_model": camera.distortion_model,
+        "distortion": list(camera.distortion),
+    }
+
+
+class Recording(ABC):
+    """A recording opened for reading; a context manager."""
+
+    path: Path
+    format: str
+
+    @property
+    @abstractmethod
+    def camera(self) -> CameraModel | None:
+        """The camera model (CameraInfo or capture.toml), None when the recording has none."""
+
+    @property
+    @abstractmethod
+    def start_ns(self) -> int:
+        """Time of the first message (ns)."""
+
+    @abstractmethod
+    def info(self) -> dict[str, Any]:
+        """A JSON-able summary: what ``tofnav info --json`` prints."""
+
+    @abstractmethod
+    def frames(
+        self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
+    ) -> Iterator[ToFFrame]:
+        """ToF frames in time order, one at a time; the window is inclusive, in absolute ns."""
+
+    @abstractmethod
+    def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
+        """Laser scans in time order (none when the recording has no laser)."""
+
+    @abstractmethod
+    def odometry(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Odometry]:
+        """Odometry in time order (none when the recording has no odometry)."""
+
+    @abstractmethod
+    def stream(
+        self,
+        kinds: Iterable[str] = STREAM_KINDS,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        max_frames: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        """One time-ordered pass of (kind, log time ns, item): ("frame", ToFFrame), ("scan", LaserScan),
+        ("odom", Odometry), ("tf" | "tf_static", TfGroup) for the kinds asked; stops after ``max_frames``
+        frames. A frame of paired images carries the log time of the message that completed it."""
+
+    @abstractmethod
+    def transforms(self) -> TransformBuffer:
+        """All /tf_static and /tf edges, plus odometry as odom -> base where /tf lacks that edge."""
+
+    @abstractmethod
+    def close(self) -> None:
+        """Release the files."""
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.close()
+
+
+class CamCubeRecording(Recording):
+    """A raw CamCube capture directory (docs/formats.md) as a recording without side streams."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.format = "camcube"
+        self.capture = CamCubeCapture(path)
+
+    @property
+    def camera(self) -> CameraModel | None:
+        return self.capture.info.camera
+
+    @property
+    def start_ns(self) -> int:
+        return self.capture.stamps[0] if self.capture.stamps else 0
+
+    def info(self) -> dict[str, Any]:
+        meta = self.capture.info
+        stamps = self.capture.stamps
+        duration = (stamps[-1] - stamps[0]) / 1e9 if len(stamps) > 1 else 0.0
+        return {
+            "path": str(self.path),
+            "format": self.format,
+            "start_ns": stamps[0] if stamps else None,
+            "end_ns": stamps[-1] if stamps else None,
+            "duration_s": duration,
+            "message_count": len(stamps),
+            "topics": [],
+            "roles": dict.fromkeys(topics.ROLES),
+            "ambiguous": {},
+            "frame_source": "capture",
+            "frame_count": len(stamps),
+            "frame_rate_hz": (len(stamps) - 1) / duration if duration > 0 else None,
+            "frame_size": {"width": meta.width, "height": meta.height, "organized": True},
+            "frame_id": meta.frame_id,
+            "frame_kind": meta.frame_kind,
+            "modulation_frequency_hz": meta.modulation_frequency_hz,
+            "integration_time_us": meta.integration_time_us,
+            "camera_name": meta.camera_name,
+            "camera": camera_summary(meta.camera),
+            "tf_frames": [],
+            "tf_edges": [],
+            "problems": [],
+        }
+
+    def frames(
+        self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
+    ) -> Iterator[ToFFrame]:
+        yield from self.capture.frames(start_ns, end_ns, max_frames)
+
+    def stream(
+        self,
+        kinds: Iterable[str] = STREAM_KINDS,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        max_frames: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        if "frame" in set(kinds):
+            for frame in self.capture.frames(start_ns, end_ns, max_frames):
+                yield "frame", frame.stamp_ns, frame
+
+    def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
+        yield from ()
+
+    def odometry(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Odometry]:
+        yield from ()
+
+    def transforms(self) -> TransformBuffer:
+        return TransformBuffer()
+
+    def close(self) -> None:
+        """Nothing stays open between frames of a capture."""
+
+
+class _Pairing:
+    """Streams depth images with their amplitude / intensity partners (stamps within a tolerance)."""
+
+    def __init__(self, partners: list[str], tolerance_ns: int) -> None:
+        self.partners = partners
+        self.tolerance_ns = tolerance_ns
+        self.pending: deque[tuple[int, Any]] = deque()
+        self.recent: dict[str, deque[tuple[int, Any]]] = {r: deque(maxlen=PAIR_BUFFER) for r in partners}
+        self.latest: dict[str, int] = {}
+
+    def match(self, role: str, stamp: int) -> Any | None:
+        best = None
+        best_gap = self.tolerance_ns + 1
+        for other, msg in self.recent[role]:
+            gap = abs(other - stamp)
+            if gap < best_gap:
+                best, best_gap = msg, gap
+        return best
+
+    def add(self, role: str, stamp: int, msg: Any) -> Iterator[tuple[int, Any, dict[str, Any | None]]]:
+        if role == "depth":
+            self.pending.append((stamp, msg))
+        else:
+            self.recent[role].append((stamp, msg))
+            self.latest[role] = max(stamp, self.latest.get(role, stamp))
+        yield from self.ready(flush=False)
+
+    def ready(self, flush: bool) -> Iterator[tuple[int, Any, dict[str, Any | None]]]:
+        while self.pending:
+            stamp, depth = self.pending[0]
+            found = {role: self.match(role, stamp) for role in self.partners}
+            settled = all(
+                found[role] is not None or self.latest.get(role, -1) > stamp + self.tolerance_ns
+                for role in self.partners
+            )
+            if not (settled or flush or len(self.pending) > PAIR_BUFFER):
+                return
+            self.pending.popleft()
+            yield stamp, depth, found
+
+
+@dataclass
+class TfGroup:
+    """The transforms of one TFMessage."""
+
+    topic: str
+    stamp_ns: int
+    static: bool
+    transforms: list[StampedTransform]
+
+
+def scan_from_message(msg: Any, logged: int) -> LaserScan:
+    return LaserScan(
+        stamp_ns=header_stamp_ns(msg, logged),
+        frame_id=frame_name(msg.header.frame_id),
+        angle_min=float(msg.angle_min),
+        angle_increment=float(msg.angle_increment),
+        range_min=float(msg.range_min),
+        range_max=float(msg.range_max),
+        ranges=np.asarray(msg.ranges, dtype=np.float32),
+        intensities=np.asarray(msg.intensities, dtype=np.float32),
+    )
+
+
+def odometry_from_message(msg: Any, logged: int) -> Odometry:
+    pose, twist = msg.pose.pose, msg.twist.twist
+    q = pose.orientation
+    return Odometry(
+        stamp_ns=header_stamp_ns(msg, logged),
+        frame_id=frame_name(msg.header.frame_id),
+        child_frame_id=frame_name(msg.child_frame_id),
+        position=np.array([pose.position.x, pose.position.y, pose.position.z]),
+        orientation=np.array([q.x, q.y, q.z, q.w]),
+        linear=np.array([twist.linear.x, twist.linear.y, twist.linear.z]),
+        angular=np.array([twist.angular.x, twist.angular.y, twist.angular.z]),
+    )
+
+
+def tf_group_from_message(topic: str, msg: Any, logged: int) -> TfGroup:
+    static = topics.is_static_tf(topic)
+    out = []
+    for tf in msg.transforms:
+        t, q = tf.transform.translation, tf.transform.rotation
+        out.append(
+            StampedTransform(
+                stamp_ns=header_stamp_ns(tf, logged),
+                parent=frame_name(tf.header.frame_id),
+                child=frame_name(tf.child_frame_id),
+                translation=np.array([t.x, t.y, t.z]),
+                rotation=np.array([q.x, q.y, q.z, q.w]),
+                static=static,
+            )
+        )
+    return TfGroup(topic, logged, static, out)
+
+
+class _DepthStream:
+    """Depth images paired with amplitude / intensity images, projected through the camera."""
+
+    def __init__(
+        self, recording: RosRecording, camera: CameraModel, topic_of: dict[str, str], info_topic: str
+    ):
+        self.recording = recording
+        self.camera = camera
+        self.topic_of = topic_of
+        self.info_topic = info_topic
+        self.pairing = _Pairing([r for r in topic_of if r != "depth"], recording.pair_tolerance_ns)
+
+    def add(self, role: str, msg: Any, logged: int) -> list[ToFFrame]:
+        ready = self.pairing.add(role, header_stamp_ns(msg, logged), msg)
+        return [f for f in (self._frame(*item) for item in ready) if f is not None]
+
+    def flush(self) -> list[ToFFrame]:
+        return [f for f in (self._frame(*item) for item in self.pairing.ready(flush=True)) if f is not None]
+
+    def _frame(self, stamp: int, depth_msg: Any, found: dict[str, Any | None]) -> ToFFrame | None:
+        rec, camera = self.recording, self.camera
+        if "amplitude" in found and found["amplitude"] is None:
+            rec.unpaired_depth += 1  # a depth image whose amplitude image never came: no frame
+            return None
+        where = f"{rec.path} {self.topic_of['depth']}"
+        depth = images.depth_metres(depth_msg, where)
+        images.check_size(depth, camera, where, self.info_topic)
+        channels: dict[str, npt.NDArray[np.float32]] = {}
+        for role in ("amplitude", "intensity"):
+            msg = found.get(role)
+            if msg is None:
+                channels[role] = np.zeros(depth.shape, np.float32)
+                continue
+            where = f"{rec.path} {self.topic_of[role]}"
+            channels[role] = images.channel_image(msg, where)
+            images.check_size(channels[role], camera, where, self.info_topic)
+        return ToFFrame(
+            stamp_ns=stamp,
+            frame_id=frame_name(depth_msg.header.frame_id),
+            points=rec.rays.points(camera, depth),
+            amplitude=channels["amplitude"],
+            intensity=channels["intensity"],
+            valid=np.isfinite(depth),
+            camera=camera,
+            organized=True,
+        )
+
+
+class RosRecording(Recording):
+    """A ROS 1 bag, a rosbag2 directory, or a bare .db3 / .mcap file."""
+
+    def __init__(self, path: Path, selection: TopicSelection | None = None) -> None:
+        self.path = path
+        self.source = BagSource(path)
+        self.format = self.source.format
+        if self.source.message_count == 0:
+            self.source.close()
+            raise InputError(f"{path}: the recording holds no messages")
+        self.selection = selection or TopicSelection()
+        self.topic_types = self.source.topic_types()
+        try:
+            self.roles = topics.resolve_roles(self.topic_types, self.selection.flags(), str(path))
+        except InputError:
+            self.source.close()
+            raise
+        self.pair_tolerance_ns = PAIR_TOLERANCE_NS
+        self.rays = images.RayCache()
+        self.unpaired_depth = 0
+        self._camera: CameraModel | None = None
+        self._camera_read = False
+        self._transforms: TransformBuffer | None = None
+
+    @property
+    def start_ns(self) -> int:
+        return self.source.start_ns
+
+    def close(self) -> None:
+        self.source.close()
+
+    def _first(self, topic: str) -> tuple[int, Any] | None:
+        for _, _, stamp, msg in self.source.messages([topic]):
+            return stamp, msg
+        return None
+
+    @property
+    def camera(self) -> CameraModel | None:
+        if not self._camera_read:
+            topic = self.roles.get("camera_info")
+            if topic is not None:
+                first = self._first(topic)
+                if first is not None:
+                    self._camera = images.camera_from_info(first[1], f"{self.path} {topic}")
+            self._camera_read = True
+        return self._camera
+
+    def frame_source(self) -> str:
+        """ "cloud" or "depth": where frames come from; InputError when neither can be decided."""
+        flags = self.selection
+        if flags.cloud is not None:
+            return "cloud"
+        if flags.depth is not None:
+            return "depth"
+        if self.roles.get("depth") is not None and self.roles.get("camera_info") is not None:
+            return "depth"
+        if self.roles.get("cloud") is not None:
+            return "cloud"
+        if "cloud" in self.roles.ambiguous:
+            self.roles.require("cloud", str(self.path))
+        if self.roles.get("depth") is not None or "depth" in self.roles.ambiguous:
+            self.roles.require("depth", str(self.path))
+            self.roles.require("camera_info", str(self.path))
+        raise InputError(
+            f"{self.path}: no ToF frames: no sensor_msgs/msg/PointCloud2 topic and no depth Image "
+            "with CameraInfo "
+            "(name them with --cloud-topic or --depth-topic and --camera-info-topic)"
+        )
+
+    def frame_topic(self) -> str:
+        return self.roles.require("cloud" if self.frame_source() == "cloud" else "depth", str(self.path))
+
+    def frames(
+        self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
+    ) -> Iterator[ToFFrame]:
+        for _, _, frame in self.stream(("frame",), start_ns, end_ns, max_frames):
+            yield frame
+
+    def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
+        for _, _, scan in self.stream(("scan",), start_ns, end_ns):
+            yield scan
+
+    def odometry(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Odometry]:
+        for _, _, odom in self.stream(("odom",), start_ns, end_ns):
+            yield odom
+
+    def transforms(self) -> TransformBuffer:
+        if self._transforms is not None:
+            return self._transforms
+        buffer = TransformBuffer()
+        odometry: list[Odometry] = []
+        kinds = ("tf", "tf_static", "odom") if self.roles.get("odom") is not None else ("tf", "tf_static")
+        for kind, _, item in self.stream(kinds):
+            if kind == "odom":
+                odometry.append(item)
+            else:
+                for tf in item.transforms:
+                    buffer.add(tf)
+        children = {child for _, child, _ in buffer.edges()}
+        for odom in odometry:
+            if odom.child_frame_id in children or not odom.frame_id or not odom.child_frame_id:
+                continue
+            edge = StampedTransform(
+                odom.stamp_ns, odom.frame_id, odom.child_frame_id, odom.position, odom.orientation
+            )
+            buffer.add(edge)
+        self._transforms = buffer
+        return buffer
+
+    def stream(
+        self,
+        kinds: Iterable[str] = STREAM_KINDS,
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        max_frames: int | None = None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        wanted = set(kinds)
+        unknown = wanted - set(STREAM_KINDS)
+        if unknown:
+            raise ValueError(f"unknown stream kinds {sorted(unknown)}")
+        if max_frames is not None and max_frames <= 0:
+            return
+        role_of: dict[str, str] = {}
+        depth: _DepthStream | None = None
+        if "frame" in wanted:
+            if self.frame_source() == "cloud":
+                role_of[self.roles.require("cloud", str(self.path))] = "cloud"
+            else:
+                depth = self._depth_stream()
+                role_of.update({topic: role for role, topic in depth.topic_of.items()})
+        for kind, role in (("scan", "laser"), ("odom", "odom")):
+            topic = self._side_topic(role) if kind in wanted else None
+            if topic is not None:
+                role_of.setdefault(topic, role)
+        for topic in topics.tf_topics(self.topic_types):
+            if ("tf_static" if topics.is_static_tf(topic) else "tf") in wanted:
+                role_of.setdefault(topic, "tf")
+        count = 0
+        logged = 0
+        limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
+        for topic, _, logged, msg in self.source.messages(list(role_of), start_ns, end_ns):
+            if limit_ns is not None and logged > limit_ns:
+                return
+            role = role_of[topic]
+            if role in FRAME_ROLES:
+                if limit_ns is not None:
+                    continue
+                if role == "cloud":
+                    frames = [self._cloud_frame(msg, logged, topic)]
+                else:
+                    frames = depth.add(role, msg, logged) if depth is not None else []
+                for frame in frames:
+                    frame.index = count
+                    yield "frame", logged, frame
+                    count += 1
+                    if max_frames is not None and count >= max_frames:
+                        if wanted == {"frame"}:
+                            return
+                        limit_ns = logged
+                        break
+            elif role == "laser":
+                yield "scan", logged, scan_from_message(msg, logged)
+            elif role == "odom":
+                yield "odom", logged, odometry_from_message(msg, logged)
+            else:
+                yield (
+                    ("tf_static" if topics.is_static_tf(topic) else "tf"),
+                    logged,
+                    tf_group_from_message(topic, msg, logged),
+                )
+        if depth is not None and limit_ns is None:
+            for frame in depth.flush():
+                frame.index = count
+                yield "frame", logged, frame
+                count += 1
+                if max_frames is not None and count >= max_frames:
+                    return
+
+    def _cloud_frame(self, msg: Any, logged: int, topic: str) -> ToFFrame:
+        where = f"{self.path} {topic}"
+        cloud = decode_pointcloud2(msg, where)
+        points, amplitude, intensity, valid = xyz_and_channels(cloud, where)
+        organized = cloud.height > 1
+        camera = self.camera
+        matches = (
+            camera is not None and organized and (camera.height, camera.width) == (cloud.height, cloud.width)
+        )
+        return ToFFrame(
+            stamp_ns=header_stamp_ns(msg, logged),
+            frame_id=frame_name(msg.header.frame_id),
+            points=points,
+            amplitude=amplitude,
+            intensity=intensity,
+            valid=valid,
+            camera=camera if matches else None,
+            organized=organized,
+        )
+
+    def _depth_stream(self) -> _DepthStream:
+        path = str(self.path)
+        depth_topic = self.roles.require("depth", path)
+        info_topic = self.roles.require("camera_info", path)
+        camera = self.camera
+        if camera is None:
+            raise InputError(f"{path}: {info_topic} holds no CameraInfo message")
+        topic_of = {"depth": depth_topic}
+        for role in ("amplitude", "intensity"):
+            if role in self.roles.ambiguous:
+                self.roles.require(role, path)
+            topic = self.roles.get(role)
+            if topic is not None and topic != depth_topic:
+                topic_of[role] = topic
+        return _DepthStream(self, camera, topic_of, info_topic)
+
+    def _side_topic(self, role: str) -> str | None:
+        topic = self.roles.get(role)
+        if topic is None and role in self.roles.ambiguous:
+            self.roles.require(role, str(self.path))
+        return topic
+
+    def info(self) -> dict[str, Any]:
+        src = self.source
+        duration = (src.end_ns - src.start_ns) / 1e9
+        counts = src.counts()
+        spans = src.topic_spans()
+        problems: list[str] = []
+        summary: dict[str, Any] = {
+            "path": str(self.path),
+            "format": self.format,
+            "start_ns": src.start_ns,
+            "end_ns": src.end_ns,
+            "duration_s": duration,
+            "message_count": src.message_count,
+            "topics": [
+                {
+                    "topic": topic,
+                    "type": self.topic_types[topic],
+                    "count": counts[topic],
+                    "rate_hz": _rate(counts[topic], spans.get(topic)),
+                }
+                for topic in sorted(self.topic_types)
+            ],
+            "roles": dict(self.roles.topics),
+            "ambiguous": dict(self.roles.ambiguous),
+            "frame_source": None,
+            "frame_topic": None,
+            "frame_count": 0,
+            "frame_size": None,
+            "frame_id": None,
+            "camera": None,
+        }
+        try:
+            summary["camera"] = camera_summary(self.camera)
+        except InputError as error:
+            problems.append(str(error))
+        try:
+            source = self.frame_source()
+            topic = self.frame_topic()
+            summary.update(frame_source=source, frame_topic=topic, frame_count=counts[topic])
+            summary.update(self._frame_size(source, topic))
+        except InputError as error:
+            problems.append(str(error))
+        buffer = self.transforms()
+        summary["tf_frames"] = buffer.frames
+        summary["tf_edges"] = [{"parent": p, "child": c, "static": s} for p, c, s in buffer.edges()]
+        summary["problems"] = problems
+        return summary
+
+    def _frame_size(self, source: str, topic: str) -> dict[str, Any]:
+        first = self._first(topic)
+        if first is None:
+            return {}
+        msg = first[1]
+        height, width = int(msg.height), int(msg.width)
+        camera = self.camera
+        if source == "depth" and camera is not None and (camera.width, camera.height) != (width, height):
+            raise InputError(
+                f"{self.path} {topic}: image is {width}x{height}, "
+                f"CameraInfo says {camera.width}x{camera.height}"
+            )
+        return {
+            "frame_size": {"width": width, "height": height, "organized": source == "depth" or height > 1},
+            "frame_id": frame_name(msg.header.frame_id),
+        }
+
+
+def _rate(count: int, span: tuple[int, int] | None) -> float | None:
+    """Messages per second between a topic's first and last message (None for fewer than two)."""
+    if span is None or count < 2 or span[1] <= span[0]:
+        return None
+    return (count - 1) / ((span[1] - span[0]) / 1e9)
+
+
+def open_recording(path: Path | str, topics: TopicSelection | None = None) -> Recording:
+    """Open any input tofnav reads; InputError (naming the file) when it cannot be read."""
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such file or directory")
+    if is_capture(path):
+        if topics is not None and topics.any():
+            raise InputError(f"{path}: a CamCube capture has no topics; drop the topic flags")
+        return CamCubeRecording(path)
+    return RosRecording(path, topics)
