@@ -95,6 +95,7 @@ class AverageFilterConfig:
 class JumpEdgeConfig:
     enabled: bool = param(True, "", "3.1.2", "jump-edge / flying-pixel filter (named in 3.1.2, left out by the thesis)")
     max_angle_deg: float = param(8.0, "deg", "3.1.2", "smallest angle at the point between ray and neighbour kept")
+    min_jump_m: float = param(0.05, "m", "3.1.2", "range steps shorter than this are noise, not jump edges")
 
 
 @dataclass
@@ -118,7 +119,13 @@ class OutlierConfig:
 
 @dataclass
 class NormalsConfig:
-    neighbours: int = param(100, "points", "3.2.5, 4.3", "neighbours for the PCA plane fit")
+    neighbours: int = param(100, "points", "3.2.5, 4.3", "neighbours for the PCA plane fit (method knn)")
+    method: str = param(
+        "grid", "", "3.2.5", "grid: PCA over image-grid neighbours within a metric radius, full resolution; knn: the thesis"
+    )
+    radius_m: float = param(0.06, "m", "3.2.5", "metric radius of the grid neighbourhood (method grid)")
+    max_half_window_px: int = param(4, "px", "3.2.5", "largest half size of the grid window (method grid)")
+    min_neighbours: int = param(6, "points", "3.2.5", "fewer grid neighbours than this: no normal (method grid)")
 
 
 @dataclass
@@ -131,6 +138,9 @@ class TraversabilityConfig:
     )
     max_step_m: float = param(0.05, "m", "robot", "highest step the 0.53 m tyres climb")
     robot_height_m: float = param(1.0, "m", "robot", "overhangs below this height are obstacles")
+    ground_tolerance_m: float = param(
+        0.05, "m", "3.3", "points within this height of the ground plane are ground; lower ones see into a hole"
+    )
 
 
 @dataclass
@@ -140,6 +150,20 @@ class HoleConfig:
     zone_y_m: list[float] = param([-0.05, 0.05], "m", "4.3", "zone limits in camera y")
     zone_z_m: list[float] = param([0.8, 1.0], "m", "4.3", "zone limits in camera z (distance ahead)")
     marker_spacing_m: float = param(0.05, "m", "3.3.1", "spacing of the obstacle points that mark a hole")
+    zone_base_x_m: list[float] = param(
+        [], "m", "3.3.1", "zone limits ahead in base_footprint x; empty derives them from zone_z_m and the mounting"
+    )
+    zone_min_expected: int = param(
+        100, "voxels", "3.3.1", "a zone is checked only when this many ground voxels of it are in the field of view"
+    )
+    zone_max_occluded: float = param(0.3, "", "3.3.1", "a zone whose rays hit something above ground this often is occluded")
+    missing_ground: bool = param(True, "", "beyond 3.3.1", "look for missing ground anywhere in the field of view")
+    check_range_m: float = param(2.5, "m", "beyond 3.3.1", "largest ground distance from the camera checked for holes")
+    cell_m: float = param(0.05, "m", "beyond 3.3.1", "cell of the missing-ground statistics")
+    min_cell_pixels: int = param(3, "px", "beyond 3.3.1", "fewer hole pixels than this in a cell: no hole")
+    min_cell_fraction: float = param(0.6, "", "beyond 3.3.1", "share of a cell's expected ground pixels that must be missing")
+    min_hole_cells: int = param(3, "cells", "beyond 3.3.1", "smaller connected groups of hole cells are dropped")
+    edge_margin_px: int = param(2, "px", "beyond 3.3.1", "missing pixels this close to an object say nothing about ground")
 
 
 @dataclass
@@ -152,6 +176,7 @@ class CostmapConfig:
     cost_scaling_factor: float = param(10.0, "1/m", "3.4.2", "exponential decay of inflation cost")
     raytrace_range_m: float = param(5.0, "m", "3.4.2", "clearing range")
     obstacle_range_m: float = param(5.0, "m", "3.4.2", "marking range")
+    min_points_per_cell: int = param(1, "points", "3.4.2", "obstacle points a voxel needs in one frame to be marked")
 
 
 @dataclass

@@ -1,0 +1,86 @@
+"""Classification in the gravity-aligned robot frame (base_footprint), section 3.3.
+
+A point is an obstacle when its surface is steeper than the slope limit (and the surface rises more
+than the climbable step within the normal's neighbourhood), when it stands higher than the climbable
+step above the ground plane the robot stands on, or when it hangs over the ground below the robot's
+height. Points below the ground by more than the ground tolerance see into a hole.
+
+The thesis states its limit in the camera frame of Teo's mounting: a normal (oriented to the camera)
+is traversable when n_y <= -0.2 (the x and z limits of 1 never bind a unit vector).
+:func:`derived_slope_limit_deg` turns it into a slope: the largest tilt from vertical that the camera
+limit accepts for every direction of tilt, for the given camera -> base rotation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+NONE = 0
+GROUND = 1
+OBSTACLE = 2
+HOLE = 3
+OVERHEAD = 4
+LABEL_NAMES = {NONE: "none", GROUND: "ground", OBSTACLE: "obstacle", HOLE: "hole", OVERHEAD: "overhead"}
+
+
+def camera_limit_accepts(normal_camera: npt.NDArray[np.float64], limits: list[float]) -> npt.NDArray[np.bool_]:
+    """The thesis test on camera-frame normals: |n_x| <= lx, n_y <= ly, |n_z| <= lz."""
+    n = np.asarray(normal_camera, np.float64).reshape(-1, 3)
+    lx, ly, lz = (float(v) for v in limits)
+    ok: npt.NDArray[np.bool_] = (np.abs(n[:, 0]) <= lx) & (n[:, 1] <= ly) & (np.abs(n[:, 2]) <= lz)
+    return ok
+
+
+def derived_slope_limit_deg(limits: list[float], base_from_camera: npt.NDArray[np.float64], steps: int = 3601) -> float:
+    """The steepest slope the camera-frame limits accept in every tilt direction (degrees)."""
+    camera_from_base = base_from_camera[:3, :3].T
+    azimuth = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
+    tilt = np.linspace(0.0, np.pi / 2.0, steps)
+    t, a = np.meshgrid(tilt, azimuth)
+    up = np.stack([np.sin(t) * np.cos(a), np.sin(t) * np.sin(a), np.cos(t)], axis=-1).reshape(-1, 3)
+    ok = camera_limit_accepts(up @ camera_from_base.T, limits).reshape(t.shape)
+    # first rejected tilt per azimuth; the limit is the smallest over azimuths
+    first_bad = np.where(ok.all(axis=1), steps - 1, np.argmin(ok, axis=1))
+    worst = tilt[np.maximum(first_bad - 1, 0)].min()
+    return float(np.degrees(worst))
+
+
+def slope_limit_deg(max_slope_deg: float, limits: list[float], base_from_camera: npt.NDArray[np.float64]) -> float:
+    """The configured slope limit, or the one derived from the camera-frame limits when negative."""
+    if max_slope_deg >= 0.0:
+        return float(max_slope_deg)
+    return derived_slope_limit_deg(limits, base_from_camera)
+
+
+def classify(
+    heights: npt.NDArray[np.floating],
+    normals_base: npt.NDArray[np.floating],
+    has_normal: npt.NDArray[np.bool_],
+    span: npt.NDArray[np.floating] | None,
+    max_slope_deg: float,
+    max_step_m: float,
+    robot_height_m: float,
+    ground_tolerance_m: float,
+) -> npt.NDArray[np.uint8]:
+    """Labels (NONE for NaN heights) of points with base-frame heights and base-frame normals.
+
+    Works on any shape: ``heights`` (...), ``normals_base`` (..., 3), ``has_normal`` (...), ``span``
+    (...) or None (then steep surfaces are obstacles whatever their extent, as the thesis).
+    """
+    z = np.asarray(heights, np.float64)
+    nz = np.abs(np.asarray(normals_base, np.float64)[..., 2])
+    labels = np.zeros(z.shape, np.uint8)
+    finite = np.isfinite(z)
+    with np.errstate(invalid="ignore"):
+        steep = has_normal & (nz < np.cos(np.radians(max_slope_deg)))
+        if span is not None:
+            steep &= np.asarray(span) > max_step_m
+        high = z > max_step_m
+        low = z < -ground_tolerance_m
+        overhead = z >= robot_height_m
+    labels[finite] = GROUND
+    labels[finite & (steep | high)] = OBSTACLE
+    labels[finite & low & ~steep] = HOLE
+    labels[finite & overhead] = OVERHEAD
+    return labels

@@ -1,0 +1,194 @@
+"""The rolling costmap of section 3.4.2: a 3D voxel grid (unknown / free / occupied) around the robot in
+the odometry frame, obstacle marking and ray-traced clearing from the camera, projected to 2D and inflated
+with the costmap_2d values of :mod:`tofnav_cli.mapping.inflation`.
+
+Each update clears first (every voxel a ray crosses from the camera to a point, the end voxel excluded,
+as costmap_2d's raytraceFreespace), then marks (the voxels holding obstacle points). A column with an
+occupied voxel is lethal, a column with a free voxel and none occupied is free, others unknown. The
+window (``width_m`` square) follows the robot in whole cells; memory is fixed by its size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.mapping.inflation import FREE, LETHAL, UNKNOWN, footprint_radii, inflate
+
+V_UNKNOWN = 0
+V_FREE = 1
+V_OBSTACLE = 2
+V_HOLE = 3
+
+
+@dataclass
+class CostmapGrid:
+    """A 2D costmap: ``costs`` uint8, rows = y, cols = x; cell (r, c) spans origin + (c, r) * resolution."""
+
+    costs: npt.NDArray[np.uint8]
+    origin_xy: tuple[float, float]
+    resolution: float
+    lethal: npt.NDArray[np.bool_]  # cells marked by obstacle points (before inflation)
+    holes: npt.NDArray[np.bool_]  # cells marked by hole points only
+
+    def cell_centres(self, mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
+        rows, cols = np.nonzero(mask)
+        out: npt.NDArray[np.float64] = np.column_stack(
+            [self.origin_xy[0] + (cols + 0.5) * self.resolution, self.origin_xy[1] + (rows + 0.5) * self.resolution]
+        )
+        return out
+
+
+class RollingCostmap:
+    """3D voxel grid following the robot; :meth:`update` per frame returns the inflated 2D costmap."""
+
+    def __init__(
+        self,
+        resolution: float,
+        width_m: float,
+        z_resolution: float,
+        max_obstacle_height: float,
+        raytrace_range: float,
+        obstacle_range: float,
+        footprint: list[list[float]],
+        inflation_radius: float,
+        cost_scaling_factor: float,
+        min_points_per_cell: int = 1,
+    ) -> None:
+        self.resolution = float(resolution)
+        self.z_resolution = float(z_resolution)
+        self.cells = max(1, round(width_m / resolution))
+        self.levels = max(1, int(np.ceil(max_obstacle_height / z_resolution)))
+        self.max_obstacle_height = float(max_obstacle_height)
+        self.raytrace_range = float(raytrace_range)
+        self.obstacle_range = float(obstacle_range)
+        self.inscribed, self.circumscribed = footprint_radii(footprint)
+        self.inflation_radius = float(inflation_radius)
+        self.cost_scaling_factor = float(cost_scaling_factor)
+        self.min_points_per_cell = max(1, int(min_points_per_cell))
+        self.voxels = np.zeros((self.cells, self.cells, self.levels), np.uint8)  # rows y, cols x, levels z
+        self.origin_cell: tuple[int, int] | None = None  # (ix, iy) of cell (0, 0) in whole cells of odom
+
+    @property
+    def origin_xy(self) -> tuple[float, float]:
+        ix, iy = self.origin_cell or (0, 0)
+        return ix * self.resolution, iy * self.resolution
+
+    def recentre(self, centre_xy: npt.ArrayLike) -> None:
+        """Move the window so that ``centre_xy`` is in its middle, keeping the overlap."""
+        cx, cy = np.asarray(centre_xy, np.float64)[:2]
+        new = (int(np.floor(cx / self.resolution)) - self.cells // 2, int(np.floor(cy / self.resolution)) - self.cells // 2)
+        if self.origin_cell is None:
+            self.origin_cell = new
+            return
+        dx, dy = new[0] - self.origin_cell[0], new[1] - self.origin_cell[1]
+        if dx == 0 and dy == 0:
+            return
+        shifted = np.zeros_like(self.voxels)
+        n = self.cells
+        if abs(dx) < n and abs(dy) < n:
+            src_r = slice(max(dy, 0), n + min(dy, 0))
+            dst_r = slice(max(-dy, 0), n + min(-dy, 0))
+            src_c = slice(max(dx, 0), n + min(dx, 0))
+            dst_c = slice(max(-dx, 0), n + min(-dx, 0))
+            shifted[dst_r, dst_c] = self.voxels[src_r, src_c]
+        self.voxels = shifted
+        self.origin_cell = new
+
+    def _index(self, pts: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
+        ix, iy = self.origin_cell or (0, 0)
+        col = np.floor(pts[:, 0] / self.resolution).astype(np.intp) - ix
+        row = np.floor(pts[:, 1] / self.resolution).astype(np.intp) - iy
+        lev = np.floor(pts[:, 2] / self.z_resolution).astype(np.intp)
+        inside = (col >= 0) & (col < self.cells) & (row >= 0) & (row < self.cells) & (lev >= 0) & (lev < self.levels)
+        return row, col, lev, inside
+
+    def clear(self, origin: npt.ArrayLike, endpoints: npt.NDArray[np.floating]) -> None:
+        """Free every voxel crossed by the rays origin -> endpoint (end voxel excluded), within raytrace range."""
+        o = np.asarray(origin, np.float64)[:3]
+        ends = np.asarray(endpoints, np.float64).reshape(-1, 3)
+        if ends.shape[0] == 0:
+            return
+        vec = ends - o
+        length = np.linalg.norm(vec, axis=1)
+        ok = length > 1e-9
+        vec, length = vec[ok], length[ok]
+        direction = vec / length[:, None]
+        reach = np.minimum(length, self.raytrace_range)
+        step = 0.5 * min(self.resolution, self.z_resolution)
+        samples = int(np.ceil(float(reach.max(initial=0.0)) / step))
+        if samples == 0:
+            return
+        t = np.arange(samples) * step
+        for start in range(0, direction.shape[0], 512):
+            d = direction[start : start + 512]
+            r = reach[start : start + 512]
+            end_cells = np.floor((o + d * r[:, None]) / [self.resolution, self.resolution, self.z_resolution])
+            pts = o + d[:, None, :] * t[None, :, None]
+            within = t[None, :] < r[:, None]
+            cells = np.floor(pts / [self.resolution, self.resolution, self.z_resolution])
+            within &= ~(cells == end_cells[:, None, :]).all(axis=2)
+            flat = pts[within]
+            row, col, lev, inside = self._index(flat)
+            self.voxels[row[inside], col[inside], lev[inside]] = V_FREE
+
+    def mark(self, points: npt.NDArray[np.floating], origin: npt.ArrayLike, value: int = V_OBSTACLE) -> None:
+        """Mark the voxels of obstacle points within the marking range and below the maximum height."""
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        if pts.shape[0] == 0:
+            return
+        o = np.asarray(origin, np.float64)[:3]
+        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
+        pts = pts[near].copy()
+        pts[:, 2] = np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9)
+        row, col, lev, inside = self._index(pts)
+        row, col, lev = row[inside], col[inside], lev[inside]
+        if self.min_points_per_cell > 1 and row.size:
+            keys = np.stack([row, col, lev], axis=1)
+            uniq, counts = np.unique(keys, axis=0, return_counts=True)
+            uniq = uniq[counts >= self.min_points_per_cell]
+            row, col, lev = uniq[:, 0], uniq[:, 1], uniq[:, 2]
+        self.voxels[row, col, lev] = value
+
+    def set_free(self, points: npt.NDArray[np.floating]) -> None:
+        """Free the voxels of seen ground points (heights clamped into the grid), unless occupied."""
+        pts = np.asarray(points, np.float64).reshape(-1, 3).copy()
+        if pts.shape[0] == 0:
+            return
+        pts[:, 2] = np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9)
+        row, col, lev, inside = self._index(pts)
+        row, col, lev = row[inside], col[inside], lev[inside]
+        keep = self.voxels[row, col, lev] == V_UNKNOWN
+        self.voxels[row[keep], col[keep], lev[keep]] = V_FREE
+
+    def grid(self) -> CostmapGrid:
+        """Project the columns to 2D and inflate."""
+        obstacle = (self.voxels == V_OBSTACLE).any(axis=2)
+        hole = (self.voxels == V_HOLE).any(axis=2) & ~obstacle
+        free = (self.voxels == V_FREE).any(axis=2)
+        costs = np.full((self.cells, self.cells), UNKNOWN, np.uint8)
+        costs[free] = FREE
+        costs[obstacle | hole] = LETHAL
+        costs = inflate(costs, self.resolution, self.inscribed, self.inflation_radius, self.cost_scaling_factor)
+        return CostmapGrid(costs, self.origin_xy, self.resolution, obstacle, hole)
+
+    def update(
+        self,
+        camera_origin: npt.ArrayLike,
+        centre_xy: npt.ArrayLike,
+        obstacles: npt.NDArray[np.floating],
+        clearing: npt.NDArray[np.floating],
+        ground: npt.NDArray[np.floating] | None = None,
+        holes: npt.NDArray[np.floating] | None = None,
+    ) -> CostmapGrid:
+        """One frame (all points in the odometry frame): recentre, clear, free the ground, mark, project."""
+        self.recentre(centre_xy)
+        self.clear(camera_origin, clearing)
+        if ground is not None:
+            self.set_free(ground)
+        self.mark(obstacles, camera_origin, V_OBSTACLE)
+        if holes is not None:
+            self.mark(holes, camera_origin, V_HOLE)
+        return self.grid()
