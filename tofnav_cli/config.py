@@ -176,7 +176,10 @@ class CostmapConfig:
     cost_scaling_factor: float = param(10.0, "1/m", "3.4.2", "exponential decay of inflation cost")
     raytrace_range_m: float = param(5.0, "m", "3.4.2", "clearing range")
     obstacle_range_m: float = param(5.0, "m", "3.4.2", "marking range")
-    min_points_per_cell: int = param(1, "points", "3.4.2", "obstacle points a voxel needs in one frame to be marked")
+    mark_full_resolution: bool = param(
+        True, "", "3.4.2", "grid method: mark the costmap from every obstacle pixel, not from the 0.08 m voxels"
+    )
+    min_points_per_cell: int = param(3, "points", "3.4.2", "obstacle points a voxel needs in one frame to be marked")
 
 
 @dataclass

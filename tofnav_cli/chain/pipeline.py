@@ -255,7 +255,7 @@ class Chain:
         remap[:-1][keep] = np.arange(int(keep.sum()))
         s.pixel_voxel = remap[s.pixel_voxel]
         s.voxel_cloud, s.voxel_labels = s.voxel_cloud[keep], s.voxel_labels[keep]
-        if s.labels.size:
+        if s.labels.size and self.config.normals.method != "grid":
             s.labels[(s.pixel_voxel < 0) & np.isin(s.labels, (OBSTACLE, GROUND))] = NONE
         self._split(s)
         return int(keep.sum())
@@ -313,9 +313,12 @@ class Chain:
             return out
 
         origin = s.odom_from_camera[:3, 3]
+        marks = s.obstacles
+        if self.config.costmap.mark_full_resolution and self.config.normals.method == "grid" and s.labels.size:
+            marks = s.base[s.labels == OBSTACLE]
         clearing = np.concatenate([s.obstacles, s.traversable])
         s.costmap = self.costmap.update(
-            origin, odom_from_base[:3, 3], to_odom(s.obstacles), to_odom(clearing), to_odom(s.traversable),
+            origin, odom_from_base[:3, 3], to_odom(marks), to_odom(clearing), to_odom(s.traversable),
             to_odom(s.hole_points),
         )
         return int(s.costmap.lethal.sum())

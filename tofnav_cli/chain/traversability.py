@@ -75,12 +75,13 @@ def classify(
     with np.errstate(invalid="ignore"):
         steep = has_normal & (nz < np.cos(np.radians(max_slope_deg)))
         if span is not None:
-            steep &= np.asarray(span) > max_step_m
+            # the surface must rise above the climbable step within the neighbourhood (z + span >= its top)
+            steep &= (np.asarray(span) > max_step_m) & (z + np.asarray(span) > max_step_m)
         high = z > max_step_m
         low = z < -ground_tolerance_m
         overhead = z >= robot_height_m
     labels[finite] = GROUND
     labels[finite & (steep | high)] = OBSTACLE
-    labels[finite & low & ~steep] = HOLE
+    labels[finite & low] = HOLE
     labels[finite & overhead] = OVERHEAD
     return labels

@@ -134,7 +134,7 @@ class RollingCostmap:
             row, col, lev, inside = self._index(flat)
             self.voxels[row[inside], col[inside], lev[inside]] = V_FREE
 
-    def mark(self, points: npt.NDArray[np.floating], origin: npt.ArrayLike, value: int = V_OBSTACLE) -> None:
+    def mark(self, points: npt.NDArray[np.floating], origin: npt.ArrayLike, value: int = V_OBSTACLE, min_points: int = 1) -> None:
         """Mark the voxels of obstacle points within the marking range and below the maximum height."""
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         if pts.shape[0] == 0:
@@ -145,10 +145,10 @@ class RollingCostmap:
         pts[:, 2] = np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9)
         row, col, lev, inside = self._index(pts)
         row, col, lev = row[inside], col[inside], lev[inside]
-        if self.min_points_per_cell > 1 and row.size:
+        if min_points > 1 and row.size:
             keys = np.stack([row, col, lev], axis=1)
             uniq, counts = np.unique(keys, axis=0, return_counts=True)
-            uniq = uniq[counts >= self.min_points_per_cell]
+            uniq = uniq[counts >= min_points]
             row, col, lev = uniq[:, 0], uniq[:, 1], uniq[:, 2]
         self.voxels[row, col, lev] = value
 
@@ -188,7 +188,7 @@ class RollingCostmap:
         self.clear(camera_origin, clearing)
         if ground is not None:
             self.set_free(ground)
-        self.mark(obstacles, camera_origin, V_OBSTACLE)
+        self.mark(obstacles, camera_origin, V_OBSTACLE, self.min_points_per_cell)
         if holes is not None:
             self.mark(holes, camera_origin, V_HOLE)
         return self.grid()
