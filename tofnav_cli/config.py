@@ -158,7 +158,7 @@ class HoleConfig:
     )
     zone_max_occluded: float = param(0.3, "", "3.3.1", "a zone whose rays hit something above ground this often is occluded")
     missing_ground: bool = param(True, "", "beyond 3.3.1", "look for missing ground anywhere in the field of view")
-    check_range_m: float = param(2.5, "m", "beyond 3.3.1", "largest ground distance from the camera checked for holes")
+    check_range_m: float = param(1.5, "m", "beyond 3.3.1", "largest ground distance from the camera checked for holes")
     cell_m: float = param(0.05, "m", "beyond 3.3.1", "cell of the missing-ground statistics")
     min_cell_pixels: int = param(3, "px", "beyond 3.3.1", "fewer hole pixels than this in a cell: no hole")
     min_cell_fraction: float = param(0.6, "", "beyond 3.3.1", "share of a cell's expected ground pixels that must be missing")

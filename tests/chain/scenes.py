@@ -58,7 +58,9 @@ def _ray_box(o: npt.NDArray[np.float64], d: npt.NDArray[np.float64], box: Box) -
     return np.where((tmax >= tmin) & (tmin > 0), tmin, np.inf)
 
 
-def cast(scene: Scene, world_from_camera: npt.NDArray[np.float64], camera: CameraModel) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
+def cast(
+    scene: Scene, world_from_camera: npt.NDArray[np.float64], camera: CameraModel
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
     """Radial range, label and world hit point of every pixel (world z = 0 is the ground)."""
     rays = camera.pixel_rays()
     d = rays @ world_from_camera[:3, :3].T
@@ -69,7 +71,13 @@ def cast(scene: Scene, world_from_camera: npt.NDArray[np.float64], camera: Camer
     label = np.where(np.isfinite(t), GROUND, NONE).astype(np.uint8)
     hit = o + d * np.where(np.isfinite(t), t, 0.0)[..., None]
     for pit in scene.pits:
-        inside = (hit[..., 0] >= pit.lo[0]) & (hit[..., 0] <= pit.hi[0]) & (hit[..., 1] >= pit.lo[1]) & (hit[..., 1] <= pit.hi[1]) & np.isfinite(t)
+        inside = (
+            (hit[..., 0] >= pit.lo[0])
+            & (hit[..., 0] <= pit.hi[0])
+            & (hit[..., 1] >= pit.lo[1])
+            & (hit[..., 1] <= pit.hi[1])
+            & np.isfinite(t)
+        )
         with np.errstate(divide="ignore", invalid="ignore"):
             t_floor = (-pit.depth - o[2]) / d[..., 2]
             tx = np.maximum((pit.lo[0] - o[0]) / d[..., 0], (pit.hi[0] - o[0]) / d[..., 0])
@@ -110,7 +118,9 @@ def make_frame(
     noisy = t + rng.normal(0.0, 1.0, t.shape) * std + fixed_pattern(t.shape[0], t.shape[1], params, 1)
     noisy = np.where(np.isfinite(meas.distance), noisy, np.nan)
     distance = noisy.astype(np.float32) if noise_seed is not None else t.astype(np.float32)
-    amplitude = meas.amplitude if noise_seed is not None else np.where(np.isfinite(t), 1000.0, 0.0).astype(np.float32)
+    amplitude = (
+        meas.amplitude if noise_seed is not None else np.where(np.isfinite(t), 1000.0, 0.0).astype(np.float32)
+    )
     pts = cam.radial_to_points(distance)
     frame = ToFFrame.from_points(stamp_ns, "camera", pts, amplitude, meas.intensity, camera=cam)
     frame.index = index
@@ -126,7 +136,9 @@ def pose(x: float, y: float, yaw: float) -> npt.NDArray[np.float64]:
     return matrix_from_rpy([x, y, 0.0], [0.0, 0.0, yaw])
 
 
-def transforms(poses: list[tuple[int, npt.NDArray[np.float64]]], config: Config | None = None) -> TransformBuffer:
+def transforms(
+    poses: list[tuple[int, npt.NDArray[np.float64]]], config: Config | None = None
+) -> TransformBuffer:
     """odom -> base_footprint at each stamp plus the static Teo chain."""
     tf = TransformBuffer()
     for t in (config or Config()).frames.tf_chain:
@@ -137,7 +149,13 @@ def transforms(poses: list[tuple[int, npt.NDArray[np.float64]]], config: Config 
     return tf
 
 
-def truth_cells(scene: Scene, frames_hits: list[tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]], res: float, origin: tuple[float, float], shape: tuple[int, int]) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+def truth_cells(
+    scene: Scene,
+    frames_hits: list[tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]],
+    res: float,
+    origin: tuple[float, float],
+    shape: tuple[int, int],
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """(obstacles, holes, seen) grids like the synthetic truth: object footprints, pit areas, hit cells."""
     rows, cols = shape
     yc = origin[1] + (np.arange(rows) + 0.5) * res
@@ -160,4 +178,16 @@ def truth_cells(scene: Scene, frames_hits: list[tuple[npt.NDArray[np.uint8], npt
     return obstacles, holes, seen
 
 
-__all__ = ["Box", "Pit", "Scene", "apply", "cast", "invert", "make_frame", "pose", "thesis_camera", "transforms", "truth_cells"]
+__all__ = [
+    "Box",
+    "Pit",
+    "Scene",
+    "apply",
+    "cast",
+    "invert",
+    "make_frame",
+    "pose",
+    "thesis_camera",
+    "transforms",
+    "truth_cells",
+]

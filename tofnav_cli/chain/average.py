@@ -71,9 +71,12 @@ class TemporalAverage:
             expected = np.linalg.norm(q, axis=1)
             best = np.full(idx.size, np.inf)
             measured = np.zeros((idx.size, 3))
-            # the nearest pixel or one of its 8 neighbours: rounding to a pixel must not fail grazing surfaces
-            for dr in (0, -1, 1):
-                for dc in (0, -1, 1):
+            # after motion: the nearest pixel or one of its 8 neighbours, so that rounding to a pixel does not
+            # fail grazing surfaces; a static camera compares the same pixel, as the thesis
+            moved = not np.allclose(old_from_current, np.eye(4), atol=1e-9)
+            offsets = (0, -1, 1) if moved else (0,)
+            for dr in offsets:
+                for dc in offsets:
                     rr = np.clip(np.where(inside, row, 0) + dr, 0, height - 1).astype(np.intp)
                     cc = np.clip(np.where(inside, col, 0) + dc, 0, width - 1).astype(np.intp)
                     cand = old.points[rr, cc].astype(np.float64)
@@ -85,7 +88,9 @@ class TemporalAverage:
             agree = best <= self.max_disagreement_m
             ok &= agree
             current_from_old = np.linalg.inv(old_from_current)
-            back = np.where(agree[:, None], measured, 0.0) @ current_from_old[:3, :3].T + current_from_old[:3, 3]
+            back = (
+                np.where(agree[:, None], measured, 0.0) @ current_from_old[:3, :3].T + current_from_old[:3, 3]
+            )
             acc += np.where(agree[:, None], back, 0.0)
         n = len(self._frames) + 1
         self._frames.append(current)

@@ -12,8 +12,9 @@ by an object in front of it is occluded, not a hole.
 
 Missing ground: every pixel's ray is cut with the ground plane of base_footprint (the known mounting),
 giving the range at which the ground should have been seen. A pixel is evidence of a hole when its
-return lies below the ground (it sees into the hole), or when it has no return although ground farther
-along the same image column was seen (so range and light do not explain the gap) and no object is within
+return lies below the ground (it sees into the hole), or when it has no return although ground nearer and
+farther along the same image column was seen (so range, light and saturation do not explain the gap)
+and no object is within
 ``edge_margin_px`` of it. Returns above the ground occlude: occluded ground is not a hole. Evidence is
 gathered per ground cell; a cell whose expected pixels are mostly evidence is a hole cell.
 """
@@ -65,7 +66,9 @@ class GroundModel:
     expected_range: npt.NDArray[np.float64]  # H x W, metres along the ray
 
 
-def ground_model(rays_camera: npt.NDArray[np.float64], base_from_camera: Matrix, max_range_m: float) -> GroundModel:
+def ground_model(
+    rays_camera: npt.NDArray[np.float64], base_from_camera: Matrix, max_range_m: float
+) -> GroundModel:
     """Intersect unit camera rays (H x W x 3) with the ground plane, within ``max_range_m`` of the camera."""
     rot = base_from_camera[:3, :3]
     origin = base_from_camera[:3, 3]
@@ -104,7 +107,10 @@ def make_zones(zone_x: tuple[float, float], width: float) -> list[Zone]:
 def _in_zone(xy: npt.NDArray[np.float64], zone: Zone) -> npt.NDArray[np.bool_]:
     with np.errstate(invalid="ignore"):
         inside: npt.NDArray[np.bool_] = (
-            (xy[..., 0] >= zone.x[0]) & (xy[..., 0] < zone.x[1]) & (xy[..., 1] >= zone.y[0]) & (xy[..., 1] < zone.y[1])
+            (xy[..., 0] >= zone.x[0])
+            & (xy[..., 0] < zone.x[1])
+            & (xy[..., 1] >= zone.y[0])
+            & (xy[..., 1] < zone.y[1])
         )
     return inside
 
@@ -130,7 +136,9 @@ def check_zones(
             continue
         expected = _in_zone(model.expected_xy, zone)
         exp_xy = model.expected_xy[expected]
-        zone.expected_voxels = int(np.unique(np.floor(exp_xy / leaf).astype(np.int64), axis=0).shape[0]) if exp_xy.size else 0
+        zone.expected_voxels = (
+            int(np.unique(np.floor(exp_xy / leaf).astype(np.int64), axis=0).shape[0]) if exp_xy.size else 0
+        )
         blocked = np.isin(labels[expected], (OBSTACLE, OVERHEAD)).sum()
         zone.occluded = bool(expected.sum() > 0 and blocked / max(int(expected.sum()), 1) > max_occluded)
         zone.checked = zone.expected_voxels >= min_expected and not zone.occluded
@@ -149,8 +157,12 @@ def missing_ground_evidence(
         size = 2 * edge_margin_px + 1
         blocked = ndimage.binary_dilation(blocked, structure=np.ones((size, size), bool))
     far_ground = np.where(ground & expected, model.expected_range, -np.inf).max(axis=0)
+    near_ground = np.where(ground & expected, model.expected_range, np.inf).min(axis=0)
     with np.errstate(invalid="ignore"):
-        gap = (labels == 0) & expected & (model.expected_range < far_ground[None, :]) & ~blocked
+        bracketed = (model.expected_range < far_ground[None, :]) & (
+            model.expected_range > near_ground[None, :]
+        )
+        gap = (labels == 0) & expected & bracketed & ~blocked
     out: npt.NDArray[np.bool_] = expected & (below | gap)
     return out
 
@@ -185,7 +197,9 @@ def hole_cells(
     return out
 
 
-def zone_cells(zone: Zone, model: GroundModel | None, labels: npt.NDArray[np.uint8], cell_m: float) -> npt.NDArray[np.float64]:
+def zone_cells(
+    zone: Zone, model: GroundModel | None, labels: npt.NDArray[np.uint8], cell_m: float
+) -> npt.NDArray[np.float64]:
     """Cells of a hole zone (in view, without a ground return) that mark it as an obstacle."""
     xs = np.arange(np.floor(zone.x[0] / cell_m), np.ceil(zone.x[1] / cell_m))
     ys = np.arange(np.floor(zone.y[0] / cell_m), np.ceil(zone.y[1] / cell_m))
@@ -205,7 +219,9 @@ def zone_cells(zone: Zone, model: GroundModel | None, labels: npt.NDArray[np.uin
     return arr
 
 
-def marker_points(cells_xy: npt.NDArray[np.float64], cell_m: float, spacing: float, height: float) -> npt.NDArray[np.float64]:
+def marker_points(
+    cells_xy: npt.NDArray[np.float64], cell_m: float, spacing: float, height: float
+) -> npt.NDArray[np.float64]:
     """Obstacle points filling each hole cell at ``spacing`` (base frame, at ``height``), section 3.3.1."""
     if cells_xy.shape[0] == 0:
         return np.zeros((0, 3))

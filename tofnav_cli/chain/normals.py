@@ -138,8 +138,12 @@ def grid_normals(
     mask of pixels with a normal, and the height span (max - min of ``heights``) of each neighbourhood."""
     pts = np.ascontiguousarray(np.where(valid[..., None], points, 0.0), dtype=np.float32)
     cov6, count, span = _grid_moments(
-        pts, np.ascontiguousarray(valid), np.ascontiguousarray(heights, dtype=np.float32),
-        float(radius_m), float(focal_px), int(max_half_window_px),
+        pts,
+        np.ascontiguousarray(valid),
+        np.ascontiguousarray(heights, dtype=np.float32),
+        float(radius_m),
+        float(focal_px),
+        int(max_half_window_px),
     )
     has = valid & (count >= max(3, min_neighbours))
     c = cov6[has]

@@ -40,7 +40,9 @@ class FrameResult:
     stamp_ns: int
     frame_id: str
     filtered: npt.NDArray[np.float32]  # H x W x 3 camera frame, NaN where removed
-    labels: npt.NDArray[np.uint8]  # H x W, traversability labels (0 none, 1 ground, 2 obstacle, 3 hole, 4 overhead)
+    labels: npt.NDArray[
+        np.uint8
+    ]  # H x W, traversability labels (0 none, 1 ground, 2 obstacle, 3 hole, 4 overhead)
     obstacles: Cloud
     traversable: Cloud
     hole_points: Cloud
@@ -89,11 +91,21 @@ class Chain:
     def __init__(self, config: Config, camera: CameraModel | None = None) -> None:
         self.config = config
         self.camera = camera
-        self.average = TemporalAverage(config.average_filter.buffer_frames, config.average_filter.max_disagreement_m)
+        self.average = TemporalAverage(
+            config.average_filter.buffer_frames, config.average_filter.max_disagreement_m
+        )
         c = config.costmap
         self.costmap = RollingCostmap(
-            c.resolution_m, c.width_m, c.z_resolution_m, c.max_obstacle_height_m, c.raytrace_range_m,
-            c.obstacle_range_m, config.robot.footprint, c.inflation_radius_m, c.cost_scaling_factor, c.min_points_per_cell,
+            c.resolution_m,
+            c.width_m,
+            c.z_resolution_m,
+            c.max_obstacle_height_m,
+            c.raytrace_range_m,
+            c.obstacle_range_m,
+            config.robot.footprint,
+            c.inflation_radius_m,
+            c.cost_scaling_factor,
+            c.min_points_per_cell,
         )
         self._ground_cache: dict[tuple[bytes, int], holes.GroundModel] = {}
         self._slope_cache: dict[bytes, float] = {}
@@ -115,7 +127,11 @@ class Chain:
         stages.append(("pass_through", self._pass_through))
         method = cfg.normals.method
         if method == "grid":
-            stages += [("normals", self._grid_normals), ("classify", self._classify_grid), ("voxel", self._voxel_classified)]
+            stages += [
+                ("normals", self._grid_normals),
+                ("classify", self._classify_grid),
+                ("voxel", self._voxel_classified),
+            ]
             if cfg.outliers.enabled:
                 stages.append(("outliers", self._outliers))
         elif method == "knn":
@@ -133,7 +149,9 @@ class Chain:
         key = base_from_camera[:3, :3].round(9).tobytes()
         if key not in self._slope_cache:
             t = self.config.traversability
-            self._slope_cache[key] = traversability.slope_limit_deg(t.max_slope_deg, t.normal_limit_camera, base_from_camera)
+            self._slope_cache[key] = traversability.slope_limit_deg(
+                t.max_slope_deg, t.normal_limit_camera, base_from_camera
+            )
         return self._slope_cache[key]
 
     def _ground(self, state: _State) -> holes.GroundModel | None:
@@ -193,7 +211,13 @@ class Chain:
         n = self.config.normals
         heights = np.where(s.valid, s.base[..., 2], 0.0).astype(np.float32)
         nrm, has, span = normals.grid_normals(
-            s.points, s.valid, heights, 0.5 * (camera.fx + camera.fy), n.radius_m, n.max_half_window_px, n.min_neighbours
+            s.points,
+            s.valid,
+            heights,
+            0.5 * (camera.fx + camera.fy),
+            n.radius_m,
+            n.max_half_window_px,
+            n.min_neighbours,
         )
         s.normals_base = nrm @ s.base_from_camera[:3, :3].T
         s.has_normal, s.span = has, span
@@ -214,8 +238,14 @@ class Chain:
         t = self.config.traversability
         assert s.normals_base is not None and s.has_normal is not None
         s.labels = traversability.classify(
-            s.base[..., 2], s.normals_base, s.has_normal, s.span, self._slope(s.base_from_camera),
-            t.max_step_m, t.robot_height_m, t.ground_tolerance_m,
+            s.base[..., 2],
+            s.normals_base,
+            s.has_normal,
+            s.span,
+            self._slope(s.base_from_camera),
+            t.max_step_m,
+            t.robot_height_m,
+            t.ground_tolerance_m,
         )
         s.labels[~s.valid] = NONE
         return int((s.labels == OBSTACLE).sum())
@@ -264,15 +294,22 @@ class Chain:
         cam = (s.voxel_cloud - s.base_from_camera[:3, 3]) @ s.base_from_camera[:3, :3]
         nrm, _ = normals.knn_normals(cam, self.config.normals.neighbours)
         s.normals_base = nrm @ s.base_from_camera[:3, :3].T
-        s.has_normal = np.isfinite(nrm).all(axis=1)
-        return int(s.has_normal.sum())
+        has: npt.NDArray[np.bool_] = np.asarray(np.isfinite(nrm).all(axis=1))
+        s.has_normal = has
+        return int(has.sum())
 
     def _classify_knn(self, s: _State) -> int:
         t = self.config.traversability
         assert s.normals_base is not None and s.has_normal is not None
         s.voxel_labels = traversability.classify(
-            s.voxel_cloud[:, 2], s.normals_base, s.has_normal, None, self._slope(s.base_from_camera),
-            t.max_step_m, t.robot_height_m, t.ground_tolerance_m,
+            s.voxel_cloud[:, 2],
+            s.normals_base,
+            s.has_normal,
+            None,
+            self._slope(s.base_from_camera),
+            t.max_step_m,
+            t.robot_height_m,
+            t.ground_tolerance_m,
         )
         table = np.concatenate([s.voxel_labels, [NONE]]).astype(np.uint8)
         s.labels = table[s.pixel_voxel]
@@ -290,17 +327,33 @@ class Chain:
         h = self.config.holes
         model = self._ground(s)
         zones = self._zones(s.base_from_camera)
-        holes.check_zones(zones, s.base, s.labels, model, self.config.voxel.hole_leaf_m, h.min_points,
-                          h.zone_min_expected, h.zone_max_occluded)
+        holes.check_zones(
+            zones,
+            s.base,
+            s.labels,
+            model,
+            self.config.voxel.hole_leaf_m,
+            h.min_points,
+            h.zone_min_expected,
+            h.zone_max_occluded,
+        )
         cells: list[Cloud] = [holes.zone_cells(z, model, s.labels, h.cell_m) for z in zones if z.hole]
         evidence = np.zeros(s.valid.shape, np.bool_)
         if h.missing_ground and model is not None:
             evidence = holes.missing_ground_evidence(s.labels, model, h.edge_margin_px)
-            cells.append(holes.hole_cells(evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells))
+            cells.append(
+                holes.hole_cells(
+                    evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells
+                )
+            )
         elif h.missing_ground:
             s.skipped.append("missing_ground")
-        all_cells = np.unique(np.round(np.concatenate(cells) / h.cell_m - 0.5).astype(np.int64), axis=0) if cells else np.zeros((0, 2), np.int64)
-        cells_xy = (all_cells + 0.5) * h.cell_m if all_cells.size else np.zeros((0, 2))
+        all_cells = (
+            np.unique(np.round(np.concatenate(cells) / h.cell_m - 0.5).astype(np.int64), axis=0)
+            if cells
+            else np.zeros((0, 2), np.int64)
+        )
+        cells_xy: Cloud = (all_cells + 0.5) * h.cell_m if all_cells.size else np.zeros((0, 2))
         s.hole_result = holes.HoleResult(zones, cells_xy, h.cell_m, evidence)
         s.hole_points = holes.marker_points(cells_xy, h.cell_m, h.marker_spacing_m, HOLE_MARK_HEIGHT_M)
         return int(cells_xy.shape[0])
@@ -314,11 +367,19 @@ class Chain:
 
         origin = s.odom_from_camera[:3, 3]
         marks = s.obstacles
-        if self.config.costmap.mark_full_resolution and self.config.normals.method == "grid" and s.labels.size:
+        if (
+            self.config.costmap.mark_full_resolution
+            and self.config.normals.method == "grid"
+            and s.labels.size
+        ):
             marks = s.base[s.labels == OBSTACLE]
         clearing = np.concatenate([s.obstacles, s.traversable])
         s.costmap = self.costmap.update(
-            origin, odom_from_base[:3, 3], to_odom(marks), to_odom(clearing), to_odom(s.traversable),
+            origin,
+            odom_from_base[:3, 3],
+            to_odom(marks),
+            to_odom(clearing),
+            to_odom(s.traversable),
             to_odom(s.hole_points),
         )
         return int(s.costmap.lethal.sum())
@@ -329,7 +390,9 @@ class Chain:
         if frame.camera is None and self.camera is not None and frame.organized:
             frame.camera = self.camera
         valid = frame.valid & np.isfinite(frame.points).all(axis=-1)
-        state = _State(frame, frame.points.astype(np.float32), valid, base_from_camera, odom_from_base @ base_from_camera)
+        state = _State(
+            frame, frame.points.astype(np.float32), valid, base_from_camera, odom_from_base @ base_from_camera
+        )
         counts: dict[str, int] = {"input": int(valid.sum())}
         ms: dict[str, float] = {}
         for name, stage in self.stages:
@@ -344,11 +407,21 @@ class Chain:
         counts["hole_cells"] = int(state.hole_result.cells_xy.shape[0])
         labels = state.labels if state.labels.shape == valid.shape else np.zeros(valid.shape, np.uint8)
         return FrameResult(
-            index=frame.index, stamp_ns=frame.stamp_ns, frame_id=frame.frame_id,
-            filtered=np.where(state.valid[..., None], state.points, np.nan).astype(np.float32), labels=labels,
-            obstacles=state.obstacles, traversable=state.traversable, hole_points=state.hole_points,
-            holes=state.hole_result, costmap=state.costmap, base_from_camera=base_from_camera,
-            odom_from_base=odom_from_base, counts=counts, ms=ms, skipped=sorted(set(state.skipped)),
+            index=frame.index,
+            stamp_ns=frame.stamp_ns,
+            frame_id=frame.frame_id,
+            filtered=np.where(state.valid[..., None], state.points, np.nan).astype(np.float32),
+            labels=labels,
+            obstacles=state.obstacles,
+            traversable=state.traversable,
+            hole_points=state.hole_points,
+            holes=state.hole_result,
+            costmap=state.costmap,
+            base_from_camera=base_from_camera,
+            odom_from_base=odom_from_base,
+            counts=counts,
+            ms=ms,
+            skipped=sorted(set(state.skipped)),
         )
 
 
@@ -361,7 +434,8 @@ def frame_transforms(tf: TransformBuffer, frame: ToFFrame, config: Config) -> tu
         odom_from_base = tf.lookup(odom, base, frame.stamp_ns)
     except InputError as error:
         raise InputError(
-            f"frame {frame.index} (t={frame.stamp_ns / 1e9:.3f} s): no transform {odom} <- {base} <- {camera_frame}: {error}"
+            f"frame {frame.index} (t={frame.stamp_ns / 1e9:.3f} s): "
+            f"no transform {odom} <- {base} <- {camera_frame}: {error}"
         ) from None
     return base_from_camera, odom_from_base
 

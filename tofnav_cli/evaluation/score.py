@@ -47,7 +47,10 @@ def _grow(mask: npt.NDArray[np.bool_], cells: int) -> npt.NDArray[np.bool_]:
 
 
 def score_cells(
-    detected: npt.NDArray[np.bool_], truth: npt.NDArray[np.bool_], seen: npt.NDArray[np.bool_], tolerance_cells: int = 1
+    detected: npt.NDArray[np.bool_],
+    truth: npt.NDArray[np.bool_],
+    seen: npt.NDArray[np.bool_],
+    tolerance_cells: int = 1,
 ) -> CellScore:
     """Precision, recall and F1 of detected cells against true cells within the seen area."""
     det = detected & _grow(seen, tolerance_cells)
@@ -129,7 +132,9 @@ class RunAccumulator:
             "false_hole_frames": self.hole_frames_without_truth_hole,
             "frames_without_hole": self.frames_without_truth_hole,
             "false_hole_rate": (
-                self.hole_frames_without_truth_hole / self.frames_without_truth_hole if self.frames_without_truth_hole else 0.0
+                self.hole_frames_without_truth_hole / self.frames_without_truth_hole
+                if self.frames_without_truth_hole
+                else 0.0
             ),
         }
         if self.pixel_frames:

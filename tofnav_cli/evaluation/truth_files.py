@@ -47,7 +47,9 @@ class Truth:
 
     @property
     def label_codes(self) -> dict[str, int]:
-        codes: dict[str, int] = self.meta.get("label_codes", {"none": 0, "ground": 1, "obstacle": 2, "hole": 3})
+        codes: dict[str, int] = self.meta.get(
+            "label_codes", {"none": 0, "ground": 1, "obstacle": 2, "hole": 3}
+        )
         return codes
 
 
@@ -58,7 +60,9 @@ def load_truth(path: Path) -> Truth:
     grid_file = path / "grid.npz"
     for required in (meta_file, grid_file):
         if not required.is_file():
-            raise InputError(f"{required}: missing (expected a ground-truth directory with truth.json and grid.npz)")
+            raise InputError(
+                f"{required}: missing (expected a ground-truth directory with truth.json and grid.npz)"
+            )
     try:
         meta = json.loads(meta_file.read_text(encoding="utf-8"))
         g = meta["grid"]

@@ -36,7 +36,10 @@ class CostmapGrid:
     def cell_centres(self, mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
         rows, cols = np.nonzero(mask)
         out: npt.NDArray[np.float64] = np.column_stack(
-            [self.origin_xy[0] + (cols + 0.5) * self.resolution, self.origin_xy[1] + (rows + 0.5) * self.resolution]
+            [
+                self.origin_xy[0] + (cols + 0.5) * self.resolution,
+                self.origin_xy[1] + (rows + 0.5) * self.resolution,
+            ]
         )
         return out
 
@@ -79,7 +82,10 @@ class RollingCostmap:
     def recentre(self, centre_xy: npt.ArrayLike) -> None:
         """Move the window so that ``centre_xy`` is in its middle, keeping the overlap."""
         cx, cy = np.asarray(centre_xy, np.float64)[:2]
-        new = (int(np.floor(cx / self.resolution)) - self.cells // 2, int(np.floor(cy / self.resolution)) - self.cells // 2)
+        new = (
+            int(np.floor(cx / self.resolution)) - self.cells // 2,
+            int(np.floor(cy / self.resolution)) - self.cells // 2,
+        )
         if self.origin_cell is None:
             self.origin_cell = new
             return
@@ -97,16 +103,25 @@ class RollingCostmap:
         self.voxels = shifted
         self.origin_cell = new
 
-    def _index(self, pts: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
+    def _index(
+        self, pts: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.intp], npt.NDArray[np.bool_]]:
         ix, iy = self.origin_cell or (0, 0)
         col = np.floor(pts[:, 0] / self.resolution).astype(np.intp) - ix
         row = np.floor(pts[:, 1] / self.resolution).astype(np.intp) - iy
         lev = np.floor(pts[:, 2] / self.z_resolution).astype(np.intp)
-        inside = (col >= 0) & (col < self.cells) & (row >= 0) & (row < self.cells) & (lev >= 0) & (lev < self.levels)
+        inside = (
+            (col >= 0)
+            & (col < self.cells)
+            & (row >= 0)
+            & (row < self.cells)
+            & (lev >= 0)
+            & (lev < self.levels)
+        )
         return row, col, lev, inside
 
     def clear(self, origin: npt.ArrayLike, endpoints: npt.NDArray[np.floating]) -> None:
-        """Free every voxel crossed by the rays origin -> endpoint (end voxel excluded), within raytrace range."""
+        """Free every voxel the rays origin -> endpoint cross (end voxel excluded), within raytrace range."""
         o = np.asarray(origin, np.float64)[:3]
         ends = np.asarray(endpoints, np.float64).reshape(-1, 3)
         if ends.shape[0] == 0:
@@ -134,13 +149,21 @@ class RollingCostmap:
             row, col, lev, inside = self._index(flat)
             self.voxels[row[inside], col[inside], lev[inside]] = V_FREE
 
-    def mark(self, points: npt.NDArray[np.floating], origin: npt.ArrayLike, value: int = V_OBSTACLE, min_points: int = 1) -> None:
+    def mark(
+        self,
+        points: npt.NDArray[np.floating],
+        origin: npt.ArrayLike,
+        value: int = V_OBSTACLE,
+        min_points: int = 1,
+    ) -> None:
         """Mark the voxels of obstacle points within the marking range and below the maximum height."""
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         if pts.shape[0] == 0:
             return
         o = np.asarray(origin, np.float64)[:3]
-        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
+        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (
+            pts[:, 2] <= self.max_obstacle_height
+        )
         pts = pts[near].copy()
         pts[:, 2] = np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9)
         row, col, lev, inside = self._index(pts)
@@ -171,7 +194,9 @@ class RollingCostmap:
         costs = np.full((self.cells, self.cells), UNKNOWN, np.uint8)
         costs[free] = FREE
         costs[obstacle | hole] = LETHAL
-        costs = inflate(costs, self.resolution, self.inscribed, self.inflation_radius, self.cost_scaling_factor)
+        costs = inflate(
+            costs, self.resolution, self.inscribed, self.inflation_radius, self.cost_scaling_factor
+        )
         return CostmapGrid(costs, self.origin_xy, self.resolution, obstacle, hole)
 
     def update(

@@ -1,0 +1,98 @@
+import numpy as np
+import pytest
+
+from tests.chain.scenes import Box, Pit, Scene, make_frame, pose, transforms, truth_cells
+from tofnav_cli.chain.pipeline import Chain, run_chain
+from tofnav_cli.config import Config
+from tofnav_cli.core.frames import ToFFrame
+from tofnav_cli.core.transforms import TransformBuffer
+from tofnav_cli.errors import InputError
+from tofnav_cli.evaluation.score import RunAccumulator
+from tofnav_cli.evaluation.truth_files import TruthGrid
+
+SCENE = Scene(
+    boxes=[
+        Box((1.2, -0.5, 0.0), (1.5, -0.2, 0.3)),
+        Box((2.6, -1.5, 0.0), (2.8, 1.5, 1.0)),
+        Box((1.6, 0.4, 0.0), (1.7, 0.5, 0.8)),
+    ],
+    pits=[Pit((0.9, 0.1), (1.3, 0.5), 0.3)],
+)
+
+
+def _drive(scene: Scene, n: int, config: Config):
+    frames, poses, hits = [], [], []
+    for i in range(n):
+        p = pose(0.03 * i, 0.0, 0.0)
+        f, labels, hit = make_frame(scene, p, stamp_ns=i * 100_000_000, index=i, noise_seed=i)
+        frames.append(f)
+        poses.append((f.stamp_ns, p))
+        hits.append((labels, hit))
+    return list(run_chain(frames, transforms(poses), config)), hits
+
+
+def test_chain_end_to_end_scores_obstacles_and_finds_the_hole() -> None:
+    results, hits = _drive(SCENE, 14, Config())
+    origin, shape = (-2.0, -3.0), (120, 140)
+    obstacles, holes_, seen = truth_cells(SCENE, hits, 0.05, origin, shape)
+    acc = RunAccumulator(TruthGrid(0.05, origin, obstacles, holes_, seen))
+    for r, (labels, _) in zip(results, hits, strict=True):
+        acc.add_frame(r.costmap.cell_centres(r.costmap.lethal), r.costmap.cell_centres(r.costmap.holes), True)
+        acc.add_labels(r.labels, labels)
+    score = acc.result()
+    assert score["obstacle_cells"]["precision"] >= 0.95
+    assert score["obstacle_cells"]["f1"] >= 0.7
+    assert score["holes"]["detected"] == score["holes"]["in_view"] == 1
+    assert score["pixel_obstacle"]["precision"] >= 0.95
+    last = results[-1]
+    assert set(last.ms) == set(Chain(Config()).stage_names)
+    assert last.costmap.costs.dtype == np.uint8 and last.costmap.costs.shape == (200, 200)
+
+
+def test_flat_ground_gives_no_holes_and_no_obstacles() -> None:
+    results, _ = _drive(Scene(), 12, Config())
+    assert all(r.holes.cells_xy.shape[0] == 0 for r in results)
+    assert all(not any(z.hole for z in r.holes.zones) for r in results)
+    assert sum(int(r.costmap.lethal.sum()) for r in results) == 0
+
+
+def test_knn_variant_runs_the_thesis_order() -> None:
+    cfg = Config()
+    cfg.normals.method = "knn"
+    names = Chain(cfg).stage_names
+    assert names.index("voxel") < names.index("outliers") < names.index("normals") < names.index("classify")
+    results, _ = _drive(SCENE, 2, cfg)
+    assert results[-1].counts["obstacle_points"] > 0
+
+
+def test_degenerate_frames_pass_through_counted() -> None:
+    cfg = Config()
+    chain = Chain(cfg)
+    f, _, _ = make_frame(Scene(), pose(0, 0, 0))
+    nan = ToFFrame.from_points(1, "camera", np.full((204, 204, 3), np.nan), camera=f.camera)
+    zero_amp = ToFFrame.from_points(2, "camera", f.points, np.zeros((204, 204)), camera=f.camera)
+    empty = ToFFrame.from_points(3, "camera", np.zeros((0, 3)))
+    for frame in (nan, zero_amp, empty):
+        r = chain.process(frame, pose(0, 0, 0) @ np.eye(4) if False else _bfc(), np.eye(4))
+        assert r.counts["pass_through"] == 0
+        assert r.counts["obstacle_points"] == 0
+
+
+def _bfc():
+    from tests.chain.scenes import base_from_camera
+
+    return base_from_camera()
+
+
+def test_unorganized_cloud_skips_grid_stages() -> None:
+    f, _, _ = make_frame(Scene(boxes=[Box((1.0, -0.3, 0), (1.3, 0.3, 0.4))]), pose(0, 0, 0))
+    flat = ToFFrame.from_points(0, "camera", f.points[f.valid], f.amplitude[f.valid])
+    r = Chain(Config()).process(flat, _bfc(), np.eye(4))
+    assert {"average", "jump_edge", "normals(grid)", "missing_ground"} <= set(r.skipped)
+    assert r.counts["obstacle_points"] > 0
+
+
+def test_missing_transform_is_one_input_error() -> None:
+    f, _, _ = make_frame(Scene(), pose(0, 0, 0))
+    with pytest.raises(InputError, match=r"frame 0 .*odom <- base_footprint <- camera"):
+        list(run_chain([f], TransformBuffer(), Config()))
