@@ -204,7 +204,9 @@ def zone_cells(
     xs = np.arange(np.floor(zone.x[0] / cell_m), np.ceil(zone.x[1] / cell_m))
     ys = np.arange(np.floor(zone.y[0] / cell_m), np.ceil(zone.y[1] / cell_m))
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    centres = (np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1) + 0.5) * cell_m
+    centres: npt.NDArray[np.float64] = (
+        (np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1) + 0.5) * cell_m
+    ).astype(np.float64)
     if model is None:
         return centres
     expected = np.isfinite(model.expected_range) & _in_zone(model.expected_xy, zone)

@@ -353,7 +353,9 @@ class Chain:
             if cells
             else np.zeros((0, 2), np.int64)
         )
-        cells_xy: Cloud = (all_cells + 0.5) * h.cell_m if all_cells.size else np.zeros((0, 2))
+        cells_xy: Cloud = (
+            ((all_cells + 0.5) * h.cell_m).astype(np.float64) if all_cells.size else np.zeros((0, 2))
+        )
         s.hole_result = holes.HoleResult(zones, cells_xy, h.cell_m, evidence)
         s.hole_points = holes.marker_points(cells_xy, h.cell_m, h.marker_spacing_m, HOLE_MARK_HEIGHT_M)
         return int(cells_xy.shape[0])
