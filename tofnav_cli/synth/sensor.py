@@ -41,12 +41,12 @@ class SensorParams:
     reference_integration_us: float = 800.0  # integration time at which reference_amplitude holds
     reference_amplitude: float = 20000.0  # amplitude of albedo 1 at 1 m, normal incidence, image centre
     wiggling_amplitude_m: float = 0.03  # half peak-to-peak of the cyclic distance error
-    offset_per_amplitude: float = 0.5  # B grows with the reflected light
+    offset_per_amplitude: float = 1.0  # B grows with the reflected light (B >= M keeps every sample positive)
     background: float = 0.0  # background light (sunlight) in camera units at the reference integration
     dark_offset: float = 50.0  # B of a pixel in the dark
     shot_gain: float = 0.3  # sample variance per camera unit of signal
     read_noise: float = 10.0  # sample noise floor, camera units
-    full_scale: float = 65535.0  # a sample above this saturates (16-bit ADC)
+    full_scale: float = 100000.0  # a sample above this saturates
     vignetting_power: float = 4.0  # amplitude falls as cos(off-axis angle) ** power
     fixed_pattern_std_m: float = 0.004  # per-pixel distance offset
     fixed_pattern_tilt_m: float = 0.01  # distance offset across the image width (image-plane rotation)
