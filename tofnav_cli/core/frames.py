@@ -82,7 +82,7 @@ class ToFFrame:
         shape = pts.shape[:2]
         amp = np.zeros(shape, np.float32) if amplitude is None else np.asarray(amplitude, np.float32).reshape(shape)
         inten = np.zeros(shape, np.float32) if intensity is None else np.asarray(intensity, np.float32).reshape(shape)
-        valid: BoolImage = np.isfinite(pts).all(axis=2)
+        valid: BoolImage = np.asarray(np.isfinite(pts).all(axis=2), dtype=np.bool_)
         pts = pts.copy()
         pts[~valid] = np.nan
         return ToFFrame(stamp_ns, frame_id, pts, amp, inten, valid, camera, organized)
