@@ -23,13 +23,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.io.camcube import SPEED_OF_LIGHT, demodulate
+from tofnav_cli.io.camcube import SPEED_OF_LIGHT
 
 Array = npt.NDArray[np.float64]
-THETA = (-np.pi / 2.0, 0.0, np.pi / 2.0, np.pi)
 
 
 @dataclass(frozen=True)
@@ -117,35 +117,98 @@ def measure(
         rng: seeded generator (the caller owns determinism).
         pattern: H x W fixed-pattern distance offset in metres.
     """
-    r = np.asarray(ranges, np.float64)
+    r = np.ascontiguousarray(ranges, np.float64)
     if r.ndim == 2:
         r = r[..., np.newaxis]
-    refl = np.asarray(reflectance, np.float64).reshape(r.shape)
-    hit = np.isfinite(r) & (r > 0) & (refl > 0)
-    subs = r.shape[2]
-    r_safe = np.where(hit, r, 1.0)
-    m_i = np.where(hit, params.reference_amplitude * params.integration_scale * refl / (r_safe * r_safe), 0.0)
-    m_i *= np.asarray(vignette, np.float64)[..., np.newaxis] / subs
-    phi_i = 4.0 * np.pi * params.modulation_frequency_hz * r_safe / SPEED_OF_LIGHT
-    h3 = params.third_harmonic
-    offset = params.dark_offset + params.background * params.integration_scale + params.offset_per_amplitude * m_i.sum(axis=2)
-    samples = np.empty((4, *r.shape[:2]), np.float64)
-    for k, theta in enumerate(THETA):
-        arg = phi_i + theta
-        samples[k] = offset + (m_i * (np.cos(arg) + h3 * np.cos(3.0 * arg))).sum(axis=2)
-    samples += rng.normal(0.0, 1.0, samples.shape) * params.sample_std(samples)
-    saturated = (samples > params.full_scale).any(axis=0)
-    samples = np.clip(samples, 0.0, params.full_scale)
-    demod = demodulate(samples[0], samples[1], samples[2], samples[3], params.modulation_frequency_hz)
-    distance = demod.distance.astype(np.float64)
-    if pattern is not None:
-        distance = np.mod(distance + np.asarray(pattern, np.float64), params.unambiguous_range_m)
-    no_return = ~hit.any(axis=2)
-    distance[no_return | saturated] = np.nan
-    return Measurement(
-        distance=distance.astype(np.float32),
-        amplitude=demod.amplitude,
-        intensity=demod.offset,
-        samples=samples.astype(np.float32),
-        saturated=saturated,
+    refl = np.ascontiguousarray(np.asarray(reflectance, np.float64).reshape(r.shape))
+    vig = np.ascontiguousarray(np.broadcast_to(np.asarray(vignette, np.float64), r.shape[:2]))
+    height, width = r.shape[:2]
+    clean = np.empty((4, height, width), np.float64)
+    has_return = np.empty((height, width), np.bool_)
+    scale = params.reference_amplitude * params.integration_scale
+    k_phase = 4.0 * np.pi * params.modulation_frequency_hz / SPEED_OF_LIGHT
+    base = params.dark_offset + params.background * params.integration_scale
+    _clean_samples(r, refl, vig, scale, k_phase, params.third_harmonic, base, params.offset_per_amplitude, clean, has_return)
+    noise = rng.standard_normal(clean.shape)
+    pat = np.zeros((height, width)) if pattern is None else np.ascontiguousarray(np.broadcast_to(np.asarray(pattern, np.float64), (height, width)))
+    samples = np.empty((4, height, width), np.float32)
+    distance = np.empty((height, width), np.float32)
+    amplitude = np.empty((height, width), np.float32)
+    intensity = np.empty((height, width), np.float32)
+    saturated = np.empty((height, width), np.bool_)
+    _noisy_demodulate(
+        clean, noise, has_return, pat, params.shot_gain, params.read_noise**2, params.full_scale,
+        params.unambiguous_range_m, samples, distance, amplitude, intensity, saturated,
     )
+    return Measurement(distance=distance, amplitude=amplitude, intensity=intensity, samples=samples, saturated=saturated)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _clean_samples(r, refl, vig, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def]
+    """Noise-free m0..m3 of the sum of every sub-pixel phasor (cos/sin of phi and 3 phi per return)."""
+    height, width, subs = r.shape
+    for y in range(height):
+        for x in range(width):
+            c1 = 0.0
+            s1 = 0.0
+            c3 = 0.0
+            s3 = 0.0
+            total = 0.0
+            any_hit = False
+            for k in range(subs):
+                rk = r[y, x, k]
+                ak = refl[y, x, k]
+                if not (np.isfinite(rk) and rk > 0.0 and ak > 0.0):
+                    continue
+                any_hit = True
+                m = scale * ak / (rk * rk) * vig[y, x] / subs
+                phi = k_phase * rk
+                cp = np.cos(phi)
+                sp = np.sin(phi)
+                c1 += m * cp
+                s1 += m * sp
+                c3 += m * cp * (4.0 * cp * cp - 3.0)
+                s3 += m * sp * (3.0 - 4.0 * sp * sp)
+                total += m
+            offset = base + offset_gain * total
+            # theta = -pi/2, 0, pi/2, pi: c(phi + theta) = cos(phi + theta) + h3 cos(3 phi + 3 theta)
+            out[0, y, x] = offset + s1 - h3 * s3
+            out[1, y, x] = offset + c1 + h3 * c3
+            out[2, y, x] = offset - s1 + h3 * s3
+            out[3, y, x] = offset - c1 - h3 * c3
+            has_return[y, x] = any_hit
+
+
+@numba.njit(cache=True, fastmath=False)
+def _noisy_demodulate(  # type: ignore[no-untyped-def]
+    clean, noise, has_return, pattern, shot_gain, read_var, full_scale, unambiguous,
+    samples, distance, amplitude, intensity, saturated,
+):
+    """Shot + read noise on every sample, saturation, then the four-bucket demodulation of section 3.1.1."""
+    height, width = has_return.shape
+    two_pi = 2.0 * np.pi
+    for y in range(height):
+        for x in range(width):
+            sat = False
+            m = np.empty(4)
+            for k in range(4):
+                level = clean[k, y, x]
+                value = level + noise[k, y, x] * np.sqrt(shot_gain * max(level, 0.0) + read_var)
+                if value > full_scale:
+                    sat = True
+                    value = full_scale
+                elif value < 0.0:
+                    value = 0.0
+                m[k] = value
+                samples[k, y, x] = value
+            a = m[0] - m[2]
+            b = m[1] - m[3]
+            amplitude[y, x] = np.sqrt(a * a + b * b) / 2.0
+            intensity[y, x] = (m[0] + m[1] + m[2] + m[3]) / 4.0
+            saturated[y, x] = sat
+            if sat or not has_return[y, x]:
+                distance[y, x] = np.nan
+            else:
+                phase = np.arctan2(a, b) % two_pi
+                d = unambiguous * phase / two_pi + pattern[y, x]
+                distance[y, x] = d % unambiguous

@@ -1,0 +1,374 @@
+"""Synthesize a scene: camera frames through the CamCube model, laser scans, odometry, TF and the truth.
+
+Frames are produced one at a time (:func:`render_frames`) and streamed to the writer; the truth's
+per-frame arrays go straight to disk. Stamps start at a fixed instant (:data:`SYNTH_EPOCH_NS`) so
+that the same scene, options and seed give byte-identical outputs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli import __version__
+from tofnav_cli.config import Config
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
+from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_yaw
+from tofnav_cli.errors import InputError
+from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
+from tofnav_cli.io.writer import RecordingWriter, commit_path, discard_path, output_format_for, temporary_path
+from tofnav_cli.synth.laser import LaserParams, simulate_scan
+from tofnav_cli.synth.motion import odometry_poses, pose_matrix, true_poses
+from tofnav_cli.synth.raycast import LABEL_NONE, SceneGeometry, cast
+from tofnav_cli.synth.scenes import Scene, load_scene, scene_geometry
+from tofnav_cli.synth.sensor import Measurement, fixed_pattern, measure, vignetting
+from tofnav_cli.synth.truth import (
+    FrameArrayWriter,
+    GroundTruth,
+    footprint_grids,
+    grid_for,
+    save_npz_deterministic,
+    truth_dir_for,
+)
+
+SYNTH_EPOCH_NS = 1_325_376_000 * 1_000_000_000  # 2012-01-01T00:00:00Z, the first stamp of every recording
+FORMATS = ("ros1", "ros2", "mcap", "camcube")
+TOPICS = {
+    "depth": "/camcube/depth",
+    "amplitude": "/camcube/amplitude",
+    "intensity": "/camcube/intensity",
+    "camera_info": "/camcube/camera_info",
+    "scan": "/scan",
+    "odom": "/odom",
+    "tf": "/tf",
+    "tf_static": "/tf_static",
+}
+GRID_MARGIN_M = 6.0  # the truth grid reaches this far beyond objects and path (the 5 m camera view fits)
+
+
+def camera_model(config: Config) -> CameraModel:
+    """The camera of the configuration (thesis intrinsics and distortion by default)."""
+    i = config.intrinsics
+    return CameraModel(config.camera.width, config.camera.height, i.fx, i.fy, i.cx, i.cy, tuple(i.distortion))
+
+
+def subpixel_rays(camera: CameraModel, n: int) -> npt.NDArray[np.float64]:
+    """H x W x n^2 x 3 unit rays through an n x n grid of points inside every pixel (distortion removed)."""
+    offsets = (np.arange(n) + 0.5) / n - 0.5
+    rays = np.empty((camera.height, camera.width, n * n, 3))
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64))
+    k = 0
+    for dv in offsets:
+        for du in offsets:
+            x, y = camera.undistort_normalized((u + du - camera.cx) / camera.fx, (v + dv - camera.cy) / camera.fy)
+            ray = np.stack([x, y, np.ones_like(x)], axis=2)
+            rays[:, :, k] = ray / np.linalg.norm(ray, axis=2, keepdims=True)
+            k += 1
+    return rays
+
+
+def chain_matrices(scene: Scene) -> list[tuple[str, str, npt.NDArray[np.float64]]]:
+    return [(tf.parent, tf.child, matrix_from_rpy(tf.translation, tf.rpy)) for tf in scene.tf_chain]
+
+
+def base_from(frame: str, chain: list[tuple[str, str, npt.NDArray[np.float64]]], base: str) -> npt.NDArray[np.float64]:
+    """Matrix mapping points of ``frame`` into ``base`` through the static chain."""
+    parents = {child: (parent, m) for parent, child, m in chain}
+    m = np.eye(4)
+    current = frame
+    while current != base:
+        if current not in parents:
+            raise InputError(f"TF chain: no static path from '{frame}' to '{base}'")
+        parent, edge = parents[current]
+        m = edge @ m
+        current = parent
+    return m
+
+
+@dataclass
+class SynthFrame:
+    index: int
+    stamp_ns: int
+    pose: npt.NDArray[np.float64]  # true x, y, yaw of base_footprint in odom
+    odom_pose: npt.NDArray[np.float64]
+    twist: tuple[float, float]  # odometry linear, angular velocity
+    measurement: Measurement
+    depth: npt.NDArray[np.float32]  # z-depth (REP 118)
+    labels: npt.NDArray[np.uint8]
+    range: npt.NDArray[np.float32]
+    seen_xy: npt.NDArray[np.float64]  # world x y of true camera hits within the view range
+    scan: LaserScan
+
+
+class Synthesizer:
+    """Everything fixed over a recording: geometry, rays, vignetting, fixed pattern, poses."""
+
+    def __init__(
+        self, scene: Scene, config: Config, frames: int, rate_hz: float, seed: int, subpixels: int = 2,
+        laser: LaserParams | None = None,
+    ) -> None:
+        if frames < 1:
+            raise InputError(f"--frames {frames}: expected at least 1")
+        if not rate_hz > 0:
+            raise InputError(f"--rate {rate_hz}: expected a rate > 0 Hz")
+        self.scene, self.config, self.frames, self.rate_hz, self.seed = scene, config, frames, rate_hz, seed
+        self.geometry: SceneGeometry = scene_geometry(scene, config)
+        self.camera = camera_model(config)
+        self.params = scene.sensor
+        self.laser = laser or LaserParams()
+        self.chain = chain_matrices(scene)
+        base = config.frames.base_frame
+        self.base_from_camera = base_from(config.camera.frame_id, self.chain, base)
+        self.base_from_laser = base_from(config.frames.laser_frame, self.chain, base)
+        centre = self.camera.pixel_rays()
+        self.ray_z = centre[..., 2].astype(np.float32)
+        sub = subpixel_rays(self.camera, subpixels)
+        self.subs = sub.shape[2]
+        self.rays = np.concatenate([sub, centre[:, :, np.newaxis]], axis=2).reshape(-1, 3)
+        self.vignette = vignetting(centre, self.params)
+        self.pattern = fixed_pattern(self.camera.height, self.camera.width, self.params, seed)
+        period = round(1e9 / rate_hz)
+        self.stamps = [SYNTH_EPOCH_NS + k * period for k in range(frames)]
+        self.poses = true_poses(scene, np.arange(frames) * (period / 1e9))
+        self.odom = odometry_poses(self.poses, scene.odometry, np.random.default_rng([seed, 3]))
+        self.view_range = config.pass_through.max_m
+        self.truth_range = self.params.unambiguous_range_m
+
+    def static_transforms(self) -> list[dict[str, Any]]:
+        return [
+            {"parent": tf.parent, "child": tf.child, "translation": list(tf.translation), "rpy": list(tf.rpy)}
+            for tf in self.scene.tf_chain
+        ]
+
+    def frames_iter(self) -> Iterator[SynthFrame]:
+        cam_rng = np.random.default_rng([self.seed, 1])
+        laser_rng = np.random.default_rng([self.seed, 2])
+        h, w = self.camera.height, self.camera.width
+        period_s = 1.0 / self.rate_hz
+        for k, stamp in enumerate(self.stamps):
+            world_base = pose_matrix(self.poses[k])
+            world_cam = world_base @ self.base_from_camera
+            dirs = self.rays @ world_cam[:3, :3].T
+            hits = cast(self.geometry, world_cam[:3, 3], dirs)
+            rng_all = hits.range.reshape(h, w, self.subs + 1)
+            refl = (hits.albedo * hits.cos_incidence).reshape(h, w, self.subs + 1)
+            m = measure(rng_all[:, :, : self.subs], refl[:, :, : self.subs], self.vignette, self.params, cam_rng, self.pattern)
+            true_range = rng_all[:, :, self.subs]
+            labels = hits.label.reshape(h, w, self.subs + 1)[:, :, self.subs].copy()
+            far = ~(true_range <= self.truth_range)
+            labels[far] = LABEL_NONE
+            truth_range = np.where(far, np.nan, true_range).astype(np.float32)
+            near = true_range <= self.view_range
+            centre_dirs = dirs.reshape(h, w, self.subs + 1, 3)[:, :, self.subs]
+            seen = world_cam[:3, 3] + centre_dirs[near] * true_range[near, np.newaxis]
+            scan = simulate_scan(self.geometry, world_base @ self.base_from_laser, self.laser, laser_rng, stamp, self.config.frames.laser_frame)
+            if k == 0:
+                twist = (0.0, 0.0)
+            else:
+                d = self.odom[k] - self.odom[k - 1]
+                twist = (math.hypot(d[0], d[1]) / period_s, d[2] / period_s)
+            yield SynthFrame(
+                k, stamp, self.poses[k], self.odom[k], twist, m, (m.distance * self.ray_z).astype(np.float32),
+                labels, truth_range, seen[:, :2], scan,
+            )
+
+
+class _CaptureWriter(CamCubeWriter):
+    """CamCubeWriter with frame archives of fixed member times (byte-identical reruns)."""
+
+    def _write(self, stamp_ns: int, arrays: dict[str, npt.NDArray[np.float32]], kind: str) -> None:
+        if kind != self.info.frame_kind:
+            raise ValueError(f"capture holds {self.info.frame_kind} frames, not {kind}")
+        index = len(self._stamps)
+        save_npz_deterministic(self.tmp / "frames" / f"{index:06d}.npz", {k: np.asarray(v, np.float32) for k, v in arrays.items()})
+        self._stamps.append(int(stamp_ns))
+
+
+@dataclass
+class SynthResult:
+    path: Path
+    truth_dir: Path
+    format: str
+    scene: str
+    frames: int
+    rate_hz: float
+    seed: int
+    raw_phase: bool
+    topics: dict[str, int]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "path": str(self.path), "truth": str(self.truth_dir), "format": self.format, "scene": self.scene,
+            "frames": self.frames, "rate_hz": self.rate_hz, "seed": self.seed, "raw_phase": self.raw_phase,
+            "topics": self.topics,
+        }
+
+
+def _metadata(scene: Scene, config: Config, options: dict[str, Any]) -> dict[str, str]:
+    import json
+
+    digest = "sha256:" + hashlib.sha256(scene.path.read_bytes()).hexdigest()
+    flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in options.items())
+    return {
+        "tofnav_version": __version__,
+        "command_line": f"tofnav datasets synth {scene.name} {flags}",
+        "configuration": json.dumps(config.to_dict(), sort_keys=True),
+        "input": scene.path.name,
+        "input_digest": digest,
+        "scene": scene.name,
+        "synthetic": "true",
+    }
+
+
+def synthesize(
+    scene: Scene | str | Path,
+    out: Path | str,
+    fmt: str | None = None,
+    frames: int | None = None,
+    rate_hz: float | None = None,
+    seed: int = 0,
+    raw_phase: bool = False,
+    config: Config | None = None,
+    progress: Callable[[Iterable[SynthFrame], int], Iterable[SynthFrame]] | None = None,
+) -> SynthResult:
+    """Write the recording at ``out`` and its truth at ``truth_dir_for(out)``; both atomic.
+
+    Args:
+        scene: a Scene, a scene name from datasets/ or a scene file.
+        out: recording path (format from the name as the writer layer, or ``fmt``).
+        fmt: ros1, ros2, mcap or camcube.
+        frames: frame count (default: the scene's).
+        rate_hz: frame rate (default: the scene's).
+        seed: seed of every random draw.
+        raw_phase: write the four phase samples m0..m3 (camcube only).
+        config: parameters (thesis defaults).
+        progress: wraps the frame iterator (a progress bar).
+    """
+    config = config or Config()
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene, config)
+    if fmt is not None and fmt not in FORMATS:
+        raise InputError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    kind = fmt or output_format_for(out)
+    if raw_phase and kind != "camcube":
+        raise InputError("--raw-phase: the four phase samples are written only with --format camcube")
+    rate = float(rate_hz if rate_hz is not None else scene.rate_hz)
+    count = int(frames if frames is not None else scene.default_frames(rate))
+    synth = Synthesizer(scene, config, count, rate, seed)
+    out_path = Path(str(out).rstrip("/")) if kind in ("ros2", "camcube") else Path(out)
+    truth_final = truth_dir_for(out_path)
+    truth_tmp = temporary_path(truth_final)
+    discard_path(truth_tmp)
+    truth_tmp.mkdir(parents=True)
+    h, w = synth.camera.height, synth.camera.width
+    options = {"format": kind, "frames": count, "rate": rate, "seed": seed, **({"raw_phase": "true"} if raw_phase else {})}
+    try:
+        labels_out = FrameArrayWriter(truth_tmp / "labels.npy", count, h, w, np.uint8)
+        range_out = FrameArrayWriter(truth_tmp / "range.npy", count, h, w, np.float32)
+        grid = grid_for(synth.geometry, synth.poses, config.costmap.resolution_m, GRID_MARGIN_M)
+        seen = np.zeros(grid.shape, bool)
+        frames_iter: Iterable[SynthFrame] = synth.frames_iter()
+        if progress is not None:
+            frames_iter = progress(frames_iter, count)
+        if kind == "camcube":
+            topics = _write_capture(synth, out_path, raw_phase, frames_iter, labels_out, range_out, grid, seen, scene)
+        else:
+            topics = _write_ros(synth, out_path, kind, _metadata(scene, config, options), frames_iter, labels_out, range_out, grid, seen)
+        labels_out.close()
+        range_out.close()
+        obstacles, holes = footprint_grids(synth.geometry, grid)
+        cam = synth.camera
+        truth = GroundTruth(
+            scene=scene.name, seed=seed, stamps_ns=synth.stamps,
+            camera={"width": cam.width, "height": cam.height, "fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
+                    "distortion": list(cam.distortion), "distortion_model": cam.distortion_model, "frame_id": config.camera.frame_id},
+            static_transforms=synth.static_transforms(), poses=synth.poses, grid=grid,
+            max_step_m=config.traversability.max_step_m, obstacles=obstacles, holes=holes, seen=seen,
+            extra={"rate_hz": rate, "recording": out_path.name, "format": kind, "truth_range_m": synth.truth_range,
+                   "view_range_m": synth.view_range, "odometry_poses": [[round(float(v), 9) for v in p] for p in synth.odom]},
+        )
+        truth.save(truth_tmp)
+        commit_path(truth_tmp, truth_final)
+    except BaseException:
+        discard_path(truth_tmp)
+        raise
+    return SynthResult(out_path, truth_final, kind, scene.name, count, rate, seed, raw_phase, topics)
+
+
+def _record_truth(frame: SynthFrame, labels_out: FrameArrayWriter, range_out: FrameArrayWriter, grid: Any, seen: Any) -> None:
+    labels_out.write(frame.index, frame.labels)
+    range_out.write(frame.index, frame.range)
+    rows, cols = grid.cells(frame.seen_xy)
+    seen[rows, cols] = True
+
+
+def _write_capture(
+    synth: Synthesizer, out: Path, raw_phase: bool, frames: Iterable[SynthFrame], labels_out: FrameArrayWriter,
+    range_out: FrameArrayWriter, grid: Any, seen: Any, scene: Scene,
+) -> dict[str, int]:
+    info = CaptureInfo(
+        synth.camera.width, synth.camera.height, synth.params.modulation_frequency_hz, synth.params.integration_time_us,
+        "phase" if raw_phase else "distance", synth.camera, frame_id=synth.config.camera.frame_id,
+        extra={"synthetic_scene": scene.name, "seed": synth.seed},
+    )
+    with _CaptureWriter(out, info) as writer:
+        for frame in frames:
+            m = frame.measurement
+            if raw_phase:
+                writer.write_phase(frame.stamp_ns, m.samples[0], m.samples[1], m.samples[2], m.samples[3])
+            else:
+                writer.write_distance(frame.stamp_ns, m.distance, m.amplitude, m.intensity)
+            _record_truth(frame, labels_out, range_out, grid, seen)
+    return {"frames": synth.frames}
+
+
+def _write_ros(
+    synth: Synthesizer, out: Path, kind: str, metadata: dict[str, str], frames: Iterable[SynthFrame],
+    labels_out: FrameArrayWriter, range_out: FrameArrayWriter, grid: Any, seen: Any,
+) -> dict[str, int]:
+    cfg = synth.config
+    cam_frame, odom_frame, base_frame = cfg.camera.frame_id, cfg.frames.odom_frame, cfg.frames.base_frame
+    target = Path(str(out) + "/") if kind == "ros2" else out
+    with RecordingWriter(target, kind, metadata) as writer:  # type: ignore[arg-type]
+        msgs = writer.msgs
+        tf_type = "tf2_msgs/msg/TFMessage"
+        statics = [
+            StampedTransform(synth.stamps[0], parent, child, m[:3, 3].copy(), _quat(m), static=True)
+            for parent, child, m in synth.chain
+        ]
+        writer.write(TOPICS["tf_static"], tf_type, msgs.tf_message(statics), synth.stamps[0])
+        for frame in frames:
+            stamp = frame.stamp_ns
+            x, y, yaw = (float(v) for v in frame.odom_pose)
+            q = quaternion_from_yaw(yaw)
+            tf = StampedTransform(stamp, odom_frame, base_frame, np.array([x, y, 0.0]), q)
+            writer.write(TOPICS["tf"], tf_type, msgs.tf_message([tf]), stamp)
+            odom = Odometry(stamp, odom_frame, base_frame, np.array([x, y, 0.0]), q,
+                            np.array([frame.twist[0], 0.0, 0.0]), np.array([0.0, 0.0, frame.twist[1]]))
+            writer.write(TOPICS["odom"], "nav_msgs/msg/Odometry", msgs.odometry(odom), stamp)
+            writer.write(TOPICS["scan"], "sensor_msgs/msg/LaserScan", msgs.laser_scan(frame.scan), stamp)
+            writer.write(TOPICS["camera_info"], "sensor_msgs/msg/CameraInfo", msgs.camera_info(stamp, cam_frame, synth.camera), stamp)
+            m = frame.measurement
+            for key, image in (("depth", frame.depth), ("amplitude", m.amplitude), ("intensity", m.intensity)):
+                writer.write(TOPICS[key], "sensor_msgs/msg/Image", msgs.image(stamp, cam_frame, image, "32FC1"), stamp)
+            _record_truth(frame, labels_out, range_out, grid, seen)
+        return writer.counts
+
+
+def _quat(m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    from tofnav_cli.core.transforms import quaternion_from_matrix
+
+    return quaternion_from_matrix(m)
+
+
+def synthesize_courtyard(out: Path | str, frames: int | None = None, seed: int = 0, config: Config | None = None) -> Path:
+    """Synthesize the ``courtyard`` scene to ``out`` (format by name) and return its truth directory."""
+    return synthesize("courtyard", out, frames=frames, seed=seed, config=config).truth_dir

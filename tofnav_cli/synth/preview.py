@@ -1,0 +1,94 @@
+"""PNG pictures of a synthetic recording's frames (amplitude, depth, truth labels) for HTML pages."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tofnav_cli.report.html import Figure, figure_png, new_figure
+from tofnav_cli.synth.truth import GroundTruth, truth_dir_for
+
+LABEL_COLOURS = np.array([[0.1, 0.1, 0.1], [0.35, 0.7, 0.35], [0.85, 0.25, 0.2], [0.25, 0.35, 0.9]])
+
+
+def _frames_of(path: Path, indices: list[int]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Amplitude and z-depth images of the chosen frames of a synthetic recording (any format)."""
+    from tofnav_cli.io.camcube import CamCubeCapture, is_capture
+
+    out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    if is_capture(path):
+        capture = CamCubeCapture(path)
+        for index, frame in enumerate(capture.frames()):
+            if index in indices:
+                out[index] = (frame.amplitude, frame.points[..., 2])
+        return out
+    from rosbags.highlevel import AnyReader
+
+    wanted = {"/camcube/amplitude": 0, "/camcube/depth": 1}
+    images: dict[int, list[np.ndarray | None]] = {}
+    with AnyReader([path]) as reader:
+        connections = [c for c in reader.connections if c.topic in wanted]
+        counters = dict.fromkeys(wanted, 0)
+        for connection, _, raw in reader.messages(connections=connections):
+            index = counters[connection.topic]
+            counters[connection.topic] += 1
+            if index not in indices:
+                continue
+            msg = reader.deserialize(raw, connection.msgtype)
+            image = np.frombuffer(msg.data, "<f4").reshape(msg.height, msg.width)
+            images.setdefault(index, [None, None])[wanted[connection.topic]] = image
+    for index, (amp, depth) in images.items():
+        if amp is not None and depth is not None:
+            out[index] = (amp, depth)
+    return out
+
+
+def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
+    """One figure per chosen frame (evenly spread): amplitude, z-depth and the truth labels side by side.
+
+    Args:
+        recording: a recording written by ``tofnav datasets synth`` (its truth directory beside it).
+        count: how many frames to show.
+    """
+    path = Path(str(recording).rstrip("/"))
+    truth = GroundTruth.load(truth_dir_for(path))
+    n = truth.frames
+    indices = sorted({round(i) for i in np.linspace(0, n - 1, min(count, n))})
+    frames = _frames_of(path, indices)
+    figures = []
+    for index in indices:
+        if index not in frames:
+            continue
+        amplitude, depth = frames[index]
+        assert truth.labels is not None
+        labels = np.asarray(truth.labels[index])
+        fig = new_figure(10.0, 3.4)
+        axes = fig.subplots(1, 3)
+        shown = axes[0].imshow(amplitude, cmap="gray", vmin=0, vmax=float(np.nanpercentile(amplitude, 99)))
+        fig.colorbar(shown, ax=axes[0], fraction=0.046)
+        axes[0].set_title("amplitude")
+        shown = axes[1].imshow(depth, cmap="viridis", vmin=0, vmax=max(1.0, float(np.nanpercentile(depth, 99))))
+        fig.colorbar(shown, ax=axes[1], fraction=0.046, label="m")
+        axes[1].set_title("depth (z)")
+        axes[2].imshow(LABEL_COLOURS[np.clip(labels, 0, 3)])
+        axes[2].set_title("truth: ground / obstacle / hole")
+        for ax in axes:
+            ax.set_xticks([])
+            ax.set_yticks([])
+        x, y, yaw = truth.poses[index]
+        caption = f"frame {index}, t = {(truth.stamps_ns[index] - truth.stamps_ns[0]) / 1e9:.2f} s, pose x {x:.2f} y {y:.2f} yaw {np.degrees(yaw):.0f} deg"
+        figures.append(Figure(f"{truth.scene}: frame {index}", figure_png(fig), caption))
+    return figures
+
+
+def write_preview_pngs(recording: Path | str, out_dir: Path | str, count: int = 4) -> list[Path]:
+    """The figures of :func:`preview_figures` as PNG files in ``out_dir``."""
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for i, figure in enumerate(preview_figures(recording, count)):
+        target = folder / f"frame_{i}.png"
+        target.write_bytes(figure.png)
+        paths.append(target)
+    return paths
