@@ -27,7 +27,7 @@ from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 from tofnav_cli.io.writer import RecordingWriter, commit_path, discard_path, output_format_for, temporary_path
 from tofnav_cli.synth.laser import LaserParams, simulate_scan
 from tofnav_cli.synth.motion import odometry_poses, pose_matrix, true_poses
-from tofnav_cli.synth.raycast import LABEL_NONE, SceneGeometry, cast
+from tofnav_cli.synth.raycast import LABEL_NONE, Hits, SceneGeometry, cast
 from tofnav_cli.synth.scenes import Scene, load_scene, scene_geometry
 from tofnav_cli.synth.sensor import Measurement, fixed_pattern, measure, vignetting
 from tofnav_cli.synth.truth import (
@@ -51,6 +51,8 @@ TOPICS = {
     "tf": "/tf",
     "tf_static": "/tf_static",
 }
+EDGE_JUMP_M = 0.1  # pixels whose neighbour is this much (plus EDGE_JUMP_REL of the range) further get sub-pixel rays
+EDGE_JUMP_REL = 0.1
 GRID_MARGIN_M = 6.0  # the truth grid reaches this far beyond objects and path (the 5 m camera view fits)
 
 
@@ -130,9 +132,9 @@ class Synthesizer:
         self.base_from_laser = base_from(config.frames.laser_frame, self.chain, base)
         centre = self.camera.pixel_rays()
         self.ray_z = centre[..., 2].astype(np.float32)
-        sub = subpixel_rays(self.camera, subpixels)
-        self.subs = sub.shape[2]
-        self.rays = np.concatenate([sub, centre[:, :, np.newaxis]], axis=2).reshape(-1, 3)
+        self.centre_rays = centre.reshape(-1, 3).astype(np.float32)
+        self.sub_rays = subpixel_rays(self.camera, subpixels).reshape(-1, subpixels * subpixels, 3).astype(np.float32)
+        self.subs = subpixels * subpixels
         self.vignette = vignetting(centre, self.params)
         self.pattern = fixed_pattern(self.camera.height, self.camera.width, self.params, seed)
         period = round(1e9 / rate_hz)
@@ -148,6 +150,36 @@ class Synthesizer:
             for tf in self.scene.tf_chain
         ]
 
+    def edge_pixels(self, centre: Hits) -> npt.NDArray[np.intp]:
+        """Flat indices of pixels next to a depth edge: a neighbour on another surface or much further away."""
+        h, w = self.camera.height, self.camera.width
+        surface = np.pad(centre.surface.reshape(h, w), 1, mode="edge")
+        rng = np.pad(np.where(centre.hit, centre.range, 1e6).reshape(h, w), 1, mode="edge")
+        core_s, core_r = surface[1:-1, 1:-1], rng[1:-1, 1:-1]
+        edge = np.zeros((h, w), bool)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dy == 0 and dx == 0:
+                    continue
+                other_s = surface[1 + dy : h + 1 + dy, 1 + dx : w + 1 + dx]
+                other_r = rng[1 + dy : h + 1 + dy, 1 + dx : w + 1 + dx]
+                edge |= (other_s != core_s) | (np.abs(other_r - core_r) > EDGE_JUMP_M + EDGE_JUMP_REL * np.minimum(core_r, other_r))
+        return np.flatnonzero(edge)
+
+    def subpixel_returns(
+        self, centre: Hits, rot: npt.NDArray[np.float32], origin: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """H x W x S ranges and reflectances: the centre return everywhere, S sub-pixel rays at depth edges."""
+        h, w = self.camera.height, self.camera.width
+        ranges = np.repeat(centre.range[:, np.newaxis], self.subs, axis=1)
+        refl = np.repeat((centre.albedo * centre.cos_incidence)[:, np.newaxis], self.subs, axis=1)
+        edges = self.edge_pixels(centre)
+        if edges.size:
+            sub = cast(self.geometry, origin, self.sub_rays[edges].reshape(-1, 3) @ rot.T)
+            ranges[edges] = sub.range.reshape(-1, self.subs)
+            refl[edges] = (sub.albedo * sub.cos_incidence).reshape(-1, self.subs)
+        return ranges.reshape(h, w, self.subs), refl.reshape(h, w, self.subs)
+
     def frames_iter(self) -> Iterator[SynthFrame]:
         cam_rng = np.random.default_rng([self.seed, 1])
         laser_rng = np.random.default_rng([self.seed, 2])
@@ -156,19 +188,19 @@ class Synthesizer:
         for k, stamp in enumerate(self.stamps):
             world_base = pose_matrix(self.poses[k])
             world_cam = world_base @ self.base_from_camera
-            dirs = self.rays @ world_cam[:3, :3].T
-            hits = cast(self.geometry, world_cam[:3, 3], dirs)
-            rng_all = hits.range.reshape(h, w, self.subs + 1)
-            refl = (hits.albedo * hits.cos_incidence).reshape(h, w, self.subs + 1)
-            m = measure(rng_all[:, :, : self.subs], refl[:, :, : self.subs], self.vignette, self.params, cam_rng, self.pattern)
-            true_range = rng_all[:, :, self.subs]
-            labels = hits.label.reshape(h, w, self.subs + 1)[:, :, self.subs].copy()
+            rot = world_cam[:3, :3].astype(np.float32)
+            origin = world_cam[:3, 3]
+            centre_dirs = self.centre_rays @ rot.T
+            centre = cast(self.geometry, origin, centre_dirs)
+            ranges, refl = self.subpixel_returns(centre, rot, origin)
+            m = measure(ranges, refl, self.vignette, self.params, cam_rng, self.pattern)
+            true_range = centre.range.reshape(h, w)
+            labels = centre.label.reshape(h, w).copy()
             far = ~(true_range <= self.truth_range)
             labels[far] = LABEL_NONE
             truth_range = np.where(far, np.nan, true_range).astype(np.float32)
-            near = true_range <= self.view_range
-            centre_dirs = dirs.reshape(h, w, self.subs + 1, 3)[:, :, self.subs]
-            seen = world_cam[:3, 3] + centre_dirs[near] * true_range[near, np.newaxis]
+            near = centre.range <= self.view_range
+            seen = origin + centre_dirs[near] * centre.range[near, np.newaxis]
             scan = simulate_scan(self.geometry, world_base @ self.base_from_laser, self.laser, laser_rng, stamp, self.config.frames.laser_frame)
             if k == 0:
                 twist = (0.0, 0.0)

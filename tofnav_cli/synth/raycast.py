@@ -243,15 +243,21 @@ def ramp(
 
 
 def sample_surface(surface: Surface, spacing: float) -> Array:
-    """Points covering every triangle of a surface at most ``spacing`` apart (for footprints)."""
+    """Points whose xy projection covers every triangle of a surface at most ``spacing`` apart (footprints).
+
+    Vertical triangles project onto their edges, so only their edges are sampled.
+    """
     out = []
     for tri in surface.triangles:
         a, b, c = surface.vertices[tri]
-        longest = max(np.linalg.norm(b - a), np.linalg.norm(c - a), np.linalg.norm(c - b))
-        n = max(1, int(np.ceil(longest / spacing)))
+        for p, q in ((a, b), (b, c), (c, a)):
+            n = max(1, int(np.ceil(np.linalg.norm(q - p) / spacing)))
+            out.append(p + np.outer(np.linspace(0.0, 1.0, n + 1), q - p))
+        normal = np.cross(b - a, c - a)
+        if abs(normal[2]) <= 0.1 * np.linalg.norm(normal):
+            continue
+        n = max(1, int(np.ceil(max(np.linalg.norm(b - a), np.linalg.norm(c - a)) / spacing)))
         i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
         keep = i + j <= n
-        s = i[keep] / n
-        t = j[keep] / n
-        out.append(a + np.outer(s, b - a) + np.outer(t, c - a))
+        out.append(a + np.outer(i[keep] / n, b - a) + np.outer(j[keep] / n, c - a))
     return np.concatenate(out) if out else np.zeros((0, 3))

@@ -41,7 +41,7 @@ class SensorParams:
     reference_integration_us: float = 800.0  # integration time at which reference_amplitude holds
     reference_amplitude: float = 20000.0  # amplitude of albedo 1 at 1 m, normal incidence, image centre
     wiggling_amplitude_m: float = 0.03  # half peak-to-peak of the cyclic distance error
-    offset_per_amplitude: float = 0.5  # B grows with the reflected light
+    offset_per_amplitude: float = 1.2  # B = dark + background + this * M; above 1 + h3 so no sample goes negative
     background: float = 0.0  # background light (sunlight) in camera units at the reference integration
     dark_offset: float = 50.0  # B of a pixel in the dark
     shot_gain: float = 0.3  # sample variance per camera unit of signal
@@ -128,24 +128,27 @@ def measure(
     scale = params.reference_amplitude * params.integration_scale
     k_phase = 4.0 * np.pi * params.modulation_frequency_hz / SPEED_OF_LIGHT
     base = params.dark_offset + params.background * params.integration_scale
-    _clean_samples(r, refl, vig, scale, k_phase, params.third_harmonic, base, params.offset_per_amplitude, clean, has_return)
-    noise = rng.standard_normal(clean.shape)
     pat = np.zeros((height, width)) if pattern is None else np.ascontiguousarray(np.broadcast_to(np.asarray(pattern, np.float64), (height, width)))
+    _clean_samples(r, refl, vig, pat, scale, k_phase, params.third_harmonic, base, params.offset_per_amplitude, clean, has_return)
+    noise = rng.standard_normal(clean.shape)
     samples = np.empty((4, height, width), np.float32)
     distance = np.empty((height, width), np.float32)
     amplitude = np.empty((height, width), np.float32)
     intensity = np.empty((height, width), np.float32)
     saturated = np.empty((height, width), np.bool_)
     _noisy_demodulate(
-        clean, noise, has_return, pat, params.shot_gain, params.read_noise**2, params.full_scale,
+        clean, noise, has_return, params.shot_gain, params.read_noise**2, params.full_scale,
         params.unambiguous_range_m, samples, distance, amplitude, intensity, saturated,
     )
     return Measurement(distance=distance, amplitude=amplitude, intensity=intensity, samples=samples, saturated=saturated)
 
 
 @numba.njit(cache=True, fastmath=False)
-def _clean_samples(r, refl, vig, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def]
-    """Noise-free m0..m3 of the sum of every sub-pixel phasor (cos/sin of phi and 3 phi per return)."""
+def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def]
+    """Noise-free m0..m3 of the sum of every sub-pixel phasor (cos/sin of phi and 3 phi per return).
+
+    The fixed-pattern offset is a per-pixel delay: it shifts the phase of every return of the pixel.
+    """
     height, width, subs = r.shape
     for y in range(height):
         for x in range(width):
@@ -162,7 +165,7 @@ def _clean_samples(r, refl, vig, scale, k_phase, h3, base, offset_gain, out, has
                     continue
                 any_hit = True
                 m = scale * ak / (rk * rk) * vig[y, x] / subs
-                phi = k_phase * rk
+                phi = k_phase * (rk + pattern[y, x])
                 cp = np.cos(phi)
                 sp = np.sin(phi)
                 c1 += m * cp
@@ -181,7 +184,7 @@ def _clean_samples(r, refl, vig, scale, k_phase, h3, base, offset_gain, out, has
 
 @numba.njit(cache=True, fastmath=False)
 def _noisy_demodulate(  # type: ignore[no-untyped-def]
-    clean, noise, has_return, pattern, shot_gain, read_var, full_scale, unambiguous,
+    clean, noise, has_return, shot_gain, read_var, full_scale, unambiguous,
     samples, distance, amplitude, intensity, saturated,
 ):
     """Shot + read noise on every sample, saturation, then the four-bucket demodulation of section 3.1.1."""
@@ -199,6 +202,7 @@ def _noisy_demodulate(  # type: ignore[no-untyped-def]
                     value = full_scale
                 elif value < 0.0:
                     value = 0.0
+                value = np.float32(value)  # the stored samples are float32: demodulate what is stored
                 m[k] = value
                 samples[k, y, x] = value
             a = m[0] - m[2]
@@ -210,5 +214,4 @@ def _noisy_demodulate(  # type: ignore[no-untyped-def]
                 distance[y, x] = np.nan
             else:
                 phase = np.arctan2(a, b) % two_pi
-                d = unambiguous * phase / two_pi + pattern[y, x]
-                distance[y, x] = d % unambiguous
+                distance[y, x] = unambiguous * phase / two_pi

@@ -1,0 +1,63 @@
+"""``tofnav datasets list|synth``: synthetic ToF recordings with ground truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from tofnav_cli.cli.common import guarded, print_json, progress
+
+
+def register(app: typer.Typer) -> None:
+    group = typer.Typer(help="Synthetic ToF recordings with ground truth.", no_args_is_help=True)
+
+    @group.command("list")
+    @guarded
+    def list_cmd(json_out: bool = typer.Option(False, "--json", help="One JSON object on stdout.")) -> None:
+        """The scenes in datasets/ (or $TOFNAV_DATASETS)."""
+        from tofnav_cli.synth.scenes import datasets_dir, list_scenes, load_scene
+
+        scenes = [load_scene(path).summary() for path in list_scenes()]
+        if json_out:
+            print_json({"datasets_dir": str(datasets_dir()), "scenes": scenes})
+            return
+        for scene in scenes:
+            objects = ", ".join(f"{n} {k}" for k, n in sorted(scene["objects"].items())) or "ground only"
+            motion = f"driven {scene['path_length_m']:.1f} m" if scene["driven"] else "static"
+            typer.echo(f"{scene['name']:<12} {motion:<16} {objects}  -- {scene['description']}")
+
+    @group.command("synth")
+    @guarded
+    def synth(
+        scene: str = typer.Argument(..., help="A scene name from `tofnav datasets list` or a scene file (.toml)."),
+        output: str = typer.Option(..., "-o", "--output", help="Recording path: .bag ROS 1, trailing / rosbag2, .mcap MCAP."),
+        fmt: str | None = typer.Option(None, "--format", help="ros1, ros2, mcap or camcube (default: from the name)."),
+        frames: int | None = typer.Option(None, "--frames", help="Frame count (default: the scene's)."),
+        rate: float | None = typer.Option(None, "--rate", help="Frame rate in Hz (default: the scene's)."),
+        seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same bytes)."),
+        raw_phase: bool = typer.Option(False, "--raw-phase", help="Write the four phase samples m0..m3 (camcube)."),
+        config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
+        json_out: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+    ) -> None:
+        """Render a scene into a recording and write its ground truth beside it (OUT.truth/)."""
+        from tofnav_cli.config import load_config
+        from tofnav_cli.synth.generate import synthesize
+
+        resolved = load_config(config)
+        target = Path(output)
+        if target.exists() and not target.is_dir() and (fmt in ("ros2", "camcube") or output.endswith("/")):
+            from tofnav_cli.errors import InputError
+
+            raise InputError(f"{target}: exists and is a file; a rosbag2 or camcube output is a directory")
+        result = synthesize(
+            scene, output, fmt=fmt, frames=frames, rate_hz=rate, seed=seed, raw_phase=raw_phase, config=resolved,
+            progress=lambda items, total: progress(items, "synthesizing", total),
+        )
+        if json_out:
+            print_json(result.to_json())
+        else:
+            typer.echo(f"{result.path}  ({result.format}, {result.frames} frames of {result.scene})")
+            typer.echo(f"{result.truth_dir}  (ground truth)")
+
+    app.add_typer(group, name="datasets")
