@@ -18,7 +18,7 @@ def test_dump_parses_back_to_defaults(tmp_path) -> None:
 def test_every_parameter_has_unit_and_section() -> None:
     for group in dataclasses.fields(Config):
         for f in dataclasses.fields(group.default_factory()):  # type: ignore[misc]
-            if group.name == "frames" and f.name != "tf_chain" or f.metadata:
+            if (group.name == "frames" and f.name != "tf_chain") or f.metadata:
                 assert "section" in f.metadata, f"{group.name}.{f.name}"
                 assert "unit" in f.metadata
 

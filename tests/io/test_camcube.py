@@ -19,7 +19,7 @@ def samples(distance: np.ndarray, amplitude: float, offset: float) -> list[np.nd
 def test_demodulation_recovers_amplitude_offset_distance() -> None:
     d = np.linspace(0.1, 7.4, 48, dtype=np.float32).reshape(6, 8)
     out = demodulate(*samples(d, 300.0, 1000.0), F)
-    assert L == pytest.approx(7.4948, abs=1e-4)
+    assert pytest.approx(7.4948, abs=1e-4) == L
     assert np.allclose(out.distance, d, atol=1e-4)
     assert np.allclose(out.amplitude, 300.0, rtol=1e-5)
     assert np.allclose(out.offset, 1000.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 
 import numpy as np
 import pytest
@@ -37,7 +38,7 @@ def test_static_flat_scene_noise_grows_with_distance_and_follows_the_model() -> 
         sel = ok & (truth >= low) & (truth < high)
         means.append(np.sqrt(np.mean(std[sel] ** 2)))
         ratios.append(np.sqrt(np.mean(std[sel] ** 2)) / np.sqrt(np.mean(expected[sel] ** 2)))
-    assert all(a < b for a, b in zip(means, means[1:], strict=False))
+    assert all(a < b for a, b in itertools.pairwise(means))
     assert ratios == pytest.approx([1.0] * len(bins), rel=0.10)
 
 
@@ -67,7 +68,9 @@ def test_hole_gives_no_ground_return_where_the_ground_should_be() -> None:
     xy = origin[:2] + dirs[..., :2] * t_plane[..., None]
     hole = load_scene("hole").objects[0]
     (cx, cy), (sx, sy) = hole["centre"], hole["size"]
-    inside = (np.abs(xy[..., 0] - cx) < sx / 2 - 0.03) & (np.abs(xy[..., 1] - cy) < sy / 2 - 0.03) & (t_plane > 0)
+    inside = (
+        (np.abs(xy[..., 0] - cx) < sx / 2 - 0.03) & (np.abs(xy[..., 1] - cy) < sy / 2 - 0.03) & (t_plane > 0)
+    )
     assert inside.sum() > 1000
     assert (frame.labels[inside] == LABEL_HOLE).all()
     assert not (frame.labels[inside] == LABEL_GROUND).any()
@@ -130,7 +133,10 @@ def test_courtyard_course_is_long_mixed_and_collision_free() -> None:
     for pose in poses[::20]:
         world_cam = pose_matrix(pose) @ synth.base_from_camera
         hits = cast(synth.geometry, world_cam[:3, 3], rays @ world_cam[:3, :3].T.astype(np.float32))
-        seen.update(synth.geometry.surfaces[i].name.split(" step")[0].split(" top")[0] for i in np.unique(hits.surface[hits.hit]))
+        seen.update(
+            synth.geometry.surfaces[i].name.split(" step")[0].split(" top")[0]
+            for i in np.unique(hits.surface[hits.hit])
+        )
     inner = {o["name"] for o in scene.objects if o["kind"] != "wall"}
     assert inner <= seen
 
@@ -138,7 +144,9 @@ def test_courtyard_course_is_long_mixed_and_collision_free() -> None:
 def test_other_mounting_sees_further() -> None:
     thesis = next(_synth("flat").frames_iter())
     high = next(_synth("flat_high").frames_iter())
-    assert np.nanmax(high.range[high.labels == LABEL_GROUND]) > 1.5 * np.nanmax(thesis.range[thesis.labels == LABEL_GROUND])
+    assert np.nanmax(high.range[high.labels == LABEL_GROUND]) > 1.5 * np.nanmax(
+        thesis.range[thesis.labels == LABEL_GROUND]
+    )
     assert (high.labels == LABEL_OBSTACLE).sum() > 100  # the box 3.5 m ahead
 
 

@@ -10,7 +10,7 @@ from tofnav_cli.synth.raycast import LABEL_GROUND, LABEL_HOLE, LABEL_OBSTACLE, S
 
 
 def test_box_hit_range_normal_and_label() -> None:
-    geometry = SceneGeometry([raycast.box("b", (3.0, 0.0), (1.0, 2.0, 1.0), 0.0, LABEL_OBSTACLE, 0.6)])
+    geometry = SceneGeometry([raycast.box("b", (3.0, 0.0), (1.0, 2.0, 1.0), 0.0, LABEL_OBSTACLE, albedo=0.6)])
     hits = cast(geometry, [0.0, 0.0, 0.5], [[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     assert hits.range[0] == pytest.approx(2.5, abs=1e-5)
     assert np.allclose(hits.normal[0], [-1.0, 0.0, 0.0], atol=1e-5)
@@ -23,8 +23,8 @@ def test_box_hit_range_normal_and_label() -> None:
 def test_rotated_box_and_cylinder() -> None:
     geometry = SceneGeometry(
         [
-            raycast.box("b", (3.0, 0.0), (1.0, 1.0, 1.0), np.pi / 4, LABEL_OBSTACLE, 0.5),
-            raycast.cylinder("t", (0.0, 4.0), 0.2, 3.0, LABEL_OBSTACLE, 0.3, segments=96),
+            raycast.box("b", (3.0, 0.0), (1.0, 1.0, 1.0), np.pi / 4, LABEL_OBSTACLE, albedo=0.5),
+            raycast.cylinder("t", (0.0, 4.0), 0.2, 3.0, LABEL_OBSTACLE, albedo=0.3, segments=96),
         ]
     )
     hits = cast(geometry, [0.0, 0.0, 0.5], [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -54,7 +54,17 @@ def test_ground_with_a_hole_sees_the_pit_floor() -> None:
 
 
 def test_ramp_top_and_sides() -> None:
-    surfaces = raycast.ramp("r", (1.0, 0.0), 0.0, 2.0, 1.0, 0.2, LABEL_GROUND, LABEL_OBSTACLE, 0.5)
+    surfaces = raycast.ramp(
+        "r",
+        (1.0, 0.0),
+        0.0,
+        2.0,
+        1.0,
+        height=0.2,
+        top_label=LABEL_GROUND,
+        side_label=LABEL_OBSTACLE,
+        albedo=0.5,
+    )
     geometry = SceneGeometry(surfaces)
     hits = cast(geometry, [2.0, 0.0, 1.0], [[0.0, 0.0, -1.0]])
     assert hits.range[0] == pytest.approx(0.9, abs=1e-5) and hits.label[0] == LABEL_GROUND
@@ -66,7 +76,9 @@ def test_texture_albedo_of_a_board() -> None:
     def checker(s: np.ndarray, t: np.ndarray) -> np.ndarray:
         return np.where((np.floor(s / 0.1) + np.floor(t / 0.1)) % 2 == 0, 0.9, 0.1)
 
-    board = raycast.rectangle("board", [2.0, -0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], 5, texture_uv=checker)
+    board = raycast.rectangle(
+        "board", [2.0, -0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], 5, texture_uv=checker
+    )
     geometry = SceneGeometry([board])
     dirs = np.array([[1.0, 0.0, 0.0]] * 2)
     hits = cast(geometry, np.array([[0.0, -0.45, 0.05], [0.0, -0.35, 0.05]]), dirs)
@@ -75,12 +87,14 @@ def test_texture_albedo_of_a_board() -> None:
 
 
 def test_max_range_drops_far_hits() -> None:
-    geometry = SceneGeometry([raycast.box("b", (10.0, 0.0), (1.0, 1.0, 1.0), 0.0, LABEL_OBSTACLE, 0.5)])
+    geometry = SceneGeometry(
+        [raycast.box("b", (10.0, 0.0), (1.0, 1.0, 1.0), 0.0, LABEL_OBSTACLE, albedo=0.5)]
+    )
     assert not cast(geometry, [0, 0, 0.5], [[1.0, 0, 0]], max_range=5.0).hit[0]
 
 
 def test_sampled_footprint_covers_the_box() -> None:
-    surface = raycast.box("b", (0.0, 0.0), (1.0, 0.5, 2.0), 0.0, LABEL_OBSTACLE, 0.5)
+    surface = raycast.box("b", (0.0, 0.0), (1.0, 0.5, 2.0), 0.0, LABEL_OBSTACLE, albedo=0.5)
     points = raycast.sample_surface(surface, 0.025)
     assert points[:, 0].min() == pytest.approx(-0.5) and points[:, 0].max() == pytest.approx(0.5)
     grid = np.zeros((20, 40), bool)

@@ -49,7 +49,9 @@ def test_ros_formats_read_back_with_rosbags(tmp_path: Path, name: str) -> None:
         types = {c.topic: c.msgtype for c in reader.connections}
         assert types == EXPECTED_TYPES
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts[TOPICS["tf_static"]] == 1 and counts[TOPICS["depth"]] == 3 and counts[TOPICS["scan"]] == 3
+        assert (
+            counts[TOPICS["tf_static"]] == 1 and counts[TOPICS["depth"]] == 3 and counts[TOPICS["scan"]] == 3
+        )
         depth, frames, stamps = [], set(), []
         for connection, stamp, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
@@ -65,7 +67,11 @@ def test_ros_formats_read_back_with_rosbags(tmp_path: Path, name: str) -> None:
                 assert (msg.header.frame_id, msg.child_frame_id) == ("odom", "base_footprint")
             if connection.topic == TOPICS["camera_info"]:
                 assert msg.header.frame_id == "camera" and msg.distortion_model == "plumb_bob"
-    assert frames == {("base_footprint", "base_link"), ("base_link", "front_laser"), ("front_laser", "camera")}
+    assert frames == {
+        ("base_footprint", "base_link"),
+        ("base_link", "front_laser"),
+        ("front_laser", "camera"),
+    }
     assert stamps[0] == SYNTH_EPOCH_NS
     # the same seed gives the same measurement in every format: z-depth = radial distance * ray z
     capture = CamCubeCapture(camcube)
@@ -81,7 +87,9 @@ def test_camcube_raw_phase_demodulates_to_the_distance_frames(tmp_path: Path) ->
         assert np.allclose(a.amplitude, b.amplitude, rtol=1e-5, atol=1e-2)
         ok = a.valid & b.valid
         assert ok.mean() > 0.9
-        assert np.allclose(np.linalg.norm(a.points[ok], axis=1), np.linalg.norm(b.points[ok], axis=1), atol=1e-4)
+        assert np.allclose(
+            np.linalg.norm(a.points[ok], axis=1), np.linalg.norm(b.points[ok], axis=1), atol=1e-4
+        )
 
 
 @pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2", "camcube"])
@@ -104,8 +112,20 @@ def test_mcap_metadata_has_no_wall_clock(tmp_path: Path) -> None:
     with path.open("rb") as handle:
         records = list(make_reader(handle).iter_metadata())
     meta = records[0].metadata
-    assert meta["scene"] == "tree" and "--seed 7" in meta["command_line"] and str(tmp_path) not in meta["command_line"]
-    assert set(meta) == {"tofnav_version", "command_line", "configuration", "input", "input_digest", "scene", "synthetic"}
+    assert (
+        meta["scene"] == "tree"
+        and "--seed 7" in meta["command_line"]
+        and str(tmp_path) not in meta["command_line"]
+    )
+    assert set(meta) == {
+        "tofnav_version",
+        "command_line",
+        "configuration",
+        "input",
+        "input_digest",
+        "scene",
+        "synthetic",
+    }
 
 
 def test_truth_directory_format(tmp_path: Path) -> None:
@@ -119,7 +139,9 @@ def test_truth_directory_format(tmp_path: Path) -> None:
     assert meta["grid"]["frame"] == "odom" and meta["grid"]["resolution"] == 0.05
     assert set(meta["camera"]) >= {"width", "height", "fx", "fy", "cx", "cy", "distortion"}
     assert [(t["parent"], t["child"]) for t in meta["static_transforms"]] == [
-        ("base_footprint", "base_link"), ("base_link", "front_laser"), ("front_laser", "camera")
+        ("base_footprint", "base_link"),
+        ("base_link", "front_laser"),
+        ("front_laser", "camera"),
     ]
     assert meta["max_step_m"] == 0.05
     truth = GroundTruth.load(truth_dir)
@@ -152,12 +174,16 @@ def test_cli_list_and_synth(tmp_path: Path) -> None:
     names = {s["name"] for s in json.loads(result.stdout)["scenes"]}
     assert {"flat", "wall", "tree", "stairs", "hole", "courtyard", "flat_high"} <= names
     out = tmp_path / "s.mcap"
-    result = runner.invoke(app, ["datasets", "synth", "stairs", "-o", str(out), "--frames", "2", "--rate", "5", "--json"])
+    result = runner.invoke(
+        app, ["datasets", "synth", "stairs", "-o", str(out), "--frames", "2", "--rate", "5", "--json"]
+    )
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["frames"] == 2 and summary["rate_hz"] == 5.0 and summary["format"] == "mcap"
     assert GroundTruth.load(summary["truth"]).stamps_ns[1] - SYNTH_EPOCH_NS == 200_000_000
-    result = runner.invoke(app, ["datasets", "synth", "flat", "-o", str(tmp_path / "bag2") + "/", "--frames", "1"])
+    result = runner.invoke(
+        app, ["datasets", "synth", "flat", "-o", str(tmp_path / "bag2") + "/", "--frames", "1"]
+    )
     assert result.exit_code == 0 and (tmp_path / "bag2" / "metadata.yaml").is_file()
 
 

@@ -17,7 +17,7 @@ REQUIRED = {"flat", "wall", "tree", "stairs", "hole", "courtyard", "flat_high"}
 
 def test_the_required_scenes_ship_and_load() -> None:
     names = {p.stem for p in list_scenes()}
-    assert REQUIRED <= names
+    assert names >= REQUIRED
     for path in list_scenes():
         scene = load_scene(path)
         geometry = scene_geometry(scene)
@@ -75,7 +75,7 @@ def test_bad_scene_names_file_and_key(tmp_path: Path, text: str, needle: str) ->
 
 
 def test_unknown_scene_lists_the_known_ones() -> None:
-    with pytest.raises(InputError, match="known scenes: .*courtyard"):
+    with pytest.raises(InputError, match=r"known scenes: .*courtyard"):
         load_scene("no_such_scene")
 
 

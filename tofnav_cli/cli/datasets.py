@@ -3,10 +3,27 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
 from tofnav_cli.cli.common import guarded, print_json, progress
+
+SceneArg = Annotated[
+    str, typer.Argument(help="A scene name from `tofnav datasets list` or a scene file (.toml).")
+]
+OutputOpt = Annotated[
+    str, typer.Option("-o", "--output", help="Recording path: .bag ROS 1, trailing / rosbag2, .mcap MCAP.")
+]
+FormatOpt = Annotated[
+    str | None, typer.Option("--format", help="ros1, ros2, mcap or camcube (default: from the name).")
+]
+FramesOpt = Annotated[int | None, typer.Option("--frames", help="Frame count (default: the scene's).")]
+RateOpt = Annotated[float | None, typer.Option("--rate", help="Frame rate in Hz (default: the scene's).")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of every random draw (same seed, same bytes).")]
+RawOpt = Annotated[bool, typer.Option("--raw-phase", help="Write the four phase samples m0..m3 (camcube).")]
+ConfigOpt = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
 
 
 def register(app: typer.Typer) -> None:
@@ -14,7 +31,7 @@ def register(app: typer.Typer) -> None:
 
     @group.command("list")
     @guarded
-    def list_cmd(json_out: bool = typer.Option(False, "--json", help="One JSON object on stdout.")) -> None:
+    def list_cmd(json_out: JsonOpt = False) -> None:
         """The scenes in datasets/ (or $TOFNAV_DATASETS)."""
         from tofnav_cli.synth.scenes import datasets_dir, list_scenes, load_scene
 
@@ -29,29 +46,35 @@ def register(app: typer.Typer) -> None:
 
     @group.command("synth")
     @guarded
-    def synth(
-        scene: str = typer.Argument(..., help="A scene name from `tofnav datasets list` or a scene file (.toml)."),
-        output: str = typer.Option(..., "-o", "--output", help="Recording path: .bag ROS 1, trailing / rosbag2, .mcap MCAP."),
-        fmt: str | None = typer.Option(None, "--format", help="ros1, ros2, mcap or camcube (default: from the name)."),
-        frames: int | None = typer.Option(None, "--frames", help="Frame count (default: the scene's)."),
-        rate: float | None = typer.Option(None, "--rate", help="Frame rate in Hz (default: the scene's)."),
-        seed: int = typer.Option(0, "--seed", help="Seed of every random draw (same seed, same bytes)."),
-        raw_phase: bool = typer.Option(False, "--raw-phase", help="Write the four phase samples m0..m3 (camcube)."),
-        config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
-        json_out: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+    def synth(  # noqa: PLR0917 - one parameter per command-line option
+        scene: SceneArg,
+        output: OutputOpt,
+        fmt: FormatOpt = None,
+        frames: FramesOpt = None,
+        rate: RateOpt = None,
+        seed: SeedOpt = 0,
+        raw_phase: RawOpt = False,
+        config: ConfigOpt = None,
+        json_out: JsonOpt = False,
     ) -> None:
         """Render a scene into a recording and write its ground truth beside it (OUT.truth/)."""
         from tofnav_cli.config import load_config
+        from tofnav_cli.errors import InputError
         from tofnav_cli.synth.generate import synthesize
 
         resolved = load_config(config)
         target = Path(output)
         if target.exists() and not target.is_dir() and (fmt in ("ros2", "camcube") or output.endswith("/")):
-            from tofnav_cli.errors import InputError
-
             raise InputError(f"{target}: exists and is a file; a rosbag2 or camcube output is a directory")
         result = synthesize(
-            scene, output, fmt=fmt, frames=frames, rate_hz=rate, seed=seed, raw_phase=raw_phase, config=resolved,
+            scene,
+            output,
+            fmt=fmt,
+            frames=frames,
+            rate_hz=rate,
+            seed=seed,
+            raw_phase=raw_phase,
+            config=resolved,
             progress=lambda items, total: progress(items, "synthesizing", total),
         )
         if json_out:

@@ -198,7 +198,7 @@ class RecordingWriter:
                 self._bag2.close()
             else:
                 self._bag1.close()
-        except Exception:  # noqa: BLE001 - the partial output is removed whatever state the writer is in
+        except Exception:
             pass
         discard_path(self._staging or self.tmp)
 

@@ -51,7 +51,9 @@ TOPICS = {
     "tf": "/tf",
     "tf_static": "/tf_static",
 }
-EDGE_JUMP_M = 0.1  # pixels whose neighbour is this much (plus EDGE_JUMP_REL of the range) further get sub-pixel rays
+EDGE_JUMP_M = (
+    0.1  # pixels whose neighbour is this much (plus EDGE_JUMP_REL of the range) further get sub-pixel rays
+)
 EDGE_JUMP_REL = 0.1
 GRID_MARGIN_M = 6.0  # the truth grid reaches this far beyond objects and path (the 5 m camera view fits)
 
@@ -70,7 +72,9 @@ def subpixel_rays(camera: CameraModel, n: int) -> npt.NDArray[np.float64]:
     k = 0
     for dv in offsets:
         for du in offsets:
-            x, y = camera.undistort_normalized((u + du - camera.cx) / camera.fx, (v + dv - camera.cy) / camera.fy)
+            x, y = camera.undistort_normalized(
+                (u + du - camera.cx) / camera.fx, (v + dv - camera.cy) / camera.fy
+            )
             ray = np.stack([x, y, np.ones_like(x)], axis=2)
             rays[:, :, k] = ray / np.linalg.norm(ray, axis=2, keepdims=True)
             k += 1
@@ -81,7 +85,9 @@ def chain_matrices(scene: Scene) -> list[tuple[str, str, npt.NDArray[np.float64]
     return [(tf.parent, tf.child, matrix_from_rpy(tf.translation, tf.rpy)) for tf in scene.tf_chain]
 
 
-def base_from(frame: str, chain: list[tuple[str, str, npt.NDArray[np.float64]]], base: str) -> npt.NDArray[np.float64]:
+def base_from(
+    frame: str, chain: list[tuple[str, str, npt.NDArray[np.float64]]], base: str
+) -> npt.NDArray[np.float64]:
     """Matrix mapping points of ``frame`` into ``base`` through the static chain."""
     parents = {child: (parent, m) for parent, child, m in chain}
     m = np.eye(4)
@@ -114,7 +120,14 @@ class Synthesizer:
     """Everything fixed over a recording: geometry, rays, vignetting, fixed pattern, poses."""
 
     def __init__(
-        self, scene: Scene, config: Config, frames: int, rate_hz: float, seed: int, subpixels: int = 2,
+        self,
+        scene: Scene,
+        config: Config,
+        frames: int,
+        rate_hz: float,
+        seed: int,
+        *,
+        subpixels: int = 2,
         laser: LaserParams | None = None,
     ) -> None:
         if frames < 1:
@@ -133,7 +146,9 @@ class Synthesizer:
         centre = self.camera.pixel_rays()
         self.ray_z = centre[..., 2].astype(np.float32)
         self.centre_rays = centre.reshape(-1, 3).astype(np.float32)
-        self.sub_rays = subpixel_rays(self.camera, subpixels).reshape(-1, subpixels * subpixels, 3).astype(np.float32)
+        self.sub_rays = (
+            subpixel_rays(self.camera, subpixels).reshape(-1, subpixels * subpixels, 3).astype(np.float32)
+        )
         self.subs = subpixels * subpixels
         self.vignette = vignetting(centre, self.params)
         self.pattern = fixed_pattern(self.camera.height, self.camera.width, self.params, seed)
@@ -151,7 +166,7 @@ class Synthesizer:
         ]
 
     def edge_pixels(self, centre: Hits) -> npt.NDArray[np.intp]:
-        """Flat indices of pixels next to a depth edge: a neighbour on another surface or much further away."""
+        """Flat indices of pixels next to a depth edge: a neighbour on another surface or much further."""
         h, w = self.camera.height, self.camera.width
         surface = np.pad(centre.surface.reshape(h, w), 1, mode="edge")
         rng = np.pad(np.where(centre.hit, centre.range, 1e6).reshape(h, w), 1, mode="edge")
@@ -163,13 +178,15 @@ class Synthesizer:
                     continue
                 other_s = surface[1 + dy : h + 1 + dy, 1 + dx : w + 1 + dx]
                 other_r = rng[1 + dy : h + 1 + dy, 1 + dx : w + 1 + dx]
-                edge |= (other_s != core_s) | (np.abs(other_r - core_r) > EDGE_JUMP_M + EDGE_JUMP_REL * np.minimum(core_r, other_r))
+                edge |= (other_s != core_s) | (
+                    np.abs(other_r - core_r) > EDGE_JUMP_M + EDGE_JUMP_REL * np.minimum(core_r, other_r)
+                )
         return np.flatnonzero(edge)
 
     def subpixel_returns(
         self, centre: Hits, rot: npt.NDArray[np.float32], origin: npt.NDArray[np.float64]
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        """H x W x S ranges and reflectances: the centre return everywhere, S sub-pixel rays at depth edges."""
+        """H x W x S ranges and reflectances: the centre return, or S sub-pixel rays at depth edges."""
         h, w = self.camera.height, self.camera.width
         ranges = np.repeat(centre.range[:, np.newaxis], self.subs, axis=1)
         refl = np.repeat((centre.albedo * centre.cos_incidence)[:, np.newaxis], self.subs, axis=1)
@@ -201,15 +218,31 @@ class Synthesizer:
             truth_range = np.where(far, np.nan, true_range).astype(np.float32)
             near = centre.range <= self.view_range
             seen = origin + centre_dirs[near] * centre.range[near, np.newaxis]
-            scan = simulate_scan(self.geometry, world_base @ self.base_from_laser, self.laser, laser_rng, stamp, self.config.frames.laser_frame)
+            scan = simulate_scan(
+                self.geometry,
+                world_base @ self.base_from_laser,
+                self.laser,
+                laser_rng,
+                stamp,
+                frame_id=self.config.frames.laser_frame,
+            )
             if k == 0:
                 twist = (0.0, 0.0)
             else:
                 d = self.odom[k] - self.odom[k - 1]
                 twist = (math.hypot(d[0], d[1]) / period_s, d[2] / period_s)
             yield SynthFrame(
-                k, stamp, self.poses[k], self.odom[k], twist, m, (m.distance * self.ray_z).astype(np.float32),
-                labels, truth_range, seen[:, :2], scan,
+                k,
+                stamp,
+                self.poses[k],
+                self.odom[k],
+                twist,
+                m,
+                (m.distance * self.ray_z).astype(np.float32),
+                labels,
+                truth_range,
+                seen[:, :2],
+                scan,
             )
 
 
@@ -220,7 +253,10 @@ class _CaptureWriter(CamCubeWriter):
         if kind != self.info.frame_kind:
             raise ValueError(f"capture holds {self.info.frame_kind} frames, not {kind}")
         index = len(self._stamps)
-        save_npz_deterministic(self.tmp / "frames" / f"{index:06d}.npz", {k: np.asarray(v, np.float32) for k, v in arrays.items()})
+        save_npz_deterministic(
+            self.tmp / "frames" / f"{index:06d}.npz",
+            {k: np.asarray(v, np.float32) for k, v in arrays.items()},
+        )
         self._stamps.append(int(stamp_ns))
 
 
@@ -238,8 +274,14 @@ class SynthResult:
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "path": str(self.path), "truth": str(self.truth_dir), "format": self.format, "scene": self.scene,
-            "frames": self.frames, "rate_hz": self.rate_hz, "seed": self.seed, "raw_phase": self.raw_phase,
+            "path": str(self.path),
+            "truth": str(self.truth_dir),
+            "format": self.format,
+            "scene": self.scene,
+            "frames": self.frames,
+            "rate_hz": self.rate_hz,
+            "seed": self.seed,
+            "raw_phase": self.raw_phase,
             "topics": self.topics,
         }
 
@@ -260,9 +302,31 @@ def _metadata(scene: Scene, config: Config, options: dict[str, Any]) -> dict[str
     }
 
 
+class _TruthSink:
+    """The per-frame truth, straight to disk: labels and ranges, and the cells the camera saw."""
+
+    def __init__(self, directory: Path, synth: Synthesizer) -> None:
+        h, w = synth.camera.height, synth.camera.width
+        self.grid = grid_for(synth.geometry, synth.poses, synth.config.costmap.resolution_m, GRID_MARGIN_M)
+        self.seen = np.zeros(self.grid.shape, bool)
+        self.labels = FrameArrayWriter(directory / "labels.npy", synth.frames, h, w, np.uint8)
+        self.range = FrameArrayWriter(directory / "range.npy", synth.frames, h, w, np.float32)
+
+    def record(self, frame: SynthFrame) -> None:
+        self.labels.write(frame.index, frame.labels)
+        self.range.write(frame.index, frame.range)
+        rows, cols = self.grid.cells(frame.seen_xy)
+        self.seen[rows, cols] = True
+
+    def close(self) -> None:
+        self.labels.close()
+        self.range.close()
+
+
 def synthesize(
     scene: Scene | str | Path,
     out: Path | str,
+    *,
     fmt: str | None = None,
     frames: int | None = None,
     rate_hz: float | None = None,
@@ -300,56 +364,81 @@ def synthesize(
     truth_tmp = temporary_path(truth_final)
     discard_path(truth_tmp)
     truth_tmp.mkdir(parents=True)
-    h, w = synth.camera.height, synth.camera.width
-    options = {"format": kind, "frames": count, "rate": rate, "seed": seed, **({"raw_phase": "true"} if raw_phase else {})}
+    options = {"format": kind, "frames": count, "rate": rate, "seed": seed}
+    if raw_phase:
+        options["raw_phase"] = "true"
+    sink: _TruthSink | None = None
     try:
-        labels_out = FrameArrayWriter(truth_tmp / "labels.npy", count, h, w, np.uint8)
-        range_out = FrameArrayWriter(truth_tmp / "range.npy", count, h, w, np.float32)
-        grid = grid_for(synth.geometry, synth.poses, config.costmap.resolution_m, GRID_MARGIN_M)
-        seen = np.zeros(grid.shape, bool)
+        sink = _TruthSink(truth_tmp, synth)
         frames_iter: Iterable[SynthFrame] = synth.frames_iter()
         if progress is not None:
             frames_iter = progress(frames_iter, count)
         if kind == "camcube":
-            topics = _write_capture(synth, out_path, raw_phase, frames_iter, labels_out, range_out, grid, seen, scene)
+            topics = _write_capture(synth, out_path, raw_phase, frames_iter, sink)
         else:
-            topics = _write_ros(synth, out_path, kind, _metadata(scene, config, options), frames_iter, labels_out, range_out, grid, seen)
-        labels_out.close()
-        range_out.close()
-        obstacles, holes = footprint_grids(synth.geometry, grid)
-        cam = synth.camera
-        truth = GroundTruth(
-            scene=scene.name, seed=seed, stamps_ns=synth.stamps,
-            camera={"width": cam.width, "height": cam.height, "fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
-                    "distortion": list(cam.distortion), "distortion_model": cam.distortion_model, "frame_id": config.camera.frame_id},
-            static_transforms=synth.static_transforms(), poses=synth.poses, grid=grid,
-            max_step_m=config.traversability.max_step_m, obstacles=obstacles, holes=holes, seen=seen,
-            extra={"rate_hz": rate, "recording": out_path.name, "format": kind, "truth_range_m": synth.truth_range,
-                   "view_range_m": synth.view_range, "odometry_poses": [[round(float(v), 9) for v in p] for p in synth.odom]},
-        )
-        truth.save(truth_tmp)
+            topics = _write_ros(
+                synth, out_path, kind, _metadata(scene, config, options), frames_iter, sink=sink
+            )
+        sink.close()
+        _truth(synth, sink, out_path.name, kind).save(truth_tmp)
         commit_path(truth_tmp, truth_final)
     except BaseException:
+        if sink is not None:
+            sink.close()
         discard_path(truth_tmp)
         raise
     return SynthResult(out_path, truth_final, kind, scene.name, count, rate, seed, raw_phase, topics)
 
 
-def _record_truth(frame: SynthFrame, labels_out: FrameArrayWriter, range_out: FrameArrayWriter, grid: Any, seen: Any) -> None:
-    labels_out.write(frame.index, frame.labels)
-    range_out.write(frame.index, frame.range)
-    rows, cols = grid.cells(frame.seen_xy)
-    seen[rows, cols] = True
+def _truth(synth: Synthesizer, sink: _TruthSink, recording: str, kind: str) -> GroundTruth:
+    obstacles, holes = footprint_grids(synth.geometry, sink.grid)
+    cam = synth.camera
+    camera = {
+        "width": cam.width,
+        "height": cam.height,
+        "fx": cam.fx,
+        "fy": cam.fy,
+        "cx": cam.cx,
+        "cy": cam.cy,
+        "distortion": list(cam.distortion),
+        "distortion_model": cam.distortion_model,
+        "frame_id": synth.config.camera.frame_id,
+    }
+    return GroundTruth(
+        scene=synth.scene.name,
+        seed=synth.seed,
+        stamps_ns=synth.stamps,
+        camera=camera,
+        static_transforms=synth.static_transforms(),
+        poses=synth.poses,
+        grid=sink.grid,
+        max_step_m=synth.config.traversability.max_step_m,
+        obstacles=obstacles,
+        holes=holes,
+        seen=sink.seen,
+        extra={
+            "rate_hz": synth.rate_hz,
+            "recording": recording,
+            "format": kind,
+            "truth_range_m": synth.truth_range,
+            "view_range_m": synth.view_range,
+            "odometry_poses": [[round(float(v), 9) for v in p] for p in synth.odom],
+        },
+    )
 
 
 def _write_capture(
-    synth: Synthesizer, out: Path, raw_phase: bool, frames: Iterable[SynthFrame], labels_out: FrameArrayWriter,
-    range_out: FrameArrayWriter, grid: Any, seen: Any, scene: Scene,
+    synth: Synthesizer, out: Path, raw_phase: bool, frames: Iterable[SynthFrame], sink: _TruthSink
 ) -> dict[str, int]:
     info = CaptureInfo(
-        synth.camera.width, synth.camera.height, synth.params.modulation_frequency_hz, synth.params.integration_time_us,
-        "phase" if raw_phase else "distance", synth.camera, frame_id=synth.config.camera.frame_id,
-        extra={"synthetic_scene": scene.name, "seed": synth.seed},
+        synth.camera.width,
+        synth.camera.height,
+        synth.params.modulation_frequency_hz,
+        synth.params.integration_time_us,
+        "phase" if raw_phase else "distance",
+        synth.camera,
+        frame_id=synth.config.camera.frame_id,
+        extra={"synthetic_scene": synth.scene.name, "seed": synth.seed},
     )
     with _CaptureWriter(out, info) as writer:
         for frame in frames:
@@ -358,18 +447,22 @@ def _write_capture(
                 writer.write_phase(frame.stamp_ns, m.samples[0], m.samples[1], m.samples[2], m.samples[3])
             else:
                 writer.write_distance(frame.stamp_ns, m.distance, m.amplitude, m.intensity)
-            _record_truth(frame, labels_out, range_out, grid, seen)
+            sink.record(frame)
     return {"frames": synth.frames}
 
 
 def _write_ros(
-    synth: Synthesizer, out: Path, kind: str, metadata: dict[str, str], frames: Iterable[SynthFrame],
-    labels_out: FrameArrayWriter, range_out: FrameArrayWriter, grid: Any, seen: Any,
+    synth: Synthesizer,
+    out: Path,
+    kind: str,
+    metadata: dict[str, str],
+    frames: Iterable[SynthFrame],
+    *,
+    sink: _TruthSink,
 ) -> dict[str, int]:
     cfg = synth.config
     cam_frame, odom_frame, base_frame = cfg.camera.frame_id, cfg.frames.odom_frame, cfg.frames.base_frame
-    target = Path(str(out) + "/") if kind == "ros2" else out
-    with RecordingWriter(target, kind, metadata) as writer:  # type: ignore[arg-type]
+    with RecordingWriter(out, kind, metadata) as writer:  # type: ignore[arg-type]
         msgs = writer.msgs
         tf_type = "tf2_msgs/msg/TFMessage"
         statics = [
@@ -377,21 +470,30 @@ def _write_ros(
             for parent, child, m in synth.chain
         ]
         writer.write(TOPICS["tf_static"], tf_type, msgs.tf_message(statics), synth.stamps[0])
+        info_msg = "sensor_msgs/msg/CameraInfo"
         for frame in frames:
             stamp = frame.stamp_ns
             x, y, yaw = (float(v) for v in frame.odom_pose)
             q = quaternion_from_yaw(yaw)
             tf = StampedTransform(stamp, odom_frame, base_frame, np.array([x, y, 0.0]), q)
             writer.write(TOPICS["tf"], tf_type, msgs.tf_message([tf]), stamp)
-            odom = Odometry(stamp, odom_frame, base_frame, np.array([x, y, 0.0]), q,
-                            np.array([frame.twist[0], 0.0, 0.0]), np.array([0.0, 0.0, frame.twist[1]]))
+            linear = np.array([frame.twist[0], 0.0, 0.0])
+            angular = np.array([0.0, 0.0, frame.twist[1]])
+            odom = Odometry(stamp, odom_frame, base_frame, np.array([x, y, 0.0]), q, linear, angular)
             writer.write(TOPICS["odom"], "nav_msgs/msg/Odometry", msgs.odometry(odom), stamp)
             writer.write(TOPICS["scan"], "sensor_msgs/msg/LaserScan", msgs.laser_scan(frame.scan), stamp)
-            writer.write(TOPICS["camera_info"], "sensor_msgs/msg/CameraInfo", msgs.camera_info(stamp, cam_frame, synth.camera), stamp)
+            writer.write(
+                TOPICS["camera_info"], info_msg, msgs.camera_info(stamp, cam_frame, synth.camera), stamp
+            )
             m = frame.measurement
-            for key, image in (("depth", frame.depth), ("amplitude", m.amplitude), ("intensity", m.intensity)):
-                writer.write(TOPICS[key], "sensor_msgs/msg/Image", msgs.image(stamp, cam_frame, image, "32FC1"), stamp)
-            _record_truth(frame, labels_out, range_out, grid, seen)
+            for key, image in (
+                ("depth", frame.depth),
+                ("amplitude", m.amplitude),
+                ("intensity", m.intensity),
+            ):
+                msg = msgs.image(stamp, cam_frame, image, "32FC1")
+                writer.write(TOPICS[key], "sensor_msgs/msg/Image", msg, stamp)
+            sink.record(frame)
         return writer.counts
 
 
@@ -401,6 +503,8 @@ def _quat(m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     return quaternion_from_matrix(m)
 
 
-def synthesize_courtyard(out: Path | str, frames: int | None = None, seed: int = 0, config: Config | None = None) -> Path:
+def synthesize_courtyard(
+    out: Path | str, frames: int | None = None, seed: int = 0, config: Config | None = None
+) -> Path:
     """Synthesize the ``courtyard`` scene to ``out`` (format by name) and return its truth directory."""
     return synthesize("courtyard", out, frames=frames, seed=seed, config=config).truth_dir

@@ -42,6 +42,7 @@ def simulate_scan(
     params: LaserParams,
     rng: np.random.Generator,
     stamp_ns: int,
+    *,
     frame_id: str = "front_laser",
 ) -> LaserScan:
     """One scan; beams that hit nothing within range report +inf (REP 117)."""
@@ -52,6 +53,12 @@ def simulate_scan(
     ranges[ranges < params.range_min_m] = -np.inf
     intensities = np.where(hits.hit, 1000.0 * hits.albedo * hits.cos_incidence, 0.0).astype(np.float32)
     return LaserScan(
-        stamp_ns, frame_id, params.angle_min, math.radians(params.increment_deg), params.range_min_m,
-        params.range_max_m, ranges, intensities,
+        stamp_ns,
+        frame_id,
+        params.angle_min,
+        math.radians(params.increment_deg),
+        params.range_min_m,
+        params.range_max_m,
+        ranges,
+        intensities,
     )

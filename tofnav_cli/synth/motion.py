@@ -14,7 +14,7 @@ YAW_LOOKAHEAD_M = 0.25  # heading follows the path's direction over +-this arc l
 
 
 def true_poses(scene: Scene, times_s: npt.ArrayLike) -> Array:
-    """N x 3 poses (x, y, yaw) of base_footprint in the world at the given times (static scenes: the start)."""
+    """N x 3 poses (x, y, yaw) of base_footprint in the world at the given times (static: the start)."""
     t = np.asarray(times_s, np.float64)
     if not scene.driven:
         return np.tile(np.asarray(scene.start, np.float64), (t.size, 1))
@@ -24,7 +24,9 @@ def true_poses(scene: Scene, times_s: npt.ArrayLike) -> Array:
     s = np.clip(t * scene.speed_mps, 0.0, total)
 
     def at(arc: Array) -> Array:
-        return np.stack([np.interp(arc, cumulative, points[:, 0]), np.interp(arc, cumulative, points[:, 1])], axis=1)
+        return np.stack(
+            [np.interp(arc, cumulative, points[:, 0]), np.interp(arc, cumulative, points[:, 1])], axis=1
+        )
 
     position = at(s)
     ahead = at(np.clip(s + YAW_LOOKAHEAD_M, 0.0, total))

@@ -68,7 +68,9 @@ def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
         shown = axes[0].imshow(amplitude, cmap="gray", vmin=0, vmax=float(np.nanpercentile(amplitude, 99)))
         fig.colorbar(shown, ax=axes[0], fraction=0.046)
         axes[0].set_title("amplitude")
-        shown = axes[1].imshow(depth, cmap="viridis", vmin=0, vmax=max(1.0, float(np.nanpercentile(depth, 99))))
+        shown = axes[1].imshow(
+            depth, cmap="viridis", vmin=0, vmax=max(1.0, float(np.nanpercentile(depth, 99)))
+        )
         fig.colorbar(shown, ax=axes[1], fraction=0.046, label="m")
         axes[1].set_title("depth (z)")
         axes[2].imshow(LABEL_COLOURS[np.clip(labels, 0, 3)])
@@ -77,7 +79,8 @@ def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
             ax.set_xticks([])
             ax.set_yticks([])
         x, y, yaw = truth.poses[index]
-        caption = f"frame {index}, t = {(truth.stamps_ns[index] - truth.stamps_ns[0]) / 1e9:.2f} s, pose x {x:.2f} y {y:.2f} yaw {np.degrees(yaw):.0f} deg"
+        t = (truth.stamps_ns[index] - truth.stamps_ns[0]) / 1e9
+        caption = f"frame {index}, t = {t:.2f} s, pose x {x:.2f} y {y:.2f} yaw {np.degrees(yaw):.0f} deg"
         figures.append(Figure(f"{truth.scene}: frame {index}", figure_png(fig), caption))
     return figures
 

@@ -9,6 +9,7 @@ geometry (a calibration board: a rectangle with a texture) use the same :func:`c
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -93,8 +94,10 @@ class SceneGeometry:
         return {key: answer[key].numpy() for key in ("t_hit", "primitive_ids", "primitive_normals")}
 
 
-def cast(geometry: SceneGeometry, origins: npt.ArrayLike, dirs: npt.ArrayLike, max_range: float = np.inf) -> Hits:
-    """Cast rays (N x 3 origins or one 3-vector, N x 3 unit directions); hits beyond ``max_range`` are dropped.
+def cast(
+    geometry: SceneGeometry, origins: npt.ArrayLike, dirs: npt.ArrayLike, max_range: float = np.inf
+) -> Hits:
+    """Cast rays (N x 3 origins or one 3-vector, N x 3 unit directions); hits past ``max_range`` dropped.
 
     Args:
         geometry: the surfaces.
@@ -136,10 +139,16 @@ def cast(geometry: SceneGeometry, origins: npt.ArrayLike, dirs: npt.ArrayLike, m
 
 
 def rectangle(
-    name: str, corner: npt.ArrayLike, edge_u: npt.ArrayLike, edge_v: npt.ArrayLike, label: int, albedo: float = 0.5,
+    name: str,
+    corner: npt.ArrayLike,
+    edge_u: npt.ArrayLike,
+    edge_v: npt.ArrayLike,
+    label: int,
+    *,
+    albedo: float = 0.5,
     texture_uv: Callable[[Array, Array], Array] | None = None,
 ) -> Surface:
-    """The parallelogram corner + s u + t v (s, t in 0..1); ``texture_uv(s_m, t_m)`` takes metres along u and v."""
+    """The parallelogram corner + s u + t v (s, t in 0..1); ``texture_uv`` takes metres along u and v."""
     c = np.asarray(corner, np.float64)
     u = np.asarray(edge_u, np.float64)
     v = np.asarray(edge_v, np.float64)
@@ -164,7 +173,16 @@ def _yaw_matrix(yaw: float) -> Array:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def box(name: str, centre_xy: Sequence[float], size: Sequence[float], yaw: float, label: int, albedo: float, z0: float = 0.0) -> Surface:
+def box(
+    name: str,
+    centre_xy: Sequence[float],
+    size: Sequence[float],
+    yaw: float,
+    label: int,
+    *,
+    albedo: float,
+    z0: float = 0.0,
+) -> Surface:
     """A box standing on z0, ``size`` (x, y, z) in its own frame rotated by ``yaw`` about z."""
     sx, sy, sz = (float(s) for s in size)
     corners = np.array(
@@ -177,7 +195,16 @@ def box(name: str, centre_xy: Sequence[float], size: Sequence[float], yaw: float
     return Surface(name, vertices, triangles, label, albedo)
 
 
-def cylinder(name: str, centre_xy: Sequence[float], radius: float, height: float, label: int, albedo: float, segments: int = 48) -> Surface:
+def cylinder(
+    name: str,
+    centre_xy: Sequence[float],
+    radius: float,
+    height: float,
+    label: int,
+    *,
+    albedo: float,
+    segments: int = 48,
+) -> Surface:
     """A vertical cylinder from the ground to ``height`` with a top cap."""
     angles = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)
     ring = np.stack([centre_xy[0] + radius * np.cos(angles), centre_xy[1] + radius * np.sin(angles)], axis=1)
@@ -199,8 +226,8 @@ def ground_with_holes(
     ys = sorted({float(extent[2]), float(extent[3]), *(float(h[k]) for h in holes for k in (2, 3))})
     vertices: list[list[float]] = []
     triangles: list[list[int]] = []
-    for a, b in zip(xs[:-1], xs[1:], strict=True):
-        for c, d in zip(ys[:-1], ys[1:], strict=True):
+    for a, b in itertools.pairwise(xs):
+        for c, d in itertools.pairwise(ys):
             mx, my = (a + b) / 2, (c + d) / 2
             if any(h[0] < mx < h[1] and h[2] < my < h[3] for h in holes):
                 continue
@@ -223,8 +250,16 @@ def hole_pit(name: str, rect: Sequence[float], depth: float, label: int, albedo:
 
 
 def ramp(
-    name: str, start_xy: Sequence[float], yaw: float, length: float, width: float, height: float,
-    top_label: int, side_label: int, albedo: float,
+    name: str,
+    start_xy: Sequence[float],
+    yaw: float,
+    length: float,
+    width: float,
+    *,
+    height: float,
+    top_label: int,
+    side_label: int,
+    albedo: float,
 ) -> list[Surface]:
     """A wedge rising from the ground at ``start_xy`` along ``yaw`` to ``height`` over ``length``.
 
@@ -234,7 +269,8 @@ def ramp(
     origin = np.array([start_xy[0], start_xy[1], 0.0])
     w = width / 2
     local = np.array(
-        [[0, -w, 0], [length, -w, 0], [length, w, 0], [0, w, 0], [length, -w, height], [length, w, height]], np.float64
+        [[0, -w, 0], [length, -w, 0], [length, w, 0], [0, w, 0], [length, -w, height], [length, w, height]],
+        np.float64,
     )
     vertices = local @ rot.T + origin
     top = Surface(f"{name} top", vertices, np.array([[0, 4, 5], [0, 5, 3]], np.int64), top_label, albedo)

@@ -70,7 +70,7 @@ class Scene:
             return self.frames
         if not self.driven:
             return 100
-        return int(math.floor(path_length(self.waypoints) / self.speed_mps * rate_hz)) + 1
+        return math.floor(path_length(self.waypoints) / self.speed_mps * rate_hz) + 1
 
     def summary(self) -> dict[str, Any]:
         kinds: dict[str, int] = {}
@@ -112,7 +112,9 @@ def resolve_scene(name_or_path: str) -> Path:
     if named.is_file():
         return named
     known = ", ".join(p.stem for p in list_scenes()) or "none"
-    raise InputError(f"scene '{name_or_path}': not a file and not in {datasets_dir()} (known scenes: {known})")
+    raise InputError(
+        f"scene '{name_or_path}': not a file and not in {datasets_dir()} (known scenes: {known})"
+    )
 
 
 class _Reader:
@@ -126,7 +128,9 @@ class _Reader:
         value = self.table.get(key)
         return InputError(f"{self.path}: {self.where}{key}: expected {expected}, got {value!r}")
 
-    def number(self, key: str, default: float | None = None, positive: bool = False, minimum: float | None = None) -> float:
+    def number(
+        self, key: str, default: float | None = None, positive: bool = False, minimum: float | None = None
+    ) -> float:
         self.used.add(key)
         if key not in self.table:
             if default is None:
@@ -151,7 +155,9 @@ class _Reader:
         if (
             not isinstance(value, list)
             or len(value) != length
-            or any(isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in value)
+            or any(
+                isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in value
+            )
         ):
             raise self._fail(key, f"a list of {length} numbers")
         return [float(v) for v in value]
@@ -166,7 +172,10 @@ class _Reader:
     def done(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
-            raise InputError(f"{self.path}: {self.where}{unknown[0]}: unknown key (expected one of: {', '.join(sorted(self.used))})")
+            raise InputError(
+                f"{self.path}: {self.where}{unknown[0]}: unknown key "
+                f"(expected one of: {', '.join(sorted(self.used))})"
+            )
 
 
 def _albedo(reader: _Reader, default: float) -> float:
@@ -183,12 +192,16 @@ def _object(path: Path, kind: str, index: int, table: Any) -> dict[str, Any]:
     r = _Reader(path, table, where)
     obj: dict[str, Any] = {"kind": kind, "name": r.text("name", f"{kind}{index + 1}")}
     if kind == "box":
-        obj.update(centre=r.vector("centre", 2), size=r.vector("size", 3), yaw=math.radians(r.number("yaw_deg", 0.0)))
+        obj.update(
+            centre=r.vector("centre", 2), size=r.vector("size", 3), yaw=math.radians(r.number("yaw_deg", 0.0))
+        )
         if min(obj["size"]) <= 0:
             raise r._fail("size", "three sizes > 0")
         obj["albedo"] = _albedo(r, 0.5)
     elif kind == "wall":
-        obj.update(start=r.vector("start", 2), end=r.vector("end", 2), height=r.number("height", 1.5, positive=True))
+        obj.update(
+            start=r.vector("start", 2), end=r.vector("end", 2), height=r.number("height", 1.5, positive=True)
+        )
         obj.update(thickness=r.number("thickness", 0.1, positive=True), albedo=_albedo(r, 0.6))
         if obj["start"] == obj["end"]:
             raise r._fail("end", "a point different from start")
@@ -197,14 +210,24 @@ def _object(path: Path, kind: str, index: int, table: Any) -> dict[str, Any]:
         obj.update(height=r.number("height", 3.0, positive=True), albedo=_albedo(r, 0.3))
     elif kind == "stairs":
         obj.update(start=r.vector("start", 2), yaw=math.radians(r.number("yaw_deg", 0.0)))
-        obj.update(width=r.number("width", 1.2, positive=True), steps=int(r.number("steps", 4, positive=True)))
-        obj.update(rise=r.number("rise", 0.15, positive=True), run=r.number("run", 0.3, positive=True), albedo=_albedo(r, 0.5))
+        obj.update(
+            width=r.number("width", 1.2, positive=True), steps=int(r.number("steps", 4, positive=True))
+        )
+        obj.update(
+            rise=r.number("rise", 0.15, positive=True),
+            run=r.number("run", 0.3, positive=True),
+            albedo=_albedo(r, 0.5),
+        )
     elif kind == "ramp":
         obj.update(start=r.vector("start", 2), yaw=math.radians(r.number("yaw_deg", 0.0)))
         obj.update(length=r.number("length", 2.0, positive=True), width=r.number("width", 1.0, positive=True))
         obj.update(height=r.number("height", 0.2, positive=True), albedo=_albedo(r, 0.5))
     elif kind == "hole":
-        obj.update(centre=r.vector("centre", 2), size=r.vector("size", 2), depth=r.number("depth", 0.5, positive=True))
+        obj.update(
+            centre=r.vector("centre", 2),
+            size=r.vector("size", 2),
+            depth=r.number("depth", 0.5, positive=True),
+        )
         if min(obj["size"]) <= 0:
             raise r._fail("size", "two sizes > 0")
         obj["albedo"] = _albedo(r, 0.3)
@@ -249,16 +272,27 @@ def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
     robot.used.add("waypoints")
     raw_wp = robot.table.get("waypoints", [])
     if not isinstance(raw_wp, list) or any(
-        not isinstance(p, list) or len(p) != 2 or any(isinstance(v, bool) or not isinstance(v, int | float) for v in p)
+        not isinstance(p, list)
+        or len(p) != 2
+        or any(isinstance(v, bool) or not isinstance(v, int | float) for v in p)
         for p in raw_wp
     ):
         raise robot._fail("waypoints", "a list of [x, y] pairs")
     waypoints = [(float(p[0]), float(p[1])) for p in raw_wp]
     robot.done()
     if waypoints:
-        start = [waypoints[0][0], waypoints[0][1], math.degrees(math.atan2(waypoints[1][1] - waypoints[0][1], waypoints[1][0] - waypoints[0][0])) if len(waypoints) > 1 else start[2]]
+        start = [
+            waypoints[0][0],
+            waypoints[0][1],
+            math.degrees(math.atan2(waypoints[1][1] - waypoints[0][1], waypoints[1][0] - waypoints[0][0]))
+            if len(waypoints) > 1
+            else start[2],
+        ]
 
-    tf_chain = [dataclasses.replace(tf, translation=list(tf.translation), rpy=list(tf.rpy)) for tf in config.frames.tf_chain]
+    tf_chain = [
+        dataclasses.replace(tf, translation=list(tf.translation), rpy=list(tf.rpy))
+        for tf in config.frames.tf_chain
+    ]
     mounting = data.get("mounting", [])
     if not isinstance(mounting, list):
         raise InputError(f"{path}: mounting: expected an array of tables ([[mounting]])")
@@ -271,7 +305,9 @@ def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
         match = next((tf for tf in tf_chain if tf.parent == parent and tf.child == child), None)
         if match is None:
             known = ", ".join(f"{tf.parent}->{tf.child}" for tf in tf_chain)
-            raise InputError(f"{path}: {where}parent/child: {parent}->{child} is not in the TF chain ({known})")
+            raise InputError(
+                f"{path}: {where}parent/child: {parent}->{child} is not in the TF chain ({known})"
+            )
         match.translation = m.vector("translation", 3, match.translation)
         match.rpy = m.vector("rpy", 3, match.rpy)
         m.done()
@@ -279,7 +315,8 @@ def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
     sensor_table = _table(path, data, "sensor")
     known_params = {f.name: f for f in dataclasses.fields(SensorParams)}
     defaults = SensorParams(
-        modulation_frequency_hz=config.camera.modulation_frequency_hz, integration_time_us=config.camera.integration_time_us
+        modulation_frequency_hz=config.camera.modulation_frequency_hz,
+        integration_time_us=config.camera.integration_time_us,
     )
     values: dict[str, float] = {}
     sensor_reader = _Reader(path, sensor_table, "[sensor] ")
@@ -324,7 +361,7 @@ def _table(path: Path, data: dict[str, Any], key: str) -> dict[str, Any]:
 
 
 def max_slope_rad(config: Config) -> float:
-    """Steepest traversable surface: ``traversability.max_slope_deg``, or derived from the camera-frame limits.
+    """Steepest traversable surface: ``traversability.max_slope_deg`` or derived from the camera limits.
 
     The thesis keeps a normal whose camera-frame y component is at most -normal_limit_camera[1]
     (pointing up in the image). For a camera pitched down by p, a surface tilted by s away from any
@@ -357,15 +394,30 @@ def scene_geometry(scene: Scene, config: Config | None = None) -> SceneGeometry:
     for obj in scene.objects:
         kind, name = obj["kind"], obj["name"]
         if kind == "box":
-            surfaces.append(raycast.box(name, obj["centre"], obj["size"], obj["yaw"], tall(obj["size"][2]), obj["albedo"]))
+            surfaces.append(
+                raycast.box(
+                    name, obj["centre"], obj["size"], obj["yaw"], tall(obj["size"][2]), albedo=obj["albedo"]
+                )
+            )
         elif kind == "wall":
             a, b = np.asarray(obj["start"]), np.asarray(obj["end"])
             length = float(np.linalg.norm(b - a))
             yaw = math.atan2(b[1] - a[1], b[0] - a[0])
             size = [length, obj["thickness"], obj["height"]]
-            surfaces.append(raycast.box(name, (a + b) / 2, size, yaw, tall(obj["height"]), obj["albedo"]))
+            surfaces.append(
+                raycast.box(name, (a + b) / 2, size, yaw, tall(obj["height"]), albedo=obj["albedo"])
+            )
         elif kind == "tree":
-            surfaces.append(raycast.cylinder(name, obj["centre"], obj["radius"], obj["height"], tall(obj["height"]), obj["albedo"]))
+            surfaces.append(
+                raycast.cylinder(
+                    name,
+                    obj["centre"],
+                    obj["radius"],
+                    obj["height"],
+                    tall(obj["height"]),
+                    albedo=obj["albedo"],
+                )
+            )
         elif kind == "stairs":
             direction = np.array([math.cos(obj["yaw"]), math.sin(obj["yaw"])])
             for k in range(obj["steps"]):
@@ -374,13 +426,28 @@ def scene_geometry(scene: Scene, config: Config | None = None) -> SceneGeometry:
                 centre = np.asarray(obj["start"]) + direction * (obj["run"] * k + depth / 2)
                 # every step is a block from the ground up to its tread: the flights are solid
                 surfaces.append(
-                    raycast.box(f"{name} step {k + 1}", centre, [depth, obj["width"], height], obj["yaw"], tall(obj["rise"]), obj["albedo"])
+                    raycast.box(
+                        f"{name} step {k + 1}",
+                        centre,
+                        [depth, obj["width"], height],
+                        obj["yaw"],
+                        tall(obj["rise"]),
+                        albedo=obj["albedo"],
+                    )
                 )
         elif kind == "ramp":
             angle = math.atan2(obj["height"], obj["length"])
             top = LABEL_GROUND if angle <= slope else LABEL_OBSTACLE
             surfaces += raycast.ramp(
-                name, obj["start"], obj["yaw"], obj["length"], obj["width"], obj["height"], top, tall(obj["height"]), obj["albedo"]
+                name,
+                obj["start"],
+                obj["yaw"],
+                obj["length"],
+                obj["width"],
+                height=obj["height"],
+                top_label=top,
+                side_label=tall(obj["height"]),
+                albedo=obj["albedo"],
             )
         elif kind == "hole":
             cx, cy = obj["centre"]
@@ -388,5 +455,7 @@ def scene_geometry(scene: Scene, config: Config | None = None) -> SceneGeometry:
             rect = [cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2]
             holes.append(rect)
             surfaces.append(raycast.hole_pit(name, rect, obj["depth"], LABEL_HOLE, obj["albedo"]))
-    surfaces.insert(0, raycast.ground_with_holes(scene.ground_extent, holes, LABEL_GROUND, scene.ground_albedo))
+    surfaces.insert(
+        0, raycast.ground_with_holes(scene.ground_extent, holes, LABEL_GROUND, scene.ground_albedo)
+    )
     return SceneGeometry(surfaces)

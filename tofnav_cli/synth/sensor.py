@@ -41,7 +41,9 @@ class SensorParams:
     reference_integration_us: float = 800.0  # integration time at which reference_amplitude holds
     reference_amplitude: float = 20000.0  # amplitude of albedo 1 at 1 m, normal incidence, image centre
     wiggling_amplitude_m: float = 0.03  # half peak-to-peak of the cyclic distance error
-    offset_per_amplitude: float = 1.2  # B = dark + background + this * M; above 1 + h3 so no sample goes negative
+    offset_per_amplitude: float = (
+        1.2  # B = dark + background + this * M; above 1 + h3 so no sample goes negative
+    )
     background: float = 0.0  # background light (sunlight) in camera units at the reference integration
     dark_offset: float = 50.0  # B of a pixel in the dark
     shot_gain: float = 0.3  # sample variance per camera unit of signal
@@ -57,7 +59,7 @@ class SensorParams:
 
     @property
     def third_harmonic(self) -> float:
-        """h3 such that the cyclic error's amplitude is ``wiggling_amplitude_m`` (small-signal: L h3 / 2 pi)."""
+        """h3 giving a cyclic error of amplitude ``wiggling_amplitude_m`` (small-signal: L h3 / 2 pi)."""
         return self.wiggling_amplitude_m * 2.0 * np.pi / self.unambiguous_range_m
 
     @property
@@ -66,13 +68,20 @@ class SensorParams:
 
     def sample_std(self, level: npt.ArrayLike) -> Array:
         """Noise std of one raw sample at a mean level (camera units)."""
-        out: Array = np.sqrt(self.shot_gain * np.maximum(np.asarray(level, np.float64), 0.0) + self.read_noise**2)
+        out: Array = np.sqrt(
+            self.shot_gain * np.maximum(np.asarray(level, np.float64), 0.0) + self.read_noise**2
+        )
         return out
 
     def expected_depth_std(self, amplitude: npt.ArrayLike, offset: npt.ArrayLike) -> Array:
         """Depth noise std of the four-bucket estimate: L / (2 pi) * sigma / (sqrt(2) M)."""
         sigma = self.sample_std(offset)
-        out: Array = self.unambiguous_range_m / (2.0 * np.pi) * sigma / (np.sqrt(2.0) * np.asarray(amplitude, np.float64))
+        out: Array = (
+            self.unambiguous_range_m
+            / (2.0 * np.pi)
+            * sigma
+            / (np.sqrt(2.0) * np.asarray(amplitude, np.float64))
+        )
         return out
 
 
@@ -99,7 +108,7 @@ def vignetting(rays: Array, params: SensorParams) -> Array:
     return out
 
 
-def measure(
+def measure(  # noqa: PLR0917 - the stable call of every caller
     ranges: npt.ArrayLike,
     reflectance: npt.ArrayLike,
     vignette: npt.ArrayLike,
@@ -128,8 +137,24 @@ def measure(
     scale = params.reference_amplitude * params.integration_scale
     k_phase = 4.0 * np.pi * params.modulation_frequency_hz / SPEED_OF_LIGHT
     base = params.dark_offset + params.background * params.integration_scale
-    pat = np.zeros((height, width)) if pattern is None else np.ascontiguousarray(np.broadcast_to(np.asarray(pattern, np.float64), (height, width)))
-    _clean_samples(r, refl, vig, pat, scale, k_phase, params.third_harmonic, base, params.offset_per_amplitude, clean, has_return)
+    pat = (
+        np.zeros((height, width))
+        if pattern is None
+        else np.ascontiguousarray(np.broadcast_to(np.asarray(pattern, np.float64), (height, width)))
+    )
+    _clean_samples(
+        r,
+        refl,
+        vig,
+        pat,
+        scale,
+        k_phase,
+        params.third_harmonic,
+        base,
+        params.offset_per_amplitude,
+        clean,
+        has_return,
+    )
     noise = rng.standard_normal(clean.shape)
     samples = np.empty((4, height, width), np.float32)
     distance = np.empty((height, width), np.float32)
@@ -137,14 +162,26 @@ def measure(
     intensity = np.empty((height, width), np.float32)
     saturated = np.empty((height, width), np.bool_)
     _noisy_demodulate(
-        clean, noise, has_return, params.shot_gain, params.read_noise**2, params.full_scale,
-        params.unambiguous_range_m, samples, distance, amplitude, intensity, saturated,
+        clean,
+        noise,
+        has_return,
+        params.shot_gain,
+        params.read_noise**2,
+        params.full_scale,
+        params.unambiguous_range_m,
+        samples,
+        distance,
+        amplitude,
+        intensity,
+        saturated,
     )
-    return Measurement(distance=distance, amplitude=amplitude, intensity=intensity, samples=samples, saturated=saturated)
+    return Measurement(
+        distance=distance, amplitude=amplitude, intensity=intensity, samples=samples, saturated=saturated
+    )
 
 
 @numba.njit(cache=True, fastmath=False)
-def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def]
+def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def] # noqa: PLR0917
     """Noise-free m0..m3 of the sum of every sub-pixel phasor (cos/sin of phi and 3 phi per return).
 
     The fixed-pattern offset is a per-pixel delay: it shifts the phase of every return of the pixel.
@@ -183,9 +220,19 @@ def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain,
 
 
 @numba.njit(cache=True, fastmath=False)
-def _noisy_demodulate(  # type: ignore[no-untyped-def]
-    clean, noise, has_return, shot_gain, read_var, full_scale, unambiguous,
-    samples, distance, amplitude, intensity, saturated,
+def _noisy_demodulate(  # type: ignore[no-untyped-def] # noqa: PLR0917
+    clean,
+    noise,
+    has_return,
+    shot_gain,
+    read_var,
+    full_scale,
+    unambiguous,
+    samples,
+    distance,
+    amplitude,
+    intensity,
+    saturated,
 ):
     """Shot + read noise on every sample, saturation, then the four-bucket demodulation of section 3.1.1."""
     height, width = has_return.shape

@@ -59,10 +59,17 @@ class GridSpec:
         return rows[inside], cols[inside]
 
     def to_json(self) -> dict[str, Any]:
-        return {"frame": self.frame, "resolution": self.resolution, "origin": list(self.origin), "shape": list(self.shape)}
+        return {
+            "frame": self.frame,
+            "resolution": self.resolution,
+            "origin": list(self.origin),
+            "shape": list(self.shape),
+        }
 
 
-def grid_for(geometry: SceneGeometry, poses: npt.NDArray[np.float64], resolution: float, margin: float) -> GridSpec:
+def grid_for(
+    geometry: SceneGeometry, poses: npt.NDArray[np.float64], resolution: float, margin: float
+) -> GridSpec:
     """A grid covering every object and the robot's path, ``margin`` metres around them."""
     boxes = [s.vertices[:, :2] for s in geometry.surfaces if s.name != "ground"]
     points = np.vstack([*boxes, poses[:, :2]])
@@ -72,12 +79,16 @@ def grid_for(geometry: SceneGeometry, poses: npt.NDArray[np.float64], resolution
     return GridSpec(resolution, (float(low[0]), float(low[1])), (int(rows), int(cols)))
 
 
-def footprint_grids(geometry: SceneGeometry, grid: GridSpec) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+def footprint_grids(
+    geometry: SceneGeometry, grid: GridSpec
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Cells under any obstacle surface and under any hole surface (surfaces sampled at half a cell)."""
     obstacles = np.zeros(grid.shape, bool)
     holes = np.zeros(grid.shape, bool)
     for surface in geometry.surfaces:
-        target = obstacles if surface.label == LABEL_OBSTACLE else holes if surface.label == LABEL_HOLE else None
+        target = (
+            obstacles if surface.label == LABEL_OBSTACLE else holes if surface.label == LABEL_HOLE else None
+        )
         if target is None:
             continue
         rows, cols = grid.cells(sample_surface(surface, grid.resolution / 2.0)[:, :2])
@@ -128,11 +139,17 @@ class GroundTruth:
     def save(self, directory: Path) -> None:
         """Write truth.json and grid.npz (and labels/range when held in memory) into ``directory``."""
         directory.mkdir(parents=True, exist_ok=True)
-        (directory / "truth.json").write_text(json.dumps(self.to_json(), indent=1, sort_keys=True) + "\n", encoding="utf-8")
-        save_npz_deterministic(directory / "grid.npz", {"obstacles": self.obstacles, "holes": self.holes, "seen": self.seen})
+        (directory / "truth.json").write_text(
+            json.dumps(self.to_json(), indent=1, sort_keys=True) + "\n", encoding="utf-8"
+        )
+        save_npz_deterministic(
+            directory / "grid.npz", {"obstacles": self.obstacles, "holes": self.holes, "seen": self.seen}
+        )
         for name, array in (("labels", self.labels), ("range", self.range)):
             target = directory / f"{name}.npy"
-            if array is not None and not (isinstance(array, np.memmap) and Path(str(array.filename)) == target.resolve()):
+            if array is not None and not (
+                isinstance(array, np.memmap) and Path(str(array.filename)) == target.resolve()
+            ):
                 np.save(target, array)
 
     @staticmethod
@@ -143,23 +160,45 @@ class GroundTruth:
         try:
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
         except FileNotFoundError as exc:
-            raise InputError(f"{meta_path}: missing (expected a synthetic recording's truth directory)") from exc
+            raise InputError(
+                f"{meta_path}: missing (expected a synthetic recording's truth directory)"
+            ) from exc
         except json.JSONDecodeError as exc:
             raise InputError(f"{meta_path}: not valid JSON ({exc})") from exc
         try:
             grid_meta = meta["grid"]
             grid = GridSpec(
-                float(grid_meta["resolution"]), (float(grid_meta["origin"][0]), float(grid_meta["origin"][1])),
-                (int(grid_meta["shape"][0]), int(grid_meta["shape"][1])), str(grid_meta.get("frame", "odom")),
+                float(grid_meta["resolution"]),
+                (float(grid_meta["origin"][0]), float(grid_meta["origin"][1])),
+                (int(grid_meta["shape"][0]), int(grid_meta["shape"][1])),
+                str(grid_meta.get("frame", "odom")),
             )
-            known = {"format_version", "scene", "seed", "frames", "stamps_ns", "label_codes", "camera",
-                     "static_transforms", "poses", "grid", "max_step_m"}
+            known = {
+                "format_version",
+                "scene",
+                "seed",
+                "frames",
+                "stamps_ns",
+                "label_codes",
+                "camera",
+                "static_transforms",
+                "poses",
+                "grid",
+                "max_step_m",
+            }
             truth = GroundTruth(
-                scene=str(meta["scene"]), seed=int(meta["seed"]), stamps_ns=[int(s) for s in meta["stamps_ns"]],
-                camera=dict(meta["camera"]), static_transforms=list(meta["static_transforms"]),
-                poses=np.asarray(meta["poses"], np.float64).reshape(-1, 3), grid=grid,
-                max_step_m=float(meta["max_step_m"]), obstacles=np.zeros(0, bool), holes=np.zeros(0, bool),
-                seen=np.zeros(0, bool), label_codes={str(k): int(v) for k, v in meta["label_codes"].items()},
+                scene=str(meta["scene"]),
+                seed=int(meta["seed"]),
+                stamps_ns=[int(s) for s in meta["stamps_ns"]],
+                camera=dict(meta["camera"]),
+                static_transforms=list(meta["static_transforms"]),
+                poses=np.asarray(meta["poses"], np.float64).reshape(-1, 3),
+                grid=grid,
+                max_step_m=float(meta["max_step_m"]),
+                obstacles=np.zeros(0, bool),
+                holes=np.zeros(0, bool),
+                seen=np.zeros(0, bool),
+                label_codes={str(k): int(v) for k, v in meta["label_codes"].items()},
                 extra={k: v for k, v in meta.items() if k not in known},
             )
         except (KeyError, TypeError, ValueError, IndexError) as exc:
@@ -167,7 +206,9 @@ class GroundTruth:
         grid_path = folder / "grid.npz"
         try:
             with np.load(grid_path) as data:
-                truth.obstacles, truth.holes, truth.seen = (np.asarray(data[k], bool) for k in ("obstacles", "holes", "seen"))
+                truth.obstacles, truth.holes, truth.seen = (
+                    np.asarray(data[k], bool) for k in ("obstacles", "holes", "seen")
+                )
         except (FileNotFoundError, KeyError, ValueError, zipfile.BadZipFile) as exc:
             raise InputError(f"{grid_path}: missing or without obstacles/holes/seen ({exc})") from exc
         for name, dtype in (("labels", np.uint8), ("range", np.float32)):
@@ -177,7 +218,9 @@ class GroundTruth:
             except (FileNotFoundError, ValueError) as exc:
                 raise InputError(f"{path}: missing or not a .npy array ({exc})") from exc
             if array.dtype != dtype or array.ndim != 3 or array.shape[0] != truth.frames:
-                raise InputError(f"{path}: {array.dtype} {array.shape}, expected {np.dtype(dtype)} ({truth.frames}, H, W)")
+                raise InputError(
+                    f"{path}: {array.dtype} {array.shape}, expected {np.dtype(dtype)} ({truth.frames}, H, W)"
+                )
             setattr(truth, name, array)
         return truth
 
