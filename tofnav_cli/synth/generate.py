@@ -129,6 +129,7 @@ class Synthesizer:
         *,
         subpixels: int = 2,
         laser: LaserParams | None = None,
+        supersample_all: bool = False,
     ) -> None:
         if frames < 1:
             raise InputError(f"--frames {frames}: expected at least 1")
@@ -150,6 +151,7 @@ class Synthesizer:
             subpixel_rays(self.camera, subpixels).reshape(-1, subpixels * subpixels, 3).astype(np.float32)
         )
         self.subs = subpixels * subpixels
+        self.supersample_all = supersample_all  # sub-pixel rays for every pixel, not only at depth edges
         self.vignette = vignetting(centre, self.params)
         self.pattern = fixed_pattern(self.camera.height, self.camera.width, self.params, seed)
         period = round(1e9 / rate_hz)
@@ -190,7 +192,7 @@ class Synthesizer:
         h, w = self.camera.height, self.camera.width
         ranges = np.repeat(centre.range[:, np.newaxis], self.subs, axis=1)
         refl = np.repeat((centre.albedo * centre.cos_incidence)[:, np.newaxis], self.subs, axis=1)
-        edges = self.edge_pixels(centre)
+        edges = np.arange(h * w) if self.supersample_all else self.edge_pixels(centre)
         if edges.size:
             sub = cast(self.geometry, origin, self.sub_rays[edges].reshape(-1, 3) @ rot.T)
             ranges[edges] = sub.range.reshape(-1, self.subs)

@@ -1,22 +1,25 @@
 """A measurement model of the PMD CamCube 3.0: four-bucket samples of a correlation with odd harmonics.
 
-Each pixel receives one or more returns (sub-pixel rays: coverage weights at depth edges). Every
-return contributes a phasor of amplitude M_i = reference * IT / IT_ref * reflectance_i / r_i^2 *
-vignetting and phase 4 pi f r_i / c. The four samples are
+Each pixel receives one or more returns (sub-pixel rays: coverage weights at depth edges, so a pixel
+on an edge is the coverage-weighted sum of the two phasors: a mixed or "flying" pixel). Every return
+contributes a phasor of amplitude M_i = reference * IT / IT_ref * reflectance_i / r_i^2 * vignetting
+/ S (reflectance = albedo * cos(incidence)) and phase 4 pi f (r_i + p) / c, p the pixel's
+fixed-pattern delay. The four samples are
 
     m_k = B + sum_i M_i * c(phi_i + theta_k),  theta = (-pi/2, 0, pi/2, pi),  c(x) = cos x + h3 cos 3x
 
-so that :func:`tofnav_cli.io.camcube.demodulate` recovers amplitude, offset and phase (section 3.1.1).
-The third harmonic h3 makes the demodulated distance wiggle with period L/4 (1.87 m at 20 MHz), the
-cyclic error of section 3.1.2. Shot noise (variance gain * m_k) plus read noise is added to every
-sample, so depth noise grows as amplitude falls and as background light raises the offset B. Samples
-above full scale saturate (the pixel is flagged, its distance dropped). A per-pixel fixed-pattern
-offset and a tilt of the image plane are added to the distance (section 3.1.2, pixel error).
+with B = dark + background * IT / IT_ref + offset_per_amplitude * sum M_i, so that the four-bucket
+demodulation (:func:`tofnav_cli.io.camcube.demodulate`, section 3.1.1) recovers amplitude, offset and
+phase. The third harmonic h3 makes the distance wiggle with period L/4 (1.87 m at 20 MHz), the
+cyclic error of section 3.1.2. Shot noise (variance shot_gain * m_k) plus read noise is added to
+every sample, so depth noise grows as amplitude falls and as background light raises B; a shorter
+integration time lowers M and raises the relative noise. Samples above full scale saturate (the
+pixel is flagged, its distance dropped). Distances beyond L = c / 2f wrap (phase modulo 2 pi).
 
 Sources of the values: resolution, modulation and integration time from the thesis (4.2); the
 reference amplitude is set so that the thesis amplitude threshold of 200 keeps the ground out to
 about 2 m with the thesis mounting (figure 15); noise figures give about 1 cm of depth noise at 2 m on
-a matt target, the order reported for the CamCube 3.0.
+a matt target (albedo 0.5), the order reported for the CamCube 3.0. docs/synthetic.md lists them.
 """
 
 from __future__ import annotations
@@ -27,7 +30,10 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+from tofnav_cli.config import CameraConfig
 from tofnav_cli.io.camcube import SPEED_OF_LIGHT
+
+_CAMERA = CameraConfig()
 
 Array = npt.NDArray[np.float64]
 
@@ -36,14 +42,13 @@ Array = npt.NDArray[np.float64]
 class SensorParams:
     """Parameters of the CamCube measurement model, all in one place."""
 
-    modulation_frequency_hz: float = 20e6  # thesis 4.2
-    integration_time_us: float = 800.0  # thesis 4.2
+    modulation_frequency_hz: float = _CAMERA.modulation_frequency_hz  # from the configuration (thesis 4.2)
+    integration_time_us: float = _CAMERA.integration_time_us  # from the configuration (thesis 4.2)
     reference_integration_us: float = 800.0  # integration time at which reference_amplitude holds
     reference_amplitude: float = 20000.0  # amplitude of albedo 1 at 1 m, normal incidence, image centre
     wiggling_amplitude_m: float = 0.03  # half peak-to-peak of the cyclic distance error
-    offset_per_amplitude: float = (
-        1.2  # B = dark + background + this * M; above 1 + h3 so no sample goes negative
-    )
+    # B = dark + background + this * M: above 1 + h3, so that no noise-free sample goes negative
+    offset_per_amplitude: float = 1.2
     background: float = 0.0  # background light (sunlight) in camera units at the reference integration
     dark_offset: float = 50.0  # B of a pixel in the dark
     shot_gain: float = 0.3  # sample variance per camera unit of signal
