@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -35,7 +36,7 @@ def _frames_of(path: Path, indices: list[int]) -> dict[int, tuple[np.ndarray, np
             counters[connection.topic] += 1
             if index not in indices:
                 continue
-            msg = reader.deserialize(raw, connection.msgtype)
+            msg: Any = reader.deserialize(raw, connection.msgtype)
             image = np.frombuffer(msg.data, "<f4").reshape(msg.height, msg.width)
             images.setdefault(index, [None, None])[wanted[connection.topic]] = image
     for index, (amp, depth) in images.items():

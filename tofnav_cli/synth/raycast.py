@@ -77,8 +77,8 @@ class SceneGeometry:
         scene = o3d.t.geometry.RaycastingScene()
         if vertices:
             mesh = o3d.t.geometry.TriangleMesh()
-            mesh.vertex.positions = o3d.core.Tensor(np.concatenate(vertices))
-            mesh.triangle.indices = o3d.core.Tensor(np.concatenate(triangles).astype(np.int32))
+            mesh.vertex.positions = o3d.core.Tensor(np.concatenate(vertices))  # type: ignore[call-overload]
+            mesh.triangle.indices = o3d.core.Tensor(np.concatenate(triangles).astype(np.int32))  # type: ignore[call-overload]
             scene.add_triangles(mesh)
         self._scene = scene
         self._tri_surface = np.concatenate(owners) if owners else np.zeros(0, np.int32)
@@ -90,7 +90,7 @@ class SceneGeometry:
             self._build()
         import open3d as o3d
 
-        answer = self._scene.cast_rays(o3d.core.Tensor(rays), nthreads=2)
+        answer = self._scene.cast_rays(o3d.core.Tensor(rays), nthreads=2)  # type: ignore[call-overload]
         return {key: answer[key].numpy() for key in ("t_hit", "primitive_ids", "primitive_normals")}
 
 
