@@ -44,12 +44,13 @@ def test_static_flat_scene_noise_grows_with_distance_and_follows_the_model() -> 
 
 def test_depth_edges_give_mixed_pixels_between_the_two_surfaces() -> None:
     synth = _synth("tree")
+    rig = synth.rig
     world_cam = pose_matrix(synth.poses[0]) @ synth.base_from_camera
     rot = world_cam[:3, :3].astype(np.float32)
-    centre = cast(synth.geometry, world_cam[:3, 3], synth.centre_rays @ rot.T)
-    ranges, refl = synth.subpixel_returns(centre, rot, world_cam[:3, 3])
+    centre = cast(synth.geometry, world_cam[:3, 3], rig.centre_rays @ rot.T)
+    ranges, refl = rig.subpixel_returns(synth.geometry, centre, rot, world_cam[:3, 3])
     quiet = dataclasses.replace(synth.params, shot_gain=0.0, read_noise=0.0, wiggling_amplitude_m=0.0)
-    distance = measure(ranges, refl, synth.vignette, quiet, np.random.default_rng(0)).distance
+    distance = measure(ranges, refl, rig.vignette, quiet, np.random.default_rng(0)).distance
     near, far = np.nanmin(ranges, axis=2), np.nanmax(ranges, axis=2)
     split = (far - near > 0.5) & np.isfinite(far) & ((ranges < near[..., None] + 0.05).sum(axis=2) == 2)
     assert split.sum() > 20  # the trunk's two silhouettes
@@ -62,7 +63,7 @@ def test_hole_gives_no_ground_return_where_the_ground_should_be() -> None:
     synth = _synth("hole")
     frame = next(synth.frames_iter())
     world_cam = pose_matrix(synth.poses[0]) @ synth.base_from_camera
-    dirs = (synth.centre_rays @ world_cam[:3, :3].T.astype(np.float32)).reshape(204, 204, 3)
+    dirs = (synth.rig.centre_rays @ world_cam[:3, :3].T.astype(np.float32)).reshape(204, 204, 3)
     origin = world_cam[:3, 3]
     t_plane = -origin[2] / dirs[..., 2]
     xy = origin[:2] + dirs[..., :2] * t_plane[..., None]
@@ -90,7 +91,7 @@ def test_laser_hits_the_surfaces_the_camera_sees() -> None:
     frame = next(synth.frames_iter())
     world_cam = pose_matrix(synth.poses[0]) @ synth.base_from_camera
     world_laser = pose_matrix(synth.poses[0]) @ synth.base_from_laser
-    dirs = synth.centre_rays @ world_cam[:3, :3].T.astype(np.float32)
+    dirs = synth.rig.centre_rays @ world_cam[:3, :3].T.astype(np.float32)
     points = world_cam[:3, 3] + dirs * frame.range.reshape(-1, 1)
     in_laser = apply(invert(world_laser), points)
     sel = (np.abs(in_laser[:, 2]) < 0.005) & (frame.labels.reshape(-1) == LABEL_OBSTACLE)
@@ -129,7 +130,7 @@ def test_courtyard_course_is_long_mixed_and_collision_free() -> None:
         assert not forbidden[rows, cols].any(), pose
     # every object comes into the camera's view on the way
     seen = set()
-    rays = synth.centre_rays[::3]
+    rays = synth.rig.centre_rays[::3]
     for pose in poses[::20]:
         world_cam = pose_matrix(pose) @ synth.base_from_camera
         hits = cast(synth.geometry, world_cam[:3, 3], rays @ world_cam[:3, :3].T.astype(np.float32))

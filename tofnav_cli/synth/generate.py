@@ -27,9 +27,10 @@ from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 from tofnav_cli.io.writer import RecordingWriter, commit_path, discard_path, output_format_for, temporary_path
 from tofnav_cli.synth.laser import LaserParams, simulate_scan
 from tofnav_cli.synth.motion import odometry_poses, pose_matrix, true_poses
-from tofnav_cli.synth.raycast import LABEL_NONE, Hits, SceneGeometry, cast
+from tofnav_cli.synth.raycast import LABEL_NONE, SceneGeometry
+from tofnav_cli.synth.render import ToFRig
 from tofnav_cli.synth.scenes import Scene, load_scene, scene_geometry
-from tofnav_cli.synth.sensor import Measurement, fixed_pattern, measure, vignetting
+from tofnav_cli.synth.sensor import Measurement
 from tofnav_cli.synth.truth import (
     FrameArrayWriter,
     GroundTruth,
@@ -51,10 +52,6 @@ TOPICS = {
     "tf": "/tf",
     "tf_static": "/tf_static",
 }
-EDGE_JUMP_M = (
-    0.1  # pixels whose neighbour is this much (plus EDGE_JUMP_REL of the range) further get sub-pixel rays
-)
-EDGE_JUMP_REL = 0.1
 GRID_MARGIN_M = 6.0  # the truth grid reaches this far beyond objects and path (the 5 m camera view fits)
 
 
@@ -62,23 +59,6 @@ def camera_model(config: Config) -> CameraModel:
     """The camera of the configuration (thesis intrinsics and distortion by default)."""
     i = config.intrinsics
     return CameraModel(config.camera.width, config.camera.height, i.fx, i.fy, i.cx, i.cy, tuple(i.distortion))
-
-
-def subpixel_rays(camera: CameraModel, n: int) -> npt.NDArray[np.float64]:
-    """H x W x n^2 x 3 unit rays through an n x n grid of points inside every pixel (distortion removed)."""
-    offsets = (np.arange(n) + 0.5) / n - 0.5
-    rays = np.empty((camera.height, camera.width, n * n, 3))
-    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64))
-    k = 0
-    for dv in offsets:
-        for du in offsets:
-            x, y = camera.undistort_normalized(
-                (u + du - camera.cx) / camera.fx, (v + dv - camera.cy) / camera.fy
-            )
-            ray = np.stack([x, y, np.ones_like(x)], axis=2)
-            rays[:, :, k] = ray / np.linalg.norm(ray, axis=2, keepdims=True)
-            k += 1
-    return rays
 
 
 def chain_matrices(scene: Scene) -> list[tuple[str, str, npt.NDArray[np.float64]]]:
@@ -144,16 +124,9 @@ class Synthesizer:
         base = config.frames.base_frame
         self.base_from_camera = base_from(config.camera.frame_id, self.chain, base)
         self.base_from_laser = base_from(config.frames.laser_frame, self.chain, base)
-        centre = self.camera.pixel_rays()
-        self.ray_z = centre[..., 2].astype(np.float32)
-        self.centre_rays = centre.reshape(-1, 3).astype(np.float32)
-        self.sub_rays = (
-            subpixel_rays(self.camera, subpixels).reshape(-1, subpixels * subpixels, 3).astype(np.float32)
+        self.rig = ToFRig(
+            self.camera, self.params, seed, subpixels=subpixels, supersample_all=supersample_all
         )
-        self.subs = subpixels * subpixels
-        self.supersample_all = supersample_all  # sub-pixel rays for every pixel, not only at depth edges
-        self.vignette = vignetting(centre, self.params)
-        self.pattern = fixed_pattern(self.camera.height, self.camera.width, self.params, seed)
         period = round(1e9 / rate_hz)
         self.stamps = [SYNTH_EPOCH_NS + k * period for k in range(frames)]
         self.poses = true_poses(scene, np.arange(frames) * (period / 1e9))
@@ -167,38 +140,6 @@ class Synthesizer:
             for tf in self.scene.tf_chain
         ]
 
-    def edge_pixels(self, centre: Hits) -> npt.NDArray[np.intp]:
-        """Flat indices of pixels next to a depth edge: a neighbour on another surface or much further."""
-        h, w = self.camera.height, self.camera.width
-        surface = np.pad(centre.surface.reshape(h, w), 1, mode="edge")
-        rng = np.pad(np.where(centre.hit, centre.range, 1e6).reshape(h, w), 1, mode="edge")
-        core_s, core_r = surface[1:-1, 1:-1], rng[1:-1, 1:-1]
-        edge = np.zeros((h, w), bool)
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                if dy == 0 and dx == 0:
-                    continue
-                other_s = surface[1 + dy : h + 1 + dy, 1 + dx : w + 1 + dx]
-                other_r = rng[1 + dy : h + 1 + dy, 1 + dx : w + 1 + dx]
-                edge |= (other_s != core_s) | (
-                    np.abs(other_r - core_r) > EDGE_JUMP_M + EDGE_JUMP_REL * np.minimum(core_r, other_r)
-                )
-        return np.flatnonzero(edge)
-
-    def subpixel_returns(
-        self, centre: Hits, rot: npt.NDArray[np.float32], origin: npt.NDArray[np.float64]
-    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        """H x W x S ranges and reflectances: the centre return, or S sub-pixel rays at depth edges."""
-        h, w = self.camera.height, self.camera.width
-        ranges = np.repeat(centre.range[:, np.newaxis], self.subs, axis=1)
-        refl = np.repeat((centre.albedo * centre.cos_incidence)[:, np.newaxis], self.subs, axis=1)
-        edges = np.arange(h * w) if self.supersample_all else self.edge_pixels(centre)
-        if edges.size:
-            sub = cast(self.geometry, origin, self.sub_rays[edges].reshape(-1, 3) @ rot.T)
-            ranges[edges] = sub.range.reshape(-1, self.subs)
-            refl[edges] = (sub.albedo * sub.cos_incidence).reshape(-1, self.subs)
-        return ranges.reshape(h, w, self.subs), refl.reshape(h, w, self.subs)
-
     def frames_iter(self) -> Iterator[SynthFrame]:
         cam_rng = np.random.default_rng([self.seed, 1])
         laser_rng = np.random.default_rng([self.seed, 2])
@@ -206,20 +147,14 @@ class Synthesizer:
         period_s = 1.0 / self.rate_hz
         for k, stamp in enumerate(self.stamps):
             world_base = pose_matrix(self.poses[k])
-            world_cam = world_base @ self.base_from_camera
-            rot = world_cam[:3, :3].astype(np.float32)
-            origin = world_cam[:3, 3]
-            centre_dirs = self.centre_rays @ rot.T
-            centre = cast(self.geometry, origin, centre_dirs)
-            ranges, refl = self.subpixel_returns(centre, rot, origin)
-            m = measure(ranges, refl, self.vignette, self.params, cam_rng, self.pattern)
-            true_range = centre.range.reshape(h, w)
-            labels = centre.label.reshape(h, w).copy()
+            frame = self.rig.render(self.geometry, world_base @ self.base_from_camera, cam_rng)
+            true_range = frame.true_range(h, w)
+            labels = frame.centre.label.reshape(h, w).copy()
             far = ~(true_range <= self.truth_range)
             labels[far] = LABEL_NONE
             truth_range = np.where(far, np.nan, true_range).astype(np.float32)
-            near = centre.range <= self.view_range
-            seen = origin + centre_dirs[near] * centre.range[near, np.newaxis]
+            near = frame.centre.range <= self.view_range
+            seen = frame.origin + frame.centre_dirs[near] * frame.centre.range[near, np.newaxis]
             scan = simulate_scan(
                 self.geometry,
                 world_base @ self.base_from_laser,
@@ -239,8 +174,8 @@ class Synthesizer:
                 self.poses[k],
                 self.odom[k],
                 twist,
-                m,
-                (m.distance * self.ray_z).astype(np.float32),
+                frame.measurement,
+                frame.depth,
                 labels,
                 truth_range,
                 seen[:, :2],
