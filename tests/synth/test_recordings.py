@@ -224,3 +224,61 @@ def test_failed_run_leaves_nothing(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError):
         synthesize("flat", str(tmp_path / "x.mcap"), frames=3, progress=explode)  # type: ignore[arg-type]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_depth_and_tf_static_put_the_ground_at_z_zero(tmp_path: Path) -> None:
+    from tofnav_cli.core.camera import CameraModel
+    from tofnav_cli.core.frames import StampedTransform
+    from tofnav_cli.core.transforms import TransformBuffer, apply
+
+    path = tmp_path / "flat.mcap"
+    synthesize("flat", str(path), frames=1)
+    truth = GroundTruth.load(truth_dir_for(path))
+    tf = TransformBuffer()
+    with AnyReader([path]) as reader:
+        for connection, _, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            if connection.topic == TOPICS["tf_static"]:
+                for t in msg.transforms:
+                    q, v = t.transform.rotation, t.transform.translation
+                    tf.add(
+                        StampedTransform(
+                            0,
+                            t.header.frame_id,
+                            t.child_frame_id,
+                            np.array([v.x, v.y, v.z]),
+                            np.array([q.x, q.y, q.z, q.w]),
+                            static=True,
+                        )
+                    )
+            elif connection.topic == TOPICS["camera_info"]:
+                camera = CameraModel(
+                    msg.width, msg.height, msg.k[0], msg.k[4], msg.k[2], msg.k[5], tuple(msg.d)
+                )
+            elif connection.topic == TOPICS["depth"]:
+                depth = np.frombuffer(msg.data, "<f4").reshape(msg.height, msg.width)
+            elif connection.topic == TOPICS["amplitude"]:
+                amplitude = np.frombuffer(msg.data, "<f4").reshape(msg.height, msg.width)
+    points = camera.zdepth_to_points(depth)
+    kept = (amplitude > 200) & np.isfinite(points[..., 2]) & (truth.labels[0] == 1)
+    assert kept.mean() > 0.5
+    radial = np.linalg.norm(points[kept], axis=1)
+    assert np.median(np.abs(radial - truth.range[0][kept])) < 0.03
+    in_base = apply(tf.lookup("base_footprint", "camera"), points[kept])
+    assert np.median(np.abs(in_base[:, 2])) < 0.02
+    assert np.percentile(in_base[:, 0], 5) > -0.3 and np.percentile(in_base[:, 0], 95) < 2.7
+
+
+def test_mcap_reads_with_the_mcap_library(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    path = _tree(tmp_path, "r.mcap")
+    topics: dict[str, int] = {}
+    with path.open("rb") as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        for _, channel, message, decoded in reader.iter_decoded_messages():
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            if channel.topic == TOPICS["scan"]:
+                assert decoded.header.frame_id == "front_laser" and message.log_time >= SYNTH_EPOCH_NS
+    assert topics[TOPICS["depth"]] == 3 and topics[TOPICS["tf_static"]] == 1 and len(topics) == 8
