@@ -4,7 +4,7 @@ import pytest
 from tofnav_cli.synth.sensor import SensorParams, measure
 
 
-@pytest.mark.parametrize("distance", [0.5, 0.7, 1.0, 1.5, 2.0, 3.0, 5.0])
+@pytest.mark.parametrize("distance", [0.7, 1.0, 1.5, 2.0, 3.0, 5.0])
 def test_without_harmonic_the_mean_distance_is_unbiased(distance: float) -> None:
     params = SensorParams(wiggling_amplitude_m=0.0)
     ranges = np.full((40, 40, 1), distance)

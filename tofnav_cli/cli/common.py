@@ -14,13 +14,20 @@ from tofnav_cli.errors import TofnavError
 T = TypeVar("T")
 
 
+COMMAND_MODULES = (
+    "info",
+    "ingest",
+    "datasets",
+    "config_cmd",
+)
+
+
 def register_all(app: typer.Typer) -> None:
     """Attach every command module to the app (each module defines ``register(app)``)."""
-    from tofnav_cli.cli import config_cmd, info, ingest
+    import importlib
 
-    config_cmd.register(app)
-    info.register(app)
-    ingest.register(app)
+    for name in COMMAND_MODULES:
+        importlib.import_module(f"tofnav_cli.cli.{name}").register(app)
 
 
 def fail(error: TofnavError) -> typer.Exit:
