@@ -182,6 +182,13 @@ class GlobalPlannerConfig:
     bspline_discount: float = param(0.5, "", "3.4.3", "cost multiplier of cells on the B-spline")
     allow_unknown: bool = param(False, "", "3.4.3", "plan through unknown cells")
     tolerance_m: float = param(0.0, "m", "3.4.3", "goal tolerance for a goal inside an obstacle")
+    unknown_cost: int = param(
+        0, "costmap value", "3.4.1", "cost of an unknown cell when allowed (0: optimistic plans through unseen space)"
+    )
+    lattice_turning_radius_m: float = param(
+        0.6, "m", "5.1", "turning radius of the lattice primitives when robot.min_turning_radius_m is 0"
+    )
+    lattice_headings: int = param(16, "", "5.1", "heading bins of the lattice search")
 
 
 @dataclass
@@ -197,6 +204,8 @@ class LocalPlannerConfig:
     controller_frequency_hz: float = param(10.0, "Hz", "3.4.4", "rate of velocity commands")
     xy_goal_tolerance_m: float = param(0.2, "m", "3.4.4", "goal reached within this distance")
     yaw_goal_tolerance_rad: float = param(0.2, "rad", "3.4.4", "goal heading tolerance")
+    window_m: float = param(4.0, "m", "3.4.4", "side of the local window (local costmap) around the robot")
+    max_sim_time_s: float = param(120.0, "s", "3.4.4", "simulated time after which following the plan gives up")
 
 
 @dataclass
