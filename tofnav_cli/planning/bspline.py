@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 BASIS = np.array([[-1.0, 3.0, -3.0, 1.0], [3.0, -6.0, 3.0, 0.0], [-3.0, 0.0, 3.0, 0.0], [1.0, 4.0, 1.0, 0.0]]) / 6.0
-DERIVATIVE = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 1.0]])
+DERIVATIVE = np.array([[3.0, 0.0, 0.0, 0.0], [0.0, 2.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
 
 Points = npt.NDArray[np.float64]
 
@@ -57,7 +57,7 @@ def segment(polygon: Points, i: int, t: npt.NDArray[np.float64]) -> Points:
 def segment_derivative(polygon: Points, i: int, t: npt.NDArray[np.float64]) -> Points:
     """dS_i/dt at parameters t."""
     powers = np.stack([t**2, t, np.ones_like(t)], axis=1)
-    out: Points = powers @ DERIVATIVE.T @ BASIS @ polygon[i - 1 : i + 3]
+    out: Points = powers @ DERIVATIVE @ BASIS @ polygon[i - 1 : i + 3]
     return out
 
 

@@ -8,7 +8,8 @@ is free and leaves it only around what blocks it (figure 26). A step between 8-n
 length in cells times the mean weight of its two cells (:mod:`tofnav_cli.planning.search`).
 
 Path extraction. The optimal cell chain is turned into a smooth path in two ways: where it runs along
-the spline's cells, the spline's own points replace the cells; elsewhere a line-of-sight shortcut
+the spline's cells, the spline's own points replace the cells (when that costs no more than the cells,
+up to the offset of the run's ends from their cell centres); elsewhere a line-of-sight shortcut
 replaces a stretch of cells only if its cells are all passable, none costs more than the costliest
 cell of the stretch, and its cost (length times the mean weight along it) is not above the stretch's.
 The orientation of every pose is the direction of travel.
@@ -224,6 +225,8 @@ def extract_path(
             first_index.setdefault(key, k)
             last_index[key] = k
         sample_ok = np.isfinite(weights[s_rows, s_cols])
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(spline, axis=0).T))])
+        max_jump = 4.0 * grid.resolution
     pieces: list[npt.NDArray[np.float64]] = []
     on_spline = 0.0
     i = 0
@@ -236,17 +239,26 @@ def extract_path(
                 k_end = k0
                 while j + 1 < n:
                     k_next = first_index.get((int(cells[j + 1, 0]), int(cells[j + 1, 1])))
-                    if k_next is None or k_next < k_end or not sample_ok[k_end : k_next + 1].all():
+                    if (
+                        k_next is None
+                        or k_next < k_end
+                        or arc[k_next] - arc[k_end] > max_jump
+                        or not sample_ok[k_end : k_next + 1].all()
+                    ):
                         break
                     j += 1
                     k_end = k_next
                 if j > i:
                     if j == n - 1:
                         k_end = last_index[(int(cells[j, 0]), int(cells[j, 1]))]
-                    pieces.append(spline[k0 : k_end + 1])
-                    on_spline += j - i
-                    i = j + 1
-                    continue
+                    piece = spline[k0 : k_end + 1]
+                    section = run.potential[cells[j, 0], cells[j, 1]] - run.potential[cells[i, 0], cells[i, 1]]
+                    ends = 0.75 * (weights[cells[i, 0], cells[i, 1]] + weights[cells[j, 0], cells[j, 1]])
+                    if polyline_cost(grid, weights, piece) <= section + ends:
+                        pieces.append(piece)
+                        on_spline += j - i
+                        i = j + 1
+                        continue
         j = i
         while j + 1 < n and (spline is None or first_index.get((int(cells[j + 1, 0]), int(cells[j + 1, 1]))) is None):
             j += 1

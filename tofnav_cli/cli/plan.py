@@ -1,0 +1,104 @@
+"""``tofnav plan``: a global plan on a costmap, followed by a local planner in simulation."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from tofnav_cli.cli.common import guarded, print_json
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("plan")
+    @guarded
+    def plan(
+        start: str = typer.Option(..., "--start", help="Start pose x,y,yaw (m, m, rad) in the costmap frame."),
+        goal: str = typer.Option(..., "--goal", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame."),
+        output: Path = typer.Option(..., "-o", "--output", help="PLAN.mcap to write."),
+        map_yaml: Path | None = typer.Option(None, "--map", help="A ROS map_server map (YAML)."),
+        costmap: Path | None = typer.Option(None, "--costmap", help="An image of costmap_2d values 0..255."),
+        run: Path | None = typer.Option(None, "--from", help="A processed run with /tofnav/costmap."),
+        at: str | None = typer.Option(None, "--at", help="Use the last costmap at or before this stamp (ns or s)."),
+        replan: bool = typer.Option(False, "--replan", help="Plan again at every costmap that blocks the plan."),
+        planner: str = typer.Option("dijkstra", "--planner", help="dijkstra | astar | lattice."),
+        local: str = typer.Option("dwa", "--local", help="dwa | rollout | none."),
+        bspline_dt: float | None = typer.Option(None, "--bspline-dt", help="B-spline control-point time [s]."),
+        no_bspline: bool = typer.Option(False, "--no-bspline", help="Plain navfn cost, without the B-spline."),
+        allow_unknown: bool | None = typer.Option(None, "--allow-unknown/--no-unknown", help="Plan through unknown."),
+        tolerance: float | None = typer.Option(None, "--tolerance", help="Goal tolerance [m] for a blocked goal."),
+        config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
+        report: Path | None = typer.Option(None, "--report", help="Directory for the HTML report."),
+        json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
+    ) -> None:
+        """Plan from a start to a goal pose and follow the plan with a local planner in simulation."""
+        from tofnav_cli.config import load_config
+        from tofnav_cli.errors import InputError, WorkFailed
+        from tofnav_cli.io.writer import provenance
+        from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, select_costmap
+        from tofnav_cli.planning.pipeline import (
+            PlanOptions,
+            parse_pose,
+            plan_on_grid,
+            replan_along,
+            write_plan_recording,
+        )
+
+        start_pose = parse_pose(start, "start")
+        goal_pose = parse_pose(goal, "goal")
+        overrides: dict[str, object] = {}
+        if bspline_dt is not None:
+            if not bspline_dt > 0:
+                raise InputError(f"--bspline-dt {bspline_dt}: expected a positive time in seconds")
+            overrides["global_planner.bspline_dt_s"] = float(bspline_dt)
+        if tolerance is not None and tolerance < 0:
+            raise InputError(f"--tolerance {tolerance}: expected a distance >= 0 in metres")
+        resolved = load_config(config, overrides)
+        options = PlanOptions(planner, None if local == "none" else local, not no_bspline, allow_unknown, tolerance)
+        options.check()
+        if replan and run is None:
+            raise InputError("--replan needs --from RUN.mcap (a processed run with costmaps over time)")
+        at_ns = parse_stamp(at) if at is not None else None
+        sources = [p for p in (map_yaml, costmap, run) if p is not None]
+        if len(sources) != 1:
+            raise InputError("expected exactly one of --map MAP.yaml, --costmap FILE.pgm, --from RUN.mcap")
+        if at_ns is not None and run is None:
+            raise InputError("--at needs --from RUN.mcap (it picks one costmap of a processed run)")
+        replanning = None
+        if run is not None:
+            grids = read_costmaps(run)
+            if replan:
+                replanning = replan_along(grids, start_pose, goal_pose, resolved, options)
+                assert replanning.final is not None
+                outcome, plans, used = replanning.final, replanning.plans, replanning.grids
+            else:
+                grid = select_costmap(grids, at_ns, str(run))
+                outcome = plan_on_grid(grid, start_pose, goal_pose, resolved, options, inflated=False)
+                plans, used = [(outcome.grid.stamp_ns, outcome.plan)], [outcome.grid]
+        else:
+            grid = load_grid(resolved, map_yaml, costmap)
+            outcome = plan_on_grid(grid, start_pose, goal_pose, resolved, options)
+            plans, used = [(outcome.grid.stamp_ns, outcome.plan)], [outcome.grid]
+        metadata = provenance(resolved.to_dict(), sources[0])
+        write_plan_recording(output, plans, used, outcome, resolved, metadata)
+        summary = outcome.summary()
+        summary["output"] = str(output)
+        if replanning is not None:
+            summary["replans"] = replanning.events
+        if report is not None:
+            from tofnav_cli.report.plan_report import write_plan_report
+
+            summary["report"] = str(write_plan_report(report, outcome, metadata, replanning))
+        if json_out:
+            print_json(summary)
+        else:
+            g = summary["global"]
+            typer.echo(
+                f"{output}: {g['planner']} plan {summary['length_m']:.2f} m, cost {summary['cost']:.1f}, "
+                f"{summary['planning_ms']:.1f} ms"
+            )
+            if outcome.local is not None:
+                m = outcome.local.metrics
+                typer.echo(f"local planner ({options.local}): {m['outcome']}, {m['length_m']:.2f} m in {m['simulated_s']:.1f} s")
+        if outcome.local is not None and not outcome.local.reached:
+            raise WorkFailed(f"the local planner did not reach the goal: {outcome.local.outcome} (outputs written)")

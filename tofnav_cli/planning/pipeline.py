@@ -1,0 +1,220 @@
+"""``tofnav plan`` without the terminal: plan on a grid, follow the plan, replan along a recording.
+
+:func:`plan_on_grid` is the one call for a single costmap (a map file, or one costmap of a processed
+run), :func:`replan_along` the one for all the costmaps of a run; :func:`write_plan_recording` writes
+either result as MCAP.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tofnav_cli.config import Config
+from tofnav_cli.errors import InputError, TofnavError, WorkFailed
+from tofnav_cli.planning.global_planner import PLANNERS, GlobalPlan, Pose, plan_global
+from tofnav_cli.planning.grid import PlanningGrid
+from tofnav_cli.planning.lattice import plan_lattice
+from tofnav_cli.planning.local_planner import LOCAL_PLANNERS, LocalResult, follow_plan
+from tofnav_cli.planning.maps import inflate_grid
+
+
+@dataclass
+class PlanOptions:
+    """What the command line chooses; ``None`` falls back to the configuration."""
+
+    planner: str = "dijkstra"
+    local: str | None = "dwa"
+    use_bspline: bool = True
+    allow_unknown: bool | None = None
+    tolerance: float | None = None
+
+    def check(self) -> None:
+        if self.planner not in PLANNERS:
+            raise InputError(f"--planner {self.planner}: expected one of {', '.join(PLANNERS)}")
+        if self.local is not None and self.local not in LOCAL_PLANNERS:
+            raise InputError(f"--local {self.local}: expected one of {', '.join(LOCAL_PLANNERS)}")
+
+
+@dataclass
+class PlanOutcome:
+    """The plan on one costmap, the simulated drive along it and, for lattice, the B-spline plan."""
+
+    grid: PlanningGrid
+    start: Pose
+    goal: Pose
+    plan: GlobalPlan
+    local: LocalResult | None = None
+    reference: GlobalPlan | None = None
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "success": self.local.reached if self.local is not None else True,
+            "length_m": self.plan.length_m,
+            "cost": self.plan.cost,
+            "planning_ms": self.plan.planning_ms,
+            "global": self.plan.summary(self.start, self.goal),
+            "frame_id": self.grid.frame_id,
+            "costmap_stamp_ns": self.grid.stamp_ns,
+        }
+        if self.local is not None:
+            out["metrics"] = self.local.metrics
+        if self.reference is not None:
+            out["bspline_reference"] = self.reference.summary(self.start, self.goal)
+        return out
+
+
+def parse_pose(text: str, what: str) -> Pose:
+    """``x,y,yaw`` (metres, metres, radians) as given to --start / --goal."""
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise InputError(f"--{what} {text!r}: expected x,y,yaw (metres, metres, radians), e.g. 1.0,2.5,0.0")
+    return values[0], values[1], values[2]
+
+
+def global_plan(grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions) -> GlobalPlan:
+    """The global plan of the chosen planner on an inflated grid."""
+    if options.planner == "lattice":
+        return plan_lattice(grid, start, goal, config.global_planner, config.robot, options.allow_unknown)
+    return plan_global(
+        grid, start, goal, config.global_planner, options.planner, options.use_bspline,
+        options.allow_unknown, options.tolerance,
+    )
+
+
+def plan_on_grid(
+    grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions, inflated: bool = True
+) -> PlanOutcome:
+    """Plan on one costmap (inflated unless ``inflated`` is False) and follow the plan in simulation."""
+    options.check()
+    if not inflated:
+        grid = inflate_grid(grid, config)
+    plan = global_plan(grid, start, goal, config, options)
+    reference = None
+    if options.planner == "lattice":
+        reference = plan_global(grid, start, goal, config.global_planner, "dijkstra", True, options.allow_unknown)
+    local = None
+    if options.local is not None:
+        unknown_ok = config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
+        end_goal = (plan.goal_used[0], plan.goal_used[1], goal[2])
+        local = follow_plan(grid, plan.poses, end_goal, config.robot, config.local_planner, options.local, unknown_ok)
+    return PlanOutcome(grid, start, goal, plan, local, reference)
+
+
+def plan_blocked(plan: GlobalPlan, grid: PlanningGrid, allow_unknown: bool) -> bool:
+    """True when a pose of the plan lies in a cell the new costmap blocks."""
+    xy = plan.poses[:, :2]
+    inside = np.array([grid.contains(float(x), float(y)) for x, y in xy], dtype=bool)
+    if not inside.any():
+        return False
+    rows, cols = grid.cells_of(xy[inside])
+    return bool(grid.blocked(allow_unknown)[rows, cols].any())
+
+
+@dataclass
+class Replanning:
+    """Every costmap of a run with the plan in force after it; ``events`` says why each plan was made."""
+
+    grids: list[PlanningGrid]
+    plans: list[tuple[int, GlobalPlan]] = field(default_factory=list)
+    events: list[dict[str, Any]] = field(default_factory=list)
+    final: PlanOutcome | None = None
+
+
+def replan_along(
+    grids: list[PlanningGrid], start: Pose, goal: Pose, config: Config, options: PlanOptions
+) -> Replanning:
+    """Plan on the first costmap and again at every costmap that blocks the plan in force."""
+    options.check()
+    unknown_ok = config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
+    inflated = [inflate_grid(g, config) for g in grids]
+    result = Replanning(inflated)
+    current: GlobalPlan | None = None
+    last_grid: PlanningGrid | None = None
+    for grid in inflated:
+        if current is not None and not plan_blocked(current, grid, unknown_ok):
+            continue
+        reason = "first costmap" if current is None and not result.events else "plan blocked"
+        if current is None and result.events:
+            reason = "no plan yet"
+        try:
+            current = global_plan(grid, start, goal, config, options)
+        except TofnavError as error:
+            result.events.append({"stamp_ns": grid.stamp_ns, "reason": reason, "planned": False, "error": str(error)})
+            current = None
+            continue
+        last_grid = grid
+        result.plans.append((grid.stamp_ns, current))
+        result.events.append({"stamp_ns": grid.stamp_ns, "reason": reason, "planned": True, "length_m": current.length_m})
+    if current is None or last_grid is None:
+        detail = result.events[-1].get("error", "no costmap") if result.events else "no costmap"
+        raise WorkFailed(f"no path on the last costmap of the run (stamp {inflated[-1].stamp_ns}): {detail}")
+    final_grid = inflated[-1]
+    local = None
+    if options.local is not None:
+        local = follow_plan(
+            final_grid, current.poses, (current.goal_used[0], current.goal_used[1], goal[2]),
+            config.robot, config.local_planner, options.local, unknown_ok,
+        )
+    result.final = PlanOutcome(final_grid, start, goal, current, local)
+    return result
+
+
+def write_plan_recording(
+    path: Path,
+    outcomes: list[tuple[int, GlobalPlan]],
+    grids: list[PlanningGrid],
+    final: PlanOutcome,
+    config: Config,
+    metadata: dict[str, str],
+) -> dict[str, int]:
+    """MCAP with /tofnav/plan, /tofnav/trajectory, /tofnav/cmd_vel, /tofnav/costmap, /tf_static, /tf."""
+    from tofnav_cli.core.frames import StampedTransform
+    from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_matrix, quaternion_from_yaw
+    from tofnav_cli.io.writer import RecordingWriter
+    from tofnav_cli.mapping.inflation import to_occupancy
+
+    frame = final.grid.frame_id
+    base = config.frames.base_frame
+    with RecordingWriter(path, metadata=metadata) as writer:
+        msgs = writer.msgs
+        first = min([g.stamp_ns for g in grids] + [s for s, _ in outcomes])
+        statics = [
+            StampedTransform(
+                first, tf.parent, tf.child, np.asarray(tf.translation, dtype=np.float64),
+                quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)), static=True,
+            )
+            for tf in config.frames.tf_chain
+        ]
+        writer.write("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message(statics), first)
+        for grid in grids:
+            writer.write(
+                "/tofnav/costmap", "nav_msgs/msg/OccupancyGrid",
+                msgs.occupancy_grid(grid.stamp_ns, grid.frame_id, to_occupancy(grid.costs), grid.resolution, grid.origin),
+                grid.stamp_ns,
+            )
+        for stamp, plan in outcomes:
+            writer.write("/tofnav/plan", "nav_msgs/msg/Path", msgs.path(stamp, frame, plan.poses), stamp)
+        local = final.local
+        if local is not None:
+            t0 = final.grid.stamp_ns
+            traj = local.trajectory
+            end = t0 + round(float(traj[-1, 0]) * 1e9)
+            writer.write("/tofnav/trajectory", "nav_msgs/msg/Path", msgs.path(end, frame, traj[:, 1:4]), end)
+            for t, v, w in local.commands:
+                stamp = t0 + round(float(t) * 1e9)
+                writer.write("/tofnav/cmd_vel", "geometry_msgs/msg/TwistStamped", msgs.twist_stamped(stamp, base, v, w), stamp)
+            for t, x, y, yaw in traj:
+                stamp = t0 + round(float(t) * 1e9)
+                tf = StampedTransform(stamp, frame, base, np.array([x, y, 0.0]), quaternion_from_yaw(float(yaw)))
+                writer.write("/tf", "tf2_msgs/msg/TFMessage", msgs.tf_message([tf]), stamp)
+        counts = writer.counts
+    return counts
