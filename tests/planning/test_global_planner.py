@@ -9,7 +9,7 @@ from tests.planning.test_search import reference_costs
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError, WorkFailed
 from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL
-from tofnav_cli.planning.global_planner import cell_weights, plan_global, polyline_cost, spline_mask
+from tofnav_cli.planning.global_planner import cell_weights, end_offsets_cost, plan_global, polyline_cost, spline_mask
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.maps import inflate_grid
 
@@ -105,7 +105,7 @@ def test_plans_are_optimal_and_never_blocked(case: tuple, planner: str, bspline:
     assert plan.cost == pytest.approx(optimum, rel=1e-9, abs=1e-9)
     # the smooth path runs from the exact start to the exact goal, the optimum between cell centres
     weights = cell_weights(grid.costs, params, False, None if discount is None else discount < 1.0)
-    ends = 0.75 * (weights[s_cell] + weights[g_cell])
+    ends = end_offsets_cost(grid, weights, s_cell, start[:2], g_cell, goal[:2])
     assert plan.smoothed_cost <= 1.01 * optimum + ends
     assert polyline_cost(grid, weights, plan.poses[:, :2]) <= 1.01 * optimum + ends + 1e-3 * optimum
     assert _blocked_poses(grid, plan.poses) == 0

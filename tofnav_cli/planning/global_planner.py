@@ -9,9 +9,11 @@ length in cells times the mean weight of its two cells (:mod:`tofnav_cli.plannin
 
 Path extraction. The optimal cell chain is turned into a smooth path in two ways: where it runs along
 the spline's cells, the spline's own points replace the cells (when that costs no more than the cells,
-up to the offset of the run's ends from their cell centres); elsewhere a line-of-sight shortcut
+up to the offset of the run's ends from their cell centres, and as long as the whole path stays within
+0.5 % of the optimum, else the cells are smoothed as below); elsewhere a line-of-sight shortcut
 replaces a stretch of cells only if its cells are all passable, none costs more than the costliest
-cell of the stretch, and its cost (length times the mean weight along it) is not above the stretch's.
+cell of the stretch, and its cost (the line integral of the weights along it) is not above the
+stretch's.
 The orientation of every pose is the direction of travel.
 """
 
@@ -154,13 +156,20 @@ def segment_cells(grid: PlanningGrid, a: npt.NDArray[np.float64], b: npt.NDArray
     return rows, cols, length
 
 
+def segment_cost(
+    grid: PlanningGrid, weights: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+) -> float:
+    """Line integral of the weight along a segment, in cells (midpoint rule, eight samples per cell)."""
+    length = float(np.hypot(*(b - a))) / grid.resolution
+    count = max(1, math.ceil(length * 8))
+    t = ((np.arange(count) + 0.5) / count)[:, None]
+    rows, cols = grid.cells_of(a[None, :] * (1 - t) + b[None, :] * t)
+    return length * float(np.mean(weights[rows, cols]))
+
+
 def polyline_cost(grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]) -> float:
-    """Length in cells times the mean weight along each segment, summed."""
-    total = 0.0
-    for a, b in zip(points[:-1], points[1:], strict=True):
-        rows, cols, length = segment_cells(grid, a, b)
-        total += length * float(np.mean(weights[rows, cols]))
-    return total
+    """The line integral of the cell weights along a polyline (length in cells times weight)."""
+    return float(sum(segment_cost(grid, weights, a, b) for a, b in zip(points[:-1], points[1:], strict=True)))
 
 
 def _shortcut(
@@ -179,7 +188,7 @@ def _shortcut(
         if int(grid.costs[rows, cols].max()) > int(cell_cost[i : j + 1].max()):
             return False
         section = potential[cells[j, 0], cells[j, 1]] - potential[cells[i, 0], cells[i, 1]]
-        return length * float(np.mean(w)) <= section + 1e-9
+        return segment_cost(grid, weights, centres[i], centres[j]) <= section + 1e-9
 
     keep = [0]
     i = 0
@@ -221,10 +230,12 @@ def extract_path(
         s_rows, s_cols = grid.cells_of(spline)
         first_index: dict[tuple[int, int], int] = {}
         last_index: dict[tuple[int, int], int] = {}
+        inside = np.array([grid.contains(float(x), float(y)) for x, y in spline], dtype=bool)
         for k, key in enumerate(zip(s_rows.tolist(), s_cols.tolist(), strict=True)):
-            first_index.setdefault(key, k)
-            last_index[key] = k
-        sample_ok = np.isfinite(weights[s_rows, s_cols])
+            if inside[k]:
+                first_index.setdefault(key, k)
+                last_index[key] = k
+        sample_ok = np.isfinite(weights[s_rows, s_cols]) & inside
         arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(spline, axis=0).T))])
         max_jump = 4.0 * grid.resolution
     pieces: list[npt.NDArray[np.float64]] = []
@@ -250,7 +261,9 @@ def extract_path(
                     k_end = k_next
                 if j > i:
                     if j == n - 1:
-                        k_end = last_index[(int(cells[j, 0]), int(cells[j, 1]))]
+                        k_last = last_index[(int(cells[j, 0]), int(cells[j, 1]))]
+                        if sample_ok[k_end : k_last + 1].all() and arc[k_last] - arc[k_end] <= max_jump:
+                            k_end = k_last
                     piece = spline[k0 : k_end + 1]
                     section = run.potential[cells[j, 0], cells[j, 1]] - run.potential[cells[i, 0], cells[i, 1]]
                     ends = 0.75 * (weights[cells[i, 0], cells[i, 1]] + weights[cells[j, 0], cells[j, 1]])
@@ -295,13 +308,16 @@ def with_headings(points: npt.NDArray[np.float64], spacing: float) -> npt.NDArra
         dense.append(a[None, :] * (1 - t) + b[None, :] * t)
     xy = np.vstack(dense)
     gaps = np.hypot(*np.diff(xy, axis=0).T)
+    direction = np.arctan2(*np.diff(xy, axis=0).T[::-1])
+    turn = np.abs(wrap_angle(np.diff(direction)))
     kept = [0]
     run = 0.0
-    for k, gap in enumerate(gaps, start=1):
+    for k, gap in enumerate(gaps[:-1], start=1):
         run += gap
-        if run >= 0.5 * spacing or k == len(xy) - 1:
+        if run >= 0.5 * spacing or turn[k - 1] > math.radians(5):
             kept.append(k)
             run = 0.0
+    kept.append(len(xy) - 1)
     xy = xy[kept]
     if len(xy) == 1:
         return np.array([[xy[0, 0], xy[0, 1], 0.0]])
@@ -352,6 +368,22 @@ def no_path(grid: PlanningGrid, run: Propagation, goal: Pose, what: str) -> Work
     )
 
 
+def end_offsets_cost(
+    grid: PlanningGrid,
+    weights: npt.NDArray[np.float64],
+    start_cell: tuple[int, int],
+    start_xy: tuple[float, float],
+    end_cell: tuple[int, int],
+    end_xy: tuple[float, float],
+) -> float:
+    """Cost of reaching the exact start and end points from their cell centres (the optimum is between centres)."""
+    total = 0.0
+    for cell, xy in ((start_cell, start_xy), (end_cell, end_xy)):
+        cx, cy = grid.centre_of(*cell)
+        total += math.hypot(xy[0] - cx, xy[1] - cy) / grid.resolution * float(weights[cell])
+    return total
+
+
 def plan_global(
     grid: PlanningGrid,
     start: Pose,
@@ -397,6 +429,11 @@ def plan_global(
     cells = run.cells_to_source(end_cell)[::-1]
     end_xy = (goal[0], goal[1]) if end_cell == goal_cell else grid.centre_of(*end_cell)
     points, fraction = extract_path(grid, weights, run, cells, spline, start, end_xy)
+    smoothed = polyline_cost(grid, weights, points)
+    ends = end_offsets_cost(grid, weights, start_cell, start[:2], end_cell, end_xy)
+    if spline is not None and smoothed > 1.005 * float(run.potential[end_cell]) + ends:
+        points, fraction = extract_path(grid, weights, run, cells, None, start, end_xy)
+        smoothed = polyline_cost(grid, weights, points)
     poses = with_headings(points, grid.resolution)
     elapsed = (time.perf_counter() - t0) * 1000.0
     return GlobalPlan(
@@ -409,6 +446,6 @@ def plan_global(
         goal_used=end_xy,
         cells=cells,
         spline=spline,
-        smoothed_cost=polyline_cost(grid, weights, points),
+        smoothed_cost=smoothed,
         spline_fraction=fraction,
     )
