@@ -195,9 +195,17 @@ def follow_plan(
     reached = False
     vmax_step = max(robot.max_vel_x, 1e-6)
     steps = max(2, math.ceil(vmax_step * sim_time / params.sim_granularity_m), math.ceil(robot.max_vel_theta * sim_time / 0.05))
+    best_distance = math.inf
+    best_time = 0.0
     while t < params.max_sim_time_s:
         x, y, yaw = state
         dist_goal = math.hypot(goal[0] - x, goal[1] - y)
+        if dist_goal < best_distance - 0.1:
+            best_distance, best_time = dist_goal, t
+        if dist_goal > params.xy_goal_tolerance_m and t - best_time > params.stall_time_s:
+            outcome = f"stalled: the goal came no closer for {params.stall_time_s:g} s"
+            commands.append((t, 0.0, 0.0))
+            break
         if dist_goal <= params.xy_goal_tolerance_m:
             err = float(math.remainder(goal[2] - yaw, 2 * math.pi))
             if abs(err) <= params.yaw_goal_tolerance_rad and abs(v0) < 1e-3:

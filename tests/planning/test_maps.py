@@ -1,0 +1,89 @@
+"""Costmaps from processed runs: OccupancyGrid messages written as the chain writes them."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.planning.conftest import courtyard_costs
+from tofnav_cli.config import Config
+from tofnav_cli.errors import InputError
+from tofnav_cli.io.writer import RecordingWriter
+from tofnav_cli.mapping.inflation import LETHAL, UNKNOWN, to_occupancy
+from tofnav_cli.planning.maps import inflate_grid, load_grid, parse_stamp, read_costmaps, select_costmap
+from tofnav_cli.planning.pipeline import PlanOptions, plan_blocked, replan_along
+from tofnav_cli.planning.grid import PlanningGrid
+
+CONFIG = Config()
+T0 = 1_700_000_000_000_000_000
+
+
+def write_run(path: Path, costmaps: list[np.ndarray], origin: tuple[float, float] = (-1.0, -2.0)) -> Path:
+    with RecordingWriter(path) as writer:
+        for k, costs in enumerate(costmaps):
+            stamp = T0 + k * 500_000_000
+            msg = writer.msgs.occupancy_grid(stamp, "odom", to_occupancy(costs), 0.05, origin)
+            writer.write("/tofnav/costmap", "nav_msgs/msg/OccupancyGrid", msg, stamp)
+    return path
+
+
+def test_reads_every_costmap_and_selects_by_stamp(tmp_path: Path) -> None:
+    first = courtyard_costs()
+    second = first.copy()
+    second[20:40, 20:40] = LETHAL
+    second[0:10, 100:110] = UNKNOWN
+    run = write_run(tmp_path / "run.mcap", [first, second])
+    grids = read_costmaps(run)
+    assert [g.stamp_ns for g in grids] == [T0, T0 + 500_000_000]
+    assert grids[0].frame_id == "odom" and grids[0].origin == (-1.0, -2.0)
+    assert np.array_equal(grids[1].costs == LETHAL, second == LETHAL)
+    assert np.array_equal(grids[1].costs == UNKNOWN, second == UNKNOWN)
+    assert select_costmap(grids, None, "run").stamp_ns == T0 + 500_000_000
+    assert select_costmap(grids, T0 + 499_999_999, "run").stamp_ns == T0
+    with pytest.raises(InputError, match="no costmap at or before --at"):
+        select_costmap(grids, T0 - 1, "run")
+    grid = load_grid(CONFIG, run=run, at_ns=T0)
+    assert (grid.costs == 253).any()  # inflated from the footprint
+
+
+def test_parse_stamp() -> None:
+    assert parse_stamp("1700000000.5") == 1_700_000_000_500_000_000
+    assert parse_stamp("17") == 17
+    with pytest.raises(InputError, match="--at 'soon'"):
+        parse_stamp("soon")
+
+
+def test_run_without_costmaps(tmp_path: Path) -> None:
+    path = tmp_path / "other.mcap"
+    with RecordingWriter(path) as writer:
+        writer.write("/tofnav/cmd_vel", "geometry_msgs/msg/TwistStamped", writer.msgs.twist_stamped(T0, "b", 0, 0), T0)
+    with pytest.raises(InputError, match=r"no nav_msgs/OccupancyGrid on /tofnav/costmap \(topics: /tofnav/cmd_vel\)"):
+        read_costmaps(path)
+    with pytest.raises(InputError, match="recording not found"):
+        read_costmaps(tmp_path / "none.mcap")
+    broken = tmp_path / "broken.mcap"
+    broken.write_bytes(b"not an mcap file")
+    with pytest.raises(InputError, match="not a readable recording"):
+        read_costmaps(broken)
+
+
+def test_replans_when_an_obstacle_appears_across_the_plan(tmp_path: Path) -> None:
+    open_costs = np.zeros((80, 200), np.uint8)
+    blocked = open_costs.copy()
+    blocked[25:55, 95:105] = LETHAL  # appears across the straight plan
+    run = write_run(tmp_path / "run.mcap", [open_costs, open_costs, blocked, blocked], origin=(0.0, 0.0))
+    start, goal = (1.0, 2.0, 0.0), (9.0, 2.0, 0.0)
+    result = replan_along(read_costmaps(run), start, goal, CONFIG, PlanOptions(local=None))
+    assert [stamp for stamp, _ in result.plans] == [T0, T0 + 1_000_000_000]
+    assert [e["reason"] for e in result.events] == ["first costmap", "plan blocked"]
+    first, second = (plan for _, plan in result.plans)
+    assert plan_blocked(first, result.grids[2], False)
+    assert not plan_blocked(second, result.grids[3], False)
+    assert second.length_m > first.length_m
+    assert max(second.heading_errors(start, goal)) <= math.radians(5)
+
+
+def test_inflation_keeps_an_inflated_costmap() -> None:
+    grid = inflate_grid(PlanningGrid(courtyard_costs(), 0.05, (0.0, 0.0)), CONFIG)
+    assert np.array_equal(inflate_grid(grid, CONFIG).costs, grid.costs)
