@@ -205,7 +205,7 @@ class LocalPlannerConfig:
     xy_goal_tolerance_m: float = param(0.2, "m", "3.4.4", "goal reached within this distance")
     yaw_goal_tolerance_rad: float = param(0.2, "rad", "3.4.4", "goal heading tolerance")
     window_m: float = param(4.0, "m", "3.4.4", "side of the local window (local costmap) around the robot")
-    max_sim_time_s: float = param(120.0, "s", "3.4.4", "simulated time after which following the plan gives up")
+    max_sim_time_s: float = param(120.0, "s", "3.4.4", "simulated time after which the drive gives up")
     stall_time_s: float = param(5.0, "s", "3.4.4", "give up when the goal came no 0.1 m closer for this long")
 
 

@@ -5,7 +5,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from tofnav_cli.planning.bspline import BASIS, clamped_polygon, control_points, sample, segment, segment_derivative
+from tofnav_cli.planning.bspline import (
+    BASIS,
+    clamped_polygon,
+    control_points,
+    sample,
+    segment,
+    segment_derivative,
+)
 
 poses = st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-math.pi, math.pi))
 

@@ -9,7 +9,13 @@ from tests.planning.test_search import reference_costs
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError, WorkFailed
 from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL
-from tofnav_cli.planning.global_planner import cell_weights, end_offsets_cost, plan_global, polyline_cost, spline_mask
+from tofnav_cli.planning.global_planner import (
+    cell_weights,
+    end_offsets_cost,
+    plan_global,
+    polyline_cost,
+    spline_mask,
+)
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.maps import inflate_grid
 
@@ -57,7 +63,9 @@ def test_plan_cost_is_the_exact_optimum_with_the_spline(courtyard: PlanningGrid)
     assert plan.spline is not None
     discount = np.where(spline_mask(courtyard, plan.spline), params.bspline_discount, 1.0)
     s_cell, g_cell = courtyard.cell_of(*start[:2]), courtyard.cell_of(*goal[:2])
-    optimum = reference_costs(courtyard.costs, params.neutral_cost, params.cost_factor, s_cell, discount)[g_cell]
+    optimum = reference_costs(courtyard.costs, params.neutral_cost, params.cost_factor, s_cell, discount)[
+        g_cell
+    ]
     assert plan.cost == pytest.approx(optimum, rel=1e-9)
     assert plan.smoothed_cost <= 1.01 * optimum
 
@@ -95,7 +103,9 @@ def test_plans_are_optimal_and_never_blocked(case: tuple, planner: str, bspline:
         plan = plan_global(grid, start, goal, params, planner, use_bspline=bspline)
     except WorkFailed as error:
         assert "no path" in str(error)
-        assert not np.isfinite(reference_costs(grid.costs, params.neutral_cost, params.cost_factor, s_cell)[g_cell])
+        assert not np.isfinite(
+            reference_costs(grid.costs, params.neutral_cost, params.cost_factor, s_cell)[g_cell]
+        )
         return
     discount = None
     if bspline:
@@ -105,7 +115,7 @@ def test_plans_are_optimal_and_never_blocked(case: tuple, planner: str, bspline:
     assert plan.cost == pytest.approx(optimum, rel=1e-9, abs=1e-9)
     # the smooth path runs from the exact start to the exact goal, the optimum between cell centres
     weights = cell_weights(grid.costs, params, False, None if discount is None else discount < 1.0)
-    ends = end_offsets_cost(grid, weights, s_cell, start[:2], g_cell, goal[:2])
+    ends = end_offsets_cost(grid, weights, (s_cell, start[:2]), (g_cell, goal[:2]))
     assert plan.smoothed_cost <= 1.01 * optimum + ends
     assert polyline_cost(grid, weights, plan.poses[:, :2]) <= 1.01 * optimum + ends + 1e-3 * optimum
     assert _blocked_poses(grid, plan.poses) == 0
@@ -122,13 +132,17 @@ def test_goal_off_the_map(courtyard: PlanningGrid) -> None:
 
 
 def test_start_inside_an_obstacle(courtyard: PlanningGrid) -> None:
-    with pytest.raises(InputError, match=r"start \(3, 2\) is in a lethal cell .*--tolerance moves only the goal"):
+    with pytest.raises(
+        InputError, match=r"start \(3, 2\) is in a lethal cell .*--tolerance moves only the goal"
+    ):
         plan_global(courtyard, (3.0, 2.0, 0.0), (0.0, 0.0, 0.0), CONFIG.global_planner)
 
 
 def test_goal_inside_an_obstacle_and_tolerance(courtyard: PlanningGrid) -> None:
     goal = (3.0, 2.0, 0.0)
-    with pytest.raises(InputError, match=r"goal \(3, 2\) is in a lethal cell .*--tolerance 0\.\d+ would plan"):
+    with pytest.raises(
+        InputError, match=r"goal \(3, 2\) is in a lethal cell .*--tolerance 0\.\d+ would plan"
+    ):
         plan_global(courtyard, (0.0, 0.0, 0.0), goal, CONFIG.global_planner)
     plan = plan_global(courtyard, (0.0, 0.0, 0.0), goal, CONFIG.global_planner, tolerance=1.2)
     assert math.dist(plan.goal_used, goal[:2]) <= 1.2
@@ -139,5 +153,7 @@ def test_no_path_says_where_the_search_ended() -> None:
     costs = np.zeros((60, 60), np.uint8)
     costs[:, 28:32] = LETHAL
     grid = inflate_grid(PlanningGrid(costs, 0.05, (0.0, 0.0)), CONFIG)
-    with pytest.raises(WorkFailed, match=r"no path to the goal \(2.5, 1.5\): the search settled \d+ cells and ended at"):
+    with pytest.raises(
+        WorkFailed, match=r"no path to the goal \(2.5, 1.5\): the search settled \d+ cells and ended at"
+    ):
         plan_global(grid, (0.2, 1.5, 0.0), (2.5, 1.5, 0.0), CONFIG.global_planner)

@@ -22,7 +22,9 @@ def _curvature(poses: np.ndarray) -> np.ndarray:
 
 def test_default_radius_when_the_robot_turns_in_place() -> None:
     assert CONFIG.robot.min_turning_radius_m == 0
-    assert turning_radius(CONFIG.robot, CONFIG.global_planner) == CONFIG.global_planner.lattice_turning_radius_m
+    assert (
+        turning_radius(CONFIG.robot, CONFIG.global_planner) == CONFIG.global_planner.lattice_turning_radius_m
+    )
     robot = Config().robot
     robot.min_turning_radius_m = 1.5
     assert turning_radius(robot, CONFIG.global_planner) == 1.5
@@ -46,7 +48,10 @@ def test_arc_points_keep_the_radius() -> None:
     assert np.allclose(np.hypot(*(arc[:, :2] - centre).T), 0.5)
 
 
-@pytest.mark.parametrize(("start", "goal"), [((0.0, 0.0, math.pi / 2), (5.0, -0.5, 0.0)), ((0.0, 0.0, 0.0), (-0.2, 4.0, math.pi / 2))])
+@pytest.mark.parametrize(
+    ("start", "goal"),
+    [((0.0, 0.0, math.pi / 2), (5.0, -0.5, 0.0)), ((0.0, 0.0, 0.0), (-0.2, 4.0, math.pi / 2))],
+)
 def test_lattice_paths_are_feasible(courtyard: PlanningGrid, start: tuple, goal: tuple) -> None:
     plan = plan_lattice(courtyard, start, goal, CONFIG.global_planner, CONFIG.robot)
     radius = turning_radius(CONFIG.robot, CONFIG.global_planner)

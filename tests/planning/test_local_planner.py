@@ -18,7 +18,7 @@ CONFIG = Config()
 def test_reaches_the_goal_without_collision(courtyard: PlanningGrid, mode: str) -> None:
     start, goal = (0.0, 0.0, math.pi / 2), (5.0, -0.5, 0.0)
     plan = plan_global(courtyard, start, goal, CONFIG.global_planner)
-    result = follow_plan(courtyard, plan.poses, goal, CONFIG.robot, CONFIG.local_planner, mode)
+    result = follow_plan(courtyard, plan.poses, goal, CONFIG.robot, CONFIG.local_planner, mode=mode)
     m = result.metrics
     assert result.reached, m
     assert m["collisions"] == 0
@@ -28,7 +28,9 @@ def test_reaches_the_goal_without_collision(courtyard: PlanningGrid, mode: str) 
     assert m["min_clearance_m"] > 0
     assert m["time_to_goal_s"] > plan.length_m / CONFIG.robot.max_vel_x
     cmds = result.commands
-    assert np.all(cmds[:, 1] <= CONFIG.robot.max_vel_x + 1e-9) and np.all(np.abs(cmds[:, 2]) <= CONFIG.robot.max_vel_theta + 1e-9)
+    assert np.all(cmds[:, 1] <= CONFIG.robot.max_vel_x + 1e-9) and np.all(
+        np.abs(cmds[:, 2]) <= CONFIG.robot.max_vel_theta + 1e-9
+    )
     period = 1 / CONFIG.local_planner.controller_frequency_hz
     assert np.all(np.abs(np.diff(cmds[:, 1])) <= CONFIG.robot.acc_lim_x * period + 1e-9)
     assert len(result.snapshots) >= 3
@@ -42,7 +44,7 @@ def test_stops_before_a_wall() -> None:
     costs[:, 100:104] = LETHAL  # a wall across the plan, unknown to the global planner
     walled = inflate_grid(PlanningGrid(costs, 0.05, (0.0, 0.0)), CONFIG)
     params = dataclasses.replace(CONFIG.local_planner, stall_time_s=2.0)
-    result = follow_plan(walled, plan.poses, goal, CONFIG.robot, params, "dwa")
+    result = follow_plan(walled, plan.poses, goal, CONFIG.robot, params, mode="dwa")
     assert not result.reached
     assert result.outcome.startswith(("blocked", "stalled"))
     assert result.metrics["collisions"] == 0
@@ -52,7 +54,9 @@ def test_stops_before_a_wall() -> None:
 
 
 def test_simulation_is_the_unicycle_model() -> None:
-    poses, _, _ = simulate((0.0, 0.0, 0.0), 0.0, 0.0, np.array([1.0]), np.array([0.5]), 2.0, 2000, None, None)
+    poses, _, _ = simulate(
+        (0.0, 0.0, 0.0), 0.0, 0.0, np.array([1.0]), np.array([0.5]), sim_time=2.0, steps=2000
+    )
     end = poses[0, -1]
     r = 1.0 / 0.5
     assert end[2] == pytest.approx(1.0)

@@ -20,7 +20,9 @@ from tofnav_cli.planning.map_files import (
 def _map(tmp_path: Path, pixels: np.ndarray, mode: str, negate: int = 0, suffix: str = ".pgm") -> Path:
     image = tmp_path / f"m{suffix}"
     if suffix == ".pgm":
-        image.write_bytes(f"P5\n# made by a test\n{pixels.shape[1]} {pixels.shape[0]}\n255\n".encode() + pixels.tobytes())
+        image.write_bytes(
+            f"P5\n# made by a test\n{pixels.shape[1]} {pixels.shape[0]}\n255\n".encode() + pixels.tobytes()
+        )
     else:
         cv2.imwrite(str(image), pixels)
     yaml = tmp_path / "m.yaml"
@@ -50,10 +52,13 @@ def test_negate_flips_meaning(tmp_path: Path) -> None:
 
 def test_scale_mode_follows_map_server() -> None:
     grey = np.array([[0.0, 254.0, 128.0]])
-    occ = occupancy_from_pixels(grey, "scale", False, 0.65, 0.196)
+    occ = occupancy_from_pixels(grey, "scale", negate=False, occupied_thresh=0.65, free_thresh=0.196)
     ratio = ((255 - 128) / 255 - 0.196) / (0.65 - 0.196)
     assert occ[0].tolist() == [100, 0, int(1 + 98 * ratio)]
-    assert occupancy_from_pixels(grey, "trinary", False, 0.65, 0.196)[0, 2] == -1
+    assert (
+        occupancy_from_pixels(grey, "trinary", negate=False, occupied_thresh=0.65, free_thresh=0.196)[0, 2]
+        == -1
+    )
 
 
 def test_scale_mode_map_gives_intermediate_costs(tmp_path: Path) -> None:
@@ -118,8 +123,14 @@ def test_map_server_export_round_trip(tmp_path: Path, mode: str) -> None:
         ("image: m.pgm\norigin: [0, 0, 0]\n", "missing 'resolution'"),
         ("image: m.pgm\nresolution: -1\norigin: [0, 0, 0]\n", "'resolution' must be positive"),
         ("image: m.pgm\nresolution: 0.05\norigin: [0, 0]\n", "'origin' must be [x, y, yaw]"),
-        ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nmode: fancy\n", "'mode' must be trinary, scale or raw"),
-        ("image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nfree_thresh: 0.9\n", "free_thresh < occupied_thresh"),
+        (
+            "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nmode: fancy\n",
+            "'mode' must be trinary, scale or raw",
+        ),
+        (
+            "image: m.pgm\nresolution: 0.05\norigin: [0, 0, 0]\nfree_thresh: 0.9\n",
+            "free_thresh < occupied_thresh",
+        ),
         ("image: gone.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n", "gone.pgm"),
     ],
 )
@@ -132,7 +143,9 @@ def test_malformed_map_yaml(tmp_path: Path, text: str, message: str) -> None:
     assert message in str(info.value)
 
 
-@pytest.mark.parametrize("data", [b"P6\n1 1\n255\n\x00\x00\x00", b"P5\n4 4\n255\n\x00", b"P5\nx 1\n255\n", b""])
+@pytest.mark.parametrize(
+    "data", [b"P6\n1 1\n255\n\x00\x00\x00", b"P5\n4 4\n255\n\x00", b"P5\nx 1\n255\n", b""]
+)
 def test_malformed_images(tmp_path: Path, data: bytes) -> None:
     image = tmp_path / "m.pgm"
     image.write_bytes(data)

@@ -11,9 +11,9 @@ from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.writer import RecordingWriter
 from tofnav_cli.mapping.inflation import LETHAL, UNKNOWN, to_occupancy
+from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.maps import inflate_grid, load_grid, parse_stamp, read_costmaps, select_costmap
 from tofnav_cli.planning.pipeline import PlanOptions, plan_blocked, replan_along
-from tofnav_cli.planning.grid import PlanningGrid
 
 CONFIG = Config()
 T0 = 1_700_000_000_000_000_000
@@ -57,8 +57,12 @@ def test_parse_stamp() -> None:
 def test_run_without_costmaps(tmp_path: Path) -> None:
     path = tmp_path / "other.mcap"
     with RecordingWriter(path) as writer:
-        writer.write("/tofnav/cmd_vel", "geometry_msgs/msg/TwistStamped", writer.msgs.twist_stamped(T0, "b", 0, 0), T0)
-    with pytest.raises(InputError, match=r"no nav_msgs/OccupancyGrid on /tofnav/costmap \(topics: /tofnav/cmd_vel\)"):
+        writer.write(
+            "/tofnav/cmd_vel", "geometry_msgs/msg/TwistStamped", writer.msgs.twist_stamped(T0, "b", 0, 0), T0
+        )
+    with pytest.raises(
+        InputError, match=r"no nav_msgs/OccupancyGrid on /tofnav/costmap \(topics: /tofnav/cmd_vel\)"
+    ):
         read_costmaps(path)
     with pytest.raises(InputError, match="recording not found"):
         read_costmaps(tmp_path / "none.mcap")

@@ -15,7 +15,11 @@ from tofnav_cli.planning.search import shortest_paths
 
 
 def reference_costs(
-    costs: np.ndarray, neutral: float, factor: float, source: tuple[int, int], discount: np.ndarray | None = None
+    costs: np.ndarray,
+    neutral: float,
+    factor: float,
+    source: tuple[int, int],
+    discount: np.ndarray | None = None,
 ) -> np.ndarray:
     """Cost function written out again: cell weight neutral + factor * cost (times the B-spline
     discount where given), 253+ blocked, steps of length 1 / sqrt(2) times the mean weight of the two
@@ -62,7 +66,9 @@ def random_maps(draw: st.DrawFn) -> tuple[np.ndarray, tuple[int, int], tuple[int
 
 @settings(max_examples=60, deadline=None)
 @given(random_maps(), st.booleans())
-def test_optimum_matches_scipy(case: tuple[np.ndarray, tuple[int, int], tuple[int, int]], astar: bool) -> None:
+def test_optimum_matches_scipy(
+    case: tuple[np.ndarray, tuple[int, int], tuple[int, int]], astar: bool
+) -> None:
     costs, start, goal = case
     params = GlobalPlannerConfig()
     weights = cell_weights(costs, params, allow_unknown=False)

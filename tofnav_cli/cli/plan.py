@@ -13,20 +13,34 @@ def register(app: typer.Typer) -> None:
     @app.command("plan")
     @guarded
     def plan(
-        start: str = typer.Option(..., "--start", help="Start pose x,y,yaw (m, m, rad) in the costmap frame."),
+        start: str = typer.Option(
+            ..., "--start", help="Start pose x,y,yaw (m, m, rad) in the costmap frame."
+        ),
         goal: str = typer.Option(..., "--goal", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame."),
         output: Path = typer.Option(..., "-o", "--output", help="PLAN.mcap to write."),
         map_yaml: Path | None = typer.Option(None, "--map", help="A ROS map_server map (YAML)."),
         costmap: Path | None = typer.Option(None, "--costmap", help="An image of costmap_2d values 0..255."),
         run: Path | None = typer.Option(None, "--from", help="A processed run with /tofnav/costmap."),
-        at: str | None = typer.Option(None, "--at", help="Use the last costmap at or before this stamp (ns or s)."),
-        replan: bool = typer.Option(False, "--replan", help="Plan again at every costmap that blocks the plan."),
+        at: str | None = typer.Option(
+            None, "--at", help="Use the last costmap at or before this stamp (ns or s)."
+        ),
+        replan: bool = typer.Option(
+            False, "--replan", help="Plan again at every costmap that blocks the plan."
+        ),
         planner: str = typer.Option("dijkstra", "--planner", help="dijkstra | astar | lattice."),
         local: str = typer.Option("dwa", "--local", help="dwa | rollout | none."),
-        bspline_dt: float | None = typer.Option(None, "--bspline-dt", help="B-spline control-point time [s]."),
-        no_bspline: bool = typer.Option(False, "--no-bspline", help="Plain navfn cost, without the B-spline."),
-        allow_unknown: bool | None = typer.Option(None, "--allow-unknown/--no-unknown", help="Plan through unknown."),
-        tolerance: float | None = typer.Option(None, "--tolerance", help="Goal tolerance [m] for a blocked goal."),
+        bspline_dt: float | None = typer.Option(
+            None, "--bspline-dt", help="B-spline control-point time [s]."
+        ),
+        no_bspline: bool = typer.Option(
+            False, "--no-bspline", help="Plain navfn cost, without the B-spline."
+        ),
+        allow_unknown: bool | None = typer.Option(
+            None, "--allow-unknown/--no-unknown", help="Plan through unknown."
+        ),
+        tolerance: float | None = typer.Option(
+            None, "--tolerance", help="Goal tolerance [m] for a blocked goal."
+        ),
         config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
         report: Path | None = typer.Option(None, "--report", help="Directory for the HTML report."),
         json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
@@ -54,7 +68,9 @@ def register(app: typer.Typer) -> None:
         if tolerance is not None and tolerance < 0:
             raise InputError(f"--tolerance {tolerance}: expected a distance >= 0 in metres")
         resolved = load_config(config, overrides)
-        options = PlanOptions(planner, None if local == "none" else local, not no_bspline, allow_unknown, tolerance)
+        options = PlanOptions(
+            planner, None if local == "none" else local, not no_bspline, allow_unknown, tolerance
+        )
         options.check()
         if replan and run is None:
             raise InputError("--replan needs --from RUN.mcap (a processed run with costmaps over time)")
@@ -80,7 +96,7 @@ def register(app: typer.Typer) -> None:
             outcome = plan_on_grid(grid, start_pose, goal_pose, resolved, options)
             plans, used = [(outcome.grid.stamp_ns, outcome.plan)], [outcome.grid]
         metadata = provenance(resolved.to_dict(), sources[0])
-        write_plan_recording(output, plans, used, outcome, resolved, metadata)
+        write_plan_recording(output, plans, used, outcome, resolved, metadata=metadata)
         summary = outcome.summary()
         summary["output"] = str(output)
         if replanning is not None:
@@ -99,6 +115,11 @@ def register(app: typer.Typer) -> None:
             )
             if outcome.local is not None:
                 m = outcome.local.metrics
-                typer.echo(f"local planner ({options.local}): {m['outcome']}, {m['length_m']:.2f} m in {m['simulated_s']:.1f} s")
+                typer.echo(
+                    f"local planner ({options.local}): {m['outcome']}, "
+                    f"{m['length_m']:.2f} m in {m['simulated_s']:.1f} s"
+                )
         if outcome.local is not None and not outcome.local.reached:
-            raise WorkFailed(f"the local planner did not reach the goal: {outcome.local.outcome} (outputs written)")
+            raise WorkFailed(
+                f"the local planner did not reach the goal: {outcome.local.outcome} (outputs written)"
+            )

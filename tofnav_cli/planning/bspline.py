@@ -4,7 +4,7 @@ Control points from the robot kinematics (x' = x + v cos(theta) dt, y' = y + v s
 P0 = start, P1 = start + v dt (start heading), P2 = goal - v dt (goal heading), P3 = goal.
 Each segment is the matrix form of the thesis,
 
-    S_i(t) = [t^3 t^2 t 1] * (1/6) [[-1 3 -3 1], [3 -6 3 0], [-3 0 3 0], [1 4 1 0]] * [P_i-1 P_i P_i+1 P_i+2]^T,
+    S_i(t) = [t^3 t^2 t 1] (1/6) [[-1 3 -3 1], [3 -6 3 0], [-3 0 3 0], [1 4 1 0]] [P_i-1 P_i P_i+1 P_i+2]^T
 
 for t in [0, 1]. A uniform cubic B-spline passes near, not through, its end control points, so P0 and
 P3 are each repeated three times (the control polygon P0 P0 P0 P1 P2 P3 P3 P3, five segments): the curve
@@ -19,7 +19,10 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-BASIS = np.array([[-1.0, 3.0, -3.0, 1.0], [3.0, -6.0, 3.0, 0.0], [-3.0, 0.0, 3.0, 0.0], [1.0, 4.0, 1.0, 0.0]]) / 6.0
+BASIS = (
+    np.array([[-1.0, 3.0, -3.0, 1.0], [3.0, -6.0, 3.0, 0.0], [-3.0, 0.0, 3.0, 0.0], [1.0, 4.0, 1.0, 0.0]])
+    / 6.0
+)
 DERIVATIVE = np.array([[3.0, 0.0, 0.0, 0.0], [0.0, 2.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
 
 Points = npt.NDArray[np.float64]
@@ -75,7 +78,11 @@ def sample(control: Points, spacing: float) -> Points:
 
 
 def kinematic_bspline(
-    start: tuple[float, float, float], goal: tuple[float, float, float], speed: float, dt: float, spacing: float
+    start: tuple[float, float, float],
+    goal: tuple[float, float, float],
+    speed: float,
+    dt: float,
+    spacing: float,
 ) -> Points:
     """The kinematic B-spline between two poses, sampled every ``spacing`` metres or closer."""
     return sample(control_points(start, goal, speed, dt), spacing)

@@ -19,6 +19,7 @@ The orientation of every pose is the direction of travel.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -116,8 +117,8 @@ def check_pose(grid: PlanningGrid, pose: Pose, what: str, allow_unknown: bool, t
         x1 = grid.origin[0] + cols * grid.resolution
         y1 = grid.origin[1] + rows * grid.resolution
         raise InputError(
-            f"{what} ({x:g}, {y:g}) is off the map {grid.source or ''} "
-            f"(x {grid.origin[0]:g}..{x1:g}, y {grid.origin[1]:g}..{y1:g} m in frame {grid.frame_id})".replace("  ", " ")
+            f"{what} ({x:g}, {y:g}) is off the map {grid.source}".rstrip()
+            + f" (x {grid.origin[0]:g}..{x1:g}, y {grid.origin[1]:g}..{y1:g} m in frame {grid.frame_id})"
         )
     row, col = grid.cell_of(x, y)
     blocked = grid.blocked(allow_unknown)
@@ -144,9 +145,9 @@ def spline_mask(grid: PlanningGrid, points: npt.NDArray[np.float64]) -> npt.NDAr
     return mask
 
 
-def segment_cells(grid: PlanningGrid, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]) -> tuple[
-    npt.NDArray[np.int64], npt.NDArray[np.int64], float
-]:
+def segment_cells(
+    grid: PlanningGrid, a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], float]:
     """Cells under a straight segment (sampled at a quarter cell) and its length in cells."""
     length = float(np.hypot(*(b - a))) / grid.resolution
     count = max(2, math.ceil(length * 4) + 1)
@@ -157,7 +158,10 @@ def segment_cells(grid: PlanningGrid, a: npt.NDArray[np.float64], b: npt.NDArray
 
 
 def segment_cost(
-    grid: PlanningGrid, weights: npt.NDArray[np.float64], a: npt.NDArray[np.float64], b: npt.NDArray[np.float64]
+    grid: PlanningGrid,
+    weights: npt.NDArray[np.float64],
+    a: npt.NDArray[np.float64],
+    b: npt.NDArray[np.float64],
 ) -> float:
     """Line integral of the weight along a segment, in cells (midpoint rule, eight samples per cell)."""
     length = float(np.hypot(*(b - a))) / grid.resolution
@@ -167,28 +171,37 @@ def segment_cost(
     return length * float(np.mean(weights[rows, cols]))
 
 
-def polyline_cost(grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]) -> float:
+def polyline_cost(
+    grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]
+) -> float:
     """The line integral of the cell weights along a polyline (length in cells times weight)."""
-    return float(sum(segment_cost(grid, weights, a, b) for a, b in zip(points[:-1], points[1:], strict=True)))
+    return float(sum(segment_cost(grid, weights, a, b) for a, b in itertools.pairwise(points)))
 
 
 def _shortcut(
-    grid: PlanningGrid, weights: npt.NDArray[np.float64], potential: npt.NDArray[np.float64], cells: npt.NDArray[np.int64]
+    grid: PlanningGrid,
+    weights: npt.NDArray[np.float64],
+    potential: npt.NDArray[np.float64],
+    cells: npt.NDArray[np.int64],
 ) -> list[int]:
     """Indices of the cells kept by the greedy line-of-sight shortcut."""
     centres = np.column_stack(
-        [grid.origin[0] + (cells[:, 1] + 0.5) * grid.resolution, grid.origin[1] + (cells[:, 0] + 0.5) * grid.resolution]
+        [
+            grid.origin[0] + (cells[:, 1] + 0.5) * grid.resolution,
+            grid.origin[1] + (cells[:, 0] + 0.5) * grid.resolution,
+        ]
     )
     cell_cost = grid.costs[cells[:, 0], cells[:, 1]].astype(np.int64)
+
     def valid(i: int, j: int) -> bool:
-        rows, cols, length = segment_cells(grid, centres[i], centres[j])
+        rows, cols, _ = segment_cells(grid, centres[i], centres[j])
         w = weights[rows, cols]
         if not np.all(np.isfinite(w)):
             return False
         if int(grid.costs[rows, cols].max()) > int(cell_cost[i : j + 1].max()):
             return False
         section = potential[cells[j, 0], cells[j, 1]] - potential[cells[i, 0], cells[i, 1]]
-        return segment_cost(grid, weights, centres[i], centres[j]) <= section + 1e-9
+        return bool(segment_cost(grid, weights, centres[i], centres[j]) <= section + 1e-9)
 
     keep = [0]
     i = 0
@@ -222,6 +235,7 @@ def extract_path(
     run: Propagation,
     cells: npt.NDArray[np.int64],
     spline: npt.NDArray[np.float64] | None,
+    *,
     start: Pose,
     end_xy: tuple[float, float],
 ) -> tuple[npt.NDArray[np.float64], float]:
@@ -265,7 +279,9 @@ def extract_path(
                         if sample_ok[k_end : k_last + 1].all() and arc[k_last] - arc[k_end] <= max_jump:
                             k_end = k_last
                     piece = spline[k0 : k_end + 1]
-                    section = run.potential[cells[j, 0], cells[j, 1]] - run.potential[cells[i, 0], cells[i, 1]]
+                    section = (
+                        run.potential[cells[j, 0], cells[j, 1]] - run.potential[cells[i, 0], cells[i, 1]]
+                    )
                     ends = 0.75 * (weights[cells[i, 0], cells[i, 1]] + weights[cells[j, 0], cells[j, 1]])
                     if polyline_cost(grid, weights, piece) <= section + ends:
                         pieces.append(piece)
@@ -273,14 +289,19 @@ def extract_path(
                         i = j + 1
                         continue
         j = i
-        while j + 1 < n and (spline is None or first_index.get((int(cells[j + 1, 0]), int(cells[j + 1, 1]))) is None):
+        while j + 1 < n and (
+            spline is None or first_index.get((int(cells[j + 1, 0]), int(cells[j + 1, 1]))) is None
+        ):
             j += 1
         stretch = cells[i : j + 1]
         keep = _shortcut(grid, weights, run.potential, stretch)
         kept = stretch[keep]
         pieces.append(
             np.column_stack(
-                [grid.origin[0] + (kept[:, 1] + 0.5) * grid.resolution, grid.origin[1] + (kept[:, 0] + 0.5) * grid.resolution]
+                [
+                    grid.origin[0] + (kept[:, 1] + 0.5) * grid.resolution,
+                    grid.origin[1] + (kept[:, 0] + 0.5) * grid.resolution,
+                ]
             )
         )
         i = j + 1
@@ -301,7 +322,7 @@ def extract_path(
 def with_headings(points: npt.NDArray[np.float64], spacing: float) -> npt.NDArray[np.float64]:
     """The polyline resampled every ``spacing`` (vertices kept) with the direction of travel as yaw."""
     dense = [points[:1]]
-    for a, b in zip(points[:-1], points[1:], strict=True):
+    for a, b in itertools.pairwise(points):
         length = float(np.hypot(*(b - a)))
         count = max(1, math.ceil(length / spacing))
         t = np.linspace(0.0, 1.0, count + 1)[1:, None]
@@ -339,7 +360,7 @@ def tolerance_goal(
     """The reachable cell nearest the goal within the tolerance (lowest cost among equals)."""
     rows, cols = grid.shape
     gr, gc = grid.cell_of(goal[0], goal[1])
-    reach = int(math.ceil(tolerance / grid.resolution))
+    reach = math.ceil(tolerance / grid.resolution)
     r0, r1 = max(0, gr - reach), min(rows, gr + reach + 1)
     c0, c1 = max(0, gc - reach), min(cols, gc + reach + 1)
     rr, cc = np.mgrid[r0:r1, c0:c1]
@@ -371,14 +392,11 @@ def no_path(grid: PlanningGrid, run: Propagation, goal: Pose, what: str) -> Work
 def end_offsets_cost(
     grid: PlanningGrid,
     weights: npt.NDArray[np.float64],
-    start_cell: tuple[int, int],
-    start_xy: tuple[float, float],
-    end_cell: tuple[int, int],
-    end_xy: tuple[float, float],
+    *ends: tuple[tuple[int, int], tuple[float, float]],
 ) -> float:
-    """Cost of reaching the exact start and end points from their cell centres (the optimum is between centres)."""
+    """Cost from the cell centres to exact (cell, point) ends such as the start and the goal."""
     total = 0.0
-    for cell, xy in ((start_cell, start_xy), (end_cell, end_xy)):
+    for cell, xy in ends:
         cx, cy = grid.centre_of(*cell)
         total += math.hypot(xy[0] - cx, xy[1] - cy) / grid.resolution * float(weights[cell])
     return total
@@ -390,6 +408,7 @@ def plan_global(
     goal: Pose,
     params: GlobalPlannerConfig,
     planner: str = "dijkstra",
+    *,
     use_bspline: bool = True,
     allow_unknown: bool | None = None,
     tolerance: float | None = None,
@@ -409,7 +428,9 @@ def plan_global(
     spline = None
     mask = None
     if use_bspline:
-        spline = sample(control_points(start, goal, params.bspline_speed_mps, params.bspline_dt_s), grid.resolution / 4)
+        spline = sample(
+            control_points(start, goal, params.bspline_speed_mps, params.bspline_dt_s), grid.resolution / 4
+        )
         mask = spline_mask(grid, spline)
     weights = cell_weights(grid.costs, params, unknown_ok, mask)
     start_cell = grid.cell_of(start[0], start[1])
@@ -428,11 +449,11 @@ def plan_global(
         raise no_path(grid, run, goal, "goal")
     cells = run.cells_to_source(end_cell)[::-1]
     end_xy = (goal[0], goal[1]) if end_cell == goal_cell else grid.centre_of(*end_cell)
-    points, fraction = extract_path(grid, weights, run, cells, spline, start, end_xy)
+    points, fraction = extract_path(grid, weights, run, cells, spline, start=start, end_xy=end_xy)
     smoothed = polyline_cost(grid, weights, points)
-    ends = end_offsets_cost(grid, weights, start_cell, start[:2], end_cell, end_xy)
+    ends = end_offsets_cost(grid, weights, (start_cell, start[:2]), (end_cell, end_xy))
     if spline is not None and smoothed > 1.005 * float(run.potential[end_cell]) + ends:
-        points, fraction = extract_path(grid, weights, run, cells, None, start, end_xy)
+        points, fraction = extract_path(grid, weights, run, cells, None, start=start, end_xy=end_xy)
         smoothed = polyline_cost(grid, weights, points)
     poses = with_headings(points, grid.resolution)
     elapsed = (time.perf_counter() - t0) * 1000.0

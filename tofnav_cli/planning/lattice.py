@@ -128,6 +128,7 @@ def plan_lattice(
     goal: Pose,
     params: GlobalPlannerConfig,
     robot: RobotConfig,
+    *,
     allow_unknown: bool | None = None,
     max_expansions: int = 200_000,
 ) -> GlobalPlan:
@@ -155,7 +156,9 @@ def plan_lattice(
 
     def cost_of(points: Array) -> float:
         r, c = grid.cells_of(points[:, :2])
-        inside = np.array([grid.contains(float(x), float(y)) for x, y in points[:: max(1, len(points) - 1), :2]])
+        inside = np.array(
+            [grid.contains(float(x), float(y)) for x, y in points[:: max(1, len(points) - 1), :2]]
+        )
         w = weights[r, c]
         if not inside.all() or not np.all(np.isfinite(w)):
             return math.inf
@@ -167,7 +170,9 @@ def plan_lattice(
     h0 = round(_mod2pi(start[2]) / dtheta) % headings
     start_state = (start[0], start[1], start[2])
     if not math.isfinite(heuristic(start[0], start[1])):
-        raise WorkFailed(f"no path to the goal ({goal[0]:g}, {goal[1]:g}): the goal cannot be reached from the start")
+        raise WorkFailed(
+            f"no path to the goal ({goal[0]:g}, {goal[1]:g}): the goal cannot be reached from the start"
+        )
     nodes: list[tuple[Pose, int, int, Array | None, float]] = [(start_state, h0, -1, None, 0.0)]
     open_heap: list[tuple[float, int]] = [(heuristic(start[0], start[1]), 0)]
     closed: set[tuple[int, int, int]] = set()
@@ -208,15 +213,16 @@ def plan_lattice(
             heapq.heappush(open_heap, (g + c + hv, len(nodes) - 1))
     if finish is None:
         raise WorkFailed(
-            f"no path to the goal ({goal[0]:g}, {goal[1]:g}) with turning radius {radius:g} m: the lattice search "
-            f"expanded {expanded} states and ended at ({closest[1]:.2f}, {closest[2]:.2f}), {closest[0]:.2f} m from it"
+            f"no path to the goal ({goal[0]:g}, {goal[1]:g}) with turning radius {radius:g} m: "
+            f"the lattice search expanded {expanded} states and ended at "
+            f"({closest[1]:.2f}, {closest[2]:.2f}), {closest[0]:.2f} m from it"
         )
     index, shot, total = finish
-    chunks = [shot]
+    chunks: list[Array] = [shot]
     while index >= 0:
-        _, _, parent, points, _ = nodes[index]
-        if points is not None:
-            chunks.append(points)
+        _, _, parent, primitive, _ = nodes[index]
+        if primitive is not None:
+            chunks.append(primitive)
         index = parent
     chunks.append(np.array([[start[0], start[1], start[2]]]))
     poses = np.vstack(chunks[::-1])

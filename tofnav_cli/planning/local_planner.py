@@ -99,7 +99,9 @@ class CollisionChecker:
 
     def clearance(self, poses: Array) -> Array:
         """Distance from each pose's footprint outline to the nearest lethal cell centre, metres."""
-        return np.asarray(self._footprint_values(poses, self.distance, np.float64(0.0)).min(axis=-1), dtype=np.float64)
+        return np.asarray(
+            self._footprint_values(poses, self.distance, np.float64(0.0)).min(axis=-1), dtype=np.float64
+        )
 
     def _footprint_values(self, poses: Array, table: npt.NDArray[Any], outside: Any) -> npt.NDArray[Any]:
         c = np.cos(poses[..., 2])[..., None]
@@ -111,7 +113,9 @@ class CollisionChecker:
     def collides(self, poses: Array) -> npt.NDArray[np.bool_]:
         """Per pose: True where the robot would be in collision (poses (..., 3))."""
         hit = self.lookup(poses[..., :2], self.blocked, True).astype(bool)
-        near = ~hit & (self.lookup(poses[..., :2], self.distance, 0.0) <= self.circumscribed + self.grid.resolution)
+        near = ~hit & (
+            self.lookup(poses[..., :2], self.distance, 0.0) <= self.circumscribed + self.grid.resolution
+        )
         if near.any():
             touched = self._footprint_values(poses[near], self.lethal, True).any(axis=-1)
             hit[near] = touched
@@ -125,10 +129,11 @@ def simulate(
     w0: float,
     v: Array,
     w: Array,
+    *,
     sim_time: float,
     steps: int,
-    acc_v: float | None,
-    acc_w: float | None,
+    acc_v: float | None = None,
+    acc_w: float | None = None,
 ) -> tuple[Array, Array, Array]:
     """Poses (S, steps + 1, 3) for samples (v, w); with accelerations, ramps from (v0, w0) to them."""
     dt = sim_time / steps
@@ -164,6 +169,7 @@ def follow_plan(
     goal: tuple[float, float, float],
     robot: RobotConfig,
     params: LocalPlannerConfig,
+    *,
     mode: str = "dwa",
     allow_unknown: bool = False,
     snapshot_every_s: float = 1.0,
@@ -194,7 +200,11 @@ def follow_plan(
     outcome = "time limit"
     reached = False
     vmax_step = max(robot.max_vel_x, 1e-6)
-    steps = max(2, math.ceil(vmax_step * sim_time / params.sim_granularity_m), math.ceil(robot.max_vel_theta * sim_time / 0.05))
+    steps = max(
+        2,
+        math.ceil(vmax_step * sim_time / params.sim_granularity_m),
+        math.ceil(robot.max_vel_theta * sim_time / 0.05),
+    )
     best_distance = math.inf
     best_time = 0.0
     while t < params.max_sim_time_s:
@@ -217,10 +227,14 @@ def follow_plan(
             w_cmd = float(np.clip(want, w0 - robot.acc_lim_theta * period, w0 + robot.acc_lim_theta * period))
             if abs(err) <= params.yaw_goal_tolerance_rad:
                 w_cmd = 0.0 if abs(w0) <= robot.acc_lim_theta * period else w_cmd
-            poses, _, _ = simulate(state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), period, 4, None, None)
+            poses, _, _ = simulate(
+                state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), sim_time=period, steps=4
+            )
             if checker.collides(poses).any():
                 v_cmd, w_cmd = 0.0, 0.0
-                poses, _, _ = simulate(state, v0, w0, np.array([0.0]), np.array([0.0]), period, 4, None, None)
+                poses, _, _ = simulate(
+                    state, v0, w0, np.array([0.0]), np.array([0.0]), sim_time=period, steps=4
+                )
         else:
             ahead = plan_xy[progress:]
             d_ahead = np.hypot(ahead[:, 0] - x, ahead[:, 1] - y)
@@ -239,22 +253,36 @@ def follow_plan(
             vv, ww = (a.ravel() for a in np.meshgrid(vs, ws, indexing="ij"))
             if mode == "rollout":
                 poses, first_v, first_w = simulate(
-                    state, v0, w0, vv, ww, sim_time, steps, robot.acc_lim_x, robot.acc_lim_theta
+                    state,
+                    v0,
+                    w0,
+                    vv,
+                    ww,
+                    sim_time=sim_time,
+                    steps=steps,
+                    acc_v=robot.acc_lim_x,
+                    acc_w=robot.acc_lim_theta,
                 )
             else:
-                poses, first_v, first_w = simulate(state, v0, w0, vv, ww, sim_time, steps, None, None)
+                poses, first_v, first_w = simulate(state, v0, w0, vv, ww, sim_time=sim_time, steps=steps)
             collide = checker.collides(poses).any(axis=1)
             end = poses[:, -1, :2]
             pdist = checker.lookup(end, path_distance, np.inf)
             gdist = np.hypot(end[:, 0] - local_goal[0], end[:, 1] - local_goal[1])
             occ = checker.lookup(poses[..., :2], costs, float(INSCRIBED - 1)).max(axis=1)
-            score = params.path_distance_bias * pdist + params.goal_distance_bias * gdist + params.occdist_scale * occ
+            score = (
+                params.path_distance_bias * pdist
+                + params.goal_distance_bias * gdist
+                + params.occdist_scale * occ
+            )
             score[collide] = np.inf
             moving = (np.abs(vv) > 1e-6) | (np.abs(ww) > 1e-6)
             score[~moving & np.isfinite(score)] += 1e-6
             best = int(np.argmin(score))
             if t >= next_snapshot:
-                snapshots.append(Snapshot(t, state, poses[:, :, :2].copy(), score.copy(), ~collide, best))
+                snapshots.append(
+                    Snapshot(t, state, poses[:, :, :2].copy(), score.copy(), np.logical_not(collide), best)
+                )
                 next_snapshot += snapshot_every_s
             if not np.isfinite(score[best]):
                 blocked_steps += 1
@@ -267,9 +295,15 @@ def follow_plan(
             else:
                 blocked_steps = 0
                 v_cmd, w_cmd = float(first_v[best]), float(first_w[best])
-            poses, _, _ = simulate(state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), period, 4, None, None)
+            poses, _, _ = simulate(
+                state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), sim_time=period, steps=4
+            )
         commands.append((t, v_cmd, w_cmd))
-        state = (float(poses[0, -1, 0]), float(poses[0, -1, 1]), float(math.remainder(poses[0, -1, 2], 2 * math.pi)))
+        state = (
+            float(poses[0, -1, 0]),
+            float(poses[0, -1, 1]),
+            float(math.remainder(poses[0, -1, 2], 2 * math.pi)),
+        )
         v0, w0 = v_cmd, w_cmd
         t += period
         trajectory.append((t, *state))
@@ -280,7 +314,9 @@ def follow_plan(
     return result
 
 
-def trajectory_metrics(result: LocalResult, goal: tuple[float, float, float], checker: CollisionChecker) -> dict[str, Any]:
+def trajectory_metrics(
+    result: LocalResult, goal: tuple[float, float, float], checker: CollisionChecker
+) -> dict[str, Any]:
     """Time to goal, minimum clearance, length, curvature, goal heading error, in-place rotations."""
     traj = result.trajectory
     xy = traj[:, 1:3]

@@ -59,7 +59,9 @@ def read_pgm(path: Path) -> tuple[npt.NDArray[np.uint16], int, list[str]]:
         try:
             fields.append(int(data[start:pos]))
         except ValueError as exc:
-            raise InputError(f"{path}: bad PGM header value {data[start:pos]!r} (expected an integer)") from exc
+            raise InputError(
+                f"{path}: bad PGM header value {data[start:pos]!r} (expected an integer)"
+            ) from exc
     width, height, maxval = fields
     if width <= 0 or height <= 0 or not 0 < maxval < 65536:
         raise InputError(f"{path}: bad PGM size {width}x{height} or maxval {maxval}")
@@ -105,6 +107,7 @@ def read_image_8bit(path: Path) -> tuple[npt.NDArray[np.float64], npt.NDArray[np
 def occupancy_from_pixels(
     grey: npt.NDArray[np.float64],
     mode: str,
+    *,
     negate: bool,
     occupied_thresh: float,
     free_thresh: float,
@@ -131,7 +134,9 @@ def occupancy_from_pixels(
 def _number(meta: dict[str, Any], key: str, path: Path, default: float | None = None) -> float:
     if key not in meta:
         if default is None:
-            raise InputError(f"{path}: missing '{key}' (a map_server YAML needs image, resolution and origin)")
+            raise InputError(
+                f"{path}: missing '{key}' (a map_server YAML needs image, resolution and origin)"
+            )
         return default
     value = meta[key]
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -141,7 +146,8 @@ def _number(meta: dict[str, Any], key: str, path: Path, default: float | None = 
 
 def load_map_yaml(path: Path) -> PlanningGrid:
     """A ROS map_server map as costmap_2d values (not inflated)."""
-    from ruamel.yaml import YAML, YAMLError
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
 
     try:
         text = path.read_text(encoding="utf-8")
@@ -176,13 +182,17 @@ def load_map_yaml(path: Path) -> PlanningGrid:
     occupied = _number(meta, "occupied_thresh", path, 0.65)
     free = _number(meta, "free_thresh", path, 0.196)
     if not 0.0 <= free < occupied <= 1.0:
-        raise InputError(f"{path}: expected 0 <= free_thresh < occupied_thresh <= 1, got {free} and {occupied}")
+        raise InputError(
+            f"{path}: expected 0 <= free_thresh < occupied_thresh <= 1, got {free} and {occupied}"
+        )
     mode = meta.get("mode", "trinary")
     if mode not in MAP_MODES:
         raise InputError(f"{path}: 'mode' must be trinary, scale or raw, got {mode!r}")
     image_path = Path(image) if Path(image).is_absolute() else path.parent / image
     grey, alpha, _ = read_image_8bit(image_path)
-    occupancy = occupancy_from_pixels(grey, str(mode), bool(negate), occupied, free, alpha)
+    occupancy = occupancy_from_pixels(
+        grey, str(mode), negate=bool(negate), occupied_thresh=occupied, free_thresh=free, alpha=alpha
+    )
     costs = from_occupancy(np.flipud(occupancy))
     return PlanningGrid(
         costs=np.ascontiguousarray(costs),
@@ -216,7 +226,11 @@ def load_costmap_image(path: Path, default_resolution: float) -> PlanningGrid:
         raise InputError(f"{path}: resolution {resolution} must be positive")
     costs = np.clip(np.rint(grey), 0, 255).astype(np.uint8)
     return PlanningGrid(
-        costs=np.ascontiguousarray(np.flipud(costs)), resolution=resolution, origin=origin, frame_id=frame, source=str(path)
+        costs=np.ascontiguousarray(np.flipud(costs)),
+        resolution=resolution,
+        origin=origin,
+        frame_id=frame,
+        source=str(path),
     )
 
 

@@ -72,7 +72,7 @@ def read_costmaps(path: Path, topic: str = COSTMAP_TOPIC) -> list[PlanningGrid]:
                 grids.append(grid_from_occupancy_message(msg, int(stamp), str(path)))
     except InputError:
         raise
-    except Exception as exc:  # noqa: BLE001 - rosbags raises many reader error types for a bad file
+    except Exception as exc:
         raise InputError(f"{path}: not a readable recording ({exc})") from exc
     return grids
 
@@ -96,7 +96,9 @@ def parse_stamp(text: str) -> int:
             return round(float(value) * 1e9)
         return int(value)
     except ValueError as exc:
-        raise InputError(f"--at {text!r}: expected a stamp in nanoseconds or seconds (e.g. 1700000000.5)") from exc
+        raise InputError(
+            f"--at {text!r}: expected a stamp in nanoseconds or seconds (e.g. 1700000000.5)"
+        ) from exc
 
 
 def load_grid(

@@ -80,18 +80,34 @@ def parse_pose(text: str, what: str) -> Pose:
     return values[0], values[1], values[2]
 
 
-def global_plan(grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions) -> GlobalPlan:
+def global_plan(
+    grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions
+) -> GlobalPlan:
     """The global plan of the chosen planner on an inflated grid."""
     if options.planner == "lattice":
-        return plan_lattice(grid, start, goal, config.global_planner, config.robot, options.allow_unknown)
+        return plan_lattice(
+            grid, start, goal, config.global_planner, config.robot, allow_unknown=options.allow_unknown
+        )
     return plan_global(
-        grid, start, goal, config.global_planner, options.planner, options.use_bspline,
-        options.allow_unknown, options.tolerance,
+        grid,
+        start,
+        goal,
+        config.global_planner,
+        options.planner,
+        use_bspline=options.use_bspline,
+        allow_unknown=options.allow_unknown,
+        tolerance=options.tolerance,
     )
 
 
 def plan_on_grid(
-    grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions, inflated: bool = True
+    grid: PlanningGrid,
+    start: Pose,
+    goal: Pose,
+    config: Config,
+    options: PlanOptions,
+    *,
+    inflated: bool = True,
 ) -> PlanOutcome:
     """Plan on one costmap (inflated unless ``inflated`` is False) and follow the plan in simulation."""
     options.check()
@@ -100,12 +116,24 @@ def plan_on_grid(
     plan = global_plan(grid, start, goal, config, options)
     reference = None
     if options.planner == "lattice":
-        reference = plan_global(grid, start, goal, config.global_planner, "dijkstra", True, options.allow_unknown)
+        reference = plan_global(
+            grid, start, goal, config.global_planner, "dijkstra", allow_unknown=options.allow_unknown
+        )
     local = None
     if options.local is not None:
-        unknown_ok = config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
+        unknown_ok = (
+            config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
+        )
         end_goal = (plan.goal_used[0], plan.goal_used[1], goal[2])
-        local = follow_plan(grid, plan.poses, end_goal, config.robot, config.local_planner, options.local, unknown_ok)
+        local = follow_plan(
+            grid,
+            plan.poses,
+            end_goal,
+            config.robot,
+            config.local_planner,
+            mode=options.local,
+            allow_unknown=unknown_ok,
+        )
     return PlanOutcome(grid, start, goal, plan, local, reference)
 
 
@@ -134,7 +162,9 @@ def replan_along(
 ) -> Replanning:
     """Plan on the first costmap and again at every costmap that blocks the plan in force."""
     options.check()
-    unknown_ok = config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
+    unknown_ok = (
+        config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
+    )
     inflated = [inflate_grid(g, config) for g in grids]
     result = Replanning(inflated)
     current: GlobalPlan | None = None
@@ -148,12 +178,16 @@ def replan_along(
         try:
             current = global_plan(grid, start, goal, config, options)
         except TofnavError as error:
-            result.events.append({"stamp_ns": grid.stamp_ns, "reason": reason, "planned": False, "error": str(error)})
+            result.events.append(
+                {"stamp_ns": grid.stamp_ns, "reason": reason, "planned": False, "error": str(error)}
+            )
             current = None
             continue
         last_grid = grid
         result.plans.append((grid.stamp_ns, current))
-        result.events.append({"stamp_ns": grid.stamp_ns, "reason": reason, "planned": True, "length_m": current.length_m})
+        result.events.append(
+            {"stamp_ns": grid.stamp_ns, "reason": reason, "planned": True, "length_m": current.length_m}
+        )
     if current is None or last_grid is None:
         detail = result.events[-1].get("error", "no costmap") if result.events else "no costmap"
         raise WorkFailed(f"no path on the last costmap of the run (stamp {inflated[-1].stamp_ns}): {detail}")
@@ -161,8 +195,13 @@ def replan_along(
     local = None
     if options.local is not None:
         local = follow_plan(
-            final_grid, current.poses, (current.goal_used[0], current.goal_used[1], goal[2]),
-            config.robot, config.local_planner, options.local, unknown_ok,
+            final_grid,
+            current.poses,
+            (current.goal_used[0], current.goal_used[1], goal[2]),
+            config.robot,
+            config.local_planner,
+            mode=options.local,
+            allow_unknown=unknown_ok,
         )
     result.final = PlanOutcome(final_grid, start, goal, current, local)
     return result
@@ -174,6 +213,7 @@ def write_plan_recording(
     grids: list[PlanningGrid],
     final: PlanOutcome,
     config: Config,
+    *,
     metadata: dict[str, str],
 ) -> dict[str, int]:
     """MCAP with /tofnav/plan, /tofnav/trajectory, /tofnav/cmd_vel, /tofnav/costmap, /tf_static, /tf."""
@@ -189,16 +229,23 @@ def write_plan_recording(
         first = min([g.stamp_ns for g in grids] + [s for s, _ in outcomes])
         statics = [
             StampedTransform(
-                first, tf.parent, tf.child, np.asarray(tf.translation, dtype=np.float64),
-                quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)), static=True,
+                first,
+                tf.parent,
+                tf.child,
+                np.asarray(tf.translation, dtype=np.float64),
+                quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)),
+                static=True,
             )
             for tf in config.frames.tf_chain
         ]
         writer.write("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message(statics), first)
         for grid in grids:
             writer.write(
-                "/tofnav/costmap", "nav_msgs/msg/OccupancyGrid",
-                msgs.occupancy_grid(grid.stamp_ns, grid.frame_id, to_occupancy(grid.costs), grid.resolution, grid.origin),
+                "/tofnav/costmap",
+                "nav_msgs/msg/OccupancyGrid",
+                msgs.occupancy_grid(
+                    grid.stamp_ns, grid.frame_id, to_occupancy(grid.costs), grid.resolution, grid.origin
+                ),
                 grid.stamp_ns,
             )
         for stamp, plan in outcomes:
@@ -211,10 +258,17 @@ def write_plan_recording(
             writer.write("/tofnav/trajectory", "nav_msgs/msg/Path", msgs.path(end, frame, traj[:, 1:4]), end)
             for t, v, w in local.commands:
                 stamp = t0 + round(float(t) * 1e9)
-                writer.write("/tofnav/cmd_vel", "geometry_msgs/msg/TwistStamped", msgs.twist_stamped(stamp, base, v, w), stamp)
+                writer.write(
+                    "/tofnav/cmd_vel",
+                    "geometry_msgs/msg/TwistStamped",
+                    msgs.twist_stamped(stamp, base, v, w),
+                    stamp,
+                )
             for t, x, y, yaw in traj:
                 stamp = t0 + round(float(t) * 1e9)
-                tf = StampedTransform(stamp, frame, base, np.array([x, y, 0.0]), quaternion_from_yaw(float(yaw)))
+                tf = StampedTransform(
+                    stamp, frame, base, np.array([x, y, 0.0]), quaternion_from_yaw(float(yaw))
+                )
                 writer.write("/tf", "tf2_msgs/msg/TFMessage", msgs.tf_message([tf]), stamp)
         counts = writer.counts
     return counts

@@ -32,7 +32,9 @@ CLOSED = np.uint8(2)
 
 
 @njit(cache=True)
-def _prepare(weights: npt.NDArray[np.float64]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8], float, float]:
+def _prepare(
+    weights: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8], float, float]:
     rows, cols = weights.shape
     padded = np.full((rows + 2, cols + 2), np.inf)
     padded[1:-1, 1:-1] = weights
@@ -64,7 +66,7 @@ def dijkstra_buckets(
 
     ``cap`` is the capacity of each bucket; the settled count is -1 when a bucket overflowed.
     """
-    rows, cols = weights.shape
+    cols = weights.shape[1]
     stride = cols + 2
     w, state, wmin, wmax = _prepare(weights)
     potential = np.full(w.size, np.inf)
@@ -130,7 +132,9 @@ def dijkstra_buckets(
 
 
 @njit(cache=True)
-def _sift_up(heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: npt.NDArray[np.int32], i: int) -> None:
+def _sift_up(
+    heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: npt.NDArray[np.int32], i: int
+) -> None:
     node = heap[i]
     key = keys[i]
     while i > 0:
@@ -174,7 +178,7 @@ def astar_heap(
     weights: npt.NDArray[np.float64], sources: npt.NDArray[np.int64], target: int
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int32], int, int]:
     """Padded potential and parents, last settled padded cell, settled count (A*, binary heap)."""
-    rows, cols = weights.shape
+    cols = weights.shape[1]
     stride = cols + 2
     w, state, wmin, _ = _prepare(weights)
     potential = np.full(w.size, np.inf)
@@ -266,8 +270,7 @@ class Propagation:
 
     def cells_to_source(self, cell: tuple[int, int]) -> npt.NDArray[np.int64]:
         """(row, col) cells from ``cell`` back to the source, following the parents."""
-        rows, cols = self.potential.shape
-        stride = cols + 2
+        stride = self.potential.shape[1] + 2
         cur = (cell[0] + 1) * stride + cell[1] + 1
         chain: list[int] = []
         while cur >= 0:
@@ -278,7 +281,10 @@ class Propagation:
 
 
 def shortest_paths(
-    weights: npt.NDArray[np.float64], sources: list[tuple[int, int]], target: tuple[int, int] | None, astar: bool
+    weights: npt.NDArray[np.float64],
+    sources: list[tuple[int, int]],
+    target: tuple[int, int] | None,
+    astar: bool,
 ) -> Propagation:
     """Propagate from ``sources`` (Dijkstra, or A* towards ``target``); stops once ``target`` settles."""
     rows, cols = weights.shape

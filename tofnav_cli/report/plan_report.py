@@ -16,7 +16,12 @@ from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figur
 
 def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
     rows, cols = grid.shape
-    extent = (grid.origin[0], grid.origin[0] + cols * grid.resolution, grid.origin[1], grid.origin[1] + rows * grid.resolution)
+    extent = (
+        grid.origin[0],
+        grid.origin[0] + cols * grid.resolution,
+        grid.origin[1],
+        grid.origin[1] + rows * grid.resolution,
+    )
     shown = np.ma.masked_equal(grid.costs.astype(np.float64), 255)
     ax.set_facecolor("#c8c8e0")
     ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")
@@ -27,7 +32,9 @@ def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
 
 def _pose_arrow(ax: Any, pose: tuple[float, float, float], color: str, label: str) -> None:
     ax.annotate(
-        "", xy=(pose[0] + 0.4 * math.cos(pose[2]), pose[1] + 0.4 * math.sin(pose[2])), xytext=(pose[0], pose[1]),
+        "",
+        xy=(pose[0] + 0.4 * math.cos(pose[2]), pose[1] + 0.4 * math.sin(pose[2])),
+        xytext=(pose[0], pose[1]),
         arrowprops={"arrowstyle": "->", "color": color, "lw": 2},
     )
     ax.plot([pose[0]], [pose[1]], "o", color=color, label=label)
@@ -42,17 +49,25 @@ def _zoom(ax: Any, outcome: PlanOutcome, margin: float = 1.5) -> None:
     ax.set_ylim(xy[:, 1].min() - margin, xy[:, 1].max() + margin)
 
 
-def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spline and executed trajectory") -> Figure:
+def paths_figure(
+    outcome: PlanOutcome, title: str = "Costmap, global plan, B-spline and executed trajectory"
+) -> Figure:
     fig = new_figure(7.0, 6.0)
     ax = fig.add_subplot(1, 1, 1)
     _costmap_axes(ax, outcome.grid)
     plan = outcome.plan
     if plan.spline is not None:
-        ax.plot(plan.spline[:, 0], plan.spline[:, 1], "--", color="tab:orange", lw=1.2, label="kinematic B-spline")
-    ax.plot(plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2, label=f"global plan ({plan.planner})")
+        ax.plot(
+            plan.spline[:, 0], plan.spline[:, 1], "--", color="tab:orange", lw=1.2, label="kinematic B-spline"
+        )
+    ax.plot(
+        plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2, label=f"global plan ({plan.planner})"
+    )
     if outcome.reference is not None:
         ref = outcome.reference
-        ax.plot(ref.poses[:, 0], ref.poses[:, 1], "-", color="tab:purple", lw=1.2, label=f"{ref.planner} plan")
+        ax.plot(
+            ref.poses[:, 0], ref.poses[:, 1], "-", color="tab:purple", lw=1.2, label=f"{ref.planner} plan"
+        )
     if outcome.local is not None:
         traj = outcome.local.trajectory
         ax.plot(traj[:, 1], traj[:, 2], "-", color="tab:green", lw=1.5, label="executed trajectory")
@@ -67,7 +82,9 @@ def local_figure(outcome: PlanOutcome, count: int = 4) -> Figure | None:
     local = outcome.local
     if local is None or not local.snapshots:
         return None
-    picks = np.unique(np.linspace(0, len(local.snapshots) - 1, min(count, len(local.snapshots))).round().astype(int))
+    picks = np.unique(
+        np.linspace(0, len(local.snapshots) - 1, min(count, len(local.snapshots))).round().astype(int)
+    )
     fig = new_figure(4.0 * len(picks), 4.2)
     for k, index in enumerate(picks, start=1):
         snap = local.snapshots[int(index)]
@@ -92,7 +109,8 @@ def local_figure(outcome: PlanOutcome, count: int = 4) -> Figure | None:
     return Figure(
         "Local planner: sampled trajectories (figure 25)",
         figure_png(fig),
-        "Pseudo-colour from the best (yellow) to the worst (purple) score; red: colliding; black: chosen; blue: plan.",
+        "Pseudo-colour from the best (yellow) to the worst (purple) score; red: colliding; "
+        "black: chosen; blue: plan.",
     )
 
 
@@ -122,7 +140,9 @@ def replan_figure(replanning: Replanning) -> Figure:
             ax.plot(plan.spline[:, 0], plan.spline[:, 1], "--", color="tab:orange", lw=1)
         ax.plot(plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2)
         ax.set_title(f"plan at {stamp / 1e9:.2f} s", fontsize=9)
-    return Figure("Replanning along the run (figure 26)", figure_png(fig), "Each plan on the costmap that caused it.")
+    return Figure(
+        "Replanning along the run (figure 26)", figure_png(fig), "Each plan on the costmap that caused it."
+    )
 
 
 def _plan_rows(plan: GlobalPlan, outcome: PlanOutcome) -> list[list[Any]]:
@@ -141,7 +161,9 @@ def write_plan_report(
             figures.append(extra)
     tables = [Table("Global plan", ["quantity", "value"], _plan_rows(outcome.plan, outcome))]
     if outcome.local is not None:
-        tables.append(Table("Local planner", ["metric", "value"], [[k, v] for k, v in outcome.local.metrics.items()]))
+        tables.append(
+            Table("Local planner", ["metric", "value"], [[k, v] for k, v in outcome.local.metrics.items()])
+        )
     sections = [Section("Plan", "", tables, figures)]
     if outcome.reference is not None:
         ref = outcome.reference
@@ -153,16 +175,23 @@ def write_plan_report(
         sections.append(
             Section(
                 "Lattice vs B-spline planner",
-                "The lattice path is built from arcs no tighter than the turning radius; the B-spline plan is "
-                "the grid plan with the kinematic B-spline discount.",
+                "The lattice path is built from arcs no tighter than the turning radius; "
+                "the B-spline plan is the grid plan with the kinematic B-spline discount.",
                 [Table("Comparison", ["quantity", "lattice", ref.planner], rows)],
             )
         )
     if replanning is not None and replanning.plans:
-        events = [[e["stamp_ns"], e["reason"], e["planned"], e.get("length_m", e.get("error", ""))] for e in replanning.events]
+        events = [
+            [e["stamp_ns"], e["reason"], e["planned"], e.get("length_m", e.get("error", ""))]
+            for e in replanning.events
+        ]
         sections.append(
-            Section("Replanning", "", [Table("Plans", ["stamp_ns", "reason", "planned", "length / error"], events)],
-                    [replan_figure(replanning)])
+            Section(
+                "Replanning",
+                "",
+                [Table("Plans", ["stamp_ns", "reason", "planned", "length / error"], events)],
+                [replan_figure(replanning)],
+            )
         )
     html = render_report("tofnav plan", header, sections)
     target = directory / "plan.html"
