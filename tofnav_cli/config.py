@@ -183,7 +183,7 @@ class GlobalPlannerConfig:
     allow_unknown: bool = param(False, "", "3.4.3", "plan through unknown cells")
     tolerance_m: float = param(0.0, "m", "3.4.3", "goal tolerance for a goal inside an obstacle")
     unknown_cost: int = param(
-        0, "costmap value", "3.4.1", "cost of an unknown cell when allowed (0: optimistic plans through unseen space)"
+        0, "costmap value", "3.4.1", "cost of an allowed unknown cell (0: optimistic plans through unseen space)"
     )
     lattice_turning_radius_m: float = param(
         0.6, "m", "5.1", "turning radius of the lattice primitives when robot.min_turning_radius_m is 0"

@@ -139,7 +139,7 @@ def check_pose(grid: PlanningGrid, pose: Pose, what: str, allow_unknown: bool, t
 
 def spline_mask(grid: PlanningGrid, points: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
     mask = np.zeros(grid.shape, dtype=bool)
-    inside = np.array([grid.contains(float(x), float(y)) for x, y in points], dtype=bool)
+    inside = grid.inside(points)
     rows, cols = grid.cells_of(points[inside])
     mask[rows, cols] = True
     return mask
@@ -171,11 +171,29 @@ def segment_cost(
     return length * float(np.mean(weights[rows, cols]))
 
 
-def polyline_cost(
-    grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]
-) -> float:
+def _subdivide(points: npt.NDArray[np.float64], per_unit: float, midpoints: bool) -> tuple[
+    npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]
+]:
+    """Points on every segment, ceil(length * per_unit) of them (mid-intervals or up to the end)."""
+    deltas = np.diff(points, axis=0)
+    lengths = np.hypot(deltas[:, 0], deltas[:, 1])
+    counts = np.maximum(1, np.ceil(lengths * per_unit - 1e-9).astype(np.int64))
+    segment = np.repeat(np.arange(len(deltas)), counts)
+    local = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    t = (local + (0.5 if midpoints else 1.0)) / counts[segment]
+    out = points[:-1][segment] + t[:, None] * deltas[segment]
+    return out, segment, counts
+
+
+def polyline_cost(grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]) -> float:
     """The line integral of the cell weights along a polyline (length in cells times weight)."""
-    return float(sum(segment_cost(grid, weights, a, b) for a, b in itertools.pairwise(points)))
+    if len(points) < 2:
+        return 0.0
+    samples, segment, counts = _subdivide(points, 8.0 / grid.resolution, midpoints=True)
+    rows, cols = grid.cells_of(samples)
+    mean = np.bincount(segment, weights=weights[rows, cols], minlength=len(counts)) / counts
+    lengths = np.hypot(*np.diff(points, axis=0).T) / grid.resolution
+    return float(np.sum(lengths * mean))
 
 
 def _shortcut(
@@ -244,7 +262,7 @@ def extract_path(
         s_rows, s_cols = grid.cells_of(spline)
         first_index: dict[tuple[int, int], int] = {}
         last_index: dict[tuple[int, int], int] = {}
-        inside = np.array([grid.contains(float(x), float(y)) for x, y in spline], dtype=bool)
+        inside = grid.inside(spline)
         for k, key in enumerate(zip(s_rows.tolist(), s_cols.tolist(), strict=True)):
             if inside[k]:
                 first_index.setdefault(key, k)
@@ -321,13 +339,8 @@ def extract_path(
 
 def with_headings(points: npt.NDArray[np.float64], spacing: float) -> npt.NDArray[np.float64]:
     """The polyline resampled every ``spacing`` (vertices kept) with the direction of travel as yaw."""
-    dense = [points[:1]]
-    for a, b in itertools.pairwise(points):
-        length = float(np.hypot(*(b - a)))
-        count = max(1, math.ceil(length / spacing))
-        t = np.linspace(0.0, 1.0, count + 1)[1:, None]
-        dense.append(a[None, :] * (1 - t) + b[None, :] * t)
-    xy = np.vstack(dense)
+    dense, _, _ = _subdivide(points, 1.0 / spacing, midpoints=False)
+    xy = np.vstack([points[:1], dense])
     gaps = np.hypot(*np.diff(xy, axis=0).T)
     direction = np.arctan2(*np.diff(xy, axis=0).T[::-1])
     turn = np.abs(wrap_angle(np.diff(direction)))

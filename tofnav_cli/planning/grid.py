@@ -59,6 +59,15 @@ class PlanningGrid:
         r = np.floor((pts[:, 1] - self.origin[1]) / self.resolution).astype(np.int64)
         return np.clip(r, 0, rows - 1), np.clip(c, 0, cols - 1)
 
+    def inside(self, xy: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        """Which of many world points (N, 2) lie on the grid."""
+        pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        rows, cols = self.shape
+        c = np.floor((pts[:, 0] - self.origin[0]) / self.resolution)
+        r = np.floor((pts[:, 1] - self.origin[1]) / self.resolution)
+        out: npt.NDArray[np.bool_] = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+        return out
+
     def cost_at(self, xy: npt.ArrayLike) -> npt.NDArray[np.uint8]:
         """Cost of the cells under many world points; points outside the grid read as unknown."""
         pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)

@@ -156,9 +156,7 @@ def plan_lattice(
 
     def cost_of(points: Array) -> float:
         r, c = grid.cells_of(points[:, :2])
-        inside = np.array(
-            [grid.contains(float(x), float(y)) for x, y in points[:: max(1, len(points) - 1), :2]]
-        )
+        inside = grid.inside(points[:, :2])
         w = weights[r, c]
         if not inside.all() or not np.all(np.isfinite(w)):
             return math.inf

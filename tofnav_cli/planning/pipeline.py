@@ -140,7 +140,7 @@ def plan_on_grid(
 def plan_blocked(plan: GlobalPlan, grid: PlanningGrid, allow_unknown: bool) -> bool:
     """True when a pose of the plan lies in a cell the new costmap blocks."""
     xy = plan.poses[:, :2]
-    inside = np.array([grid.contains(float(x), float(y)) for x, y in xy], dtype=bool)
+    inside = grid.inside(xy)
     if not inside.any():
         return False
     rows, cols = grid.cells_of(xy[inside])
