@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 from scipy.sparse import csr_matrix
@@ -52,7 +53,7 @@ def graph(weights: np.ndarray) -> csr_matrix:
         b = (slice(r0 + dr, r1 + dr), slice(c0 + dc, c1 + dc))
         valid = ok[a] & ok[b]
         if dr and dc:
-            valid &= ok[r0 : r1, c0 + dc : c1 + dc] & ok[r0 + dr : r1 + dr, c0 : c1]
+            valid &= ok[r0:r1, c0 + dc : c1 + dc] & ok[r0 + dr : r1 + dr, c0:c1]
         step = SQRT2 if dr and dc else 1.0
         src.append(index[a][valid])
         dst.append(index[b][valid])
@@ -61,11 +62,11 @@ def graph(weights: np.ndarray) -> csr_matrix:
     return csr_matrix((np.concatenate(val), (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
 
 
-def best_of(runs: int, func) -> float:  # type: ignore[no-untyped-def]
+def best_of(runs: int, func: Callable[..., object], *args: object, **kwargs: object) -> float:
     times = []
     for _ in range(runs):
         t0 = time.perf_counter()
-        func()
+        func(*args, **kwargs)
         times.append(time.perf_counter() - t0)
     return min(times) * 1000.0
 
@@ -76,18 +77,19 @@ def main() -> None:
     args = parser.parse_args()
     config = Config()
     params = config.global_planner
-    print(f"{'cells':>11} {'dijkstra ms':>12} {'astar ms':>9} {'plan ms':>8} {'scipy ms':>9} {'speed-up':>9} {'cost diff':>10}")
+    header = ("dijkstra ms", 12), ("astar ms", 9), ("plan ms", 8), ("scipy ms", 9), ("speed-up", 9), ("cost diff", 10)
+    print(f"{'cells':>11} " + " ".join(f"{name:>{width}}" for name, width in header))
     for size in args.sizes:
         grid = costmap(size)
         weights = cell_weights(grid.costs, params, allow_unknown=False)
         start, goal = (5, 5), (size - 6, size - 6)
         shortest_paths(weights, [start], goal, astar=False)
         shortest_paths(weights, [start], goal, astar=True)
-        ours = best_of(3, lambda: shortest_paths(weights, [start], goal, astar=False))
-        astar = best_of(3, lambda: shortest_paths(weights, [start], goal, astar=True))
+        ours = best_of(3, shortest_paths, weights, [start], goal, astar=False)
+        astar = best_of(3, shortest_paths, weights, [start], goal, astar=True)
         s_pose = (*grid.centre_of(*start), math.pi / 4)
         g_pose = (*grid.centre_of(*goal), math.pi / 4)
-        plan_ms = best_of(1, lambda: plan_global(grid, s_pose, g_pose, params))
+        plan_ms = best_of(1, plan_global, grid, s_pose, g_pose, params)
         g = graph(weights)
         flat_s, flat_g = start[0] * size + start[1], goal[0] * size + goal[1]
         t0 = time.perf_counter()

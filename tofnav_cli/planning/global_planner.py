@@ -19,7 +19,6 @@ The orientation of every pose is the direction of travel.
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -171,9 +170,9 @@ def segment_cost(
     return length * float(np.mean(weights[rows, cols]))
 
 
-def _subdivide(points: npt.NDArray[np.float64], per_unit: float, midpoints: bool) -> tuple[
-    npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]
-]:
+def _subdivide(
+    points: npt.NDArray[np.float64], per_unit: float, midpoints: bool
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
     """Points on every segment, ceil(length * per_unit) of them (mid-intervals or up to the end)."""
     deltas = np.diff(points, axis=0)
     lengths = np.hypot(deltas[:, 0], deltas[:, 1])
@@ -185,7 +184,9 @@ def _subdivide(points: npt.NDArray[np.float64], per_unit: float, midpoints: bool
     return out, segment, counts
 
 
-def polyline_cost(grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]) -> float:
+def polyline_cost(
+    grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]
+) -> float:
     """The line integral of the cell weights along a polyline (length in cells times weight)."""
     if len(points) < 2:
         return 0.0

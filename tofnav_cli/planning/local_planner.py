@@ -173,8 +173,9 @@ def follow_plan(
     mode: str = "dwa",
     allow_unknown: bool = False,
     snapshot_every_s: float = 1.0,
+    start: tuple[float, float, float] | None = None,
 ) -> LocalResult:
-    """Drive the simulated robot from the plan's first pose along ``plan`` (N, 3) to ``goal``."""
+    """Drive the simulated robot from ``start`` (default: the plan's first pose) along ``plan``."""
     if mode not in LOCAL_PLANNERS:
         raise InputError(f"--local {mode}: expected dwa or rollout")
     checker = CollisionChecker(grid, robot.footprint, allow_unknown)
@@ -187,7 +188,7 @@ def follow_plan(
     path_distance = ndimage.distance_transform_edt(~plan_mask) * grid.resolution
     costs = grid.costs.astype(np.float64)
     costs[costs > LETHAL - 2] = INSCRIBED - 1
-    state = (float(plan[0, 0]), float(plan[0, 1]), float(plan[0, 2]))
+    state = (float(plan[0, 0]), float(plan[0, 1]), float(plan[0, 2])) if start is None else start
     v0 = w0 = 0.0
     t = 0.0
     progress = 0

@@ -133,6 +133,7 @@ def plan_on_grid(
             config.local_planner,
             mode=options.local,
             allow_unknown=unknown_ok,
+            start=start,
         )
     return PlanOutcome(grid, start, goal, plan, local, reference)
 
@@ -202,6 +203,7 @@ def replan_along(
             config.local_planner,
             mode=options.local,
             allow_unknown=unknown_ok,
+            start=start,
         )
     result.final = PlanOutcome(final_grid, start, goal, current, local)
     return result

@@ -56,13 +56,24 @@ def paths_figure(
     ax = fig.add_subplot(1, 1, 1)
     _costmap_axes(ax, outcome.grid)
     plan = outcome.plan
+    ax.plot(
+        plan.poses[:, 0],
+        plan.poses[:, 1],
+        "-",
+        color="tab:blue",
+        lw=2.5,
+        label=f"global plan ({plan.planner})",
+    )
     if plan.spline is not None:
         ax.plot(
-            plan.spline[:, 0], plan.spline[:, 1], "--", color="tab:orange", lw=1.2, label="kinematic B-spline"
+            plan.spline[:, 0],
+            plan.spline[:, 1],
+            "--",
+            color="tab:orange",
+            lw=1.2,
+            label="kinematic B-spline",
+            zorder=5,
         )
-    ax.plot(
-        plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2, label=f"global plan ({plan.planner})"
-    )
     if outcome.reference is not None:
         ref = outcome.reference
         ax.plot(
