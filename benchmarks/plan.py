@@ -77,7 +77,8 @@ def main() -> None:
     args = parser.parse_args()
     config = Config()
     params = config.global_planner
-    header = ("dijkstra ms", 12), ("astar ms", 9), ("plan ms", 8), ("scipy ms", 9), ("speed-up", 9), ("cost diff", 10)
+    header = [("dijkstra ms", 12), ("astar ms", 9), ("plan ms", 8), ("scipy ms", 9)]
+    header += [("speed-up", 9), ("cost diff", 10)]
     print(f"{'cells':>11} " + " ".join(f"{name:>{width}}" for name, width in header))
     for size in args.sizes:
         grid = costmap(size)
