@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "info",
     "ingest",
     "datasets",
+    "plan",
     "config_cmd",
 )
 
