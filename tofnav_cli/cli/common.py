@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "ingest",
     "datasets",
     "plan",
+    "demo",
     "config_cmd",
 )
 

@@ -1,0 +1,169 @@
+"""The whole job on the built-in synthetic courtyard: synthesize, process, evaluate, plan, report.
+
+Every step calls the same core functions as its command (``datasets synth``, ``process bag``,
+``evaluate``, ``plan --from``), so the demo shows what a user's pipeline of those commands does.
+"""
+
+from __future__ import annotations
+
+import html
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tofnav_cli.config import Config
+
+Say = Callable[[str], None]
+
+
+@dataclass
+class DemoPaths:
+    root: Path
+
+    @property
+    def recording(self) -> Path:
+        return self.root / "courtyard.mcap"
+
+    @property
+    def run(self) -> Path:
+        return self.root / "run.mcap"
+
+    @property
+    def csv(self) -> Path:
+        return self.root / "run.csv"
+
+    @property
+    def run_report(self) -> Path:
+        return self.root / "report"
+
+    @property
+    def evaluation(self) -> Path:
+        return self.root / "evaluation.json"
+
+    @property
+    def plan(self) -> Path:
+        return self.root / "plan.mcap"
+
+    @property
+    def plan_report(self) -> Path:
+        return self.root / "plan-report"
+
+    @property
+    def index(self) -> Path:
+        return self.root / "index.html"
+
+
+def _pose_at(odometry: list[tuple[int, float, float, float]], stamp_ns: int) -> tuple[float, float, float]:
+    stamps = np.array([o[0] for o in odometry])
+    i = int(np.clip(np.searchsorted(stamps, stamp_ns), 0, len(odometry) - 1))
+    return odometry[i][1], odometry[i][2], odometry[i][3]
+
+
+def choose_plan_poses(
+    odometry: list[tuple[int, float, float, float]], stamp_ns: int, distance_m: float
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Start: the robot's odometry pose at ``stamp_ns``; goal: where it was ``distance_m`` of travel later."""
+    start = _pose_at(odometry, stamp_ns)
+    xy = np.array([[o[1], o[2]] for o in odometry])
+    first = int(np.searchsorted(np.array([o[0] for o in odometry]), stamp_ns))
+    travelled = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy[first:], axis=0).T))])
+    j = first + int(np.clip(np.searchsorted(travelled, distance_m), 0, len(travelled) - 1))
+    goal = odometry[j][1], odometry[j][2], odometry[j][3]
+    return start, goal
+
+
+def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say | None = None) -> dict[str, Any]:
+    """Run every step into ``out_dir``; return a summary with the paths and the headline figures."""
+    from tofnav_cli.chain.run import process_recording
+    from tofnav_cli.core.transforms import yaw_from_quaternion
+    from tofnav_cli.evaluation.run_file import evaluate_run
+    from tofnav_cli.io.reader import open_recording
+    from tofnav_cli.io.writer import AtomicFile, provenance
+    from tofnav_cli.planning.maps import read_costmaps, select_costmap
+    from tofnav_cli.planning.pipeline import PlanOptions, plan_on_grid, write_plan_recording
+    from tofnav_cli.report.plan_report import write_plan_report
+    from tofnav_cli.synth.generate import synthesize_courtyard
+    from tofnav_cli.synth.preview import preview_figures
+
+    tell = say or (lambda _text: None)
+    paths = DemoPaths(Path(out_dir))
+    paths.root.mkdir(parents=True, exist_ok=True)
+
+    tell("synthesizing the courtyard (CamCube model, laser, odometry, ground truth)")
+    truth_dir = synthesize_courtyard(paths.recording, frames=frames, config=config)
+
+    tell("processing: filter chain, obstacles, holes, rolling costmap")
+    with open_recording(paths.recording) as recording:
+        run_summary = process_recording(
+            recording, paths.run, config, report_dir=paths.run_report, csv_path=paths.csv
+        )
+        odometry = [
+            (o.stamp_ns, float(o.position[0]), float(o.position[1]), yaw_from_quaternion(o.orientation))
+            for o in recording.odometry()
+        ]
+
+    tell("evaluating against the ground truth")
+    scores = evaluate_run(paths.run, truth_dir)
+    with AtomicFile(paths.evaluation) as handle:
+        json.dump(scores, handle, indent=2, sort_keys=True, default=float)
+
+    tell("planning through the run's costmap")
+    grids = read_costmaps(paths.run)
+    grid = select_costmap(grids, grids[len(grids) // 2].stamp_ns, str(paths.run))
+    start, goal = choose_plan_poses(odometry, grid.stamp_ns, 0.4 * config.costmap.width_m)
+    options = PlanOptions(planner=config.global_planner.planner, local=config.local_planner.planner, allow_unknown=True)
+    outcome = plan_on_grid(grid, start, goal, config, options, inflated=False)
+    metadata = provenance(config.to_dict(), paths.run)
+    write_plan_recording(paths.plan, [(grid.stamp_ns, outcome.plan)], [grid], outcome, config, metadata=metadata)
+    plan_html = write_plan_report(paths.plan_report, outcome, metadata)
+    plan_summary = outcome.summary()
+
+    summary: dict[str, Any] = {
+        "recording": str(paths.recording),
+        "truth": str(truth_dir),
+        "run": str(paths.run),
+        "csv": str(paths.csv),
+        "run_report": str(run_summary.get("report", paths.run_report)),
+        "evaluation": str(paths.evaluation),
+        "plan": str(paths.plan),
+        "plan_report": str(plan_html),
+        "frames": run_summary.get("frames"),
+        "scores": scores,
+        "plan_summary": plan_summary,
+        "index": str(paths.index),
+    }
+    _write_index(paths, summary, preview_figures(paths.recording, count=4))
+    return summary
+
+
+def _write_index(paths: DemoPaths, summary: dict[str, Any], figures: list[Any]) -> None:
+    from tofnav_cli.io.writer import AtomicFile
+    from tofnav_cli.report.html import Section, Table, render_report
+
+    def rel(target: str) -> str:
+        return html.escape(str(Path(target).resolve().relative_to(paths.root.resolve())))
+
+    obstacles = summary["scores"].get("obstacles", {})
+    rows = [
+        ["recording (MCAP)", rel(summary["recording"])],
+        ["processed run (MCAP)", rel(summary["run"])],
+        ["per-frame CSV", rel(summary["csv"])],
+        ["run report", rel(str(Path(summary["run_report"]) / "index.html"))
+         if Path(summary["run_report"]).is_dir() else rel(summary["run_report"])],
+        ["evaluation (JSON)", rel(summary["evaluation"])],
+        ["plan (MCAP)", rel(summary["plan"])],
+        ["plan report", rel(summary["plan_report"])],
+    ]
+    scores = [[key, value] for key, value in sorted(obstacles.items()) if isinstance(value, int | float)]
+    sections = [
+        Section("Outputs", "Files of this demo, relative to this page.", [Table("Files", ["what", "path"], rows)]),
+        Section("Obstacle cells against the ground truth", "", [Table("Scores", ["metric", "value"], scores)]),
+        Section("The synthetic recording", "Amplitude, depth and true labels of a few frames.", figures=figures),
+    ]
+    page = render_report("tofnav demo: the synthetic courtyard", {"frames": str(summary["frames"])}, sections)
+    with AtomicFile(paths.index) as handle:
+        handle.write(page)
