@@ -89,6 +89,9 @@ class AverageFilterConfig:
     enabled: bool = param(True, "", "3.2.2", "temporal average filter")
     buffer_frames: int = param(10, "frames", "3.2.2, 4.2", "a pixel is kept only if valid in all of them")
     max_disagreement_m: float = param(0.05, "m", "3.2.2", "largest spread of a pixel's buffered points kept")
+    min_frames: int = param(
+        3, "frames", "3.2.2", "after motion: frames (current included) that must confirm a pixel seen in fewer than all"
+    )
 
 
 @dataclass
@@ -180,6 +183,9 @@ class CostmapConfig:
         True, "", "3.4.2", "grid method: mark the costmap from every obstacle pixel, not from the 0.08 m voxels"
     )
     min_points_per_cell: int = param(3, "points", "3.4.2", "obstacle points a voxel needs in one frame to be marked")
+    publish_every_frames: int = param(
+        5, "frames", "3.4.2", "the OccupancyGrid is written every N frames and always on the last one"
+    )
 
 
 @dataclass

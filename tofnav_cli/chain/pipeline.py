@@ -92,7 +92,9 @@ class Chain:
         self.config = config
         self.camera = camera
         self.average = TemporalAverage(
-            config.average_filter.buffer_frames, config.average_filter.max_disagreement_m
+            config.average_filter.buffer_frames,
+            config.average_filter.max_disagreement_m,
+            config.average_filter.min_frames,
         )
         c = config.costmap
         self.costmap = RollingCostmap(

@@ -16,11 +16,13 @@ T = TypeVar("T")
 
 def register_all(app: typer.Typer) -> None:
     """Attach every command module to the app (each module defines ``register(app)``)."""
-    from tofnav_cli.cli import config_cmd, info, ingest
+    from tofnav_cli.cli import config_cmd, evaluate, info, ingest, process
 
     config_cmd.register(app)
     info.register(app)
     ingest.register(app)
+    process.register(app)
+    evaluate.register(app)
 
 
 def fail(error: TofnavError) -> typer.Exit:

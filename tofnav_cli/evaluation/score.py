@@ -70,6 +70,7 @@ class RunAccumulator:
 
     grid: TruthGrid
     tolerance_cells: int = 1
+    hole_margin_cells: int = 0  # detected holes grown by this many cells are not obstacle detections
     obstacles: npt.NDArray[np.bool_] = field(init=False)
     holes: npt.NDArray[np.bool_] = field(init=False)
     frames: int = 0
@@ -108,6 +109,10 @@ class RunAccumulator:
             self.frames_without_truth_hole += 1
             self.hole_frames_without_truth_hole += int(holes.any())
 
+    def add_lethal(self, lethal_xy: npt.NDArray[np.float64]) -> None:
+        """Lethal cell centres of a costmap (odometry frame, K x 2); holes are taken out in :meth:`result`."""
+        self.obstacles |= self._mask(lethal_xy)
+
     def add_labels(self, predicted: npt.NDArray[np.uint8], truth: npt.NDArray[np.uint8]) -> None:
         """Per-pixel confusion: rows the true label (0..3), columns the predicted one (0..4)."""
         t = np.clip(np.asarray(truth, np.int64).reshape(-1), 0, 3)
@@ -117,7 +122,8 @@ class RunAccumulator:
 
     def result(self) -> dict[str, Any]:
         g = self.grid
-        obstacle = score_cells(self.obstacles & ~self.holes, g.obstacles, g.seen, self.tolerance_cells)
+        holes_out = _grow(self.holes, self.hole_margin_cells)
+        obstacle = score_cells(self.obstacles & ~holes_out, g.obstacles, g.seen, self.tolerance_cells)
         hole = score_cells(self.holes, g.holes, g.seen, self.tolerance_cells)
         ids, n = ndimage.label(g.holes, structure=np.ones((3, 3), bool))
         in_view = {int(i) for i in np.unique(ids[g.seen & g.holes]) if i > 0}
@@ -126,6 +132,7 @@ class RunAccumulator:
             "frames": self.frames,
             "tolerance_cells": self.tolerance_cells,
             "tolerance_m": self.tolerance_cells * g.resolution,
+            "hole_margin_cells": self.hole_margin_cells,
             "obstacle_cells": obstacle.to_dict(),
             "hole_cells": hole.to_dict(),
             "holes": {"in_view": len(in_view), "detected": len(found), "total": int(n)},

@@ -1,0 +1,364 @@
+"""One recording through the chain into an MCAP (plus CSV and report): ``process_recording``.
+
+Streams the recording once: side messages (laser, odometry, /tf) are passed through as they come,
+every frame goes through the chain and its results are written at once. Only small things are kept
+across frames: per-frame numbers (a few float columns), the lethal cells seen in the odometry frame,
+the trajectory and at most four frames for the report. The costmap is written every
+``costmap.publish_every_frames`` frames and always for the last frame.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from array import array
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.chain import outputs
+from tofnav_cli.chain.calib_inputs import Calibration, reproject
+from tofnav_cli.chain.pipeline import Chain, FrameResult, frame_transforms
+from tofnav_cli.config import Config
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.frames import StampedTransform, ToFFrame
+from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quaternion_from_matrix
+from tofnav_cli.errors import InputError
+from tofnav_cli.mapping.costmap import CostmapGrid
+
+Wrap = Callable[[Iterator[tuple[str, int, Any]]], Iterator[tuple[str, int, Any]]]
+MAX_SNAPSHOTS = 4
+
+
+@dataclass
+class Snapshot:
+    """One frame kept for the report."""
+
+    why: str
+    index: int
+    stamp_ns: int
+    amplitude: npt.NDArray[np.float32]
+    labels: npt.NDArray[np.uint8]
+    obstacles: int
+    holes: dict[str, int]
+
+
+@dataclass
+class RunRecord:
+    """What a run keeps for its summary and report (bounded, apart from a few numbers per frame)."""
+
+    stage_names: list[str]
+    series: dict[str, array[float]] = field(default_factory=dict)
+    lethal_cells: set[tuple[int, int]] = field(default_factory=set)
+    resolution: float = 0.05
+    trajectory: array[float] = field(default_factory=lambda: array("d"))
+    snapshots: dict[str, Snapshot] = field(default_factory=dict)
+    final_costmap: CostmapGrid | None = None
+    skipped: set[str] = field(default_factory=set)
+
+    def add(self, result: FrameResult, amplitude: npt.NDArray[np.float32]) -> None:
+        values: dict[str, float] = {"stamp_s": result.stamp_ns / 1e9}
+        values.update({f"points_{k}": float(v) for k, v in result.counts.items()})
+        values.update({f"ms_{k}": float(v) for k, v in result.ms.items()})
+        values["lethal_cells"] = float(result.costmap.lethal.sum())
+        for key, value in values.items():
+            self.series.setdefault(key, array("d")).append(value)
+        grid = result.costmap
+        rows, cols = np.nonzero(grid.lethal)
+        ox, oy = round(grid.origin_xy[0] / grid.resolution), round(grid.origin_xy[1] / grid.resolution)
+        self.resolution = grid.resolution
+        self.lethal_cells.update(zip((cols + ox).tolist(), (rows + oy).tolist(), strict=True))
+        self.trajectory.extend(result.odom_from_base[:2, 3].tolist())
+        self.skipped.update(result.skipped)
+        self._snapshot(result, amplitude)
+
+    def _snapshot(self, result: FrameResult, amplitude: npt.NDArray[np.float32]) -> None:
+        if result.labels.ndim != 2 or result.labels.shape[0] < 2:
+            return
+        holes = result.holes.counts
+        obstacles = int((result.labels == 2).sum())
+
+        def keep(why: str) -> None:
+            self.snapshots[why] = Snapshot(
+                why, result.index, result.stamp_ns, amplitude.copy(), result.labels.copy(), obstacles, holes
+            )
+
+        if "first" not in self.snapshots:
+            keep("first")
+        best = self.snapshots.get("most obstacles")
+        if obstacles > 0 and (best is None or obstacles > best.obstacles):
+            keep("most obstacles")
+        if "first hole" not in self.snapshots and result.holes.cells_xy.shape[0] > 0:
+            keep("first hole")
+        keep("last")
+
+    def column(self, key: str) -> npt.NDArray[np.float64]:
+        return np.frombuffer(self.series[key], dtype=np.float64) if key in self.series else np.zeros(0)
+
+    def trajectory_xy(self) -> npt.NDArray[np.float64]:
+        return np.frombuffer(self.trajectory, dtype=np.float64).reshape(-1, 2)
+
+    def lethal_xy(self) -> npt.NDArray[np.float64]:
+        if not self.lethal_cells:
+            return np.zeros((0, 2))
+        cells = np.array(sorted(self.lethal_cells), dtype=np.float64)
+        out: npt.NDArray[np.float64] = (cells + 0.5) * self.resolution
+        return out
+
+
+@dataclass
+class TransformPlan:
+    """The resolved transforms and where each part came from."""
+
+    buffer: TransformBuffer
+    static: list[StampedTransform]
+    odom_from_frames: bool  # write odom -> base on /tf at every frame (the recording's /tf lacks it)
+    sources: dict[str, str]
+
+
+def plan_transforms(
+    recording: Any,
+    config: Config,
+    camera_frame: str,
+    calibration: Calibration | None,
+    allow_defaults: bool,
+    tf_children: set[str],
+) -> TransformPlan:
+    """Camera -> base from the calibration, the recording or (captures only) the configured chain."""
+    tf: TransformBuffer = recording.transforms()
+    base, odom = config.frames.base_frame, config.frames.odom_frame
+    sources = {"camera_transform": "recording /tf_static", "odometry": "recording /tf"}
+    added: list[tuple[str, str, npt.NDArray[np.float64]]] = []
+    if calibration is not None and calibration.extrinsics is not None:
+        e = calibration.extrinsics
+        added.append((e.parent, e.child, e.matrix))
+        tf.add_static_matrix(e.parent, e.child, e.matrix)
+        sources["camera_transform"] = f"calibration {e.source}"
+    if not tf.can_lookup(base, camera_frame) and allow_defaults:
+        for t in config.frames.tf_chain:
+            if not tf.can_lookup(base, camera_frame):
+                m = matrix_from_rpy(t.translation, t.rpy)
+                tf.add_static_matrix(t.parent, t.child, m)
+                added.append((t.parent, t.child, m))
+        sources["camera_transform"] = "configuration frames.tf_chain"
+    if not tf.can_lookup(odom, base) and allow_defaults:
+        tf.add_static_matrix(odom, base, np.eye(4))
+        sources["odometry"] = f"none: {odom} = {base} (a capture has no odometry)"
+    elif base not in tf_children:
+        sources["odometry"] = "recording odometry"
+    static = [
+        StampedTransform(0, p, c, m[:3, 3].copy(), quaternion_from_matrix(m), True) for p, c, m in added
+    ]
+    from tofnav_cli.io.normalized import static_transforms
+
+    known = {(s.parent, s.child) for s in static}
+    static += [s for s in static_transforms(tf) if (s.parent, s.child) not in known]
+    odom_from_frames = tf.can_lookup(odom, base) and base not in tf_children and not any(
+        s.child == base for s in static
+    )
+    return TransformPlan(tf, static, odom_from_frames, sources)
+
+
+def default_camera(config: Config, frame: ToFFrame) -> CameraModel | None:
+    """The configured (thesis) intrinsics, when the frame has the configured size."""
+    c, i = config.camera, config.intrinsics
+    if not frame.organized or (frame.height, frame.width) != (c.height, c.width):
+        return None
+    return CameraModel(c.width, c.height, i.fx, i.fy, i.cx, i.cy, tuple(i.distortion))
+
+
+def process_recording(
+    recording: Any,
+    output: Path | str,
+    config: Config,
+    *,
+    report_dir: Path | None = None,
+    csv_path: Path | None = None,
+    max_frames: int | None = None,
+    calibration: Calibration | None = None,
+    wrap: Wrap | None = None,
+) -> dict[str, Any]:
+    """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
+
+    Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
+    """
+    from tofnav_cli.io import normalized
+    from tofnav_cli.io.writer import AtomicFile, RecordingWriter, provenance
+
+    output = Path(output)
+    allow_defaults = recording.format == "camcube"
+    zdepth = recording.format != "camcube" and recording.frame_source() == "depth"
+    tf_children = set()
+    if not allow_defaults:
+        for _, _, group in recording.stream(("tf",)):
+            tf_children.update(t.child for t in group.transforms)
+    chain: Chain | None = None
+    plan: TransformPlan | None = None
+    record: RunRecord | None = None
+    every = max(1, int(config.costmap.publish_every_frames))
+    base, odom = config.frames.base_frame, config.frames.odom_frame
+    calib_text = calibration.describe() if calibration is not None else None
+    meta = provenance(config.to_dict(), recording.path)
+    started = time.perf_counter()
+    frames = 0
+    camera_source = "none"
+    with ExitStack() as stack:
+        out = stack.enter_context(RecordingWriter(output, "mcap", meta))
+        rows = None
+        if csv_path is not None:
+            rows = csv.writer(stack.enter_context(AtomicFile(csv_path)))
+        pending: tuple[CostmapGrid, int, int] | None = None
+        items = recording.stream(("frame", "scan", "odom", "tf"), max_frames=max_frames)
+        for kind, logged, item in wrap(items) if wrap is not None else items:
+            if kind == "scan":
+                normalized.write_scan(out, item, log_ns=logged)
+                continue
+            if kind == "odom":
+                normalized.write_odometry(out, item, log_ns=logged)
+                continue
+            if kind == "tf":
+                normalized.write_tf_message(out, item.transforms, logged, static=False)
+                continue
+            frame: ToFFrame = item
+            if not frame.frame_id:
+                frame.frame_id = config.camera.frame_id
+            if calibration is not None and calibration.camera is not None and frame.points.size:
+                frame = reproject(frame, calibration.camera, zdepth)
+            if plan is None:
+                plan = plan_transforms(recording, config, frame.frame_id, calibration, allow_defaults, tf_children)
+                normalized.write_transforms(out, plan.static, stamp_ns=min(logged, frame.stamp_ns))
+                camera = recording.camera
+                camera_source = "recording camera info" if camera is not None else "none"
+                if calibration is not None and calibration.camera is not None:
+                    camera, camera_source = calibration.camera, f"calibration {calibration.camera_file}"
+                elif camera is None:
+                    camera = default_camera(config, frame)
+                    camera_source = "configuration intrinsics (thesis)" if camera else "none (unorganized frames)"
+                chain = Chain(config, camera)
+                record = RunRecord(chain.stage_names)
+            assert chain is not None and record is not None
+            base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
+            normalized.write_frame(out, frame, log_ns=logged)
+            frame_camera = frame.camera or (chain.camera if frame.organized else None)
+            if frame_camera is not None and (frame.height, frame.width) == (frame_camera.height, frame_camera.width):
+                normalized.write_camera_info(out, frame_camera, frame.stamp_ns, frame.frame_id, log_ns=logged)
+            if plan.odom_from_frames:
+                m = odom_from_base
+                edge = StampedTransform(frame.stamp_ns, odom, base, m[:3, 3].copy(), quaternion_from_matrix(m))
+                normalized.write_tf_message(out, [edge], logged, static=False)
+            amplitude = frame.amplitude
+            result = chain.process(frame, base_from_camera, odom_from_base)
+            outputs.write_filtered(out, result, amplitude, logged)
+            outputs.write_clouds(out, result, base, logged)
+            outputs.write_holes(out, result, odom, logged)
+            if frames % every == 0:
+                outputs.write_costmap(out, result.costmap, result.stamp_ns, odom, logged)
+                pending = None
+            else:
+                pending = (result.costmap, result.stamp_ns, logged)
+            record.add(result, amplitude)
+            record.final_costmap = result.costmap
+            if rows is not None:
+                if frames == 0:
+                    rows.writerow(outputs.csv_columns(chain.stage_names))
+                rows.writerow(outputs.csv_row(result, chain.stage_names))
+            frames += 1
+        if frames == 0:
+            raise InputError(f"{recording.path}: no ToF frames to process")
+        if pending is not None:
+            outputs.write_costmap(out, pending[0], pending[1], odom, pending[2])
+        assert record is not None and plan is not None
+        elapsed = time.perf_counter() - started
+        summary = run_summary(recording, output, record, frames, elapsed, camera_source, plan, calib_text)
+        summary["topics"] = dict(out.counts)
+        if csv_path is not None:
+            summary["csv"] = str(csv_path)
+            summary_csv = Path(csv_path).with_suffix(".summary.csv")
+            write_summary_csv(stack.enter_context(AtomicFile(summary_csv)), [summary])
+            summary["summary_csv"] = str(summary_csv)
+        if report_dir is not None:
+            from tofnav_cli.report.run_report import render_run_report
+
+            report_path = Path(report_dir) / f"{output.stem}.html"
+            summary["report"] = str(report_path)
+            html = render_run_report(summary, record, meta, config)
+            stack.enter_context(AtomicFile(report_path)).write(html)
+    return summary
+
+
+def run_summary(
+    recording: Any,
+    output: Path,
+    record: RunRecord,
+    frames: int,
+    elapsed_s: float,
+    camera_source: str,
+    plan: TransformPlan,
+    calibration: dict[str, Any] | None,
+) -> dict[str, Any]:
+    """The run summary (what ``--json`` prints and the summary CSV holds)."""
+    ms = {name: float(record.column(f"ms_{name}").mean()) for name in record.stage_names}
+    hole_frames = int((record.column("points_hole_cells") > 0).sum())
+    return {
+        "input": str(recording.path),
+        "format": recording.format,
+        "output": str(output),
+        "frames": frames,
+        "seconds": round(elapsed_s, 3),
+        "frames_per_s": round(frames / elapsed_s, 2) if elapsed_s > 0 else None,
+        "stages": record.stage_names,
+        "skipped_stages": sorted(record.skipped),
+        "mean_points": {
+            name: float(record.column(f"points_{name}").mean()) for name in ["input", *record.stage_names]
+        },
+        "mean_ms": ms,
+        "mean_ms_total": float(sum(ms.values())),
+        "obstacle_points": int(record.column("points_obstacle_points").sum()),
+        "hole_frames": hole_frames,
+        "hole_zone_frames": {
+            zone: int(record.column(f"points_hole_{zone}").sum()) for zone in ("left", "centre", "right")
+        },
+        "lethal_cells_seen": len(record.lethal_cells),
+        "calibration": {
+            "intrinsics": camera_source,
+            "camera_transform": plan.sources["camera_transform"],
+            "odometry": plan.sources["odometry"],
+            "directory": calibration,
+        },
+    }
+
+
+SUMMARY_COLUMNS = (
+    "input",
+    "output",
+    "format",
+    "frames",
+    "seconds",
+    "frames_per_s",
+    "obstacle_points",
+    "hole_frames",
+    "lethal_cells_seen",
+    "mean_ms_total",
+    "intrinsics",
+    "camera_transform",
+    "skipped_stages",
+    "error",
+)
+
+
+def write_summary_csv(handle: Any, summaries: list[dict[str, Any]]) -> None:
+    """One row per run."""
+    rows = csv.writer(handle)
+    rows.writerow(SUMMARY_COLUMNS)
+    for s in summaries:
+        calib = s.get("calibration", {})
+        values = {**s, "intrinsics": calib.get("intrinsics", ""), "camera_transform": calib.get("camera_transform", "")}
+        values["skipped_stages"] = " ".join(s.get("skipped_stages", []))
+        if isinstance(values.get("mean_ms_total"), float):
+            values["mean_ms_total"] = f"{values['mean_ms_total']:.3f}"
+        rows.writerow([values.get(c, "") for c in SUMMARY_COLUMNS])

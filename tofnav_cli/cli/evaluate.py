@@ -1,0 +1,68 @@
+"""``tofnav evaluate RUN --truth DIR``: detection quality of a processed run against ground truth.
+
+Obstacle and hole cells are scored on the truth grid (0.05 m, odometry frame) within the cells the
+camera saw; a detection within one cell (Chebyshev) of a true cell is correct, and a true cell with a
+detection within one cell is found. Exit 1 when ``--min-f1`` is given and the obstacle-cell F1 is below.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.topic_options import JsonFlag
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("evaluate")
+    @guarded
+    def evaluate(
+        run: Annotated[Path, typer.Argument(help="An MCAP written by tofnav process.")],
+        *,
+        truth: Annotated[Path, typer.Option("--truth", help="The ground-truth directory (OUT.truth/).")],
+        min_f1: Annotated[
+            float | None, typer.Option("--min-f1", min=0.0, max=1.0, help="Exit 1 below this obstacle-cell F1.")
+        ] = None,
+        tolerance: Annotated[int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")] = 1,
+        json_out: JsonFlag = False,
+    ) -> None:
+        """Precision, recall and F1 of obstacle and hole cells; holes found; false-hole frames."""
+        from tofnav_cli.errors import WorkFailed
+        from tofnav_cli.evaluation.run_file import evaluate_run
+
+        result = evaluate_run(run, truth, tolerance_cells=tolerance)
+        f1 = float(result["obstacle_cells"]["f1"])
+        result["min_f1"] = min_f1
+        result["passed"] = min_f1 is None or f1 >= min_f1
+        if json_out:
+            print_json(result)
+        else:
+            _print_table(result)
+        if not result["passed"]:
+            raise WorkFailed(f"{run}: obstacle-cell F1 {f1:.3f} is below --min-f1 {min_f1}")
+
+
+def _print_table(result: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{result['run']} against {result['truth']}")
+    for column in ("measure", "precision", "recall", "F1", "detected", "true"):
+        table.add_column(column, justify="right" if column != "measure" else "left")
+    for key, name in (("obstacle_cells", "obstacle cells"), ("hole_cells", "hole cells")):
+        s = result[key]
+        table.add_row(name, f"{s['precision']:.3f}", f"{s['recall']:.3f}", f"{s['f1']:.3f}", str(s["detected"]), str(s["truth"]))
+    if "pixel_obstacle" in result:
+        p = result["pixel_obstacle"]
+        table.add_row("obstacle pixels", f"{p['precision']:.3f}", f"{p['recall']:.3f}", f"{p['f1']:.3f}", "", "")
+    console = Console()
+    console.print(table)
+    holes = result["holes"]
+    console.print(
+        f"holes detected: {holes['detected']} of {holes['in_view']} in view; "
+        f"false-hole frames: {result['false_hole_frames']} of {result['frames_without_hole']} "
+        f"({100 * result['false_hole_rate']:.1f}%); tolerance {result['tolerance_m']:.2f} m"
+    )

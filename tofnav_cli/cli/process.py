@@ -1,0 +1,257 @@
+"""``tofnav process bag|capture``: recordings through the filter and traversability chain.
+
+One input: ``-o OUT.mcap``. Several inputs (or ``-o DIR/``): one ``DIR/<name>.mcap`` and per-frame
+``DIR/<name>.csv`` per input, run in parallel by a local process pool (``--jobs``) or on a Dask cluster
+(``--scheduler``, only when dask.distributed is installed), and ``DIR/summary.csv`` with one row per run.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.topic_options import (
+    AmplitudeTopic,
+    CameraInfoTopic,
+    CloudTopic,
+    DepthTopic,
+    IntensityTopic,
+    JsonFlag,
+    LaserTopic,
+    OdomTopic,
+    selection,
+)
+
+Output = Annotated[str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")]
+ReportDir = Annotated[Path | None, typer.Option("--report", help="Write DIR/<name>.html (self-contained).")]
+CsvFile = Annotated[
+    Path | None, typer.Option("--csv", help="Per-frame CSV (one input) or the batch summary CSV (several).")
+]
+CalibDir = Annotated[Path | None, typer.Option("--calib", help="Calibration directory (intrinsics / extrinsics YAML).")]
+ConfigFile = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
+MaxFrames = Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")]
+Jobs = Annotated[int | None, typer.Option("--jobs", min=1, help="Parallel processes for several inputs.")]
+Scheduler = Annotated[
+    str | None, typer.Option("--scheduler", help="Dask scheduler address (needs dask.distributed installed).")
+]
+
+
+def register(app: typer.Typer) -> None:
+    group = typer.Typer(help="Run the filter and traversability chain over recordings.", no_args_is_help=True)
+    app.add_typer(group, name="process")
+
+    @group.command("bag")
+    @guarded
+    def bag(
+        inputs: Annotated[list[Path], typer.Argument(help="ROS 1 .bag, rosbag2 directory, .db3 or .mcap files.")],
+        *,
+        output: Output,
+        report: ReportDir = None,
+        csv_path: CsvFile = None,
+        calib: CalibDir = None,
+        config: ConfigFile = None,
+        max_frames: MaxFrames = None,
+        jobs: Jobs = None,
+        scheduler: Scheduler = None,
+        json_out: JsonFlag = False,
+        cloud_topic: CloudTopic = None,
+        depth_topic: DepthTopic = None,
+        amplitude_topic: AmplitudeTopic = None,
+        intensity_topic: IntensityTopic = None,
+        camera_info_topic: CameraInfoTopic = None,
+        laser_topic: LaserTopic = None,
+        odom_topic: OdomTopic = None,
+    ) -> None:
+        """Filter, classify, detect holes and build the costmap, frame by frame; write the MCAP."""
+        topics = selection(
+            cloud=cloud_topic,
+            depth=depth_topic,
+            amplitude=amplitude_topic,
+            intensity=intensity_topic,
+            camera_info=camera_info_topic,
+            laser=laser_topic,
+            odom=odom_topic,
+        )
+        run(inputs, output, "bag", report, csv_path, calib, config, max_frames, jobs, scheduler, json_out, topics)
+
+    @group.command("capture")
+    @guarded
+    def capture(
+        inputs: Annotated[list[Path], typer.Argument(help="Raw CamCube capture directories.")],
+        *,
+        output: Output,
+        report: ReportDir = None,
+        csv_path: CsvFile = None,
+        calib: CalibDir = None,
+        config: ConfigFile = None,
+        max_frames: MaxFrames = None,
+        jobs: Jobs = None,
+        scheduler: Scheduler = None,
+        json_out: JsonFlag = False,
+    ) -> None:
+        """The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."""
+        run(inputs, output, "capture", report, csv_path, calib, config, max_frames, jobs, scheduler, json_out, None)
+
+
+def run(
+    inputs: list[Path],
+    output: str,
+    kind: str,
+    report: Path | None,
+    csv_path: Path | None,
+    calib: Path | None,
+    config_file: Path | None,
+    max_frames: int | None,
+    jobs: int | None,
+    scheduler: str | None,
+    json_out: bool,
+    topics: Any,
+) -> None:
+    from tofnav_cli.config import load_config
+    from tofnav_cli.errors import InputError, WorkFailed
+
+    if scheduler is not None:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise InputError(
+                f"--scheduler {scheduler}: dask.distributed is not installed; run locally with --jobs N"
+            ) from None
+    config = load_config(config_file)
+    for path in inputs:
+        if not path.exists():
+            raise InputError(f"{path}: no such file or directory")
+    batch = len(inputs) > 1 or output.endswith(("/", os.sep))
+    if not batch:
+        task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
+        if Path(output).resolve() == inputs[0].resolve():
+            raise InputError(f"{output}: the output would replace the input")
+        summary = task.run(show_progress=True)
+        if json_out:
+            print_json(summary)
+        else:
+            _print_summary(summary)
+        return
+    outdir = Path(output)
+    names = [p.name.removesuffix(".bag").removesuffix(".mcap").removesuffix(".db3") or p.name for p in inputs]
+    if len(set(names)) != len(names):
+        raise InputError("several inputs have the same name; the outputs DIR/<name>.mcap would collide")
+    tasks = [
+        Task(p, outdir / f"{n}.mcap", kind, report, outdir / f"{n}.csv", calib, config, max_frames, topics)
+        for p, n in zip(inputs, names, strict=True)
+    ]
+    summaries = _run_batch(tasks, jobs, scheduler)
+    summary_csv = csv_path or outdir / "summary.csv"
+    from tofnav_cli.chain.run import write_summary_csv
+    from tofnav_cli.io.writer import AtomicFile
+
+    with AtomicFile(summary_csv) as handle:
+        write_summary_csv(handle, summaries)
+    failed = [s for s in summaries if s.get("error")]
+    batch_summary = {"runs": summaries, "summary_csv": str(summary_csv), "failed": len(failed)}
+    if json_out:
+        print_json(batch_summary)
+    else:
+        for s in summaries:
+            if s.get("error"):
+                typer.echo(f"tofnav: error: {s['error']}", err=True)
+            else:
+                _print_summary(s)
+        typer.echo(f"{summary_csv}: {len(summaries)} runs, {len(failed)} failed")
+    if failed:
+        code = max(int(s.get("exit_code", 1)) for s in failed)
+        if code == 2:
+            raise typer.Exit(2)
+        raise WorkFailed(f"{len(failed)} of {len(summaries)} runs failed")
+
+
+class Task:
+    """One input's run; picklable so that it can go to a worker process."""
+
+    def __init__(
+        self,
+        path: Path,
+        output: Path,
+        kind: str,
+        report: Path | None,
+        csv_path: Path | None,
+        calib: Path | None,
+        config: Any,
+        max_frames: int | None,
+        topics: Any,
+    ) -> None:
+        self.path, self.output, self.kind, self.report = path, output, kind, report
+        self.csv_path, self.calib, self.config, self.max_frames, self.topics = csv_path, calib, config, max_frames, topics
+
+    def run(self, show_progress: bool = False) -> dict[str, Any]:
+        from tofnav_cli.chain.calib_inputs import load_calibration
+        from tofnav_cli.chain.run import process_recording
+        from tofnav_cli.errors import InputError
+        from tofnav_cli.io.camcube import is_capture
+        from tofnav_cli.io.reader import open_recording
+
+        if self.kind == "capture" and not is_capture(self.path):
+            raise InputError(f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)")
+        calibration = load_calibration(self.calib) if self.calib is not None else None
+        with open_recording(self.path, None if self.kind == "capture" else self.topics) as recording:
+            return process_recording(
+                recording,
+                self.output,
+                self.config,
+                report_dir=self.report,
+                csv_path=self.csv_path,
+                max_frames=self.max_frames,
+                calibration=calibration,
+                wrap=(lambda items: progress(items, f"process {self.path.name}")) if show_progress else None,
+            )
+
+    def __call__(self) -> dict[str, Any]:
+        from tofnav_cli.errors import TofnavError
+
+        try:
+            return self.run()
+        except TofnavError as error:
+            return {"input": str(self.path), "output": str(self.output), "error": str(error), "exit_code": error.exit_code}
+
+
+def _call(task: Task) -> dict[str, Any]:
+    return task()
+
+
+def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> list[dict[str, Any]]:
+    if scheduler is not None:
+        from dask.distributed import Client
+
+        with Client(scheduler) as client:
+            futures = client.map(_call, tasks, pure=False)
+            return list(client.gather(futures))
+    workers = min(len(tasks), jobs or os.cpu_count() or 1)
+    if workers <= 1:
+        return [task() for task in tasks]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(_call, tasks))
+
+
+def _print_summary(summary: dict[str, Any]) -> None:
+    calib = summary["calibration"]
+    skipped = ", ".join(summary["skipped_stages"])
+    typer.echo(
+        f"{summary['output']}: {summary['frames']} frames, {summary['frames_per_s']} frames/s, "
+        f"{summary['obstacle_points']} obstacle points, {summary['hole_frames']} frames with holes, "
+        f"{summary['lethal_cells_seen']} lethal cells"
+    )
+    typer.echo(
+        f"  intrinsics: {calib['intrinsics']}; camera transform: {calib['camera_transform']}; "
+        f"odometry: {calib['odometry']}"
+    )
+    if skipped:
+        typer.echo(f"  skipped (unorganized frames): {skipped}")
+    for key in ("csv", "summary_csv", "report"):
+        if key in summary:
+            typer.echo(f"  {key.replace('_', ' ')}: {summary[key]}")

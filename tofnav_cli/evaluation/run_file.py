@@ -1,0 +1,116 @@
+"""A processed run's MCAP against ground truth, read with rosbags' AnyReader (not tofnav's reader).
+
+Detections, all in the odometry frame of the run:
+- obstacle cells: cells with value 100 (costmap_2d lethal 254) in any ``/tofnav/costmap`` of the run,
+  minus the detected hole cells grown by ``hole_margin_cells`` (a hole is marked lethal too);
+- hole cells: the cube centres of the ADD markers of ``/tofnav/holes``, frame by frame;
+- per-pixel labels: the ``label`` field of ``/tofnav/filtered`` paired with the truth frame of the
+  same stamp.
+Cell scores, hole detection and false-hole frames are defined in :mod:`tofnav_cli.evaluation.score`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.errors import InputError
+from tofnav_cli.evaluation.score import RunAccumulator
+from tofnav_cli.evaluation.truth_files import load_truth
+
+COSTMAP_TOPIC = "/tofnav/costmap"
+HOLES_TOPIC = "/tofnav/holes"
+FILTERED_TOPIC = "/tofnav/filtered"
+MARKER_ADD = 0
+
+
+def lethal_centres(msg: Any) -> npt.NDArray[np.float64]:
+    """Centres (x, y) of the cells of an OccupancyGrid whose value is 100, in its frame (no rotation)."""
+    info = msg.info
+    data = np.asarray(msg.data, np.int8).reshape(info.height, info.width)
+    rows, cols = np.nonzero(data == 100)
+    res = float(info.resolution)
+    ox, oy = float(info.origin.position.x), float(info.origin.position.y)
+    return np.column_stack([ox + (cols + 0.5) * res, oy + (rows + 0.5) * res])
+
+
+def marker_centres(msg: Any) -> npt.NDArray[np.float64]:
+    xy = [(m.pose.position.x, m.pose.position.y) for m in msg.markers if m.action == MARKER_ADD]
+    return np.asarray(xy, np.float64).reshape(-1, 2)
+
+
+def cloud_labels(msg: Any) -> npt.NDArray[np.uint8] | None:
+    """The float32 ``label`` field of a PointCloud2 as H x W uint8, None when it has no such field."""
+    offsets = {f.name: int(f.offset) for f in msg.fields}
+    if "label" not in offsets:
+        return None
+    raw = np.asarray(msg.data, np.uint8).reshape(msg.height, msg.width, msg.point_step)
+    start = offsets["label"]
+    labels = raw[..., start : start + 4].copy().view("<f4")[..., 0]
+    out: npt.NDArray[np.uint8] = np.nan_to_num(labels, nan=0.0).astype(np.uint8)
+    return out
+
+
+def _stamp(msg: Any, topic: str) -> int | None:
+    header = msg.markers[0].header if topic == HOLES_TOPIC and msg.markers else getattr(msg, "header", None)
+    if header is None:
+        return None
+    return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+
+
+def evaluate_run(run: Path, truth_dir: Path, tolerance_cells: int = 1, hole_margin_cells: int = 1) -> dict[str, Any]:
+    """Scores of a processed run (an MCAP written by ``tofnav process``) against a truth directory."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    truth = load_truth(truth_dir)
+    run = Path(run)
+    if not run.exists():
+        raise InputError(f"{run}: no such file")
+    acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells)
+    index_of = {stamp: i for i, stamp in enumerate(truth.stamps_ns)}
+    has_hole = (
+        [bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any()) for i in range(truth.labels.shape[0])]
+        if truth.labels is not None
+        else None
+    )
+    costmaps = paired = unpaired = 0
+    try:
+        reader = AnyReader([run], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        reader.open()
+    except Exception as exc:  # rosbags raises several unrelated types for unreadable files
+        raise InputError(f"{run}: not a readable recording ({exc})") from None
+    try:
+        wanted = [c for c in reader.connections if c.topic in (COSTMAP_TOPIC, HOLES_TOPIC, FILTERED_TOPIC)]
+        topics = {c.topic for c in wanted}
+        for needed in (COSTMAP_TOPIC, HOLES_TOPIC):
+            if needed not in topics:
+                raise InputError(f"{run}: no {needed} topic (expected a run written by tofnav process)")
+        for connection, _, raw in reader.messages(connections=wanted):
+            msg = reader.deserialize(raw, connection.msgtype)
+            if connection.topic == COSTMAP_TOPIC:
+                acc.add_lethal(lethal_centres(msg))
+                costmaps += 1
+                continue
+            stamp = _stamp(msg, connection.topic)
+            i = index_of.get(stamp) if stamp is not None else None
+            if connection.topic == HOLES_TOPIC:
+                truth_hole = has_hole[i] if has_hole is not None and i is not None else None
+                acc.add_frame(np.zeros((0, 2)), marker_centres(msg), truth_hole)
+            elif truth.labels is not None:
+                labels = cloud_labels(msg)
+                if labels is None or i is None or labels.shape != truth.labels.shape[1:]:
+                    unpaired += 1
+                    continue
+                acc.add_labels(labels, truth.labels[i])
+                paired += 1
+    finally:
+        reader.close()
+    result = acc.result()
+    result.update({"run": str(run), "truth": str(truth_dir), "costmaps": costmaps, "labelled_frames": paired})
+    result["unpaired_frames"] = unpaired
+    result["scene"] = truth.meta.get("scene")
+    return result
