@@ -1,52 +1,59 @@
 """A measurement model of the PMD CamCube 3.0: four-bucket samples of a correlation with odd harmonics.
 
-Each pixel receives one or more returns (sub-pixel rays: coverage weights at depth edges). Every
-return contributes a phasor of amplitude M_i = reference * IT / IT_ref * reflectance_i / r_i^2 *
-vignetting and phase 4 pi f r_i / c. The four samples are
+Each pixel receives one or more returns (sub-pixel rays: coverage weights at depth edges, so a pixel
+on an edge is the coverage-weighted sum of the two phasors: a mixed or "flying" pixel). Every return
+contributes a phasor of amplitude M_i = reference * IT / IT_ref * reflectance_i / r_i^2 * vignetting
+/ S (reflectance = albedo * cos(incidence)) and phase 4 pi f (r_i + p) / c, p the pixel's
+fixed-pattern delay. The four samples are
 
     m_k = B + sum_i M_i * c(phi_i + theta_k),  theta = (-pi/2, 0, pi/2, pi),  c(x) = cos x + h3 cos 3x
 
-so that :func:`tofnav_cli.io.camcube.demodulate` recovers amplitude, offset and phase (section 3.1.1).
-The third harmonic h3 makes the demodulated distance wiggle with period L/4 (1.87 m at 20 MHz), the
-cyclic error of section 3.1.2. Shot noise (variance gain * m_k) plus read noise is added to every
-sample, so depth noise grows as amplitude falls and as background light raises the offset B. Samples
-above full scale saturate (the pixel is flagged, its distance dropped). A per-pixel fixed-pattern
-offset and a tilt of the image plane are added to the distance (section 3.1.2, pixel error).
+with B = dark + background * IT / IT_ref + offset_per_amplitude * sum M_i, so that the four-bucket
+demodulation (:func:`tofnav_cli.io.camcube.demodulate`, section 3.1.1) recovers amplitude, offset and
+phase. The third harmonic h3 makes the distance wiggle with period L/4 (1.87 m at 20 MHz), the
+cyclic error of section 3.1.2. Shot noise (variance shot_gain * m_k) plus read noise is added to
+every sample, so depth noise grows as amplitude falls and as background light raises B; a shorter
+integration time lowers M and raises the relative noise. Samples above full scale saturate (the
+pixel is flagged, its distance dropped). Distances beyond L = c / 2f wrap (phase modulo 2 pi).
 
 Sources of the values: resolution, modulation and integration time from the thesis (4.2); the
 reference amplitude is set so that the thesis amplitude threshold of 200 keeps the ground out to
 about 2 m with the thesis mounting (figure 15); noise figures give about 1 cm of depth noise at 2 m on
-a matt target, the order reported for the CamCube 3.0.
+a matt target (albedo 0.5), the order reported for the CamCube 3.0. docs/synthetic.md lists them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.io.camcube import SPEED_OF_LIGHT, demodulate
+from tofnav_cli.config import CameraConfig
+from tofnav_cli.io.camcube import SPEED_OF_LIGHT
+
+_CAMERA = CameraConfig()
 
 Array = npt.NDArray[np.float64]
-THETA = (-np.pi / 2.0, 0.0, np.pi / 2.0, np.pi)
 
 
 @dataclass(frozen=True)
 class SensorParams:
     """Parameters of the CamCube measurement model, all in one place."""
 
-    modulation_frequency_hz: float = 20e6  # thesis 4.2
-    integration_time_us: float = 800.0  # thesis 4.2
+    modulation_frequency_hz: float = _CAMERA.modulation_frequency_hz  # from the configuration (thesis 4.2)
+    integration_time_us: float = _CAMERA.integration_time_us  # from the configuration (thesis 4.2)
     reference_integration_us: float = 800.0  # integration time at which reference_amplitude holds
     reference_amplitude: float = 20000.0  # amplitude of albedo 1 at 1 m, normal incidence, image centre
     wiggling_amplitude_m: float = 0.03  # half peak-to-peak of the cyclic distance error
-    offset_per_amplitude: float = 1.0  # B grows with the reflected light (B >= M keeps every sample positive)
+    # B = dark + background + this * M: above 1 + h3, so that no noise-free sample goes negative
+    offset_per_amplitude: float = 1.2
     background: float = 0.0  # background light (sunlight) in camera units at the reference integration
     dark_offset: float = 50.0  # B of a pixel in the dark
     shot_gain: float = 0.3  # sample variance per camera unit of signal
     read_noise: float = 10.0  # sample noise floor, camera units
-    full_scale: float = 100000.0  # a sample above this saturates
+    full_scale: float = 65535.0  # a sample above this saturates (16-bit ADC)
     vignetting_power: float = 4.0  # amplitude falls as cos(off-axis angle) ** power
     fixed_pattern_std_m: float = 0.004  # per-pixel distance offset
     fixed_pattern_tilt_m: float = 0.01  # distance offset across the image width (image-plane rotation)
@@ -57,7 +64,7 @@ class SensorParams:
 
     @property
     def third_harmonic(self) -> float:
-        """h3 such that the cyclic error's amplitude is ``wiggling_amplitude_m`` (small-signal: L h3 / 2 pi)."""
+        """h3 giving a cyclic error of amplitude ``wiggling_amplitude_m`` (small-signal: L h3 / 2 pi)."""
         return self.wiggling_amplitude_m * 2.0 * np.pi / self.unambiguous_range_m
 
     @property
@@ -66,13 +73,20 @@ class SensorParams:
 
     def sample_std(self, level: npt.ArrayLike) -> Array:
         """Noise std of one raw sample at a mean level (camera units)."""
-        out: Array = np.sqrt(self.shot_gain * np.maximum(np.asarray(level, np.float64), 0.0) + self.read_noise**2)
+        out: Array = np.sqrt(
+            self.shot_gain * np.maximum(np.asarray(level, np.float64), 0.0) + self.read_noise**2
+        )
         return out
 
     def expected_depth_std(self, amplitude: npt.ArrayLike, offset: npt.ArrayLike) -> Array:
         """Depth noise std of the four-bucket estimate: L / (2 pi) * sigma / (sqrt(2) M)."""
         sigma = self.sample_std(offset)
-        out: Array = self.unambiguous_range_m / (2.0 * np.pi) * sigma / (np.sqrt(2.0) * np.asarray(amplitude, np.float64))
+        out: Array = (
+            self.unambiguous_range_m
+            / (2.0 * np.pi)
+            * sigma
+            / (np.sqrt(2.0) * np.asarray(amplitude, np.float64))
+        )
         return out
 
 
@@ -99,7 +113,7 @@ def vignetting(rays: Array, params: SensorParams) -> Array:
     return out
 
 
-def measure(
+def measure(  # noqa: PLR0917 - the stable call of every caller
     ranges: npt.ArrayLike,
     reflectance: npt.ArrayLike,
     vignette: npt.ArrayLike,
@@ -117,35 +131,139 @@ def measure(
         rng: seeded generator (the caller owns determinism).
         pattern: H x W fixed-pattern distance offset in metres.
     """
-    r = np.asarray(ranges, np.float64)
+    r = np.ascontiguousarray(ranges, np.float64)
     if r.ndim == 2:
         r = r[..., np.newaxis]
-    refl = np.asarray(reflectance, np.float64).reshape(r.shape)
-    hit = np.isfinite(r) & (r > 0) & (refl > 0)
-    subs = r.shape[2]
-    r_safe = np.where(hit, r, 1.0)
-    m_i = np.where(hit, params.reference_amplitude * params.integration_scale * refl / (r_safe * r_safe), 0.0)
-    m_i *= np.asarray(vignette, np.float64)[..., np.newaxis] / subs
-    phi_i = 4.0 * np.pi * params.modulation_frequency_hz * r_safe / SPEED_OF_LIGHT
-    h3 = params.third_harmonic
-    offset = params.dark_offset + params.background * params.integration_scale + params.offset_per_amplitude * m_i.sum(axis=2)
-    samples = np.empty((4, *r.shape[:2]), np.float64)
-    for k, theta in enumerate(THETA):
-        arg = phi_i + theta
-        samples[k] = offset + (m_i * (np.cos(arg) + h3 * np.cos(3.0 * arg))).sum(axis=2)
-    samples += rng.normal(0.0, 1.0, samples.shape) * params.sample_std(samples)
-    saturated = (samples > params.full_scale).any(axis=0)
-    samples = np.clip(samples, 0.0, params.full_scale)
-    demod = demodulate(samples[0], samples[1], samples[2], samples[3], params.modulation_frequency_hz)
-    distance = demod.distance.astype(np.float64)
-    if pattern is not None:
-        distance = np.mod(distance + np.asarray(pattern, np.float64), params.unambiguous_range_m)
-    no_return = ~hit.any(axis=2)
-    distance[no_return | saturated] = np.nan
-    return Measurement(
-        distance=distance.astype(np.float32),
-        amplitude=demod.amplitude,
-        intensity=demod.offset,
-        samples=samples.astype(np.float32),
-        saturated=saturated,
+    refl = np.ascontiguousarray(np.asarray(reflectance, np.float64).reshape(r.shape))
+    vig = np.ascontiguousarray(np.broadcast_to(np.asarray(vignette, np.float64), r.shape[:2]))
+    height, width = r.shape[:2]
+    clean = np.empty((4, height, width), np.float64)
+    has_return = np.empty((height, width), np.bool_)
+    scale = params.reference_amplitude * params.integration_scale
+    k_phase = 4.0 * np.pi * params.modulation_frequency_hz / SPEED_OF_LIGHT
+    base = params.dark_offset + params.background * params.integration_scale
+    pat = (
+        np.zeros((height, width))
+        if pattern is None
+        else np.ascontiguousarray(np.broadcast_to(np.asarray(pattern, np.float64), (height, width)))
     )
+    _clean_samples(
+        r,
+        refl,
+        vig,
+        pat,
+        scale,
+        k_phase,
+        params.third_harmonic,
+        base,
+        params.offset_per_amplitude,
+        clean,
+        has_return,
+    )
+    noise = rng.standard_normal(clean.shape)
+    samples = np.empty((4, height, width), np.float32)
+    distance = np.empty((height, width), np.float32)
+    amplitude = np.empty((height, width), np.float32)
+    intensity = np.empty((height, width), np.float32)
+    saturated = np.empty((height, width), np.bool_)
+    _noisy_demodulate(
+        clean,
+        noise,
+        has_return,
+        params.shot_gain,
+        params.read_noise**2,
+        params.full_scale,
+        params.unambiguous_range_m,
+        samples,
+        distance,
+        amplitude,
+        intensity,
+        saturated,
+    )
+    return Measurement(
+        distance=distance, amplitude=amplitude, intensity=intensity, samples=samples, saturated=saturated
+    )
+
+
+@numba.njit(cache=True, fastmath=False)
+def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def] # noqa: PLR0917
+    """Noise-free m0..m3 of the sum of every sub-pixel phasor (cos/sin of phi and 3 phi per return).
+
+    The fixed-pattern offset is a per-pixel delay: it shifts the phase of every return of the pixel.
+    """
+    height, width, subs = r.shape
+    for y in range(height):
+        for x in range(width):
+            c1 = 0.0
+            s1 = 0.0
+            c3 = 0.0
+            s3 = 0.0
+            total = 0.0
+            any_hit = False
+            for k in range(subs):
+                rk = r[y, x, k]
+                ak = refl[y, x, k]
+                if not (np.isfinite(rk) and rk > 0.0 and ak > 0.0):
+                    continue
+                any_hit = True
+                m = scale * ak / (rk * rk) * vig[y, x] / subs
+                phi = k_phase * (rk + pattern[y, x])
+                cp = np.cos(phi)
+                sp = np.sin(phi)
+                c1 += m * cp
+                s1 += m * sp
+                c3 += m * cp * (4.0 * cp * cp - 3.0)
+                s3 += m * sp * (3.0 - 4.0 * sp * sp)
+                total += m
+            offset = base + offset_gain * total
+            # theta = -pi/2, 0, pi/2, pi: c(phi + theta) = cos(phi + theta) + h3 cos(3 phi + 3 theta)
+            out[0, y, x] = offset + s1 - h3 * s3
+            out[1, y, x] = offset + c1 + h3 * c3
+            out[2, y, x] = offset - s1 + h3 * s3
+            out[3, y, x] = offset - c1 - h3 * c3
+            has_return[y, x] = any_hit
+
+
+@numba.njit(cache=True, fastmath=False)
+def _noisy_demodulate(  # type: ignore[no-untyped-def] # noqa: PLR0917
+    clean,
+    noise,
+    has_return,
+    shot_gain,
+    read_var,
+    full_scale,
+    unambiguous,
+    samples,
+    distance,
+    amplitude,
+    intensity,
+    saturated,
+):
+    """Shot + read noise on every sample, saturation, then the four-bucket demodulation of section 3.1.1."""
+    height, width = has_return.shape
+    two_pi = 2.0 * np.pi
+    for y in range(height):
+        for x in range(width):
+            sat = False
+            m = np.empty(4)
+            for k in range(4):
+                level = clean[k, y, x]
+                value = level + noise[k, y, x] * np.sqrt(shot_gain * max(level, 0.0) + read_var)
+                if value > full_scale:
+                    sat = True
+                    value = full_scale
+                elif value < 0.0:
+                    value = 0.0
+                value = np.float32(value)  # the stored samples are float32: demodulate what is stored
+                m[k] = value
+                samples[k, y, x] = value
+            a = m[0] - m[2]
+            b = m[1] - m[3]
+            amplitude[y, x] = np.sqrt(a * a + b * b) / 2.0
+            intensity[y, x] = (m[0] + m[1] + m[2] + m[3]) / 4.0
+            saturated[y, x] = sat
+            if sat or not has_return[y, x]:
+                distance[y, x] = np.nan
+            else:
+                phase = np.arctan2(a, b) % two_pi
+                distance[y, x] = unambiguous * phase / two_pi
