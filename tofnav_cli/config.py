@@ -129,6 +129,9 @@ class NormalsConfig:
     radius_m: float = param(0.06, "m", "3.2.5", "metric radius of the grid neighbourhood (method grid)")
     max_half_window_px: int = param(4, "px", "3.2.5", "largest half size of the grid window (method grid)")
     min_neighbours: int = param(6, "points", "3.2.5", "fewer grid neighbours than this: no normal (method grid)")
+    open_top_edge: bool = param(
+        True, "", "3.3", "grid method: steep faces in the top rows may rise above the view, so they are obstacles"
+    )
 
 
 @dataclass

@@ -28,6 +28,7 @@ def write_recording(
     out: Path,
     scene: Scene,
     frames: int,
+    *,
     step_m: float = 0.03,
     with_tf_static: bool = True,
     with_odom: bool = True,
@@ -42,8 +43,12 @@ def write_recording(
         if with_tf_static:
             static = [
                 StampedTransform(
-                    0, t.parent, t.child, np.asarray(t.translation, float),
-                    quaternion_from_matrix(matrix_from_rpy(t.translation, t.rpy)), True,
+                    0,
+                    t.parent,
+                    t.child,
+                    np.asarray(t.translation, float),
+                    quaternion_from_matrix(matrix_from_rpy(t.translation, t.rpy)),
+                    True,
                 )
                 for t in cfg.frames.tf_chain
             ]
@@ -54,23 +59,39 @@ def write_recording(
             p = pose(x, 0.0, 0.0)
             frame, label, hit = make_frame(scene, p, stamp_ns=stamp, index=i, noise_seed=i)
             depth = np.where(frame.valid, frame.points[..., 2], np.nan).astype(np.float32)
-            w.write("/camcube/depth", "sensor_msgs/msg/Image", m.image(stamp, "camera", depth, "32FC1"), stamp)
             w.write(
-                "/camcube/amplitude", "sensor_msgs/msg/Image",
-                m.image(stamp, "camera", frame.amplitude.astype(np.float32), "32FC1"), stamp,
+                "/camcube/depth", "sensor_msgs/msg/Image", m.image(stamp, "camera", depth, "32FC1"), stamp
             )
             w.write(
-                "/camcube/intensity", "sensor_msgs/msg/Image",
-                m.image(stamp, "camera", frame.intensity.astype(np.float32), "32FC1"), stamp,
+                "/camcube/amplitude",
+                "sensor_msgs/msg/Image",
+                m.image(stamp, "camera", frame.amplitude.astype(np.float32), "32FC1"),
+                stamp,
             )
-            w.write("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", m.camera_info(stamp, "camera", camera), stamp)
-            scan = LaserScan(stamp, "front_laser", -2.356, 0.0043633, 0.1, 30.0, np.full(1081, 4.0, np.float32))
+            w.write(
+                "/camcube/intensity",
+                "sensor_msgs/msg/Image",
+                m.image(stamp, "camera", frame.intensity.astype(np.float32), "32FC1"),
+                stamp,
+            )
+            w.write(
+                "/camcube/camera_info",
+                "sensor_msgs/msg/CameraInfo",
+                m.camera_info(stamp, "camera", camera),
+                stamp,
+            )
+            scan = LaserScan(
+                stamp, "front_laser", -2.356, 0.0043633, 0.1, 30.0, np.full(1081, 4.0, np.float32)
+            )
             normalized.write_scan(w, scan, log_ns=stamp)
             q = quaternion_from_yaw(0.0)
             if with_odom:
                 normalized.write_odometry(
-                    w, Odometry(stamp, "odom", "base_footprint", np.array([x, 0.0, 0.0]), q,
-                                np.zeros(3), np.zeros(3)), log_ns=stamp,
+                    w,
+                    Odometry(
+                        stamp, "odom", "base_footprint", np.array([x, 0.0, 0.0]), q, np.zeros(3), np.zeros(3)
+                    ),
+                    log_ns=stamp,
                 )
                 normalized.write_transforms(
                     w, [StampedTransform(stamp, "odom", "base_footprint", np.array([x, 0.0, 0.0]), q)]
@@ -89,8 +110,15 @@ def write_recording(
         "frames": frames,
         "stamps_ns": stamps,
         "label_codes": {"none": 0, "ground": 1, "obstacle": 2, "hole": 3},
-        "camera": {"width": 204, "height": 204, "fx": camera.fx, "fy": camera.fy, "cx": camera.cx,
-                   "cy": camera.cy, "distortion": list(camera.distortion)},
+        "camera": {
+            "width": 204,
+            "height": 204,
+            "fx": camera.fx,
+            "fy": camera.fy,
+            "cx": camera.cx,
+            "cy": camera.cy,
+            "distortion": list(camera.distortion),
+        },
         "static_transforms": [
             {"parent": t.parent, "child": t.child, "translation": t.translation, "rpy": t.rpy}
             for t in cfg.frames.tf_chain

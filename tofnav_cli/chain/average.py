@@ -51,7 +51,17 @@ def _compare(
     """Per point: NO_INFO / CONFIRMS / CONTRADICTS and the confirming point (buffered camera frame)."""
     n = p.shape[0]
     height, width = old_valid.shape
-    fx, fy, cx, cy, k1, k2, p1, p2, k3 = intr[0], intr[1], intr[2], intr[3], intr[4], intr[5], intr[6], intr[7], intr[8]
+    fx, fy, cx, cy, k1, k2, p1, p2, k3 = (
+        intr[0],
+        intr[1],
+        intr[2],
+        intr[3],
+        intr[4],
+        intr[5],
+        intr[6],
+        intr[7],
+        intr[8],
+    )
     status = np.zeros(n, np.uint8)
     match = np.zeros((n, 3))
     for i in range(n):
@@ -127,7 +137,9 @@ class TemporalAverage:
         height, width = valid.shape
         idx = np.flatnonzero(valid)
         p = points.reshape(-1, 3)[idx].astype(np.float64)
-        intr = np.array([camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]])
+        intr = np.array(
+            [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]]
+        )
         contradicted = np.zeros(idx.size, np.bool_)
         support = np.ones(idx.size, np.int32)
         acc = p.copy()

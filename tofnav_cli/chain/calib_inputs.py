@@ -50,7 +50,8 @@ class Calibration:
 
 
 def _load_yaml(path: Path) -> dict[str, Any]:
-    from ruamel.yaml import YAML, YAMLError
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
 
     try:
         data = YAML(typ="safe", pure=True).load(path.read_text(encoding="utf-8"))
@@ -77,10 +78,19 @@ def camera_from_yaml(data: dict[str, Any], path: Path) -> CameraModel:
         if model != "plumb_bob":
             raise InputError(f"{path}: distortion_model {model!r}, expected plumb_bob")
         return CameraModel(
-            int(data["image_width"]), int(data["image_height"]), k[0], k[4], k[2], k[5], tuple((d + [0.0] * 5)[:5]), model
+            int(data["image_width"]),
+            int(data["image_height"]),
+            k[0],
+            k[4],
+            k[2],
+            k[5],
+            tuple((d + [0.0] * 5)[:5]),
+            model,
         )
     except KeyError as exc:
-        raise InputError(f"{path}: missing {exc.args[0]} (expected the ROS camera_info YAML layout)") from None
+        raise InputError(
+            f"{path}: missing {exc.args[0]} (expected the ROS camera_info YAML layout)"
+        ) from None
 
 
 def extrinsics_from_yaml(data: dict[str, Any], path: Path) -> Extrinsics:
@@ -91,10 +101,13 @@ def extrinsics_from_yaml(data: dict[str, Any], path: Path) -> Extrinsics:
             m = matrix_from_quaternion(t, [float(v) for v in data["rotation_quaternion"]])
         else:
             m = matrix_from_rpy(t, [float(v) for v in data["rotation_rpy"]])
-        return Extrinsics(str(data["parent_frame"]).lstrip("/"), str(data["child_frame"]).lstrip("/"), m, path)
+        return Extrinsics(
+            str(data["parent_frame"]).lstrip("/"), str(data["child_frame"]).lstrip("/"), m, path
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(
-            f"{path}: {exc} (expected parent_frame, child_frame, translation and rotation_quaternion or rotation_rpy)"
+            f"{path}: {exc} (expected parent_frame, child_frame, translation "
+            "and rotation_quaternion or rotation_rpy)"
         ) from None
 
 

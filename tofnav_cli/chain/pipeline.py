@@ -222,6 +222,10 @@ class Chain:
             n.min_neighbours,
         )
         s.normals_base = nrm @ s.base_from_camera[:3, :3].T
+        if n.open_top_edge:
+            # a face in the top rows may continue above the view: its height is not known to be a step
+            span = span.copy()
+            span[: n.max_half_window_px] = np.inf
         s.has_normal, s.span = has, span
         return int(has.sum())
 

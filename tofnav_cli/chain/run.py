@@ -124,6 +124,7 @@ class TransformPlan:
 def plan_transforms(
     recording: Any,
     config: Config,
+    *,
     camera_frame: str,
     calibration: Calibration | None,
     allow_defaults: bool,
@@ -149,17 +150,20 @@ def plan_transforms(
     if not tf.can_lookup(odom, base) and allow_defaults:
         tf.add_static_matrix(odom, base, np.eye(4))
         sources["odometry"] = f"none: {odom} = {base} (a capture has no odometry)"
+    elif odom == base:
+        sources["odometry"] = f"none: the odometry frame is {base}"
     elif base not in tf_children:
         sources["odometry"] = "recording odometry"
-    static = [
-        StampedTransform(0, p, c, m[:3, 3].copy(), quaternion_from_matrix(m), True) for p, c, m in added
-    ]
+    static = [StampedTransform(0, p, c, m[:3, 3].copy(), quaternion_from_matrix(m), True) for p, c, m in added]
     from tofnav_cli.io.normalized import static_transforms
 
     known = {(s.parent, s.child) for s in static}
     static += [s for s in static_transforms(tf) if (s.parent, s.child) not in known]
-    odom_from_frames = tf.can_lookup(odom, base) and base not in tf_children and not any(
-        s.child == base for s in static
+    odom_from_frames = (
+        odom != base
+        and tf.can_lookup(odom, base)
+        and base not in tf_children
+        and not any(s.child == base for s in static)
     )
     return TransformPlan(tf, static, odom_from_frames, sources)
 
@@ -193,7 +197,7 @@ def process_recording(
     output = Path(output)
     allow_defaults = recording.format == "camcube"
     zdepth = recording.format != "camcube" and recording.frame_source() == "depth"
-    tf_children = set()
+    tf_children: set[str] = set()
     if not allow_defaults:
         for _, _, group in recording.stream(("tf",)):
             tf_children.update(t.child for t in group.transforms)
@@ -230,7 +234,14 @@ def process_recording(
             if calibration is not None and calibration.camera is not None and frame.points.size:
                 frame = reproject(frame, calibration.camera, zdepth)
             if plan is None:
-                plan = plan_transforms(recording, config, frame.frame_id, calibration, allow_defaults, tf_children)
+                plan = plan_transforms(
+                    recording,
+                    config,
+                    camera_frame=frame.frame_id,
+                    calibration=calibration,
+                    allow_defaults=allow_defaults,
+                    tf_children=tf_children,
+                )
                 normalized.write_transforms(out, plan.static, stamp_ns=min(logged, frame.stamp_ns))
                 camera = recording.camera
                 camera_source = "recording camera info" if camera is not None else "none"
@@ -245,7 +256,10 @@ def process_recording(
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
             normalized.write_frame(out, frame, log_ns=logged)
             frame_camera = frame.camera or (chain.camera if frame.organized else None)
-            if frame_camera is not None and (frame.height, frame.width) == (frame_camera.height, frame_camera.width):
+            if frame_camera is not None and (frame.height, frame.width) == (
+                frame_camera.height,
+                frame_camera.width,
+            ):
                 normalized.write_camera_info(out, frame_camera, frame.stamp_ns, frame.frame_id, log_ns=logged)
             if plan.odom_from_frames:
                 m = odom_from_base
@@ -274,7 +288,16 @@ def process_recording(
             outputs.write_costmap(out, pending[0], pending[1], odom, pending[2])
         assert record is not None and plan is not None
         elapsed = time.perf_counter() - started
-        summary = run_summary(recording, output, record, frames, elapsed, camera_source, plan, calib_text)
+        summary = run_summary(
+            recording,
+            output,
+            record=record,
+            frames=frames,
+            elapsed_s=elapsed,
+            camera_source=camera_source,
+            plan=plan,
+            calibration=calib_text,
+        )
         summary["topics"] = dict(out.counts)
         if csv_path is not None:
             summary["csv"] = str(csv_path)
@@ -294,6 +317,7 @@ def process_recording(
 def run_summary(
     recording: Any,
     output: Path,
+    *,
     record: RunRecord,
     frames: int,
     elapsed_s: float,
@@ -313,9 +337,7 @@ def run_summary(
         "frames_per_s": round(frames / elapsed_s, 2) if elapsed_s > 0 else None,
         "stages": record.stage_names,
         "skipped_stages": sorted(record.skipped),
-        "mean_points": {
-            name: float(record.column(f"points_{name}").mean()) for name in ["input", *record.stage_names]
-        },
+        "mean_points": {name: float(record.column(f"points_{name}").mean()) for name in ["input", *record.stage_names]},
         "mean_ms": ms,
         "mean_ms_total": float(sum(ms.values())),
         "obstacle_points": int(record.column("points_obstacle_points").sum()),
@@ -357,7 +379,11 @@ def write_summary_csv(handle: Any, summaries: list[dict[str, Any]]) -> None:
     rows.writerow(SUMMARY_COLUMNS)
     for s in summaries:
         calib = s.get("calibration", {})
-        values = {**s, "intrinsics": calib.get("intrinsics", ""), "camera_transform": calib.get("camera_transform", "")}
+        values = {
+            **s,
+            "intrinsics": calib.get("intrinsics", ""),
+            "camera_transform": calib.get("camera_transform", ""),
+        }
         values["skipped_stages"] = " ".join(s.get("skipped_stages", []))
         if isinstance(values.get("mean_ms_total"), float):
             values["mean_ms_total"] = f"{values['mean_ms_total']:.3f}"

@@ -24,9 +24,12 @@ def register(app: typer.Typer) -> None:
         *,
         truth: Annotated[Path, typer.Option("--truth", help="The ground-truth directory (OUT.truth/).")],
         min_f1: Annotated[
-            float | None, typer.Option("--min-f1", min=0.0, max=1.0, help="Exit 1 below this obstacle-cell F1.")
+            float | None,
+            typer.Option("--min-f1", min=0.0, max=1.0, help="Exit 1 below this obstacle-cell F1."),
         ] = None,
-        tolerance: Annotated[int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")] = 1,
+        tolerance: Annotated[
+            int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")
+        ] = 1,
         json_out: JsonFlag = False,
     ) -> None:
         """Precision, recall and F1 of obstacle and hole cells; holes found; false-hole frames."""
@@ -54,10 +57,19 @@ def _print_table(result: dict[str, Any]) -> None:
         table.add_column(column, justify="right" if column != "measure" else "left")
     for key, name in (("obstacle_cells", "obstacle cells"), ("hole_cells", "hole cells")):
         s = result[key]
-        table.add_row(name, f"{s['precision']:.3f}", f"{s['recall']:.3f}", f"{s['f1']:.3f}", str(s["detected"]), str(s["truth"]))
+        table.add_row(
+            name,
+            f"{s['precision']:.3f}",
+            f"{s['recall']:.3f}",
+            f"{s['f1']:.3f}",
+            str(s["detected"]),
+            str(s["truth"]),
+        )
     if "pixel_obstacle" in result:
         p = result["pixel_obstacle"]
-        table.add_row("obstacle pixels", f"{p['precision']:.3f}", f"{p['recall']:.3f}", f"{p['f1']:.3f}", "", "")
+        table.add_row(
+            "obstacle pixels", f"{p['precision']:.3f}", f"{p['recall']:.3f}", f"{p['f1']:.3f}", "", ""
+        )
     console = Console()
     console.print(table)
     holes = result["holes"]

@@ -8,6 +8,7 @@ One input: ``-o OUT.mcap``. Several inputs (or ``-o DIR/``): one ``DIR/<name>.mc
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -26,12 +27,16 @@ from tofnav_cli.cli.topic_options import (
     selection,
 )
 
-Output = Annotated[str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")]
+Output = Annotated[
+    str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
+]
 ReportDir = Annotated[Path | None, typer.Option("--report", help="Write DIR/<name>.html (self-contained).")]
 CsvFile = Annotated[
     Path | None, typer.Option("--csv", help="Per-frame CSV (one input) or the batch summary CSV (several).")
 ]
-CalibDir = Annotated[Path | None, typer.Option("--calib", help="Calibration directory (intrinsics / extrinsics YAML).")]
+CalibDir = Annotated[
+    Path | None, typer.Option("--calib", help="Calibration directory (intrinsics / extrinsics YAML).")
+]
 ConfigFile = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
 MaxFrames = Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")]
 Jobs = Annotated[int | None, typer.Option("--jobs", min=1, help="Parallel processes for several inputs.")]
@@ -47,7 +52,9 @@ def register(app: typer.Typer) -> None:
     @group.command("bag")
     @guarded
     def bag(
-        inputs: Annotated[list[Path], typer.Argument(help="ROS 1 .bag, rosbag2 directory, .db3 or .mcap files.")],
+        inputs: Annotated[
+            list[Path], typer.Argument(help="ROS 1 .bag, rosbag2 directory, .db3 or .mcap files.")
+        ],
         *,
         output: Output,
         report: ReportDir = None,
@@ -76,7 +83,20 @@ def register(app: typer.Typer) -> None:
             laser=laser_topic,
             odom=odom_topic,
         )
-        run(inputs, output, "bag", report, csv_path, calib, config, max_frames, jobs, scheduler, json_out, topics)
+        run(
+            inputs,
+            output,
+            "bag",
+            report,
+            csv_path,
+            calib,
+            config,
+            max_frames,
+            jobs,
+            scheduler,
+            json_out,
+            topics,
+        )
 
     @group.command("capture")
     @guarded
@@ -94,7 +114,20 @@ def register(app: typer.Typer) -> None:
         json_out: JsonFlag = False,
     ) -> None:
         """The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."""
-        run(inputs, output, "capture", report, csv_path, calib, config, max_frames, jobs, scheduler, json_out, None)
+        run(
+            inputs,
+            output,
+            "capture",
+            report,
+            csv_path,
+            calib,
+            config,
+            max_frames,
+            jobs,
+            scheduler,
+            json_out,
+            None,
+        )
 
 
 def run(
@@ -169,23 +202,19 @@ def run(
         raise WorkFailed(f"{len(failed)} of {len(summaries)} runs failed")
 
 
+@dataclass
 class Task:
     """One input's run; picklable so that it can go to a worker process."""
 
-    def __init__(
-        self,
-        path: Path,
-        output: Path,
-        kind: str,
-        report: Path | None,
-        csv_path: Path | None,
-        calib: Path | None,
-        config: Any,
-        max_frames: int | None,
-        topics: Any,
-    ) -> None:
-        self.path, self.output, self.kind, self.report = path, output, kind, report
-        self.csv_path, self.calib, self.config, self.max_frames, self.topics = csv_path, calib, config, max_frames, topics
+    path: Path
+    output: Path
+    kind: str
+    report: Path | None
+    csv_path: Path | None
+    calib: Path | None
+    config: Any
+    max_frames: int | None
+    topics: Any
 
     def run(self, show_progress: bool = False) -> dict[str, Any]:
         from tofnav_cli.chain.calib_inputs import load_calibration
@@ -195,7 +224,9 @@ class Task:
         from tofnav_cli.io.reader import open_recording
 
         if self.kind == "capture" and not is_capture(self.path):
-            raise InputError(f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)")
+            raise InputError(
+                f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)"
+            )
         calibration = load_calibration(self.calib) if self.calib is not None else None
         with open_recording(self.path, None if self.kind == "capture" else self.topics) as recording:
             return process_recording(
@@ -215,7 +246,12 @@ class Task:
         try:
             return self.run()
         except TofnavError as error:
-            return {"input": str(self.path), "output": str(self.output), "error": str(error), "exit_code": error.exit_code}
+            return {
+                "input": str(self.path),
+                "output": str(self.output),
+                "error": str(error),
+                "exit_code": error.exit_code,
+            }
 
 
 def _call(task: Task) -> dict[str, Any]:

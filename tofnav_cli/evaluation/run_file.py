@@ -61,7 +61,9 @@ def _stamp(msg: Any, topic: str) -> int | None:
     return int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
 
 
-def evaluate_run(run: Path, truth_dir: Path, tolerance_cells: int = 1, hole_margin_cells: int = 1) -> dict[str, Any]:
+def evaluate_run(
+    run: Path, truth_dir: Path, tolerance_cells: int = 1, hole_margin_cells: int = 1
+) -> dict[str, Any]:
     """Scores of a processed run (an MCAP written by ``tofnav process``) against a truth directory."""
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -73,7 +75,10 @@ def evaluate_run(run: Path, truth_dir: Path, tolerance_cells: int = 1, hole_marg
     acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells)
     index_of = {stamp: i for i, stamp in enumerate(truth.stamps_ns)}
     has_hole = (
-        [bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any()) for i in range(truth.labels.shape[0])]
+        [
+            bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any())
+            for i in range(truth.labels.shape[0])
+        ]
         if truth.labels is not None
         else None
     )

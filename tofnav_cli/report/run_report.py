@@ -83,8 +83,15 @@ def _costmap_figure(record: RunRecord) -> Figure:
         costs = grid.costs.astype(np.float64)
         shown = np.where(costs == 255, np.nan, costs)
         h, w = costs.shape
-        extent = (grid.origin_xy[0], grid.origin_xy[0] + w * grid.resolution, grid.origin_xy[1], grid.origin_xy[1] + h * grid.resolution)
-        ax.imshow(shown, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=254, interpolation="nearest")
+        extent = (
+            grid.origin_xy[0],
+            grid.origin_xy[0] + w * grid.resolution,
+            grid.origin_xy[1],
+            grid.origin_xy[1] + h * grid.resolution,
+        )
+        ax.imshow(
+            shown, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=254, interpolation="nearest"
+        )
     lethal = record.lethal_xy()
     if lethal.size:
         ax.scatter(lethal[:, 0], lethal[:, 1], s=2, c="red", marker="s", label="lethal cells over the run")
@@ -99,7 +106,8 @@ def _costmap_figure(record: RunRecord) -> Figure:
     return Figure(
         "Costmap",
         figure_png(fig),
-        "The last costmap (colour: cost 0..254, unknown blank), every lethal cell of the run (red) and the trajectory.",
+        "The last costmap (colour: cost 0..254, unknown blank), every lethal cell of the run (red) "
+        "and the trajectory.",
     )
 
 
@@ -117,7 +125,8 @@ def _frame_figures(record: RunRecord) -> list[Figure]:
             ax.set_xticks([])
             ax.set_yticks([])
         handles = [
-            right.scatter([], [], c=[LABEL_COLOURS[i]], marker="s", label=name) for i, name in enumerate(LABEL_NAMES)
+            right.scatter([], [], c=[LABEL_COLOURS[i]], marker="s", label=name)
+            for i, name in enumerate(LABEL_NAMES)
         ]
         right.legend(handles=handles, fontsize=6, loc="lower right")
         holes = ", ".join(zone for zone, on in snap.holes.items() if on) or "none"
@@ -145,10 +154,16 @@ def _hole_figure(record: RunRecord) -> Figure:
     ax.set_xlabel("time since the first frame [s]")
     ax.set_ylim(-0.5, 3.5)
     ax.grid(alpha=0.3)
-    return Figure("Hole events", figure_png(fig), "Frames whose zones (section 3.3.1) or missing-ground cells reported a hole.")
+    return Figure(
+        "Hole events",
+        figure_png(fig),
+        "Frames whose zones (section 3.3.1) or missing-ground cells reported a hole.",
+    )
 
 
-def render_run_report(summary: dict[str, Any], record: RunRecord, provenance: dict[str, str], config: Config) -> str:
+def render_run_report(
+    summary: dict[str, Any], record: RunRecord, provenance: dict[str, str], config: Config
+) -> str:
     """The whole report as one self-contained HTML string."""
     header = dict(provenance)
     sections = [
