@@ -169,6 +169,9 @@ class HoleConfig:
     min_cell_pixels: int = param(3, "px", "beyond 3.3.1", "fewer hole pixels than this in a cell: no hole")
     min_cell_fraction: float = param(0.6, "", "beyond 3.3.1", "share of a cell's expected ground pixels that must be missing")
     min_hole_cells: int = param(3, "cells", "beyond 3.3.1", "smaller connected groups of hole cells are dropped")
+    gap_range_margin_m: float = param(
+        0.1, "m", "beyond 3.3.1", "a pixel the filters removed is hole evidence only if its raw range exceeds the ground's by this"
+    )
     edge_margin_px: int = param(2, "px", "beyond 3.3.1", "missing pixels this close to an object say nothing about ground")
 
 

@@ -146,9 +146,16 @@ def check_zones(
 
 
 def missing_ground_evidence(
-    labels: npt.NDArray[np.uint8], model: GroundModel, edge_margin_px: int
+    labels: npt.NDArray[np.uint8],
+    model: GroundModel,
+    edge_margin_px: int,
+    usable_gap: npt.NDArray[np.bool_] | None = None,
 ) -> npt.NDArray[np.bool_]:
-    """Pixels whose ray should have met the ground and saw into a hole, or saw nothing where it should."""
+    """Pixels whose ray should have met the ground and saw into a hole, or saw nothing where it should.
+
+    ``usable_gap``: the pixels without a label that may count (those with no return, or whose raw
+    return lies beyond the expected ground); a pixel that the filters removed is not evidence.
+    """
     expected = np.isfinite(model.expected_range)
     below = labels == HOLE
     ground = labels == GROUND
@@ -163,6 +170,8 @@ def missing_ground_evidence(
             model.expected_range > near_ground[None, :]
         )
         gap = (labels == 0) & expected & bracketed & ~blocked
+    if usable_gap is not None:
+        gap &= usable_gap
     out: npt.NDArray[np.bool_] = expected & (below | gap)
     return out
 

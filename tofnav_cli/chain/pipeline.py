@@ -62,6 +62,7 @@ class _State:
     valid: npt.NDArray[np.bool_]
     base_from_camera: Matrix
     odom_from_camera: Matrix
+    returned: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), np.bool_))
     base: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 3)))
     labels: npt.NDArray[np.uint8] = field(default_factory=lambda: np.zeros((0, 0), np.uint8))
     normals_base: npt.NDArray[np.float64] | None = None
@@ -181,6 +182,7 @@ class Chain:
     # --- stages (each returns the points it leaves) -----------------------------------------------
     def _amplitude(self, s: _State) -> int:
         s.valid = filters.amplitude_filter(s.valid, s.frame.amplitude, self.config.amplitude_filter.threshold)
+        s.returned = s.valid.copy()
         return int(s.valid.sum())
 
     def _average(self, s: _State) -> int:
@@ -346,7 +348,11 @@ class Chain:
         cells: list[Cloud] = [holes.zone_cells(z, model, s.labels, h.cell_m) for z in zones if z.hole]
         evidence = np.zeros(s.valid.shape, np.bool_)
         if h.missing_ground and model is not None:
-            evidence = holes.missing_ground_evidence(s.labels, model, h.edge_margin_px)
+            with np.errstate(invalid="ignore"):
+                raw_range = np.linalg.norm(s.frame.points, axis=-1)
+                beyond = raw_range > model.expected_range + h.gap_range_margin_m
+            usable = ~s.returned | (s.returned & beyond)
+            evidence = holes.missing_ground_evidence(s.labels, model, h.edge_margin_px, usable)
             cells.append(
                 holes.hole_cells(
                     evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells
@@ -399,7 +405,12 @@ class Chain:
             frame.camera = self.camera
         valid = frame.valid & np.isfinite(frame.points).all(axis=-1)
         state = _State(
-            frame, frame.points.astype(np.float32), valid, base_from_camera, odom_from_base @ base_from_camera
+            frame,
+            frame.points.astype(np.float32),
+            valid,
+            base_from_camera,
+            odom_from_base @ base_from_camera,
+            valid.copy(),
         )
         counts: dict[str, int] = {"input": int(valid.sum())}
         ms: dict[str, float] = {}
