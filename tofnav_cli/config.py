@@ -90,7 +90,10 @@ class AverageFilterConfig:
     buffer_frames: int = param(10, "frames", "3.2.2, 4.2", "a pixel is kept only if valid in all of them")
     max_disagreement_m: float = param(0.05, "m", "3.2.2", "largest spread of a pixel's buffered points kept")
     min_frames: int = param(
-        3, "frames", "3.2.2", "after motion: frames (current included) that must confirm a pixel seen in fewer than all"
+        3,
+        "frames",
+        "3.2.2",
+        "after motion: frames (current included) that must confirm a pixel seen in fewer than all",
     )
 
 
@@ -130,7 +133,10 @@ class NormalsConfig:
     max_half_window_px: int = param(4, "px", "3.2.5", "largest half size of the grid window (method grid)")
     min_neighbours: int = param(6, "points", "3.2.5", "fewer grid neighbours than this: no normal (method grid)")
     open_top_edge: bool = param(
-        True, "", "3.3", "grid method: steep faces in the top rows may rise above the view, so they are obstacles"
+        True,
+        "",
+        "3.3",
+        "grid method: steep faces in the top rows may rise above the view, so they are obstacles",
     )
 
 
@@ -170,7 +176,10 @@ class HoleConfig:
     min_cell_fraction: float = param(0.6, "", "beyond 3.3.1", "share of a cell's expected ground pixels that must be missing")
     min_hole_cells: int = param(3, "cells", "beyond 3.3.1", "smaller connected groups of hole cells are dropped")
     gap_range_margin_m: float = param(
-        0.1, "m", "beyond 3.3.1", "a pixel the filters removed is hole evidence only if its raw range exceeds the ground's by this"
+        0.1,
+        "m",
+        "beyond 3.3.1",
+        "a pixel the filters removed is hole evidence only if its raw range exceeds the ground's by this",
     )
     edge_margin_px: int = param(2, "px", "beyond 3.3.1", "missing pixels this close to an object say nothing about ground")
 

@@ -6,7 +6,9 @@ Detections, all in the odometry frame of the run:
 - hole cells: the cube centres of the ADD markers of ``/tofnav/holes``, frame by frame;
 - per-pixel labels: the ``label`` field of ``/tofnav/filtered`` paired with the truth frame of the
   same stamp.
-Cell scores, hole detection and false-hole frames are defined in :mod:`tofnav_cli.evaluation.score`.
+When the truth holds the true and the odometry poses per frame, every costmap and hole message is
+moved by the odometry's drift at its stamp (true world <- odometry) before scoring: the score measures
+detection, not odometry. Cell scores, hole detection and false-hole frames are defined in :mod:`tofnav_cli.evaluation.score`.
 """
 
 from __future__ import annotations
@@ -54,6 +56,31 @@ def cloud_labels(msg: Any) -> npt.NDArray[np.uint8] | None:
     return out
 
 
+def drift_corrections(meta: dict[str, Any]) -> list[npt.NDArray[np.float64]] | None:
+    """Per truth frame, the 2D transform true world <- odometry (the truth's poses and odometry poses)."""
+    true, odom = meta.get("poses"), meta.get("odometry_poses")
+    if not true or not odom or len(true) != len(odom):
+        return None
+    out = []
+    for (tx, ty, tyaw), (ox, oy, oyaw) in zip(true, odom, strict=True):
+        world_from_base = _se2(tx, ty, tyaw)
+        odom_from_base = _se2(ox, oy, oyaw)
+        out.append(world_from_base @ np.linalg.inv(odom_from_base))
+    return out
+
+
+def _se2(x: float, y: float, yaw: float) -> npt.NDArray[np.float64]:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+
+
+def _apply(m: npt.NDArray[np.float64] | None, xy: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    if m is None or xy.shape[0] == 0:
+        return xy
+    out: npt.NDArray[np.float64] = xy @ m[:2, :2].T + m[:2, 2]
+    return out
+
+
 def _stamp(msg: Any, topic: str) -> int | None:
     header = msg.markers[0].header if topic == HOLES_TOPIC and msg.markers else getattr(msg, "header", None)
     if header is None:
@@ -62,7 +89,11 @@ def _stamp(msg: Any, topic: str) -> int | None:
 
 
 def evaluate_run(
-    run: Path, truth_dir: Path, tolerance_cells: int = 1, hole_margin_cells: int = 1
+    run: Path,
+    truth_dir: Path,
+    tolerance_cells: int = 1,
+    hole_margin_cells: int = 1,
+    correct_drift: bool = True,
 ) -> dict[str, Any]:
     """Scores of a processed run (an MCAP written by ``tofnav process``) against a truth directory."""
     from rosbags.highlevel import AnyReader
@@ -75,13 +106,11 @@ def evaluate_run(
     acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells)
     index_of = {stamp: i for i, stamp in enumerate(truth.stamps_ns)}
     has_hole = (
-        [
-            bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any())
-            for i in range(truth.labels.shape[0])
-        ]
+        [bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any()) for i in range(truth.labels.shape[0])]
         if truth.labels is not None
         else None
     )
+    drift = drift_corrections(truth.meta) if correct_drift else None
     costmaps = paired = unpaired = 0
     try:
         reader = AnyReader([run], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
@@ -96,15 +125,16 @@ def evaluate_run(
                 raise InputError(f"{run}: no {needed} topic (expected a run written by tofnav process)")
         for connection, _, raw in reader.messages(connections=wanted):
             msg = reader.deserialize(raw, connection.msgtype)
-            if connection.topic == COSTMAP_TOPIC:
-                acc.add_lethal(lethal_centres(msg))
-                costmaps += 1
-                continue
             stamp = _stamp(msg, connection.topic)
             i = index_of.get(stamp) if stamp is not None else None
+            correction = drift[i] if drift is not None and i is not None else None
+            if connection.topic == COSTMAP_TOPIC:
+                acc.add_lethal(_apply(correction, lethal_centres(msg)))
+                costmaps += 1
+                continue
             if connection.topic == HOLES_TOPIC:
                 truth_hole = has_hole[i] if has_hole is not None and i is not None else None
-                acc.add_frame(np.zeros((0, 2)), marker_centres(msg), truth_hole)
+                acc.add_frame(np.zeros((0, 2)), _apply(correction, marker_centres(msg)), truth_hole)
             elif truth.labels is not None:
                 labels = cloud_labels(msg)
                 if labels is None or i is None or labels.shape != truth.labels.shape[1:]:
@@ -118,4 +148,5 @@ def evaluate_run(
     result.update({"run": str(run), "truth": str(truth_dir), "costmaps": costmaps, "labelled_frames": paired})
     result["unpaired_frames"] = unpaired
     result["scene"] = truth.meta.get("scene")
+    result["drift_corrected"] = drift is not None
     return result
