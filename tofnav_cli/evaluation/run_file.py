@@ -8,7 +8,8 @@ Detections, all in the odometry frame of the run:
   same stamp.
 When the truth holds the true and the odometry poses per frame, every costmap and hole message is
 moved by the odometry's drift at its stamp (true world <- odometry) before scoring: the score measures
-detection, not odometry. Cell scores, hole detection and false-hole frames are defined in :mod:`tofnav_cli.evaluation.score`.
+detection, not odometry. Cell scores, hole detection and false-hole frames are defined in
+:mod:`tofnav_cli.evaluation.score`.
 """
 
 from __future__ import annotations
