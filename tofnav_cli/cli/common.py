@@ -18,6 +18,8 @@ COMMAND_MODULES = (
     "info",
     "ingest",
     "datasets",
+    "process",
+    "evaluate",
     "plan",
     "demo",
     "config_cmd",
