@@ -147,7 +147,7 @@ def _write_index(paths: DemoPaths, summary: dict[str, Any], figures: list[Any]) 
     def rel(target: str) -> str:
         return html.escape(str(Path(target).resolve().relative_to(paths.root.resolve())))
 
-    obstacles = summary["scores"].get("obstacles", {})
+    obstacles = summary["scores"].get("obstacle_cells", {})
     rows = [
         ["recording (MCAP)", rel(summary["recording"])],
         ["processed run (MCAP)", rel(summary["run"])],

@@ -32,7 +32,7 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json(summary)
             return
-        obstacles = summary["scores"].get("obstacles", {})
+        obstacles = summary["scores"].get("obstacle_cells", {})
         plan = summary["plan_summary"]
         typer.echo(f"recording      {summary['recording']}  (truth {summary['truth']})")
         typer.echo(f"processed run  {summary['run']}")
