@@ -45,8 +45,22 @@ def _frames_of(path: Path, indices: list[int]) -> dict[int, tuple[np.ndarray, np
     return out
 
 
+def _interesting_frames(truth: GroundTruth, count: int) -> list[int]:
+    n = truth.frames
+    bounds = np.linspace(0, n, min(count, n) + 1).astype(int)
+    chosen = []
+    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+        labels = np.asarray(truth.labels[lo:hi])
+        score = ((labels == 2) | (labels == 3)).reshape(hi - lo, -1).sum(axis=1)
+        chosen.append(lo + int(np.argmax(score)))
+    return sorted(set(chosen))
+
+
 def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
-    """One figure per chosen frame (evenly spread): amplitude, z-depth and the truth labels side by side.
+    """One figure per chosen frame: amplitude, z-depth and the truth labels side by side.
+
+    The frames are the ones that show the most obstacle and hole pixels, one from each stretch of the
+    recording, so the pictures show what the chain has to find rather than bare ground.
 
     Args:
         recording: a recording written by ``tofnav datasets synth`` (its truth directory beside it).
@@ -55,7 +69,7 @@ def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
     path = Path(str(recording).rstrip("/"))
     truth = GroundTruth.load(truth_dir_for(path))
     n = truth.frames
-    indices = sorted({round(i) for i in np.linspace(0, n - 1, min(count, n))})
+    indices = _interesting_frames(truth, count)
     frames = _frames_of(path, indices)
     figures = []
     for index in indices:
