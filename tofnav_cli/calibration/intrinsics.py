@@ -1,0 +1,253 @@
+"""Camera intrinsics from checkerboard views (thesis 3.1.3, 4.1), for small dim ToF amplitude images too.
+
+Every image is contrast-normalised (percentile stretch, then CLAHE), upsampled when small, searched
+for the board with OpenCV's sector-based detector (the classic detector + cornerSubPix as fallback),
+and calibrated with cv2.calibrateCamera. The distortion model is chosen from what the data can
+determine (k3 fixed at 0 as in the thesis; tangential terms only with enough well-spread views), and
+views whose reprojection error stands out are rejected and the calibration repeated.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.errors import InputError
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
+DETECTION_SIZE = 600  # small images are upsampled to about this many pixels before detection
+MIN_VIEWS = 3
+PARALLEL_DEG = 5.0
+COVERAGE_CELLS = 10
+
+Image = npt.NDArray[Any]
+
+
+@dataclass
+class ViewResult:
+    name: str
+    found: bool
+    used: bool = False
+    reason: str = ""
+    rms_px: float | None = None
+    corners: npt.NDArray[np.float32] | None = None
+    residuals: npt.NDArray[np.float64] | None = None
+
+
+@dataclass
+class IntrinsicsResult:
+    camera: CameraModel
+    rms_px: float
+    model: str
+    views: list[ViewResult]
+    coverage: float
+    std_devs: dict[str, float] = field(default_factory=dict)
+    view_normals_spread_deg: float = 0.0
+
+    def summary(self) -> dict[str, Any]:
+        cam = self.camera
+        return {
+            "camera": {
+                "width": cam.width, "height": cam.height, "fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
+                "distortion_model": cam.distortion_model, "distortion": list(cam.distortion),
+            },
+            "rms_reprojection_px": self.rms_px,
+            "distortion_terms": self.model,
+            "std_devs": self.std_devs,
+            "coverage": self.coverage,
+            "view_normals_spread_deg": self.view_normals_spread_deg,
+            "views_used": sum(v.used for v in self.views),
+            "views_rejected": sum(not v.used for v in self.views),
+            "views": [
+                {"name": v.name, "used": v.used, "reason": v.reason, "rms_px": v.rms_px} for v in self.views
+            ],
+        }
+
+
+def parse_board(text: str) -> tuple[int, int]:
+    """``COLSxROWS`` (inner corners) -> (cols, rows)."""
+    try:
+        cols, rows = (int(p) for p in text.lower().split("x"))
+    except ValueError as exc:
+        raise InputError(f"--board {text!r}: expected COLSxROWS inner corners, e.g. 8x6") from exc
+    if cols < 2 or rows < 2:
+        raise InputError(f"--board {text!r}: a board needs at least 2x2 inner corners")
+    return cols, rows
+
+
+def load_image_folder(folder: Path) -> list[tuple[str, Image]]:
+    files = sorted(p for p in Path(folder).iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise InputError(f"{folder}: no images (expected {', '.join(IMAGE_SUFFIXES)})")
+    images = []
+    for path in files:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if image is None:
+            raise InputError(f"{path}: not a readable image")
+        if image.ndim == 3:
+            image = cv2.cvtColor(image, cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+        images.append((path.name, image))
+    return images
+
+
+def normalise_contrast(image: Image) -> npt.NDArray[np.uint8]:
+    """Any depth of grey image -> 8 bit: 1-99.5 percentile stretch, then CLAHE for the dim borders."""
+    values = np.asarray(image, np.float64)
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return np.zeros(values.shape, np.uint8)
+    lo, hi = np.percentile(finite, [1.0, 99.5])
+    scaled = np.clip((np.nan_to_num(values, nan=lo) - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
+    eight = np.rint(scaled * 255.0).astype(np.uint8)
+    tiles = max(2, min(8, min(values.shape) // 32))
+    out: npt.NDArray[np.uint8] = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(tiles, tiles)).apply(eight)
+    return out
+
+
+def upsample_factor(shape: tuple[int, ...]) -> int:
+    return max(1, int(np.ceil(DETECTION_SIZE / max(shape[:2]))))
+
+
+def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[np.float32] | None, str]:
+    """Inner corners in original pixel coordinates (N x 2), or None and why."""
+    gray = normalise_contrast(image)
+    factor = upsample_factor(gray.shape)
+    big = cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC) if factor > 1 else gray
+    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+    found, corners = cv2.findChessboardCornersSB(big, pattern, flags=flags)
+    if not found:
+        found, corners = cv2.findChessboardCorners(
+            big, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
+        if not found:
+            return None, "no board found"
+    half = max(3, int(round(0.35 * _square_px(corners.reshape(-1, 2), pattern))))
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.001)
+    refined = cv2.cornerSubPix(big, corners.astype(np.float32), (half, half), (-1, -1), criteria)
+    pts = refined.reshape(-1, 2).astype(np.float64)
+    pts = (pts + 0.5) / factor - 0.5
+    if _square_px(pts, pattern) < 4.0:
+        return None, "board too small in the image (squares under 4 px)"
+    return pts.astype(np.float32), ""
+
+
+def _square_px(pts: npt.NDArray[Any], pattern: tuple[int, int]) -> float:
+    grid = np.asarray(pts, np.float64).reshape(pattern[1], pattern[0], 2)
+    steps = np.concatenate([np.linalg.norm(np.diff(grid, axis=1), axis=2).ravel(), np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel()])
+    return float(np.median(steps))
+
+
+def coverage(corners: Iterable[npt.NDArray[Any]], width: int, height: int) -> float:
+    """Fraction of a 10 x 10 grid of image cells holding at least one corner."""
+    hit = np.zeros((COVERAGE_CELLS, COVERAGE_CELLS), bool)
+    for pts in corners:
+        cx = np.clip((pts[:, 0] / width * COVERAGE_CELLS).astype(int), 0, COVERAGE_CELLS - 1)
+        cy = np.clip((pts[:, 1] / height * COVERAGE_CELLS).astype(int), 0, COVERAGE_CELLS - 1)
+        hit[cy, cx] = True
+    return float(hit.mean())
+
+
+def choose_model(views: int, cover: float) -> tuple[int, str]:
+    """calibrateCamera flags for the distortion terms the views can determine (k3 always fixed)."""
+    base = cv2.CALIB_FIX_K3
+    if views >= 8 and cover >= 0.4:
+        return base, "k1 k2 p1 p2"
+    if views >= 5:
+        return base | cv2.CALIB_ZERO_TANGENT_DIST, "k1 k2"
+    return base | cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K2, "k1"
+
+
+def object_points(pattern: tuple[int, int], square_m: float) -> npt.NDArray[np.float32]:
+    gx, gy = np.meshgrid(np.arange(pattern[0]), np.arange(pattern[1]))
+    return (np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1) * square_m).astype(np.float32)
+
+
+def _run(
+    objp: npt.NDArray[np.float32], corners: list[npt.NDArray[np.float32]], size: tuple[int, int], flags: int
+) -> tuple[float, Image, Image, list[Image], list[Image], Image]:
+    criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+    rms, k, d, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(
+        [objp] * len(corners), [c.reshape(-1, 1, 2) for c in corners], size, None, None, flags=flags, criteria=criteria
+    )
+    return float(rms), k, d, list(rvecs), list(tvecs), std_intr
+
+
+def calibrate_intrinsics(
+    images: list[tuple[str, Image]], pattern: tuple[int, int], square_m: float, source: str = "input"
+) -> IntrinsicsResult:
+    """Detect, select views and calibrate; raises InputError on input that cannot determine a camera."""
+    if not images:
+        raise InputError(f"{source}: no images")
+    shapes = {img.shape[:2] for _, img in images}
+    if len(shapes) > 1:
+        first = images[0]
+        odd = next(name for name, img in images if img.shape[:2] != first[1].shape[:2])
+        raise InputError(
+            f"{source}: images of different sizes ({first[0]} is {first[1].shape[1]}x{first[1].shape[0]}, "
+            f"{odd} differs); one calibration needs one image size"
+        )
+    height, width = images[0][1].shape[:2]
+    views = []
+    for name, image in images:
+        pts, reason = detect_corners(image, pattern)
+        views.append(ViewResult(name, pts is not None, reason=reason, corners=pts))
+    found = [v for v in views if v.found]
+    if not found:
+        raise InputError(f"{source}: no {pattern[0]}x{pattern[1]} board found in any of {len(images)} images")
+    if len(found) < MIN_VIEWS:
+        raise InputError(
+            f"{source}: board found in {len(found)} of {len(images)} images, the model needs at least {MIN_VIEWS} views"
+        )
+    objp = object_points(pattern, square_m)
+    active = list(found)
+    for _ in range(4):
+        cover = coverage([v.corners for v in active if v.corners is not None], width, height)
+        flags, model = choose_model(len(active), cover)
+        try:
+            rms, k, d, rvecs, tvecs, std = _run(objp, [v.corners for v in active if v.corners is not None], (width, height), flags)
+        except cv2.error as exc:
+            raise InputError(f"{source}: calibration failed on {len(active)} views ({str(exc).strip().splitlines()[-1]})") from exc
+        per_view = []
+        for view, rvec, tvec in zip(active, rvecs, tvecs, strict=True):
+            proj, _ = cv2.projectPoints(objp, rvec, tvec, k, d)
+            assert view.corners is not None
+            view.residuals = view.corners.astype(np.float64) - proj.reshape(-1, 2)
+            view.rms_px = float(np.sqrt(np.mean(np.sum(view.residuals**2, axis=1))))
+            per_view.append(view.rms_px)
+        limit = max(3.0 * float(np.median(per_view)), 0.1)
+        outliers = [v for v in active if v.rms_px is not None and v.rms_px > limit]
+        if not outliers or len(active) - len(outliers) < MIN_VIEWS:
+            break
+        for v in outliers:
+            v.reason = f"reprojection error {v.rms_px:.3f} px > {limit:.3f} px (3 x median)"
+        active = [v for v in active if v not in outliers]
+    normals = np.array([cv2.Rodrigues(r)[0][:, 2] for r in rvecs])
+    spread = max(
+        float(np.degrees(np.arccos(np.clip(abs(a @ b), -1.0, 1.0)))) for a in normals for b in normals
+    )
+    if spread < PARALLEL_DEG:
+        raise InputError(
+            f"{source}: all {len(active)} views are nearly parallel (board normals within {spread:.1f} deg); "
+            f"tilt the board by more than {PARALLEL_DEG:.0f} deg between views"
+        )
+    for v in active:
+        v.used = True
+    dist = tuple(float(x) for x in d.ravel()[:5])
+    camera = CameraModel(width, height, float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), dist)
+    std_names = ["fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"]
+    std_devs = {n: float(s) for n, s in zip(std_names, std.ravel(), strict=False)}
+    cover = coverage([v.corners for v in active if v.corners is not None], width, height)
+    return IntrinsicsResult(camera, rms, model, views, cover, std_devs, spread)
+
+
+def undistorted_example(image: Image, camera: CameraModel) -> npt.NDArray[np.uint8]:
+    gray = normalise_contrast(image)
+    out: npt.NDArray[np.uint8] = cv2.undistort(gray, camera.k, camera.d)
+    return out

@@ -1,0 +1,462 @@
+"""Synthetic calibration captures with their truth: checkerboard views, a board cut by the laser, a flat wall.
+
+The geometry is a handful of analytic primitives (a textured rectangle, an infinite plane) intersected
+with every sub-pixel ray of the camera; the CamCube model of :mod:`tofnav_cli.synth.sensor` turns the
+true ranges and reflectances into what the camera reports. Three kinds:
+
+- ``board``: a checkerboard (inner corners COLSxROWS, white margin) at well-spread poses, written as a
+  folder of 16-bit amplitude PNGs, the true intrinsics and board poses in ``OUT.truth/truth.json``;
+- ``board-laser``: a plain board at many poses cut by the scan plane of the front laser, seen by the
+  ToF camera and the laser together, as a ROS recording (depth, amplitude, camera_info, scan,
+  tf_static with the thesis chain); the true laser -> camera transform (perturbed from the thesis one)
+  is in the truth only;
+- ``wall``: a wall square to the optical axis at known distances 0.5 .. 7 m, as a CamCube capture with
+  the true distance of every frame in the truth.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial.transform import Rotation
+
+from tofnav_cli.calibration.files import thesis_extrinsics, thesis_intrinsics
+from tofnav_cli.config import Config
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.frames import LaserScan, StampedTransform
+from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_matrix, rpy_from_matrix
+from tofnav_cli.errors import InputError
+from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignetting
+
+Array = npt.NDArray[np.float64]
+KINDS = ("board", "board-laser", "wall")
+START_NS = 1_700_000_000_000_000_000
+
+
+def truth_dir_for(output: Path) -> Path:
+    """The truth directory beside an output: OUT (without trailing slash) + ``.truth``."""
+    path = Path(str(output).rstrip("/"))
+    return path.with_name(path.name + ".truth")
+
+
+def thesis_camera(config: Config | None = None) -> CameraModel:
+    return thesis_intrinsics(config)
+
+
+def thesis_laser_to_camera(config: Config | None = None) -> Array:
+    """Matrix mapping camera points into the front laser frame, from the configured TF chain."""
+    return thesis_extrinsics(config).matrix
+
+
+@dataclass(frozen=True)
+class Board:
+    """A checkerboard named by its inner corners (OpenCV's patternSize), with a white margin."""
+
+    cols: int = 8
+    rows: int = 6
+    square_m: float = 0.05
+    margin_m: float = 0.025
+    black_albedo: float = 0.05
+    white_albedo: float = 0.6
+    checkered: bool = True
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """x0, x1, y0, y1 of the whole board in its own frame (origin at the first inner corner)."""
+        edge = self.square_m + self.margin_m
+        return -edge, self.cols * self.square_m + self.margin_m, -edge, self.rows * self.square_m + self.margin_m
+
+    @property
+    def centre(self) -> Array:
+        x0, x1, y0, y1 = self.extent
+        return np.array([(x0 + x1) / 2.0, (y0 + y1) / 2.0, 0.0])
+
+    def object_points(self) -> npt.NDArray[np.float32]:
+        """Inner corners in the board frame, row by row as OpenCV orders them."""
+        gx, gy = np.meshgrid(np.arange(self.cols), np.arange(self.rows))
+        pts = np.stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)], axis=1) * self.square_m
+        return pts.astype(np.float32)
+
+    def albedo(self, bx: Array, by: Array) -> Array:
+        """Albedo at board coordinates; 0 outside the board."""
+        x0, x1, y0, y1 = self.extent
+        inside = (bx >= x0) & (bx <= x1) & (by >= y0) & (by <= y1)
+        out = np.where(inside, self.white_albedo, 0.0)
+        if self.checkered:
+            sq = self.square_m
+            in_checker = (bx >= -sq) & (bx < self.cols * sq) & (by >= -sq) & (by < self.rows * sq)
+            dark = ((np.floor(bx / sq) + np.floor(by / sq)) % 2 == 0) & in_checker
+            out = np.where(dark & inside, self.black_albedo, out)
+        return out
+
+
+def subpixel_rays(camera: CameraModel, supersample: int) -> Array:
+    """H x W x S x 3 unit rays through a supersample x supersample grid inside every pixel."""
+    offsets = (np.arange(supersample) + 0.5) / supersample - 0.5
+    ou, ov = np.meshgrid(offsets, offsets)
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64))
+    uu = u[..., np.newaxis] + ou.ravel()
+    vv = v[..., np.newaxis] + ov.ravel()
+    x, y = camera.undistort_normalized((uu - camera.cx) / camera.fx, (vv - camera.cy) / camera.fy)
+    rays = np.stack([x, y, np.ones_like(x)], axis=-1)
+    out: Array = rays / np.linalg.norm(rays, axis=-1, keepdims=True)
+    return out
+
+
+def intersect_plane(origin: Array, rays: Array, normal: Array, offset: float) -> Array:
+    """Ray parameter s (range for unit rays) where n . (o + s d) = offset; inf where parallel or behind."""
+    denom = rays @ normal
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (offset - float(origin @ normal)) / denom
+    out: Array = np.where(np.isfinite(s) & (s > 0), s, np.inf)
+    return out
+
+
+def render_board(
+    origin: Array, rays: Array, board: Board, board_pose: Array
+) -> tuple[Array, Array]:
+    """Range and albedo * cos(incidence) of the rays on a board posed by ``board_pose`` (board -> frame)."""
+    rot, t = board_pose[:3, :3], board_pose[:3, 3]
+    normal = rot[:, 2]
+    s = intersect_plane(origin, rays, normal, float(normal @ t))
+    hit_pts = origin + rays * np.where(np.isfinite(s), s, 0.0)[..., np.newaxis]
+    local = (hit_pts - t) @ rot
+    albedo = np.where(np.isfinite(s), board.albedo(local[..., 0], local[..., 1]), 0.0)
+    reflect = albedo * np.abs(rays @ normal)
+    rng_out = np.where(albedo > 0, s, np.inf)
+    return rng_out, reflect
+
+
+def nearest(*layers: tuple[Array, Array]) -> tuple[Array, Array]:
+    """Per ray, the closest of several (range, reflectance) layers."""
+    ranges = np.stack([layer[0] for layer in layers])
+    refl = np.stack([layer[1] for layer in layers])
+    idx = np.argmin(ranges, axis=0)
+    r = np.take_along_axis(ranges, idx[np.newaxis], 0)[0]
+    a = np.take_along_axis(refl, idx[np.newaxis], 0)[0]
+    return r, np.where(np.isfinite(r), a, 0.0)
+
+
+def look_at_pose(rng: np.random.Generator, board: Board, camera: CameraModel, distance: tuple[float, float]) -> Array:
+    """A random well-spread board pose (board -> camera) whose whole board projects inside the image."""
+    x0, x1, y0, y1 = board.extent
+    outline = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], dtype=np.float64)
+    for _ in range(2000):
+        tilt = rng.uniform(-50.0, 50.0, 2)
+        roll = rng.uniform(-25.0, 25.0)
+        rot = Rotation.from_euler("xyz", [tilt[0], tilt[1], roll], degrees=True).as_matrix()
+        z = rng.uniform(*distance)
+        u = rng.uniform(0.1, 0.9) * camera.width
+        v = rng.uniform(0.1, 0.9) * camera.height
+        x, y = camera.undistort_normalized(np.array([(u - camera.cx) / camera.fx]), np.array([(v - camera.cy) / camera.fy]))
+        centre_cam = np.array([x[0], y[0], 1.0]) * z
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = centre_cam - rot @ board.centre
+        corners = outline @ rot.T + pose[:3, 3]
+        if (corners[:, 2] < 0.2).any():
+            continue
+        pu, pv = camera.project(corners)
+        if (pu.min() > 2) and (pv.min() > 2) and (pu.max() < camera.width - 3) and (pv.max() < camera.height - 3):
+            return pose
+    raise InputError("board: no pose keeps the whole board inside the image (board too large for the camera)")
+
+
+def board_amplitude_views(
+    board: Board,
+    camera: CameraModel,
+    poses: int,
+    seed: int,
+    params: SensorParams | None = None,
+    supersample: int = 4,
+    distance: tuple[float, float] = (0.5, 1.2),
+) -> Iterator[tuple[npt.NDArray[np.float32], Array]]:
+    """ToF amplitude images of the board at ``poses`` random poses; yields (amplitude, board -> camera)."""
+    sensor = params or SensorParams()
+    rng = np.random.default_rng([seed, 11])
+    rays = subpixel_rays(camera, supersample)
+    vig = vignetting(camera.pixel_rays(), sensor)
+    pattern = fixed_pattern(camera.height, camera.width, sensor, seed)
+    origin = np.zeros(3)
+    background = (intersect_plane(origin, rays, np.array([0.0, 0.0, 1.0]), 3.0), 0.3 * rays[..., 2])
+    for _ in range(poses):
+        pose = look_at_pose(rng, board, camera, distance)
+        r, refl = nearest(render_board(origin, rays, board, pose), background)
+        meas = measure(r, refl, vig, sensor, rng, pattern)
+        yield meas.amplitude, pose
+
+
+def render_pinhole_board(
+    board: Board, camera: CameraModel, pose: Array, rng: np.random.Generator, supersample: int = 3, noise: float = 2.0
+) -> npt.NDArray[np.uint8]:
+    """An ordinary 8-bit camera image of the board (uniform light, Gaussian noise), antialiased."""
+    rays = subpixel_rays(camera, supersample)
+    _, refl = nearest(render_board(np.zeros(3), rays, board, pose), (np.full(rays.shape[:-1], 5.0), np.full(rays.shape[:-1], 0.35)))
+    level = 30.0 + 300.0 * refl.mean(axis=-1)
+    image = level + rng.normal(0.0, noise, level.shape)
+    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+
+
+def write_json(path: Path, obj: dict[str, Any]) -> None:
+    from tofnav_cli.io.writer import AtomicFile
+
+    with AtomicFile(path) as handle:
+        json.dump(obj, handle, indent=2, sort_keys=True)
+        handle.write("\n")
+
+
+def camera_truth(camera: CameraModel) -> dict[str, Any]:
+    return {
+        "width": camera.width,
+        "height": camera.height,
+        "fx": camera.fx,
+        "fy": camera.fy,
+        "cx": camera.cx,
+        "cy": camera.cy,
+        "distortion_model": camera.distortion_model,
+        "distortion": [float(d) for d in camera.distortion],
+    }
+
+
+def transform_truth(parent: str, child: str, m: Array) -> dict[str, Any]:
+    return {
+        "parent": parent,
+        "child": child,
+        "translation": [float(v) for v in m[:3, 3]],
+        "rpy": [float(v) for v in rpy_from_matrix(m)],
+        "quaternion": [float(v) for v in quaternion_from_matrix(m)],
+    }
+
+
+def write_board_images(output: Path, seed: int = 0, poses: int = 30, board: Board | None = None) -> Path:
+    """Folder of 16-bit amplitude PNGs of a checkerboard, and its truth beside it."""
+    import shutil
+
+    import cv2
+
+    from tofnav_cli.io.writer import commit_path, discard_path, temporary_path
+
+    board = board or Board()
+    camera = thesis_camera()
+    final = Path(str(output).rstrip("/"))
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = temporary_path(final)
+    discard_path(tmp)
+    tmp.mkdir()
+    truth_poses = []
+    try:
+        for i, (amplitude, pose) in enumerate(board_amplitude_views(board, camera, poses, seed)):
+            image = np.clip(np.rint(amplitude), 0, 65535).astype(np.uint16)
+            if not cv2.imwrite(str(tmp / f"view_{i:03d}.png"), image):
+                raise OSError(f"{tmp}: cannot write PNG")
+            truth_poses.append({"view": f"view_{i:03d}.png", **transform_truth("camera", "board", pose)})
+        commit_path(tmp, final)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    write_json(
+        truth_dir_for(final) / "truth.json",
+        {
+            "kind": "board",
+            "seed": seed,
+            "camera": camera_truth(camera),
+            "board": {"cols": board.cols, "rows": board.rows, "square_m": board.square_m, "margin_m": board.margin_m},
+            "board_poses": truth_poses,
+        },
+    )
+    return final
+
+
+def perturbed_extrinsic(base: Array, seed: int) -> Array:
+    """The thesis laser -> camera transform moved by a few cm and a few degrees (the 'true' mounting)."""
+    rng = np.random.default_rng([seed, 23])
+    delta = np.eye(4)
+    delta[:3, :3] = Rotation.from_euler("xyz", rng.uniform(-2.0, 2.0, 3), degrees=True).as_matrix()
+    delta[:3, 3] = rng.uniform(-0.03, 0.03, 3)
+    out: Array = base @ delta
+    return out
+
+
+@dataclass(frozen=True)
+class LaserModel:
+    angle_min: float = float(np.deg2rad(-135.0))
+    angle_increment: float = float(np.deg2rad(0.25))
+    beams: int = 1081
+    range_min: float = 0.05
+    range_max: float = 30.0
+    noise_m: float = 0.01
+
+    def angles(self) -> Array:
+        out: Array = self.angle_min + self.angle_increment * np.arange(self.beams)
+        return out
+
+
+def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
+    """Board -> laser poses: the board stands 1.0 .. 2.6 m ahead, tilted and turned, cut by the scan plane."""
+    poses = []
+    while len(poses) < count:
+        dist = rng.uniform(1.0, 2.6)
+        bearing = np.deg2rad(rng.uniform(-12.0, 12.0))
+        yaw, pitch, roll = rng.uniform(-40.0, 40.0), rng.uniform(-30.0, 30.0), rng.uniform(-20.0, 20.0)
+        # board z (normal) points away from the sensors (+x of the laser), x to the right (-y), y down (-z)
+        facing = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+        rot = Rotation.from_euler("zyx", [yaw, pitch, roll], degrees=True).as_matrix() @ facing
+        centre = np.array([dist * np.cos(bearing), dist * np.sin(bearing), rng.uniform(-0.45, -0.3)])
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = centre
+        poses.append(pose)
+    return poses
+
+
+def write_board_laser_recording(output: Path, seed: int = 0, poses: int = 24, fmt: str | None = None) -> Path:
+    """A recording of a plain board cut by the laser plane at many poses, and its truth beside it."""
+    from tofnav_cli.io.writer import RecordingWriter, provenance
+
+    config = Config()
+    camera = thesis_camera(config)
+    laser = LaserModel()
+    sensor = SensorParams()
+    thesis = thesis_laser_to_camera(config)
+    true_lc = perturbed_extrinsic(thesis, seed)
+    half = np.array([0.4, 0.5, 0.0])
+    rng = np.random.default_rng([seed, 31])
+    rays_cam = subpixel_rays(camera, 3)
+    rays_l = rays_cam @ true_lc[:3, :3].T
+    origin_l = true_lc[:3, 3]
+    vig = vignetting(camera.pixel_rays(), sensor)
+    pattern = fixed_pattern(camera.height, camera.width, sensor, seed)
+    centre_rays = camera.pixel_rays()
+    beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.beams)], axis=1)
+    wall_normal, wall_offset = np.array([1.0, 0.0, 0.0]), 6.0
+    chain = [StampedTransform(0, tf.parent, tf.child, np.asarray(tf.translation, np.float64),
+                              quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)), static=True)
+             for tf in config.frames.tf_chain]
+    truth_poses = []
+    accepted = 0
+    with RecordingWriter(output, fmt=fmt, metadata=provenance(None, None, capture="board-laser")) as out:  # type: ignore[arg-type]
+        msgs = out.msgs
+        out.write("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message(chain), START_NS)
+        while accepted < poses:
+            pose = laser_board_poses(rng, 1)[0]
+            centre_shift = pose[:3, :3] @ half
+            board_pose = pose.copy()
+            board_pose[:3, 3] = pose[:3, 3] - centre_shift  # board origin at its top-left corner
+            tof = _render_rect(origin_l, rays_l, board_pose, rect_size=(0.8, 1.0), albedo=0.7)
+            wall = (intersect_plane(origin_l, rays_l, wall_normal, wall_offset), 0.4 * np.abs(rays_l @ wall_normal))
+            r, refl = nearest(tof, wall)
+            on_board = np.isfinite(tof[0]).all(axis=-1)
+            laser_hits = _render_rect(np.zeros(3), beam_dirs, board_pose, rect_size=(0.8, 1.0), albedo=0.7)[0]
+            if on_board.sum() < 800 or np.isfinite(laser_hits).sum() < 30:
+                continue
+            meas = measure(r, refl, vig, sensor, rng, pattern)
+            stamp = START_NS + (accepted + 1) * 500_000_000
+            depth = (meas.distance * centre_rays[..., 2]).astype(np.float32)
+            out.write("/camcube/depth", "sensor_msgs/msg/Image", msgs.image(stamp, "camera", depth, "32FC1"), stamp)
+            out.write("/camcube/amplitude", "sensor_msgs/msg/Image", msgs.image(stamp, "camera", meas.amplitude, "32FC1"), stamp)
+            out.write("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(stamp, "camera", camera), stamp)
+            wall_l = intersect_plane(np.zeros(3), beam_dirs, wall_normal, wall_offset)
+            true_range = np.minimum(laser_hits, wall_l)
+            ranges = true_range + rng.normal(0.0, laser.noise_m, laser.beams)
+            ranges = np.where(np.isfinite(true_range) & (true_range <= laser.range_max), ranges, np.inf)
+            scan = LaserScan(stamp, config.frames.laser_frame, laser.angle_min, laser.angle_increment,
+                             laser.range_min, laser.range_max, ranges.astype(np.float32))
+            out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
+            normal_l = board_pose[:3, 2]
+            truth_poses.append({
+                "stamp_ns": stamp,
+                "board_to_laser": transform_truth(config.frames.laser_frame, "board", board_pose),
+                "plane_laser": {"normal": [float(v) for v in normal_l], "offset": float(normal_l @ board_pose[:3, 3])},
+                "laser_points_on_board": int(np.isfinite(laser_hits).sum()),
+            })
+            accepted += 1
+    write_json(
+        truth_dir_for(Path(output)) / "truth.json",
+        {
+            "kind": "board-laser",
+            "seed": seed,
+            "camera": camera_truth(camera),
+            "board": {"width_m": 0.8, "height_m": 1.0, "albedo": 0.7},
+            "extrinsic_true": transform_truth(config.frames.laser_frame, config.camera.frame_id, true_lc),
+            "extrinsic_recorded": transform_truth(config.frames.laser_frame, config.camera.frame_id, thesis),
+            "laser": {"noise_m": laser.noise_m, "beams": laser.beams},
+            "board_poses": truth_poses,
+            "note": "/tf_static holds the thesis chain; the true front_laser -> camera transform is extrinsic_true",
+        },
+    )
+    return Path(output)
+
+
+def _render_rect(
+    origin: Array, rays: Array, pose: Array, rect_size: tuple[float, float], albedo: float
+) -> tuple[Array, Array]:
+    """A uniform rectangle [0, w] x [0, h] in its own frame (pose: rectangle -> frame)."""
+    rot, t = pose[:3, :3], pose[:3, 3]
+    normal = rot[:, 2]
+    s = intersect_plane(origin, rays, normal, float(normal @ t))
+    pts = origin + rays * np.where(np.isfinite(s), s, 0.0)[..., np.newaxis]
+    local = (pts - t) @ rot
+    inside = np.isfinite(s) & (local[..., 0] >= 0) & (local[..., 0] <= rect_size[0])
+    inside &= (local[..., 1] >= 0) & (local[..., 1] <= rect_size[1])
+    return np.where(inside, s, np.inf), np.where(inside, albedo * np.abs(rays @ normal), 0.0)
+
+
+def wall_distances(start: float = 0.5, stop: float = 7.0, step: float = 0.1) -> Array:
+    out: Array = np.round(np.arange(start, stop + step / 2, step), 6)
+    return out
+
+
+def write_wall_capture(
+    output: Path, seed: int = 0, frames_per_distance: int = 3, step_m: float = 0.1, noise_free: bool = False,
+    albedo: float = 0.2,
+) -> Path:
+    """A CamCube capture of a wall square to the optical axis at 0.5 .. 7 m, and its truth beside it."""
+    from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
+
+    config = Config()
+    camera = thesis_camera(config)
+    sensor = SensorParams()
+    if noise_free:
+        sensor = replace(sensor, shot_gain=0.0, read_noise=0.0)
+    rng = np.random.default_rng([seed, 41])
+    rays = camera.pixel_rays()
+    vig = vignetting(rays, sensor)
+    pattern = fixed_pattern(camera.height, camera.width, sensor, seed)
+    distances = wall_distances(step=step_m)
+    info = CaptureInfo(camera.width, camera.height, sensor.modulation_frequency_hz, sensor.integration_time_us,
+                       "distance", camera, extra={"scene": "calibration wall"})
+    per_frame: list[float] = []
+    stamps: list[int] = []
+    with CamCubeWriter(output, info) as out:
+        for dist in distances:
+            ranges = dist / rays[..., 2]
+            refl = albedo * rays[..., 2]
+            for _ in range(frames_per_distance):
+                meas = measure(ranges, refl, vig, sensor, rng, pattern)
+                stamp = START_NS + len(stamps) * 100_000_000
+                out.write_distance(stamp, meas.distance, meas.amplitude, meas.intensity)
+                per_frame.append(float(dist))
+                stamps.append(stamp)
+    write_json(
+        truth_dir_for(Path(output)) / "truth.json",
+        {
+            "kind": "wall",
+            "seed": seed,
+            "camera": camera_truth(camera),
+            "wall": {"albedo": albedo, "normal_camera": [0.0, 0.0, 1.0], "noise_free": noise_free},
+            "wall_distance_m": per_frame,
+            "stamps_ns": stamps,
+            "wiggling_amplitude_m": sensor.wiggling_amplitude_m,
+            "fixed_pattern_std_m": sensor.fixed_pattern_std_m,
+            "fixed_pattern_tilt_m": sensor.fixed_pattern_tilt_m,
+        },
+    )
+    return Path(output)
+
+
