@@ -39,6 +39,17 @@ KINDS = ("board", "board-laser", "wall")
 START_NS = 1_700_000_000_000_000_000
 
 
+def calibration_sensor() -> SensorParams:
+    """The CamCube model with the offset B kept above the signal amplitude.
+
+    Light is never negative, so every raw sample B + M c(x) is >= 0 and B >= M (1 + h3). With the
+    model's default ``offset_per_amplitude`` below 1 the samples go negative and are clipped at 0,
+    which adds a systematic distance error of about 9 cm that no real camera shows.
+    """
+    base = SensorParams()
+    return replace(base, offset_per_amplitude=max(base.offset_per_amplitude, 1.0 + 2.0 * base.third_harmonic))
+
+
 def truth_dir_for(output: Path) -> Path:
     """The truth directory beside an output: OUT (without trailing slash) + ``.truth``."""
     path = Path(str(output).rstrip("/"))
@@ -178,7 +189,7 @@ def board_amplitude_views(
     distance: tuple[float, float] = (0.5, 1.2),
 ) -> Iterator[tuple[npt.NDArray[np.float32], Array]]:
     """ToF amplitude images of the board at ``poses`` random poses; yields (amplitude, board -> camera)."""
-    sensor = params or SensorParams()
+    sensor = params or calibration_sensor()
     rng = np.random.default_rng([seed, 11])
     rays = subpixel_rays(camera, supersample)
     vig = vignetting(camera.pixel_rays(), sensor)
@@ -322,7 +333,7 @@ def write_board_laser_recording(output: Path, seed: int = 0, poses: int = 24, fm
     config = Config()
     camera = thesis_camera(config)
     laser = LaserModel()
-    sensor = SensorParams()
+    sensor = calibration_sensor()
     thesis = thesis_laser_to_camera(config)
     true_lc = perturbed_extrinsic(thesis, seed)
     half = np.array([0.4, 0.5, 0.0])
@@ -421,7 +432,7 @@ def write_wall_capture(
 
     config = Config()
     camera = thesis_camera(config)
-    sensor = SensorParams()
+    sensor = calibration_sensor()
     if noise_free:
         sensor = replace(sensor, shot_gain=0.0, read_noise=0.0)
     rng = np.random.default_rng([seed, 41])

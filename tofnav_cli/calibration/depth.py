@@ -1,0 +1,303 @@
+"""Systematic depth error of a ToF camera from a flat wall at known distances (thesis 3.1.2, 4.1).
+
+The error of a measured radial distance d at a pixel p with amplitude A is modelled as
+
+    e(d, A, p) = c0 + c1 d + sum_k (a_k cos(2 pi k d / L) + b_k sin(2 pi k d / L)) + cA ln(A / A_ref) + o[p]
+
+with L the unambiguous range: k = 4 is the wiggling of period L/4 left by the third harmonic of the
+correlation, k = 2 and k = 8 its neighbours; o[p] is the per-pixel offset (fixed pattern, including
+the rotation of the image plane); the amplitude term models the amplitude error. The correction is
+d - e. The fit alternates a weighted least-squares fit of the global terms with per-pixel means of
+what is left, weighted by amplitude (a compromise: noise falls as 1 / amplitude, but far distances must count).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import zlib
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.frames import ToFFrame
+from tofnav_cli.errors import InputError
+
+Array = npt.NDArray[np.float64]
+HARMONICS = (2, 4, 8)
+AMPLITUDE_REF = 1000.0
+OUTLIER_M = 0.5
+MIN_DISTANCES = 8
+
+
+@dataclass
+class DepthCorrection:
+    unambiguous_range_m: float
+    constant_m: float
+    slope: float
+    cos_m: list[float]
+    sin_m: list[float]
+    amplitude_term_m: float
+    pixel_offset_m: npt.NDArray[np.float32] | None
+    harmonics: list[int] = field(default_factory=lambda: list(HARMONICS))
+    amplitude_ref: float = AMPLITUDE_REF
+    valid_range_m: tuple[float, float] = (0.5, 7.0)
+    fit: dict[str, Any] = field(default_factory=dict)
+
+    def global_error(self, distance: Array, amplitude: Array) -> Array:
+        d = np.asarray(distance, np.float64)
+        out = self.constant_m + self.slope * d
+        for k, a, b in zip(self.harmonics, self.cos_m, self.sin_m, strict=True):
+            arg = 2.0 * np.pi * k * d / self.unambiguous_range_m
+            out = out + a * np.cos(arg) + b * np.sin(arg)
+        amp = np.maximum(np.asarray(amplitude, np.float64), 1.0)
+        result: Array = out + self.amplitude_term_m * np.log(amp / self.amplitude_ref)
+        return result
+
+    def error(self, distance: Array, amplitude: Array) -> Array:
+        out = self.global_error(distance, amplitude)
+        if self.pixel_offset_m is not None:
+            if out.shape[-2:] != self.pixel_offset_m.shape:
+                raise InputError(
+                    f"depth correction is for {self.pixel_offset_m.shape[1]}x{self.pixel_offset_m.shape[0]} images, "
+                    f"not {out.shape[-1]}x{out.shape[-2]}"
+                )
+            out = out + self.pixel_offset_m
+        return out
+
+    def to_yaml(self) -> str:
+        lines = [
+            "# tofnav depth correction (docs/calibration.md): corrected = d - e(d, A, pixel)",
+            "kind: tofnav_depth_correction",
+            "format_version: 1",
+            "model: 'e = constant_m + slope d + sum_k (cos_m[k] cos(2 pi k d / L) + sin_m[k] sin(2 pi k d / L))"
+            " + amplitude_term_m ln(A / amplitude_ref) + pixel_offset_m[row, col]'",
+            f"unambiguous_range_m: {self.unambiguous_range_m!r}",
+            f"harmonics: {json.dumps(self.harmonics)}",
+            f"constant_m: {self.constant_m!r}",
+            f"slope: {self.slope!r}",
+            f"cos_m: {json.dumps(self.cos_m)}",
+            f"sin_m: {json.dumps(self.sin_m)}",
+            f"amplitude_term_m: {self.amplitude_term_m!r}",
+            f"amplitude_ref: {self.amplitude_ref!r}",
+            f"valid_range_m: {json.dumps(list(self.valid_range_m))}",
+        ]
+        if self.pixel_offset_m is not None:
+            rows, cols = self.pixel_offset_m.shape
+            payload = zlib.compress(np.ascontiguousarray(self.pixel_offset_m, "<f4").tobytes(), 9)
+            lines += [
+                "pixel_offset_m:",
+                f"  rows: {rows}",
+                f"  cols: {cols}",
+                "  encoding: base64 of zlib of float32 little-endian, row-major",
+                f"  data: {base64.b64encode(payload).decode()}",
+            ]
+        lines.append(f"fit: {json.dumps(self.fit, sort_keys=True)}")
+        return "\n".join(lines) + "\n"
+
+    @staticmethod
+    def from_yaml(data: dict[str, Any], path: Path | str) -> DepthCorrection:
+        if data.get("kind") != "tofnav_depth_correction":
+            raise InputError(f"{path}: not a tofnav depth correction (kind: tofnav_depth_correction expected)")
+        try:
+            offset = None
+            block = data.get("pixel_offset_m")
+            if block is not None:
+                raw = zlib.decompress(base64.b64decode(str(block["data"])))
+                offset = np.frombuffer(raw, "<f4").reshape(int(block["rows"]), int(block["cols"])).astype(np.float32)
+            harmonics = [int(k) for k in data["harmonics"]]
+            cos_m = [float(v) for v in data["cos_m"]]
+            sin_m = [float(v) for v in data["sin_m"]]
+            if not len(harmonics) == len(cos_m) == len(sin_m):
+                raise ValueError("harmonics, cos_m and sin_m differ in length")
+            return DepthCorrection(
+                unambiguous_range_m=float(data["unambiguous_range_m"]),
+                constant_m=float(data["constant_m"]),
+                slope=float(data["slope"]),
+                cos_m=cos_m,
+                sin_m=sin_m,
+                amplitude_term_m=float(data.get("amplitude_term_m", 0.0)),
+                pixel_offset_m=offset,
+                harmonics=harmonics,
+                amplitude_ref=float(data.get("amplitude_ref", AMPLITUDE_REF)),
+                valid_range_m=tuple(float(v) for v in data.get("valid_range_m", [0.0, np.inf]))[:2],  # type: ignore[arg-type]
+                fit=dict(data.get("fit") or {}),
+            )
+        except (KeyError, TypeError, ValueError, zlib.error) as exc:
+            raise InputError(f"{path}: malformed depth correction ({exc})") from exc
+
+
+def apply_depth_correction(
+    distance: npt.NDArray[np.floating], amplitude: npt.NDArray[np.floating], correction: DepthCorrection
+) -> npt.NDArray[np.float32]:
+    """Radial distance image (H x W, metres) -> corrected distance; NaN stays NaN."""
+    d = np.asarray(distance, np.float64)
+    out: npt.NDArray[np.float32] = (d - correction.error(d, np.asarray(amplitude, np.float64))).astype(np.float32)
+    return out
+
+
+def correct_frame(frame: ToFFrame, correction: DepthCorrection) -> ToFFrame:
+    """The frame with every point moved along its ray to the corrected distance."""
+    rng = frame.range_m
+    corrected = apply_depth_correction(rng, frame.amplitude, correction)
+    out = frame.copy()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(frame.valid, corrected / rng, np.nan)
+    out.points = (frame.points * scale[..., np.newaxis]).astype(np.float32)
+    out.valid = frame.valid & np.isfinite(out.points).all(axis=2)
+    return out
+
+
+@dataclass
+class WallData:
+    """Per true distance: per-pixel mean measured distance, mean amplitude and count of frames."""
+
+    true_distance_m: Array  # G
+    true_range: Array  # G x H x W
+    distance: Array  # G x H x W
+    amplitude: Array  # G x H x W
+    count: Array  # G x H x W
+
+
+def accumulate_wall(
+    frames: Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], float]], camera: CameraModel
+) -> WallData:
+    """(distance, amplitude, true wall distance along the optical axis) per frame -> per-distance means."""
+    rays_z = camera.pixel_rays()[..., 2]
+    sums: dict[float, list[Array]] = {}
+    for distance, amplitude, wall in frames:
+        d = np.asarray(distance, np.float64)
+        if d.shape != rays_z.shape:
+            raise InputError(f"depth frame is {d.shape[1]}x{d.shape[0]}, the camera model {camera.width}x{camera.height}")
+        ok = np.isfinite(d) & (d > 0)
+        acc = sums.setdefault(round(float(wall), 6), [np.zeros(d.shape) for _ in range(3)])
+        acc[0] += np.where(ok, d, 0.0)
+        acc[1] += np.where(ok, np.asarray(amplitude, np.float64), 0.0)
+        acc[2] += ok
+    if len(sums) < MIN_DISTANCES:
+        raise InputError(f"depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {len(sums)}")
+    keys = sorted(sums)
+    count = np.stack([sums[k][2] for k in keys])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        dist = np.stack([sums[k][0] for k in keys]) / count
+        amp = np.stack([sums[k][1] for k in keys]) / count
+    true_d = np.array(keys)
+    return WallData(true_d, true_d[:, None, None] / rays_z[None], dist, amp, count)
+
+
+def _design(d: Array, amp: Array, L: float) -> Array:
+    cols = [np.ones_like(d), d]
+    for k in HARMONICS:
+        arg = 2.0 * np.pi * k * d / L
+        cols += [np.cos(arg), np.sin(arg)]
+    cols.append(np.log(np.maximum(amp, 1.0) / AMPLITUDE_REF))
+    return np.stack(cols, axis=1)
+
+
+def fit_depth_correction(
+    data: WallData, unambiguous_range_m: float, iterations: int = 6, amplitude_term: bool = True, weight_power: float = 1.0
+) -> DepthCorrection:
+    """Fit the global terms and the per-pixel offsets to the wall data."""
+    ok = (data.count > 0) & np.isfinite(data.distance)
+    err = data.distance - data.true_range
+    ok &= np.abs(err - np.nanmedian(np.where(ok, err, np.nan))) < OUTLIER_M
+    weight = np.where(ok, data.count * np.clip(data.amplitude, 0.0, None) ** weight_power, 0.0)
+    shape = err.shape[1:]
+    offset = np.zeros(shape)
+    step = max(1, int(np.sqrt(shape[0] * shape[1] / 4000)))
+    sub = (slice(None), slice(None, None, step), slice(None, None, step))
+    coef = np.zeros(3 + 2 * len(HARMONICS))
+    for _ in range(iterations):
+        sel = ok[sub]
+        d_s, a_s = data.distance[sub][sel], data.amplitude[sub][sel]
+        y = (err - offset[None])[sub][sel]
+        w = np.sqrt(weight[sub][sel] / weight[sub][sel].max())
+        design = _design(d_s, a_s, unambiguous_range_m)
+        if not amplitude_term:
+            design[:, -1] = 0.0
+        coef = np.linalg.lstsq(design * w[:, None], y * w, rcond=None)[0]
+        current = _from_coef(coef, unambiguous_range_m, None)
+        model = current.global_error(np.where(ok, data.distance, 0.0), np.where(ok, data.amplitude, 1.0))
+        rest = np.where(ok, err - model, 0.0)
+        total = weight.sum(axis=0)
+        offset = np.where(total > 0, (rest * weight).sum(axis=0) / np.maximum(total, 1e-300), 0.0)
+        offset -= np.average(offset, weights=np.maximum(total, 1e-300))
+        ok &= np.abs(err - model - offset[None]) < OUTLIER_M
+    corr = _from_coef(coef, unambiguous_range_m, offset.astype(np.float32))
+    corr.valid_range_m = (float(data.true_distance_m.min()), float(data.true_distance_m.max()))
+    corr.fit = {"distances": len(data.true_distance_m), **evaluate_correction(data, corr)}
+    return corr
+
+
+def _from_coef(coef: Array, unambiguous_range_m: float, offset: npt.NDArray[np.float32] | None) -> DepthCorrection:
+    nh = len(HARMONICS)
+    return DepthCorrection(
+        unambiguous_range_m=float(unambiguous_range_m),
+        constant_m=float(coef[0]),
+        slope=float(coef[1]),
+        cos_m=[float(coef[2 + 2 * i]) for i in range(nh)],
+        sin_m=[float(coef[3 + 2 * i]) for i in range(nh)],
+        amplitude_term_m=float(coef[2 + 2 * nh]),
+        pixel_offset_m=offset,
+    )
+
+
+def evaluate_correction(data: WallData, correction: DepthCorrection) -> dict[str, Any]:
+    """Systematic error before and after: RMS over pixels and distances of the frame-mean error."""
+    ok = (data.count > 0) & np.isfinite(data.distance)
+    before = data.distance - data.true_range
+    after = apply_depth_correction(data.distance, data.amplitude, correction).astype(np.float64) - data.true_range
+    ok &= np.abs(before) < OUTLIER_M + 0.2
+
+    def rms(values: Array) -> float:
+        return float(np.sqrt(np.mean(values[ok] ** 2)))
+
+    per_distance_before = [float(np.nanmean(np.where(ok[i], before[i], np.nan))) for i in range(len(ok))]
+    per_distance_after = [float(np.nanmean(np.where(ok[i], after[i], np.nan))) for i in range(len(ok))]
+    return {
+        "rms_before_m": rms(before),
+        "rms_after_m": rms(after),
+        "mean_error_before_m": per_distance_before,
+        "mean_error_after_m": per_distance_after,
+        "true_distance_m": [float(v) for v in data.true_distance_m],
+    }
+
+
+def read_wall_capture(
+    path: Path, distances: list[float] | None = None, camera: CameraModel | None = None
+) -> tuple[WallData, float]:
+    """A CamCube capture of the wall and the true wall distance of every frame (from its truth by default)."""
+    from tofnav_cli.io.camcube import CamCubeCapture
+    from tofnav_cli.synth.calibration_captures import truth_dir_for
+
+    capture = CamCubeCapture(path)
+    if distances is None:
+        truth = truth_dir_for(Path(path)) / "truth.json"
+        if not truth.is_file():
+            raise InputError(f"{path}: no wall distances (give --distances or put truth.json in {truth.parent})")
+        try:
+            distances = [float(v) for v in json.loads(truth.read_text(encoding="utf-8"))["wall_distance_m"]]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{truth}: expected a 'wall_distance_m' list with one distance per frame") from exc
+    if len(distances) != len(capture):
+        raise InputError(f"{path}: {len(capture)} frames but {len(distances)} wall distances")
+    cam = camera or capture.info.camera
+
+    def frames() -> Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], float]]:
+        for index, wall in enumerate(distances):
+            arrays = capture.read_arrays(index)
+            if "distance" not in arrays:
+                from tofnav_cli.io.camcube import demodulate
+
+                demod = demodulate(arrays["m0"], arrays["m1"], arrays["m2"], arrays["m3"], capture.info.modulation_frequency_hz)
+                yield demod.distance, demod.amplitude, wall
+            else:
+                yield arrays["distance"], arrays["amplitude"], wall
+
+    unambiguous = 299_792_458.0 / (2.0 * capture.info.modulation_frequency_hz)
+    return accumulate_wall(frames(), cam), unambiguous
