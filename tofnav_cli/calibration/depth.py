@@ -155,9 +155,9 @@ def correct_frame(frame: ToFFrame, correction: DepthCorrection) -> ToFFrame:
 
 @dataclass
 class WallData:
-    """Per true distance: per-pixel mean measured distance, mean amplitude and count of frames."""
+    """Per true distance and amplitude level (albedo): per-pixel mean measured distance, mean amplitude and count of frames."""
 
-    true_distance_m: Array  # G
+    true_distance_m: Array  # G (a distance appears once per albedo of the wall)
     true_range: Array  # G x H x W
     distance: Array  # G x H x W
     amplitude: Array  # G x H x W
@@ -169,24 +169,27 @@ def accumulate_wall(
 ) -> WallData:
     """(distance, amplitude, true wall distance along the optical axis) per frame -> per-distance means."""
     rays_z = camera.pixel_rays()[..., 2]
-    sums: dict[float, list[Array]] = {}
+    sums: dict[tuple[float, int], list[Array]] = {}
     for distance, amplitude, wall in frames:
         d = np.asarray(distance, np.float64)
         if d.shape != rays_z.shape:
             raise InputError(f"depth frame is {d.shape[1]}x{d.shape[0]}, the camera model {camera.width}x{camera.height}")
         ok = np.isfinite(d) & (d > 0)
-        acc = sums.setdefault(round(float(wall), 6), [np.zeros(d.shape) for _ in range(3)])
+        amp_level = np.nanmedian(np.where(ok, np.asarray(amplitude, np.float64), np.nan)) if ok.any() else 1.0
+        key = (round(float(wall), 6), round(4.0 * float(np.log(max(amp_level, 1.0)))))
+        acc = sums.setdefault(key, [np.zeros(d.shape) for _ in range(3)])
         acc[0] += np.where(ok, d, 0.0)
         acc[1] += np.where(ok, np.asarray(amplitude, np.float64), 0.0)
         acc[2] += ok
-    if len(sums) < MIN_DISTANCES:
-        raise InputError(f"depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {len(sums)}")
+    walls = {k[0] for k in sums}
+    if len(walls) < MIN_DISTANCES:
+        raise InputError(f"depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {len(walls)}")
     keys = sorted(sums)
     count = np.stack([sums[k][2] for k in keys])
     with np.errstate(invalid="ignore", divide="ignore"):
         dist = np.stack([sums[k][0] for k in keys]) / count
         amp = np.stack([sums[k][1] for k in keys]) / count
-    true_d = np.array(keys)
+    true_d = np.array([k[0] for k in keys])
     return WallData(true_d, true_d[:, None, None] / rays_z[None], dist, amp, count)
 
 
@@ -230,7 +233,7 @@ def fit_depth_correction(
         ok &= np.abs(err - model - offset[None]) < OUTLIER_M
     corr = _from_coef(coef, unambiguous_range_m, offset.astype(np.float32))
     corr.valid_range_m = (float(data.true_distance_m.min()), float(data.true_distance_m.max()))
-    corr.fit = {"distances": len(data.true_distance_m), **evaluate_correction(data, corr)}
+    corr.fit = {"distances": len(set(data.true_distance_m.tolist())), **evaluate_correction(data, corr)}
     return corr
 
 
@@ -265,6 +268,7 @@ def evaluate_correction(data: WallData, correction: DepthCorrection) -> dict[str
         "mean_error_before_m": per_distance_before,
         "mean_error_after_m": per_distance_after,
         "true_distance_m": [float(v) for v in data.true_distance_m],
+        "wall_levels": len(data.true_distance_m),
     }
 
 

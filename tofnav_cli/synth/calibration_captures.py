@@ -187,13 +187,14 @@ def board_amplitude_views(
     params: SensorParams | None = None,
     supersample: int = 4,
     distance: tuple[float, float] = (0.5, 1.2),
+    camera_seed: int = 0,
 ) -> Iterator[tuple[npt.NDArray[np.float32], Array]]:
     """ToF amplitude images of the board at ``poses`` random poses; yields (amplitude, board -> camera)."""
     sensor = params or calibration_sensor()
     rng = np.random.default_rng([seed, 11])
     rays = subpixel_rays(camera, supersample)
     vig = vignetting(camera.pixel_rays(), sensor)
-    pattern = fixed_pattern(camera.height, camera.width, sensor, seed)
+    pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
     origin = np.zeros(3)
     background = (intersect_plane(origin, rays, np.array([0.0, 0.0, 1.0]), 3.0), 0.3 * rays[..., 2])
     for _ in range(poses):
@@ -318,7 +319,7 @@ def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
         # board z (normal) points away from the sensors (+x of the laser), x to the right (-y), y down (-z)
         facing = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
         rot = Rotation.from_euler("zyx", [yaw, pitch, roll], degrees=True).as_matrix() @ facing
-        centre = np.array([dist * np.cos(bearing), dist * np.sin(bearing), rng.uniform(-0.45, -0.3)])
+        centre = np.array([dist * np.cos(bearing), dist * np.sin(bearing), rng.uniform(-0.4, -0.25)])
         pose = np.eye(4)
         pose[:3, :3] = rot
         pose[:3, 3] = centre
@@ -326,7 +327,9 @@ def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
     return poses
 
 
-def write_board_laser_recording(output: Path, seed: int = 0, poses: int = 24, fmt: str | None = None) -> Path:
+def write_board_laser_recording(
+    output: Path, seed: int = 0, poses: int = 30, fmt: str | None = None, camera_seed: int = 0
+) -> Path:
     """A recording of a plain board cut by the laser plane at many poses, and its truth beside it."""
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
@@ -336,13 +339,14 @@ def write_board_laser_recording(output: Path, seed: int = 0, poses: int = 24, fm
     sensor = calibration_sensor()
     thesis = thesis_laser_to_camera(config)
     true_lc = perturbed_extrinsic(thesis, seed)
-    half = np.array([0.4, 0.5, 0.0])
+    size = (1.0, 1.2)
+    half = np.array([size[0] / 2.0, size[1] / 2.0, 0.0])
     rng = np.random.default_rng([seed, 31])
     rays_cam = subpixel_rays(camera, 3)
     rays_l = rays_cam @ true_lc[:3, :3].T
     origin_l = true_lc[:3, 3]
     vig = vignetting(camera.pixel_rays(), sensor)
-    pattern = fixed_pattern(camera.height, camera.width, sensor, seed)
+    pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
     centre_rays = camera.pixel_rays()
     beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.beams)], axis=1)
     wall_normal, wall_offset = np.array([1.0, 0.0, 0.0]), 6.0
@@ -359,12 +363,12 @@ def write_board_laser_recording(output: Path, seed: int = 0, poses: int = 24, fm
             centre_shift = pose[:3, :3] @ half
             board_pose = pose.copy()
             board_pose[:3, 3] = pose[:3, 3] - centre_shift  # board origin at its top-left corner
-            tof = _render_rect(origin_l, rays_l, board_pose, rect_size=(0.8, 1.0), albedo=0.7)
+            tof = _render_rect(origin_l, rays_l, board_pose, rect_size=size, albedo=0.7)
             wall = (intersect_plane(origin_l, rays_l, wall_normal, wall_offset), 0.4 * np.abs(rays_l @ wall_normal))
             r, refl = nearest(tof, wall)
             on_board = np.isfinite(tof[0]).all(axis=-1)
-            laser_hits = _render_rect(np.zeros(3), beam_dirs, board_pose, rect_size=(0.8, 1.0), albedo=0.7)[0]
-            if on_board.sum() < 800 or np.isfinite(laser_hits).sum() < 30:
+            laser_hits = _render_rect(np.zeros(3), beam_dirs, board_pose, rect_size=size, albedo=0.7)[0]
+            if on_board.sum() < 800 or np.isfinite(laser_hits).sum() < 40:
                 continue
             meas = measure(r, refl, vig, sensor, rng, pattern)
             stamp = START_NS + (accepted + 1) * 500_000_000
@@ -392,8 +396,9 @@ def write_board_laser_recording(output: Path, seed: int = 0, poses: int = 24, fm
         {
             "kind": "board-laser",
             "seed": seed,
+            "camera_seed": camera_seed,
             "camera": camera_truth(camera),
-            "board": {"width_m": 0.8, "height_m": 1.0, "albedo": 0.7},
+            "board": {"width_m": size[0], "height_m": size[1], "albedo": 0.7},
             "extrinsic_true": transform_truth(config.frames.laser_frame, config.camera.frame_id, true_lc),
             "extrinsic_recorded": transform_truth(config.frames.laser_frame, config.camera.frame_id, thesis),
             "laser": {"noise_m": laser.noise_m, "beams": laser.beams},
@@ -424,10 +429,15 @@ def wall_distances(start: float = 0.5, stop: float = 7.0, step: float = 0.1) -> 
 
 
 def write_wall_capture(
-    output: Path, seed: int = 0, frames_per_distance: int = 3, step_m: float = 0.1, noise_free: bool = False,
-    albedo: float = 0.2,
+    output: Path, seed: int = 0, frames_per_distance: int = 2, step_m: float = 0.1, noise_free: bool = False,
+    camera_seed: int = 0,
+    albedos: tuple[float, ...] = (0.2, 0.07),
 ) -> Path:
-    """A CamCube capture of a wall square to the optical axis at 0.5 .. 7 m, and its truth beside it."""
+    """A CamCube capture of a wall square to the optical axis at 0.5 .. 7 m, and its truth beside it.
+
+    The wall is captured in two albedos at every distance, so that an amplitude-dependent error can be
+    told apart from a distance-dependent one.
+    """
     from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 
     config = Config()
@@ -438,7 +448,7 @@ def write_wall_capture(
     rng = np.random.default_rng([seed, 41])
     rays = camera.pixel_rays()
     vig = vignetting(rays, sensor)
-    pattern = fixed_pattern(camera.height, camera.width, sensor, seed)
+    pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
     distances = wall_distances(step=step_m)
     info = CaptureInfo(camera.width, camera.height, sensor.modulation_frequency_hz, sensor.integration_time_us,
                        "distance", camera, extra={"scene": "calibration wall"})
@@ -447,8 +457,8 @@ def write_wall_capture(
     with CamCubeWriter(output, info) as out:
         for dist in distances:
             ranges = dist / rays[..., 2]
-            refl = albedo * rays[..., 2]
-            for _ in range(frames_per_distance):
+            for albedo, _ in ((a, i) for a in albedos for i in range(frames_per_distance)):
+                refl = albedo * rays[..., 2]
                 meas = measure(ranges, refl, vig, sensor, rng, pattern)
                 stamp = START_NS + len(stamps) * 100_000_000
                 out.write_distance(stamp, meas.distance, meas.amplitude, meas.intensity)
@@ -459,8 +469,9 @@ def write_wall_capture(
         {
             "kind": "wall",
             "seed": seed,
+            "camera_seed": camera_seed,
             "camera": camera_truth(camera),
-            "wall": {"albedo": albedo, "normal_camera": [0.0, 0.0, 1.0], "noise_free": noise_free},
+            "wall": {"albedos": list(albedos), "normal_camera": [0.0, 0.0, 1.0], "noise_free": noise_free},
             "wall_distance_m": per_frame,
             "stamps_ns": stamps,
             "wiggling_amplitude_m": sensor.wiggling_amplitude_m,

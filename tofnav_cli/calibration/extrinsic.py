@@ -1,0 +1,285 @@
+"""Laser -> ToF camera transform from a planar board at many poses (thesis 3.1.3; Zhang and Pless, 2004).
+
+For every ToF frame: the board plane from the ToF points (RANSAC, then least squares on the inliers),
+the laser points on it (the longest run of consecutive beams within a tolerance of the plane and near
+the board's points, through the current estimate), and the point-to-plane distances of those laser
+points. One robust least-squares fit of the six parameters over all poses, repeated with a tighter
+segmentation and without the poses that disagree. The conditioning of the problem is the spread of the
+board normals (singular values of the stacked unit normals); the uncertainty is the covariance from
+the Jacobian at the solution.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from tofnav_cli.core.frames import LaserScan, ToFFrame
+from tofnav_cli.core.transforms import invert
+from tofnav_cli.errors import InputError
+
+Array = npt.NDArray[np.float64]
+MIN_PLANE_POINTS = 300
+MIN_LASER_POINTS = 10
+MIN_POSES = 5
+PLANE_TOLERANCE_M = 0.03
+SEGMENT_TOLERANCES_M = (0.15, 0.05, 0.03)
+NEAR_BOARD_M = 0.8
+CONDITION_MIN = 0.05
+
+
+@dataclass
+class BoardObservation:
+    stamp_ns: int
+    normal: Array  # unit normal in the camera frame, pointing away from the camera
+    offset: float  # n . x = offset for board points x in the camera frame
+    board_points: Array  # N x 3 inliers, camera frame (subsampled)
+    laser_points: Array  # M x 3 all valid laser returns, laser frame (z = 0)
+    on_board: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, bool))
+    reason: str = ""
+    used: bool = True
+
+
+@dataclass
+class ExtrinsicResult:
+    laser_to_camera: Array  # maps camera points into the laser frame (parent laser, child camera)
+    initial: Array
+    observations: list[BoardObservation]
+    rms_m: float
+    per_pose_rms_m: list[float]
+    singular_values: list[float]
+    translation_std_m: list[float]
+    rotation_std_deg: list[float]
+
+    def summary(self) -> dict[str, Any]:
+        from tofnav_cli.core.transforms import quaternion_from_matrix, rpy_from_matrix
+
+        m = self.laser_to_camera
+        return {
+            "translation": [float(v) for v in m[:3, 3]],
+            "rotation_rpy": [float(v) for v in rpy_from_matrix(m)],
+            "rotation_quaternion": [float(v) for v in quaternion_from_matrix(m)],
+            "rms_m": self.rms_m,
+            "poses_used": sum(o.used for o in self.observations),
+            "poses_rejected": sum(not o.used for o in self.observations),
+            "conditioning": {
+                "normal_singular_values": self.singular_values,
+                "ratio": self.singular_values[-1] / self.singular_values[0],
+            },
+            "uncertainty": {"translation_std_m": self.translation_std_m, "rotation_std_deg": self.rotation_std_deg},
+            "change_from_initial": {
+                "translation_m": float(np.linalg.norm(m[:3, 3] - self.initial[:3, 3])),
+                "rotation_deg": rotation_angle_deg(m, self.initial),
+            },
+            "poses": [
+                {"stamp_ns": o.stamp_ns, "used": o.used, "reason": o.reason, "laser_points": int(o.on_board.sum()),
+                 "rms_m": e}
+                for o, e in zip(self.observations, self.per_pose_rms_m, strict=True)
+            ],
+        }
+
+
+def rotation_angle_deg(a: Array, b: Array) -> float:
+    return float(np.degrees(Rotation.from_matrix(a[:3, :3].T @ b[:3, :3]).magnitude()))
+
+
+def fit_plane(points: Array) -> tuple[Array, float]:
+    centre = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - centre, full_matrices=False)
+    normal = vt[2]
+    if normal @ centre < 0:
+        normal = -normal
+    return normal, float(normal @ centre)
+
+
+def ransac_plane(points: Array, rng: np.random.Generator, tolerance: float, iterations: int = 300) -> npt.NDArray[np.bool_]:
+    """Inlier mask of the plane with most support, refined by least squares on its inliers."""
+    n = len(points)
+    idx = rng.integers(0, n, (iterations, 3))
+    a, b, c = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
+    normals = np.cross(b - a, c - a)
+    norms = np.linalg.norm(normals, axis=1)
+    good = norms > 1e-9
+    normals = normals[good] / norms[good, None]
+    offsets = np.einsum("ij,ij->i", normals, a[good])
+    sample = points[rng.integers(0, n, min(n, 2000))]
+    support = (np.abs(sample @ normals.T - offsets) < tolerance).sum(axis=0)
+    best = int(np.argmax(support))
+    inliers = np.abs(points @ normals[best] - offsets[best]) < tolerance
+    for _ in range(3):
+        normal, offset = fit_plane(points[inliers])
+        inliers = np.abs(points @ normal - offset) < tolerance
+    return inliers
+
+
+def observe_board(frame: ToFFrame, scan: LaserScan, amplitude_min: float, max_range_m: float, seed: int = 0) -> BoardObservation:
+    """The board plane of one ToF frame, and the scan's valid returns in 3D (laser frame)."""
+    xy = scan.points_xy()
+    laser = np.column_stack([xy, np.zeros(len(xy))])
+    keep = frame.valid & (frame.amplitude >= amplitude_min) & (frame.range_m <= max_range_m)
+    pts = frame.points[keep].astype(np.float64)
+    empty = BoardObservation(frame.stamp_ns, np.zeros(3), 0.0, np.zeros((0, 3)), laser)
+    if len(pts) < MIN_PLANE_POINTS:
+        empty.reason = f"{len(pts)} ToF points above amplitude {amplitude_min:g} within {max_range_m:g} m"
+        empty.used = False
+        return empty
+    inliers = ransac_plane(pts, np.random.default_rng([seed, frame.index]), PLANE_TOLERANCE_M)
+    if inliers.sum() < MIN_PLANE_POINTS:
+        empty.reason = f"no plane with {MIN_PLANE_POINTS} ToF points"
+        empty.used = False
+        return empty
+    normal, offset = fit_plane(pts[inliers])
+    board = pts[inliers]
+    step = max(1, len(board) // 3000)
+    return BoardObservation(frame.stamp_ns, normal, offset, board[::step], laser)
+
+
+def segment_laser(obs: BoardObservation, camera_from_laser: Array, tolerance: float) -> npt.NDArray[np.bool_]:
+    """The longest run of consecutive laser returns on the board plane and near the board's ToF points."""
+    if len(obs.laser_points) == 0 or len(obs.board_points) == 0:
+        return np.zeros(len(obs.laser_points), bool)
+    pts = obs.laser_points @ camera_from_laser[:3, :3].T + camera_from_laser[:3, 3]
+    near_plane = np.abs(pts @ obs.normal - obs.offset) < tolerance
+    dist, _ = cKDTree(obs.board_points).query(pts, distance_upper_bound=NEAR_BOARD_M)
+    candidate = near_plane & np.isfinite(dist)
+    best_start, best_len, start = 0, 0, None
+    for i, flag in enumerate([*candidate.tolist(), False]):
+        if flag and start is None:
+            start = i
+        elif not flag and start is not None:
+            if i - start > best_len:
+                best_start, best_len = start, i - start
+            start = None
+    out = np.zeros(len(pts), bool)
+    out[best_start : best_start + best_len] = True
+    return out
+
+
+def _matrix(x: Array) -> Array:
+    m = np.eye(4)
+    m[:3, :3] = Rotation.from_rotvec(x[:3]).as_matrix()
+    m[:3, 3] = x[3:]
+    return m
+
+
+def _residuals(x: Array, observations: list[BoardObservation]) -> Array:
+    camera_from_laser = invert(_matrix(x))
+    out = []
+    for obs in observations:
+        pts = obs.laser_points[obs.on_board] @ camera_from_laser[:3, :3].T + camera_from_laser[:3, 3]
+        out.append(pts @ obs.normal - obs.offset)
+    return np.concatenate(out)
+
+
+def _solve(observations: list[BoardObservation], start: Array) -> tuple[Array, Any]:
+    x0 = np.concatenate([Rotation.from_matrix(start[:3, :3]).as_rotvec(), start[:3, 3]])
+    result = least_squares(_residuals, x0, args=(observations,), loss="soft_l1", f_scale=0.01, x_scale="jac")
+    return _matrix(result.x), result
+
+
+def calibrate_extrinsic(
+    observations: Iterable[BoardObservation], initial: Array, source: str = "recording"
+) -> ExtrinsicResult:
+    """Fit the laser -> camera transform (maps camera points into the laser frame) from board observations."""
+    obs = list(observations)
+    with_plane = [o for o in obs if o.used]
+    if len(with_plane) < MIN_POSES:
+        raise InputError(f"{source}: board plane found in {len(with_plane)} of {len(obs)} frames, at least {MIN_POSES} needed")
+    estimate = initial.copy()
+    result: Any = None
+    for tolerance in SEGMENT_TOLERANCES_M:
+        camera_from_laser = invert(estimate)
+        for o in with_plane:
+            o.on_board = segment_laser(o, camera_from_laser, tolerance)
+        counts = [int(o.on_board.sum()) for o in with_plane]
+        if max(counts) == 0:
+            raise InputError(
+                f"{source}: the laser never cuts the board: no laser return within {tolerance:g} m of any of "
+                f"{len(with_plane)} board planes (check the laser topic and the initial transform)"
+            )
+        for o, count in zip(with_plane, counts, strict=True):
+            o.used = count >= MIN_LASER_POINTS
+            o.reason = "" if o.used else f"{count} laser points on the board (at least {MIN_LASER_POINTS})"
+        active = [o for o in with_plane if o.used]
+        if len(active) < MIN_POSES:
+            raise InputError(
+                f"{source}: too few laser points on the board: {len(active)} poses with {MIN_LASER_POINTS} or more "
+                f"(most {max(counts)}), at least {MIN_POSES} poses needed"
+            )
+        estimate, result = _solve(active, estimate)
+    active = [o for o in with_plane if o.used]
+    for _ in range(2):
+        per_pose = [float(np.sqrt(np.mean(_residuals(_vector(estimate), [o]) ** 2))) for o in active]
+        limit = max(3.0 * float(np.median(per_pose)), 0.01)
+        bad = [o for o, e in zip(active, per_pose, strict=True) if e > limit]
+        if not bad or len(active) - len(bad) < MIN_POSES:
+            break
+        for o, e in zip(active, per_pose, strict=True):
+            if e > limit:
+                o.used = False
+                o.reason = f"disagrees with the others: {1000 * e:.1f} mm RMS > {1000 * limit:.1f} mm"
+        active = [o for o in active if o.used]
+        estimate, result = _solve(active, estimate)
+    normals = np.array([o.normal for o in active])
+    singular = [float(s) for s in np.linalg.svd(normals, compute_uv=False)]
+    if singular[-1] / singular[0] < CONDITION_MIN:
+        raise InputError(
+            f"{source}: the {len(active)} board poses are too alike (normal singular values "
+            f"{', '.join(f'{s:.3f}' for s in singular)}): turn and tilt the board between poses"
+        )
+    residuals = _residuals(_vector(estimate), active)
+    dof = max(len(residuals) - 6, 1)
+    sigma2 = float(residuals @ residuals) / dof
+    jac = result.jac
+    try:
+        cov = np.linalg.inv(jac.T @ jac) * sigma2
+    except np.linalg.LinAlgError:
+        cov = np.full((6, 6), np.inf)
+    std = np.sqrt(np.abs(np.diag(cov)))
+    per_pose_all = []
+    for o in obs:
+        if o.on_board.any():
+            per_pose_all.append(float(np.sqrt(np.mean(_residuals(_vector(estimate), [o]) ** 2))))
+        else:
+            per_pose_all.append(float("nan"))
+    return ExtrinsicResult(
+        laser_to_camera=estimate,
+        initial=initial,
+        observations=obs,
+        rms_m=float(np.sqrt(np.mean(residuals**2))),
+        per_pose_rms_m=per_pose_all,
+        singular_values=singular,
+        translation_std_m=[float(v) for v in std[3:]],
+        rotation_std_deg=[float(np.degrees(v)) for v in std[:3]],
+    )
+
+
+def _vector(m: Array) -> Array:
+    return np.concatenate([Rotation.from_matrix(m[:3, :3]).as_rotvec(), m[:3, 3]])
+
+
+def snippets(parent: str, child: str, m: Array) -> dict[str, str]:
+    """URDF joint and static_transform_publisher lines for the transform parent -> child."""
+    from tofnav_cli.core.transforms import rpy_from_matrix
+
+    x, y, z = (float(v) for v in m[:3, 3])
+    roll, pitch, yaw = (float(v) for v in rpy_from_matrix(m))
+    return {
+        "urdf": (
+            f'<joint name="{parent}_to_{child}" type="fixed">\n'
+            f'  <parent link="{parent}"/>\n  <child link="{child}"/>\n'
+            f'  <origin xyz="{x:.6f} {y:.6f} {z:.6f}" rpy="{roll:.6f} {pitch:.6f} {yaw:.6f}"/>\n</joint>'
+        ),
+        "ros1": f"rosrun tf2_ros static_transform_publisher {x:.6f} {y:.6f} {z:.6f} {yaw:.6f} {pitch:.6f} {roll:.6f} {parent} {child}",
+        "ros2": (
+            f"ros2 run tf2_ros static_transform_publisher --x {x:.6f} --y {y:.6f} --z {z:.6f} "
+            f"--roll {roll:.6f} --pitch {pitch:.6f} --yaw {yaw:.6f} --frame-id {parent} --child-frame-id {child}"
+        ),
+    }
