@@ -165,18 +165,25 @@ class WallData:
 
 
 def accumulate_wall(
-    frames: Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], float]], camera: CameraModel
+    frames: Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], float]],
+    camera: CameraModel,
+    unambiguous_range_m: float,
 ) -> WallData:
-    """(distance, amplitude, true wall distance along the optical axis) per frame -> per-distance means."""
+    """(distance, amplitude, true wall distance along the optical axis) per frame -> per-distance means.
+
+    Noisy far pixels whose phase wrapped are put back next to the known true range before averaging.
+    """
     rays_z = camera.pixel_rays()[..., 2]
     sums: dict[tuple[float, int], list[Array]] = {}
     for distance, amplitude, wall in frames:
         d = np.asarray(distance, np.float64)
         if d.shape != rays_z.shape:
             raise InputError(f"depth frame is {d.shape[1]}x{d.shape[0]}, the camera model {camera.width}x{camera.height}")
+        true_range = float(wall) / rays_z
+        d = d + unambiguous_range_m * np.round((true_range - d) / unambiguous_range_m)
         ok = np.isfinite(d) & (d > 0)
         amp_level = np.nanmedian(np.where(ok, np.asarray(amplitude, np.float64), np.nan)) if ok.any() else 1.0
-        key = (round(float(wall), 6), round(4.0 * float(np.log(max(amp_level, 1.0)))))
+        key = (round(float(wall), 6), round(2.0 * float(np.log(max(amp_level, 1.0)))))
         acc = sums.setdefault(key, [np.zeros(d.shape) for _ in range(3)])
         acc[0] += np.where(ok, d, 0.0)
         acc[1] += np.where(ok, np.asarray(amplitude, np.float64), 0.0)
@@ -251,7 +258,8 @@ def _from_coef(coef: Array, unambiguous_range_m: float, offset: npt.NDArray[np.f
 
 
 def evaluate_correction(data: WallData, correction: DepthCorrection) -> dict[str, Any]:
-    """Systematic error before and after: RMS over pixels and distances of the frame-mean error."""
+    """Error before and after: RMS over pixels and distances of the frame-mean error (systematic error when
+    the capture is noise-free), and RMS over distances of the image-median error (noise averaged out)."""
     ok = (data.count > 0) & np.isfinite(data.distance)
     before = data.distance - data.true_range
     after = apply_depth_correction(data.distance, data.amplitude, correction).astype(np.float64) - data.true_range
@@ -260,9 +268,13 @@ def evaluate_correction(data: WallData, correction: DepthCorrection) -> dict[str
     def rms(values: Array) -> float:
         return float(np.sqrt(np.mean(values[ok] ** 2)))
 
-    per_distance_before = [float(np.nanmean(np.where(ok[i], before[i], np.nan))) for i in range(len(ok))]
-    per_distance_after = [float(np.nanmean(np.where(ok[i], after[i], np.nan))) for i in range(len(ok))]
+    per_distance_before = [float(np.nanmedian(np.where(ok[i], before[i], np.nan))) for i in range(len(ok))]
+    per_distance_after = [float(np.nanmedian(np.where(ok[i], after[i], np.nan))) for i in range(len(ok))]
+    means_before = np.array(per_distance_before)
+    means_after = np.array(per_distance_after)
     return {
+        "rms_of_means_before_m": float(np.sqrt(np.nanmean(means_before**2))),
+        "rms_of_means_after_m": float(np.sqrt(np.nanmean(means_after**2))),
         "rms_before_m": rms(before),
         "rms_after_m": rms(after),
         "mean_error_before_m": per_distance_before,
@@ -304,4 +316,4 @@ def read_wall_capture(
                 yield arrays["distance"], arrays["amplitude"], wall
 
     unambiguous = 299_792_458.0 / (2.0 * capture.info.modulation_frequency_hz)
-    return accumulate_wall(frames(), cam), unambiguous
+    return accumulate_wall(frames(), cam, unambiguous), unambiguous

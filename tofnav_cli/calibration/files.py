@@ -114,15 +114,17 @@ class Extrinsics:
     child_frame: str
     matrix: Matrix
     extra: dict[str, Any] = field(default_factory=dict)
+    rpy: list[float] | None = None  # as given, when the transform was stated in roll pitch yaw
 
 
 def extrinsics_yaml(ext: Extrinsics) -> str:
     """The extrinsics YAML text; ``extra`` (residuals, per-pose errors, uncertainty) follows the transform."""
+    rpy = ext.rpy if ext.rpy is not None else rpy_from_matrix(ext.matrix)
     lines = [
         f"parent_frame: {ext.parent_frame}",
         f"child_frame: {ext.child_frame}",
         f"translation: {_flow(ext.matrix[:3, 3])}",
-        f"rotation_rpy: {_flow(rpy_from_matrix(ext.matrix))}",
+        f"rotation_rpy: {_flow(rpy)}",
         f"rotation_quaternion: {_flow(quaternion_from_matrix(ext.matrix))}",
     ]
     if ext.extra:
@@ -130,7 +132,7 @@ def extrinsics_yaml(ext: Extrinsics) -> str:
 
         buffer = io.StringIO()
         yaml = YAML(typ="safe", pure=True)
-        yaml.default_flow_style = None
+        yaml.default_flow_style = False
         yaml.width = 4096
         yaml.dump(_plain(ext.extra), buffer)
         lines.append(buffer.getvalue().rstrip("\n"))
@@ -179,7 +181,7 @@ def thesis_extrinsics(config: Config | None = None) -> Extrinsics:
     cfg = config or Config()
     for tf in cfg.frames.tf_chain:
         if tf.parent == cfg.frames.laser_frame and tf.child == cfg.camera.frame_id:
-            return Extrinsics(tf.parent, tf.child, matrix_from_rpy(tf.translation, tf.rpy))
+            return Extrinsics(tf.parent, tf.child, matrix_from_rpy(tf.translation, tf.rpy), rpy=list(tf.rpy))
     msg = f"configuration: frames.tf_chain has no {cfg.frames.laser_frame} -> {cfg.camera.frame_id} transform"
     raise InputError(msg)
 

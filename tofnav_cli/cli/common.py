@@ -16,9 +16,10 @@ T = TypeVar("T")
 
 def register_all(app: typer.Typer) -> None:
     """Attach every command module to the app (each module defines ``register(app)``)."""
-    from tofnav_cli.cli import config_cmd
+    from tofnav_cli.cli import calibrate, config_cmd
 
     config_cmd.register(app)
+    calibrate.register(app)
 
 
 def fail(error: TofnavError) -> typer.Exit:

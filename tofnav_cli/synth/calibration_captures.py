@@ -246,7 +246,9 @@ def transform_truth(parent: str, child: str, m: Array) -> dict[str, Any]:
     }
 
 
-def write_board_images(output: Path, seed: int = 0, poses: int = 30, board: Board | None = None) -> Path:
+def write_board_images(
+    output: Path, seed: int = 0, poses: int = 40, board: Board | None = None, camera_seed: int = 0
+) -> Path:
     """Folder of 16-bit amplitude PNGs of a checkerboard, and its truth beside it."""
     import shutil
 
@@ -263,7 +265,7 @@ def write_board_images(output: Path, seed: int = 0, poses: int = 30, board: Boar
     tmp.mkdir()
     truth_poses = []
     try:
-        for i, (amplitude, pose) in enumerate(board_amplitude_views(board, camera, poses, seed)):
+        for i, (amplitude, pose) in enumerate(board_amplitude_views(board, camera, poses, seed, camera_seed=camera_seed)):
             image = np.clip(np.rint(amplitude), 0, 65535).astype(np.uint16)
             if not cv2.imwrite(str(tmp / f"view_{i:03d}.png"), image):
                 raise OSError(f"{tmp}: cannot write PNG")
