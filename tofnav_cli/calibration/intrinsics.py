@@ -22,7 +22,8 @@ from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.errors import InputError
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff")
-DETECTION_SIZE = 600  # small images are upsampled to about this many pixels before detection
+DETECTION_SIZE = 600
+SMALL_IMAGE = 400
 MIN_VIEWS = 3
 PARALLEL_DEG = 5.0
 COVERAGE_CELLS = 10
@@ -97,37 +98,44 @@ def load_image_folder(folder: Path) -> list[tuple[str, Image]]:
     return images
 
 
-def normalise_contrast(image: Image) -> npt.NDArray[np.uint8]:
-    """Any depth of grey image -> 8 bit: 1-99.5 percentile stretch, then CLAHE for the dim borders."""
+def stretch_contrast(image: Image) -> npt.NDArray[np.uint8]:
+    """Any depth of grey image -> 8 bit by a 1-99.5 percentile stretch."""
     values = np.asarray(image, np.float64)
     finite = values[np.isfinite(values)]
     if finite.size == 0:
         return np.zeros(values.shape, np.uint8)
     lo, hi = np.percentile(finite, [1.0, 99.5])
     scaled = np.clip((np.nan_to_num(values, nan=lo) - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
-    eight = np.rint(scaled * 255.0).astype(np.uint8)
-    tiles = max(2, min(8, min(values.shape) // 32))
+    out: npt.NDArray[np.uint8] = np.rint(scaled * 255.0).astype(np.uint8)
+    return out
+
+
+def normalise_contrast(image: Image) -> npt.NDArray[np.uint8]:
+    """Percentile stretch, then CLAHE so that the dim borders of a ToF amplitude image get contrast."""
+    eight = stretch_contrast(image)
+    tiles = max(2, min(8, min(eight.shape) // 32))
     out: npt.NDArray[np.uint8] = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(tiles, tiles)).apply(eight)
     return out
 
 
 def upsample_factor(shape: tuple[int, ...]) -> int:
-    return max(1, int(np.ceil(DETECTION_SIZE / max(shape[:2]))))
+    """Images under SMALL_IMAGE pixels on their long side are enlarged to about DETECTION_SIZE."""
+    side = max(shape[:2])
+    return 1 if side >= SMALL_IMAGE else int(np.ceil(DETECTION_SIZE / side))
 
 
 def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[np.float32] | None, str]:
     """Inner corners in original pixel coordinates (N x 2), or None and why."""
-    gray = normalise_contrast(image)
-    factor = upsample_factor(gray.shape)
-    big = cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC) if factor > 1 else gray
-    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
-    found, corners = cv2.findChessboardCornersSB(big, pattern, flags=flags)
-    if not found:
-        found, corners = cv2.findChessboardCorners(
-            big, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-        )
-        if not found:
-            return None, "no board found"
+    factor = upsample_factor(np.shape(image))
+    found, corners, big = False, None, None
+    for prepare in (normalise_contrast, stretch_contrast):
+        gray = prepare(image)
+        big = cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC) if factor > 1 else gray
+        found, corners = _find(big, pattern)
+        if found:
+            break
+    if not found or corners is None or big is None:
+        return None, "no board found"
     half = max(3, int(round(0.35 * _square_px(corners.reshape(-1, 2), pattern))))
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.001)
     refined = cv2.cornerSubPix(big, corners.astype(np.float32), (half, half), (-1, -1), criteria)
@@ -136,6 +144,17 @@ def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[
     if _square_px(pts, pattern) < 4.0:
         return None, "board too small in the image (squares under 4 px)"
     return pts.astype(np.float32), ""
+
+
+def _find(image: npt.NDArray[np.uint8], pattern: tuple[int, int]) -> tuple[bool, Any]:
+    """The sector-based detector first (more exact corners), the classic one as fallback."""
+    flags = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_ACCURACY
+    found, corners = cv2.findChessboardCornersSB(image, pattern, flags=flags)
+    if not found:
+        found, corners = cv2.findChessboardCorners(
+            image, pattern, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        )
+    return bool(found), corners
 
 
 def _square_px(pts: npt.NDArray[Any], pattern: tuple[int, int]) -> float:

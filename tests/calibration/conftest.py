@@ -1,0 +1,33 @@
+"""Small synthetic calibration captures shared by the calibration tests (made once per session)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tofnav_cli.synth import calibration_captures as cc
+
+
+@pytest.fixture(scope="session")
+def board_views(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return cc.write_board_images(tmp_path_factory.mktemp("board") / "views", seed=3, poses=16)
+
+
+@pytest.fixture(scope="session")
+def wall_captures(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    base = tmp_path_factory.mktemp("wall")
+    noisy = cc.write_wall_capture(base / "wall", seed=1, frames_per_distance=1, step_m=0.2)
+    clean = cc.write_wall_capture(base / "clean", seed=2, frames_per_distance=1, step_m=0.25, noise_free=True,
+                                  albedos=(0.2,))
+    return noisy, clean
+
+
+@pytest.fixture(scope="session")
+def board_laser(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return cc.write_board_laser_recording(tmp_path_factory.mktemp("bl") / "board.mcap", seed=5, poses=30)
+
+
+def truth(path: Path) -> dict:
+    return json.loads((cc.truth_dir_for(path) / "truth.json").read_text())

@@ -1,0 +1,100 @@
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from tofnav_cli.calibration.intrinsics import calibrate_intrinsics, detect_corners, load_image_folder, parse_board
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.errors import InputError
+from tofnav_cli.synth import calibration_captures as cc
+
+from .conftest import truth
+
+ORDINARY = CameraModel(320, 240, 300.0, 299.0, 162.5, 118.2, (-0.18, 0.05, 0.0, 0.0, 0.0))
+BOARD = cc.Board(cols=8, rows=6, square_m=0.03, margin_m=0.02)
+
+
+def test_tof_board_capture_against_truth(board_views: Path) -> None:
+    true = truth(board_views)["camera"]
+    result = calibrate_intrinsics(load_image_folder(board_views), (8, 6), 0.05)
+    cam = result.camera
+    assert sum(v.used for v in result.views) >= 12
+    assert result.rms_px < 0.3
+    # 16 views of a 204 x 204 image; docs/calibration.md gives the figures for 40 and 120 views
+    assert abs(cam.fx / true["fx"] - 1) < 0.006 and abs(cam.fy / true["fy"] - 1) < 0.006
+    assert abs(cam.cx - true["cx"]) < 2.0 and abs(cam.cy - true["cy"]) < 2.0
+    assert abs(cam.distortion[0] - true["distortion"][0]) < 0.05
+
+
+def _ordinary_views(count: int, seed: int, same_rotation: bool = False) -> list[tuple[str, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    views = []
+    for i in range(count):
+        pose = cc.look_at_pose(rng, BOARD, ORDINARY, (0.3, 0.5))
+        if same_rotation:
+            pose[:3, :3] = Rotation.from_euler("xyz", [2.0, 1.0, 0.0], degrees=True).as_matrix()
+        views.append((f"v{i}.png", cc.render_pinhole_board(BOARD, ORDINARY, pose, rng, supersample=2)))
+    return views
+
+
+def test_ordinary_camera_matches_plain_opencv() -> None:
+    views = []
+    objp = BOARD.object_points()
+    corners = []
+    for name, image in _ordinary_views(12, 4):
+        found, pts = cv2.findChessboardCorners(image, (8, 6))
+        if not found:
+            continue
+        views.append((name, image))
+        corners.append(cv2.cornerSubPix(image, pts, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3)))
+    assert len(views) >= 8
+    ours = calibrate_intrinsics(views, (8, 6), 0.03)
+    assert all(v.used for v in ours.views)
+    _, k, d, _, _ = cv2.calibrateCamera([objp] * len(corners), corners, (ORDINARY.width, ORDINARY.height), None, None,
+                                        flags=cv2.CALIB_FIX_K3)
+    cam = ours.camera
+    # the same within the calibration's own uncertainty (the corners come from different detectors)
+    std = ours.std_devs
+    assert cam.fx == pytest.approx(k[0, 0], abs=3 * std["fx"]) and cam.fy == pytest.approx(k[1, 1], abs=3 * std["fy"])
+    assert cam.cx == pytest.approx(k[0, 2], abs=3 * std["cx"]) and cam.cy == pytest.approx(k[1, 2], abs=3 * std["cy"])
+    assert max(std["fx"] / cam.fx, std["fy"] / cam.fy) < 3e-3 and max(std["cx"], std["cy"]) < 1.0
+    assert cam.distortion[0] == pytest.approx(d[0, 0], abs=0.01)
+    assert cam.fx == pytest.approx(ORDINARY.fx, rel=3e-3)
+
+
+def test_no_board_in_any_image() -> None:
+    blank = [(f"b{i}.png", np.full((120, 160), 128, np.uint8)) for i in range(3)]
+    with pytest.raises(InputError, match="no 8x6 board found in any of 3 images"):
+        calibrate_intrinsics(blank, (8, 6), 0.03)
+
+
+def test_fewer_views_than_the_model_needs() -> None:
+    with pytest.raises(InputError, match="at least 3 views"):
+        calibrate_intrinsics(_ordinary_views(2, 5), (8, 6), 0.03)
+
+
+def test_all_views_nearly_parallel() -> None:
+    with pytest.raises(InputError, match="nearly parallel"):
+        calibrate_intrinsics(_ordinary_views(4, 6, same_rotation=True), (8, 6), 0.03)
+
+
+def test_images_of_different_sizes() -> None:
+    views = _ordinary_views(3, 7)
+    views.append(("small.png", np.zeros((100, 100), np.uint8)))
+    with pytest.raises(InputError, match="different sizes"):
+        calibrate_intrinsics(views, (8, 6), 0.03)
+
+
+def test_detects_on_16_bit_dim_images(board_views: Path) -> None:
+    name, image = load_image_folder(board_views)[0]
+    assert image.dtype == np.uint16
+    pts, reason = detect_corners((image // 8).astype(np.uint16), (8, 6))
+    assert pts is not None and pts.shape == (48, 2), reason
+
+
+def test_board_names() -> None:
+    assert parse_board("8x6") == (8, 6)
+    with pytest.raises(InputError, match="COLSxROWS"):
+        parse_board("8by6")
