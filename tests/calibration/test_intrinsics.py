@@ -60,7 +60,7 @@ def test_ordinary_camera_matches_plain_opencv() -> None:
     assert cam.fx == pytest.approx(k[0, 0], abs=3 * std["fx"]) and cam.fy == pytest.approx(k[1, 1], abs=3 * std["fy"])
     assert cam.cx == pytest.approx(k[0, 2], abs=3 * std["cx"]) and cam.cy == pytest.approx(k[1, 2], abs=3 * std["cy"])
     assert max(std["fx"] / cam.fx, std["fy"] / cam.fy) < 3e-3 and max(std["cx"], std["cy"]) < 1.0
-    assert cam.distortion[0] == pytest.approx(d[0, 0], abs=0.01)
+    assert cam.distortion[0] == pytest.approx(d[0, 0], abs=3 * std["k1"])
     assert cam.fx == pytest.approx(ORDINARY.fx, rel=3e-3)
 
 
