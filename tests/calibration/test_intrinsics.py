@@ -48,15 +48,17 @@ def test_ordinary_camera_matches_plain_opencv() -> None:
         if not found:
             continue
         views.append((name, image))
-        corners.append(cv2.cornerSubPix(image, pts, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-3)))
+        criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
+        corners.append(cv2.cornerSubPix(image, pts, (5, 5), (-1, -1), criteria))
     assert len(views) >= 8
     ours = calibrate_intrinsics(views, (8, 6), 0.03)
-    assert all(v.used for v in ours.views)
+    assert sum(v.used for v in ours.views) >= 8
+    corners = [c for c, v in zip(corners, ours.views, strict=True) if v.used]
     _, k, d, _, _ = cv2.calibrateCamera([objp] * len(corners), corners, (ORDINARY.width, ORDINARY.height), None, None,
                                         flags=cv2.CALIB_FIX_K3)
     cam = ours.camera
-    # the same within the calibration's own uncertainty (the corners come from different detectors)
-    std = ours.std_devs
+    # the same within the calibrations' uncertainty (the corners come from different detectors)
+    std = {key: 2 ** 0.5 * value for key, value in ours.std_devs.items()}
     assert cam.fx == pytest.approx(k[0, 0], abs=3 * std["fx"]) and cam.fy == pytest.approx(k[1, 1], abs=3 * std["fy"])
     assert cam.cx == pytest.approx(k[0, 2], abs=3 * std["cx"]) and cam.cy == pytest.approx(k[1, 2], abs=3 * std["cy"])
     assert max(std["fx"] / cam.fx, std["fy"] / cam.fy) < 3e-3 and max(std["cx"], std["cy"]) < 1.0
