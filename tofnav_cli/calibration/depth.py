@@ -8,7 +8,8 @@ with L the unambiguous range: k = 4 is the wiggling of period L/4 left by the th
 correlation, k = 2 and k = 8 its neighbours; o[p] is the per-pixel offset (fixed pattern, including
 the rotation of the image plane); the amplitude term models the amplitude error. The correction is
 d - e. The fit alternates a weighted least-squares fit of the global terms with per-pixel means of
-what is left, weighted by amplitude (a compromise: noise falls as 1 / amplitude, but far distances must count).
+what is left, weighted by amplitude ** 1.5 (noise falls as 1 / amplitude, and the mean of noisy far pixels is
+biased, but far distances must still count).
 """
 
 from __future__ import annotations
@@ -210,7 +211,7 @@ def _design(d: Array, amp: Array, L: float) -> Array:
 
 
 def fit_depth_correction(
-    data: WallData, unambiguous_range_m: float, iterations: int = 6, amplitude_term: bool = True, weight_power: float = 1.0
+    data: WallData, unambiguous_range_m: float, iterations: int = 6, amplitude_term: bool = True, weight_power: float = 1.5
 ) -> DepthCorrection:
     """Fit the global terms and the per-pixel offsets to the wall data."""
     ok = (data.count > 0) & np.isfinite(data.distance)

@@ -192,6 +192,7 @@ def calibrate_extrinsic(
     with_plane = [o for o in obs if o.used]
     if len(with_plane) < MIN_POSES:
         raise InputError(f"{source}: board plane found in {len(with_plane)} of {len(obs)} frames, at least {MIN_POSES} needed")
+    _check_conditioning(with_plane, source)
     estimate = initial.copy()
     result: Any = None
     for tolerance in SEGMENT_TOLERANCES_M:
@@ -227,13 +228,7 @@ def calibrate_extrinsic(
                 o.reason = f"disagrees with the others: {1000 * e:.1f} mm RMS > {1000 * limit:.1f} mm"
         active = [o for o in active if o.used]
         estimate, result = _solve(active, estimate)
-    normals = np.array([o.normal for o in active])
-    singular = [float(s) for s in np.linalg.svd(normals, compute_uv=False)]
-    if singular[-1] / singular[0] < CONDITION_MIN:
-        raise InputError(
-            f"{source}: the {len(active)} board poses are too alike (normal singular values "
-            f"{', '.join(f'{s:.3f}' for s in singular)}): turn and tilt the board between poses"
-        )
+    singular = _check_conditioning(active, source)
     residuals = _residuals(_vector(estimate), active)
     dof = max(len(residuals) - 6, 1)
     sigma2 = float(residuals @ residuals) / dof
@@ -259,6 +254,18 @@ def calibrate_extrinsic(
         translation_std_m=[float(v) for v in std[3:]],
         rotation_std_deg=[float(np.degrees(v)) for v in std[:3]],
     )
+
+
+def _check_conditioning(observations: list[BoardObservation], source: str) -> list[float]:
+    """Singular values of the stacked board normals; InputError when the poses cannot fix all six parameters."""
+    normals = np.array([o.normal for o in observations])
+    singular = [float(s) for s in np.linalg.svd(normals, compute_uv=False)]
+    if singular[-1] / singular[0] < CONDITION_MIN:
+        raise InputError(
+            f"{source}: the {len(observations)} board poses are too alike (normal singular values "
+            f"{', '.join(f'{s:.3f}' for s in singular)}): turn and tilt the board between poses"
+        )
+    return singular
 
 
 def _vector(m: Array) -> Array:

@@ -1,0 +1,81 @@
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tofnav_cli.calibration.depth import correct_frame, fit_depth_correction, read_wall_capture
+from tofnav_cli.calibration.extrinsic import calibrate_extrinsic, observe_board, rotation_angle_deg, snippets
+from tofnav_cli.calibration.files import thesis_extrinsics
+from tofnav_cli.calibration.recording import read_frame_scan_pairs
+from tofnav_cli.core.transforms import matrix_from_quaternion
+from tofnav_cli.errors import InputError
+
+from .conftest import truth
+
+
+@pytest.fixture(scope="module")
+def observations(board_laser: Path, wall_captures: tuple[Path, Path]) -> list:
+    data, unambiguous = read_wall_capture(wall_captures[0])
+    corr = fit_depth_correction(data, unambiguous)
+    return [observe_board(correct_frame(f, corr), s, 200.0, 5.0) for f, s in read_frame_scan_pairs(board_laser)]
+
+
+def _true(board_laser: Path) -> np.ndarray:
+    t = truth(board_laser)["extrinsic_true"]
+    return matrix_from_quaternion(t["translation"], t["quaternion"])
+
+
+def test_recovers_the_true_transform(observations: list, board_laser: Path) -> None:
+    true = _true(board_laser)
+    start = thesis_extrinsics().matrix
+    assert rotation_angle_deg(start, true) > 1.0 or np.linalg.norm(start[:3, 3] - true[:3, 3]) > 0.02
+    result = calibrate_extrinsic(observations, start)
+    assert len(observations) == 30
+    # measured 0.12-0.24 deg and 3.7-5.8 mm over seeds with 30 poses (docs/calibration.md)
+    assert rotation_angle_deg(result.laser_to_camera, true) < 0.3
+    assert np.linalg.norm(result.laser_to_camera[:3, 3] - true[:3, 3]) < 0.008
+    summary = result.summary()
+    assert summary["poses_used"] >= 25
+    assert summary["conditioning"]["ratio"] > 0.1
+    assert max(summary["uncertainty"]["translation_std_m"]) < 0.005
+    assert 0.005 < summary["rms_m"] < 0.015  # the laser's 1 cm noise
+
+
+def test_laser_never_cuts_the_board(observations: list) -> None:
+    for o in observations:
+        o.laser_points = o.laser_points + np.array([0.0, 0.0, 2.0])
+    try:
+        with pytest.raises(InputError, match="never cuts the board"):
+            calibrate_extrinsic(observations, thesis_extrinsics().matrix)
+    finally:
+        for o in observations:
+            o.laser_points = o.laser_points - np.array([0.0, 0.0, 2.0])
+            o.used = True
+
+
+def test_too_few_laser_points_on_the_board(observations: list) -> None:
+    saved = [o.laser_points for o in observations]
+    start = thesis_extrinsics().matrix
+    for o in observations:
+        o.laser_points = o.laser_points[::40]
+    try:
+        with pytest.raises(InputError, match="too few laser points on the board"):
+            calibrate_extrinsic(observations, start)
+    finally:
+        for o, pts in zip(observations, saved, strict=True):
+            o.laser_points = pts
+            o.used = True
+
+
+def test_poses_too_alike(observations: list) -> None:
+    alike = [observations[0]] * 8
+    with pytest.raises(InputError, match="too alike"):
+        calibrate_extrinsic(alike, thesis_extrinsics().matrix)
+    observations[0].used = True
+
+
+def test_snippets() -> None:
+    lines = snippets("front_laser", "camera", thesis_extrinsics().matrix)
+    assert 'xyz="0.130000 0.000000 0.000000"' in lines["urdf"]
+    assert "--frame-id front_laser --child-frame-id camera" in lines["ros2"]
+    assert lines["ros1"].split()[3:9] == ["0.130000", "0.000000", "0.000000", "-1.570700", "0.000000", "-2.090000"]
