@@ -31,3 +31,13 @@ def board_laser(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def truth(path: Path) -> dict:
     return json.loads((cc.truth_dir_for(path) / "truth.json").read_text())
+
+
+@pytest.fixture(scope="session")
+def depth_yaml(wall_captures: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from tofnav_cli.calibration.depth import fit_depth_correction, read_wall_capture
+
+    data, unambiguous = read_wall_capture(wall_captures[0])
+    path = tmp_path_factory.mktemp("depth") / "depth.yaml"
+    path.write_text(fit_depth_correction(data, unambiguous).to_yaml())
+    return path

@@ -10,7 +10,6 @@ from tofnav_cli.calibration.depth import (
     apply_depth_correction,
     correct_frame,
     evaluate_correction,
-    fit_depth_correction,
     read_wall_capture,
 )
 from tofnav_cli.core.camera import CameraModel
@@ -21,9 +20,9 @@ from .conftest import truth
 
 
 @pytest.fixture(scope="module")
-def fitted(wall_captures: tuple[Path, Path]) -> tuple[DepthCorrection, float]:
-    data, unambiguous = read_wall_capture(wall_captures[0])
-    return fit_depth_correction(data, unambiguous), unambiguous
+def fitted(depth_yaml: Path) -> tuple[DepthCorrection, float]:
+    corr = DepthCorrection.from_yaml(YAML(typ="safe").load(depth_yaml.read_text()), depth_yaml)
+    return corr, corr.unambiguous_range_m
 
 
 def test_systematic_error_after_correction_is_under_5_mm(fitted: tuple[DepthCorrection, float], wall_captures) -> None:

@@ -3,9 +3,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tofnav_cli.calibration.depth import correct_frame, fit_depth_correction, read_wall_capture
+from tofnav_cli.calibration.depth import correct_frame
 from tofnav_cli.calibration.extrinsic import calibrate_extrinsic, observe_board, rotation_angle_deg, snippets
-from tofnav_cli.calibration.files import thesis_extrinsics
+from tofnav_cli.calibration.files import load_depth_correction, thesis_extrinsics
 from tofnav_cli.calibration.recording import read_frame_scan_pairs
 from tofnav_cli.core.transforms import matrix_from_quaternion
 from tofnav_cli.errors import InputError
@@ -14,9 +14,8 @@ from .conftest import truth
 
 
 @pytest.fixture(scope="module")
-def observations(board_laser: Path, wall_captures: tuple[Path, Path]) -> list:
-    data, unambiguous = read_wall_capture(wall_captures[0])
-    corr = fit_depth_correction(data, unambiguous)
+def observations(board_laser: Path, depth_yaml: Path) -> list:
+    corr = load_depth_correction(depth_yaml)
     return [observe_board(correct_frame(f, corr), s, 200.0, 5.0) for f, s in read_frame_scan_pairs(board_laser)]
 
 

@@ -1,0 +1,95 @@
+import json
+from pathlib import Path
+
+import numpy as np
+from typer.testing import CliRunner
+
+from tofnav_cli.calibration.files import load_camera_info_yaml, load_depth_correction, load_extrinsics_yaml
+from tofnav_cli.cli.app import app
+
+from .conftest import truth
+
+runner = CliRunner()
+
+
+def test_intrinsics_command(board_views: Path, tmp_path: Path) -> None:
+    out = tmp_path / "calib" / "intrinsics.yaml"
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(board_views), "--board", "8x6", "--square", "0.05",
+                                 "-o", str(out), "--report", str(tmp_path / "rep"), "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["views_used"] >= 12 and summary["rms_reprojection_px"] < 0.3
+    assert {"views", "coverage", "std_devs", "distortion_terms"} <= set(summary)
+    cam = load_camera_info_yaml(out)
+    assert abs(cam.fx / truth(board_views)["camera"]["fx"] - 1) < 0.006
+    assert (tmp_path / "rep" / "intrinsics.html").stat().st_size > 10_000
+
+
+def test_intrinsics_bad_input_writes_nothing(tmp_path: Path) -> None:
+    import cv2
+
+    folder = tmp_path / "blank"
+    folder.mkdir()
+    for i in range(3):
+        cv2.imwrite(str(folder / f"{i}.png"), np.full((60, 80), 100, np.uint8))
+    out = tmp_path / "x.yaml"
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--board", "8x6", "--square", "0.03", "-o", str(out)])
+    assert result.exit_code == 2
+    assert "no 8x6 board found" in result.stderr and len(result.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--board", "eight", "--square", "0.03"])
+    assert result.exit_code == 2
+
+
+def test_depth_command(wall_captures: tuple[Path, Path], tmp_path: Path) -> None:
+    out = tmp_path / "depth.yaml"
+    result = runner.invoke(app, ["calibrate", "depth", str(wall_captures[0]), "--check", str(wall_captures[1]),
+                                 "-o", str(out), "--json"])
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["check_rms_after_m"] < 0.005 < summary["check_rms_before_m"]
+    assert load_depth_correction(out).pixel_offset_m.shape == (204, 204)
+
+
+def test_depth_without_distances(tmp_path: Path, wall_captures: tuple[Path, Path]) -> None:
+    import shutil
+
+    copy = tmp_path / "wall"
+    shutil.copytree(wall_captures[1], copy)
+    result = runner.invoke(app, ["calibrate", "depth", str(copy), "-o", str(tmp_path / "d.yaml")])
+    assert result.exit_code == 2 and "no wall distances" in result.stderr
+    assert not (tmp_path / "d.yaml").exists()
+
+
+def test_extrinsic_command(board_laser: Path, depth_yaml: Path, tmp_path: Path) -> None:
+    depth = depth_yaml
+    out = tmp_path / "extrinsics.yaml"
+    result = runner.invoke(app, ["calibrate", "extrinsic", str(board_laser), "--depth-correction", str(depth),
+                                 "-o", str(out), "--report", str(tmp_path / "rep")])
+    assert result.exit_code == 0, result.output
+    assert "thesis defaults" in result.stdout and "<joint" in result.stdout
+    ext = load_extrinsics_yaml(out)
+    t = truth(board_laser)["extrinsic_true"]
+    assert np.linalg.norm(ext.matrix[:3, 3] - np.array(t["translation"])) < 0.008
+    assert {"residuals", "per_pose", "uncertainty", "urdf"} <= set(ext.extra)
+    assert (tmp_path / "rep" / "extrinsic.html").is_file()
+
+
+def test_extrinsic_bad_topic(board_laser: Path, tmp_path: Path) -> None:
+    out = tmp_path / "e.yaml"
+    result = runner.invoke(app, ["calibrate", "extrinsic", str(board_laser), "--laser-topic", "/nope", "-o", str(out)])
+    assert result.exit_code == 2 and "/nope not found" in result.stderr
+    assert not out.exists()
+
+
+def test_defaults_and_synth_commands(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["calibrate", "defaults", "-o", str(tmp_path / "calib")])
+    assert result.exit_code == 0
+    repo = Path(__file__).resolve().parents[2]
+    for name in ("camcube_thesis.yaml", "teo_extrinsics.yaml"):
+        assert (tmp_path / "calib" / name).read_text() == (repo / "calib" / name).read_text()
+    result = runner.invoke(app, ["calibrate", "synth", "board", "-o", str(tmp_path / "b"), "--poses", "2", "--seed", "9"])
+    assert result.exit_code == 0, result.output
+    assert len(list((tmp_path / "b").glob("*.png"))) == 2
+    assert len(json.loads((tmp_path / "b.truth" / "truth.json").read_text())["board_poses"]) == 2
+    assert runner.invoke(app, ["calibrate", "synth", "cube", "-o", str(tmp_path / "c")]).exit_code == 2
