@@ -19,8 +19,9 @@ def board_views(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def wall_captures(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     base = tmp_path_factory.mktemp("wall")
     noisy = cc.write_wall_capture(base / "wall", seed=1, frames_per_distance=2, step_m=0.1)
-    clean = cc.write_wall_capture(base / "clean", seed=2, frames_per_distance=1, step_m=0.25, noise_free=True,
-                                  albedos=(0.2,))
+    clean = cc.write_wall_capture(
+        base / "clean", seed=2, frames_per_distance=1, step_m=0.25, noise_free=True, albedos=(0.2,)
+    )
     return noisy, clean
 
 

@@ -14,8 +14,23 @@ runner = CliRunner()
 
 def test_intrinsics_command(board_views: Path, tmp_path: Path) -> None:
     out = tmp_path / "calib" / "intrinsics.yaml"
-    result = runner.invoke(app, ["calibrate", "intrinsics", str(board_views), "--board", "8x6", "--square", "0.05",
-                                 "-o", str(out), "--report", str(tmp_path / "rep"), "--json"])
+    result = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "intrinsics",
+            str(board_views),
+            "--board",
+            "8x6",
+            "--square",
+            "0.05",
+            "-o",
+            str(out),
+            "--report",
+            str(tmp_path / "rep"),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["views_used"] >= 12 and summary["rms_reprojection_px"] < 0.3
@@ -33,18 +48,33 @@ def test_intrinsics_bad_input_writes_nothing(tmp_path: Path) -> None:
     for i in range(3):
         cv2.imwrite(str(folder / f"{i}.png"), np.full((60, 80), 100, np.uint8))
     out = tmp_path / "x.yaml"
-    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--board", "8x6", "--square", "0.03", "-o", str(out)])
+    result = runner.invoke(
+        app, ["calibrate", "intrinsics", str(folder), "--board", "8x6", "--square", "0.03", "-o", str(out)]
+    )
     assert result.exit_code == 2
     assert "no 8x6 board found" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
-    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--board", "eight", "--square", "0.03"])
+    result = runner.invoke(
+        app, ["calibrate", "intrinsics", str(folder), "--board", "eight", "--square", "0.03"]
+    )
     assert result.exit_code == 2
 
 
 def test_depth_command(wall_captures: tuple[Path, Path], tmp_path: Path) -> None:
     out = tmp_path / "depth.yaml"
-    result = runner.invoke(app, ["calibrate", "depth", str(wall_captures[0]), "--check", str(wall_captures[1]),
-                                 "-o", str(out), "--json"])
+    result = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "depth",
+            str(wall_captures[0]),
+            "--check",
+            str(wall_captures[1]),
+            "-o",
+            str(out),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["check_rms_after_m"] < 0.005 < summary["check_rms_before_m"]
@@ -64,8 +94,20 @@ def test_depth_without_distances(tmp_path: Path, wall_captures: tuple[Path, Path
 def test_extrinsic_command(board_laser: Path, depth_yaml: Path, tmp_path: Path) -> None:
     depth = depth_yaml
     out = tmp_path / "extrinsics.yaml"
-    result = runner.invoke(app, ["calibrate", "extrinsic", str(board_laser), "--depth-correction", str(depth),
-                                 "-o", str(out), "--report", str(tmp_path / "rep")])
+    result = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "extrinsic",
+            str(board_laser),
+            "--depth-correction",
+            str(depth),
+            "-o",
+            str(out),
+            "--report",
+            str(tmp_path / "rep"),
+        ],
+    )
     assert result.exit_code == 0, result.output
     assert "thesis defaults" in result.stdout and "<joint" in result.stdout
     ext = load_extrinsics_yaml(out)
@@ -77,7 +119,9 @@ def test_extrinsic_command(board_laser: Path, depth_yaml: Path, tmp_path: Path) 
 
 def test_extrinsic_bad_topic(board_laser: Path, tmp_path: Path) -> None:
     out = tmp_path / "e.yaml"
-    result = runner.invoke(app, ["calibrate", "extrinsic", str(board_laser), "--laser-topic", "/nope", "-o", str(out)])
+    result = runner.invoke(
+        app, ["calibrate", "extrinsic", str(board_laser), "--laser-topic", "/nope", "-o", str(out)]
+    )
     assert result.exit_code == 2 and "/nope not found" in result.stderr
     assert not out.exists()
 
@@ -88,7 +132,9 @@ def test_defaults_and_synth_commands(tmp_path: Path) -> None:
     repo = Path(__file__).resolve().parents[2]
     for name in ("camcube_thesis.yaml", "teo_extrinsics.yaml"):
         assert (tmp_path / "calib" / name).read_text() == (repo / "calib" / name).read_text()
-    result = runner.invoke(app, ["calibrate", "synth", "board", "-o", str(tmp_path / "b"), "--poses", "2", "--seed", "9"])
+    result = runner.invoke(
+        app, ["calibrate", "synth", "board", "-o", str(tmp_path / "b"), "--poses", "2", "--seed", "9"]
+    )
     assert result.exit_code == 0, result.output
     assert len(list((tmp_path / "b").glob("*.png"))) == 2
     assert len(json.loads((tmp_path / "b.truth" / "truth.json").read_text())["board_poses"]) == 2

@@ -16,7 +16,9 @@ from .conftest import truth
 @pytest.fixture(scope="module")
 def observations(board_laser: Path, depth_yaml: Path) -> list:
     corr = load_depth_correction(depth_yaml)
-    return [observe_board(correct_frame(f, corr), s, 200.0, 5.0) for f, s in read_frame_scan_pairs(board_laser)]
+    return [
+        observe_board(correct_frame(f, corr), s, 200.0, 5.0) for f, s in read_frame_scan_pairs(board_laser)
+    ]
 
 
 def _true(board_laser: Path) -> np.ndarray:
@@ -77,4 +79,11 @@ def test_snippets() -> None:
     lines = snippets("front_laser", "camera", thesis_extrinsics().matrix)
     assert 'xyz="0.130000 0.000000 0.000000"' in lines["urdf"]
     assert "--frame-id front_laser --child-frame-id camera" in lines["ros2"]
-    assert lines["ros1"].split()[3:9] == ["0.130000", "0.000000", "0.000000", "-1.570700", "0.000000", "-2.090000"]
+    assert lines["ros1"].split()[3:9] == [
+        "0.130000",
+        "0.000000",
+        "0.000000",
+        "-1.570700",
+        "0.000000",
+        "-2.090000",
+    ]

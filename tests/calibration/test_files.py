@@ -11,13 +11,23 @@ from tofnav_cli.core.transforms import matrix_from_rpy
 from tofnav_cli.errors import InputError
 
 REPO = Path(__file__).resolve().parents[2]
-LAYOUT = ["image_width", "image_height", "camera_name", "camera_matrix", "distortion_model",
-          "distortion_coefficients", "rectification_matrix", "projection_matrix"]
+LAYOUT = [
+    "image_width",
+    "image_height",
+    "camera_name",
+    "camera_matrix",
+    "distortion_model",
+    "distortion_coefficients",
+    "rectification_matrix",
+    "projection_matrix",
+]
 
 
 def test_committed_defaults_are_generated_from_config() -> None:
     for name, text in files.default_files().items():
-        assert (REPO / "calib" / name).read_text(encoding="utf-8") == text, f"calib/{name}: run tofnav calibrate defaults"
+        assert (REPO / "calib" / name).read_text(encoding="utf-8") == text, (
+            f"calib/{name}: run tofnav calibrate defaults"
+        )
 
 
 def test_camera_info_layout_and_round_trip(tmp_path: Path) -> None:
@@ -34,7 +44,9 @@ def test_camera_info_layout_and_round_trip(tmp_path: Path) -> None:
 
 def test_extrinsics_round_trip(tmp_path: Path) -> None:
     m = matrix_from_rpy([0.1, -0.02, 0.03], [-2.0, 0.05, -1.5])
-    ext = files.Extrinsics("front_laser", "camera", m, {"residuals": {"rms_m": 0.004, "per_pose_rms_m": [0.003, 0.005]}})
+    ext = files.Extrinsics(
+        "front_laser", "camera", m, {"residuals": {"rms_m": 0.004, "per_pose_rms_m": [0.003, 0.005]}}
+    )
     path = tmp_path / "ext.yaml"
     path.write_text(files.extrinsics_yaml(ext))
     back = files.load_extrinsics_yaml(path)
@@ -48,7 +60,12 @@ def test_extrinsics_round_trip(tmp_path: Path) -> None:
 def test_thesis_defaults_match_config() -> None:
     cfg = Config()
     cam = files.thesis_intrinsics(cfg)
-    assert (cam.fx, cam.fy, cam.cx, cam.cy) == (cfg.intrinsics.fx, cfg.intrinsics.fy, cfg.intrinsics.cx, cfg.intrinsics.cy)
+    assert (cam.fx, cam.fy, cam.cx, cam.cy) == (
+        cfg.intrinsics.fx,
+        cfg.intrinsics.fy,
+        cfg.intrinsics.cx,
+        cfg.intrinsics.cy,
+    )
     ext = files.load_extrinsics_yaml(REPO / "calib" / files.EXTRINSICS_FILE)
     assert np.allclose(ext.matrix, matrix_from_rpy([0.13, 0.0, 0.0], [-2.090, 0.0, -1.5707]))
 
@@ -59,7 +76,9 @@ def test_load_calibration_says_when_thesis_defaults_are_used(tmp_path: Path) -> 
     files.write_default_files(tmp_path)
     calib = files.load_calibration(tmp_path)
     assert "(thesis defaults)" in calib.notes[0] and calib.depth is None
-    (tmp_path / files.CALIBRATED_INTRINSICS).write_text(files.camera_info_yaml(CameraModel(10, 8, 5, 5, 4, 3), "x"))
+    (tmp_path / files.CALIBRATED_INTRINSICS).write_text(
+        files.camera_info_yaml(CameraModel(10, 8, 5, 5, 4, 3), "x")
+    )
     assert files.load_calibration(tmp_path).camera.width == 10
 
 

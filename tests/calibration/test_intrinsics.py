@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from tofnav_cli.calibration.intrinsics import calibrate_intrinsics, detect_corners, load_image_folder, parse_board
+from tofnav_cli.calibration.intrinsics import (
+    calibrate_intrinsics,
+    detect_corners,
+    load_image_folder,
+    parse_board,
+)
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.errors import InputError
 from tofnav_cli.synth import calibration_captures as cc
@@ -54,13 +59,18 @@ def test_ordinary_camera_matches_plain_opencv() -> None:
     ours = calibrate_intrinsics(views, (8, 6), 0.03)
     assert sum(v.used for v in ours.views) >= 8
     corners = [c for c, v in zip(corners, ours.views, strict=True) if v.used]
-    _, k, d, _, _ = cv2.calibrateCamera([objp] * len(corners), corners, (ORDINARY.width, ORDINARY.height), None, None,
-                                        flags=cv2.CALIB_FIX_K3)
+    _, k, d, _, _ = cv2.calibrateCamera(
+        [objp] * len(corners), corners, (ORDINARY.width, ORDINARY.height), None, None, flags=cv2.CALIB_FIX_K3
+    )
     cam = ours.camera
     # the same within the calibrations' uncertainty (the corners come from different detectors)
-    std = {key: 2 ** 0.5 * value for key, value in ours.std_devs.items()}
-    assert cam.fx == pytest.approx(k[0, 0], abs=3 * std["fx"]) and cam.fy == pytest.approx(k[1, 1], abs=3 * std["fy"])
-    assert cam.cx == pytest.approx(k[0, 2], abs=3 * std["cx"]) and cam.cy == pytest.approx(k[1, 2], abs=3 * std["cy"])
+    std = {key: 2**0.5 * value for key, value in ours.std_devs.items()}
+    assert cam.fx == pytest.approx(k[0, 0], abs=3 * std["fx"]) and cam.fy == pytest.approx(
+        k[1, 1], abs=3 * std["fy"]
+    )
+    assert cam.cx == pytest.approx(k[0, 2], abs=3 * std["cx"]) and cam.cy == pytest.approx(
+        k[1, 2], abs=3 * std["cy"]
+    )
     assert max(std["fx"] / cam.fx, std["fy"] / cam.fy) < 3e-3 and max(std["cx"], std["cy"]) < 1.0
     assert cam.distortion[0] == pytest.approx(d[0, 0], abs=3 * std["k1"])
     assert cam.fx == pytest.approx(ORDINARY.fx, rel=3e-3)
@@ -90,7 +100,7 @@ def test_images_of_different_sizes() -> None:
 
 
 def test_detects_on_16_bit_dim_images(board_views: Path) -> None:
-    name, image = load_image_folder(board_views)[0]
+    _, image = load_image_folder(board_views)[0]
     assert image.dtype == np.uint16
     pts, reason = detect_corners((image // 8).astype(np.uint16), (8, 6))
     assert pts is not None and pts.shape == (48, 2), reason

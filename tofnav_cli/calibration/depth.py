@@ -65,7 +65,8 @@ class DepthCorrection:
         if self.pixel_offset_m is not None:
             if out.shape[-2:] != self.pixel_offset_m.shape:
                 raise InputError(
-                    f"depth correction is for {self.pixel_offset_m.shape[1]}x{self.pixel_offset_m.shape[0]} images, "
+                    f"depth correction is for {self.pixel_offset_m.shape[1]}x{self.pixel_offset_m.shape[0]} "
+                    "images, "
                     f"not {out.shape[-1]}x{out.shape[-2]}"
                 )
             out = out + self.pixel_offset_m
@@ -76,7 +77,8 @@ class DepthCorrection:
             "# tofnav depth correction (docs/calibration.md): corrected = d - e(d, A, pixel)",
             "kind: tofnav_depth_correction",
             "format_version: 1",
-            "model: 'e = constant_m + slope d + sum_k (cos_m[k] cos(2 pi k d / L) + sin_m[k] sin(2 pi k d / L))"
+            "model: 'e = constant_m + slope d"
+            " + sum_k (cos_m[k] cos(2 pi k d / L) + sin_m[k] sin(2 pi k d / L))"
             " + amplitude_term_m ln(A / amplitude_ref) + pixel_offset_m[row, col]'",
             f"unambiguous_range_m: {self.unambiguous_range_m!r}",
             f"harmonics: {json.dumps(self.harmonics)}",
@@ -104,13 +106,19 @@ class DepthCorrection:
     @staticmethod
     def from_yaml(data: dict[str, Any], path: Path | str) -> DepthCorrection:
         if data.get("kind") != "tofnav_depth_correction":
-            raise InputError(f"{path}: not a tofnav depth correction (kind: tofnav_depth_correction expected)")
+            raise InputError(
+                f"{path}: not a tofnav depth correction (kind: tofnav_depth_correction expected)"
+            )
         try:
             offset = None
             block = data.get("pixel_offset_m")
             if block is not None:
                 raw = zlib.decompress(base64.b64decode(str(block["data"])))
-                offset = np.frombuffer(raw, "<f4").reshape(int(block["rows"]), int(block["cols"])).astype(np.float32)
+                offset = (
+                    np.frombuffer(raw, "<f4")
+                    .reshape(int(block["rows"]), int(block["cols"]))
+                    .astype(np.float32)
+                )
             harmonics = [int(k) for k in data["harmonics"]]
             cos_m = [float(v) for v in data["cos_m"]]
             sin_m = [float(v) for v in data["sin_m"]]
@@ -138,7 +146,9 @@ def apply_depth_correction(
 ) -> npt.NDArray[np.float32]:
     """Radial distance image (H x W, metres) -> corrected distance; NaN stays NaN."""
     d = np.asarray(distance, np.float64)
-    out: npt.NDArray[np.float32] = (d - correction.error(d, np.asarray(amplitude, np.float64))).astype(np.float32)
+    out: npt.NDArray[np.float32] = (d - correction.error(d, np.asarray(amplitude, np.float64))).astype(
+        np.float32
+    )
     return out
 
 
@@ -156,7 +166,7 @@ def correct_frame(frame: ToFFrame, correction: DepthCorrection) -> ToFFrame:
 
 @dataclass
 class WallData:
-    """Per true distance and amplitude level (albedo): per-pixel mean measured distance, mean amplitude and count of frames."""
+    """Per true distance and amplitude level (albedo): per-pixel mean distance and amplitude, frames."""
 
     true_distance_m: Array  # G (a distance appears once per albedo of the wall)
     true_range: Array  # G x H x W
@@ -179,7 +189,9 @@ def accumulate_wall(
     for distance, amplitude, wall in frames:
         d = np.asarray(distance, np.float64)
         if d.shape != rays_z.shape:
-            raise InputError(f"depth frame is {d.shape[1]}x{d.shape[0]}, the camera model {camera.width}x{camera.height}")
+            raise InputError(
+                f"depth frame is {d.shape[1]}x{d.shape[0]}, the camera model {camera.width}x{camera.height}"
+            )
         true_range = float(wall) / rays_z
         d = d + unambiguous_range_m * np.round((true_range - d) / unambiguous_range_m)
         ok = np.isfinite(d) & (d > 0)
@@ -191,7 +203,9 @@ def accumulate_wall(
         acc[2] += ok
     walls = {k[0] for k in sums}
     if len(walls) < MIN_DISTANCES:
-        raise InputError(f"depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {len(walls)}")
+        raise InputError(
+            f"depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {len(walls)}"
+        )
     keys = sorted(sums)
     count = np.stack([sums[k][2] for k in keys])
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -211,7 +225,11 @@ def _design(d: Array, amp: Array, L: float) -> Array:
 
 
 def fit_depth_correction(
-    data: WallData, unambiguous_range_m: float, iterations: int = 6, amplitude_term: bool = True, weight_power: float = 1.5
+    data: WallData,
+    unambiguous_range_m: float,
+    iterations: int = 6,
+    amplitude_term: bool = True,
+    weight_power: float = 1.5,
 ) -> DepthCorrection:
     """Fit the global terms and the per-pixel offsets to the wall data."""
     ok = (data.count > 0) & np.isfinite(data.distance)
@@ -245,7 +263,9 @@ def fit_depth_correction(
     return corr
 
 
-def _from_coef(coef: Array, unambiguous_range_m: float, offset: npt.NDArray[np.float32] | None) -> DepthCorrection:
+def _from_coef(
+    coef: Array, unambiguous_range_m: float, offset: npt.NDArray[np.float32] | None
+) -> DepthCorrection:
     nh = len(HARMONICS)
     return DepthCorrection(
         unambiguous_range_m=float(unambiguous_range_m),
@@ -263,7 +283,9 @@ def evaluate_correction(data: WallData, correction: DepthCorrection) -> dict[str
     the capture is noise-free), and RMS over distances of the image-median error (noise averaged out)."""
     ok = (data.count > 0) & np.isfinite(data.distance)
     before = data.distance - data.true_range
-    after = apply_depth_correction(data.distance, data.amplitude, correction).astype(np.float64) - data.true_range
+    after = (
+        apply_depth_correction(data.distance, data.amplitude, correction).astype(np.float64) - data.true_range
+    )
     ok &= np.abs(before) < OUTLIER_M + 0.2
 
     def rms(values: Array) -> float:
@@ -296,11 +318,15 @@ def read_wall_capture(
     if distances is None:
         truth = truth_dir_for(Path(path)) / "truth.json"
         if not truth.is_file():
-            raise InputError(f"{path}: no wall distances (give --distances or put truth.json in {truth.parent})")
+            raise InputError(
+                f"{path}: no wall distances (give --distances or put truth.json in {truth.parent})"
+            )
         try:
             distances = [float(v) for v in json.loads(truth.read_text(encoding="utf-8"))["wall_distance_m"]]
         except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"{truth}: expected a 'wall_distance_m' list with one distance per frame") from exc
+            raise InputError(
+                f"{truth}: expected a 'wall_distance_m' list with one distance per frame"
+            ) from exc
     if len(distances) != len(capture):
         raise InputError(f"{path}: {len(capture)} frames but {len(distances)} wall distances")
     cam = camera or capture.info.camera
@@ -311,7 +337,13 @@ def read_wall_capture(
             if "distance" not in arrays:
                 from tofnav_cli.io.camcube import demodulate
 
-                demod = demodulate(arrays["m0"], arrays["m1"], arrays["m2"], arrays["m3"], capture.info.modulation_frequency_hz)
+                demod = demodulate(
+                    arrays["m0"],
+                    arrays["m1"],
+                    arrays["m2"],
+                    arrays["m3"],
+                    capture.info.modulation_frequency_hz,
+                )
                 yield demod.distance, demod.amplitude, wall
             else:
                 yield arrays["distance"], arrays["amplitude"], wall

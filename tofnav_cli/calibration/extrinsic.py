@@ -73,14 +73,22 @@ class ExtrinsicResult:
                 "normal_singular_values": self.singular_values,
                 "ratio": self.singular_values[-1] / self.singular_values[0],
             },
-            "uncertainty": {"translation_std_m": self.translation_std_m, "rotation_std_deg": self.rotation_std_deg},
+            "uncertainty": {
+                "translation_std_m": self.translation_std_m,
+                "rotation_std_deg": self.rotation_std_deg,
+            },
             "change_from_initial": {
                 "translation_m": float(np.linalg.norm(m[:3, 3] - self.initial[:3, 3])),
                 "rotation_deg": rotation_angle_deg(m, self.initial),
             },
             "poses": [
-                {"stamp_ns": o.stamp_ns, "used": o.used, "reason": o.reason, "laser_points": int(o.on_board.sum()),
-                 "rms_m": e}
+                {
+                    "stamp_ns": o.stamp_ns,
+                    "used": o.used,
+                    "reason": o.reason,
+                    "laser_points": int(o.on_board.sum()),
+                    "rms_m": e,
+                }
                 for o, e in zip(self.observations, self.per_pose_rms_m, strict=True)
             ],
         }
@@ -99,7 +107,9 @@ def fit_plane(points: Array) -> tuple[Array, float]:
     return normal, float(normal @ centre)
 
 
-def ransac_plane(points: Array, rng: np.random.Generator, tolerance: float, iterations: int = 300) -> npt.NDArray[np.bool_]:
+def ransac_plane(
+    points: Array, rng: np.random.Generator, tolerance: float, iterations: int = 300
+) -> npt.NDArray[np.bool_]:
     """Inlier mask of the plane with most support, refined by least squares on its inliers."""
     n = len(points)
     idx = rng.integers(0, n, (iterations, 3))
@@ -119,7 +129,9 @@ def ransac_plane(points: Array, rng: np.random.Generator, tolerance: float, iter
     return inliers
 
 
-def observe_board(frame: ToFFrame, scan: LaserScan, amplitude_min: float, max_range_m: float, seed: int = 0) -> BoardObservation:
+def observe_board(
+    frame: ToFFrame, scan: LaserScan, amplitude_min: float, max_range_m: float, seed: int = 0
+) -> BoardObservation:
     """The board plane of one ToF frame, and the scan's valid returns in 3D (laser frame)."""
     xy = scan.points_xy()
     laser = np.column_stack([xy, np.zeros(len(xy))])
@@ -191,7 +203,10 @@ def calibrate_extrinsic(
     obs = list(observations)
     with_plane = [o for o in obs if o.used]
     if len(with_plane) < MIN_POSES:
-        raise InputError(f"{source}: board plane found in {len(with_plane)} of {len(obs)} frames, at least {MIN_POSES} needed")
+        raise InputError(
+            f"{source}: board plane found in {len(with_plane)} of {len(obs)} frames, "
+            f"at least {MIN_POSES} needed"
+        )
     _check_conditioning(with_plane, source)
     estimate = initial.copy()
     result: Any = None
@@ -211,7 +226,8 @@ def calibrate_extrinsic(
         active = [o for o in with_plane if o.used]
         if len(active) < MIN_POSES:
             raise InputError(
-                f"{source}: too few laser points on the board: {len(active)} poses with {MIN_LASER_POINTS} or more "
+                f"{source}: too few laser points on the board: {len(active)} poses with "
+                f"{MIN_LASER_POINTS} or more "
                 f"(most {max(counts)}), at least {MIN_POSES} poses needed"
             )
         estimate, result = _solve(active, estimate)
@@ -257,7 +273,7 @@ def calibrate_extrinsic(
 
 
 def _check_conditioning(observations: list[BoardObservation], source: str) -> list[float]:
-    """Singular values of the stacked board normals; InputError when the poses cannot fix all six parameters."""
+    """Singular values of the stacked board normals; InputError when the poses cannot fix six parameters."""
     normals = np.array([o.normal for o in observations])
     singular = [float(s) for s in np.linalg.svd(normals, compute_uv=False)]
     if singular[-1] / singular[0] < CONDITION_MIN:
@@ -284,9 +300,13 @@ def snippets(parent: str, child: str, m: Array) -> dict[str, str]:
             f'  <parent link="{parent}"/>\n  <child link="{child}"/>\n'
             f'  <origin xyz="{x:.6f} {y:.6f} {z:.6f}" rpy="{roll:.6f} {pitch:.6f} {yaw:.6f}"/>\n</joint>'
         ),
-        "ros1": f"rosrun tf2_ros static_transform_publisher {x:.6f} {y:.6f} {z:.6f} {yaw:.6f} {pitch:.6f} {roll:.6f} {parent} {child}",
+        "ros1": (
+            f"rosrun tf2_ros static_transform_publisher {x:.6f} {y:.6f} {z:.6f} "
+            f"{yaw:.6f} {pitch:.6f} {roll:.6f} {parent} {child}"
+        ),
         "ros2": (
             f"ros2 run tf2_ros static_transform_publisher --x {x:.6f} --y {y:.6f} --z {z:.6f} "
-            f"--roll {roll:.6f} --pitch {pitch:.6f} --yaw {yaw:.6f} --frame-id {parent} --child-frame-id {child}"
+            f"--roll {roll:.6f} --pitch {pitch:.6f} --yaw {yaw:.6f} "
+            f"--frame-id {parent} --child-frame-id {child}"
         ),
     }

@@ -23,7 +23,12 @@ import numpy.typing as npt
 
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
-from tofnav_cli.core.transforms import matrix_from_quaternion, matrix_from_rpy, quaternion_from_matrix, rpy_from_matrix
+from tofnav_cli.core.transforms import (
+    matrix_from_quaternion,
+    matrix_from_rpy,
+    quaternion_from_matrix,
+    rpy_from_matrix,
+)
 from tofnav_cli.errors import InputError
 
 Matrix = npt.NDArray[np.float64]
@@ -61,7 +66,8 @@ def camera_info_yaml(camera: CameraModel, camera_name: str) -> str:
 
 
 def _load_yaml(path: Path) -> dict[str, Any]:
-    from ruamel.yaml import YAML, YAMLError
+    from ruamel.yaml import YAML
+    from ruamel.yaml.error import YAMLError
 
     try:
         text = Path(path).read_text(encoding="utf-8")
@@ -83,7 +89,9 @@ def _matrix(data: dict[str, Any], key: str, shape: tuple[int, int], path: Path) 
         if (int(block["rows"]), int(block["cols"])) != shape or arr.size != shape[0] * shape[1]:
             raise ValueError
     except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"{path}: '{key}' must be a {shape[0]}x{shape[1]} matrix (rows, cols, data)") from exc
+        raise InputError(
+            f"{path}: '{key}' must be a {shape[0]}x{shape[1]} matrix (rows, cols, data)"
+        ) from exc
     return arr.reshape(shape)
 
 
@@ -103,7 +111,9 @@ def load_camera_info_yaml(path: Path) -> CameraModel:
     model = str(data.get("distortion_model", "plumb_bob"))
     if model != "plumb_bob":
         raise InputError(f"{path}: distortion_model {model!r}, expected plumb_bob")
-    return CameraModel(width, height, float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), dist, model)
+    return CameraModel(
+        width, height, float(k[0, 0]), float(k[1, 1]), float(k[0, 2]), float(k[1, 2]), dist, model
+    )
 
 
 @dataclass
@@ -165,7 +175,9 @@ def load_extrinsics_yaml(path: Path) -> Extrinsics:
         else:
             matrix = matrix_from_rpy(translation, [float(v) for v in data["rotation_rpy"]])
     except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(f"{path}: rotation_quaternion [x, y, z, w] or rotation_rpy [r, p, y] is required") from exc
+        raise InputError(
+            f"{path}: rotation_quaternion [x, y, z, w] or rotation_rpy [r, p, y] is required"
+        ) from exc
     known = {"parent_frame", "child_frame", "translation", "rotation_rpy", "rotation_quaternion"}
     return Extrinsics(parent, child, matrix, {k: v for k, v in data.items() if k not in known})
 
@@ -173,7 +185,9 @@ def load_extrinsics_yaml(path: Path) -> Extrinsics:
 def thesis_intrinsics(config: Config | None = None) -> CameraModel:
     cfg = config or Config()
     intr = cfg.intrinsics
-    return CameraModel(cfg.camera.width, cfg.camera.height, intr.fx, intr.fy, intr.cx, intr.cy, tuple(intr.distortion))
+    return CameraModel(
+        cfg.camera.width, cfg.camera.height, intr.fx, intr.fy, intr.cx, intr.cy, tuple(intr.distortion)
+    )
 
 
 def thesis_extrinsics(config: Config | None = None) -> Extrinsics:
@@ -228,7 +242,7 @@ def load_depth_correction(path: Path) -> Any:
 
 
 def load_calibration(directory: Path | None, config: Config | None = None) -> Calibration:
-    """Load ``intrinsics.yaml``, ``extrinsics.yaml``, ``depth.yaml`` from a directory, thesis defaults otherwise.
+    """Load ``intrinsics.yaml``, ``extrinsics.yaml``, ``depth.yaml`` of a directory, else thesis defaults.
 
     A calibrated file wins over the thesis default file of the same kind in the directory
     (``camcube_thesis.yaml``, ``teo_extrinsics.yaml``); a missing kind falls back to config.py.
@@ -249,14 +263,18 @@ def load_calibration(directory: Path | None, config: Config | None = None) -> Ca
         notes.append("intrinsics: thesis defaults (config intrinsics)")
     else:
         camera = load_camera_info_yaml(intr_path)
-        notes.append(f"intrinsics: {intr_path}" + (" (thesis defaults)" if intr_path.name == INTRINSICS_FILE else ""))
+        notes.append(
+            f"intrinsics: {intr_path}" + (" (thesis defaults)" if intr_path.name == INTRINSICS_FILE else "")
+        )
     ext_path = pick(CALIBRATED_EXTRINSICS, EXTRINSICS_FILE)
     if ext_path is None:
         extrinsics = thesis_extrinsics(config)
         notes.append("extrinsics: thesis defaults (config frames.tf_chain)")
     else:
         extrinsics = load_extrinsics_yaml(ext_path)
-        notes.append(f"extrinsics: {ext_path}" + (" (thesis defaults)" if ext_path.name == EXTRINSICS_FILE else ""))
+        notes.append(
+            f"extrinsics: {ext_path}" + (" (thesis defaults)" if ext_path.name == EXTRINSICS_FILE else "")
+        )
     depth_path = pick(DEPTH_FILE)
     depth = load_depth_correction(depth_path) if depth_path is not None else None
     notes.append(f"depth correction: {depth_path}" if depth_path else "depth correction: none")

@@ -56,8 +56,14 @@ class IntrinsicsResult:
         cam = self.camera
         return {
             "camera": {
-                "width": cam.width, "height": cam.height, "fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
-                "distortion_model": cam.distortion_model, "distortion": list(cam.distortion),
+                "width": cam.width,
+                "height": cam.height,
+                "fx": cam.fx,
+                "fy": cam.fy,
+                "cx": cam.cx,
+                "cy": cam.cy,
+                "distortion_model": cam.distortion_model,
+                "distortion": list(cam.distortion),
             },
             "rms_reprojection_px": self.rms_px,
             "distortion_terms": self.model,
@@ -130,13 +136,17 @@ def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[
     found, corners, big = False, None, None
     for prepare in (normalise_contrast, stretch_contrast):
         gray = prepare(image)
-        big = cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC) if factor > 1 else gray
+        big = (
+            cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC)
+            if factor > 1
+            else gray
+        )
         found, corners = _find(big, pattern)
         if found:
             break
     if not found or corners is None or big is None:
         return None, "no board found"
-    half = max(3, int(round(0.35 * _square_px(corners.reshape(-1, 2), pattern))))
+    half = max(3, round(0.35 * _square_px(corners.reshape(-1, 2), pattern)))
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.001)
     refined = cv2.cornerSubPix(big, corners.astype(np.float32), (half, half), (-1, -1), criteria)
     pts = refined.reshape(-1, 2).astype(np.float64)
@@ -159,7 +169,12 @@ def _find(image: npt.NDArray[np.uint8], pattern: tuple[int, int]) -> tuple[bool,
 
 def _square_px(pts: npt.NDArray[Any], pattern: tuple[int, int]) -> float:
     grid = np.asarray(pts, np.float64).reshape(pattern[1], pattern[0], 2)
-    steps = np.concatenate([np.linalg.norm(np.diff(grid, axis=1), axis=2).ravel(), np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel()])
+    steps = np.concatenate(
+        [
+            np.linalg.norm(np.diff(grid, axis=1), axis=2).ravel(),
+            np.linalg.norm(np.diff(grid, axis=0), axis=2).ravel(),
+        ]
+    )
     return float(np.median(steps))
 
 
@@ -193,7 +208,13 @@ def _run(
 ) -> tuple[float, Image, Image, list[Image], list[Image], Image]:
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     rms, k, d, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(
-        [objp] * len(corners), [c.reshape(-1, 1, 2) for c in corners], size, None, None, flags=flags, criteria=criteria
+        [objp] * len(corners),
+        [c.reshape(-1, 1, 2) for c in corners],
+        size,
+        None,
+        None,
+        flags=flags,
+        criteria=criteria,
     )
     return float(rms), k, d, list(rvecs), list(tvecs), std_intr
 
@@ -222,7 +243,8 @@ def calibrate_intrinsics(
         raise InputError(f"{source}: no {pattern[0]}x{pattern[1]} board found in any of {len(images)} images")
     if len(found) < MIN_VIEWS:
         raise InputError(
-            f"{source}: board found in {len(found)} of {len(images)} images, the model needs at least {MIN_VIEWS} views"
+            f"{source}: board found in {len(found)} of {len(images)} images, "
+            f"the model needs at least {MIN_VIEWS} views"
         )
     objp = object_points(pattern, square_m)
     active = list(found)
@@ -230,9 +252,13 @@ def calibrate_intrinsics(
         cover = coverage([v.corners for v in active if v.corners is not None], width, height)
         flags, model = choose_model(len(active), cover)
         try:
-            rms, k, d, rvecs, tvecs, std = _run(objp, [v.corners for v in active if v.corners is not None], (width, height), flags)
+            rms, k, d, rvecs, tvecs, std = _run(
+                objp, [v.corners for v in active if v.corners is not None], (width, height), flags
+            )
         except cv2.error as exc:
-            raise InputError(f"{source}: calibration failed on {len(active)} views ({str(exc).strip().splitlines()[-1]})") from exc
+            raise InputError(
+                f"{source}: calibration failed on {len(active)} views ({str(exc).strip().splitlines()[-1]})"
+            ) from exc
         per_view = []
         for view, rvec, tvec in zip(active, rvecs, tvecs, strict=True):
             proj, _ = cv2.projectPoints(objp, rvec, tvec, k, d)

@@ -1,4 +1,4 @@
-"""What the calibration commands read from a ROS recording: ToF frames paired with laser scans, amplitude images.
+"""What the calibration commands read from a ROS recording: ToF frames with laser scans, amplitude images.
 
 Read with rosbags' AnyReader (ROS 1 bag, rosbag2 directory, MCAP). Kept in one place so that it can
 be swapped for the reader layer of :mod:`tofnav_cli.io` with the same results.
@@ -44,12 +44,12 @@ def _open(path: Path) -> Any:
     reader = AnyReader([p], default_typestore=typestore(1 if ros1 else 2))
     try:
         reader.open()
-    except Exception as exc:  # noqa: BLE001 - rosbags raises several unrelated types for unreadable files
+    except Exception as exc:
         raise InputError(f"{p}: not a readable ROS 1 bag, rosbag2 or MCAP recording ({exc})") from exc
     return reader
 
 
-def _pick(reader: Any, msgtype: str, explicit: str | None, hint: str, path: Path, flag: str) -> str:
+def _pick(reader: Any, msgtype: str, explicit: str | None, *, hint: str, path: Path, flag: str) -> str:
     topics = {c.topic: c.msgtype for c in reader.connections}
     if explicit is not None:
         if explicit not in topics:
@@ -64,13 +64,17 @@ def _pick(reader: Any, msgtype: str, explicit: str | None, hint: str, path: Path
     if len(candidates) == 1:
         return candidates[0]
     what = f"a {msgtype} topic" + (f" named like '{hint}'" if hint else "")
-    raise InputError(f"{path}: no {what} (give it with {flag}; topics: {', '.join(sorted(topics)) or 'none'})")
+    raise InputError(
+        f"{path}: no {what} (give it with {flag}; topics: {', '.join(sorted(topics)) or 'none'})"
+    )
 
 
 def _image_array(msg: Any, topic: str) -> npt.NDArray[np.float32]:
     encodings = {"32FC1": "<f4", "16UC1": "<u2", "mono16": "<u2", "mono8": "u1", "8UC1": "u1", "64FC1": "<f8"}
     if msg.encoding not in encodings:
-        raise InputError(f"topic {topic}: image encoding {msg.encoding}, expected one of {', '.join(encodings)}")
+        raise InputError(
+            f"topic {topic}: image encoding {msg.encoding}, expected one of {', '.join(encodings)}"
+        )
     dtype = np.dtype(encodings[msg.encoding])
     if msg.is_bigendian:
         dtype = dtype.newbyteorder(">")
@@ -85,7 +89,16 @@ def _image_array(msg: Any, topic: str) -> npt.NDArray[np.float32]:
 def _camera(msg: Any) -> CameraModel:
     k = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), np.float64).reshape(3, 3)
     d = tuple(float(v) for v in np.asarray(getattr(msg, "d", getattr(msg, "D", [])), np.float64))
-    return CameraModel(int(msg.width), int(msg.height), k[0, 0], k[1, 1], k[0, 2], k[1, 2], d or (0.0,) * 5, msg.distortion_model or "plumb_bob")
+    return CameraModel(
+        int(msg.width),
+        int(msg.height),
+        k[0, 0],
+        k[1, 1],
+        k[0, 2],
+        k[1, 2],
+        d or (0.0,) * 5,
+        msg.distortion_model or "plumb_bob",
+    )
 
 
 def _stamp(msg: Any, fallback: int) -> int:
@@ -101,9 +114,9 @@ def read_amplitude_images(path: Path, topic: str | None = None) -> list[tuple[st
     reader = _open(path)
     try:
         try:
-            chosen = _pick(reader, IMAGE, topic, "amplitude", path, "--amplitude-topic")
+            chosen = _pick(reader, IMAGE, topic, hint="amplitude", path=path, flag="--amplitude-topic")
         except InputError:
-            chosen = _pick(reader, IMAGE, topic, "intensity", path, "--amplitude-topic")
+            chosen = _pick(reader, IMAGE, topic, hint="intensity", path=path, flag="--amplitude-topic")
         conns = [c for c in reader.connections if c.topic == chosen]
         out = []
         for conn, stamp, raw in reader.messages(connections=conns):
@@ -114,20 +127,35 @@ def read_amplitude_images(path: Path, topic: str | None = None) -> list[tuple[st
         reader.close()
 
 
-def read_frame_scan_pairs(path: Path, topics: CalibrationTopics | None = None) -> Iterator[tuple[ToFFrame, LaserScan]]:
+def read_frame_scan_pairs(
+    path: Path, topics: CalibrationTopics | None = None
+) -> Iterator[tuple[ToFFrame, LaserScan]]:
     """ToF frames (z-depth + amplitude + camera_info) each with the laser scan nearest in time."""
     sel = topics or CalibrationTopics()
     reader = _open(path)
     try:
-        depth_t = _pick(reader, IMAGE, sel.depth, "depth", path, "--depth-topic")
-        amp_t = _pick(reader, IMAGE, sel.amplitude, "amplitude", path, "--amplitude-topic")
-        info_t = _pick(reader, CAMERA_INFO, sel.camera_info, "camera_info", path, "--camera-info-topic")
-        scan_t = _pick(reader, SCAN, sel.laser, "scan", path, "--laser-topic")
+        depth_t = _pick(reader, IMAGE, sel.depth, hint="depth", path=path, flag="--depth-topic")
+        amp_t = _pick(reader, IMAGE, sel.amplitude, hint="amplitude", path=path, flag="--amplitude-topic")
+        info_t = _pick(
+            reader, CAMERA_INFO, sel.camera_info, hint="camera_info", path=path, flag="--camera-info-topic"
+        )
+        scan_t = _pick(reader, SCAN, sel.laser, hint="scan", path=path, flag="--laser-topic")
         scans: list[LaserScan] = []
-        for conn, stamp, raw in reader.messages(connections=[c for c in reader.connections if c.topic == scan_t]):
+        for conn, stamp, raw in reader.messages(
+            connections=[c for c in reader.connections if c.topic == scan_t]
+        ):
             msg = reader.deserialize(raw, conn.msgtype)
-            scans.append(LaserScan(_stamp(msg, stamp), msg.header.frame_id, float(msg.angle_min), float(msg.angle_increment),
-                                   float(msg.range_min), float(msg.range_max), np.asarray(msg.ranges, np.float32)))
+            scans.append(
+                LaserScan(
+                    _stamp(msg, stamp),
+                    msg.header.frame_id,
+                    float(msg.angle_min),
+                    float(msg.angle_increment),
+                    float(msg.range_min),
+                    float(msg.range_max),
+                    np.asarray(msg.ranges, np.float32),
+                )
+            )
         if not scans:
             raise InputError(f"{path}: topic {scan_t} holds no scans")
         scan_stamps = np.array([s.stamp_ns for s in scans])
@@ -157,6 +185,8 @@ def read_frame_scan_pairs(path: Path, topics: CalibrationTopics | None = None) -
                 if abs(int(scan_stamps[nearest]) - ready) <= PAIR_TOLERANCE_NS:
                     yield frame, scans[nearest]
         if index == 0:
-            raise InputError(f"{path}: no depth frame of {depth_t} has an amplitude image on {amp_t} and a {info_t}")
+            raise InputError(
+                f"{path}: no depth frame of {depth_t} has an amplitude image on {amp_t} and a {info_t}"
+            )
     finally:
         reader.close()

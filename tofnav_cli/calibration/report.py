@@ -32,8 +32,16 @@ def intrinsics_report(
     axes = fig.subplots(1, 3)
     for view in result.views:
         if view.used and view.corners is not None and view.residuals is not None:
-            axes[0].quiver(view.corners[:, 0], view.corners[:, 1], view.residuals[:, 0], -view.residuals[:, 1],
-                           angles="xy", scale_units="xy", scale=0.01, width=0.003)
+            axes[0].quiver(
+                view.corners[:, 0],
+                view.corners[:, 1],
+                view.residuals[:, 0],
+                -view.residuals[:, 1],
+                angles="xy",
+                scale_units="xy",
+                scale=0.01,
+                width=0.003,
+            )
             axes[1].plot(view.corners[:, 0], view.corners[:, 1], ".", ms=2)
     for ax, title in zip(axes[:2], ("residuals x 100", "corners of the used views"), strict=True):
         ax.set_xlim(0, cam.width)
@@ -43,18 +51,33 @@ def intrinsics_report(
     axes[2].imshow(undistorted_example(example, cam), cmap="gray")
     axes[2].set_title("undistorted example")
     figure = Figure("Residuals, coverage, undistortion", figure_png(fig))
-    rows = [[v.name, "yes" if v.used else "no", v.rms_px if v.rms_px is not None else "", v.reason] for v in result.views]
-    summary = Table("Result", ["quantity", "value"], [
-        ["fx, fy (px)", f"{cam.fx:.3f}, {cam.fy:.3f}"], ["cx, cy (px)", f"{cam.cx:.3f}, {cam.cy:.3f}"],
-        ["distortion", ", ".join(f"{d:.6f}" for d in cam.distortion)], ["distortion terms", result.model],
-        ["RMS reprojection (px)", f"{result.rms_px:.4f}"], ["coverage of the image", f"{result.coverage:.0%}"],
-        ["spread of board normals (deg)", f"{result.view_normals_spread_deg:.1f}"],
-    ])
-    sections = [Section("Intrinsics", tables=[summary], figures=[figure]), Section("Views", tables=[Table("Views", ["view", "used", "RMS (px)", "why not"], rows)])]
+    rows = [
+        [v.name, "yes" if v.used else "no", v.rms_px if v.rms_px is not None else "", v.reason]
+        for v in result.views
+    ]
+    summary = Table(
+        "Result",
+        ["quantity", "value"],
+        [
+            ["fx, fy (px)", f"{cam.fx:.3f}, {cam.fy:.3f}"],
+            ["cx, cy (px)", f"{cam.cx:.3f}, {cam.cy:.3f}"],
+            ["distortion", ", ".join(f"{d:.6f}" for d in cam.distortion)],
+            ["distortion terms", result.model],
+            ["RMS reprojection (px)", f"{result.rms_px:.4f}"],
+            ["coverage of the image", f"{result.coverage:.0%}"],
+            ["spread of board normals (deg)", f"{result.view_normals_spread_deg:.1f}"],
+        ],
+    )
+    sections = [
+        Section("Intrinsics", tables=[summary], figures=[figure]),
+        Section("Views", tables=[Table("Views", ["view", "used", "RMS (px)", "why not"], rows)]),
+    ]
     return _write(directory, "intrinsics.html", render_report("Intrinsic calibration", header, sections))
 
 
-def depth_report(directory: Path, correction: DepthCorrection, check: dict[str, Any] | None, header: dict[str, str]) -> Path:
+def depth_report(
+    directory: Path, correction: DepthCorrection, check: dict[str, Any] | None, header: dict[str, str]
+) -> Path:
     fig = new_figure(8.0, 4.0)
     ax = fig.add_subplot(1, 1, 1)
     for label, stats in (("fit data", correction.fit), ("check capture", check)):
@@ -73,17 +96,30 @@ def depth_report(directory: Path, correction: DepthCorrection, check: dict[str, 
         im = ax2.imshow(1000 * correction.pixel_offset_m, cmap="coolwarm")
         fig2.colorbar(im, ax=ax2, label="mm")
         figs.append(Figure("Per-pixel offset (fixed pattern)", figure_png(fig2)))
-    rows = [["fit: RMS before (mm)", 1000 * correction.fit["rms_before_m"]], ["fit: RMS after (mm)", 1000 * correction.fit["rms_after_m"]]]
+    rows = [
+        ["fit: RMS before (mm)", 1000 * correction.fit["rms_before_m"]],
+        ["fit: RMS after (mm)", 1000 * correction.fit["rms_after_m"]],
+    ]
     if check:
-        rows += [["check: RMS before (mm)", 1000 * check["rms_before_m"]], ["check: RMS after (mm)", 1000 * check["rms_after_m"]]]
-    sections = [Section("Depth correction", tables=[Table("Systematic error", ["quantity", "value"], rows)], figures=figs)]
+        rows += [
+            ["check: RMS before (mm)", 1000 * check["rms_before_m"]],
+            ["check: RMS after (mm)", 1000 * check["rms_after_m"]],
+        ]
+    sections = [
+        Section(
+            "Depth correction", tables=[Table("Systematic error", ["quantity", "value"], rows)], figures=figs
+        )
+    ]
     return _write(directory, "depth.html", render_report("Depth calibration", header, sections))
 
 
 def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str, str]) -> Path:
     fig = new_figure(12.0, 5.0)
     axes = fig.subplots(1, 2, sharex=True, sharey=True)
-    for ax, m, title in ((axes[0], result.initial, "before (initial transform)"), (axes[1], result.laser_to_camera, "after")):
+    for ax, m, title in (
+        (axes[0], result.initial, "before (initial transform)"),
+        (axes[1], result.laser_to_camera, "after"),
+    ):
         for obs in result.observations:
             if not obs.used:
                 continue
@@ -91,25 +127,47 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
             ax.plot(board[:, 0], board[:, 1], ",", color="0.6")
             near = np.abs(board[:, 2]) < 0.02
             ax.plot(board[near, 0], board[near, 1], ".", ms=1, color="tab:green")
-            ax.plot(obs.laser_points[obs.on_board, 0], obs.laser_points[obs.on_board, 1], ".", ms=2, color="black")
+            ax.plot(
+                obs.laser_points[obs.on_board, 0], obs.laser_points[obs.on_board, 1], ".", ms=2, color="black"
+            )
         ax.set_title(title)
         ax.set_xlabel("x laser (m)")
         ax.set_aspect("equal")
     axes[0].set_ylabel("y laser (m)")
-    note = ("Grey: ToF board points in the laser frame; green: those within 2 cm of the scan plane; "
-            "black: laser points on the board. After calibration black lies on green.")
+    note = (
+        "Grey: ToF board points in the laser frame; green: those within 2 cm of the scan plane; "
+        "black: laser points on the board. After calibration black lies on green."
+    )
     figure = Figure("Laser points over the ToF cloud", figure_png(fig), note)
     summary = result.summary()
-    rows = [[i, p["used"], p["laser_points"], "" if p["rms_m"] != p["rms_m"] else 1000 * p["rms_m"], p["reason"]]
-            for i, p in enumerate(summary["poses"])]
-    table = Table("Result", ["quantity", "value"], [
-        ["translation (m)", ", ".join(f"{v:.4f}" for v in summary["translation"])],
-        ["rpy (rad)", ", ".join(f"{v:.5f}" for v in summary["rotation_rpy"])],
-        ["RMS point-to-plane (mm)", 1000 * summary["rms_m"]],
-        ["translation std (mm)", ", ".join(f"{1000 * v:.2f}" for v in summary["uncertainty"]["translation_std_m"])],
-        ["rotation std (deg)", ", ".join(f"{v:.3f}" for v in summary["uncertainty"]["rotation_std_deg"])],
-        ["normal singular values", ", ".join(f"{v:.3f}" for v in summary["conditioning"]["normal_singular_values"])],
-    ])
-    sections = [Section("Extrinsic", tables=[table], figures=[figure]),
-                Section("Poses", tables=[Table("Poses", ["pose", "used", "laser points", "RMS (mm)", "why not"], rows)])]
-    return _write(directory, "extrinsic.html", render_report("Laser to ToF camera calibration", header, sections))
+    rows = [
+        [i, p["used"], p["laser_points"], "" if p["rms_m"] != p["rms_m"] else 1000 * p["rms_m"], p["reason"]]
+        for i, p in enumerate(summary["poses"])
+    ]
+    table = Table(
+        "Result",
+        ["quantity", "value"],
+        [
+            ["translation (m)", ", ".join(f"{v:.4f}" for v in summary["translation"])],
+            ["rpy (rad)", ", ".join(f"{v:.5f}" for v in summary["rotation_rpy"])],
+            ["RMS point-to-plane (mm)", 1000 * summary["rms_m"]],
+            [
+                "translation std (mm)",
+                ", ".join(f"{1000 * v:.2f}" for v in summary["uncertainty"]["translation_std_m"]),
+            ],
+            ["rotation std (deg)", ", ".join(f"{v:.3f}" for v in summary["uncertainty"]["rotation_std_deg"])],
+            [
+                "normal singular values",
+                ", ".join(f"{v:.3f}" for v in summary["conditioning"]["normal_singular_values"]),
+            ],
+        ],
+    )
+    sections = [
+        Section("Extrinsic", tables=[table], figures=[figure]),
+        Section(
+            "Poses", tables=[Table("Poses", ["pose", "used", "laser points", "RMS (mm)", "why not"], rows)]
+        ),
+    ]
+    return _write(
+        directory, "extrinsic.html", render_report("Laser to ToF camera calibration", header, sections)
+    )

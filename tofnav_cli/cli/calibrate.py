@@ -1,9 +1,9 @@
-"""``tofnav calibrate intrinsics | depth | extrinsic | defaults | synth``: calibration files for ``calib/``."""
+"""``tofnav calibrate intrinsics | depth | extrinsic | defaults | synth``: the files of ``calib/``."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
@@ -30,14 +30,23 @@ def register(app: typer.Typer) -> None:
     @group.command("intrinsics")
     @guarded
     def intrinsics(
-        input_path: Path = typer.Argument(..., metavar="INPUT", help="Folder of images or a recording."),
-        board: str = typer.Option(..., "--board", help="Inner corners COLSxROWS (OpenCV patternSize)."),
-        square: float = typer.Option(..., "--square", help="Square size in metres."),
-        output: Path = typer.Option(Path("calib/intrinsics.yaml"), "-o", "--output", help="camera_info YAML to write."),
-        report: Path | None = typer.Option(None, "--report", help="Directory for the HTML report."),
-        amplitude_topic: str | None = typer.Option(None, "--amplitude-topic", help="Image topic of a recording."),
-        camera_name: str = typer.Option("camcube", "--camera-name", help="camera_name in the YAML."),
-        json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
+        *,
+        input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="Folder of images or a recording.")],
+        board: Annotated[str, typer.Option("--board", help="Inner corners COLSxROWS (OpenCV patternSize).")],
+        square: Annotated[float, typer.Option("--square", help="Square size in metres.")],
+        output: Annotated[Path, typer.Option("-o", "--output", help="camera_info YAML to write.")] = Path(
+            "calib/intrinsics.yaml"
+        ),
+        report: Annotated[
+            Path | None, typer.Option("--report", help="Directory for the HTML report.")
+        ] = None,
+        amplitude_topic: Annotated[
+            str | None, typer.Option("--amplitude-topic", help="Image topic of a recording.")
+        ] = None,
+        camera_name: Annotated[
+            str, typer.Option("--camera-name", help="camera_name in the YAML.")
+        ] = "camcube",
+        json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
     ) -> None:
         """Camera matrix and distortion from checkerboard views."""
         from tofnav_cli.calibration.files import camera_info_yaml
@@ -69,23 +78,40 @@ def register(app: typer.Typer) -> None:
         cam = result.camera
         typer.echo(f"fx {cam.fx:.3f}  fy {cam.fy:.3f}  cx {cam.cx:.3f}  cy {cam.cy:.3f}  ({result.model})")
         typer.echo(f"distortion {', '.join(f'{d:.6f}' for d in cam.distortion)}")
-        typer.echo(f"RMS {result.rms_px:.4f} px, {summary['views_used']} views used, {summary['views_rejected']} rejected, "
-                   f"coverage {result.coverage:.0%}")
+        typer.echo(
+            f"RMS {result.rms_px:.4f} px, {summary['views_used']} views used, "
+            f"{summary['views_rejected']} rejected, "
+            f"coverage {result.coverage:.0%}"
+        )
         typer.echo(str(output))
 
     @group.command("depth")
     @guarded
     def depth(
-        input_path: Path = typer.Argument(..., metavar="INPUT", help="CamCube capture of a flat wall."),
-        distances: Path | None = typer.Option(None, "--distances", help="truth.json with wall_distance_m (default: INPUT.truth/)."),
-        intrinsics_file: Path | None = typer.Option(None, "--intrinsics", help="camera_info YAML (default: the capture's)."),
-        check: Path | None = typer.Option(None, "--check", help="Another wall capture to measure the correction on."),
-        no_amplitude_term: bool = typer.Option(False, "--no-amplitude-term", help="Leave the amplitude term out."),
-        output: Path = typer.Option(Path("calib/depth.yaml"), "-o", "--output", help="Depth correction YAML to write."),
-        report: Path | None = typer.Option(None, "--report", help="Directory for the HTML report."),
-        json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
+        *,
+        input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="CamCube capture of a flat wall.")],
+        distances: Annotated[
+            Path | None,
+            typer.Option("--distances", help="truth.json with wall_distance_m (default: INPUT.truth/)."),
+        ] = None,
+        intrinsics_file: Annotated[
+            Path | None, typer.Option("--intrinsics", help="camera_info YAML (default: the capture's).")
+        ] = None,
+        check: Annotated[
+            Path | None, typer.Option("--check", help="Another wall capture to measure the correction on.")
+        ] = None,
+        no_amplitude_term: Annotated[
+            bool, typer.Option("--no-amplitude-term", help="Leave the amplitude term out.")
+        ] = False,
+        output: Annotated[
+            Path, typer.Option("-o", "--output", help="Depth correction YAML to write.")
+        ] = Path("calib/depth.yaml"),
+        report: Annotated[
+            Path | None, typer.Option("--report", help="Directory for the HTML report.")
+        ] = None,
+        json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
     ) -> None:
-        """Wiggling, per-pixel offset and amplitude term of the depth error, from a wall at known distances."""
+        """Wiggling, per-pixel offset and amplitude term of the depth error; a wall at known distances."""
         import json
 
         from tofnav_cli.calibration.depth import evaluate_correction, fit_depth_correction, read_wall_capture
@@ -96,7 +122,9 @@ def register(app: typer.Typer) -> None:
         wall_distances = None
         if distances is not None:
             try:
-                wall_distances = [float(v) for v in json.loads(distances.read_text(encoding="utf-8"))["wall_distance_m"]]
+                wall_distances = [
+                    float(v) for v in json.loads(distances.read_text(encoding="utf-8"))["wall_distance_m"]
+                ]
             except (OSError, KeyError, TypeError, ValueError) as exc:
                 raise InputError(f"{distances}: expected JSON with a 'wall_distance_m' list ({exc})") from exc
         data, unambiguous = read_wall_capture(input_path, wall_distances, camera)
@@ -105,8 +133,11 @@ def register(app: typer.Typer) -> None:
         if check is not None:
             check_data, _ = read_wall_capture(check, None, camera)
             check_stats = evaluate_correction(check_data, correction)
-            correction.fit["check"] = {"capture": str(check), "rms_before_m": check_stats["rms_before_m"],
-                                       "rms_after_m": check_stats["rms_after_m"]}
+            correction.fit["check"] = {
+                "capture": str(check),
+                "rms_before_m": check_stats["rms_before_m"],
+                "rms_after_m": check_stats["rms_after_m"],
+            }
         _write_text(output, correction.to_yaml())
         summary: dict[str, Any] = {
             "output": str(output),
@@ -115,7 +146,9 @@ def register(app: typer.Typer) -> None:
             "fit_rms_after_m": correction.fit["rms_after_m"],
             "fit_rms_of_means_before_m": correction.fit["rms_of_means_before_m"],
             "fit_rms_of_means_after_m": correction.fit["rms_of_means_after_m"],
-            "wiggling_cos_m": correction.cos_m, "wiggling_sin_m": correction.sin_m, "harmonics": correction.harmonics,
+            "wiggling_cos_m": correction.cos_m,
+            "wiggling_sin_m": correction.sin_m,
+            "harmonics": correction.harmonics,
             "amplitude_term_m": correction.amplitude_term_m,
         }
         if check_stats is not None:
@@ -128,26 +161,46 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json(summary)
             return
-        typer.echo(f"{summary['distances']} distances; image-median error RMS {1000 * summary['fit_rms_of_means_before_m']:.1f} mm "
-                   f"-> {1000 * summary['fit_rms_of_means_after_m']:.1f} mm")
+        typer.echo(
+            f"{summary['distances']} distances; image-median error RMS "
+            f"{1000 * summary['fit_rms_of_means_before_m']:.1f} mm "
+            f"-> {1000 * summary['fit_rms_of_means_after_m']:.1f} mm"
+        )
         if check_stats is not None:
-            typer.echo(f"check {check}: systematic error RMS {1000 * check_stats['rms_before_m']:.1f} mm -> "
-                       f"{1000 * check_stats['rms_after_m']:.1f} mm")
+            typer.echo(
+                f"check {check}: systematic error RMS {1000 * check_stats['rms_before_m']:.1f} mm -> "
+                f"{1000 * check_stats['rms_after_m']:.1f} mm"
+            )
         typer.echo(str(output))
 
     @group.command("extrinsic")
     @guarded
     def extrinsic(
-        recording: Path = typer.Argument(..., help="Recording of a board cut by the laser plane."),
-        depth_topic: str | None = typer.Option(None, "--depth-topic", help="Depth image topic (32FC1 m / 16UC1 mm)."),
-        amplitude_topic: str | None = typer.Option(None, "--amplitude-topic", help="Amplitude image topic."),
-        camera_info_topic: str | None = typer.Option(None, "--camera-info-topic", help="CameraInfo topic."),
-        laser_topic: str | None = typer.Option(None, "--laser-topic", help="LaserScan topic."),
-        initial: Path | None = typer.Option(None, "--initial", help="Extrinsics YAML to start from (default: thesis)."),
-        depth_correction: Path | None = typer.Option(None, "--depth-correction", help="Depth correction YAML to apply first."),
-        output: Path = typer.Option(Path("calib/extrinsics.yaml"), "-o", "--output", help="Extrinsics YAML to write."),
-        report: Path | None = typer.Option(None, "--report", help="Directory for the HTML report."),
-        json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
+        *,
+        recording: Annotated[Path, typer.Argument(help="Recording of a board cut by the laser plane.")],
+        depth_topic: Annotated[
+            str | None, typer.Option("--depth-topic", help="Depth image topic (32FC1 m / 16UC1 mm).")
+        ] = None,
+        amplitude_topic: Annotated[
+            str | None, typer.Option("--amplitude-topic", help="Amplitude image topic.")
+        ] = None,
+        camera_info_topic: Annotated[
+            str | None, typer.Option("--camera-info-topic", help="CameraInfo topic.")
+        ] = None,
+        laser_topic: Annotated[str | None, typer.Option("--laser-topic", help="LaserScan topic.")] = None,
+        initial: Annotated[
+            Path | None, typer.Option("--initial", help="Extrinsics YAML to start from (default: thesis).")
+        ] = None,
+        depth_correction: Annotated[
+            Path | None, typer.Option("--depth-correction", help="Depth correction YAML to apply first.")
+        ] = None,
+        output: Annotated[Path, typer.Option("-o", "--output", help="Extrinsics YAML to write.")] = Path(
+            "calib/extrinsics.yaml"
+        ),
+        report: Annotated[
+            Path | None, typer.Option("--report", help="Directory for the HTML report.")
+        ] = None,
+        json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
     ) -> None:
         """Laser -> ToF camera transform from a planar board at many poses (point-to-plane)."""
         from tofnav_cli.calibration.depth import correct_frame
@@ -166,32 +219,48 @@ def register(app: typer.Typer) -> None:
         config = Config()
         start = load_extrinsics_yaml(initial) if initial else thesis_extrinsics(config)
         if (start.parent_frame, start.child_frame) != (config.frames.laser_frame, config.camera.frame_id):
-            raise InputError(f"{initial}: transform {start.parent_frame} -> {start.child_frame}, expected "
-                             f"{config.frames.laser_frame} -> {config.camera.frame_id}")
+            raise InputError(
+                f"{initial}: transform {start.parent_frame} -> {start.child_frame}, expected "
+                f"{config.frames.laser_frame} -> {config.camera.frame_id}"
+            )
         correction = load_depth_correction(depth_correction) if depth_correction else None
         topics = CalibrationTopics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
         observations = []
-        for frame, scan in read_frame_scan_pairs(recording, topics):
-            if correction is not None:
-                frame = correct_frame(frame, correction)
-            observations.append(observe_board(frame, scan, config.amplitude_filter.threshold, config.pass_through.max_m))
+        for raw_frame, scan in read_frame_scan_pairs(recording, topics):
+            frame = correct_frame(raw_frame, correction) if correction is not None else raw_frame
+            observations.append(
+                observe_board(frame, scan, config.amplitude_filter.threshold, config.pass_through.max_m)
+            )
         result = calibrate_extrinsic(observations, start.matrix, str(recording))
         summary = result.summary()
         lines = snippets(start.parent_frame, start.child_frame, result.laser_to_camera)
         extra = {
-            "residuals": {"rms_m": summary["rms_m"], "per_pose_rms_m": [p["rms_m"] for p in summary["poses"]]},
+            "residuals": {
+                "rms_m": summary["rms_m"],
+                "per_pose_rms_m": [p["rms_m"] for p in summary["poses"]],
+            },
             "per_pose": summary["poses"],
             "uncertainty": summary["uncertainty"],
             "conditioning": summary["conditioning"],
-            "initial": {"source": str(initial) if initial else "thesis defaults (config frames.tf_chain)",
-                        "change": summary["change_from_initial"]},
+            "initial": {
+                "source": str(initial) if initial else "thesis defaults (config frames.tf_chain)",
+                "change": summary["change_from_initial"],
+            },
             "depth_correction": str(depth_correction) if depth_correction else "none",
             "static_transform_publisher_ros1": lines["ros1"],
             "static_transform_publisher_ros2": lines["ros2"],
             "urdf": lines["urdf"],
         }
-        _write_text(output, extrinsics_yaml(Extrinsics(start.parent_frame, start.child_frame, result.laser_to_camera, extra)))
-        out: dict[str, Any] = {"output": str(output), "initial": extra["initial"]["source"], **summary, "snippets": lines}
+        _write_text(
+            output,
+            extrinsics_yaml(Extrinsics(start.parent_frame, start.child_frame, result.laser_to_camera, extra)),
+        )
+        out: dict[str, Any] = {
+            "output": str(output),
+            "initial": extra["initial"]["source"],
+            **summary,
+            "snippets": lines,
+        }
         if report is not None:
             from tofnav_cli.calibration.report import extrinsic_report
 
@@ -203,12 +272,16 @@ def register(app: typer.Typer) -> None:
             typer.echo("initial transform: thesis defaults (config frames.tf_chain)")
         t, rpy = summary["translation"], summary["rotation_rpy"]
         unc = summary["uncertainty"]
-        typer.echo(f"{start.parent_frame} -> {start.child_frame}: xyz {t[0]:.4f} {t[1]:.4f} {t[2]:.4f} m, "
-                   f"rpy {rpy[0]:.5f} {rpy[1]:.5f} {rpy[2]:.5f} rad")
-        typer.echo(f"RMS {1000 * summary['rms_m']:.1f} mm over {summary['poses_used']} poses "
-                   f"({summary['poses_rejected']} rejected); std xyz "
-                   f"{' '.join(f'{1000 * v:.1f}' for v in unc['translation_std_m'])} mm, rpy "
-                   f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])} deg")
+        typer.echo(
+            f"{start.parent_frame} -> {start.child_frame}: xyz {t[0]:.4f} {t[1]:.4f} {t[2]:.4f} m, "
+            f"rpy {rpy[0]:.5f} {rpy[1]:.5f} {rpy[2]:.5f} rad"
+        )
+        typer.echo(
+            f"RMS {1000 * summary['rms_m']:.1f} mm over {summary['poses_used']} poses "
+            f"({summary['poses_rejected']} rejected); std xyz "
+            f"{' '.join(f'{1000 * v:.1f}' for v in unc['translation_std_m'])} mm, rpy "
+            f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])} deg"
+        )
         typer.echo(lines["urdf"])
         typer.echo(lines["ros2"])
         typer.echo(str(output))
@@ -216,9 +289,11 @@ def register(app: typer.Typer) -> None:
     @group.command("defaults")
     @guarded
     def defaults(
-        output: Path = typer.Option(Path("calib"), "-o", "--output", help="Directory for the thesis default files."),
+        output: Annotated[
+            Path, typer.Option("-o", "--output", help="Directory for the thesis default files.")
+        ] = Path("calib"),
     ) -> None:
-        """Write the thesis intrinsics and Teo's laser -> camera transform (from the configuration) as files."""
+        """Write the thesis intrinsics and Teo's laser -> camera transform (from config.py) as files."""
         from tofnav_cli.calibration.files import write_default_files
 
         for path in write_default_files(output):
@@ -227,13 +302,25 @@ def register(app: typer.Typer) -> None:
     @group.command("synth")
     @guarded
     def synth(
-        kind: str = typer.Argument(..., help="board | board-laser | wall"),
-        output: Path = typer.Option(..., "-o", "--output", help="Output folder (board, wall) or recording (board-laser)."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the poses and the noise."),
-        poses: int = typer.Option(0, "--poses", help="Board poses (default 40 board, 30 board-laser)."),
-        camera_seed: int = typer.Option(0, "--camera-seed", help="Seed of the camera's fixed pattern (one camera)."),
-        noise_free: bool = typer.Option(False, "--noise-free", help="wall: no shot or read noise (systematic error only)."),
-        fmt: str | None = typer.Option(None, "--format", help="board-laser: mcap | ros2 | ros1 (default by name)."),
+        *,
+        kind: Annotated[str, typer.Argument(help="board | board-laser | wall")],
+        output: Annotated[
+            Path,
+            typer.Option("-o", "--output", help="Output folder (board, wall) or recording (board-laser)."),
+        ],
+        seed: Annotated[int, typer.Option("--seed", help="Seed of the poses and the noise.")] = 0,
+        poses: Annotated[
+            int, typer.Option("--poses", help="Board poses (default 40 board, 30 board-laser).")
+        ] = 0,
+        camera_seed: Annotated[
+            int, typer.Option("--camera-seed", help="Seed of the camera's fixed pattern (one camera).")
+        ] = 0,
+        noise_free: Annotated[
+            bool, typer.Option("--noise-free", help="wall: no shot or read noise (systematic error only).")
+        ] = False,
+        fmt: Annotated[
+            str | None, typer.Option("--format", help="board-laser: mcap | ros2 | ros1 (default by name).")
+        ] = None,
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.errors import InputError

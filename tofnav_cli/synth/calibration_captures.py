@@ -81,7 +81,12 @@ class Board:
     def extent(self) -> tuple[float, float, float, float]:
         """x0, x1, y0, y1 of the whole board in its own frame (origin at the first inner corner)."""
         edge = self.square_m + self.margin_m
-        return -edge, self.cols * self.square_m + self.margin_m, -edge, self.rows * self.square_m + self.margin_m
+        return (
+            -edge,
+            self.cols * self.square_m + self.margin_m,
+            -edge,
+            self.rows * self.square_m + self.margin_m,
+        )
 
     @property
     def centre(self) -> Array:
@@ -129,9 +134,7 @@ def intersect_plane(origin: Array, rays: Array, normal: Array, offset: float) ->
     return out
 
 
-def render_board(
-    origin: Array, rays: Array, board: Board, board_pose: Array
-) -> tuple[Array, Array]:
+def render_board(origin: Array, rays: Array, board: Board, board_pose: Array) -> tuple[Array, Array]:
     """Range and albedo * cos(incidence) of the rays on a board posed by ``board_pose`` (board -> frame)."""
     rot, t = board_pose[:3, :3], board_pose[:3, 3]
     normal = rot[:, 2]
@@ -154,7 +157,9 @@ def nearest(*layers: tuple[Array, Array]) -> tuple[Array, Array]:
     return r, np.where(np.isfinite(r), a, 0.0)
 
 
-def look_at_pose(rng: np.random.Generator, board: Board, camera: CameraModel, distance: tuple[float, float]) -> Array:
+def look_at_pose(
+    rng: np.random.Generator, board: Board, camera: CameraModel, distance: tuple[float, float]
+) -> Array:
     """A random well-spread board pose (board -> camera) whose whole board projects inside the image."""
     x0, x1, y0, y1 = board.extent
     outline = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], dtype=np.float64)
@@ -165,7 +170,9 @@ def look_at_pose(rng: np.random.Generator, board: Board, camera: CameraModel, di
         z = rng.uniform(*distance)
         u = rng.uniform(0.1, 0.9) * camera.width
         v = rng.uniform(0.1, 0.9) * camera.height
-        x, y = camera.undistort_normalized(np.array([(u - camera.cx) / camera.fx]), np.array([(v - camera.cy) / camera.fy]))
+        x, y = camera.undistort_normalized(
+            np.array([(u - camera.cx) / camera.fx]), np.array([(v - camera.cy) / camera.fy])
+        )
         centre_cam = np.array([x[0], y[0], 1.0]) * z
         pose = np.eye(4)
         pose[:3, :3] = rot
@@ -174,7 +181,12 @@ def look_at_pose(rng: np.random.Generator, board: Board, camera: CameraModel, di
         if (corners[:, 2] < 0.2).any():
             continue
         pu, pv = camera.project(corners)
-        if (pu.min() > 2) and (pv.min() > 2) and (pu.max() < camera.width - 3) and (pv.max() < camera.height - 3):
+        if (
+            (pu.min() > 2)
+            and (pv.min() > 2)
+            and (pu.max() < camera.width - 3)
+            and (pv.max() < camera.height - 3)
+        ):
             return pose
     raise InputError("board: no pose keeps the whole board inside the image (board too large for the camera)")
 
@@ -184,6 +196,7 @@ def board_amplitude_views(
     camera: CameraModel,
     poses: int,
     seed: int,
+    *,
     params: SensorParams | None = None,
     supersample: int = 4,
     distance: tuple[float, float] = (0.5, 1.2),
@@ -205,11 +218,20 @@ def board_amplitude_views(
 
 
 def render_pinhole_board(
-    board: Board, camera: CameraModel, pose: Array, rng: np.random.Generator, supersample: int = 3, noise: float = 2.0
+    board: Board,
+    camera: CameraModel,
+    pose: Array,
+    rng: np.random.Generator,
+    *,
+    supersample: int = 3,
+    noise: float = 2.0,
 ) -> npt.NDArray[np.uint8]:
     """An ordinary 8-bit camera image of the board (uniform light, Gaussian noise), antialiased."""
     rays = subpixel_rays(camera, supersample)
-    _, refl = nearest(render_board(np.zeros(3), rays, board, pose), (np.full(rays.shape[:-1], 5.0), np.full(rays.shape[:-1], 0.35)))
+    _, refl = nearest(
+        render_board(np.zeros(3), rays, board, pose),
+        (np.full(rays.shape[:-1], 5.0), np.full(rays.shape[:-1], 0.35)),
+    )
     level = 30.0 + 300.0 * refl.mean(axis=-1)
     image = level + rng.normal(0.0, noise, level.shape)
     return np.clip(np.rint(image), 0, 255).astype(np.uint8)
@@ -265,7 +287,9 @@ def write_board_images(
     tmp.mkdir()
     truth_poses = []
     try:
-        for i, (amplitude, pose) in enumerate(board_amplitude_views(board, camera, poses, seed, camera_seed=camera_seed)):
+        for i, (amplitude, pose) in enumerate(
+            board_amplitude_views(board, camera, poses, seed, camera_seed=camera_seed)
+        ):
             image = np.clip(np.rint(amplitude), 0, 65535).astype(np.uint16)
             if not cv2.imwrite(str(tmp / f"view_{i:03d}.png"), image):
                 raise OSError(f"{tmp}: cannot write PNG")
@@ -280,7 +304,12 @@ def write_board_images(
             "kind": "board",
             "seed": seed,
             "camera": camera_truth(camera),
-            "board": {"cols": board.cols, "rows": board.rows, "square_m": board.square_m, "margin_m": board.margin_m},
+            "board": {
+                "cols": board.cols,
+                "rows": board.rows,
+                "square_m": board.square_m,
+                "margin_m": board.margin_m,
+            },
             "board_poses": truth_poses,
         },
     )
@@ -352,9 +381,17 @@ def write_board_laser_recording(
     centre_rays = camera.pixel_rays()
     beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.beams)], axis=1)
     wall_normal, wall_offset = np.array([1.0, 0.0, 0.0]), 6.0
-    chain = [StampedTransform(0, tf.parent, tf.child, np.asarray(tf.translation, np.float64),
-                              quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)), static=True)
-             for tf in config.frames.tf_chain]
+    chain = [
+        StampedTransform(
+            0,
+            tf.parent,
+            tf.child,
+            np.asarray(tf.translation, np.float64),
+            quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)),
+            static=True,
+        )
+        for tf in config.frames.tf_chain
+    ]
     truth_poses = []
     accepted = 0
     with RecordingWriter(output, fmt=fmt, metadata=provenance(None, None, capture="board-laser")) as out:  # type: ignore[arg-type]
@@ -366,7 +403,10 @@ def write_board_laser_recording(
             board_pose = pose.copy()
             board_pose[:3, 3] = pose[:3, 3] - centre_shift  # board origin at its top-left corner
             tof = _render_rect(origin_l, rays_l, board_pose, rect_size=size, albedo=0.7)
-            wall = (intersect_plane(origin_l, rays_l, wall_normal, wall_offset), 0.4 * np.abs(rays_l @ wall_normal))
+            wall = (
+                intersect_plane(origin_l, rays_l, wall_normal, wall_offset),
+                0.4 * np.abs(rays_l @ wall_normal),
+            )
             r, refl = nearest(tof, wall)
             on_board = np.isfinite(tof[0]).all(axis=-1)
             laser_hits = _render_rect(np.zeros(3), beam_dirs, board_pose, rect_size=size, albedo=0.7)[0]
@@ -375,23 +415,47 @@ def write_board_laser_recording(
             meas = measure(r, refl, vig, sensor, rng, pattern)
             stamp = START_NS + (accepted + 1) * 500_000_000
             depth = (meas.distance * centre_rays[..., 2]).astype(np.float32)
-            out.write("/camcube/depth", "sensor_msgs/msg/Image", msgs.image(stamp, "camera", depth, "32FC1"), stamp)
-            out.write("/camcube/amplitude", "sensor_msgs/msg/Image", msgs.image(stamp, "camera", meas.amplitude, "32FC1"), stamp)
-            out.write("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(stamp, "camera", camera), stamp)
+            out.write(
+                "/camcube/depth", "sensor_msgs/msg/Image", msgs.image(stamp, "camera", depth, "32FC1"), stamp
+            )
+            out.write(
+                "/camcube/amplitude",
+                "sensor_msgs/msg/Image",
+                msgs.image(stamp, "camera", meas.amplitude, "32FC1"),
+                stamp,
+            )
+            out.write(
+                "/camcube/camera_info",
+                "sensor_msgs/msg/CameraInfo",
+                msgs.camera_info(stamp, "camera", camera),
+                stamp,
+            )
             wall_l = intersect_plane(np.zeros(3), beam_dirs, wall_normal, wall_offset)
             true_range = np.minimum(laser_hits, wall_l)
             ranges = true_range + rng.normal(0.0, laser.noise_m, laser.beams)
             ranges = np.where(np.isfinite(true_range) & (true_range <= laser.range_max), ranges, np.inf)
-            scan = LaserScan(stamp, config.frames.laser_frame, laser.angle_min, laser.angle_increment,
-                             laser.range_min, laser.range_max, ranges.astype(np.float32))
+            scan = LaserScan(
+                stamp,
+                config.frames.laser_frame,
+                laser.angle_min,
+                laser.angle_increment,
+                laser.range_min,
+                laser.range_max,
+                ranges.astype(np.float32),
+            )
             out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
             normal_l = board_pose[:3, 2]
-            truth_poses.append({
-                "stamp_ns": stamp,
-                "board_to_laser": transform_truth(config.frames.laser_frame, "board", board_pose),
-                "plane_laser": {"normal": [float(v) for v in normal_l], "offset": float(normal_l @ board_pose[:3, 3])},
-                "laser_points_on_board": int(np.isfinite(laser_hits).sum()),
-            })
+            truth_poses.append(
+                {
+                    "stamp_ns": stamp,
+                    "board_to_laser": transform_truth(config.frames.laser_frame, "board", board_pose),
+                    "plane_laser": {
+                        "normal": [float(v) for v in normal_l],
+                        "offset": float(normal_l @ board_pose[:3, 3]),
+                    },
+                    "laser_points_on_board": int(np.isfinite(laser_hits).sum()),
+                }
+            )
             accepted += 1
     write_json(
         truth_dir_for(Path(output)) / "truth.json",
@@ -405,7 +469,7 @@ def write_board_laser_recording(
             "extrinsic_recorded": transform_truth(config.frames.laser_frame, config.camera.frame_id, thesis),
             "laser": {"noise_m": laser.noise_m, "beams": laser.beams},
             "board_poses": truth_poses,
-            "note": "/tf_static holds the thesis chain; the true front_laser -> camera transform is extrinsic_true",
+            "note": "/tf_static holds the thesis chain; extrinsic_true is the true front_laser -> camera",
         },
     )
     return Path(output)
@@ -431,7 +495,12 @@ def wall_distances(start: float = 0.5, stop: float = 7.0, step: float = 0.1) -> 
 
 
 def write_wall_capture(
-    output: Path, seed: int = 0, frames_per_distance: int = 2, step_m: float = 0.1, noise_free: bool = False,
+    output: Path,
+    seed: int = 0,
+    *,
+    frames_per_distance: int = 2,
+    step_m: float = 0.1,
+    noise_free: bool = False,
     camera_seed: int = 0,
     albedos: tuple[float, ...] = (0.2, 0.07),
 ) -> Path:
@@ -452,8 +521,15 @@ def write_wall_capture(
     vig = vignetting(rays, sensor)
     pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
     distances = wall_distances(step=step_m)
-    info = CaptureInfo(camera.width, camera.height, sensor.modulation_frequency_hz, sensor.integration_time_us,
-                       "distance", camera, extra={"scene": "calibration wall"})
+    info = CaptureInfo(
+        camera.width,
+        camera.height,
+        sensor.modulation_frequency_hz,
+        sensor.integration_time_us,
+        "distance",
+        camera,
+        extra={"scene": "calibration wall"},
+    )
     per_frame: list[float] = []
     stamps: list[int] = []
     with CamCubeWriter(output, info) as out:
@@ -482,5 +558,3 @@ def write_wall_capture(
         },
     )
     return Path(output)
-
-
