@@ -139,3 +139,22 @@ def test_defaults_and_synth_commands(tmp_path: Path) -> None:
     assert len(list((tmp_path / "b").glob("*.png"))) == 2
     assert len(json.loads((tmp_path / "b.truth" / "truth.json").read_text())["board_poses"]) == 2
     assert runner.invoke(app, ["calibrate", "synth", "cube", "-o", str(tmp_path / "c")]).exit_code == 2
+
+
+def test_intrinsics_from_a_recording(board_views: Path, tmp_path: Path) -> None:
+    from tofnav_cli.calibration.intrinsics import load_image_folder
+    from tofnav_cli.io.writer import RecordingWriter
+
+    rec = tmp_path / "amp.bag"
+    with RecordingWriter(rec) as out:
+        for i, (_, image) in enumerate(load_image_folder(board_views)):
+            stamp = 1_000_000_000 * (i + 1)
+            msg = out.msgs.image(stamp, "camera", image.astype(np.float32), "32FC1")
+            out.write("/camcube/amplitude", "sensor_msgs/msg/Image", msg, stamp)
+    target = tmp_path / "cam.yaml"
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(rec), "--board", "8x6", "--square", "0.05",
+                                 "-o", str(target), "--json"])
+    assert result.exit_code == 0, result.output
+    folder = json.loads(runner.invoke(app, ["calibrate", "intrinsics", str(board_views), "--board", "8x6",
+                                            "--square", "0.05", "-o", str(tmp_path / "f.yaml"), "--json"]).stdout)
+    assert json.loads(result.stdout)["camera"]["fx"] == folder["camera"]["fx"]
