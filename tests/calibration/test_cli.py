@@ -139,6 +139,13 @@ def test_defaults_and_synth_commands(tmp_path: Path) -> None:
     assert len(list((tmp_path / "b").glob("*.png"))) == 2
     assert len(json.loads((tmp_path / "b.truth" / "truth.json").read_text())["board_poses"]) == 2
     assert runner.invoke(app, ["calibrate", "synth", "cube", "-o", str(tmp_path / "c")]).exit_code == 2
+    result = runner.invoke(
+        app, ["calibrate", "synth", "board", "-o", str(tmp_path / "b.mcap"), "--poses", "3"]
+    )
+    assert result.exit_code == 0, result.output
+    from tofnav_cli.calibration.recording import read_amplitude_images
+
+    assert len(read_amplitude_images(tmp_path / "b.mcap")) == 3
 
 
 def test_intrinsics_from_a_recording(board_views: Path, tmp_path: Path) -> None:
@@ -152,9 +159,37 @@ def test_intrinsics_from_a_recording(board_views: Path, tmp_path: Path) -> None:
             msg = out.msgs.image(stamp, "camera", image.astype(np.float32), "32FC1")
             out.write("/camcube/amplitude", "sensor_msgs/msg/Image", msg, stamp)
     target = tmp_path / "cam.yaml"
-    result = runner.invoke(app, ["calibrate", "intrinsics", str(rec), "--board", "8x6", "--square", "0.05",
-                                 "-o", str(target), "--json"])
+    result = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "intrinsics",
+            str(rec),
+            "--board",
+            "8x6",
+            "--square",
+            "0.05",
+            "-o",
+            str(target),
+            "--json",
+        ],
+    )
     assert result.exit_code == 0, result.output
-    folder = json.loads(runner.invoke(app, ["calibrate", "intrinsics", str(board_views), "--board", "8x6",
-                                            "--square", "0.05", "-o", str(tmp_path / "f.yaml"), "--json"]).stdout)
+    folder = json.loads(
+        runner.invoke(
+            app,
+            [
+                "calibrate",
+                "intrinsics",
+                str(board_views),
+                "--board",
+                "8x6",
+                "--square",
+                "0.05",
+                "-o",
+                str(tmp_path / "f.yaml"),
+                "--json",
+            ],
+        ).stdout
+    )
     assert json.loads(result.stdout)["camera"]["fx"] == folder["camera"]["fx"]

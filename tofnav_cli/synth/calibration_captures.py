@@ -271,7 +271,8 @@ def transform_truth(parent: str, child: str, m: Array) -> dict[str, Any]:
 def write_board_images(
     output: Path, seed: int = 0, poses: int = 40, board: Board | None = None, camera_seed: int = 0
 ) -> Path:
-    """Folder of 16-bit amplitude PNGs of a checkerboard, and its truth beside it."""
+    """Folder of 16-bit amplitude PNGs of a checkerboard (or, for OUT.mcap / OUT.bag, a recording with
+    /camcube/amplitude and /camcube/camera_info), and its truth beside it."""
     import shutil
 
     import cv2
@@ -280,24 +281,26 @@ def write_board_images(
 
     board = board or Board()
     camera = thesis_camera()
+    views = board_amplitude_views(board, camera, poses, seed, camera_seed=camera_seed)
     final = Path(str(output).rstrip("/"))
-    final.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary_path(final)
-    discard_path(tmp)
-    tmp.mkdir()
-    truth_poses = []
-    try:
-        for i, (amplitude, pose) in enumerate(
-            board_amplitude_views(board, camera, poses, seed, camera_seed=camera_seed)
-        ):
-            image = np.clip(np.rint(amplitude), 0, 65535).astype(np.uint16)
-            if not cv2.imwrite(str(tmp / f"view_{i:03d}.png"), image):
-                raise OSError(f"{tmp}: cannot write PNG")
-            truth_poses.append({"view": f"view_{i:03d}.png", **transform_truth("camera", "board", pose)})
-        commit_path(tmp, final)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    if final.suffix in (".mcap", ".bag"):
+        truth_poses = _write_board_recording(final, camera, views)
+    else:
+        final.parent.mkdir(parents=True, exist_ok=True)
+        tmp = temporary_path(final)
+        discard_path(tmp)
+        tmp.mkdir()
+        truth_poses = []
+        try:
+            for i, (amplitude, pose) in enumerate(views):
+                image = np.clip(np.rint(amplitude), 0, 65535).astype(np.uint16)
+                if not cv2.imwrite(str(tmp / f"view_{i:03d}.png"), image):
+                    raise OSError(f"{tmp}: cannot write PNG")
+                truth_poses.append({"view": f"view_{i:03d}.png", **transform_truth("camera", "board", pose)})
+            commit_path(tmp, final)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
     write_json(
         truth_dir_for(final) / "truth.json",
         {
@@ -314,6 +317,23 @@ def write_board_images(
         },
     )
     return final
+
+
+def _write_board_recording(
+    path: Path, camera: CameraModel, views: Iterator[tuple[npt.NDArray[np.float32], Array]]
+) -> list[dict[str, Any]]:
+    from tofnav_cli.io.writer import RecordingWriter, provenance
+
+    truth_poses = []
+    with RecordingWriter(path, metadata=provenance(None, None, capture="board")) as out:
+        for i, (amplitude, pose) in enumerate(views):
+            stamp = START_NS + (i + 1) * 500_000_000
+            msg = out.msgs.image(stamp, "camera", amplitude, "32FC1")
+            out.write("/camcube/amplitude", "sensor_msgs/msg/Image", msg, stamp)
+            info = out.msgs.camera_info(stamp, "camera", camera)
+            out.write("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", info, stamp)
+            truth_poses.append({"stamp_ns": stamp, **transform_truth("camera", "board", pose)})
+    return truth_poses
 
 
 def perturbed_extrinsic(base: Array, seed: int) -> Array:
