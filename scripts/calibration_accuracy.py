@@ -11,6 +11,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -20,11 +21,13 @@ from tofnav_cli.core.transforms import matrix_from_quaternion
 
 
 def tofnav(*args: str) -> str:
-    done = subprocess.run([sys.executable, "-m", "tofnav_cli", *args], check=True, capture_output=True, text=True)
+    done = subprocess.run(
+        [sys.executable, "-m", "tofnav_cli", *args], check=True, capture_output=True, text=True
+    )
     return done.stdout
 
 
-def truth(path: Path) -> dict:
+def truth(path: Path) -> dict[str, Any]:
     return json.loads((path.with_name(path.name + ".truth") / "truth.json").read_text())
 
 
@@ -43,13 +46,31 @@ def main() -> None:
     for views in args.board_views:
         for seed in args.seeds:
             folder = out / f"board_{views}_{seed}"
-            tofnav("calibrate", "synth", "board", "-o", str(folder), "--seed", str(seed), "--poses", str(views))
-            summary = json.loads(tofnav("calibrate", "intrinsics", str(folder), "--board", "8x6", "--square", "0.05",
-                                        "-o", str(folder) + ".yaml", "--json"))
-            cam, t = load_camera_info_yaml(Path(str(folder) + ".yaml")), truth(folder)["camera"]
-            print(f"{views:5d} {seed:4d} | {summary['views_used']:4d} | {summary['rms_reprojection_px']:8.4f} | "
-                  f"{100 * (cam.fx / t['fx'] - 1):8.3f} | {100 * (cam.fy / t['fy'] - 1):8.3f} | "
-                  f"{cam.cx - t['cx']:9.3f} | {cam.cy - t['cy']:9.3f}")
+            tofnav(
+                "calibrate", "synth", "board", "-o", str(folder), "--seed", str(seed), "--poses", str(views)
+            )
+            summary = json.loads(
+                tofnav(
+                    "calibrate",
+                    "intrinsics",
+                    str(folder),
+                    "--board",
+                    "8x6",
+                    "--square",
+                    "0.05",
+                    "-o",
+                    str(folder) + ".yaml",
+                    "--json",
+                )
+            )
+            cam = load_camera_info_yaml(Path(str(folder) + ".yaml"))
+            t = truth(folder)["camera"]
+            print(
+                f"{views:5d} {seed:4d} | {summary['views_used']:4d} | "
+                f"{summary['rms_reprojection_px']:8.4f} | "
+                f"{100 * (cam.fx / t['fx'] - 1):8.3f} | {100 * (cam.fy / t['fy'] - 1):8.3f} | "
+                f"{cam.cx - t['cx']:9.3f} | {cam.cy - t['cy']:9.3f}"
+            )
 
     print("\ndepth (wall 0.5 .. 7 m; systematic error = noise-free check capture of the same camera)")
     print("seed | before mm | after mm")
@@ -59,28 +80,50 @@ def main() -> None:
         tofnav("calibrate", "synth", "wall", "-o", str(wall), "--seed", str(seed))
         tofnav("calibrate", "synth", "wall", "-o", str(clean), "--seed", str(seed + 100), "--noise-free")
         depth_files[seed] = out / f"depth_{seed}.yaml"
-        summary = json.loads(tofnav("calibrate", "depth", str(wall), "--check", str(clean), "-o",
-                                    str(depth_files[seed]), "--json"))
-        print(f"{seed:4d} | {1000 * summary['check_rms_before_m']:9.2f} | {1000 * summary['check_rms_after_m']:8.2f}")
+        summary = json.loads(
+            tofnav(
+                "calibrate", "depth", str(wall), "--check", str(clean), "-o", str(depth_files[seed]), "--json"
+            )
+        )
+        print(
+            f"{seed:4d} | {1000 * summary['check_rms_before_m']:9.2f} | "
+            f"{1000 * summary['check_rms_after_m']:8.2f}"
+        )
 
     print(f"\nextrinsic (board cut by the laser, {args.poses} poses; error against the true transform)")
-    print("seed | depth corr. | used | RMS mm | rot err deg | trans err mm | std xyz mm       | std rpy deg")
+    print(
+        "seed | depth corr. | used | RMS mm | rot err deg | trans err mm | std xyz mm       | std rpy deg"
+    )
     for seed in args.seeds:
         rec = out / f"board_laser_{seed}.mcap"
-        tofnav("calibrate", "synth", "board-laser", "-o", str(rec), "--seed", str(seed), "--poses", str(args.poses))
+        tofnav(
+            "calibrate",
+            "synth",
+            "board-laser",
+            "-o",
+            str(rec),
+            "--seed",
+            str(seed),
+            "--poses",
+            str(args.poses),
+        )
         t = truth(rec)["extrinsic_true"]
         true = matrix_from_quaternion(t["translation"], t["quaternion"])
         for corrected in (False, True):
             extra = ["--depth-correction", str(depth_files[seed])] if corrected else []
             target = out / f"extrinsics_{seed}_{int(corrected)}.yaml"
-            summary = json.loads(tofnav("calibrate", "extrinsic", str(rec), *extra, "-o", str(target), "--json"))
+            summary = json.loads(
+                tofnav("calibrate", "extrinsic", str(rec), *extra, "-o", str(target), "--json")
+            )
             m = load_extrinsics_yaml(target).matrix
             unc = summary["uncertainty"]
-            print(f"{seed:4d} | {'yes' if corrected else 'no':11s} | {summary['poses_used']:4d} | "
-                  f"{1000 * summary['rms_m']:6.2f} | {rotation_angle_deg(m, true):11.3f} | "
-                  f"{1000 * np.linalg.norm(m[:3, 3] - true[:3, 3]):12.2f} | "
-                  f"{' '.join(f'{1000 * v:4.1f}' for v in unc['translation_std_m']):16s} | "
-                  f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])}")
+            print(
+                f"{seed:4d} | {'yes' if corrected else 'no':11s} | {summary['poses_used']:4d} | "
+                f"{1000 * summary['rms_m']:6.2f} | {rotation_angle_deg(m, true):11.3f} | "
+                f"{1000 * np.linalg.norm(m[:3, 3] - true[:3, 3]):12.2f} | "
+                f"{' '.join(f'{1000 * v:4.1f}' for v in unc['translation_std_m']):16s} | "
+                f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])}"
+            )
 
 
 if __name__ == "__main__":
