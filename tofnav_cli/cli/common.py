@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "info",
     "ingest",
     "datasets",
+    "calibrate",
     "process",
     "evaluate",
     "plan",
