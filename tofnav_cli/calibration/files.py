@@ -65,7 +65,7 @@ def camera_info_yaml(camera: CameraModel, camera_name: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _load_yaml(path: Path) -> dict[str, Any]:
+def read_yaml_mapping(path: Path) -> dict[str, Any]:
     from ruamel.yaml import YAML
     from ruamel.yaml.error import YAMLError
 
@@ -97,7 +97,7 @@ def _matrix(data: dict[str, Any], key: str, shape: tuple[int, int], path: Path) 
 
 def load_camera_info_yaml(path: Path) -> CameraModel:
     """A camera_info YAML file -> CameraModel."""
-    data = _load_yaml(path)
+    data = read_yaml_mapping(path)
     try:
         width, height = int(data["image_width"]), int(data["image_height"])
     except (KeyError, TypeError, ValueError) as exc:
@@ -163,7 +163,7 @@ def _plain(value: Any) -> Any:
 
 def load_extrinsics_yaml(path: Path) -> Extrinsics:
     """An extrinsics YAML file -> Extrinsics (the quaternion wins over rpy when both are given)."""
-    data = _load_yaml(path)
+    data = read_yaml_mapping(path)
     try:
         parent, child = str(data["parent_frame"]), str(data["child_frame"])
         translation = [float(v) for v in data["translation"]]
@@ -238,7 +238,7 @@ def load_depth_correction(path: Path) -> Any:
     """A depth correction YAML file (see :mod:`tofnav_cli.calibration.depth`)."""
     from tofnav_cli.calibration.depth import DepthCorrection
 
-    return DepthCorrection.from_yaml(_load_yaml(path), path)
+    return DepthCorrection.from_yaml(read_yaml_mapping(path), path)
 
 
 def load_calibration(directory: Path | None, config: Config | None = None) -> Calibration:

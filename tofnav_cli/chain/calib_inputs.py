@@ -3,8 +3,9 @@
 ``DIR/*.yaml`` holding ``camera_matrix`` is read as intrinsics in the ROS camera_info layout
 (camera_calibration_parsers: image_width, image_height, camera_matrix, distortion_model,
 distortion_coefficients); one holding ``parent_frame`` and ``child_frame`` as extrinsics
-(translation [x, y, z] m, rotation_quaternion [x, y, z, w] or rotation_rpy [r, p, y] rad). Other YAML
-files (depth correction) are listed as not applied by the chain.
+(translation [x, y, z] m, rotation_quaternion [x, y, z, w] or rotation_rpy [r, p, y] rad); one with
+``kind: tofnav_depth_correction`` as the depth correction (docs/calibration.md). Other YAML files are
+listed as not applied.
 """
 
 from __future__ import annotations
@@ -18,7 +19,6 @@ import numpy.typing as npt
 
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import ToFFrame
-from tofnav_cli.core.transforms import matrix_from_quaternion, matrix_from_rpy
 from tofnav_cli.errors import InputError
 
 
@@ -38,6 +38,8 @@ class Calibration:
     camera: CameraModel | None = None
     camera_file: Path | None = None
     extrinsics: Extrinsics | None = None
+    depth: Any | None = None
+    depth_file: Path | None = None
     not_applied: list[Path] = field(default_factory=list)
 
     def describe(self) -> dict[str, Any]:
@@ -45,93 +47,54 @@ class Calibration:
             "directory": str(self.directory),
             "intrinsics": str(self.camera_file) if self.camera_file else None,
             "extrinsics": str(self.extrinsics.source) if self.extrinsics else None,
+            "depth_correction": str(self.depth_file) if self.depth_file else None,
             "not_applied": [str(p) for p in self.not_applied],
         }
 
 
-def _load_yaml(path: Path) -> dict[str, Any]:
-    from ruamel.yaml import YAML
-    from ruamel.yaml.error import YAMLError
-
-    try:
-        data = YAML(typ="safe", pure=True).load(path.read_text(encoding="utf-8"))
-    except (YAMLError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not a valid YAML file ({str(exc).splitlines()[0]})") from None
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a YAML mapping")
-    return data
-
-
-def _matrix_data(value: Any, size: int, where: str) -> list[float]:
-    data = value.get("data") if isinstance(value, dict) else value
-    if not isinstance(data, list) or len(data) < size:
-        raise InputError(f"{where}: expected {size} numbers")
-    return [float(v) for v in data]
-
-
-def camera_from_yaml(data: dict[str, Any], path: Path) -> CameraModel:
-    """A camera_info YAML mapping as a CameraModel."""
-    try:
-        k = _matrix_data(data["camera_matrix"], 9, f"{path} camera_matrix")
-        d = _matrix_data(data.get("distortion_coefficients", [0.0] * 5), 0, f"{path} distortion_coefficients")
-        model = str(data.get("distortion_model", "plumb_bob"))
-        if model != "plumb_bob":
-            raise InputError(f"{path}: distortion_model {model!r}, expected plumb_bob")
-        return CameraModel(
-            int(data["image_width"]),
-            int(data["image_height"]),
-            k[0],
-            k[4],
-            k[2],
-            k[5],
-            tuple((d + [0.0] * 5)[:5]),
-            model,
-        )
-    except KeyError as exc:
-        raise InputError(
-            f"{path}: missing {exc.args[0]} (expected the ROS camera_info YAML layout)"
-        ) from None
-
-
-def extrinsics_from_yaml(data: dict[str, Any], path: Path) -> Extrinsics:
-    """An extrinsics YAML mapping (parent_frame, child_frame, translation, rotation) as a matrix."""
-    try:
-        t = [float(v) for v in data["translation"]]
-        if "rotation_quaternion" in data:
-            m = matrix_from_quaternion(t, [float(v) for v in data["rotation_quaternion"]])
-        else:
-            m = matrix_from_rpy(t, [float(v) for v in data["rotation_rpy"]])
-        return Extrinsics(
-            str(data["parent_frame"]).lstrip("/"), str(data["child_frame"]).lstrip("/"), m, path
-        )
-    except (KeyError, TypeError, ValueError) as exc:
-        raise InputError(
-            f"{path}: {exc} (expected parent_frame, child_frame, translation "
-            "and rotation_quaternion or rotation_rpy)"
-        ) from None
-
-
 def load_calibration(directory: Path) -> Calibration:
-    """Read the intrinsics and extrinsics YAML files of a calibration directory."""
+    """Read the intrinsics, extrinsics and depth-correction YAML files of a calibration directory.
+
+    Files are recognised by their content, whatever their names; the parsers are those of
+    :mod:`tofnav_cli.calibration.files`, which writes them.
+    """
+    from tofnav_cli.calibration import files
+
     directory = Path(directory)
     if not directory.is_dir():
         raise InputError(f"{directory}: not a calibration directory")
     calib = Calibration(directory)
     for path in sorted(directory.glob("*.yaml")) + sorted(directory.glob("*.yml")):
-        data = _load_yaml(path)
+        data = files.read_yaml_mapping(path)
         if "camera_matrix" in data:
             if calib.camera is not None:
                 raise InputError(f"{path}: a second intrinsics file (first: {calib.camera_file})")
-            calib.camera, calib.camera_file = camera_from_yaml(data, path), path
+            calib.camera, calib.camera_file = files.load_camera_info_yaml(path), path
         elif "parent_frame" in data and "child_frame" in data:
             if calib.extrinsics is not None:
                 raise InputError(f"{path}: a second extrinsics file (first: {calib.extrinsics.source})")
-            calib.extrinsics = extrinsics_from_yaml(data, path)
+            ext = files.load_extrinsics_yaml(path)
+            calib.extrinsics = Extrinsics(ext.parent_frame.lstrip("/"), ext.child_frame.lstrip("/"), ext.matrix, path)
+        elif data.get("kind") == "tofnav_depth_correction":
+            if calib.depth is not None:
+                raise InputError(f"{path}: a second depth correction (first: {calib.depth_file})")
+            calib.depth, calib.depth_file = files.load_depth_correction(path), path
         else:
             calib.not_applied.append(path)
-    if calib.camera is None and calib.extrinsics is None:
-        raise InputError(f"{directory}: no intrinsics (camera_matrix) or extrinsics (parent_frame) YAML file")
+    if calib.camera is None and calib.extrinsics is None and calib.depth is None:
+        raise InputError(
+            f"{directory}: no intrinsics (camera_matrix), extrinsics (parent_frame) or depth correction YAML file"
+        )
     return calib
+
+
+def correct_depth(frame: ToFFrame, calibration: Calibration) -> ToFFrame:
+    """The frame with the calibration's depth correction applied (unchanged when there is none)."""
+    if calibration.depth is None:
+        return frame
+    from tofnav_cli.calibration.depth import correct_frame
+
+    return correct_frame(frame, calibration.depth)
 
 
 def reproject(frame: ToFFrame, camera: CameraModel, zdepth: bool) -> ToFFrame:
