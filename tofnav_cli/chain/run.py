@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.chain import outputs
-from tofnav_cli.chain.calib_inputs import Calibration, reproject
+from tofnav_cli.chain.calib_inputs import Calibration, correct_depth, reproject
 from tofnav_cli.chain.pipeline import Chain, FrameResult, frame_transforms
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
@@ -233,6 +233,8 @@ def process_recording(
                 frame.frame_id = config.camera.frame_id
             if calibration is not None and calibration.camera is not None and frame.points.size:
                 frame = reproject(frame, calibration.camera, zdepth)
+            if calibration is not None and calibration.depth is not None and frame.points.size:
+                frame = correct_depth(frame, calibration)
             if plan is None:
                 plan = plan_transforms(
                     recording,
