@@ -95,6 +95,22 @@ class AverageFilterConfig:
         "3.2.2",
         "after motion: frames (current included) that must confirm a pixel seen in fewer than all",
     )
+    noise_scale: float = param(
+        12.5,
+        "m x camera units",
+        "3.1.2",
+        "range noise std x amplitude at low amplitude: noise = hypot(scale / amplitude, floor); 0 = fixed tolerance",
+    )
+    noise_floor_m: float = param(0.008, "m", "3.1.2", "range noise std that remains at high amplitude")
+    noise_sigmas: float = param(
+        3.0, "", "3.2.2", "two points agree within this many std of their difference (at least max_disagreement_m)"
+    )
+    systematic_m: float = param(
+        0.06,
+        "m",
+        "3.1.2",
+        "after motion: systematic range error between two ranges, no depth calibration (cyclic error, peak to peak)",
+    )
 
 
 @dataclass

@@ -9,7 +9,8 @@ mean of the confirming points, expressed in the current camera frame.
 
 Static camera: exactly the thesis filter (the same pixel, valid and confirming in all N frames).
 After motion a buffered frame can say nothing about a point that projects outside its image (the view
-moved) or behind a nearer surface (occluded from there): such frames are not counted; every other
+moved), behind a nearer surface (occluded from there), or among pixels without a value when it was
+farther from that camera (its amplitude falls with the range): such frames are not counted; every other
 buffered frame must confirm, and at least ``min_frames`` frames (current included, or all frames
 buffered so far when fewer) must have. Memory is bounded by the deque of N frames.
 """
@@ -34,21 +35,31 @@ class _Buffered:
     points: npt.NDArray[np.float32]
     valid: npt.NDArray[np.bool_]
     odom_from_camera: Matrix
+    sigma: npt.NDArray[np.float32]  # expected range noise per pixel (m)
 
 
 @njit(cache=True)
 def _compare(
     p: npt.NDArray[np.float64],
+    p_tol: npt.NDArray[np.float64],
     rot: npt.NDArray[np.float64],
     trans: npt.NDArray[np.float64],
     intr: npt.NDArray[np.float64],
     old_points: npt.NDArray[np.float32],
     old_valid: npt.NDArray[np.bool_],
-    tol: float,
+    old_sigma: npt.NDArray[np.float32],
+    n_sigma: float,
+    min_tol: float,
+    systematic: float,
     search: int,
     occlusion: bool,
 ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
-    """Per point: NO_INFO / CONFIRMS / CONTRADICTS and the confirming point (buffered camera frame)."""
+    """Per point: NO_INFO / CONFIRMS / CONTRADICTS and the confirming point (buffered camera frame).
+
+    ``p_tol`` is the current point's range noise (std, m); the tolerance of a comparison is
+    ``systematic`` plus ``n_sigma`` times the noise of the difference (both points' noise), at least
+    ``min_tol``.
+    """
     n = p.shape[0]
     height, width = old_valid.shape
     fx, fy, cx, cy, k1, k2, p1, p2, k3 = (
@@ -76,14 +87,45 @@ def _compare(
         radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
         xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
         yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-        col = int(np.rint(fx * xd + cx))
-        row = int(np.rint(fy * yd + cy))
-        if col < 0 or col >= width or row < 0 or row >= height:
+        u = fx * xd + cx
+        v = fy * yd + cy
+        col = int(np.rint(u))
+        row = int(np.rint(v))
+        # just outside the image: its in-image neighbours still say something
+        if col < -search or col >= width + search or row < -search or row >= height + search:
             continue
         expected = np.sqrt(qx * qx + qy * qy + qz * qz)
+        own = p_tol[i]
         best = np.inf
+        best_tol = min_tol
         nearer = True
         any_valid = False
+        # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
+        c0 = int(np.floor(u))
+        r0 = int(np.floor(v))
+        inside = search > 0 and c0 >= 0 and r0 >= 0 and c0 + 1 < width and r0 + 1 < height
+        if inside and old_valid[r0 : r0 + 2, c0 : c0 + 2].all():
+            a = u - c0
+            b = v - r0
+            ranged = 0.0
+            sig = 0.0
+            for dr in range(2):
+                for dc in range(2):
+                    w = (a if dc else 1.0 - a) * (b if dr else 1.0 - b)
+                    mx = old_points[r0 + dr, c0 + dc, 0]
+                    my = old_points[r0 + dr, c0 + dc, 1]
+                    mz = old_points[r0 + dr, c0 + dc, 2]
+                    ranged += w * np.sqrt(mx * mx + my * my + mz * mz)
+                    sig = max(sig, old_sigma[r0 + dr, c0 + dc])
+            tol = max(min_tol, systematic + n_sigma * np.sqrt(own * own + sig * sig))
+            err = abs(ranged - expected)
+            if err <= tol:
+                best = err
+                best_tol = tol
+                scale = ranged / expected
+                match[i, 0] = qx * scale
+                match[i, 1] = qy * scale
+                match[i, 2] = qz * scale
         for rr in range(max(0, row - search), min(height, row + search + 1)):
             for cc in range(max(0, col - search), min(width, col + search + 1)):
                 if not old_valid[rr, cc]:
@@ -93,30 +135,74 @@ def _compare(
                 my = old_points[rr, cc, 1]
                 mz = old_points[rr, cc, 2]
                 measured = np.sqrt(mx * mx + my * my + mz * mz)
+                sig = old_sigma[rr, cc]
+                tol = max(min_tol, systematic + n_sigma * np.sqrt(own * own + sig * sig))
                 err = abs(measured - expected)
                 if measured > expected - tol:
                     nearer = False
-                if err < best:
+                if err <= tol and err < best:
                     best = err
+                    best_tol = tol
                     match[i, 0] = mx
                     match[i, 1] = my
                     match[i, 2] = mz
-        if best <= tol:
+        if best <= best_tol:
             status[i] = CONFIRMS
         elif occlusion and any_valid and nearer:
             status[i] = NO_INFO
+        elif occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
+            status[i] = NO_INFO  # farther from there: its amplitude may have fallen below the threshold
         else:
             status[i] = CONTRADICTS
     return status, match
 
 
-class TemporalAverage:
-    """Bounded buffer of the last ``buffer_frames`` frames; :meth:`apply` filters the newest one."""
+def range_noise(
+    amplitude: npt.NDArray[np.floating] | None, shape: tuple[int, int], scale: float, floor_m: float
+) -> npt.NDArray[np.float32]:
+    """Expected range noise (std, m) per pixel: ``hypot(scale / amplitude, floor_m)``.
 
-    def __init__(self, buffer_frames: int, max_disagreement_m: float, min_frames: int = 3) -> None:
+    The phase noise of the four-bucket estimate falls as the amplitude rises (section 3.1.2):
+    ``scale`` is std x amplitude at low amplitude, ``floor_m`` what remains at high amplitude.
+    Zeros when no amplitude is given or ``scale`` is 0 (then only the fixed tolerance applies).
+    """
+    if amplitude is None or scale <= 0.0:
+        return np.full(shape, floor_m if amplitude is not None else 0.0, np.float32)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a = np.asarray(amplitude, np.float64)
+        sigma = np.hypot(np.where(a > 0, scale / np.maximum(a, 1e-9), np.inf), floor_m)
+    out: npt.NDArray[np.float32] = np.nan_to_num(sigma, nan=np.inf, posinf=np.inf).astype(np.float32)
+    return out
+
+
+class TemporalAverage:
+    """Bounded buffer of the last ``buffer_frames`` frames; :meth:`apply` filters the newest one.
+
+    Two points agree when their ranges differ by at most ``max_disagreement_m`` or by ``noise_sigmas``
+    times the expected noise of the difference, whichever is larger (``noise_scale`` and
+    ``noise_floor_m`` give the noise of a point from its amplitude, :func:`range_noise`). After motion
+    the two were measured at different ranges, so the uncorrected systematic error (the cyclic error,
+    up to ``systematic_m`` between two ranges) is added to the noise term.
+    """
+
+    def __init__(
+        self,
+        buffer_frames: int,
+        max_disagreement_m: float,
+        min_frames: int = 3,
+        *,
+        noise_scale: float = 0.0,
+        noise_floor_m: float = 0.0,
+        noise_sigmas: float = 3.0,
+        systematic_m: float = 0.0,
+    ) -> None:
         self.buffer_frames = max(1, int(buffer_frames))
         self.max_disagreement_m = float(max_disagreement_m)
         self.min_frames = max(1, int(min_frames))
+        self.noise_scale = float(noise_scale)
+        self.noise_floor_m = float(noise_floor_m)
+        self.noise_sigmas = float(noise_sigmas)
+        self.systematic_m = float(systematic_m)
         self._frames: deque[_Buffered] = deque(maxlen=self.buffer_frames - 1 if self.buffer_frames > 1 else 0)
 
     def __len__(self) -> int:
@@ -131,12 +217,15 @@ class TemporalAverage:
         valid: npt.NDArray[np.bool_],
         odom_from_camera: Matrix,
         camera: CameraModel,
+        amplitude: npt.NDArray[np.floating] | None = None,
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
         """Push the frame, return (averaged points, validity)."""
-        current = _Buffered(points.copy(), valid.copy(), np.asarray(odom_from_camera, np.float64))
         height, width = valid.shape
+        sigma = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
+        current = _Buffered(points.copy(), valid.copy(), np.asarray(odom_from_camera, np.float64), sigma)
         idx = np.flatnonzero(valid)
         p = points.reshape(-1, 3)[idx].astype(np.float64)
+        p_sigma = sigma.reshape(-1)[idx].astype(np.float64)
         intr = np.array(
             [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]]
         )
@@ -150,12 +239,16 @@ class TemporalAverage:
             all_static &= not moved
             status, match = _compare(
                 p,
+                p_sigma,
                 np.ascontiguousarray(old_from_current[:3, :3]),
                 np.ascontiguousarray(old_from_current[:3, 3]),
                 intr,
                 old.points,
                 old.valid,
+                old.sigma,
+                self.noise_sigmas,
                 self.max_disagreement_m,
+                self.systematic_m if moved else 0.0,
                 1 if moved else 0,
                 moved,
             )

@@ -96,6 +96,10 @@ class Chain:
             config.average_filter.buffer_frames,
             config.average_filter.max_disagreement_m,
             config.average_filter.min_frames,
+            noise_scale=config.average_filter.noise_scale,
+            noise_floor_m=config.average_filter.noise_floor_m,
+            noise_sigmas=config.average_filter.noise_sigmas,
+            systematic_m=config.average_filter.systematic_m,
         )
         c = config.costmap
         self.costmap = RollingCostmap(
@@ -189,7 +193,9 @@ class Chain:
         if not s.organized or s.frame.camera is None:
             s.skipped.append("average")
             return int(s.valid.sum())
-        s.points, s.valid = self.average.apply(s.points, s.valid, s.odom_from_camera, s.frame.camera)
+        s.points, s.valid = self.average.apply(
+            s.points, s.valid, s.odom_from_camera, s.frame.camera, s.frame.amplitude
+        )
         return int(s.valid.sum())
 
     def _jump_edge(self, s: _State) -> int:

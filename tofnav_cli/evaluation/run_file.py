@@ -40,6 +40,10 @@ def lethal_centres(msg: Any) -> npt.NDArray[np.float64]:
     return np.column_stack([ox + (cols + 0.5) * res, oy + (rows + 0.5) * res])
 
 
+def _resolution(msg: Any) -> float:
+    return float(msg.info.resolution)
+
+
 def marker_centres(msg: Any) -> npt.NDArray[np.float64]:
     xy = [(m.pose.position.x, m.pose.position.y) for m in msg.markers if m.action == MARKER_ADD]
     return np.asarray(xy, np.float64).reshape(-1, 2)
@@ -95,8 +99,13 @@ def evaluate_run(
     tolerance_cells: int = 1,
     hole_margin_cells: int = 1,
     correct_drift: bool = True,
+    new_cells_only: bool = True,
 ) -> dict[str, Any]:
-    """Scores of a processed run (an MCAP written by ``tofnav process``) against a truth directory."""
+    """Scores of a processed run (an MCAP written by ``tofnav process``) against a truth directory.
+
+    ``new_cells_only``: a costmap contributes only the cells that were not lethal in the previous one,
+    placed with the drift at its stamp (a cell keeps the place where it was first marked).
+    """
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
@@ -104,7 +113,8 @@ def evaluate_run(
     run = Path(run)
     if not run.exists():
         raise InputError(f"{run}: no such file")
-    acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells)
+    obstacle_seen = _obstacle_seen(truth)
+    acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells, obstacle_seen)
     index_of = {stamp: i for i, stamp in enumerate(truth.stamps_ns)}
     has_hole = (
         [bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any()) for i in range(truth.labels.shape[0])]
@@ -113,6 +123,7 @@ def evaluate_run(
     )
     drift = drift_corrections(truth.meta) if correct_drift else None
     costmaps = paired = unpaired = 0
+    previous: set[tuple[int, int]] = set()
     try:
         reader = AnyReader([run], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
         reader.open()
@@ -130,7 +141,10 @@ def evaluate_run(
             i = index_of.get(stamp) if stamp is not None else None
             correction = drift[i] if drift is not None and i is not None else None
             if connection.topic == COSTMAP_TOPIC:
-                acc.add_lethal(_apply(correction, lethal_centres(msg)))
+                lethal = lethal_centres(msg)
+                if new_cells_only:
+                    lethal, previous = _newly_lethal(lethal, previous, _resolution(msg))
+                acc.add_lethal(_apply(correction, lethal))
                 costmaps += 1
                 continue
             if connection.topic == HOLES_TOPIC:
@@ -150,4 +164,38 @@ def evaluate_run(
     result["unpaired_frames"] = unpaired
     result["scene"] = truth.meta.get("scene")
     result["drift_corrected"] = drift is not None
+    result["new_cells_only"] = new_cells_only
     return result
+
+
+def _newly_lethal(
+    lethal: npt.NDArray[np.float64], previous: set[tuple[int, int]], resolution: float
+) -> tuple[npt.NDArray[np.float64], set[tuple[int, int]]]:
+    """The lethal cell centres not lethal in the previous costmap, and this costmap's cells."""
+    keys = np.floor(lethal / resolution).astype(np.int64)
+    current = {(int(a), int(b)) for a, b in keys}
+    mask = np.array([(int(a), int(b)) not in previous for a, b in keys], bool).reshape(-1)
+    return lethal[mask], current
+
+
+def _obstacle_seen(truth: Any) -> npt.NDArray[np.bool_] | None:
+    """True obstacle cells seen above the step, when the truth holds what it takes (else None)."""
+    from tofnav_cli.evaluation.visibility import obstacle_cells_seen
+
+    meta = truth.meta
+    needed = ("camera", "static_transforms", "poses", "max_step_m")
+    if truth.labels is None or truth.ranges is None or any(k not in meta for k in needed):
+        return None
+    if len(meta["poses"]) != truth.labels.shape[0]:
+        return None
+    seen: npt.NDArray[np.bool_] = obstacle_cells_seen(
+        meta,
+        truth.labels,
+        truth.ranges,
+        truth.grid.cells_of,
+        truth.grid.shape,
+        float(meta.get("view_range_m", 5.0)),
+        float(meta["max_step_m"]),
+        truth.label_codes.get("obstacle", 2),
+    )
+    return seen

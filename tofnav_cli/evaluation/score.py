@@ -3,8 +3,10 @@
 Cells: a detected cell counts as correct when a true cell lies within ``tolerance_cells`` of it (the
 Chebyshev distance on the truth grid, default 1 cell = 0.05 m), and a true cell counts as found when a
 detected cell lies within the tolerance. Only cells the camera saw (truth ``seen``, grown by the
-tolerance for detections) are scored. Detected obstacle cells are the lethal cells of the per-frame
-costmaps accumulated over the run, minus the cells marked as holes.
+tolerance for detections) are scored; a true obstacle cell is asked for only when the camera saw its
+obstacle above the climbable step (:mod:`tofnav_cli.evaluation.visibility`), when the truth allows
+computing it. Detected obstacle cells are the lethal cells of the per-frame costmaps accumulated over
+the run, minus the cells marked as holes.
 
 Holes: each connected group of true hole cells that the camera saw is one hole; it is detected when a
 detected hole cell lies within the tolerance of it in some frame. False holes: frames whose true labels
@@ -51,10 +53,15 @@ def score_cells(
     truth: npt.NDArray[np.bool_],
     seen: npt.NDArray[np.bool_],
     tolerance_cells: int = 1,
+    truth_seen: npt.NDArray[np.bool_] | None = None,
 ) -> CellScore:
-    """Precision, recall and F1 of detected cells against true cells within the seen area."""
+    """Precision, recall and F1 of detected cells against true cells within the seen area.
+
+    ``truth_seen`` (default ``seen``) restricts the true cells that recall asks for; detections are
+    scored within ``seen`` against every true cell.
+    """
     det = detected & _grow(seen, tolerance_cells)
-    tru = truth & seen
+    tru = truth & (seen if truth_seen is None else truth_seen)
     tp_det = int((det & _grow(truth, tolerance_cells)).sum())
     found = int((tru & _grow(det, tolerance_cells)).sum())
     n_det, n_tru = int(det.sum()), int(tru.sum())
@@ -71,6 +78,7 @@ class RunAccumulator:
     grid: TruthGrid
     tolerance_cells: int = 1
     hole_margin_cells: int = 0  # detected holes grown by this many cells are not obstacle detections
+    obstacle_seen: npt.NDArray[np.bool_] | None = None  # true obstacle cells seen above the step
     obstacles: npt.NDArray[np.bool_] = field(init=False)
     holes: npt.NDArray[np.bool_] = field(init=False)
     frames: int = 0
@@ -123,7 +131,10 @@ class RunAccumulator:
     def result(self) -> dict[str, Any]:
         g = self.grid
         holes_out = _grow(self.holes, self.hole_margin_cells)
-        obstacle = score_cells(self.obstacles & ~holes_out, g.obstacles, g.seen, self.tolerance_cells)
+        obstacle_seen = None if self.obstacle_seen is None else self.obstacle_seen & g.seen
+        obstacle = score_cells(
+            self.obstacles & ~holes_out, g.obstacles, g.seen, self.tolerance_cells, obstacle_seen
+        )
         hole = score_cells(self.holes, g.holes, g.seen, self.tolerance_cells)
         ids, n = ndimage.label(g.holes, structure=np.ones((3, 3), bool))
         in_view = {int(i) for i in np.unique(ids[g.seen & g.holes]) if i > 0}
@@ -134,6 +145,7 @@ class RunAccumulator:
             "tolerance_m": self.tolerance_cells * g.resolution,
             "hole_margin_cells": self.hole_margin_cells,
             "obstacle_cells": obstacle.to_dict(),
+            "obstacle_truth_seen": "above max_step_m" if self.obstacle_seen is not None else "any hit",
             "hole_cells": hole.to_dict(),
             "holes": {"in_view": len(in_view), "detected": len(found), "total": int(n)},
             "false_hole_frames": self.hole_frames_without_truth_hole,

@@ -1,6 +1,7 @@
 """The synthetic ground truth beside a recording (``OUT.truth/``), read from its documented files.
 
-truth.json (stamps_ns, label codes, grid metadata), labels.npy (N x H x W uint8), grid.npz
+truth.json (stamps_ns, label codes, grid metadata), labels.npy (N x H x W uint8), range.npy (N x H x W
+float32, optional), grid.npz
 (obstacles, holes, seen: rows = y, cols = x in the odometry frame).
 """
 
@@ -44,6 +45,7 @@ class Truth:
     grid: TruthGrid
     stamps_ns: list[int]
     labels: npt.NDArray[np.uint8] | None  # memory-mapped N x H x W
+    ranges: npt.NDArray[np.float32] | None = None  # memory-mapped N x H x W true radial range
 
     @property
     def label_codes(self) -> dict[str, int]:
@@ -78,4 +80,6 @@ def load_truth(path: Path) -> Truth:
         raise InputError(f"{path}: not a ground-truth directory ({exc})") from None
     labels_file = path / "labels.npy"
     labels = np.load(labels_file, mmap_mode="r") if labels_file.is_file() else None
-    return Truth(path, meta, grid, [int(s) for s in meta.get("stamps_ns", [])], labels)
+    range_file = path / "range.npy"
+    ranges = np.load(range_file, mmap_mode="r") if range_file.is_file() else None
+    return Truth(path, meta, grid, [int(s) for s in meta.get("stamps_ns", [])], labels, ranges)

@@ -1,0 +1,94 @@
+"""Which true obstacle cells the camera saw well enough to tell them from traversable ground.
+
+The truth's ``seen`` grid holds every cell where some camera ray met a surface within the view range,
+whatever that surface was. For obstacle cells this is too generous: a wall whose only hits in the view
+lie in its bottom few centimetres looks exactly like a step the robot can climb, and the far side of a
+box is in its footprint but never in front of the camera. An obstacle cell therefore counts as seen
+when a camera ray within the view range met an obstacle surface in that cell higher than the truth's
+``max_step_m`` above the ground. Everything is computed from the truth directory alone (per-pixel true
+range and labels, true poses, camera model and static transforms), never from a run.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.transforms import matrix_from_rpy
+
+Matrix = npt.NDArray[np.float64]
+
+
+def truth_camera(meta: dict[str, Any]) -> CameraModel:
+    """The camera model stored in truth.json."""
+    c = meta["camera"]
+    return CameraModel(
+        int(c["width"]),
+        int(c["height"]),
+        float(c["fx"]),
+        float(c["fy"]),
+        float(c["cx"]),
+        float(c["cy"]),
+        tuple(float(v) for v in c.get("distortion", [0.0] * 5)),
+    )
+
+
+def chain_matrix(transforms: list[dict[str, Any]], parent: str, child: str) -> Matrix:
+    """parent <- child from the truth's static transforms (a chain of parent -> child edges)."""
+    edges = {t["child"]: t for t in transforms}
+    m = np.eye(4)
+    current = child
+    while current != parent:
+        if current not in edges:
+            raise KeyError(f"no static transform chain from {parent} to {child}")
+        t = edges[current]
+        m = matrix_from_rpy(t["translation"], t["rpy"]) @ m
+        current = t["parent"]
+    return m
+
+
+def _pose(x: float, y: float, yaw: float) -> Matrix:
+    m = np.eye(4)
+    c, s = np.cos(yaw), np.sin(yaw)
+    m[:2, :2] = [[c, -s], [s, c]]
+    m[0, 3], m[1, 3] = x, y
+    return m
+
+
+def obstacle_cells_seen(
+    meta: dict[str, Any],
+    labels: npt.NDArray[np.uint8],
+    ranges: npt.NDArray[np.float32],
+    cells_of: Any,
+    shape: tuple[int, int],
+    view_range_m: float,
+    min_height_m: float,
+    obstacle_code: int = 2,
+    base_frame: str = "base_footprint",
+) -> npt.NDArray[np.bool_]:
+    """Cells where a true camera hit on an obstacle surface lies within the view and above the step.
+
+    ``cells_of(xy)`` maps world points (K x 2) to (rows, cols) of the grid, dropping points outside.
+    """
+    camera = truth_camera(meta)
+    frame_id = str(meta["camera"].get("frame_id", "camera"))
+    base_from_camera = chain_matrix(meta["static_transforms"], base_frame, frame_id)
+    rays = camera.pixel_rays()
+    out = np.zeros(shape, bool)
+    for k, (x, y, yaw) in enumerate(meta["poses"]):
+        label = np.asarray(labels[k])
+        r = np.asarray(ranges[k], np.float64)
+        with np.errstate(invalid="ignore"):
+            hit = (label == obstacle_code) & (r <= view_range_m)
+        if not hit.any():
+            continue
+        world_from_camera = _pose(x, y, yaw) @ base_from_camera
+        pts = rays[hit] * r[hit, None]
+        world = pts @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
+        high = world[world[:, 2] > min_height_m]
+        rows, cols = cells_of(high[:, :2])
+        out[rows, cols] = True
+    return out
