@@ -115,3 +115,38 @@ def test_thesis_zone_in_robot_frame_for_default_mounting() -> None:
     x0, x1 = holes.thesis_zone_x([0.8, 1.0], base_from_camera())
     assert x0 == pytest.approx(0.28, abs=0.01)
     assert x1 == pytest.approx(0.51, abs=0.01)
+
+
+
+def _drive_over_ground(f: TemporalAverage) -> tuple[int, int]:
+    """10 frames of flat ground with cyclic error and noise, camera 0.32 m high pitched down 30 deg, 0.08 m forward per frame."""
+    cam = thesis_camera(0.2)
+    rays = cam.pixel_rays()
+    pitch = np.radians(30.0)
+    down = np.array([0.0, np.cos(pitch), np.sin(pitch)])  # world down in the camera frame (y down, z ahead)
+    ahead = np.array([0.0, -np.sin(pitch), np.cos(pitch)])  # horizontal forward in the camera frame
+    along = rays @ down
+    hits = along > 0.05
+    ideal = np.where(hits, 0.32 / np.where(hits, along, 1.0), np.nan)
+    amplitude = np.clip(8.0e2 / np.nan_to_num(ideal, nan=1e9) ** 2, 0.0, 3e4)
+    sigma = np.hypot(12.5 / np.maximum(amplitude, 1.0), 0.008)
+    valid = hits & (amplitude >= 200.0)
+    rng = np.random.default_rng(4)
+    keep = valid
+    for k in range(10):
+        # the uncalibrated cyclic error (3 cm, period L / 4 = 1.875 m at 20 MHz) plus noise
+        cyclic = 0.03 * np.sin(2.0 * np.pi * ideal / 1.875)
+        measured = ideal + cyclic + rng.normal(0.0, 1.0, ideal.shape) * sigma
+        pose = np.eye(4)
+        pose[:3, 3] = ahead * 0.08 * k
+        _, keep = f.apply((rays * measured[..., None]).astype(np.float32), valid, pose, cam, amplitude)
+    return int((keep & valid).sum()), int(valid.sum())
+
+
+def test_average_filter_keeps_noisy_ground_while_driving() -> None:
+    kept, valid = _drive_over_ground(
+        TemporalAverage(10, 0.05, 3, noise_scale=12.5, noise_floor_m=0.008, systematic_m=0.06)
+    )
+    fixed_kept, _ = _drive_over_ground(TemporalAverage(10, 0.05, 3))
+    assert kept >= 0.98 * valid
+    assert fixed_kept < 0.93 * valid  # a fixed 5 cm at the nearest pixel drops ground it has seen
