@@ -119,7 +119,7 @@ def test_thesis_zone_in_robot_frame_for_default_mounting() -> None:
 
 
 def _drive_over_ground(f: TemporalAverage) -> tuple[int, int]:
-    """10 frames of flat ground with cyclic error and noise, camera 0.32 m high pitched down 30 deg, 0.08 m forward per frame."""
+    """10 frames of flat ground (cyclic error, noise), camera 0.32 m high, pitched 30 deg, 0.08 m per frame."""
     cam = thesis_camera(0.2)
     rays = cam.pixel_rays()
     pitch = np.radians(30.0)
