@@ -54,16 +54,20 @@ def image_array(msg: Any, where: str) -> npt.NDArray[Any]:
 
 
 def depth_metres(msg: Any, where: str) -> npt.NDArray[np.float32]:
-    """A depth Image in metres, NaN where there is no return (0, NaN or negative)."""
+    """A depth Image in metres as float32: a read-only view of the message for native 32FC1.
+
+    No-return pixels (0, negative or NaN) keep their value here; :meth:`RayCache.points` turns them
+    into NaN points and invalid pixels, so the image itself is never copied to be masked.
+    """
     encoding = str(msg.encoding)
     if encoding not in DEPTH_ENCODINGS:
         raise InputError(f"{where}: depth image encoding '{encoding}', expected 32FC1 (m) or 16UC1 (mm)")
     raw = image_array(msg, where)
-    depth = raw.astype(np.float32) * np.float32(0.001) if encoding == "16UC1" else raw.astype(np.float32)
-    no_return = np.flatnonzero(depth <= 0)  # NaN compares False and stays NaN
-    if no_return.size:
-        depth.reshape(-1)[no_return] = np.nan
-    return depth
+    if encoding == "16UC1":
+        millimetres: npt.NDArray[np.float32] = np.multiply(raw, np.float32(0.001), dtype=np.float32)
+        return millimetres
+    metres: npt.NDArray[np.float32] = raw.astype(np.float32, copy=False)
+    return metres
 
 
 def channel_image(msg: Any, where: str) -> npt.NDArray[np.float32]:
@@ -101,23 +105,44 @@ def camera_from_info(msg: Any, where: str) -> CameraModel:
 
 
 class RayCache:
-    """Per-camera z-normalised rays (x/z, y/z, 1), computed once: pixel_rays is slow per frame."""
+    """Per-camera z-normalised rays (x/z, y/z; z is 1), computed once: pixel_rays is slow per frame.
+
+    The x/z and y/z planes are kept as separate contiguous images so that a frame costs two
+    plane multiplications and one copy instead of a broadcast over a trailing axis of three.
+    """
 
     def __init__(self) -> None:
-        self._rays: dict[CameraModel, npt.NDArray[np.float32]] = {}
+        self._planes: dict[CameraModel, tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = {}
 
-    def zdepth_rays(self, camera: CameraModel) -> npt.NDArray[np.float32]:
-        rays = self._rays.get(camera)
-        if rays is None:
+    def planes(self, camera: CameraModel) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """The x/z and y/z images of the camera's pixel rays (float32, H x W)."""
+        planes = self._planes.get(camera)
+        if planes is None:
             unit = camera.pixel_rays()
             rays = (unit / unit[..., 2:3]).astype(np.float32)
-            self._rays[camera] = rays
-        return rays
+            planes = (np.ascontiguousarray(rays[..., 0]), np.ascontiguousarray(rays[..., 1]))
+            self._planes[camera] = planes
+        return planes
 
-    def points(self, camera: CameraModel, depth: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
-        """z-depth (metres, NaN = none) -> H x W x 3 points in the optical frame."""
-        out: npt.NDArray[np.float32] = self.zdepth_rays(camera) * depth[..., np.newaxis]
-        return out
+    def points(
+        self, camera: CameraModel, depth: npt.NDArray[np.float32]
+    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
+        """z-depth (metres) -> H x W x 3 points in the optical frame and the validity mask.
+
+        A pixel without a return (depth 0, negative or NaN) gets a NaN point; a pixel is valid when
+        its depth is positive and finite.
+        """
+        x_over_z, y_over_z = self.planes(camera)
+        out = np.empty((*depth.shape, 3), dtype=np.float32)
+        np.multiply(x_over_z, depth, out=out[..., 0])
+        np.multiply(y_over_z, depth, out=out[..., 1])
+        out[..., 2] = depth
+        no_return = np.flatnonzero(depth <= 0)  # NaN compares False and already gives NaN points
+        if no_return.size:
+            out.reshape(-1, 3)[no_return] = np.nan
+        valid = depth > 0
+        valid &= depth < np.inf
+        return out, valid
 
 
 def check_size(image: npt.NDArray[Any], camera: CameraModel, topic: str, info_topic: str) -> None:

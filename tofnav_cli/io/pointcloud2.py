@@ -98,27 +98,6 @@ def decode_pointcloud2(msg: Any, where: str) -> DecodedCloud:
     return DecodedCloud(height, width, records)
 
 
-def _packed_xyz(cloud: DecodedCloud) -> npt.NDArray[np.float32] | None:
-    """x y z as one strided copy when they are three adjacent scalars of one type (the usual layout)."""
-    fields = cloud.records.dtype.fields
-    if fields is None or not cloud.records.flags.c_contiguous:
-        return None
-    (tx, ox), (ty, oy), (tz, oz) = (fields[a][:2] for a in ("x", "y", "z"))
-    if not (tx == ty == tz and tx.shape == () and oy == ox + tx.itemsize and oz == oy + tx.itemsize):
-        return None
-    step = cloud.records.dtype.itemsize
-    raw = cloud.records.reshape(-1).view(np.uint8)
-    xyz = np.ndarray(
-        (cloud.height, cloud.width, 3),
-        tx,
-        buffer=raw,
-        offset=ox,
-        strides=(step * cloud.width, step, tx.itemsize),
-    )
-    out: npt.NDArray[np.float32] = xyz.astype(np.float32)
-    return out
-
-
 def xyz_and_channels(
     cloud: DecodedCloud, where: str
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
@@ -133,18 +112,22 @@ def xyz_and_channels(
         have = ", ".join(cloud.names) or "none"
         raise InputError(f"{where}: PointCloud2 has no field {', '.join(missing)} (fields: {have})")
     shape = (cloud.height, cloud.width)
-    points = _packed_xyz(cloud)
-    if points is None:
-        points = np.empty((*shape, 3), dtype=np.float32)
-        for i, axis in enumerate(("x", "y", "z")):
-            values = cloud.records[axis]
-            points[..., i] = values[..., 0] if values.ndim == 3 else values
+    # one plane at a time: a strided copy per axis is several times faster than copying the
+    # interleaved x y z triple, whose inner loop runs over only three elements
+    points = np.empty((*shape, 3), dtype=np.float32)
+    for i, axis in enumerate(("x", "y", "z")):
+        values = cloud.records[axis]
+        points[..., i] = values[..., 0] if values.ndim == 3 else values
     # squared norm: NaN fails both tests, inf fails the second, the all-zero point fails the first
-    norm2 = np.einsum("...i,...i->...", points, points)
+    flat = points.reshape(-1, 3)
+    squares = np.square(flat)
+    norm2 = squares[:, 0] + squares[:, 1]
+    norm2 += squares[:, 2]
+    norm2 = norm2.reshape(shape)
     valid = (norm2 > 0) & (norm2 < np.inf)
     invalid = np.flatnonzero(~valid)  # few pixels: integer indexing beats a full boolean mask write
     if invalid.size:
-        points.reshape(-1, 3)[invalid] = np.nan
+        flat[invalid] = np.nan
     amp_name = next((n for n in AMPLITUDE_FIELDS if n in cloud.names), None)
     amplitude = cloud.field(amp_name) if amp_name else np.zeros(shape, np.float32)
     intensity = cloud.field("intensity") if "intensity" in cloud.names else np.zeros(shape, np.float32)

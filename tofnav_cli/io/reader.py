@@ -351,13 +351,14 @@ class _DepthStream:
             where = f"{rec.path} {self.topic_of[role]}"
             channels[role] = images.channel_image(msg, where)
             images.check_size(channels[role], camera, where, self.info_topic)
+        points, valid = rec.rays.points(camera, depth)
         return ToFFrame(
             stamp_ns=stamp,
             frame_id=frame_name(depth_msg.header.frame_id),
-            points=rec.rays.points(camera, depth),
+            points=points,
             amplitude=channels["amplitude"],
             intensity=channels["intensity"],
-            valid=np.isfinite(depth),
+            valid=valid,
             camera=camera,
             organized=True,
         )
