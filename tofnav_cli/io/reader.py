@@ -220,7 +220,12 @@ class CamCubeRecording(Recording):
 
 
 class _Pairing:
-    """Streams depth images with their amplitude / intensity partners (stamps within a tolerance)."""
+    """Streams depth images with their amplitude / intensity partners (stamps within a tolerance).
+
+    Depth images of one topic come in stamp order, so once a depth image is paired, partner images
+    older than its stamp minus the tolerance can pair with no later one and are dropped: holding
+    dozens of whole images alive for nothing costs memory and, through the allocator, time.
+    """
 
     def __init__(self, partners: list[str], tolerance_ns: int) -> None:
         self.partners = partners
@@ -228,6 +233,7 @@ class _Pairing:
         self.pending: deque[tuple[int, Any]] = deque()
         self.recent: dict[str, deque[tuple[int, Any]]] = {r: deque(maxlen=PAIR_BUFFER) for r in partners}
         self.latest: dict[str, int] = {}
+        self.newest_paired: int | None = None
 
     def match(self, role: str, stamp: int) -> Any | None:
         best = None
@@ -257,7 +263,16 @@ class _Pairing:
             if not (settled or flush or len(self.pending) > PAIR_BUFFER):
                 return
             self.pending.popleft()
+            self._drop_stale(stamp)
             yield stamp, depth, found
+
+    def _drop_stale(self, paired: int) -> None:
+        if self.newest_paired is None or paired > self.newest_paired:
+            self.newest_paired = paired
+        oldest_useful = self.newest_paired - self.tolerance_ns
+        for recent in self.recent.values():
+            while recent and recent[0][0] < oldest_useful:
+                recent.popleft()
 
 
 @dataclass
