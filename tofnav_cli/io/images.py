@@ -137,10 +137,10 @@ class RayCache:
         np.multiply(x_over_z, depth, out=out[..., 0])
         np.multiply(y_over_z, depth, out=out[..., 1])
         out[..., 2] = depth
-        no_return = np.flatnonzero(depth <= 0)  # NaN compares False and already gives NaN points
+        valid = depth > 0
+        no_return = np.flatnonzero(~valid)  # also the NaN pixels, whose points are NaN already
         if no_return.size:
             out.reshape(-1, 3)[no_return] = np.nan
-        valid = depth > 0
         valid &= depth < np.inf
         return out, valid
 

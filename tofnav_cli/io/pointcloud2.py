@@ -120,9 +120,10 @@ def xyz_and_channels(
         points[..., i] = values[..., 0] if values.ndim == 3 else values
     # squared norm: NaN fails both tests, inf fails the second, the all-zero point fails the first
     flat = points.reshape(-1, 3)
-    squares = np.square(flat)
-    norm2 = squares[:, 0] + squares[:, 1]
-    norm2 += squares[:, 2]
+    with np.errstate(over="ignore"):  # a coordinate beyond 1.8e19 m overflows to inf: invalid
+        squares = np.square(flat)
+        norm2 = squares[:, 0] + squares[:, 1]
+        norm2 += squares[:, 2]
     norm2 = norm2.reshape(shape)
     valid = (norm2 > 0) & (norm2 < np.inf)
     invalid = np.flatnonzero(~valid)  # few pixels: integer indexing beats a full boolean mask write
