@@ -1,3 +1,7 @@
+import time
+import types
+import zipfile
+
 import numpy as np
 import pytest
 
@@ -68,3 +72,30 @@ def test_corrupt_frame_is_named(tmp_path) -> None:
 def test_not_a_capture(tmp_path) -> None:
     with pytest.raises(InputError, match="no capture.toml"):
         CamCubeCapture(tmp_path)
+
+
+@pytest.mark.parametrize("kind", ["distance", "phase"])
+def test_same_capture_written_twice_is_byte_identical(tmp_path, monkeypatch, kind: str) -> None:
+    rng = np.random.default_rng(3)
+    images = rng.uniform(0.5, 5.0, (3, 4, 6, 8)).astype(np.float32)
+    info = CaptureInfo(8, 6, F, 800.0, kind, CAM, extra={"scene": "test"})
+    for name in ("a", "b"):
+        with CamCubeWriter(tmp_path / name, info) as out:
+            for i, frame in enumerate(images):
+                if kind == "distance":
+                    out.write_distance(i * 100, frame[0], frame[1], frame[2])
+                else:
+                    out.write_phase(i * 100, *frame)
+        # the second capture is written a day later by the clock zip archives read their member times from
+        later = types.SimpleNamespace(time=lambda: time.time() + 86_400.0, localtime=time.localtime)
+        monkeypatch.setattr(zipfile, "time", later)
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
+    frames = [f"frames/{i:06d}.npz" for i in range(3)]
+    assert [str(p) for p in files] == ["capture.toml", *frames, "stamps.csv"]
+    for rel in files:
+        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+    with np.load(tmp_path / "a" / "frames" / "000001.npz") as archive:
+        names = ("distance", "amplitude", "intensity") if kind == "distance" else ("m0", "m1", "m2", "m3")
+        assert list(archive.keys()) == list(names)
+        for j, name in enumerate(names):
+            assert np.array_equal(archive[name], images[1, j])

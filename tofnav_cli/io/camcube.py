@@ -29,6 +29,7 @@ from tofnav_cli.io.writer import commit_path, discard_path, temporary_path
 
 SPEED_OF_LIGHT = 299_792_458.0
 FRAME_KINDS = ("distance", "phase")
+ZIP_MEMBER_TIME = (1980, 1, 1, 0, 0, 0)  # the zip epoch, for every member: same arrays, same bytes
 Image = npt.NDArray[np.float32]
 
 
@@ -81,8 +82,24 @@ def _toml_scalar(value: Any) -> str:
     return repr(float(value)) if isinstance(value, float) else str(value)
 
 
+def save_frame_archive(path: Path, arrays: dict[str, Image]) -> None:
+    """The arrays as a compressed .npz (``NAME.npy`` members, read by ``np.load``) whose members carry
+    a fixed time instead of the clock's (``np.savez_compressed`` stamps the current time), so that the
+    same arrays always give the same bytes."""
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
+        for name, array in arrays.items():
+            member = zipfile.ZipInfo(f"{name}.npy", date_time=ZIP_MEMBER_TIME)
+            member.compress_type = zipfile.ZIP_DEFLATED
+            member.external_attr = 0o644 << 16
+            with archive.open(member, "w", force_zip64=True) as handle:
+                np.lib.format.write_array(handle, np.asarray(array, np.float32), allow_pickle=False)
+
+
 class CamCubeWriter:
-    """Writes a capture directory under a temporary name; renamed into place on close."""
+    """Writes a capture directory under a temporary name; renamed into place on close.
+
+    Reproducible: the same frames and metadata always give byte-identical files.
+    """
 
     def __init__(self, path: Path | str, info: CaptureInfo) -> None:
         if info.frame_kind not in FRAME_KINDS:
@@ -105,7 +122,7 @@ class CamCubeWriter:
         if kind != self.info.frame_kind:
             raise ValueError(f"capture holds {self.info.frame_kind} frames, not {kind}")
         index = len(self._stamps)
-        np.savez_compressed(self.tmp / "frames" / f"{index:06d}.npz", **{k: np.asarray(v, np.float32) for k, v in arrays.items()})
+        save_frame_archive(self.tmp / "frames" / f"{index:06d}.npz", arrays)
         self._stamps.append(int(stamp_ns))
 
     def close(self) -> None:

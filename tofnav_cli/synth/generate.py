@@ -36,7 +36,6 @@ from tofnav_cli.synth.truth import (
     GroundTruth,
     footprint_grids,
     grid_for,
-    save_npz_deterministic,
     truth_dir_for,
 )
 
@@ -181,20 +180,6 @@ class Synthesizer:
                 seen[:, :2],
                 scan,
             )
-
-
-class _CaptureWriter(CamCubeWriter):
-    """CamCubeWriter with frame archives of fixed member times (byte-identical reruns)."""
-
-    def _write(self, stamp_ns: int, arrays: dict[str, npt.NDArray[np.float32]], kind: str) -> None:
-        if kind != self.info.frame_kind:
-            raise ValueError(f"capture holds {self.info.frame_kind} frames, not {kind}")
-        index = len(self._stamps)
-        save_npz_deterministic(
-            self.tmp / "frames" / f"{index:06d}.npz",
-            {k: np.asarray(v, np.float32) for k, v in arrays.items()},
-        )
-        self._stamps.append(int(stamp_ns))
 
 
 @dataclass
@@ -377,7 +362,7 @@ def _write_capture(
         frame_id=synth.config.camera.frame_id,
         extra={"synthetic_scene": synth.scene.name, "seed": synth.seed},
     )
-    with _CaptureWriter(out, info) as writer:
+    with CamCubeWriter(out, info) as writer:
         for frame in frames:
             m = frame.measurement
             if raw_phase:
