@@ -63,7 +63,7 @@ def write_bag(directory: Path, kind: str, build: Build) -> Path:
     return bag
 
 
-def pointcloud(  # noqa: PLR0917 - the fields of the message, in its order
+def pointcloud(
     msgs: MessageFactory,
     stamp_ns: int,
     fields: list[tuple[str, int, int, int]],

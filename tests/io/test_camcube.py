@@ -17,7 +17,12 @@ L = 299_792_458.0 / (2 * F)
 def samples(distance: np.ndarray, amplitude: float, offset: float) -> list[np.ndarray]:
     phi = 2 * np.pi * distance / L
     # m_k = B + M cos(phi - ... ) chosen so that atan2(m0 - m2, m1 - m3) = phi
-    return [offset + amplitude * np.sin(phi), offset + amplitude * np.cos(phi), offset - amplitude * np.sin(phi), offset - amplitude * np.cos(phi)]
+    return [
+        offset + amplitude * np.sin(phi),
+        offset + amplitude * np.cos(phi),
+        offset - amplitude * np.sin(phi),
+        offset - amplitude * np.cos(phi),
+    ]
 
 
 def test_demodulation_recovers_amplitude_offset_distance() -> None:
@@ -65,12 +70,12 @@ def test_corrupt_frame_is_named(tmp_path) -> None:
         z = np.ones((6, 8), np.float32)
         out.write_distance(0, z, z, z)
     (tmp_path / "cap" / "frames" / "000000.npz").write_bytes(b"garbage")
-    with pytest.raises(InputError, match="000000.npz: frame 0 is corrupt"):
+    with pytest.raises(InputError, match=r"000000\.npz: frame 0 is corrupt"):
         list(CamCubeCapture(tmp_path / "cap").frames())
 
 
 def test_not_a_capture(tmp_path) -> None:
-    with pytest.raises(InputError, match="no capture.toml"):
+    with pytest.raises(InputError, match=r"no capture\.toml"):
         CamCubeCapture(tmp_path)
 
 

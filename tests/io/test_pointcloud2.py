@@ -12,7 +12,7 @@ MSGS = MessageFactory(2)
 STRUCT_CODES = {1: "b", 2: "B", 3: "h", 4: "H", 5: "i", 6: "I", 7: "f", 8: "d"}
 
 
-def reference(data: bytes, point_step: int, row_step: int, shape: tuple[int, int], fields, big: bool):  # noqa: PLR0917
+def reference(data: bytes, point_step: int, row_step: int, shape: tuple[int, int], fields, big: bool):
     """Point by point with struct: the independent decode the vectorized one must agree with."""
     height, width = shape
     order = ">" if big else "<"

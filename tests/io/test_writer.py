@@ -34,7 +34,9 @@ def test_round_trip_through_rosbags(tmp_path: Path, name: str) -> None:
         _, _, raw = next(reader.messages(connections=[conn]))
         msg = reader.deserialize(raw, conn.msgtype)
         z = np.frombuffer(msg.data, dtype="<f4").reshape(3, 4, 4)[..., 2]
-        assert np.allclose(np.linalg.norm(np.frombuffer(msg.data, "<f4").reshape(12, 4)[:, :3], axis=1), np.arange(1, 13))
+        assert np.allclose(
+            np.linalg.norm(np.frombuffer(msg.data, "<f4").reshape(12, 4)[:, :3], axis=1), np.arange(1, 13)
+        )
         assert (z > 0).all()
     assert [p.name for p in tmp_path.iterdir()] == [name.rstrip("/")]
 

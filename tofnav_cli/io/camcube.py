@@ -219,7 +219,9 @@ class CamCubeCapture:
         self.stamps = self._read_stamps()
         declared = int(meta.get("frames", len(self.stamps)))
         if declared != len(self.stamps):
-            raise InputError(f"{self.path / 'stamps.csv'}: {len(self.stamps)} rows, capture.toml declares {declared} frames")
+            raise InputError(
+                f"{self.path / 'stamps.csv'}: {len(self.stamps)} rows, capture.toml declares {declared} frames"
+            )
 
     def _read_stamps(self) -> list[int]:
         path = self.path / "stamps.csv"
@@ -246,7 +248,9 @@ class CamCubeCapture:
             raise InputError(f"{path}: frame {index} is missing") from exc
         except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
             raise InputError(f"{path}: frame {index} is corrupt ({exc})") from exc
-        needed = ("distance", "amplitude", "intensity") if self.info.frame_kind == "distance" else ("m0", "m1", "m2", "m3")
+        needed = (
+            ("distance", "amplitude", "intensity") if self.info.frame_kind == "distance" else ("m0", "m1", "m2", "m3")
+        )
         shape = (self.info.height, self.info.width)
         for key in needed:
             if key not in arrays:
@@ -255,7 +259,9 @@ class CamCubeCapture:
                 raise InputError(f"{path}: '{key}' is {arrays[key].shape}, capture.toml says {shape}")
         return arrays
 
-    def frames(self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None) -> Iterator[ToFFrame]:
+    def frames(
+        self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
+    ) -> Iterator[ToFFrame]:
         camera = self.info.camera
         rays = camera.pixel_rays()
         count = 0
@@ -266,7 +272,9 @@ class CamCubeCapture:
                 return
             arrays = self.read_arrays(index)
             if self.info.frame_kind == "phase":
-                demod = demodulate(arrays["m0"], arrays["m1"], arrays["m2"], arrays["m3"], self.info.modulation_frequency_hz)
+                demod = demodulate(
+                    arrays["m0"], arrays["m1"], arrays["m2"], arrays["m3"], self.info.modulation_frequency_hz
+                )
                 distance, amplitude, intensity = demod.distance, demod.amplitude, demod.offset
             else:
                 distance, amplitude, intensity = arrays["distance"], arrays["amplitude"], arrays["intensity"]

@@ -42,7 +42,9 @@ class MessageFactory:
         return self.store.types[name]
 
     def time(self, stamp_ns: int) -> Any:
-        return self._t("builtin_interfaces/msg/Time")(sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000))
+        return self._t("builtin_interfaces/msg/Time")(
+            sec=int(stamp_ns // 1_000_000_000), nanosec=int(stamp_ns % 1_000_000_000)
+        )
 
     def header(self, stamp_ns: int, frame_id: str) -> Any:
         header_t = self._t("std_msgs/msg/Header")
@@ -131,7 +133,9 @@ class MessageFactory:
         q = np.asarray(orientation, dtype=np.float64)
         return self._t("geometry_msgs/msg/Pose")(
             position=self._t("geometry_msgs/msg/Point")(x=float(p[0]), y=float(p[1]), z=float(p[2])),
-            orientation=self._t("geometry_msgs/msg/Quaternion")(x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])),
+            orientation=self._t("geometry_msgs/msg/Quaternion")(
+                x=float(q[0]), y=float(q[1]), z=float(q[2]), w=float(q[3])
+            ),
         )
 
     def vector3(self, v: npt.ArrayLike) -> Any:
@@ -143,9 +147,13 @@ class MessageFactory:
         return self._t("nav_msgs/msg/Odometry")(
             header=self.header(odom.stamp_ns, odom.frame_id),
             child_frame_id=odom.child_frame_id,
-            pose=self._t("geometry_msgs/msg/PoseWithCovariance")(pose=self.pose(odom.position, odom.orientation), covariance=cov),
+            pose=self._t("geometry_msgs/msg/PoseWithCovariance")(
+                pose=self.pose(odom.position, odom.orientation), covariance=cov
+            ),
             twist=self._t("geometry_msgs/msg/TwistWithCovariance")(
-                twist=self._t("geometry_msgs/msg/Twist")(linear=self.vector3(odom.linear), angular=self.vector3(odom.angular)),
+                twist=self._t("geometry_msgs/msg/Twist")(
+                    linear=self.vector3(odom.linear), angular=self.vector3(odom.angular)
+                ),
                 covariance=cov.copy(),
             ),
         )

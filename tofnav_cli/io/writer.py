@@ -13,7 +13,7 @@ import shutil
 import sys
 from pathlib import Path
 from types import TracebackType
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
@@ -72,7 +72,7 @@ def commit_path(tmp: Path, final: Path) -> None:
     """Move a completed temporary output into place, replacing an older output of the same name."""
     if final.is_dir() and not final.is_symlink():
         shutil.rmtree(final)
-    os.replace(tmp, final)
+    tmp.replace(final)
 
 
 def discard_path(tmp: Path) -> None:
@@ -168,7 +168,9 @@ class RecordingWriter:
         else:
             data = store.serialize_cdr(message, msgtype)
             if self.format == "mcap":
-                self._mcap.add_message(channel, log_time=int(stamp_ns), data=data, publish_time=int(stamp_ns))
+                # the mcap writer takes any buffer; copying the message into bytes would cost per frame
+                payload = cast(bytes, data)
+                self._mcap.add_message(channel, log_time=int(stamp_ns), data=payload, publish_time=int(stamp_ns))
             else:
                 self._bag2.write(channel, int(stamp_ns), data)
         self._counts[topic] = self._counts.get(topic, 0) + 1
@@ -177,7 +179,7 @@ class RecordingWriter:
         """Finish the file and rename it into place."""
         if self.format == "mcap":
             self._mcap.add_metadata("tofnav", self.metadata)
-            self._mcap.finish()
+            self._mcap.finish()  # type: ignore[no-untyped-call]
             self._stream.close()
         elif self.format == "ros2":
             for key, value in self.metadata.items():
