@@ -4,10 +4,12 @@ Builds two 204x204 recordings in a temporary directory with tofnav's writer (MCA
 ``cloud``, an organized PointCloud2 (x y z amplitude intensity float32) per frame, and ``depth``, a 32FC1
 depth Image + a 32FC1 amplitude Image per frame with one CameraInfo. Then times, on each file,
 ``Recording.frames()`` (decoded ToFFrames, points projected for the depth images) and the bare loop
-(rosbags AnyReader.messages + deserialize of the same topics, nothing else), alternately, best of
-``--repeat`` runs each.
+(rosbags AnyReader.messages + deserialize of the same topics, nothing else), alternately, ``--repeat``
+rounds of one run each. Both wall time and the process's CPU time are taken: on a machine shared with
+other jobs the CPU time is the steadier of the two. The table gives the best of the rounds for each
+reader and the spread of the per-round ratios.
 
-    python benchmarks/read_throughput.py [--frames 1000] [--repeat 3]
+    python benchmarks/read_throughput.py [--frames 1000] [--repeat 5]
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import argparse
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -99,16 +102,30 @@ def bare_read(path: Path, topics: tuple[str, ...]) -> int:
     return count
 
 
-def timed(func: Callable[[], int]) -> tuple[float, int]:
-    start = time.perf_counter()
-    n = func()
-    return time.perf_counter() - start, n
+def warm_up(path: Path) -> None:
+    """Imports and the Humble type store, built before the first timed round of either reader."""
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)):
+        pass
+    open_recording(path).close()
+
+
+@dataclass
+class Timing:
+    wall_s: list[float] = field(default_factory=list)
+    cpu_s: list[float] = field(default_factory=list)
+
+    def run(self, func: Callable[[], int]) -> int:
+        wall, cpu = time.perf_counter(), time.process_time()
+        n = func()
+        self.wall_s.append(time.perf_counter() - wall)
+        self.cpu_s.append(time.process_time() - cpu)
+        return n
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=1000)
-    parser.add_argument("--repeat", type=int, default=3, help="runs of each reader; the best time counts")
+    parser.add_argument("--repeat", type=int, default=5, help="rounds of both readers; the best time counts")
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -119,21 +136,35 @@ def main() -> None:
             path = Path(tmp) / f"{kind}.mcap"
             build(path, args.frames)
             size_mb = path.stat().st_size / 1e6
-            bare_s, tof_s = float("inf"), float("inf")
-            for _ in range(args.repeat):  # alternate the two readers; keep the best time of each
-                seconds, messages = timed(lambda path=path, topics=topics: bare_read(path, topics))
-                bare_s = min(bare_s, seconds)
-                seconds, frames = timed(lambda path=path: count_frames(path))
-                tof_s = min(tof_s, seconds)
+            warm_up(path)
+            bare, tof = Timing(), Timing()
+            for _ in range(args.repeat):  # alternate the two readers
+                messages = bare.run(lambda path=path, topics=topics: bare_read(path, topics))
+                frames = tof.run(lambda path=path: count_frames(path))
                 if frames != args.frames or messages != args.frames * len(topics):
                     raise SystemExit(f"{kind}: read {frames} frames and {messages} messages of {args.frames}")
-            rows.append((kind, size_mb, args.frames / bare_s, args.frames / tof_s, tof_s / bare_s))
+            rounds = [t / b for t, b in zip(tof.wall_s, bare.wall_s, strict=True)]
+            rows.append(
+                (
+                    kind,
+                    size_mb,
+                    args.frames / min(bare.wall_s),
+                    args.frames / min(tof.wall_s),
+                    min(tof.wall_s) / min(bare.wall_s),
+                    min(tof.cpu_s) / min(bare.cpu_s),
+                    f"{min(rounds):.2f}-{max(rounds):.2f}",
+                )
+            )
             path.unlink()
     print(
-        f"{'recording':<10} {'MB':>7} {'bare rosbags fps':>17} {'tofnav fps':>11} {'tofnav / bare time':>19}"
+        f"{'recording':<10} {'MB':>7} {'bare fps':>9} {'tofnav fps':>11} {'time ratio':>11} "
+        f"{'cpu ratio':>10} {'per-round ratios':>17}"
     )
-    for kind, size_mb, bare_fps, tof_fps, ratio in rows:
-        print(f"{kind:<10} {size_mb:>7.1f} {bare_fps:>17.1f} {tof_fps:>11.1f} {ratio:>19.2f}")
+    for kind, size_mb, bare_fps, tof_fps, ratio, cpu_ratio, spread in rows:
+        print(
+            f"{kind:<10} {size_mb:>7.1f} {bare_fps:>9.1f} {tof_fps:>11.1f} {ratio:>11.2f} "
+            f"{cpu_ratio:>10.2f} {spread:>17}"
+        )
 
 
 def count_frames(path: Path) -> int:

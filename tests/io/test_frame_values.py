@@ -127,3 +127,29 @@ def test_cloud_overflowing_norm_is_invalid_without_warning(tmp_path: Path) -> No
     assert frame.valid.sum() == H * W - 3
     assert np.isnan(frame.points[0, :3]).all()
     assert np.array_equal(frame.points[1:], xyz[1:])
+
+
+@pytest.mark.parametrize("start_ns", [None, T0 + STEP])
+def test_first_camera_info_gives_the_camera_wherever_it_lies(tmp_path: Path, start_ns: int | None) -> None:
+    """The first CameraInfo counts, also when depth images come before it or a later one differs."""
+    other = type(CAMERA)(W, H, 9.0, 9.5, 2.0, 1.5)
+
+    def build(msgs: MessageFactory) -> list:
+        out = []
+        for i in range(4):
+            t = T0 + i * STEP
+            if i in (2, 3):
+                info = msgs.camera_info(t, "camera", CAMERA if i == 2 else other)
+                out.append(("/cam/camera_info", "sensor_msgs/msg/CameraInfo", info, t))
+            depth = np.full((H, W), 1.0 + i, np.float32)
+            out.append(("/cam/depth", "sensor_msgs/msg/Image", image(msgs, t, depth, "32FC1"), t + 1))
+        return out
+
+    with open_recording(write_bag(tmp_path, "mcap", build)) as rec:
+        frames = list(rec.frames(start_ns=start_ns))
+        assert rec.camera == CAMERA
+    assert len(frames) == (4 if start_ns is None else 3)
+    for frame in frames:
+        assert frame.camera == CAMERA
+        expected = CAMERA.zdepth_to_points(np.full((H, W), frame.points[0, 0, 2], np.float32))
+        assert np.allclose(frame.points, expected, rtol=1e-6, atol=1e-6)

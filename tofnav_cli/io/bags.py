@@ -6,7 +6,7 @@ unreadable) becomes an InputError that names the file, at this boundary and nowh
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -119,9 +119,14 @@ class BagSource:
         return spans
 
     def messages(
-        self, topics: list[str], start_ns: int | None = None, end_ns: int | None = None
+        self,
+        topics: list[str],
+        start_ns: int | None = None,
+        end_ns: int | None = None,
+        first_only: Collection[str] = (),
     ) -> Iterator[tuple[str, str, int, Any]]:
-        """(topic, msgtype, log time ns, message) in log-time order; ``end_ns`` inclusive."""
+        """(topic, msgtype, log time ns, message) in log-time order; ``end_ns`` inclusive. Of a topic in
+        ``first_only`` only the first message is deserialized and yielded."""
         conns = [c for c in self.connections if c.topic in topics]
         if not conns:
             return
@@ -130,15 +135,20 @@ class BagSource:
             raw_iter = self._reader.messages(connections=conns, start=start_ns, stop=stop)
         except Exception as error:  # the storage layer's own errors, see the module doc
             raise InputError(f"{self.path}: cannot be read ({_reason(error)})") from None
+        done: set[str] = set()
         while True:
             try:
                 item = next(raw_iter, None)
                 if item is None:
                     return
                 conn, stamp, raw = item
+                if conn.topic in done:
+                    continue
                 message = self._reader.deserialize(raw, conn.msgtype)
             except Exception as error:  # a corrupt chunk or message, see the module doc
                 raise InputError(f"{self.path}: damaged data ({_reason(error)})") from None
+            if conn.topic in first_only:
+                done.add(conn.topic)
             yield conn.topic, conn.msgtype, int(stamp), message
 
     def close(self) -> None:

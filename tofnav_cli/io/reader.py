@@ -333,11 +333,8 @@ def tf_group_from_message(topic: str, msg: Any, logged: int) -> TfGroup:
 class _DepthStream:
     """Depth images paired with amplitude / intensity images, projected through the camera."""
 
-    def __init__(
-        self, recording: RosRecording, camera: CameraModel, topic_of: dict[str, str], info_topic: str
-    ):
+    def __init__(self, recording: RosRecording, topic_of: dict[str, str], info_topic: str):
         self.recording = recording
-        self.camera = camera
         self.topic_of = topic_of
         self.info_topic = info_topic
         self.pairing = _Pairing([r for r in topic_of if r != "depth"], recording.pair_tolerance_ns)
@@ -350,7 +347,10 @@ class _DepthStream:
         return [f for f in (self._frame(*item) for item in self.pairing.ready(flush=True)) if f is not None]
 
     def _frame(self, stamp: int, depth_msg: Any, found: dict[str, Any | None]) -> ToFFrame | None:
-        rec, camera = self.recording, self.camera
+        rec = self.recording
+        camera = rec.camera
+        if camera is None:
+            raise InputError(f"{rec.path}: {self.info_topic} holds no CameraInfo message")
         if "amplitude" in found and found["amplitude"] is None:
             rec.unpaired_depth += 1  # a depth image whose amplitude image never came: no frame
             return None
@@ -422,9 +422,29 @@ class RosRecording(Recording):
             if topic is not None:
                 first = self._first(topic)
                 if first is not None:
-                    self._camera = images.camera_from_info(first[1], f"{self.path} {topic}")
+                    self._note_camera(topic, first[1])
             self._camera_read = True
         return self._camera
+
+    def _note_camera(self, topic: str, msg: Any) -> None:
+        """The camera model from the first CameraInfo message, whichever read meets it first."""
+        if not self._camera_read:
+            self._camera = images.camera_from_info(msg, f"{self.path} {topic}")
+            self._camera_read = True
+
+    def _camera_topic_in_pass(self, wanted: set[str], start_ns: int | None) -> str | None:
+        """The CameraInfo topic when its first message can come from the frames' own pass.
+
+        A separate read of that first message costs a whole chunk of the file before the first frame.
+        From the start of the recording the pass meets the same first message (frames that come before
+        it fall back to the separate read); a pass that starts later may not.
+        """
+        if "frame" not in wanted or self._camera_read or start_ns is not None:
+            return None
+        topic = self.roles.get("camera_info")
+        if topic is None or self.source.counts().get(topic, 0) == 0:
+            return None
+        return topic
 
     def frame_source(self) -> str:
         """ "cloud" or "depth": where frames come from; InputError when neither can be decided."""
@@ -503,12 +523,15 @@ class RosRecording(Recording):
             return
         role_of: dict[str, str] = {}
         depth: _DepthStream | None = None
+        camera_in_pass = self._camera_topic_in_pass(wanted, start_ns)
         if "frame" in wanted:
             if self.frame_source() == "cloud":
                 role_of[self.roles.require("cloud", str(self.path))] = "cloud"
             else:
-                depth = self._depth_stream()
+                depth = self._depth_stream(camera_in_pass)
                 role_of.update({topic: role for role, topic in depth.topic_of.items()})
+        if camera_in_pass is not None:
+            role_of.setdefault(camera_in_pass, "camera_info")
         for kind, role in (("scan", "laser"), ("odom", "odom")):
             topic = self._side_topic(role) if kind in wanted else None
             if topic is not None:
@@ -519,10 +542,15 @@ class RosRecording(Recording):
         count = 0
         logged = 0
         limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
-        for topic, _, logged, msg in self.source.messages(list(role_of), start_ns, end_ns):
+        first_only = () if camera_in_pass is None else (camera_in_pass,)
+        for topic, _, stamp, msg in self.source.messages(list(role_of), start_ns, end_ns, first_only):
+            role = role_of[topic]
+            if role == "camera_info":
+                self._note_camera(topic, msg)
+                continue
+            logged = stamp
             if limit_ns is not None and logged > limit_ns:
                 return
-            role = role_of[topic]
             if role in FRAME_ROLES:
                 if limit_ns is not None:
                     continue
@@ -577,12 +605,11 @@ class RosRecording(Recording):
             organized=organized,
         )
 
-    def _depth_stream(self) -> _DepthStream:
+    def _depth_stream(self, camera_in_pass: str | None) -> _DepthStream:
         path = str(self.path)
         depth_topic = self.roles.require("depth", path)
         info_topic = self.roles.require("camera_info", path)
-        camera = self.camera
-        if camera is None:
+        if info_topic != camera_in_pass and self.camera is None:
             raise InputError(f"{path}: {info_topic} holds no CameraInfo message")
         topic_of = {"depth": depth_topic}
         for role in ("amplitude", "intensity"):
@@ -591,7 +618,7 @@ class RosRecording(Recording):
             topic = self.roles.get(role)
             if topic is not None and topic != depth_topic:
                 topic_of[role] = topic
-        return _DepthStream(self, camera, topic_of, info_topic)
+        return _DepthStream(self, topic_of, info_topic)
 
     def _side_topic(self, role: str) -> str | None:
         topic = self.roles.get(role)
