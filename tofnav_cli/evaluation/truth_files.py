@@ -15,8 +15,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.errors import InputError
-
 
 @dataclass
 class TruthGrid:
@@ -56,30 +54,11 @@ class Truth:
 
 
 def load_truth(path: Path) -> Truth:
-    """Read a truth directory; InputError naming the file when something is missing or malformed."""
+    """Read a truth directory through the synthetic part's own reader (one parser for the format)."""
+    from tofnav_cli.synth.truth import GroundTruth
+
     path = Path(path)
-    meta_file = path / "truth.json"
-    grid_file = path / "grid.npz"
-    for required in (meta_file, grid_file):
-        if not required.is_file():
-            raise InputError(
-                f"{required}: missing (expected a ground-truth directory with truth.json and grid.npz)"
-            )
-    try:
-        meta = json.loads(meta_file.read_text(encoding="utf-8"))
-        g = meta["grid"]
-        with np.load(grid_file) as data:
-            grid = TruthGrid(
-                resolution=float(g["resolution"]),
-                origin_xy=(float(g["origin"][0]), float(g["origin"][1])),
-                obstacles=np.asarray(data["obstacles"], bool),
-                holes=np.asarray(data["holes"], bool),
-                seen=np.asarray(data["seen"], bool),
-            )
-    except (KeyError, ValueError, TypeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: not a ground-truth directory ({exc})") from None
-    labels_file = path / "labels.npy"
-    labels = np.load(labels_file, mmap_mode="r") if labels_file.is_file() else None
-    range_file = path / "range.npy"
-    ranges = np.load(range_file, mmap_mode="r") if range_file.is_file() else None
-    return Truth(path, meta, grid, [int(s) for s in meta.get("stamps_ns", [])], labels, ranges)
+    truth = GroundTruth.load(path)
+    meta = json.loads((path / "truth.json").read_text(encoding="utf-8"))
+    grid = TruthGrid(truth.grid.resolution, truth.grid.origin, truth.obstacles, truth.holes, truth.seen)
+    return Truth(path, meta, grid, list(truth.stamps_ns), truth.labels, truth.range)

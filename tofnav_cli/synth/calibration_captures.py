@@ -234,7 +234,8 @@ def render_pinhole_board(
     )
     level = 30.0 + 300.0 * refl.mean(axis=-1)
     image = level + rng.normal(0.0, noise, level.shape)
-    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    out: npt.NDArray[np.uint8] = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return out
 
 
 def write_json(path: Path, obj: dict[str, Any]) -> None:
@@ -356,13 +357,13 @@ class LaserModel:
     noise_m: float = 0.01
 
     def angles(self) -> Array:
-        out: Array = self.angle_min + self.angle_increment * np.arange(self.beams)
+        out: Array = np.asarray(self.angle_min + self.angle_increment * np.arange(self.beams), np.float64)
         return out
 
 
 def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
     """Board -> laser poses: the board stands 1.0 .. 2.6 m ahead, tilted and turned, cut by the scan plane."""
-    poses = []
+    poses: list[Array] = []
     while len(poses) < count:
         dist = rng.uniform(1.0, 2.6)
         bearing = np.deg2rad(rng.uniform(-12.0, 12.0))
