@@ -18,7 +18,8 @@ def test_demo_runs_the_whole_job(tmp_path: Path) -> None:
         assert Path(summary[key]).exists(), key
     assert 0.0 <= summary["scores"]["obstacle_cells"]["f1"] <= 1.0
     with Path(summary["plan"]).open("rb") as handle:
-        topics = {ch.topic for _, ch, _, _ in make_reader(handle, decoder_factories=[DecoderFactory()]).iter_decoded_messages()}
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        topics = {ch.topic for _, ch, _, _ in reader.iter_decoded_messages()}
     assert {"/tofnav/plan", "/tofnav/costmap"} <= topics
     page = Path(summary["index"]).read_text()
     assert "data:image/png;base64," in page

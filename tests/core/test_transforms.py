@@ -50,7 +50,7 @@ def test_interpolates_in_time() -> None:
 
 def test_missing_transform_names_frames() -> None:
     tf = thesis_buffer()
-    with pytest.raises(InputError, match="'lidar'.*'base_footprint'"):
+    with pytest.raises(InputError, match=r"'lidar'.*'base_footprint'"):
         tf.lookup("base_footprint", "lidar")
 
 

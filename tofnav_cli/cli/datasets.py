@@ -46,7 +46,7 @@ def register(app: typer.Typer) -> None:
 
     @group.command("synth")
     @guarded
-    def synth(  # noqa: PLR0917 - one parameter per command-line option
+    def synth(
         scene: SceneArg,
         output: OutputOpt,
         fmt: FormatOpt = None,

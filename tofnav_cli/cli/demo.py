@@ -14,7 +14,9 @@ def register(app: typer.Typer) -> None:
     @guarded
     def demo(
         output: Path = typer.Option(Path("reports/demo"), "-o", "--output", help="Directory for every output."),
-        frames: int | None = typer.Option(None, "--frames", min=20, help="Frames to synthesize (default: the scene's)."),
+        frames: int | None = typer.Option(
+            None, "--frames", min=20, help="Frames to synthesize (default: the scene's)."
+        ),
         config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
         json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
     ) -> None:

@@ -116,12 +116,15 @@ class TransformBuffer:
         parent, track = self._edges[child]
         if track.static or stamp_ns is None or len(track.stamps) == 1:
             idx = len(track.stamps) - 1 if stamp_ns is None else 0
-            if not track.static and stamp_ns is not None:
-                if abs(track.stamps[0] - stamp_ns) > self._max_extrapolation_ns:
-                    raise InputError(
-                        f"transform {parent} -> {child}: no data near t={stamp_ns / 1e9:.3f} s "
-                        f"(only at {track.stamps[0] / 1e9:.3f} s)"
-                    )
+            if (
+                not track.static
+                and stamp_ns is not None
+                and abs(track.stamps[0] - stamp_ns) > self._max_extrapolation_ns
+            ):
+                raise InputError(
+                    f"transform {parent} -> {child}: no data near t={stamp_ns / 1e9:.3f} s "
+                    f"(only at {track.stamps[0] / 1e9:.3f} s)"
+                )
             return matrix_from_quaternion(track.translations[idx], track.rotations[idx])
         stamps = track.stamps
         if stamp_ns < stamps[0] - self._max_extrapolation_ns or stamp_ns > stamps[-1] + self._max_extrapolation_ns:
@@ -166,7 +169,9 @@ class TransformBuffer:
         common = next((f for f in up_child if f in set(up_parent)), None)
         if common is None:
             known = ", ".join(self.frames) or "none"
-            raise InputError(f"no transform from '{child}' to '{parent}': the frames are not connected (known frames: {known})")
+            raise InputError(
+                f"no transform from '{child}' to '{parent}': the frames are not connected (known frames: {known})"
+            )
         m_child = np.eye(4)
         for frame in up_child[: up_child.index(common)]:
             m_child = self._edge_matrix(frame, stamp_ns) @ m_child

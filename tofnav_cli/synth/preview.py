@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 from typing import Any
 
@@ -49,7 +50,7 @@ def _interesting_frames(truth: GroundTruth, count: int) -> list[int]:
     n = truth.frames
     bounds = np.linspace(0, n, min(count, n) + 1).astype(int)
     chosen = []
-    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
+    for lo, hi in itertools.pairwise(bounds):
         labels = np.asarray(truth.labels[lo:hi])
         score = ((labels == 2) | (labels == 3)).reshape(hi - lo, -1).sum(axis=1)
         chosen.append(lo + int(np.argmax(score)))
@@ -68,7 +69,6 @@ def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
     """
     path = Path(str(recording).rstrip("/"))
     truth = GroundTruth.load(truth_dir_for(path))
-    n = truth.frames
     indices = _interesting_frames(truth, count)
     frames = _frames_of(path, indices)
     figures = []

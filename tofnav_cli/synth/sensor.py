@@ -113,7 +113,7 @@ def vignetting(rays: Array, params: SensorParams) -> Array:
     return out
 
 
-def measure(  # noqa: PLR0917 - the stable call of every caller
+def measure(
     ranges: npt.ArrayLike,
     reflectance: npt.ArrayLike,
     vignette: npt.ArrayLike,
@@ -186,7 +186,7 @@ def measure(  # noqa: PLR0917 - the stable call of every caller
 
 
 @numba.njit(cache=True, fastmath=False)
-def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def] # noqa: PLR0917
+def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain, out, has_return):  # type: ignore[no-untyped-def]
     """Noise-free m0..m3 of the sum of every sub-pixel phasor (cos/sin of phi and 3 phi per return).
 
     The fixed-pattern offset is a per-pixel delay: it shifts the phase of every return of the pixel.
@@ -225,7 +225,7 @@ def _clean_samples(r, refl, vig, pattern, scale, k_phase, h3, base, offset_gain,
 
 
 @numba.njit(cache=True, fastmath=False)
-def _noisy_demodulate(  # type: ignore[no-untyped-def] # noqa: PLR0917
+def _noisy_demodulate(  # type: ignore[no-untyped-def]
     clean,
     noise,
     has_return,
