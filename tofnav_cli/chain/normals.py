@@ -52,18 +52,79 @@ def knn_normals(points: npt.NDArray[np.floating], neighbours: int) -> tuple[Norm
     return _orient_to_origin(pts, normals), curvature
 
 
-@njit(cache=True)
-def _grid_moments(
+@njit(cache=True, nogil=True)
+def _smallest_eigenvector3(
+    a00: float, a01: float, a02: float, a11: float, a12: float, a22: float
+) -> tuple[float, float, float]:
+    """Unit eigenvector of the smallest eigenvalue of a symmetric 3x3 matrix (cyclic Jacobi rotations)."""
+    v00, v01, v02 = 1.0, 0.0, 0.0
+    v10, v11, v12 = 0.0, 1.0, 0.0
+    v20, v21, v22 = 0.0, 0.0, 1.0
+    scale = abs(a00) + abs(a11) + abs(a22) + abs(a01) + abs(a02) + abs(a12)
+    if scale == 0.0:
+        return 1.0, 0.0, 0.0
+    for _sweep in range(32):
+        off = abs(a01) + abs(a02) + abs(a12)
+        if off <= 1e-300 or off <= 1e-17 * scale:
+            break
+        for pair in range(3):
+            if pair == 0:
+                apq, app, aqq = a01, a00, a11
+            elif pair == 1:
+                apq, app, aqq = a02, a00, a22
+            else:
+                apq, app, aqq = a12, a11, a22
+            if apq == 0.0:
+                continue
+            theta = (aqq - app) / (2.0 * apq)
+            t = 1.0 / (abs(theta) + np.sqrt(theta * theta + 1.0))
+            if theta < 0.0:
+                t = -t
+            c = 1.0 / np.sqrt(t * t + 1.0)
+            s = t * c
+            if pair == 0:  # rotate rows / columns 0, 1
+                a00, a11, a01 = app - t * apq, aqq + t * apq, 0.0
+                a02, a12 = c * a02 - s * a12, s * a02 + c * a12
+                v00, v01 = c * v00 - s * v01, s * v00 + c * v01
+                v10, v11 = c * v10 - s * v11, s * v10 + c * v11
+                v20, v21 = c * v20 - s * v21, s * v20 + c * v21
+            elif pair == 1:  # rows / columns 0, 2
+                a00, a22, a02 = app - t * apq, aqq + t * apq, 0.0
+                a01, a12 = c * a01 - s * a12, s * a01 + c * a12
+                v00, v02 = c * v00 - s * v02, s * v00 + c * v02
+                v10, v12 = c * v10 - s * v12, s * v10 + c * v12
+                v20, v22 = c * v20 - s * v22, s * v20 + c * v22
+            else:  # rows / columns 1, 2
+                a11, a22, a12 = app - t * apq, aqq + t * apq, 0.0
+                a01, a02 = c * a01 - s * a02, s * a01 + c * a02
+                v01, v02 = c * v01 - s * v02, s * v01 + c * v02
+                v11, v12 = c * v11 - s * v12, s * v11 + c * v12
+                v21, v22 = c * v21 - s * v22, s * v21 + c * v22
+    if a00 <= a11 and a00 <= a22:
+        x, y, z = v00, v10, v20
+    elif a11 <= a22:
+        x, y, z = v01, v11, v21
+    else:
+        x, y, z = v02, v12, v22
+    norm = np.sqrt(x * x + y * y + z * z)
+    return x / norm, y / norm, z / norm
+
+
+@njit(cache=True, nogil=True)
+def _grid_kernel(
     points: npt.NDArray[np.float32],
     valid: npt.NDArray[np.bool_],
     heights: npt.NDArray[np.float32],
     radius: float,
     focal: float,
     max_half: int,
-) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int32], npt.NDArray[np.float32]]:
+    min_count: int,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
+    """Per pixel: the neighbourhood's covariance (centred on the pixel), its smallest eigenvector oriented
+    to the camera, and the height span; one pass, no temporaries per pixel."""
     height, width = valid.shape
-    cov = np.zeros((height, width, 6))
-    count = np.zeros((height, width), np.int32)
+    out = np.full((height, width, 3), np.nan)
+    has = np.zeros((height, width), np.bool_)
     span = np.zeros((height, width), np.float32)
     r2 = radius * radius
     for r in range(height):
@@ -110,19 +171,27 @@ def _grid_moments(
                     h = heights[rr, cc]
                     zmin = min(zmin, h)
                     zmax = max(zmax, h)
-            count[r, c] = n
             span[r, c] = zmax - zmin
-            if n > 0:
-                mx = sx / n
-                my = sy / n
-                mz = sz / n
-                cov[r, c, 0] = sxx / n - mx * mx
-                cov[r, c, 1] = sxy / n - mx * my
-                cov[r, c, 2] = sxz / n - mx * mz
-                cov[r, c, 3] = syy / n - my * my
-                cov[r, c, 4] = syz / n - my * mz
-                cov[r, c, 5] = szz / n - mz * mz
-    return cov, count, span
+            if n < min_count:
+                continue
+            mx = sx / n
+            my = sy / n
+            mz = sz / n
+            x, y, z = _smallest_eigenvector3(
+                sxx / n - mx * mx,
+                sxy / n - mx * my,
+                sxz / n - mx * mz,
+                syy / n - my * my,
+                syz / n - my * mz,
+                szz / n - mz * mz,
+            )
+            if x * px + y * py + z * pz > 0.0:
+                x, y, z = -x, -y, -z
+            out[r, c, 0] = x
+            out[r, c, 1] = y
+            out[r, c, 2] = z
+            has[r, c] = True
+    return out, has, span
 
 
 def grid_normals(
@@ -136,22 +205,12 @@ def grid_normals(
 ) -> tuple[Normals, npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
     """H x W x 3 normals (camera frame, oriented to the camera; NaN without enough neighbours), the
     mask of pixels with a normal, and the height span (max - min of ``heights``) of each neighbourhood."""
-    pts = np.ascontiguousarray(np.where(valid[..., None], points, 0.0), dtype=np.float32)
-    cov6, count, span = _grid_moments(
-        pts,
+    return _grid_kernel(
+        np.ascontiguousarray(points, dtype=np.float32),
         np.ascontiguousarray(valid),
         np.ascontiguousarray(heights, dtype=np.float32),
         float(radius_m),
         float(focal_px),
         int(max_half_window_px),
+        max(3, int(min_neighbours)),
     )
-    has = valid & (count >= max(3, min_neighbours))
-    c = cov6[has]
-    cov = np.empty((c.shape[0], 3, 3))
-    cov[:, 0, 0], cov[:, 0, 1], cov[:, 0, 2] = c[:, 0], c[:, 1], c[:, 2]
-    cov[:, 1, 0], cov[:, 1, 1], cov[:, 1, 2] = c[:, 1], c[:, 3], c[:, 4]
-    cov[:, 2, 0], cov[:, 2, 1], cov[:, 2, 2] = c[:, 2], c[:, 4], c[:, 5]
-    vec, _ = _smallest_eigenvectors(cov)
-    out = np.full(points.shape, np.nan, dtype=np.float64)
-    out[has] = _orient_to_origin(pts[has].astype(np.float64), vec)
-    return out, has, span
