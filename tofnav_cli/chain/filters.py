@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 BoolImage = npt.NDArray[np.bool_]
 Points = npt.NDArray[np.float32]
@@ -27,6 +28,68 @@ def pass_through(valid: BoolImage, points: Points, min_m: float, max_m: float) -
     return keep
 
 
+@njit(cache=True, nogil=True)
+def _edge(
+    p: npt.NDArray[np.float64],
+    ray: npt.NDArray[np.float64],
+    i: int,
+    j: int,
+    k: int,
+    m: int,
+    cos_limit: float,
+    min_jump: float,
+) -> tuple[bool, bool]:
+    """For the pixel pair (i, j) -> (k, m): is it an edge seen from the first, and seen from the second."""
+    dx = p[k, m, 0] - p[i, j, 0]
+    dy = p[k, m, 1] - p[i, j, 1]
+    dz = p[k, m, 2] - p[i, j, 2]
+    length = np.sqrt(dx * dx + dy * dy + dz * dz)
+    if not length > min_jump:  # also NaN (an invalid pixel)
+        return False, False
+    lo = abs(ray[i, j, 0] * dx + ray[i, j, 1] * dy + ray[i, j, 2] * dz) / length
+    hi = abs(ray[k, m, 0] * dx + ray[k, m, 1] * dy + ray[k, m, 2] * dz) / length
+    return lo > cos_limit, hi > cos_limit
+
+
+@njit(cache=True, nogil=True)
+def _jump_edges(
+    valid: npt.NDArray[np.bool_], points: npt.NDArray[np.float32], cos_limit: float, min_jump: float
+) -> npt.NDArray[np.bool_]:
+    height, width = valid.shape
+    p = np.full((height, width, 3), np.nan)
+    ray = np.full((height, width, 3), np.nan)
+    for r in range(height):
+        for c in range(width):
+            if valid[r, c]:
+                x = np.float64(points[r, c, 0])
+                y = np.float64(points[r, c, 1])
+                z = np.float64(points[r, c, 2])
+                norm = np.sqrt(x * x + y * y + z * z)
+                p[r, c, 0] = x
+                p[r, c, 1] = y
+                p[r, c, 2] = z
+                if norm > 0.0:
+                    ray[r, c, 0] = x / norm
+                    ray[r, c, 1] = y / norm
+                    ray[r, c, 2] = z / norm
+    keep = valid.copy()
+    for r in range(height):
+        for c in range(width):
+            if r + 1 < height:
+                a, b = _edge(p, ray, r, c, r + 1, c, cos_limit, min_jump)
+                if a:
+                    keep[r, c] = False
+                if b:
+                    keep[r + 1, c] = False
+            if c + 1 < width:
+                a, b = _edge(p, ray, r, c, r, c + 1, cos_limit, min_jump)
+                if a:
+                    keep[r, c] = False
+                if b:
+                    keep[r, c + 1] = False
+    return keep
+
+
 def jump_edge_filter(
     valid: BoolImage, points: Points, max_angle_deg: float, min_jump_m: float = 0.0
 ) -> BoolImage:
@@ -39,26 +102,10 @@ def jump_edge_filter(
     """
     if points.shape[0] < 2 or points.shape[1] < 2:
         return valid.copy()
-    p = np.where(valid[..., None], points, np.nan).astype(np.float64)
-    norm = np.linalg.norm(p, axis=-1)
-    ray = p / norm[..., None]
-    cos_limit = np.cos(np.deg2rad(max_angle_deg))
-    drop = np.zeros(valid.shape, dtype=np.bool_)
-    for axis in (0, 1):
-        diff = np.diff(p, axis=axis)  # neighbour (i+1) minus pixel (i)
-        length = np.linalg.norm(diff, axis=-1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            lo = ray.take(range(p.shape[axis] - 1), axis=axis)
-            hi = ray.take(range(1, p.shape[axis]), axis=axis)
-            cos_lo = np.abs(np.sum(lo * diff, axis=-1)) / length
-            cos_hi = np.abs(np.sum(hi * diff, axis=-1)) / length
-            edge_lo = (cos_lo > cos_limit) & (length > max(min_jump_m, 0.0))
-            edge_hi = (cos_hi > cos_limit) & (length > max(min_jump_m, 0.0))
-        if axis == 0:
-            drop[:-1] |= edge_lo
-            drop[1:] |= edge_hi
-        else:
-            drop[:, :-1] |= edge_lo
-            drop[:, 1:] |= edge_hi
-    keep: BoolImage = valid & ~drop
+    keep: BoolImage = _jump_edges(
+        np.ascontiguousarray(valid),
+        np.ascontiguousarray(points, dtype=np.float32),
+        float(np.cos(np.deg2rad(max_angle_deg))),
+        float(max(min_jump_m, 0.0)),
+    )
     return keep

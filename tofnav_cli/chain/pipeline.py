@@ -260,19 +260,9 @@ class Chain:
 
     def _voxel_classified(self, s: _State) -> int:
         """Voxel grid of the classified cloud, one set of voxels per class (obstacle, ground)."""
-        leaf = self.config.voxel.obstacle_leaf_m
-        clouds, labels = [], []
-        s.pixel_voxel = np.full(s.labels.shape, -1, np.intp)
-        offset = 0
-        for label in (OBSTACLE, GROUND):
-            mask = s.labels == label
-            cents, inverse, _ = voxel.voxel_downsample(s.base[mask], leaf)
-            s.pixel_voxel[mask] = inverse + offset
-            offset += cents.shape[0]
-            clouds.append(cents)
-            labels.append(np.full(cents.shape[0], label, np.uint8))
-        s.voxel_cloud = np.concatenate(clouds)
-        s.voxel_labels = np.concatenate(labels)
+        s.voxel_cloud, s.voxel_labels, s.pixel_voxel = voxel.voxel_downsample_classes(
+            s.base, s.labels, (OBSTACLE, GROUND), self.config.voxel.obstacle_leaf_m
+        )
         self._split(s)
         return int(s.voxel_cloud.shape[0])
 

@@ -3,6 +3,9 @@
 Cubes are anchored at integer multiples of the leaf size (as PCL's VoxelGrid, whose cell index is
 floor(p / leaf)); Open3D's ``voxel_down_sample`` anchors the grid at the cloud's minimum instead, so the
 two can group points differently near cell borders. The centroid is the mean of the points (both).
+
+The cell coordinates are packed into one integer key per point (x major, z minor: the cells'
+lexicographic order), so that one sort of a 1-D array groups the points.
 """
 
 from __future__ import annotations
@@ -19,6 +22,38 @@ def voxel_keys(points: npt.NDArray[np.floating], leaf: float) -> npt.NDArray[np.
     return keys
 
 
+def packed_keys(cells: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
+    """One int64 per row of N x D integer cells, in the rows' lexicographic order (None: too wide)."""
+    n, dims = cells.shape
+    if n == 0:
+        return np.zeros(0, np.int64)
+    low = cells.min(axis=0)
+    extent = cells.max(axis=0) - low + 1
+    if float(np.prod(extent.astype(np.float64))) >= 2.0**62:
+        return None
+    key = cells[:, 0] - low[0]
+    for d in range(1, dims):
+        key = key * extent[d] + (cells[:, d] - low[d])
+    packed: npt.NDArray[np.int64] = key.astype(np.int64)
+    return packed
+
+
+def _group(
+    pts: Cloud, cells: npt.NDArray[np.int64]
+) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+    key = packed_keys(cells)
+    if key is None:
+        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    else:
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1).astype(np.intp)
+    sums = np.empty((counts.size, 3))
+    for axis in range(3):
+        sums[:, axis] = np.bincount(inverse, weights=pts[:, axis], minlength=counts.size)
+    centroids: Cloud = sums / counts[:, None]
+    return centroids, inverse, counts.astype(np.int64)
+
+
 def voxel_downsample(
     points: npt.NDArray[np.floating], leaf: float
 ) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
@@ -26,10 +61,38 @@ def voxel_downsample(
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     if pts.shape[0] == 0:
         return np.zeros((0, 3)), np.zeros(0, np.intp), np.zeros(0, np.int64)
-    keys = voxel_keys(pts, leaf)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    sums = np.zeros((counts.size, 3))
-    np.add.at(sums, inverse, pts)
-    centroids: Cloud = sums / counts[:, None]
-    return centroids, inverse.astype(np.intp), counts.astype(np.int64)
+    return _group(pts, voxel_keys(pts, leaf))
+
+
+def voxel_downsample_classes(
+    points: npt.NDArray[np.floating],
+    labels: npt.NDArray[np.integer],
+    classes: tuple[int, ...],
+    leaf: float,
+) -> tuple[Cloud, npt.NDArray[np.uint8], npt.NDArray[np.intp]]:
+    """Voxels formed per class in one pass: a voxel never mixes classes.
+
+    ``points`` (..., 3) and ``labels`` (...) of the same shape. Returns the centroids (the voxels of
+    ``classes[0]`` first, then ``classes[1]``, ...; each class in the order of :func:`voxel_downsample`),
+    the label of each voxel, and the voxel of every input point (-1 for points of other labels), with
+    the shape of ``labels``.
+    """
+    lab = np.asarray(labels).reshape(-1)
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    rank = np.full(256 if lab.dtype == np.uint8 else int(lab.max(initial=0)) + 1, -1, np.int64)
+    for i, c in enumerate(classes):
+        if 0 <= c < rank.size:
+            rank[c] = i
+    point_rank = rank[lab] if lab.size else np.zeros(0, np.int64)
+    chosen = np.flatnonzero(point_rank >= 0)
+    pixel_voxel = np.full(lab.shape, -1, np.intp)
+    if chosen.size == 0:
+        return np.zeros((0, 3)), np.zeros(0, np.uint8), pixel_voxel.reshape(np.shape(labels))
+    sel = pts[chosen]
+    cells = np.column_stack([point_rank[chosen], voxel_keys(sel, leaf)])
+    cents, inverse, _ = _group(sel, cells)
+    first = np.zeros(cents.shape[0], np.intp)
+    first[inverse] = np.arange(inverse.size)
+    voxel_labels = np.asarray(classes, np.uint8)[point_rank[chosen][first]]
+    pixel_voxel[chosen] = inverse
+    return cents, voxel_labels, pixel_voxel.reshape(np.shape(labels))
