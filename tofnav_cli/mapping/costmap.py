@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from tofnav_cli.mapping.inflation import FREE, LETHAL, UNKNOWN, footprint_radii, inflate
 
@@ -42,6 +43,72 @@ class CostmapGrid:
             ]
         )
         return out
+
+
+@njit(cache=True, nogil=True)
+def _trace_free(
+    voxels: npt.NDArray[np.uint8],
+    origin: npt.NDArray[np.float64],
+    direction: npt.NDArray[np.float64],
+    reach: npt.NDArray[np.float64],
+    step: float,
+    samples: int,
+    size: npt.NDArray[np.float64],
+    ix: int,
+    iy: int,
+) -> None:
+    """Free the voxels sampled every ``step`` along each ray up to its reach, its end voxel excluded."""
+    rows, cols, levels = voxels.shape
+    for i in range(direction.shape[0]):
+        r = reach[i]
+        ex = np.floor((origin[0] + direction[i, 0] * r) / size[0])
+        ey = np.floor((origin[1] + direction[i, 1] * r) / size[1])
+        ez = np.floor((origin[2] + direction[i, 2] * r) / size[2])
+        for k in range(samples):
+            t = k * step
+            if not t < r:
+                break
+            cx = np.floor((origin[0] + direction[i, 0] * t) / size[0])
+            cy = np.floor((origin[1] + direction[i, 1] * t) / size[1])
+            cz = np.floor((origin[2] + direction[i, 2] * t) / size[2])
+            if cx == ex and cy == ey and cz == ez:
+                continue
+            col = int(cx) - ix
+            row = int(cy) - iy
+            lev = int(cz)
+            if 0 <= col < cols and 0 <= row < rows and 0 <= lev < levels:
+                voxels[row, col, lev] = V_FREE
+
+
+@njit(cache=True, nogil=True)
+def _project(
+    voxels: npt.NDArray[np.uint8],
+) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    """Columns to 2D: lethal with an obstacle or hole voxel, free with a free one, else unknown."""
+    rows, cols, levels = voxels.shape
+    costs = np.full((rows, cols), UNKNOWN, np.uint8)
+    obstacle = np.zeros((rows, cols), np.bool_)
+    hole = np.zeros((rows, cols), np.bool_)
+    for r in range(rows):
+        for c in range(cols):
+            seen_obstacle = False
+            seen_hole = False
+            seen_free = False
+            for k in range(levels):
+                v = voxels[r, c, k]
+                if v == V_OBSTACLE:
+                    seen_obstacle = True
+                elif v == V_HOLE:
+                    seen_hole = True
+                elif v == V_FREE:
+                    seen_free = True
+            obstacle[r, c] = seen_obstacle
+            hole[r, c] = seen_hole and not seen_obstacle
+            if seen_obstacle or seen_hole:
+                costs[r, c] = LETHAL
+            elif seen_free:
+                costs[r, c] = FREE
+    return costs, obstacle, hole
 
 
 class RollingCostmap:
@@ -136,18 +203,18 @@ class RollingCostmap:
         samples = int(np.ceil(float(reach.max(initial=0.0)) / step))
         if samples == 0:
             return
-        t = np.arange(samples) * step
-        for start in range(0, direction.shape[0], 512):
-            d = direction[start : start + 512]
-            r = reach[start : start + 512]
-            end_cells = np.floor((o + d * r[:, None]) / [self.resolution, self.resolution, self.z_resolution])
-            pts = o + d[:, None, :] * t[None, :, None]
-            within = t[None, :] < r[:, None]
-            cells = np.floor(pts / [self.resolution, self.resolution, self.z_resolution])
-            within &= ~(cells == end_cells[:, None, :]).all(axis=2)
-            flat = pts[within]
-            row, col, lev, inside = self._index(flat)
-            self.voxels[row[inside], col[inside], lev[inside]] = V_FREE
+        ix, iy = self.origin_cell or (0, 0)
+        _trace_free(
+            self.voxels,
+            o,
+            np.ascontiguousarray(direction),
+            np.ascontiguousarray(reach),
+            step,
+            samples,
+            np.array([self.resolution, self.resolution, self.z_resolution]),
+            ix,
+            iy,
+        )
 
     def mark(
         self,
@@ -169,10 +236,9 @@ class RollingCostmap:
         row, col, lev, inside = self._index(pts)
         row, col, lev = row[inside], col[inside], lev[inside]
         if min_points > 1 and row.size:
-            keys = np.stack([row, col, lev], axis=1)
-            uniq, counts = np.unique(keys, axis=0, return_counts=True)
-            uniq = uniq[counts >= min_points]
-            row, col, lev = uniq[:, 0], uniq[:, 1], uniq[:, 2]
+            flat = np.ravel_multi_index((row, col, lev), self.voxels.shape)
+            uniq, counts = np.unique(flat, return_counts=True)
+            row, col, lev = np.unravel_index(uniq[counts >= min_points], self.voxels.shape)
         self.voxels[row, col, lev] = value
 
     def set_free(self, points: npt.NDArray[np.floating]) -> None:
@@ -188,12 +254,7 @@ class RollingCostmap:
 
     def grid(self) -> CostmapGrid:
         """Project the columns to 2D and inflate."""
-        obstacle = (self.voxels == V_OBSTACLE).any(axis=2)
-        hole = (self.voxels == V_HOLE).any(axis=2) & ~obstacle
-        free = (self.voxels == V_FREE).any(axis=2)
-        costs = np.full((self.cells, self.cells), UNKNOWN, np.uint8)
-        costs[free] = FREE
-        costs[obstacle | hole] = LETHAL
+        costs, obstacle, hole = _project(self.voxels)
         costs = inflate(
             costs, self.resolution, self.inscribed, self.inflation_radius, self.cost_scaling_factor
         )
