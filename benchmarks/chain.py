@@ -12,7 +12,8 @@ Open3D, on the same 204x204 frames in the same run; and peak memory of a short a
 4. Memory: ``tofnav process bag --max-frames K`` in a fresh process for each K of ``--memory-frames``,
    peak resident set (ru_maxrss of the child).
 
-    python benchmarks/chain.py [--frames 60] [--repeat 2] [--memory-frames 50,250]
+    python benchmarks/chain.py [--frames 60] [--repeat 2] [--memory-frames 50,250] [--recording REC.mcap]
+        [--no-speed]
 """
 
 from __future__ import annotations
@@ -75,35 +76,50 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--memory-frames", default="50,250")
+    parser.add_argument("--recording", type=Path, help="an existing courtyard recording (default: synthesize)")
+    parser.add_argument("--no-speed", action="store_true", help="only the memory runs")
     args = parser.parse_args()
     memory_frames = [int(v) for v in args.memory_frames.split(",") if v]
     total = max([args.frames, *memory_frames])
     with tempfile.TemporaryDirectory() as tmp:
-        rec = Path(tmp) / "courtyard.mcap"
-        synthesize(rec, total)
-        with open_recording(rec) as r:
-            frames = list(r.frames(max_frames=args.frames))
-        clouds = [f.points for f in frames]
-        amps = [f.amplitude for f in frames]
-        n = len(frames)
-        tofnav_run(rec, Path(tmp) / "warm.mcap", 3)  # compiled kernels loaded before timing
-        naive_stages(clouds[:3], amps[:3], 200.0)
-        tofnav_s, naive_s = [], []
-        for _ in range(args.repeat):
-            tofnav_s.append(tofnav_run(rec, Path(tmp) / "run.mcap", n))
-            naive_s.append(naive_stages(clouds, amps, 200.0))
-        t, b = min(tofnav_s), min(naive_s)
-        print(f"{n} frames of 204x204, best of {args.repeat}")
-        print("| case | seconds | frames/s |")
-        print("|---|---|---|")
-        print(f"| naive Open3D stages alone (voxel, outliers, normals KNN 100, n_y limit) | {b:.2f} | {n / b:.1f} |")
-        print(f"| tofnav process (read, whole chain, costmap, MCAP write) | {t:.2f} | {n / t:.1f} |")
-        print(f"speed-up: {b / t:.2f}x")
+        rec = args.recording or Path(tmp) / "courtyard.mcap"
+        if args.recording is None:
+            synthesize(rec, total)
+        if not args.no_speed:
+            speed(rec, Path(tmp), args.frames, args.repeat)
         print()
         print("| frames | peak MB |")
         print("|---|---|")
         for k in memory_frames:
             print(f"| {k} | {peak_memory_mb(rec, Path(tmp) / f'mem{k}.mcap', k):.0f} |")
+
+
+def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
+    """Both chains on the same frames, alternating, best of ``repeat`` (and the slowest, for the spread)."""
+    with open_recording(rec) as r:
+        frames = list(r.frames(max_frames=frame_count))
+    clouds = [f.points for f in frames]
+    amps = [f.amplitude for f in frames]
+    n = len(frames)
+    tofnav_run(rec, tmp / "warm.mcap", 3)  # compiled kernels loaded before timing
+    naive_stages(clouds[:3], amps[:3], 200.0)
+    tofnav_s, naive_s = [], []
+    for _ in range(repeat):
+        tofnav_s.append(tofnav_run(rec, tmp / "run.mcap", n))
+        naive_s.append(naive_stages(clouds, amps, 200.0))
+    t, b = min(tofnav_s), min(naive_s)
+    print(f"{n} frames of 204x204, best (slowest) of {repeat} alternating runs")
+    print("| case | seconds | frames/s |")
+    print("|---|---|---|")
+    print(
+        "| naive Open3D stages alone (voxel, outliers, normals KNN 100, n_y limit) "
+        f"| {b:.2f} ({max(naive_s):.2f}) | {n / b:.1f} ({n / max(naive_s):.1f}) |"
+    )
+    print(
+        "| tofnav process (read, whole chain, costmap, MCAP write) "
+        f"| {t:.2f} ({max(tofnav_s):.2f}) | {n / t:.1f} ({n / max(tofnav_s):.1f}) |"
+    )
+    print(f"tofnav / naive frames per second: {b / t:.2f}x")
 
 
 if __name__ == "__main__":
