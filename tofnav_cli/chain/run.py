@@ -10,15 +10,13 @@ the trajectory and at most four frames for the report. The costmap is written ev
 from __future__ import annotations
 
 import csv
-import queue
-import threading
 import time
 from array import array
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -111,53 +109,6 @@ class RunRecord:
         cells = np.array(sorted(self.lethal_cells), dtype=np.float64)
         out: npt.NDArray[np.float64] = (cells + 0.5) * self.resolution
         return out
-
-
-class BackgroundWriter:
-    """A writer's ``write`` in a second thread: message serialization and chunk compression overlap the
-    chain. At most ``depth`` messages wait; the first error of the thread is raised by the next ``write``
-    or by :meth:`close`."""
-
-    def __init__(self, writer: Any, depth: int = 32) -> None:
-        self._writer = writer
-        self.msgs = writer.msgs
-        self._queue: queue.Queue[tuple[str, str, Any, int] | None] = queue.Queue(maxsize=depth)
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="tofnav-writer", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while True:
-            item = self._queue.get()
-            if item is None:
-                return
-            if self._error is None:
-                try:
-                    self._writer.write(*item)
-                except BaseException as error:  # handed to the producer, which raises it
-                    self._error = error
-
-    def write(self, topic: str, msgtype: str, msg: Any, stamp_ns: int) -> None:
-        if self._error is not None:
-            raise self._error
-        self._queue.put((topic, msgtype, msg, stamp_ns))
-
-    @property
-    def counts(self) -> dict[str, int]:
-        counts: dict[str, int] = self._writer.counts
-        return counts
-
-    def stop(self) -> None:
-        """Wait until everything queued is written (or dropped after an error)."""
-        if self._thread.is_alive():
-            self._queue.put(None)
-            self._thread.join()
-
-    def close(self) -> None:
-        """Wait for the queue, then raise the thread's error if there was one."""
-        self.stop()
-        if self._error is not None:
-            raise self._error
 
 
 @dataclass
@@ -261,9 +212,7 @@ def process_recording(
     frames = 0
     camera_source = "none"
     with ExitStack() as stack:
-        background = BackgroundWriter(stack.enter_context(RecordingWriter(output, "mcap", meta)))
-        stack.callback(background.stop)  # before the writer closes or discards the file
-        out = cast(RecordingWriter, background)
+        out = stack.enter_context(RecordingWriter(output, "mcap", meta))
         rows = None
         if csv_path is not None:
             rows = csv.writer(stack.enter_context(AtomicFile(csv_path)))
@@ -337,7 +286,6 @@ def process_recording(
             raise InputError(f"{recording.path}: no ToF frames to process")
         if pending is not None:
             outputs.write_costmap(out, pending[0], pending[1], odom, pending[2])
-        background.close()
         assert record is not None and plan is not None
         elapsed = time.perf_counter() - started
         summary = run_summary(
