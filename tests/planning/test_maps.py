@@ -91,3 +91,21 @@ def test_replans_when_an_obstacle_appears_across_the_plan(tmp_path: Path) -> Non
 def test_inflation_keeps_an_inflated_costmap() -> None:
     grid = inflate_grid(PlanningGrid(courtyard_costs(), 0.05, (0.0, 0.0)), CONFIG)
     assert np.array_equal(inflate_grid(grid, CONFIG).costs, grid.costs)
+
+
+def test_replanning_starts_from_the_robot_pose_of_each_costmap(tmp_path: Path) -> None:
+    open_costs = np.zeros((80, 200), np.uint8)
+    blocked = open_costs.copy()
+    blocked[25:55, 95:105] = LETHAL
+    run = write_run(tmp_path / "run.mcap", [open_costs, blocked, blocked, blocked], origin=(0.0, 0.0))
+    grids = read_costmaps(run)
+    poses = {g.stamp_ns: (1.0 + 0.5 * i, 2.0, 0.0) for i, g in enumerate(grids)}
+    result = replan_along(
+        grids, (1.0, 2.0, 0.0), (9.0, 2.0, 0.0), CONFIG, PlanOptions(local="dwa"), robot_pose=poses.__getitem__
+    )
+    assert result.final is not None
+    assert result.final.start == poses[grids[-1].stamp_ns]
+    first_pose = result.plans[-1][1].poses[0]
+    assert math.hypot(first_pose[0] - 2.5, first_pose[1] - 2.0) < 0.1
+    assert result.events[-1]["reason"] == "robot pose at the last costmap"
+    assert result.final.local is not None and result.final.local.reached

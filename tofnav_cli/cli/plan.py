@@ -25,7 +25,7 @@ def register(app: typer.Typer) -> None:
             None, "--at", help="Use the last costmap at or before this stamp (ns or s)."
         ),
         replan: bool = typer.Option(
-            False, "--replan", help="Plan again at every costmap that blocks the plan."
+            False, "--replan", help="Plan again at every costmap that blocks the plan, from the run's odometry pose."
         ),
         planner: str = typer.Option("dijkstra", "--planner", help="dijkstra | astar | lattice."),
         local: str = typer.Option("dwa", "--local", help="dwa | rollout | none."),
@@ -49,7 +49,7 @@ def register(app: typer.Typer) -> None:
         from tofnav_cli.config import load_config
         from tofnav_cli.errors import InputError, WorkFailed
         from tofnav_cli.io.writer import provenance
-        from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, select_costmap
+        from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, read_robot_poses, select_costmap
         from tofnav_cli.planning.pipeline import (
             PlanOptions,
             parse_pose,
@@ -84,7 +84,9 @@ def register(app: typer.Typer) -> None:
         if run is not None:
             grids = read_costmaps(run)
             if replan:
-                replanning = replan_along(grids, start_pose, goal_pose, resolved, options)
+                replanning = replan_along(
+                    grids, start_pose, goal_pose, resolved, options, robot_pose=read_robot_poses(run)
+                )
                 assert replanning.final is not None
                 outcome, plans, used = replanning.final, replanning.plans, replanning.grids
             else:

@@ -8,6 +8,7 @@ comes out unchanged and a bare obstacle map gets its inscribed and decaying cost
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +76,40 @@ def read_costmaps(path: Path, topic: str = COSTMAP_TOPIC) -> list[PlanningGrid]:
     except Exception as exc:
         raise InputError(f"{path}: not a readable recording ({exc})") from exc
     return grids
+
+
+def read_robot_poses(path: Path, topic: str = "/odom") -> Callable[[int], tuple[float, float, float]] | None:
+    """The run's odometry as a function stamp -> (x, y, yaw), the pose at or before the stamp; None without."""
+    from rosbags.highlevel import AnyReader
+
+    from tofnav_cli.core.transforms import yaw_from_quaternion
+    from tofnav_cli.io.messages import typestore
+
+    stamps: list[int] = []
+    poses: list[tuple[float, float, float]] = []
+    try:
+        with AnyReader([path], default_typestore=typestore(2)) as reader:
+            connections = [c for c in reader.connections if c.topic == topic and c.msgtype == "nav_msgs/msg/Odometry"]
+            if not connections:
+                return None
+            for connection, _, raw in reader.messages(connections=connections):
+                msg = reader.deserialize(raw, connection.msgtype)
+                p, q = msg.pose.pose.position, msg.pose.pose.orientation
+                stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
+                poses.append((float(p.x), float(p.y), yaw_from_quaternion([q.x, q.y, q.z, q.w])))
+    except Exception as exc:
+        raise InputError(f"{path}: odometry on {topic} is not readable ({exc})") from exc
+    if not poses:
+        return None
+    order = np.argsort(np.asarray(stamps), kind="stable")
+    sorted_stamps = np.asarray(stamps)[order]
+    sorted_poses = [poses[i] for i in order]
+
+    def pose_at(stamp_ns: int) -> tuple[float, float, float]:
+        i = int(np.searchsorted(sorted_stamps, stamp_ns, side="right")) - 1
+        return sorted_poses[max(i, 0)]
+
+    return pose_at
 
 
 def select_costmap(grids: list[PlanningGrid], at_ns: int | None, source: str) -> PlanningGrid:

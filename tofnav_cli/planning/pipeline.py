@@ -8,6 +8,7 @@ either result as MCAP.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -159,9 +160,19 @@ class Replanning:
 
 
 def replan_along(
-    grids: list[PlanningGrid], start: Pose, goal: Pose, config: Config, options: PlanOptions
+    grids: list[PlanningGrid],
+    start: Pose,
+    goal: Pose,
+    config: Config,
+    options: PlanOptions,
+    robot_pose: Callable[[int], Pose] | None = None,
 ) -> Replanning:
-    """Plan on the first costmap and again at every costmap that blocks the plan in force."""
+    """Plan on the first costmap and again at every costmap that blocks the plan in force.
+
+    With ``robot_pose`` (the run's odometry at a stamp) every plan starts where the robot was when its
+    costmap was published, and the local planner starts from the robot's pose at the last costmap; the
+    given ``start`` is then used only where the odometry has no answer.
+    """
     options.check()
     unknown_ok = (
         config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
@@ -176,8 +187,9 @@ def replan_along(
         reason = "first costmap" if current is None and not result.events else "plan blocked"
         if current is None and result.events:
             reason = "no plan yet"
+        here = robot_pose(grid.stamp_ns) if robot_pose is not None else start
         try:
-            current = global_plan(grid, start, goal, config, options)
+            current = global_plan(grid, here, goal, config, options)
         except TofnavError as error:
             result.events.append(
                 {"stamp_ns": grid.stamp_ns, "reason": reason, "planned": False, "error": str(error)}
@@ -193,6 +205,15 @@ def replan_along(
         detail = result.events[-1].get("error", "no costmap") if result.events else "no costmap"
         raise WorkFailed(f"no path on the last costmap of the run (stamp {inflated[-1].stamp_ns}): {detail}")
     final_grid = inflated[-1]
+    final_start = robot_pose(final_grid.stamp_ns) if robot_pose is not None else start
+    if robot_pose is not None and last_grid is not final_grid:
+        # the robot has driven on since the plan in force: the local planner starts from where it is now
+        current = global_plan(final_grid, final_start, goal, config, options)
+        result.plans.append((final_grid.stamp_ns, current))
+        result.events.append(
+            {"stamp_ns": final_grid.stamp_ns, "reason": "robot pose at the last costmap", "planned": True,
+             "length_m": current.length_m}
+        )
     local = None
     if options.local is not None:
         local = follow_plan(
@@ -203,9 +224,9 @@ def replan_along(
             config.local_planner,
             mode=options.local,
             allow_unknown=unknown_ok,
-            start=start,
+            start=final_start,
         )
-    result.final = PlanOutcome(final_grid, start, goal, current, local)
+    result.final = PlanOutcome(final_grid, final_start, goal, current, local)
     return result
 
 
