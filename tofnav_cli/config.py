@@ -198,6 +198,19 @@ class HoleConfig:
         "a pixel the filters removed is hole evidence only if its raw range exceeds the ground's by this",
     )
     edge_margin_px: int = param(2, "px", "beyond 3.3.1", "missing pixels this close to an object say nothing about ground")
+    far_check_range_m: float = param(
+        5.0,
+        "m",
+        "beyond 3.3.1",
+        "beyond check_range_m and up to this: a raw return clearly farther than the ground is hole evidence (0 = off)",
+    )
+    far_margin_m: float = param(0.3, "m", "beyond 3.3.1", "far test: a raw return must lie this much beyond the ground")
+    far_noise_sigmas: float = param(
+        5.0, "", "beyond 3.3.1", "far test: and this many std of its range noise (average_filter noise model)"
+    )
+    far_min_pixels: int = param(
+        4, "px", "beyond 3.3.1", "far test: smaller image-connected groups of evidence are dropped"
+    )
 
 
 @dataclass

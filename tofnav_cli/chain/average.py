@@ -27,7 +27,7 @@ from numba import njit
 from tofnav_cli.core.camera import CameraModel
 
 Matrix = npt.NDArray[np.float64]
-NO_INFO, CONFIRMS, CONTRADICTS = 0, 1, 2
+NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3
 
 
 @dataclass
@@ -54,7 +54,10 @@ def _compare(
     search: int,
     occlusion: bool,
 ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
-    """Per point: NO_INFO / CONFIRMS / CONTRADICTS and the confirming point (buffered camera frame).
+    """Per point: NO_INFO / CONFIRMS / CONTRADICTS / OUTSIDE and the confirming point (buffered camera frame).
+
+    OUTSIDE: the point lies outside that frame's view (behind the camera or more than ``search``
+    pixels off its image), so that frame could not have seen it.
 
     ``p_tol`` is the current point's range noise (std, m); the tolerance of a comparison is
     ``systematic`` plus ``n_sigma`` times the noise of the difference (both points' noise), at least
@@ -73,7 +76,7 @@ def _compare(
         intr[7],
         intr[8],
     )
-    status = np.zeros(n, np.uint8)
+    status = np.full(n, OUTSIDE, np.uint8)
     match = np.zeros((n, 3))
     for i in range(n):
         qx = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2] + trans[0]
@@ -231,6 +234,7 @@ class TemporalAverage:
         )
         contradicted = np.zeros(idx.size, np.bool_)
         support = np.ones(idx.size, np.int32)
+        in_view = np.zeros(idx.size, np.int32)  # buffered frames whose view held the point
         acc = p.copy()
         all_static = True
         for old in self._frames:
@@ -253,14 +257,20 @@ class TemporalAverage:
                 moved,
             )
             if not moved:
-                status[status == NO_INFO] = CONTRADICTS  # a static camera sees every pixel in every frame
+                # a static camera sees every pixel in every frame
+                status[(status == NO_INFO) | (status == OUTSIDE)] = CONTRADICTS
+            in_view += status != OUTSIDE
             agree = status == CONFIRMS
             contradicted |= status == CONTRADICTS
             support += agree
             current_from_old = np.linalg.inv(old_from_current)
             back = match[agree] @ current_from_old[:3, :3].T + current_from_old[:3, 3]
             acc[agree] += back
-        needed = len(self._frames) + 1 if all_static else min(self.min_frames, len(self._frames) + 1)
+        if all_static:
+            needed: npt.NDArray[np.int32] | int = len(self._frames) + 1
+        else:
+            # a point that entered the view lately can only have the confirmations of the frames that saw it
+            needed = np.minimum(self.min_frames, in_view + 1)
         ok = ~contradicted & (support >= needed)
         self._frames.append(current)
         keep = np.zeros(height * width, np.bool_)

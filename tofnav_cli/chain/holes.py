@@ -176,6 +176,47 @@ def missing_ground_evidence(
     return out
 
 
+def far_range_evidence(
+    raw_range: npt.NDArray[np.floating],
+    sigma: npt.NDArray[np.floating],
+    model: GroundModel,
+    near_m: float,
+    margin_m: float,
+    sigmas: float,
+    min_pixels: int,
+) -> npt.NDArray[np.bool_]:
+    """Pixels beyond ``near_m`` whose raw return lies clearly farther than the ground along their ray.
+
+    ``raw_range`` is the measured range before any filter (NaN: no return), ``sigma`` its expected
+    noise (std, m) from its amplitude. Such a ray passed the ground plane without meeting it and saw a
+    surface below it (a hole's floor or far wall), whatever its amplitude; dark ground returns near the
+    expected range and says nothing. Evidence must exceed ``margin_m`` and ``sigmas`` x noise, and come
+    in image-connected groups of at least ``min_pixels``: a lone noisy return is not a hole.
+    """
+    with np.errstate(invalid="ignore"):
+        excess = raw_range - model.expected_range
+        far = np.isfinite(model.expected_range) & (model.expected_range > near_m)
+        out: npt.NDArray[np.bool_] = far & (excess > margin_m) & (excess > sigmas * sigma)
+    if min_pixels > 1 and out.any():
+        lab, n = ndimage.label(out, structure=np.ones((3, 3), bool))
+        sizes = np.bincount(lab.reshape(-1), minlength=n + 1)
+        sizes[0] = 0
+        out = sizes[lab] >= min_pixels
+    return out
+
+
+def evidence_cells(
+    evidence: npt.NDArray[np.bool_], model: GroundModel, cell_m: float
+) -> npt.NDArray[np.float64]:
+    """Centres (K x 2, base frame) of the ground cells where evidence rays crossed the ground plane."""
+    sel = evidence & np.isfinite(model.expected_range)
+    if not sel.any():
+        return np.zeros((0, 2))
+    keys = np.unique(np.floor(model.expected_xy[sel] / cell_m).astype(np.int64), axis=0)
+    out: npt.NDArray[np.float64] = (keys + 0.5) * cell_m
+    return out
+
+
 def hole_cells(
     evidence: npt.NDArray[np.bool_],
     model: GroundModel,

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.chain import filters, holes, normals, outliers, traversability, voxel
+from tofnav_cli.chain import average, filters, holes, normals, outliers, traversability, voxel
 from tofnav_cli.chain.average import TemporalAverage
 from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE
 from tofnav_cli.config import Config
@@ -114,7 +114,7 @@ class Chain:
             c.cost_scaling_factor,
             c.min_points_per_cell,
         )
-        self._ground_cache: dict[tuple[bytes, int], holes.GroundModel] = {}
+        self._ground_cache: dict[tuple[bytes, int, float], holes.GroundModel] = {}
         self._slope_cache: dict[bytes, float] = {}
         self.stages = self.build_stages()
 
@@ -161,13 +161,14 @@ class Chain:
             )
         return self._slope_cache[key]
 
-    def _ground(self, state: _State) -> holes.GroundModel | None:
+    def _ground(self, state: _State, reach: float | None = None) -> holes.GroundModel | None:
         camera = state.frame.camera
         if not state.organized or camera is None:
             return None
-        key = (state.base_from_camera.round(9).tobytes(), hash(camera))
-        if key not in self._ground_cache:
+        if reach is None:
             reach = min(self.config.holes.check_range_m, self.config.pass_through.max_m)
+        key = (state.base_from_camera.round(9).tobytes(), hash(camera), reach)
+        if key not in self._ground_cache:
             self._ground_cache[key] = holes.ground_model(camera.pixel_rays(), state.base_from_camera, reach)
         return self._ground_cache[key]
 
@@ -364,6 +365,16 @@ class Chain:
                     evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells
                 )
             )
+            far_reach = min(h.far_check_range_m, self.config.pass_through.max_m)
+            far_model = self._ground(s, far_reach) if far_reach > h.check_range_m else None
+            if far_model is not None:
+                a = self.config.average_filter
+                sigma = average.range_noise(s.frame.amplitude, raw_range.shape, a.noise_scale, a.noise_floor_m)
+                far = holes.far_range_evidence(
+                    raw_range, sigma, far_model, h.check_range_m, h.far_margin_m, h.far_noise_sigmas, h.far_min_pixels
+                )
+                evidence |= far
+                cells.append(holes.evidence_cells(far, far_model, h.cell_m))
         elif h.missing_ground:
             s.skipped.append("missing_ground")
         all_cells = (

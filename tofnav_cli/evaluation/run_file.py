@@ -114,7 +114,7 @@ def evaluate_run(
     if not run.exists():
         raise InputError(f"{run}: no such file")
     obstacle_seen = _obstacle_seen(truth)
-    acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells, obstacle_seen)
+    acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells, obstacle_seen, _hole_closest(truth))
     index_of = {stamp: i for i, stamp in enumerate(truth.stamps_ns)}
     has_hole = (
         [bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any()) for i in range(truth.labels.shape[0])]
@@ -199,3 +199,28 @@ def _obstacle_seen(truth: Any) -> npt.NDArray[np.bool_] | None:
         truth.label_codes.get("obstacle", 2),
     )
     return seen
+
+
+def _hole_closest(truth: Any) -> dict[int, float] | None:
+    """Per true hole (ids as the score labels them), the nearest true range of a ray seeing into it."""
+    from scipy import ndimage
+
+    from tofnav_cli.evaluation.score import _grow_labels
+    from tofnav_cli.evaluation.visibility import hole_closest_ranges
+
+    meta = truth.meta
+    needed = ("camera", "static_transforms", "poses")
+    if truth.labels is None or truth.ranges is None or any(k not in meta for k in needed):
+        return None
+    if len(meta["poses"]) != truth.labels.shape[0]:
+        return None
+    ids, _ = ndimage.label(truth.grid.holes, structure=np.ones((3, 3), bool))
+    return hole_closest_ranges(
+        meta,
+        truth.labels,
+        truth.ranges,
+        truth.grid,
+        _grow_labels(ids.astype(np.int32), 1),
+        float(meta.get("view_range_m", 5.0)),
+        truth.label_codes.get("hole", 3),
+    )

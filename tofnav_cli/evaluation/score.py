@@ -79,6 +79,7 @@ class RunAccumulator:
     tolerance_cells: int = 1
     hole_margin_cells: int = 0  # detected holes grown by this many cells are not obstacle detections
     obstacle_seen: npt.NDArray[np.bool_] | None = None  # true obstacle cells seen above the step
+    hole_closest_m: dict[int, float] | None = None  # per true hole id, the nearest true range seeing into it
     obstacles: npt.NDArray[np.bool_] = field(init=False)
     holes: npt.NDArray[np.bool_] = field(init=False)
     frames: int = 0
@@ -148,6 +149,20 @@ class RunAccumulator:
             "obstacle_truth_seen": "above max_step_m" if self.obstacle_seen is not None else "any hit",
             "hole_cells": hole.to_dict(),
             "holes": {"in_view": len(in_view), "detected": len(found), "total": int(n)},
+            "hole_list": [
+                {
+                    "id": i,
+                    "cells": int((ids == i).sum()),
+                    "in_view": i in in_view,
+                    "detected": i in self._hole_found,
+                    "closest_seen_m": (
+                        None
+                        if self.hole_closest_m is None or i not in self.hole_closest_m
+                        else round(self.hole_closest_m[i], 3)
+                    ),
+                }
+                for i in range(1, n + 1)
+            ],
             "false_hole_frames": self.hole_frames_without_truth_hole,
             "frames_without_hole": self.frames_without_truth_hole,
             "false_hole_rate": (

@@ -92,3 +92,44 @@ def obstacle_cells_seen(
         rows, cols = cells_of(high[:, :2])
         out[rows, cols] = True
     return out
+
+
+
+def hole_closest_ranges(
+    meta: dict[str, Any],
+    labels: npt.NDArray[np.uint8],
+    ranges: npt.NDArray[np.float32],
+    grid: Any,
+    hole_ids: npt.NDArray[np.int32],
+    view_range_m: float,
+    hole_code: int = 3,
+    base_frame: str = "base_footprint",
+) -> dict[int, float]:
+    """Per true hole id, the shortest true range (m) of a camera ray within the view that saw into it.
+
+    ``grid`` has ``origin_xy``, ``resolution`` and ``shape`` (the truth grid); ``hole_ids`` labels its
+    holes (0: none), grown so that rays meeting a hole's rim count.
+    """
+    camera = truth_camera(meta)
+    frame_id = str(meta["camera"].get("frame_id", "camera"))
+    base_from_camera = chain_matrix(meta["static_transforms"], base_frame, frame_id)
+    rays = camera.pixel_rays()
+    out: dict[int, float] = {}
+    for k, (x, y, yaw) in enumerate(meta["poses"]):
+        label = np.asarray(labels[k])
+        r = np.asarray(ranges[k], np.float64)
+        with np.errstate(invalid="ignore"):
+            hit = (label == hole_code) & (r <= view_range_m)
+        if not hit.any():
+            continue
+        world_from_camera = _pose(x, y, yaw) @ base_from_camera
+        world = (rays[hit] * r[hit, None]) @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
+        cols = np.floor((world[:, 0] - grid.origin_xy[0]) / grid.resolution).astype(np.intp)
+        rows = np.floor((world[:, 1] - grid.origin_xy[1]) / grid.resolution).astype(np.intp)
+        inside = (rows >= 0) & (rows < grid.shape[0]) & (cols >= 0) & (cols < grid.shape[1])
+        ids = np.zeros(rows.shape, np.int32)
+        ids[inside] = hole_ids[rows[inside], cols[inside]]
+        for i in np.unique(ids[ids > 0]):
+            nearest = float(r[hit][ids == i].min())
+            out[int(i)] = min(out.get(int(i), np.inf), nearest)
+    return out
