@@ -213,7 +213,7 @@ def evidence_cells(
     if not sel.any():
         return np.zeros((0, 2))
     keys = np.unique(np.floor(model.expected_xy[sel] / cell_m).astype(np.int64), axis=0)
-    out: npt.NDArray[np.float64] = (keys + 0.5) * cell_m
+    out: npt.NDArray[np.float64] = ((keys + 0.5) * cell_m).astype(np.float64)
     return out
 
 
