@@ -11,8 +11,9 @@ Static camera: exactly the thesis filter (the same pixel, valid and confirming i
 After motion a buffered frame can say nothing about a point that projects outside its image (the view
 moved), behind a nearer surface (occluded from there), or among pixels without a value when it was
 farther from that camera (its amplitude falls with the range): such frames are not counted; every other
-buffered frame must confirm, and at least ``min_frames`` frames (current included, or all frames
-buffered so far when fewer) must have. Memory is bounded by the deque of N frames.
+buffered frame must confirm, and at least ``min_frames`` frames (current included) must have, or the
+current frame plus every buffered frame whose view held the point when those are fewer (a point that
+just entered the view cannot have more). Memory is bounded by the deque of N frames.
 """
 
 from __future__ import annotations

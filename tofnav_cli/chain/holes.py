@@ -17,6 +17,10 @@ farther along the same image column was seen (so range, light and saturation do 
 and no object is within
 ``edge_margin_px`` of it. Returns above the ground occlude: occluded ground is not a hole. Evidence is
 gathered per ground cell; a cell whose expected pixels are mostly evidence is a hole cell.
+
+Far missing ground (beyond ``check_range_m``): far ground is often darker than the amplitude threshold,
+so only the raw range counts there: a return clearly farther than the ground along its ray (margin and
+noise from its amplitude), in an image-connected group, saw below the ground plane.
 """
 
 from __future__ import annotations
