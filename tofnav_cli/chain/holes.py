@@ -32,7 +32,7 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from tofnav_cli.chain.traversability import GROUND, HOLE, OBSTACLE, OVERHEAD
-from tofnav_cli.chain.voxel import voxel_keys
+from tofnav_cli.chain.voxel import packed_keys, voxel_keys
 
 Matrix = npt.NDArray[np.float64]
 ZONE_NAMES = ("left", "centre", "right")
@@ -68,6 +68,7 @@ class GroundModel:
 
     expected_xy: npt.NDArray[np.float64]  # H x W x 2
     expected_range: npt.NDArray[np.float64]  # H x W, metres along the ray
+    zone_cache: dict[tuple[float, ...], tuple[npt.NDArray[np.bool_], int]] = field(default_factory=dict)
 
 
 def ground_model(
@@ -131,22 +132,31 @@ def check_zones(
 ) -> None:
     """The thesis test per zone: ground voxels (``leaf``) in the zone below ``min_points`` is a hole."""
     ground = labels == GROUND
+    ground_pts = base_points[ground]
     for zone in zones:
-        pts = base_points[ground & _in_zone(base_points[..., :2], zone)]
-        zone.ground_points = int(np.unique(voxel_keys(pts, leaf), axis=0).shape[0]) if pts.size else 0
+        pts = ground_pts[_in_zone(ground_pts[:, :2], zone)]
+        zone.ground_points = _count_cells(voxel_keys(pts, leaf)) if pts.size else 0
         if model is None:
             zone.checked = True
             zone.hole = zone.ground_points < min_points
             continue
-        expected = _in_zone(model.expected_xy, zone)
-        exp_xy = model.expected_xy[expected]
-        zone.expected_voxels = (
-            int(np.unique(np.floor(exp_xy / leaf).astype(np.int64), axis=0).shape[0]) if exp_xy.size else 0
-        )
+        key = (*zone.x, *zone.y, leaf)
+        if key not in model.zone_cache:
+            inside = _in_zone(model.expected_xy, zone)
+            exp_xy = model.expected_xy[inside]
+            count = _count_cells(np.floor(exp_xy / leaf).astype(np.int64)) if exp_xy.size else 0
+            model.zone_cache[key] = (inside, count)
+        expected, zone.expected_voxels = model.zone_cache[key]
         blocked = np.isin(labels[expected], (OBSTACLE, OVERHEAD)).sum()
         zone.occluded = bool(expected.sum() > 0 and blocked / max(int(expected.sum()), 1) > max_occluded)
         zone.checked = zone.expected_voxels >= min_expected and not zone.occluded
         zone.hole = zone.checked and zone.ground_points < min_points
+
+
+def _count_cells(cells: npt.NDArray[np.int64]) -> int:
+    """Distinct rows of integer cells."""
+    key = packed_keys(cells)
+    return int(np.unique(cells, axis=0).shape[0] if key is None else np.unique(key).size)
 
 
 def missing_ground_evidence(
@@ -166,7 +176,7 @@ def missing_ground_evidence(
     blocked = np.isin(labels, (OBSTACLE, OVERHEAD))
     if edge_margin_px > 0:
         size = 2 * edge_margin_px + 1
-        blocked = ndimage.binary_dilation(blocked, structure=np.ones((size, size), bool))
+        blocked = ndimage.maximum_filter(blocked, size=size, mode="nearest")  # = square binary dilation
     far_ground = np.where(ground & expected, model.expected_range, -np.inf).max(axis=0)
     near_ground = np.where(ground & expected, model.expected_range, np.inf).min(axis=0)
     with np.errstate(invalid="ignore"):
