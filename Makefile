@@ -29,11 +29,14 @@ test: system-deps $(STAMP)
 	$(BIN)/python -m pytest -n 2 tests
 
 lint: $(STAMP)
-	$(BIN)/ruff check tofnav_cli tests benchmarks
+	$(BIN)/ruff check tofnav_cli tests benchmarks scripts
 	$(BIN)/mypy
 
 bench: system-deps $(STAMP)
 	$(BIN)/python benchmarks/read_throughput.py
+	$(BIN)/python benchmarks/synth.py
+	$(BIN)/python benchmarks/chain.py
+	$(BIN)/python benchmarks/plan.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

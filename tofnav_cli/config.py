@@ -143,7 +143,10 @@ class OutlierConfig:
 class NormalsConfig:
     neighbours: int = param(100, "points", "3.2.5, 4.3", "neighbours for the PCA plane fit (method knn)")
     method: str = param(
-        "grid", "", "3.2.5", "grid: PCA over image-grid neighbours within a metric radius, full resolution; knn: the thesis"
+        "grid",
+        "",
+        "3.2.5",
+        "grid: PCA over image-grid neighbours within a metric radius, full resolution; knn: the thesis"
     )
     radius_m: float = param(0.06, "m", "3.2.5", "metric radius of the grid neighbourhood (method grid)")
     max_half_window_px: int = param(4, "px", "3.2.5", "largest half size of the grid window (method grid)")
@@ -162,7 +165,10 @@ class TraversabilityConfig:
         [1.0, -0.2, 1.0], "", "4.3", "thesis limits of the normal in the camera frame (x, y, z)"
     )
     max_slope_deg: float = param(
-        -1.0, "deg", "4.3", "steepest traversable surface in the robot frame; < 0 derives it from the camera-frame limits"
+        -1.0,
+        "deg",
+        "4.3",
+        "steepest traversable surface in the robot frame; < 0 derives it from the camera-frame limits",
     )
     max_step_m: float = param(0.05, "m", "robot", "highest step the 0.53 m tyres climb")
     robot_height_m: float = param(1.0, "m", "robot", "overhangs below this height are obstacles")
@@ -184,12 +190,16 @@ class HoleConfig:
     zone_min_expected: int = param(
         100, "voxels", "3.3.1", "a zone is checked only when this many ground voxels of it are in the field of view"
     )
-    zone_max_occluded: float = param(0.3, "", "3.3.1", "a zone whose rays hit something above ground this often is occluded")
+    zone_max_occluded: float = param(
+        0.3, "", "3.3.1", "a zone whose rays hit something above ground this often is occluded"
+    )
     missing_ground: bool = param(True, "", "beyond 3.3.1", "look for missing ground anywhere in the field of view")
     check_range_m: float = param(1.5, "m", "beyond 3.3.1", "largest ground distance from the camera checked for holes")
     cell_m: float = param(0.05, "m", "beyond 3.3.1", "cell of the missing-ground statistics")
     min_cell_pixels: int = param(3, "px", "beyond 3.3.1", "fewer hole pixels than this in a cell: no hole")
-    min_cell_fraction: float = param(0.6, "", "beyond 3.3.1", "share of a cell's expected ground pixels that must be missing")
+    min_cell_fraction: float = param(
+        0.6, "", "beyond 3.3.1", "share of a cell's expected ground pixels that must be missing"
+    )
     min_hole_cells: int = param(3, "cells", "beyond 3.3.1", "smaller connected groups of hole cells are dropped")
     gap_range_margin_m: float = param(
         0.1,
@@ -197,7 +207,9 @@ class HoleConfig:
         "beyond 3.3.1",
         "a pixel the filters removed is hole evidence only if its raw range exceeds the ground's by this",
     )
-    edge_margin_px: int = param(2, "px", "beyond 3.3.1", "missing pixels this close to an object say nothing about ground")
+    edge_margin_px: int = param(
+        2, "px", "beyond 3.3.1", "missing pixels this close to an object say nothing about ground"
+    )
     far_check_range_m: float = param(
         5.0,
         "m",
@@ -240,7 +252,11 @@ class RobotConfig:
     tyre_diameter_m: float = param(0.53, "m", "appendix", "tyre diameter")
     footprint: list[list[float]] = field(
         default_factory=lambda: [[0.56, 0.38], [0.56, -0.38], [-0.56, -0.38], [-0.56, 0.38]],
-        metadata={"unit": "m", "section": "3.4.2", "doc": "footprint polygon in base_footprint (RMP400, about 1.12 x 0.76 m)"},
+        metadata={
+            "unit": "m",
+            "section": "3.4.2",
+            "doc": "footprint polygon in base_footprint (RMP400, about 1.12 x 0.76 m)",
+        },
     )
     max_vel_x: float = param(1.0, "m/s", "3.4.4", "forward speed limit used by the local planner")
     min_vel_x: float = param(0.0, "m/s", "3.4.4", "slowest forward speed")

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -93,7 +94,7 @@ def read_robot_poses(path: Path, topic: str = "/odom") -> Callable[[int], tuple[
             if not connections:
                 return None
             for connection, _, raw in reader.messages(connections=connections):
-                msg = reader.deserialize(raw, connection.msgtype)
+                msg: Any = reader.deserialize(raw, connection.msgtype)
                 p, q = msg.pose.pose.position, msg.pose.pose.orientation
                 stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
                 poses.append((float(p.x), float(p.y), yaw_from_quaternion([q.x, q.y, q.z, q.w])))
@@ -103,7 +104,7 @@ def read_robot_poses(path: Path, topic: str = "/odom") -> Callable[[int], tuple[
         return None
     order = np.argsort(np.asarray(stamps), kind="stable")
     sorted_stamps = np.asarray(stamps)[order]
-    sorted_poses = [poses[i] for i in order]
+    sorted_poses: list[tuple[float, float, float]] = [poses[int(i)] for i in order]
 
     def pose_at(stamp_ns: int) -> tuple[float, float, float]:
         i = int(np.searchsorted(sorted_stamps, stamp_ns, side="right")) - 1
