@@ -150,10 +150,75 @@ def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.001)
     refined = cv2.cornerSubPix(big, corners.astype(np.float32), (half, half), (-1, -1), criteria)
     pts = refined.reshape(-1, 2).astype(np.float64)
+    # cv2.resize puts original pixel centres at (u + 0.5) * factor - 0.5 of the enlarged image
     pts = (pts + 0.5) / factor - 0.5
     if _square_px(pts, pattern) < 4.0:
         return None, "board too small in the image (squares under 4 px)"
+    pts = refine_corners_model(np.asarray(image, np.float64), pts, pattern)
     return pts.astype(np.float32), ""
+
+
+def refine_corners_model(
+    image: npt.NDArray[np.float64], pts: npt.NDArray[np.float64], pattern: tuple[int, int]
+) -> npt.NDArray[np.float64]:
+    """Each corner moved to the saddle of a blurred two-line checker model fitted on the original pixels.
+
+    The model of a window around a corner: two straight edges through (x0, y0) at angles t1, t2 (the
+    board's grid directions there), each blurred by an error function of width sigma (the pixel's area
+    and the optics); sectors alternate between levels a and b, times a linear illumination ramp. The
+    image values are used as they are (no contrast stretch, no resampling), so the fit sees the linear
+    amplitudes. A fit that fails or moves the corner by more than a pixel keeps the detector's corner.
+    """
+    from scipy.optimize import least_squares
+    from scipy.special import erf
+
+    grid = pts.reshape(pattern[1], pattern[0], 2)
+    along_row = np.gradient(grid, axis=1)
+    along_col = np.gradient(grid, axis=0)
+    step = np.minimum(np.linalg.norm(along_row, axis=2), np.linalg.norm(along_col, axis=2))
+    values = np.nan_to_num(image, nan=0.0)
+    height, width = values.shape[:2]
+    out = pts.copy()
+    for index, (x, y) in enumerate(pts):
+        r, c = divmod(index, pattern[0])
+        half = int(np.clip(np.floor(0.4 * step[r, c]), 2, 7))
+        cx, cy = round(float(x)), round(float(y))
+        if cx - half < 0 or cy - half < 0 or cx + half >= width or cy + half >= height:
+            continue
+        win = values[cy - half : cy + half + 1, cx - half : cx + half + 1]
+        span = float(win.max() - win.min())
+        if span <= 0.0:
+            continue
+        obs = ((win - win.min()) / span).ravel()
+        gy, gx = np.mgrid[cy - half : cy + half + 1, cx - half : cx + half + 1]
+        fx, fy = gx.ravel().astype(np.float64), gy.ravel().astype(np.float64)
+        t1 = float(np.arctan2(along_row[r, c, 1], along_row[r, c, 0]))
+        t2 = float(np.arctan2(along_col[r, c, 1], along_col[r, c, 0]))
+
+        def model(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+            x0, y0, a1, a2, sigma, lo, hi, rx, ry = p
+            dx, dy = fx - x0, fy - y0
+            s = np.sqrt(2.0) * max(abs(sigma), 0.05)
+            e1 = 0.5 * (1.0 + erf((-dx * np.sin(a1) + dy * np.cos(a1)) / s))
+            e2 = 0.5 * (1.0 + erf((-dx * np.sin(a2) + dy * np.cos(a2)) / s))
+            white = e1 * e2 + (1.0 - e1) * (1.0 - e2)
+            result: npt.NDArray[np.float64] = (lo + (hi - lo) * white) * (1.0 + rx * dx + ry * dy)
+            return result
+
+        start = np.array([x, y, t1, t2, 0.6, 0.0, 1.0, 0.0, 0.0])
+        base = model(start)
+        # the sign of the sectors (which pair is light) from a linear fit of the start geometry
+        design = np.stack([np.ones_like(base), base], axis=1)
+        coef = np.linalg.lstsq(design, obs, rcond=None)[0]
+        start[5], start[6] = coef[0], coef[0] + coef[1]
+        try:
+            fit = least_squares(lambda p: model(p) - obs, start, method="lm", max_nfev=400)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        moved = float(np.hypot(fit.x[0] - x, fit.x[1] - y))
+        if fit.success and np.all(np.isfinite(fit.x)) and moved < 1.0:
+            out[index] = fit.x[:2]
+    return out
 
 
 def _find(image: npt.NDArray[np.uint8], pattern: tuple[int, int]) -> tuple[bool, Any]:
