@@ -1,6 +1,7 @@
 """Accuracy of the three calibrations on synthetic captures, against their truth (docs/calibration.md).
 
 Usage: python scripts/calibration_accuracy.py OUT_DIR [--seeds 0 1 2] [--board-views 40 120]
+       [--poses 30] [--parts intrinsics depth extrinsic]
 Runs the ``tofnav calibrate`` commands and prints one table per calibration.
 """
 
@@ -18,6 +19,8 @@ import numpy as np
 from tofnav_cli.calibration.extrinsic import rotation_angle_deg
 from tofnav_cli.calibration.files import load_camera_info_yaml, load_extrinsics_yaml
 from tofnav_cli.core.transforms import matrix_from_quaternion
+
+PARTS = ("intrinsics", "depth", "extrinsic")
 
 
 def tofnav(*args: str) -> str:
@@ -37,14 +40,24 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--board-views", type=int, nargs="+", default=[40, 120])
     parser.add_argument("--poses", type=int, default=30)
+    parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
     args = parser.parse_args()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
+    if "intrinsics" in args.parts:
+        intrinsics(out, args.seeds, args.board_views)
+    if "depth" in args.parts or "extrinsic" in args.parts:
+        depth_files = depth(out, args.seeds, show="depth" in args.parts)
+    if "extrinsic" in args.parts:
+        extrinsic(out, args.seeds, args.poses, depth_files)
+
+
+def intrinsics(out: Path, seeds: list[int], board_views: list[int]) -> None:
 
     print("intrinsics (ToF board captures, 204 x 204)")
     print("views seed | used |   RMS px | fx err % | fy err % | cx err px | cy err px")
-    for views in args.board_views:
-        for seed in args.seeds:
+    for views in board_views:
+        for seed in seeds:
             folder = out / f"board_{views}_{seed}"
             tofnav(
                 "calibrate", "synth", "board", "-o", str(folder), "--seed", str(seed), "--poses", str(views)
@@ -72,10 +85,14 @@ def main() -> None:
                 f"{cam.cx - t['cx']:9.3f} | {cam.cy - t['cy']:9.3f}"
             )
 
-    print("\ndepth (wall 0.5 .. 7 m; systematic error = noise-free check capture of the same camera)")
-    print("seed | before mm | after mm")
+
+
+def depth(out: Path, seeds: list[int], show: bool) -> dict[int, Path]:
+    if show:
+        print("\ndepth (wall 0.5 .. 7 m; systematic error = noise-free check capture of the same camera)")
+        print("seed | before mm | after mm")
     depth_files = {}
-    for seed in args.seeds:
+    for seed in seeds:
         wall, clean = out / f"wall_{seed}", out / f"wall_clean_{seed}"
         tofnav("calibrate", "synth", "wall", "-o", str(wall), "--seed", str(seed))
         tofnav("calibrate", "synth", "wall", "-o", str(clean), "--seed", str(seed + 100), "--noise-free")
@@ -85,16 +102,20 @@ def main() -> None:
                 "calibrate", "depth", str(wall), "--check", str(clean), "-o", str(depth_files[seed]), "--json"
             )
         )
-        print(
-            f"{seed:4d} | {1000 * summary['check_rms_before_m']:9.2f} | "
-            f"{1000 * summary['check_rms_after_m']:8.2f}"
-        )
+        if show:
+            print(
+                f"{seed:4d} | {1000 * summary['check_rms_before_m']:9.2f} | "
+                f"{1000 * summary['check_rms_after_m']:8.2f}"
+            )
+    return depth_files
 
-    print(f"\nextrinsic (board cut by the laser, {args.poses} poses; error against the true transform)")
+
+def extrinsic(out: Path, seeds: list[int], poses: int, depth_files: dict[int, Path]) -> None:
+    print(f"\nextrinsic (board cut by the laser, {poses} poses; error against the true transform)")
     print(
         "seed | depth corr. | used | RMS mm | rot err deg | trans err mm | std xyz mm       | std rpy deg"
     )
-    for seed in args.seeds:
+    for seed in seeds:
         rec = out / f"board_laser_{seed}.mcap"
         tofnav(
             "calibrate",
@@ -105,7 +126,7 @@ def main() -> None:
             "--seed",
             str(seed),
             "--poses",
-            str(args.poses),
+            str(poses),
         )
         t = truth(rec)["extrinsic_true"]
         true = matrix_from_quaternion(t["translation"], t["quaternion"])

@@ -10,8 +10,10 @@ from tofnav_cli.calibration.intrinsics import (
     detect_corners,
     load_image_folder,
     parse_board,
+    refine_corners_model,
 )
 from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.transforms import matrix_from_quaternion
 from tofnav_cli.errors import InputError
 from tofnav_cli.synth import calibration_captures as cc
 
@@ -104,6 +106,46 @@ def test_detects_on_16_bit_dim_images(board_views: Path) -> None:
     assert image.dtype == np.uint16
     pts, reason = detect_corners((image // 8).astype(np.uint16), (8, 6))
     assert pts is not None and pts.shape == (48, 2), reason
+
+
+def _true_corners(board_views: Path, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(image, true corner pixels in detection order) of the first ``count`` views."""
+    t = truth(board_views)
+    cam = CameraModel(**{k: t["camera"][k] for k in ("width", "height", "fx", "fy", "cx", "cy")},
+                      distortion=tuple(t["camera"]["distortion"]))
+    board = cc.Board()
+    out = []
+    for (name, image), pose in zip(load_image_folder(board_views)[:count], t["board_poses"][:count], strict=True):
+        assert pose["view"] == name
+        m = matrix_from_quaternion(pose["translation"], pose["quaternion"])
+        u, v = cam.project(board.object_points().astype(np.float64) @ m[:3, :3].T + m[:3, 3])
+        out.append((image, np.stack([u, v], axis=1)))
+    return out
+
+
+def test_corners_against_the_true_projection(board_views: Path) -> None:
+    errors = []
+    for image, projected in _true_corners(board_views, 8):
+        pts, _ = detect_corners(image, (8, 6))
+        if pts is None:
+            continue
+        # the detector may start at the opposite corner of the symmetric board
+        flip = np.linalg.norm(pts[0] - projected[0]) > np.linalg.norm(pts[0] - projected[-1])
+        true = projected[::-1] if flip else projected
+        errors.append(np.linalg.norm(pts - true, axis=1))
+    err = np.concatenate(errors)
+    assert len(errors) >= 6
+    # cornerSubPix on the upsampled image alone: median 0.06 px; the model fit: under 0.02 px
+    assert np.median(err) < 0.035 and np.percentile(err, 90) < 0.12
+
+
+def test_model_fit_pulls_displaced_corners_back(board_views: Path) -> None:
+    rng = np.random.default_rng(4)
+    image, true = _true_corners(board_views, 1)[0]
+    start = true + rng.normal(0.0, 0.3, true.shape)
+    refined = refine_corners_model(image.astype(np.float64), start, (8, 6))
+    assert np.median(np.linalg.norm(refined - true, axis=1)) < 0.04
+    assert np.median(np.linalg.norm(start - true, axis=1)) > 0.2
 
 
 def test_board_names() -> None:

@@ -170,7 +170,6 @@ def refine_corners_model(
     amplitudes. A fit that fails or moves the corner by more than a pixel keeps the detector's corner.
     """
     from scipy.optimize import least_squares
-    from scipy.special import erf
 
     grid = pts.reshape(pattern[1], pattern[0], 2)
     along_row = np.gradient(grid, axis=1)
@@ -181,7 +180,7 @@ def refine_corners_model(
     out = pts.copy()
     for index, (x, y) in enumerate(pts):
         r, c = divmod(index, pattern[0])
-        half = int(np.clip(np.floor(0.4 * step[r, c]), 2, 7))
+        half = int(np.clip(np.floor(0.4 * step[r, c]), 2, 9))
         cx, cy = round(float(x)), round(float(y))
         if cx - half < 0 or cy - half < 0 or cx + half >= width or cy + half >= height:
             continue
@@ -195,30 +194,44 @@ def refine_corners_model(
         t1 = float(np.arctan2(along_row[r, c, 1], along_row[r, c, 0]))
         t2 = float(np.arctan2(along_col[r, c, 1], along_col[r, c, 0]))
 
-        def model(p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-            x0, y0, a1, a2, sigma, lo, hi, rx, ry = p
-            dx, dy = fx - x0, fy - y0
-            s = np.sqrt(2.0) * max(abs(sigma), 0.05)
-            e1 = 0.5 * (1.0 + erf((-dx * np.sin(a1) + dy * np.cos(a1)) / s))
-            e2 = 0.5 * (1.0 + erf((-dx * np.sin(a2) + dy * np.cos(a2)) / s))
-            white = e1 * e2 + (1.0 - e1) * (1.0 - e2)
-            result: npt.NDArray[np.float64] = (lo + (hi - lo) * white) * (1.0 + rx * dx + ry * dy)
-            return result
-
         start = np.array([x, y, t1, t2, 0.6, 0.0, 1.0, 0.0, 0.0])
-        base = model(start)
+        base = _checker_model(start, fx, fy)
         # the sign of the sectors (which pair is light) from a linear fit of the start geometry
         design = np.stack([np.ones_like(base), base], axis=1)
         coef = np.linalg.lstsq(design, obs, rcond=None)[0]
         start[5], start[6] = coef[0], coef[0] + coef[1]
         try:
-            fit = least_squares(lambda p: model(p) - obs, start, method="lm", max_nfev=400)
+            fit = least_squares(_checker_residual, start, method="lm", max_nfev=400, args=(fx, fy, obs))
         except (ValueError, np.linalg.LinAlgError):
             continue
         moved = float(np.hypot(fit.x[0] - x, fit.x[1] - y))
-        if fit.success and np.all(np.isfinite(fit.x)) and moved < 1.0:
+        if fit.success and np.all(np.isfinite(fit.x)) and moved < max(1.0, 0.2 * step[r, c]):
             out[index] = fit.x[:2]
     return out
+
+
+def _checker_model(
+    p: npt.NDArray[np.float64], fx: npt.NDArray[np.float64], fy: npt.NDArray[np.float64]
+) -> npt.NDArray[np.float64]:
+    from scipy.special import erf
+
+    x0, y0, a1, a2, sigma, lo, hi, rx, ry = p
+    dx, dy = fx - x0, fy - y0
+    s = np.sqrt(2.0) * max(abs(sigma), 0.05)
+    e1 = 0.5 * (1.0 + erf((-dx * np.sin(a1) + dy * np.cos(a1)) / s))
+    e2 = 0.5 * (1.0 + erf((-dx * np.sin(a2) + dy * np.cos(a2)) / s))
+    white = e1 * e2 + (1.0 - e1) * (1.0 - e2)
+    result: npt.NDArray[np.float64] = (lo + (hi - lo) * white) * (1.0 + rx * dx + ry * dy)
+    return result
+
+
+def _checker_residual(
+    p: npt.NDArray[np.float64],
+    fx: npt.NDArray[np.float64],
+    fy: npt.NDArray[np.float64],
+    obs: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]:
+    return _checker_model(p, fx, fy) - obs
 
 
 def _find(image: npt.NDArray[np.uint8], pattern: tuple[int, int]) -> tuple[bool, Any]:
