@@ -148,6 +148,17 @@ def test_model_fit_pulls_displaced_corners_back(board_views: Path) -> None:
     assert np.median(np.linalg.norm(start - true, axis=1)) > 0.2
 
 
+def test_renderer_pixel_centres_are_opencv_s() -> None:
+    """Pixel centres at integer coordinates, as OpenCV: the mean of a pixel's sub-rays projects onto it."""
+    cam = cc.thesis_camera()
+    rays = cc.subpixel_rays(cam, 4)
+    centre = rays[60:64, 30:34].reshape(-1, 3)
+    u, v = cam.project(centre)
+    uu, vv = u.reshape(4, 4, 16).mean(axis=2), v.reshape(4, 4, 16).mean(axis=2)
+    cols, rows = np.meshgrid(np.arange(30, 34), np.arange(60, 64))
+    assert np.abs(uu - cols).max() < 0.01 and np.abs(vv - rows).max() < 0.01
+
+
 def test_board_names() -> None:
     assert parse_board("8x6") == (8, 6)
     with pytest.raises(InputError, match="COLSxROWS"):
