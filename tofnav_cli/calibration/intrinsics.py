@@ -172,8 +172,8 @@ def refine_corners_model(
     from scipy.optimize import least_squares
 
     grid = pts.reshape(pattern[1], pattern[0], 2)
-    along_row = np.gradient(grid, axis=1)
-    along_col = np.gradient(grid, axis=0)
+    along_row = np.asarray(np.gradient(grid, axis=1), np.float64)
+    along_col = np.asarray(np.gradient(grid, axis=0), np.float64)
     step = np.minimum(np.linalg.norm(along_row, axis=2), np.linalg.norm(along_col, axis=2))
     values = np.nan_to_num(image, nan=0.0)
     height, width = values.shape[:2]
