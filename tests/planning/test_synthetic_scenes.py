@@ -1,0 +1,32 @@
+"""The local planner follows a plan through the costmap of a processed synthetic scene without collision."""
+
+from pathlib import Path
+
+import pytest
+
+from tofnav_cli.chain.run import process_recording
+from tofnav_cli.config import Config
+from tofnav_cli.io.reader import open_recording
+from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL
+from tofnav_cli.planning.maps import read_costmaps, select_costmap
+from tofnav_cli.planning.pipeline import PlanOptions, plan_on_grid
+from tofnav_cli.synth.generate import synthesize
+
+
+@pytest.mark.parametrize(("scene", "start"), [("wall", (0.0, 0.0, 0.0)), ("hole", (-1.0, 0.0, 0.0))])
+def test_plan_around_what_the_chain_found(tmp_path: Path, scene: str, start: tuple[float, float, float]) -> None:
+    config = Config()
+    recording = synthesize(scene, tmp_path / f"{scene}.mcap", frames=12, config=config).path
+    with open_recording(recording) as rec:
+        process_recording(rec, tmp_path / "run.mcap", config)
+    grid = select_costmap(read_costmaps(tmp_path / "run.mcap"), None, "run")
+    outcome = plan_on_grid(
+        grid, start, (3.5, 0.0, 0.0), config, PlanOptions(local="dwa", allow_unknown=True), inflated=False
+    )
+    assert outcome.local is not None
+    assert outcome.local.reached, outcome.local.outcome
+    assert outcome.local.metrics["collisions"] == 0
+    inflated = outcome.grid
+    for x, y, _ in outcome.plan.poses:
+        row, col = inflated.cell_of(x, y)
+        assert inflated.costs[row, col] not in (INSCRIBED, LETHAL)  # unknown cells are allowed here
