@@ -175,6 +175,12 @@ class TraversabilityConfig:
     ground_tolerance_m: float = param(
         0.05, "m", "3.3", "points within this height of the ground plane are ground; lower ones see into a hole"
     )
+    min_face_height_m: float = param(
+        0.0,
+        "m",
+        "beyond 4.3",
+        "a steep point lower than this above the ground plane is the wall of a hole, not an obstacle face",
+    )
 
 
 @dataclass

@@ -111,6 +111,17 @@ def test_classify_slope_step_overhang_hole() -> None:
     assert labels.tolist() == [GROUND, OBSTACLE, OBSTACLE, OVERHEAD, HOLE, GROUND]
 
 
+def test_steep_face_below_the_ground_is_a_hole_wall_not_an_obstacle() -> None:
+    # a hole's far wall just under the rim (span over the step, open top edge) and a wall's foot
+    z = np.array([-0.03, -0.02, 0.01, 0.3])
+    side = np.array([1.0, 0, 0])
+    nb = np.array([side, side, side, side])
+    span = np.array([0.082, np.inf, 0.3, 0.3])
+    args = (z, nb, np.ones(4, bool), span, 48.8, 0.05, 1.0, 0.05)
+    assert traversability.classify(*args).tolist() == [OBSTACLE] * 4
+    assert traversability.classify(*args, min_face_height_m=0.0).tolist() == [GROUND, GROUND, OBSTACLE, OBSTACLE]
+
+
 def test_thesis_zone_in_robot_frame_for_default_mounting() -> None:
     x0, x1 = holes.thesis_zone_x([0.8, 1.0], base_from_camera())
     assert x0 == pytest.approx(0.28, abs=0.01)

@@ -261,6 +261,7 @@ class Chain:
             t.max_step_m,
             t.robot_height_m,
             t.ground_tolerance_m,
+            t.min_face_height_m,
         )
         s.labels[~s.valid] = NONE
         return int((s.labels == OBSTACLE).sum())
@@ -315,6 +316,7 @@ class Chain:
             t.max_step_m,
             t.robot_height_m,
             t.ground_tolerance_m,
+            t.min_face_height_m,
         )
         table = np.concatenate([s.voxel_labels, [NONE]]).astype(np.uint8)
         s.labels = table[s.pixel_voxel]

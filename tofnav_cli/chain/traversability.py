@@ -68,11 +68,14 @@ def classify(
     max_step_m: float,
     robot_height_m: float,
     ground_tolerance_m: float,
+    min_face_height_m: float | None = None,
 ) -> npt.NDArray[np.uint8]:
     """Labels (NONE for NaN heights) of points with base-frame heights and base-frame normals.
 
     Works on any shape: ``heights`` (...), ``normals_base`` (..., 3), ``has_normal`` (...), ``span``
     (...) or None (then steep surfaces are obstacles whatever their extent, as the thesis).
+    ``min_face_height_m``: steep points lower than this are not obstacle faces (None: no limit). An
+    obstacle's face rises from the ground; a steep face below the ground plane is the wall of a hole.
     """
     z = np.asarray(heights, np.float64)
     nz = np.abs(np.asarray(normals_base, np.float64)[..., 2])
@@ -83,6 +86,8 @@ def classify(
         if span is not None:
             # the surface must rise above the climbable step within the neighbourhood (z + span >= its top)
             steep &= (np.asarray(span) > max_step_m) & (z + np.asarray(span) > max_step_m)
+        if min_face_height_m is not None:
+            steep &= z >= min_face_height_m
         high = z > max_step_m
         low = z < -ground_tolerance_m
         overhead = z >= robot_height_m
