@@ -37,9 +37,25 @@ class _Buffered:
     valid: npt.NDArray[np.bool_]
     odom_from_camera: Matrix
     sigma: npt.NDArray[np.float32]  # expected range noise per pixel (m)
+    ranges: npt.NDArray[np.float32]  # range of every valid pixel (m), 0 elsewhere
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
+def _ranges(points: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]:
+    """Range of every valid pixel, in float32 as :func:`_compare` measures it (0 where invalid)."""
+    height, width = valid.shape
+    out = np.zeros((height, width), np.float32)
+    for r in range(height):
+        for c in range(width):
+            if valid[r, c]:
+                mx = points[r, c, 0]
+                my = points[r, c, 1]
+                mz = points[r, c, 2]
+                out[r, c] = np.sqrt(mx * mx + my * my + mz * mz)
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _compare(
     p: npt.NDArray[np.float64],
     p_tol: npt.NDArray[np.float64],
@@ -49,16 +65,25 @@ def _compare(
     old_points: npt.NDArray[np.float32],
     old_valid: npt.NDArray[np.bool_],
     old_sigma: npt.NDArray[np.float32],
+    old_ranges: npt.NDArray[np.float32],
     n_sigma: float,
     min_tol: float,
     systematic: float,
     search: int,
     occlusion: bool,
-) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]:
-    """Per point: NO_INFO / CONFIRMS / CONTRADICTS / OUTSIDE and the confirming point (buffered camera frame).
+    contradicted: npt.NDArray[np.bool_],
+    support: npt.NDArray[np.int32],
+    in_view: npt.NDArray[np.int32],
+    agree: npt.NDArray[np.int64],
+    match: npt.NDArray[np.float64],
+) -> int:
+    """Compare every point with one buffered frame; return how many it confirms.
 
-    OUTSIDE: the point lies outside that frame's view (behind the camera or more than ``search``
-    pixels off its image), so that frame could not have seen it.
+    Per point the frame says NO_INFO, CONFIRMS, CONTRADICTS or OUTSIDE: the point lies outside that
+    frame's view (behind the camera or more than ``search`` pixels off its image), so that frame could
+    not have seen it. Without ``occlusion`` (static camera) NO_INFO and OUTSIDE contradict. The verdict
+    updates ``contradicted``, ``support`` and ``in_view`` in place; the confirmed points' indices go to
+    ``agree`` and their confirming points (buffered camera frame) to ``match``, in point order.
 
     ``p_tol`` is the current point's range noise (std, m); the tolerance of a comparison is
     ``systematic`` plus ``n_sigma`` times the noise of the difference (both points' noise), at least
@@ -77,88 +102,142 @@ def _compare(
         intr[7],
         intr[8],
     )
-    status = np.full(n, OUTSIDE, np.uint8)
-    match = np.zeros((n, 3))
+    n_agree = 0
     for i in range(n):
-        qx = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2] + trans[0]
-        qy = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2] + trans[1]
-        qz = rot[2, 0] * p[i, 0] + rot[2, 1] * p[i, 1] + rot[2, 2] * p[i, 2] + trans[2]
-        if qz <= 1e-6:
-            continue
-        x = qx / qz
-        y = qy / qz
-        r2 = x * x + y * y
-        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-        u = fx * xd + cx
-        v = fy * yd + cy
-        col = int(np.rint(u))
-        row = int(np.rint(v))
-        # just outside the image: its in-image neighbours still say something
-        if col < -search or col >= width + search or row < -search or row >= height + search:
-            continue
-        expected = np.sqrt(qx * qx + qy * qy + qz * qz)
-        own = p_tol[i]
-        best = np.inf
-        best_tol = min_tol
-        nearer = True
-        any_valid = False
-        # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
-        c0 = int(np.floor(u))
-        r0 = int(np.floor(v))
-        inside = search > 0 and c0 >= 0 and r0 >= 0 and c0 + 1 < width and r0 + 1 < height
-        if inside and old_valid[r0 : r0 + 2, c0 : c0 + 2].all():
-            a = u - c0
-            b = v - r0
-            ranged = 0.0
-            sig = 0.0
-            for dr in range(2):
-                for dc in range(2):
-                    w = (a if dc else 1.0 - a) * (b if dr else 1.0 - b)
-                    mx = old_points[r0 + dr, c0 + dc, 0]
-                    my = old_points[r0 + dr, c0 + dc, 1]
-                    mz = old_points[r0 + dr, c0 + dc, 2]
-                    ranged += w * np.sqrt(mx * mx + my * my + mz * mz)
-                    sig = max(sig, old_sigma[r0 + dr, c0 + dc])
-            tol = max(min_tol, systematic + n_sigma * np.sqrt(own * own + sig * sig))
-            err = abs(ranged - expected)
-            if err <= tol:
-                best = err
-                best_tol = tol
-                scale = ranged / expected
-                match[i, 0] = qx * scale
-                match[i, 1] = qy * scale
-                match[i, 2] = qz * scale
-        for rr in range(max(0, row - search), min(height, row + search + 1)):
-            for cc in range(max(0, col - search), min(width, col + search + 1)):
-                if not old_valid[rr, cc]:
-                    continue
-                any_valid = True
-                mx = old_points[rr, cc, 0]
-                my = old_points[rr, cc, 1]
-                mz = old_points[rr, cc, 2]
-                measured = np.sqrt(mx * mx + my * my + mz * mz)
-                sig = old_sigma[rr, cc]
-                tol = max(min_tol, systematic + n_sigma * np.sqrt(own * own + sig * sig))
-                err = abs(measured - expected)
-                if measured > expected - tol:
+        status = _verdict(
+            i, p, p_tol, rot, trans, fx, fy, cx, cy, k1, k2, p1, p2, k3, old_points, old_valid, old_sigma,
+            old_ranges, n_sigma, min_tol, systematic, search, occlusion, match, n_agree,
+        )
+        if not occlusion and (status == NO_INFO or status == OUTSIDE):
+            status = CONTRADICTS  # a static camera sees every pixel in every frame
+        if status != OUTSIDE:
+            in_view[i] += 1
+        if status == CONFIRMS:
+            support[i] += 1
+            agree[n_agree] = i
+            n_agree += 1
+        elif status == CONTRADICTS:
+            contradicted[i] = True
+    return n_agree
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, sig32: float) -> float:
+    """Range tolerance of a comparison: the point's squared noise ``own2``, the buffered pixel's ``sig32``."""
+    sig = np.float64(sig32)
+    return max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _verdict(
+    i: int,
+    p: npt.NDArray[np.float64],
+    p_tol: npt.NDArray[np.float64],
+    rot: npt.NDArray[np.float64],
+    trans: npt.NDArray[np.float64],
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    k1: float,
+    k2: float,
+    p1: float,
+    p2: float,
+    k3: float,
+    old_points: npt.NDArray[np.float32],
+    old_valid: npt.NDArray[np.bool_],
+    old_sigma: npt.NDArray[np.float32],
+    old_ranges: npt.NDArray[np.float32],
+    n_sigma: float,
+    min_tol: float,
+    systematic: float,
+    search: int,
+    occlusion: bool,
+    match: npt.NDArray[np.float64],
+    row_out: int,
+) -> int:
+    """The verdict of one buffered frame on point ``i``; a confirming point goes to ``match[row_out]``."""
+    height, width = old_valid.shape
+    qx = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2] + trans[0]
+    qy = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2] + trans[1]
+    qz = rot[2, 0] * p[i, 0] + rot[2, 1] * p[i, 1] + rot[2, 2] * p[i, 2] + trans[2]
+    if qz <= 1e-6:
+        return OUTSIDE
+    x = qx / qz
+    y = qy / qz
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    u = fx * xd + cx
+    v = fy * yd + cy
+    col = int(np.rint(u))
+    row = int(np.rint(v))
+    # just outside the image: its in-image neighbours still say something
+    if col < -search or col >= width + search or row < -search or row >= height + search:
+        return OUTSIDE
+    expected = np.sqrt(qx * qx + qy * qy + qz * qz)
+    own = p_tol[i]
+    own2 = own * own
+    best = np.inf
+    nearer = True
+    any_valid = False
+    # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
+    c0 = int(np.floor(u))
+    r0 = int(np.floor(v))
+    inside = search > 0 and c0 >= 0 and r0 >= 0 and c0 + 1 < width and r0 + 1 < height
+    if (
+        inside
+        and old_valid[r0, c0]
+        and old_valid[r0, c0 + 1]
+        and old_valid[r0 + 1, c0]
+        and old_valid[r0 + 1, c0 + 1]
+    ):
+        a = u - c0
+        b = v - r0
+        ranged = 0.0
+        sig = 0.0
+        for dr in range(2):
+            for dc in range(2):
+                w = (a if dc else 1.0 - a) * (b if dr else 1.0 - b)
+                ranged += w * old_ranges[r0 + dr, c0 + dc]
+                sig = max(sig, old_sigma[r0 + dr, c0 + dc])
+        tol = max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig))
+        err = abs(ranged - expected)
+        if err <= tol:
+            best = err
+            scale = ranged / expected
+            match[row_out, 0] = qx * scale
+            match[row_out, 1] = qy * scale
+            match[row_out, 2] = qz * scale
+    for rr in range(max(0, row - search), min(height, row + search + 1)):
+        for cc in range(max(0, col - search), min(width, col + search + 1)):
+            if not old_valid[rr, cc]:
+                continue
+            any_valid = True
+            measured = old_ranges[rr, cc]
+            err = abs(measured - expected)
+            # the tolerance is at least min_tol (max returns min_tol for a NaN noise term): it is worked
+            # out only when a comparison with min_tol does not settle the question
+            if nearer:
+                if measured > expected - min_tol:
                     nearer = False
-                if err <= tol and err < best:
-                    best = err
-                    best_tol = tol
-                    match[i, 0] = mx
-                    match[i, 1] = my
-                    match[i, 2] = mz
-        if best <= best_tol:
-            status[i] = CONFIRMS
-        elif occlusion and any_valid and nearer:
-            status[i] = NO_INFO
-        elif occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
-            status[i] = NO_INFO  # farther from there: its amplitude may have fallen below the threshold
-        else:
-            status[i] = CONTRADICTS
-    return status, match
+                elif measured > expected - _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc]):
+                    nearer = False
+            if err < best and (
+                err <= min_tol or err <= _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
+            ):
+                best = err
+                match[row_out, 0] = old_points[rr, cc, 0]
+                match[row_out, 1] = old_points[rr, cc, 1]
+                match[row_out, 2] = old_points[rr, cc, 2]
+    if best < np.inf:  # set only by a comparison within its tolerance
+        return CONFIRMS
+    if occlusion and any_valid and nearer:
+        return NO_INFO
+    if occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
+        return NO_INFO  # farther from there: its amplitude may have fallen below the threshold
+    return CONTRADICTS
 
 
 def range_noise(
@@ -226,7 +305,13 @@ class TemporalAverage:
         """Push the frame, return (averaged points, validity)."""
         height, width = valid.shape
         sigma = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
-        current = _Buffered(points.copy(), valid.copy(), np.asarray(odom_from_camera, np.float64), sigma)
+        current = _Buffered(
+            points.copy(),
+            valid.copy(),
+            np.asarray(odom_from_camera, np.float64),
+            sigma,
+            _ranges(points, valid),
+        )
         idx = np.flatnonzero(valid)
         p = points.reshape(-1, 3)[idx].astype(np.float64)
         p_sigma = sigma.reshape(-1)[idx].astype(np.float64)
@@ -236,13 +321,15 @@ class TemporalAverage:
         contradicted = np.zeros(idx.size, np.bool_)
         support = np.ones(idx.size, np.int32)
         in_view = np.zeros(idx.size, np.int32)  # buffered frames whose view held the point
+        agree = np.empty(idx.size, np.int64)
+        match = np.empty((idx.size, 3))
         acc = p.copy()
         all_static = True
         for old in self._frames:
             old_from_current = np.linalg.solve(old.odom_from_camera, current.odom_from_camera)
             moved = not np.allclose(old_from_current, np.eye(4), atol=1e-9)
             all_static &= not moved
-            status, match = _compare(
+            n_agree = _compare(
                 p,
                 p_sigma,
                 np.ascontiguousarray(old_from_current[:3, :3]),
@@ -251,22 +338,22 @@ class TemporalAverage:
                 old.points,
                 old.valid,
                 old.sigma,
+                old.ranges,
                 self.noise_sigmas,
                 self.max_disagreement_m,
                 self.systematic_m if moved else 0.0,
                 1 if moved else 0,
                 moved,
+                contradicted,
+                support,
+                in_view,
+                agree,
+                match,
             )
-            if not moved:
-                # a static camera sees every pixel in every frame
-                status[(status == NO_INFO) | (status == OUTSIDE)] = CONTRADICTS
-            in_view += status != OUTSIDE
-            agree = status == CONFIRMS
-            contradicted |= status == CONTRADICTS
-            support += agree
             current_from_old = np.linalg.inv(old_from_current)
-            back = match[agree] @ current_from_old[:3, :3].T + current_from_old[:3, 3]
-            acc[agree] += back
+            # the same (n_agree, 3) product as over the confirmed rows gathered by mask: same bytes
+            back = match[:n_agree] @ current_from_old[:3, :3].T + current_from_old[:3, 3]
+            acc[agree[:n_agree]] += back
         if all_static:
             needed: npt.NDArray[np.int32] | int = len(self._frames) + 1
         else:
