@@ -55,7 +55,7 @@ def _ranges(points: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_]) -> np
     return out
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")
 def _compare(
     p: npt.NDArray[np.float64],
     p_tol: npt.NDArray[np.float64],
@@ -121,14 +121,14 @@ def _compare(
     return n_agree
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, sig32: float) -> float:
     """Range tolerance of a comparison: the point's squared noise ``own2``, the buffered pixel's ``sig32``."""
     sig = np.float64(sig32)
     return max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _verdict(
     i: int,
     p: npt.NDArray[np.float64],
@@ -180,6 +180,8 @@ def _verdict(
     own = p_tol[i]
     own2 = own * own
     best = np.inf
+    source = -1  # the confirming point: -2 the interpolated surface, else its pixel (row * width + col)
+    scale = 1.0
     nearer = True
     any_valid = False
     # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
@@ -206,10 +208,8 @@ def _verdict(
         err = abs(ranged - expected)
         if err <= tol:
             best = err
+            source = -2
             scale = ranged / expected
-            match[row_out, 0] = qx * scale
-            match[row_out, 1] = qy * scale
-            match[row_out, 2] = qz * scale
     for rr in range(max(0, row - search), min(height, row + search + 1)):
         for cc in range(max(0, col - search), min(width, col + search + 1)):
             if not old_valid[rr, cc]:
@@ -228,16 +228,36 @@ def _verdict(
                 err <= min_tol or err <= _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
             ):
                 best = err
-                match[row_out, 0] = old_points[rr, cc, 0]
-                match[row_out, 1] = old_points[rr, cc, 1]
-                match[row_out, 2] = old_points[rr, cc, 2]
-    if best < np.inf:  # set only by a comparison within its tolerance
+                source = rr * width + cc
+    if source == -2:
+        match[row_out, 0] = qx * scale
+        match[row_out, 1] = qy * scale
+        match[row_out, 2] = qz * scale
+        return CONFIRMS
+    if source >= 0:
+        match[row_out, 0] = old_points[source // width, source % width, 0]
+        match[row_out, 1] = old_points[source // width, source % width, 1]
+        match[row_out, 2] = old_points[source // width, source % width, 2]
         return CONFIRMS
     if occlusion and any_valid and nearer:
         return NO_INFO
     if occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
         return NO_INFO  # farther from there: its amplitude may have fallen below the threshold
     return CONTRADICTS
+
+
+@njit(cache=True, nogil=True)
+def _accumulate(
+    acc: npt.NDArray[np.float64],
+    agree: npt.NDArray[np.int64],
+    turned: npt.NDArray[np.float64],
+    shift: npt.NDArray[np.float64],
+) -> None:
+    """``acc[agree[j]] += turned[j] + shift`` for every row ``j`` of ``turned``."""
+    for j in range(turned.shape[0]):
+        i = agree[j]
+        for k in range(3):
+            acc[i, k] += turned[j, k] + shift[k]
 
 
 def range_noise(
@@ -352,8 +372,8 @@ class TemporalAverage:
             )
             current_from_old = np.linalg.inv(old_from_current)
             # the same (n_agree, 3) product as over the confirmed rows gathered by mask: same bytes
-            back = match[:n_agree] @ current_from_old[:3, :3].T + current_from_old[:3, 3]
-            acc[agree[:n_agree]] += back
+            turned = match[:n_agree] @ current_from_old[:3, :3].T
+            _accumulate(acc, agree, turned, np.ascontiguousarray(current_from_old[:3, 3]))
         if all_static:
             needed: npt.NDArray[np.int32] | int = len(self._frames) + 1
         else:
