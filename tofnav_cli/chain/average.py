@@ -90,7 +90,6 @@ def _compare(
     ``min_tol``.
     """
     n = p.shape[0]
-    height, width = old_valid.shape
     fx, fy, cx, cy, k1, k2, p1, p2, k3 = (
         intr[0],
         intr[1],
@@ -108,7 +107,7 @@ def _compare(
             i, p, p_tol, rot, trans, fx, fy, cx, cy, k1, k2, p1, p2, k3, old_points, old_valid, old_sigma,
             old_ranges, n_sigma, min_tol, systematic, search, occlusion, match, n_agree,
         )
-        if not occlusion and (status == NO_INFO or status == OUTSIDE):
+        if not occlusion and status in (NO_INFO, OUTSIDE):
             status = CONTRADICTS  # a static camera sees every pixel in every frame
         if status != OUTSIDE:
             in_view[i] += 1
@@ -125,7 +124,7 @@ def _compare(
 def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, sig32: float) -> float:
     """Range tolerance of a comparison: the point's squared noise ``own2``, the buffered pixel's ``sig32``."""
     sig = np.float64(sig32)
-    return max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig))
+    return float(max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig)))
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -219,11 +218,11 @@ def _verdict(
             err = abs(measured - expected)
             # the tolerance is at least min_tol (max returns min_tol for a NaN noise term): it is worked
             # out only when a comparison with min_tol does not settle the question
-            if nearer:
-                if measured > expected - min_tol:
-                    nearer = False
-                elif measured > expected - _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc]):
-                    nearer = False
+            if nearer and (
+                measured > expected - min_tol
+                or measured > expected - _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
+            ):
+                nearer = False
             if err < best and (
                 err <= min_tol or err <= _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
             ):
