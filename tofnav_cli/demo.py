@@ -6,7 +6,6 @@ Every step calls the same core functions as its command (``datasets synth``, ``p
 
 from __future__ import annotations
 
-import html
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -142,10 +141,11 @@ def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say 
 
 def _write_index(paths: DemoPaths, summary: dict[str, Any], figures: list[Any]) -> None:
     from tofnav_cli.io.writer import AtomicFile
-    from tofnav_cli.report.html import Section, Table, render_report
+    from tofnav_cli.report.html import Link, Section, Table, render_report
 
-    def rel(target: str) -> str:
-        return html.escape(str(Path(target).resolve().relative_to(paths.root.resolve())))
+    def rel(target: str) -> Link:
+        relative = str(Path(target).resolve().relative_to(paths.root.resolve()))
+        return Link(relative, relative)
 
     obstacles = summary["scores"].get("obstacle_cells", {})
     rows = [

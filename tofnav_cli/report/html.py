@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import base64
-import html
 import io
 from dataclasses import dataclass, field
 from typing import Any
@@ -57,10 +56,23 @@ def new_figure(width: float = 6.0, height: float = 4.0) -> Any:
     return plt.figure(figsize=(width, height))
 
 
-def format_cell(value: Any) -> str:
+@dataclass
+class Link:
+    """A table cell that links to another file of the report (a relative path)."""
+
+    text: str
+    href: str
+
+
+def format_cell(value: Any) -> Any:
+    """A table value for the template, which escapes what this returns unless it is a link."""
+    from markupsafe import Markup
+
+    if isinstance(value, Link):
+        return Markup('<a href="{}">{}</a>').format(value.href, value.text)
     if isinstance(value, float):
         return f"{value:.4g}"
-    return html.escape(str(value))
+    return str(value)
 
 
 def render_report(title: str, header: dict[str, str], sections: list[Section]) -> str:
