@@ -18,7 +18,7 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
-    selection,
+    selection_of,
 )
 
 
@@ -40,15 +40,7 @@ def register(app: typer.Typer) -> None:
         """Format, duration, topics (type, count, rate), frame size, topic roles and TF frames."""
         from tofnav_cli.io.reader import open_recording
 
-        topics = selection(
-            cloud=cloud_topic,
-            depth=depth_topic,
-            amplitude=amplitude_topic,
-            intensity=intensity_topic,
-            camera_info=camera_info_topic,
-            laser=laser_topic,
-            odom=odom_topic,
-        )
+        topics = selection_of(locals())
         with open_recording(path, topics) as recording:
             summary = recording.info()
         if json_out:

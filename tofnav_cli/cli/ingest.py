@@ -18,7 +18,7 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
-    selection,
+    selection_of,
 )
 
 
@@ -60,15 +60,7 @@ def register(app: typer.Typer) -> None:
         if Path(output).resolve() == path.resolve():
             raise InputError(f"{output}: the output would replace the input")
         resolved = load_config(config)
-        topics = selection(
-            cloud=cloud_topic,
-            depth=depth_topic,
-            amplitude=amplitude_topic,
-            intensity=intensity_topic,
-            camera_info=camera_info_topic,
-            laser=laser_topic,
-            odom=odom_topic,
-        )
+        topics = selection_of(locals())
         with open_recording(path, topics) as recording:
             summary = ingest_recording(
                 recording, output, resolved.to_dict(), start_s=start, end_s=end, max_frames=max_frames

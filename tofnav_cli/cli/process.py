@@ -24,7 +24,7 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
-    selection,
+    selection_of,
 )
 
 Output = Annotated[
@@ -74,15 +74,7 @@ def register(app: typer.Typer) -> None:
         odom_topic: OdomTopic = None,
     ) -> None:
         """Filter, classify, detect holes and build the costmap, frame by frame; write the MCAP."""
-        topics = selection(
-            cloud=cloud_topic,
-            depth=depth_topic,
-            amplitude=amplitude_topic,
-            intensity=intensity_topic,
-            camera_info=camera_info_topic,
-            laser=laser_topic,
-            odom=odom_topic,
-        )
+        topics = selection_of(locals())
         run(
             inputs,
             output,

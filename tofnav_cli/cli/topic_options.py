@@ -1,15 +1,17 @@
 """The topic flags every command that reads a ROS recording shares.
 
-Use the annotated types as parameters of a command and build the selection with :func:`selection`::
+Use the annotated types as parameters of a command, named ``<role>_topic``, and build the selection
+from the command's parameters with :func:`selection_of`::
 
     def command(..., cloud_topic: CloudTopic = None, depth_topic: DepthTopic = None, ...) -> None:
-        topics = selection(cloud=cloud_topic, depth=depth_topic, ...)
+        topics = selection_of(locals())
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -57,6 +59,14 @@ def selection(
     from tofnav_cli.io.reader import TopicSelection
 
     return TopicSelection(cloud, depth, amplitude, intensity, camera_info, laser, odom)
+
+
+ROLES = ("cloud", "depth", "amplitude", "intensity", "camera_info", "laser", "odom")
+
+
+def selection_of(parameters: Mapping[str, Any]) -> TopicSelection:
+    """The selection from a command's ``<role>_topic`` parameters (roles it does not declare: None)."""
+    return selection(**{role: parameters.get(f"{role}_topic") for role in ROLES})
 
 
 InputPath = Annotated[
