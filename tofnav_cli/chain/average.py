@@ -3,9 +3,11 @@
 The buffer holds the last N frames (points in their own camera frame and the odom -> camera transform
 at their stamp). Each pixel of the newest frame is carried into every buffered frame (current camera
 -> odom -> buffered camera), projected into that frame's image (distortion applied) and compared with
-the points measured there, at the pixel and its 8 neighbours: the buffered frame confirms the pixel
-when one of them lies within ``max_disagreement_m`` in range of the carried point. The value is the
-mean of the confirming points, expressed in the current camera frame.
+the surface measured there: the range interpolated over the 2 x 2 pixels around the projection, else
+the pixel and its 8 neighbours. The buffered frame confirms the pixel when that surface lies within
+``max_disagreement_m`` in range of the carried point (or within the noise tolerance below). The value
+is the mean of the confirming points (the interpolated surface on the carried ray, else the closest
+pixel's point), expressed in the current camera frame.
 
 Static camera: exactly the thesis filter (the same pixel, valid and confirming in all N frames).
 After motion a buffered frame can say nothing about a point that projects outside its image (the view
@@ -13,17 +15,15 @@ moved), behind a nearer surface (occluded from there), or among pixels without a
 farther from that camera (its amplitude falls with the range): such frames are not counted; every other
 buffered frame must confirm, and at least ``min_frames`` frames (current included) must have, or the
 current frame plus every buffered frame whose view held the point when those are fewer (a point that
-just entered the view cannot have more). Memory is bounded by the deque of N frames.
+just entered the view cannot have more). Memory is bounded: the N - 1 buffered frames live in
+preallocated arrays, reused as a ring.
 """
 
 from __future__ import annotations
 
-from collections import deque
-from dataclasses import dataclass
-
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+from numba import njit, prange
 
 from tofnav_cli.core.camera import CameraModel
 
@@ -31,18 +31,9 @@ Matrix = npt.NDArray[np.float64]
 NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3
 
 
-@dataclass
-class _Buffered:
-    points: npt.NDArray[np.float32]
-    valid: npt.NDArray[np.bool_]
-    odom_from_camera: Matrix
-    sigma: npt.NDArray[np.float32]  # expected range noise per pixel (m)
-    ranges: npt.NDArray[np.float32]  # range of every valid pixel (m), 0 elsewhere
-
-
 @njit(cache=True, nogil=True)
 def _ranges(points: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]:
-    """Range of every valid pixel, in float32 as :func:`_compare` measures it (0 where invalid)."""
+    """Range of every valid pixel, in float32 as :func:`_verdict` measures it (0 where invalid)."""
     height, width = valid.shape
     out = np.zeros((height, width), np.float32)
     for r in range(height):
@@ -55,12 +46,16 @@ def _ranges(points: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_]) -> np
     return out
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
-def _compare(
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def _compare_all(
     p: npt.NDArray[np.float64],
     p_tol: npt.NDArray[np.float64],
-    rot: npt.NDArray[np.float64],
+    rots: npt.NDArray[np.float64],
     trans: npt.NDArray[np.float64],
+    back_rots: npt.NDArray[np.float64],
+    back_trans: npt.NDArray[np.float64],
+    moved: npt.NDArray[np.bool_],
+    slots: npt.NDArray[np.int64],
     intr: npt.NDArray[np.float64],
     old_points: npt.NDArray[np.float32],
     old_valid: npt.NDArray[np.bool_],
@@ -69,27 +64,27 @@ def _compare(
     n_sigma: float,
     min_tol: float,
     systematic: float,
-    search: int,
-    occlusion: bool,
     contradicted: npt.NDArray[np.bool_],
     support: npt.NDArray[np.int32],
     in_view: npt.NDArray[np.int32],
-    agree: npt.NDArray[np.int64],
-    match: npt.NDArray[np.float64],
-) -> int:
-    """Compare every point with one buffered frame; return how many it confirms.
+    acc: npt.NDArray[np.float64],
+) -> None:
+    """Compare every point with the buffered frames ``old_*[slots[k]]`` (current -> buffered camera
+    ``rots[k], trans[k]``, back ``back_rots[k], back_trans[k]``), in the order of ``slots``.
 
-    Per point the frame says NO_INFO, CONFIRMS, CONTRADICTS or OUTSIDE: the point lies outside that
-    frame's view (behind the camera or more than ``search`` pixels off its image), so that frame could
-    not have seen it. Without ``occlusion`` (static camera) NO_INFO and OUTSIDE contradict. The verdict
-    updates ``contradicted``, ``support`` and ``in_view`` in place; the confirmed points' indices go to
-    ``agree`` and their confirming points (buffered camera frame) to ``match``, in point order.
+    Per point a frame says NO_INFO, CONFIRMS, CONTRADICTS or OUTSIDE: the point lies outside that
+    frame's view (behind the camera or more than one pixel off its image), so that frame could not have
+    seen it. A frame taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE
+    contradict, only the pixel itself is compared, and no systematic term is added. The verdicts update
+    ``contradicted``, ``support`` and ``in_view``; a confirming point is added to ``acc`` in the current
+    camera frame. Points are independent, so they run in parallel.
 
     ``p_tol`` is the current point's range noise (std, m); the tolerance of a comparison is
     ``systematic`` plus ``n_sigma`` times the noise of the difference (both points' noise), at least
     ``min_tol``.
     """
     n = p.shape[0]
+    frames = slots.shape[0]
     fx, fy, cx, cy, k1, k2, p1, p2, k3 = (
         intr[0],
         intr[1],
@@ -101,23 +96,29 @@ def _compare(
         intr[7],
         intr[8],
     )
-    n_agree = 0
-    for i in range(n):
-        status = _verdict(
-            i, p, p_tol, rot, trans, fx, fy, cx, cy, k1, k2, p1, p2, k3, old_points, old_valid, old_sigma,
-            old_ranges, n_sigma, min_tol, systematic, search, occlusion, match, n_agree,
-        )
-        if not occlusion and status in (NO_INFO, OUTSIDE):
-            status = CONTRADICTS  # a static camera sees every pixel in every frame
-        if status != OUTSIDE:
-            in_view[i] += 1
-        if status == CONFIRMS:
-            support[i] += 1
-            agree[n_agree] = i
-            n_agree += 1
-        elif status == CONTRADICTS:
-            contradicted[i] = True
-    return n_agree
+    for i in prange(n):
+        found = np.empty(3)
+        for k in range(frames):
+            occlusion = moved[k]
+            slot = slots[k]
+            status = _verdict(
+                i, p, p_tol, rots[k], trans[k], fx, fy, cx, cy, k1, k2, p1, p2, k3, old_points[slot],
+                old_valid[slot], old_sigma[slot], old_ranges[slot], n_sigma, min_tol,
+                systematic if occlusion else 0.0, 1 if occlusion else 0, occlusion, found,
+            )
+            if not occlusion and status in (NO_INFO, OUTSIDE):
+                status = CONTRADICTS
+            if status != OUTSIDE:
+                in_view[i] += 1
+            if status == CONFIRMS:
+                support[i] += 1
+                b = back_rots[k]
+                t = back_trans[k]
+                for j in range(3):
+                    acc[i, j] += b[j, 0] * found[0] + b[j, 1] * found[1] + b[j, 2] * found[2] + t[j]
+            elif status == CONTRADICTS:
+                contradicted[i] = True
+                break  # dropped whatever the other frames say
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -152,10 +153,9 @@ def _verdict(
     systematic: float,
     search: int,
     occlusion: bool,
-    match: npt.NDArray[np.float64],
-    row_out: int,
+    found: npt.NDArray[np.float64],
 ) -> int:
-    """The verdict of one buffered frame on point ``i``; a confirming point goes to ``match[row_out]``."""
+    """The verdict of one buffered frame on point ``i``; a confirming point goes to ``found``."""
     height, width = old_valid.shape
     qx = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2] + trans[0]
     qy = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2] + trans[1]
@@ -179,8 +179,7 @@ def _verdict(
     own = p_tol[i]
     own2 = own * own
     best = np.inf
-    source = -1  # the confirming point: -2 the interpolated surface, else its pixel (row * width + col)
-    scale = 1.0
+    source = -1  # the confirming pixel (row * width + col)
     nearer = True
     any_valid = False
     # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
@@ -204,11 +203,13 @@ def _verdict(
                 ranged += w * old_ranges[r0 + dr, c0 + dc]
                 sig = max(sig, old_sigma[r0 + dr, c0 + dc])
         tol = max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig))
-        err = abs(ranged - expected)
-        if err <= tol:
-            best = err
-            source = -2
+        if abs(ranged - expected) <= tol:
+            # the surface itself, on the carried ray: no pixel beside it says more (it lies off the ray)
             scale = ranged / expected
+            found[0] = qx * scale
+            found[1] = qy * scale
+            found[2] = qz * scale
+            return CONFIRMS
     for rr in range(max(0, row - search), min(height, row + search + 1)):
         for cc in range(max(0, col - search), min(width, col + search + 1)):
             if not old_valid[rr, cc]:
@@ -228,35 +229,16 @@ def _verdict(
             ):
                 best = err
                 source = rr * width + cc
-    if source == -2:
-        match[row_out, 0] = qx * scale
-        match[row_out, 1] = qy * scale
-        match[row_out, 2] = qz * scale
-        return CONFIRMS
     if source >= 0:
-        match[row_out, 0] = old_points[source // width, source % width, 0]
-        match[row_out, 1] = old_points[source // width, source % width, 1]
-        match[row_out, 2] = old_points[source // width, source % width, 2]
+        found[0] = old_points[source // width, source % width, 0]
+        found[1] = old_points[source // width, source % width, 1]
+        found[2] = old_points[source // width, source % width, 2]
         return CONFIRMS
     if occlusion and any_valid and nearer:
         return NO_INFO
     if occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
         return NO_INFO  # farther from there: its amplitude may have fallen below the threshold
     return CONTRADICTS
-
-
-@njit(cache=True, nogil=True)
-def _accumulate(
-    acc: npt.NDArray[np.float64],
-    agree: npt.NDArray[np.int64],
-    turned: npt.NDArray[np.float64],
-    shift: npt.NDArray[np.float64],
-) -> None:
-    """``acc[agree[j]] += turned[j] + shift`` for every row ``j`` of ``turned``."""
-    for j in range(turned.shape[0]):
-        i = agree[j]
-        for k in range(3):
-            acc[i, k] += turned[j, k] + shift[k]
 
 
 def range_noise(
@@ -275,6 +257,41 @@ def range_noise(
         sigma = np.hypot(np.where(a > 0, scale / np.maximum(a, 1e-9), np.inf), floor_m)
     out: npt.NDArray[np.float32] = np.nan_to_num(sigma, nan=np.inf, posinf=np.inf).astype(np.float32)
     return out
+
+
+class _Ring:
+    """The buffered frames in preallocated arrays (slot k of each), oldest first by :meth:`slots`."""
+
+    def __init__(self, capacity: int, height: int, width: int) -> None:
+        self.capacity = capacity
+        self.shape = (height, width)
+        self.points = np.zeros((capacity, height, width, 3), np.float32)
+        self.valid = np.zeros((capacity, height, width), np.bool_)
+        self.sigma = np.zeros((capacity, height, width), np.float32)
+        self.ranges = np.zeros((capacity, height, width), np.float32)
+        self.poses = np.zeros((capacity, 4, 4))
+        self.count = 0
+        self.next = 0
+
+    def slots(self) -> npt.NDArray[np.int64]:
+        first = self.next - self.count
+        return np.array([(first + j) % self.capacity for j in range(self.count)], np.int64)
+
+    def push(
+        self,
+        points: npt.NDArray[np.float32],
+        valid: npt.NDArray[np.bool_],
+        sigma: npt.NDArray[np.float32],
+        pose: Matrix,
+    ) -> None:
+        k = self.next
+        self.points[k] = points
+        self.valid[k] = valid
+        self.sigma[k] = sigma
+        self.ranges[k] = _ranges(self.points[k], self.valid[k])
+        self.poses[k] = pose
+        self.next = (k + 1) % self.capacity
+        self.count = min(self.count + 1, self.capacity)
 
 
 class TemporalAverage:
@@ -305,13 +322,14 @@ class TemporalAverage:
         self.noise_floor_m = float(noise_floor_m)
         self.noise_sigmas = float(noise_sigmas)
         self.systematic_m = float(systematic_m)
-        self._frames: deque[_Buffered] = deque(maxlen=self.buffer_frames - 1 if self.buffer_frames > 1 else 0)
+        self._capacity = self.buffer_frames - 1
+        self._ring: _Ring | None = None
 
     def __len__(self) -> int:
-        return len(self._frames)
+        return 0 if self._ring is None else self._ring.count
 
     def reset(self) -> None:
-        self._frames.clear()
+        self._ring = None
 
     def apply(
         self,
@@ -324,13 +342,12 @@ class TemporalAverage:
         """Push the frame, return (averaged points, validity)."""
         height, width = valid.shape
         sigma = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
-        current = _Buffered(
-            points.copy(),
-            valid.copy(),
-            np.asarray(odom_from_camera, np.float64),
-            sigma,
-            _ranges(points, valid),
-        )
+        pose = np.asarray(odom_from_camera, np.float64)
+        ring = self._ring
+        if ring is not None and ring.shape != (height, width):
+            ring = None  # another image size: the buffered frames cannot be compared pixel by pixel
+        if ring is None and self._capacity > 0:
+            ring = self._ring = _Ring(self._capacity, height, width)
         idx = np.flatnonzero(valid)
         p = points.reshape(-1, 3)[idx].astype(np.float64)
         p_sigma = sigma.reshape(-1)[idx].astype(np.float64)
@@ -340,46 +357,46 @@ class TemporalAverage:
         contradicted = np.zeros(idx.size, np.bool_)
         support = np.ones(idx.size, np.int32)
         in_view = np.zeros(idx.size, np.int32)  # buffered frames whose view held the point
-        agree = np.empty(idx.size, np.int64)
-        match = np.empty((idx.size, 3))
         acc = p.copy()
         all_static = True
-        for old in self._frames:
-            old_from_current = np.linalg.solve(old.odom_from_camera, current.odom_from_camera)
-            moved = not np.allclose(old_from_current, np.eye(4), atol=1e-9)
-            all_static &= not moved
-            n_agree = _compare(
+        buffered = 0
+        if ring is not None and ring.count:
+            slots = ring.slots()
+            buffered = slots.size
+            old_from_current = np.linalg.solve(ring.poses[slots], np.broadcast_to(pose, (slots.size, 4, 4)))
+            current_from_old = np.linalg.inv(old_from_current)
+            moved = ~np.all(np.isclose(old_from_current, np.eye(4), rtol=1e-5, atol=1e-9), axis=(1, 2))
+            all_static = not bool(moved.any())
+            _compare_all(
                 p,
                 p_sigma,
-                np.ascontiguousarray(old_from_current[:3, :3]),
-                np.ascontiguousarray(old_from_current[:3, 3]),
+                np.ascontiguousarray(old_from_current[:, :3, :3]),
+                np.ascontiguousarray(old_from_current[:, :3, 3]),
+                np.ascontiguousarray(current_from_old[:, :3, :3]),
+                np.ascontiguousarray(current_from_old[:, :3, 3]),
+                moved,
+                slots,
                 intr,
-                old.points,
-                old.valid,
-                old.sigma,
-                old.ranges,
+                ring.points,
+                ring.valid,
+                ring.sigma,
+                ring.ranges,
                 self.noise_sigmas,
                 self.max_disagreement_m,
-                self.systematic_m if moved else 0.0,
-                1 if moved else 0,
-                moved,
+                self.systematic_m,
                 contradicted,
                 support,
                 in_view,
-                agree,
-                match,
+                acc,
             )
-            current_from_old = np.linalg.inv(old_from_current)
-            # the same (n_agree, 3) product as over the confirmed rows gathered by mask: same bytes
-            turned = match[:n_agree] @ current_from_old[:3, :3].T
-            _accumulate(acc, agree, turned, np.ascontiguousarray(current_from_old[:3, 3]))
         if all_static:
-            needed: npt.NDArray[np.int32] | int = len(self._frames) + 1
+            needed: npt.NDArray[np.int32] | int = buffered + 1
         else:
             # a point that entered the view lately can only have the confirmations of the frames that saw it
             needed = np.minimum(self.min_frames, in_view + 1)
         ok = ~contradicted & (support >= needed)
-        self._frames.append(current)
+        if ring is not None:
+            ring.push(points, valid, sigma, pose)
         keep = np.zeros(height * width, np.bool_)
         keep[idx[ok]] = True
         out = np.full((height * width, 3), np.nan, dtype=np.float64)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+from numba import njit, prange
 from scipy.spatial import cKDTree
 
 Normals = npt.NDArray[np.float64]
@@ -110,7 +110,7 @@ def _smallest_eigenvector3(
     return x / norm, y / norm, z / norm
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, parallel=True)
 def _grid_kernel(
     points: npt.NDArray[np.float32],
     valid: npt.NDArray[np.bool_],
@@ -127,7 +127,7 @@ def _grid_kernel(
     has = np.zeros((height, width), np.bool_)
     span = np.zeros((height, width), np.float32)
     r2 = radius * radius
-    for r in range(height):
+    for r in prange(height):  # rows are independent: every pixel writes only its own outputs
         for c in range(width):
             if not valid[r, c]:
                 continue
