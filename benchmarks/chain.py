@@ -9,7 +9,12 @@ Open3D, on the same 204x204 frames in the same run; and peak memory of a short a
    ``estimate_normals(KDTreeSearchParamKNN(100))`` and the camera-frame normal limit n_y <= -0.2 (normals
    oriented to the camera), best of ``--repeat``. No average filter, no holes, no costmap, no writing:
    the naive figure is the stages alone.
-4. Memory: ``tofnav process bag --max-frames K`` in a fresh process for each K of ``--memory-frames``,
+4. Naive script end to end: what one would script with rosbags and Open3D for the whole job: read the
+   depth and amplitude images with rosbags' AnyReader, points from the camera_info rays, the thesis
+   average filter as a static camera would have it (a pixel valid in all of the last 10 frames, their
+   mean; no motion), the stages of 3., and the obstacle points written to an MCAP through rosbags'
+   rosbag2 writer; timed like tofnav, from the first frame read to the closed output.
+5. Memory: ``tofnav process bag --max-frames K`` in a fresh process for each K of ``--memory-frames``,
    peak resident set (ru_maxrss of the child).
 
     python benchmarks/chain.py [--frames 60] [--repeat 2] [--memory-frames 50,250] [--recording REC.mcap]
@@ -60,6 +65,73 @@ def naive_stages(clouds: list[np.ndarray], amplitudes: list[np.ndarray], thresho
     return time.perf_counter() - start
 
 
+def naive_script(path: Path, out: Path, frames: int, threshold: float, buffer_frames: int = 10) -> float:
+    from collections import deque
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    point_field = store.types["sensor_msgs/msg/PointField"]
+    cloud_type = store.types["sensor_msgs/msg/PointCloud2"]
+    start = time.perf_counter()
+    history: deque[np.ndarray] = deque(maxlen=buffer_frames)
+    done = 0
+    with AnyReader([path]) as reader, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn_out = writer.add_connection("/naive/obstacles", "sensor_msgs/msg/PointCloud2", typestore=store)
+        wanted = [
+            c for c in reader.connections if c.topic in ("/camcube/depth", "/camcube/amplitude", "/camcube/camera_info")
+        ]
+        rays = None
+        depth: dict[int, np.ndarray] = {}
+        amp: dict[int, np.ndarray] = {}
+        for conn, stamp, raw in reader.messages(connections=wanted):
+            msg = reader.deserialize(raw, conn.msgtype)
+            if conn.topic == "/camcube/camera_info":
+                if rays is None:
+                    k = np.asarray(msg.k, np.float64).reshape(3, 3)
+                    v, u = np.mgrid[0 : msg.height, 0 : msg.width]
+                    rays = np.dstack([(u - k[0, 2]) / k[0, 0], (v - k[1, 2]) / k[1, 1], np.ones(u.shape)])
+                continue
+            image = np.frombuffer(msg.data, np.float32).reshape(msg.height, msg.width)
+            key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            (depth if conn.topic == "/camcube/depth" else amp)[key] = image
+            if key not in depth or key not in amp or rays is None:
+                continue
+            z, a = depth.pop(key), amp.pop(key)
+            pts = rays * z[..., None]
+            history.append(np.where((a >= threshold)[..., None], pts, np.nan))
+            if len(history) < buffer_frames:
+                continue
+            stack = np.stack(history)
+            keep = np.isfinite(stack).all(axis=(0, 3))
+            mean = stack[:, keep].mean(axis=0)
+            pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(mean))
+            pcd = pcd.voxel_down_sample(0.08)
+            pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=20, std_ratio=1.0)
+            pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(100))
+            pcd.orient_normals_towards_camera_location(np.zeros(3))
+            obstacle = np.asarray(pcd.points)[~(np.asarray(pcd.normals)[:, 1] <= -0.2)].astype(np.float32)
+            fields = [point_field(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
+            cloud = cloud_type(
+                header=msg.header,
+                height=1,
+                width=obstacle.shape[0],
+                fields=fields,
+                is_bigendian=False,
+                point_step=12,
+                row_step=12 * obstacle.shape[0],
+                data=obstacle.reshape(-1).view(np.uint8),
+                is_dense=True,
+            )
+            writer.write(conn_out, stamp, store.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2"))
+            done += 1
+            if done >= frames:
+                break
+    return time.perf_counter() - start
+
+
 def peak_memory_mb(path: Path, out: Path, frames: int) -> float:
     code = (
         "import resource, subprocess, sys; "
@@ -103,11 +175,12 @@ def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
     n = len(frames)
     tofnav_run(rec, tmp / "warm.mcap", 3)  # compiled kernels loaded before timing
     naive_stages(clouds[:3], amps[:3], 200.0)
-    tofnav_s, naive_s = [], []
-    for _ in range(repeat):
+    tofnav_s, naive_s, script_s = [], [], []
+    for i in range(repeat):
         tofnav_s.append(tofnav_run(rec, tmp / "run.mcap", n))
         naive_s.append(naive_stages(clouds, amps, 200.0))
-    t, b = min(tofnav_s), min(naive_s)
+        script_s.append(naive_script(rec, tmp / f"naive{i}", n - 9, 200.0))
+    t, b, e = min(tofnav_s), min(naive_s), min(script_s)
     print(f"{n} frames of 204x204, best (slowest) of {repeat} alternating runs")
     print("| case | seconds | frames/s |")
     print("|---|---|---|")
@@ -119,7 +192,12 @@ def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
         "| tofnav process (read, whole chain, costmap, MCAP write) "
         f"| {t:.2f} ({max(tofnav_s):.2f}) | {n / t:.1f} ({n / max(tofnav_s):.1f}) |"
     )
-    print(f"tofnav / naive frames per second: {b / t:.2f}x")
+    print(
+        "| naive script end to end (rosbags read, static average, the same stages, rosbags MCAP write) "
+        f"| {e:.2f} ({max(script_s):.2f}) | {(n - 9) / e:.1f} ({(n - 9) / max(script_s):.1f}) |"
+    )
+    print(f"tofnav / naive stages frames per second: {b / t:.2f}x")
+    print(f"tofnav / naive script end to end frames per second: {(n / t) / ((n - 9) / e):.2f}x")
 
 
 if __name__ == "__main__":

@@ -23,9 +23,10 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 
 from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.compiled import prange
 
 Matrix = npt.NDArray[np.float64]
 NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3

@@ -14,8 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit, prange
+from numba import njit
 from scipy.spatial import cKDTree
+
+from tofnav_cli.core.compiled import prange
 
 Normals = npt.NDArray[np.float64]
 

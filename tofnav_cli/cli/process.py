@@ -260,9 +260,11 @@ def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> li
     workers = min(len(tasks), jobs or os.cpu_count() or 1)
     if workers <= 1:
         return [task() for task in tasks]
+    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    # spawned: a forked child of a process that already ran the OpenMP kernels may hang
+    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
         return list(pool.map(_call, tasks))
 
 
