@@ -141,12 +141,13 @@ class OutlierConfig:
 
 @dataclass
 class NormalsConfig:
-    neighbours: int = param(100, "points", "3.2.5, 4.3", "neighbours for the PCA plane fit (method knn)")
+    neighbours: int = param(100, "points", "3.2.5, 4.3", "neighbours for the PCA plane fit (methods knn, open3d)")
     method: str = param(
         "grid",
         "",
         "3.2.5",
         "grid: PCA over image-grid neighbours within a metric radius, full resolution; knn: the thesis"
+        " order on a k-d tree; open3d: the thesis order called naively through Open3D",
     )
     radius_m: float = param(0.06, "m", "3.2.5", "metric radius of the grid neighbourhood (method grid)")
     max_half_window_px: int = param(4, "px", "3.2.5", "largest half size of the grid window (method grid)")

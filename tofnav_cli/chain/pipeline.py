@@ -3,7 +3,10 @@
 Grid variant (``normals.method = "grid"``, default): amplitude -> average -> jump edges -> pass-through
 -> normals and classification on the image grid at full resolution -> voxel grid 0.08 m -> outlier
 removal -> hole branch -> costmap. Thesis variant (``"knn"``): ... pass-through -> voxel grid -> outlier
-removal -> normals from the k nearest neighbours -> classification -> hole branch -> costmap.
+removal -> normals from the k nearest neighbours -> classification -> hole branch -> costmap. Naive
+Open3D variant (``"open3d"``): ... pass-through -> Open3D's voxel_down_sample, remove_statistical_outlier,
+estimate_normals (KNN) and the thesis's camera-frame normal limit (chain/open3d_naive.py) -> hole branch
+-> costmap.
 Every frame reports the points left after each stage and the milliseconds each stage took.
 """
 
@@ -16,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.chain import average, filters, holes, normals, outliers, traversability, voxel
+from tofnav_cli.chain import average, filters, holes, normals, open3d_naive, outliers, traversability, voxel
 from tofnav_cli.chain.average import TemporalAverage
 from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE
 from tofnav_cli.config import Config
@@ -146,8 +149,13 @@ class Chain:
             if cfg.outliers.enabled:
                 stages.append(("outliers", self._outliers))
             stages += [("normals", self._knn_normals), ("classify", self._classify_knn)]
+        elif method == "open3d":
+            stages.append(("voxel", self._o3d_voxel))
+            if cfg.outliers.enabled:
+                stages.append(("outliers", self._o3d_outliers))
+            stages += [("normals", self._o3d_normals), ("classify", self._o3d_classify)]
         else:
-            raise InputError(f"configuration normals.method = {method!r}: expected 'grid' or 'knn'")
+            raise InputError(f"configuration normals.method = {method!r}: expected 'grid', 'knn' or 'open3d'")
         stages += [("holes", self._holes), ("costmap", self._costmap)]
         return stages
 
@@ -320,6 +328,47 @@ class Chain:
         )
         table = np.concatenate([s.voxel_labels, [NONE]]).astype(np.uint8)
         s.labels = table[s.pixel_voxel]
+        with np.errstate(invalid="ignore"):
+            below = s.valid & (s.base[..., 2] < -t.ground_tolerance_m)
+        s.labels[below & (s.labels != OBSTACLE)] = HOLE
+        self._split(s)
+        return int((s.voxel_labels == OBSTACLE).sum())
+
+    # --- the naive Open3D branch (clouds in the camera frame, as the thesis) ------------------------
+    def _camera_cloud(self, s: _State) -> Cloud:
+        cam: Cloud = (s.voxel_cloud - s.base_from_camera[:3, 3]) @ s.base_from_camera[:3, :3]
+        return cam
+
+    def _o3d_voxel(self, s: _State) -> int:
+        cam = open3d_naive.voxel_down_sample(s.points[s.valid].astype(np.float64), self.config.voxel.obstacle_leaf_m)
+        s.voxel_cloud = cam @ s.base_from_camera[:3, :3].T + s.base_from_camera[:3, 3]
+        s.voxel_labels = np.full(cam.shape[0], GROUND, np.uint8)
+        return int(cam.shape[0])
+
+    def _o3d_outliers(self, s: _State) -> int:
+        o = self.config.outliers
+        keep = open3d_naive.remove_statistical_outlier(self._camera_cloud(s), o.neighbours, o.std_multiplier)
+        s.voxel_cloud, s.voxel_labels = s.voxel_cloud[keep], s.voxel_labels[keep]
+        return int(keep.sum())
+
+    def _o3d_normals(self, s: _State) -> int:
+        nrm = open3d_naive.estimate_normals(self._camera_cloud(s), self.config.normals.neighbours)
+        s.normals_base = nrm @ s.base_from_camera[:3, :3].T
+        s.has_normal = np.ones(nrm.shape[0], np.bool_)
+        return int(nrm.shape[0])
+
+    def _o3d_classify(self, s: _State) -> int:
+        t = self.config.traversability
+        assert s.normals_base is not None
+        s.voxel_labels = open3d_naive.classify(s.normals_base @ s.base_from_camera[:3, :3], t.normal_limit_camera)
+        s.labels = np.full(s.valid.shape, NONE, np.uint8)
+        s.labels[s.valid] = open3d_naive.pixel_labels(
+            s.points[s.valid].astype(np.float64),
+            self._camera_cloud(s),
+            s.voxel_labels,
+            self.config.voxel.obstacle_leaf_m,
+        )
+        # tofnav's hole branch reads pixels below the ground plane as seeing into a hole (as for knn)
         with np.errstate(invalid="ignore"):
             below = s.valid & (s.base[..., 2] < -t.ground_tolerance_m)
         s.labels[below & (s.labels != OBSTACLE)] = HOLE
