@@ -9,6 +9,7 @@ import pytest
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Scene, base_from_camera
+from tofnav_cli.chain import normals as tofnav_normals
 from tofnav_cli.chain import open3d_naive
 from tofnav_cli.chain.pipeline import Chain
 from tofnav_cli.chain.run import process_recording
@@ -45,6 +46,9 @@ def test_plane_and_wall_the_wall_is_obstacle_the_plane_not() -> None:
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
     # oriented towards the camera at the origin of its frame
     assert (np.einsum("ij,ij->i", normals, -voxels) > 0).all()
+    # the same PCA as tofnav's k-nearest-neighbour normals (method knn), up to the sign
+    own, _ = tofnav_normals.knn_normals(voxels, cfg.normals.neighbours)
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", own, normals)), 1.0, atol=1e-3)
     labels = open3d_naive.classify(normals, cfg.traversability.normal_limit_camera)
     base = voxels @ m[:3, :3].T + m[:3, 3]
     wall_top = (base[:, 0] > 1.9) & (base[:, 2] > 0.5)
