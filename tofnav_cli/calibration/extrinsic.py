@@ -33,6 +33,9 @@ PLANE_TOLERANCE_M = 0.03
 SEGMENT_TOLERANCES_M = (0.15, 0.05, 0.03)
 NEAR_BOARD_M = 0.8
 CONDITION_MIN = 0.05
+SIGMA_MIN_M = 0.002
+SIGMA_MAX_M = 0.05
+HUBER_SIGMAS = 2.5
 
 
 @dataclass
@@ -129,6 +132,46 @@ def ransac_plane(
     return inliers
 
 
+def fit_plane_along_rays(points: Array, normal: Array, offset: float) -> tuple[Array, float, Array]:
+    """Plane fit minimising range residuals along the pixel rays, robustly (Huber).
+
+    ToF noise lies along the rays, not across the plane; a total least squares fit then tilts the
+    plane towards the mean ray direction by a few tenths of a degree at oblique incidence. With the
+    plane written as p . u = 1 / r (p = n / d, u the unit ray, r the range) the ray directions are
+    exact and only r carries noise. Returns the normal (away from the camera), offset and the range
+    residuals.
+    """
+    ranges = np.linalg.norm(points, axis=1)
+    rays = points / ranges[:, None]
+    p0 = normal / offset
+
+    def residuals(p: Array) -> Array:
+        out: Array = ranges - 1.0 / (rays @ p)
+        return out
+
+    start = residuals(p0)
+    scale = max(1.4826 * float(np.median(np.abs(start - np.median(start)))), 1e-3)
+    fit = least_squares(residuals, p0, loss="huber", f_scale=1.5 * scale, x_scale="jac")
+    norm = float(np.linalg.norm(fit.x))
+    return fit.x / norm, 1.0 / norm, residuals(fit.x)
+
+
+def refine_plane_along_rays(points: Array, inliers: npt.NDArray[np.bool_]) -> tuple[Array, float, npt.NDArray[np.bool_]]:
+    """The board plane fitted along the rays, its inliers re-chosen at 3.5 robust sigmas of the range residual."""
+    normal, offset = fit_plane(points[inliers])
+    for _ in range(2):
+        normal, offset, res = fit_plane_along_rays(points[inliers], normal, offset)
+        sigma = 1.4826 * float(np.median(np.abs(res)))
+        ranges = np.linalg.norm(points, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            all_res = ranges - offset * ranges / (points @ normal)
+        inliers = np.abs(all_res) < max(3.5 * sigma, 0.005)
+        inliers &= points @ normal > 0
+        if inliers.sum() < MIN_PLANE_POINTS:
+            break
+    return normal, offset, inliers
+
+
 def observe_board(
     frame: ToFFrame, scan: LaserScan, amplitude_min: float, max_range_m: float, seed: int = 0
 ) -> BoardObservation:
@@ -147,7 +190,11 @@ def observe_board(
         empty.reason = f"no plane with {MIN_PLANE_POINTS} ToF points"
         empty.used = False
         return empty
-    normal, offset = fit_plane(pts[inliers])
+    normal, offset, inliers = refine_plane_along_rays(pts, inliers)
+    if inliers.sum() < MIN_PLANE_POINTS:
+        empty.reason = f"no plane with {MIN_PLANE_POINTS} ToF points after refinement"
+        empty.used = False
+        return empty
     board = pts[inliers]
     step = max(1, len(board) // 3000)
     return BoardObservation(frame.stamp_ns, normal, offset, board[::step], laser)
@@ -182,17 +229,33 @@ def _matrix(x: Array) -> Array:
 
 
 def _residuals(x: Array, observations: list[BoardObservation]) -> Array:
-    camera_from_laser = invert(_matrix(x))
+    """Laser range residuals: measured range minus the range along the beam to the board plane.
+
+    The laser's noise lies along its beams; point-to-plane distances scale it by the cosine of the
+    incidence and so weight the poses unevenly. The range residual is the maximum-likelihood form.
+    """
+    laser_from_camera = _matrix(x)
+    rot, t = laser_from_camera[:3, :3], laser_from_camera[:3, 3]
     out = []
     for obs in observations:
-        pts = obs.laser_points[obs.on_board] @ camera_from_laser[:3, :3].T + camera_from_laser[:3, 3]
-        out.append(pts @ obs.normal - obs.offset)
+        normal = rot @ obs.normal
+        offset = obs.offset + float(normal @ t)
+        pts = obs.laser_points[obs.on_board]
+        ranges = np.linalg.norm(pts, axis=1)
+        cosines = (pts @ normal) / ranges
+        with np.errstate(divide="ignore"):
+            predicted = offset / cosines
+        out.append(np.where(cosines > 1e-3, ranges - predicted, 1.0))
     return np.concatenate(out)
 
 
 def _solve(observations: list[BoardObservation], start: Array) -> tuple[Array, Any]:
-    x0 = np.concatenate([Rotation.from_matrix(start[:3, :3]).as_rotvec(), start[:3, 3]])
-    result = least_squares(_residuals, x0, args=(observations,), loss="soft_l1", f_scale=0.01, x_scale="jac")
+    x0 = _vector(start)
+    initial = _residuals(x0, observations)
+    sigma = float(np.clip(1.4826 * np.median(np.abs(initial)), SIGMA_MIN_M, SIGMA_MAX_M))
+    result = least_squares(
+        _residuals, x0, args=(observations,), loss="huber", f_scale=HUBER_SIGMAS * sigma, x_scale="jac"
+    )
     return _matrix(result.x), result
 
 
