@@ -36,6 +36,7 @@ CONDITION_MIN = 0.05
 SIGMA_MIN_M = 0.002
 SIGMA_MAX_M = 0.05
 HUBER_SIGMAS = 2.5
+GAP_BEAMS = 3
 
 
 @dataclass
@@ -208,16 +209,17 @@ def segment_laser(obs: BoardObservation, camera_from_laser: Array, tolerance: fl
     near_plane = np.abs(pts @ obs.normal - obs.offset) < tolerance
     dist, _ = cKDTree(obs.board_points).query(pts, distance_upper_bound=NEAR_BOARD_M)
     candidate = near_plane & np.isfinite(dist)
-    best_start, best_len, start = 0, 0, None
-    for i, flag in enumerate([*candidate.tolist(), False]):
-        if flag and start is None:
-            start = i
-        elif not flag and start is not None:
-            if i - start > best_len:
-                best_start, best_len = start, i - start
-            start = None
+    # a lone noisy return must not split the board's run in two: bridge gaps of a few beams
+    runs: list[list[int]] = []
+    for i in np.flatnonzero(candidate).tolist():
+        if runs and i - runs[-1][1] <= GAP_BEAMS + 1:
+            runs[-1][1] = i
+        else:
+            runs.append([i, i])
     out = np.zeros(len(pts), bool)
-    out[best_start : best_start + best_len] = True
+    if runs:
+        first, last = max(runs, key=lambda r: int(candidate[r[0] : r[1] + 1].sum()))
+        out[first : last + 1] = candidate[first : last + 1]
     return out
 
 
