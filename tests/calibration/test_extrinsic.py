@@ -4,7 +4,14 @@ import numpy as np
 import pytest
 
 from tofnav_cli.calibration.depth import correct_frame
-from tofnav_cli.calibration.extrinsic import calibrate_extrinsic, observe_board, rotation_angle_deg, snippets
+from tofnav_cli.calibration.extrinsic import (
+    calibrate_extrinsic,
+    fit_plane,
+    fit_plane_along_rays,
+    observe_board,
+    rotation_angle_deg,
+    snippets,
+)
 from tofnav_cli.calibration.files import load_depth_correction, thesis_extrinsics
 from tofnav_cli.calibration.recording import read_frame_scan_pairs
 from tofnav_cli.core.transforms import matrix_from_quaternion
@@ -32,9 +39,9 @@ def test_recovers_the_true_transform(observations: list, board_laser: Path) -> N
     assert rotation_angle_deg(start, true) > 1.0 or np.linalg.norm(start[:3, 3] - true[:3, 3]) > 0.02
     result = calibrate_extrinsic(observations, start)
     assert len(observations) == 30
-    # measured 0.12-0.24 deg and 3.7-5.8 mm over seeds with 30 poses (docs/calibration.md)
-    assert rotation_angle_deg(result.laser_to_camera, true) < 0.3
-    assert np.linalg.norm(result.laser_to_camera[:3, 3] - true[:3, 3]) < 0.008
+    # the target of the method: 0.2 deg and 5 mm (measured 0.10 deg, 1.7 mm; docs/calibration.md)
+    assert rotation_angle_deg(result.laser_to_camera, true) < 0.2
+    assert np.linalg.norm(result.laser_to_camera[:3, 3] - true[:3, 3]) < 0.005
     summary = result.summary()
     assert summary["poses_used"] >= 25
     assert summary["conditioning"]["ratio"] > 0.1
@@ -87,3 +94,24 @@ def test_snippets() -> None:
         "0.000000",
         "-2.090000",
     ]
+
+
+def test_plane_fit_along_rays_removes_the_tilt_of_ray_noise() -> None:
+    """Noise along the pixel rays tilts a total least squares plane; the fit along the rays does not."""
+    rng = np.random.default_rng(4)
+    normal = np.array([0.0, np.sin(np.radians(40.0)), np.cos(np.radians(40.0))])
+    u, v = np.meshgrid(np.linspace(0.05, 0.3, 70), np.linspace(-0.1, 0.15, 70))
+    rays = np.stack([u.ravel(), v.ravel(), np.ones(u.size)], axis=1)
+    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+    tls_err, ray_err = [], []
+    for _ in range(12):
+        points = rays * (2.5 / (rays @ normal) + rng.normal(0.0, 0.015, len(rays)))[:, None]
+        tls_normal, tls_offset = fit_plane(points)
+        ray_normal, ray_offset, residuals = fit_plane_along_rays(points, tls_normal, tls_offset)
+        tls_err.append(tls_normal - normal)
+        ray_err.append(ray_normal - normal)
+        assert abs(ray_offset - 2.5) < 0.003
+        assert 0.013 < residuals.std() < 0.017
+    # measured: 0.061 deg mean tilt of the total least squares planes, 0.009 deg along the rays
+    assert np.degrees(np.linalg.norm(np.mean(tls_err, axis=0))) > 0.04
+    assert np.degrees(np.linalg.norm(np.mean(ray_err, axis=0))) < 0.02

@@ -1,13 +1,13 @@
 """Laser -> ToF camera transform from a planar board at many poses (thesis 3.1.3; Zhang and Pless, 2004).
 
-For every ToF frame: the board plane from the ToF points (RANSAC, then least squares on the inliers),
-the laser points on it (the longest run of consecutive beams within a tolerance of the plane and near
-the board's points, through the current estimate), and the point-to-plane distances of those laser
-points. One robust least-squares fit of the six parameters over all poses, repeated with a tighter
-segmentation and without the poses that disagree. The conditioning of the problem is the spread of the
-board normals (singular values of the stacked unit normals); the uncertainty is the covariance from
-the Jacobian at the solution.
-"""
+For every ToF frame: the board plane from the ToF points (RANSAC, then a robust fit of the ranges
+along the pixel rays, where the ToF noise lies), the laser points on it (the longest run of
+consecutive beams within a tolerance of the plane and near the board's points, through the current
+estimate, bridging single noisy beams), and the range residuals of those laser points along their
+beams. One robust (Huber) least-squares fit of the six parameters over all poses, repeated with a
+tighter segmentation and without the poses that disagree. The conditioning of the problem is the
+spread of the board normals (singular values of the stacked unit normals); the uncertainty is the
+covariance from the Jacobian at the solution."""
 
 from __future__ import annotations
 
@@ -157,7 +157,9 @@ def fit_plane_along_rays(points: Array, normal: Array, offset: float) -> tuple[A
     return fit.x / norm, 1.0 / norm, residuals(fit.x)
 
 
-def refine_plane_along_rays(points: Array, inliers: npt.NDArray[np.bool_]) -> tuple[Array, float, npt.NDArray[np.bool_]]:
+def refine_plane_along_rays(
+    points: Array, inliers: npt.NDArray[np.bool_]
+) -> tuple[Array, float, npt.NDArray[np.bool_]]:
     """The board plane fitted along the rays, its inliers re-chosen at 3.5 robust sigmas of the range residual."""
     normal, offset = fit_plane(points[inliers])
     for _ in range(2):
