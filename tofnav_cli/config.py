@@ -310,6 +310,47 @@ class LocalPlannerConfig:
 
 
 @dataclass
+class TargetFreeConfig:
+    amplitude_min: float = param(200.0, "camera units", "3.2.1", "minimum amplitude of a ToF pixel")
+    max_range_m: float = param(5.0, "m", "3.2.3", "farthest ToF pixel and laser return used")
+    normal_step_px: int = param(4, "px", "4.1", "pixel step of the grid normals")
+    max_jump_m: float = param(0.15, "m", "4.1", "largest step between grid neighbours of a normal")
+    max_normal_z: float = param(
+        0.35, "", "4.1", "steep surface = |normal . scan-plane normal| below this"
+    )
+    max_height_m: float = param(
+        0.6, "m", "4.1", "farthest ToF point from the scan plane (surfaces followed upright)"
+    )
+    max_points_per_frame: int = param(6000, "", "4.1", "steep ToF points kept per frame")
+    radius_m: float = param(0.08, "m", "4.1", "horizontal radius of a local plane")
+    anchor_radius_m: float = param(0.03, "m", "4.1", "radius of a local plane's anchor")
+    min_plane_points: int = param(12, "", "4.1", "fewest ToF points of a local plane")
+    max_thickness_m: float = param(0.03, "m", "4.1", "RMS thickness of a local plane accepted")
+    min_extent_m: float = param(0.02, "m", "4.1", "RMS extent of a local plane along its shorter side")
+    gates_m: list[float] = param(
+        [0.10, 0.05, 0.03], "m", "4.1", "correspondence gates of the ICP rounds"
+    )
+    iterations_per_gate: int = param(3, "", "4.1", "ICP iterations per gate")
+    huber_sigmas: float = param(2.5, "", "4.1", "Huber threshold in robust sigmas")
+    sigma_min_m: float = param(0.003, "m", "4.1", "smallest residual scale")
+    min_correspondences: int = param(60, "", "4.1", "fewest correspondences accepted")
+    prior_rotation_deg: float = param(3.0, "deg", "4.1", "prior std of the initial rotation")
+    prior_translation_m: float = param(
+        0.05, "m", "4.1", "prior std of the initial translation"
+    )
+    determined_fraction: float = param(
+        0.3, "", "4.1", "an axis is determined when its std is below this part of its prior"
+    )
+    max_frames: int = param(60, "frames", "4.1", "frames used (spread over the recording)")
+    axes: list[str] = param(
+        ["x", "y", "yaw"],
+        "",
+        "4.1",
+        "axes refined (laser frame); upright surfaces fix x, y, yaw, not z, roll or pitch",
+    )
+
+
+@dataclass
 class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     intrinsics: IntrinsicsConfig = field(default_factory=IntrinsicsConfig)
@@ -327,6 +368,7 @@ class Config:
     robot: RobotConfig = field(default_factory=RobotConfig)
     global_planner: GlobalPlannerConfig = field(default_factory=GlobalPlannerConfig)
     local_planner: LocalPlannerConfig = field(default_factory=LocalPlannerConfig)
+    target_free: TargetFreeConfig = field(default_factory=TargetFreeConfig)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -11,6 +11,7 @@ import numpy.typing as npt
 from tofnav_cli.calibration.depth import DepthCorrection
 from tofnav_cli.calibration.extrinsic import ExtrinsicResult
 from tofnav_cli.calibration.intrinsics import IntrinsicsResult, undistorted_example
+from tofnav_cli.calibration.target_free import AXES, TargetFreeResult
 from tofnav_cli.core.transforms import apply
 from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
 
@@ -170,4 +171,69 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
     ]
     return _write(
         directory, "extrinsic.html", render_report("Laser to ToF camera calibration", header, sections)
+    )
+
+
+def target_free_report(directory: Path, result: TargetFreeResult, header: dict[str, str]) -> Path:
+    """Top view of the laser returns over the steep ToF surfaces, through the initial and the refined transform."""
+    fig = new_figure(12.0, 5.0)
+    axes = fig.subplots(1, 2, sharex=True, sharey=True)
+    for ax, m, title in (
+        (axes[0], result.initial, "before (initial transform)"),
+        (axes[1], result.laser_to_camera, "after"),
+    ):
+        for frame in result.frames:
+            if len(frame.tof_points):
+                tof = apply(m, frame.tof_points)
+                ax.plot(tof[:, 0], tof[:, 1], ",", color="tab:green")
+            ax.plot(frame.laser_points[:, 0], frame.laser_points[:, 1], ".", ms=1.5, color="black")
+        ax.set_title(title)
+        ax.set_xlabel("x laser (m)")
+        ax.set_aspect("equal")
+    axes[0].set_ylabel("y laser (m)")
+    tof_x = [apply(result.laser_to_camera, f.tof_points)[:, 0] for f in result.frames if len(f.tof_points)]
+    if tof_x:
+        reach = float(np.quantile(np.concatenate(tof_x), 0.99)) + 0.5
+        axes[0].set_xlim(0.0, reach)
+        axes[0].set_ylim(-reach, reach)
+    note = (
+        "Green: ToF points on steep (upright) surfaces in the laser frame, seen from above; black: laser "
+        "returns. After refinement the black lines lie on the green surfaces."
+    )
+    figure = Figure("Laser points over the ToF cloud", figure_png(fig), note)
+    summary = result.summary()
+    unc = summary["uncertainty"]
+    std = [
+        *(f"{v:.3f} deg" for v in unc["rotation_std_deg"]),
+        *(f"{1000 * v:.2f} mm" for v in unc["translation_std_m"]),
+    ]
+    rows = [
+        [axis, "refined" if refined else "held at the initial", s if refined else "", "yes" if det else "no"]
+        for axis, refined, s, det in zip(AXES, result.refined, std, result.determined, strict=True)
+    ]
+    table = Table(
+        "Result",
+        ["quantity", "value"],
+        [
+            ["translation (m)", ", ".join(f"{v:.4f}" for v in summary["translation"])],
+            ["rpy (rad)", ", ".join(f"{v:.5f}" for v in summary["rotation_rpy"])],
+            ["correspondences", summary["correspondences"]],
+            ["frames with correspondences", f"{summary['frames_used']} of {summary['frames']}"],
+            ["RMS point-to-plane (mm)", 1000 * summary["rms_m"]],
+            [
+                "change from the initial (mm, deg)",
+                f"{1000 * summary['change_from_initial']['translation_m']:.1f}, "
+                f"{summary['change_from_initial']['rotation_deg']:.3f}",
+            ],
+        ],
+    )
+    sections = [
+        Section("Target-free extrinsic", tables=[table], figures=[figure]),
+        Section(
+            "Axes",
+            tables=[Table("Axes (laser frame)", ["axis", "", "std", "determined by the data"], rows)],
+        ),
+    ]
+    return _write(
+        directory, "extrinsic.html", render_report("Laser to ToF camera, target-free refinement", header, sections)
     )

@@ -201,8 +201,15 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--report", help="Directory for the HTML report.")
         ] = None,
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        target_free: Annotated[
+            bool,
+            typer.Option(
+                "--target-free",
+                help="No board: refine x, y, yaw against upright ToF surfaces that the scan plane cuts.",
+            ),
+        ] = False,
     ) -> None:
-        """Laser -> ToF camera transform from a planar board at many poses (point-to-plane)."""
+        """Laser -> ToF camera transform from a planar board at many poses (point-to-plane), or target-free."""
         from tofnav_cli.calibration.depth import correct_frame
         from tofnav_cli.calibration.extrinsic import calibrate_extrinsic, observe_board, snippets
         from tofnav_cli.calibration.files import (
@@ -225,9 +232,74 @@ def register(app: typer.Typer) -> None:
             )
         correction = load_depth_correction(depth_correction) if depth_correction else None
         topics = CalibrationTopics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
+        pairs = (
+            ((correct_frame(f, correction) if correction is not None else f), s)
+            for f, s in read_frame_scan_pairs(recording, topics)
+        )
+        initial_source = str(initial) if initial else "thesis defaults (config frames.tf_chain)"
+        if target_free:
+            from tofnav_cli.calibration.target_free import collect_frames, refine_target_free
+
+            cfg = config.target_free
+            tf_result = refine_target_free(
+                collect_frames(pairs, start.matrix, cfg), start.matrix, cfg, str(recording)
+            )
+            tf_summary = tf_result.summary()
+            tf_lines = snippets(start.parent_frame, start.child_frame, tf_result.laser_to_camera)
+            tf_extra = {
+                "method": tf_summary["method"],
+                "residuals": {
+                    "rms_m": tf_summary["rms_m"],
+                    "median_abs_m": tf_summary["median_abs_residual_m"],
+                    "correspondences": tf_summary["correspondences"],
+                    "frames_used": tf_summary["frames_used"],
+                },
+                "uncertainty": tf_summary["uncertainty"],
+                "initial": {"source": initial_source, "change": tf_summary["change_from_initial"]},
+                "depth_correction": str(depth_correction) if depth_correction else "none",
+                "static_transform_publisher_ros1": tf_lines["ros1"],
+                "static_transform_publisher_ros2": tf_lines["ros2"],
+                "urdf": tf_lines["urdf"],
+            }
+            _write_text(
+                output,
+                extrinsics_yaml(
+                    Extrinsics(start.parent_frame, start.child_frame, tf_result.laser_to_camera, tf_extra)
+                ),
+            )
+            tf_out: dict[str, Any] = {
+                "output": str(output),
+                "initial": initial_source,
+                **tf_summary,
+                "snippets": tf_lines,
+            }
+            if report is not None:
+                from tofnav_cli.calibration.report import target_free_report
+
+                tf_out["report"] = str(target_free_report(report, tf_result, _header(recording)))
+            if json_out:
+                print_json(tf_out)
+                return
+            if initial is None:
+                typer.echo("initial transform: thesis defaults (config frames.tf_chain)")
+            t, rpy = tf_summary["translation"], tf_summary["rotation_rpy"]
+            unc = tf_summary["uncertainty"]
+            typer.echo(
+                f"{start.parent_frame} -> {start.child_frame}: xyz {t[0]:.4f} {t[1]:.4f} {t[2]:.4f} m, "
+                f"rpy {rpy[0]:.5f} {rpy[1]:.5f} {rpy[2]:.5f} rad"
+            )
+            typer.echo(
+                f"target-free: {tf_summary['correspondences']} correspondences in {tf_summary['frames_used']} "
+                f"frames, RMS {1000 * tf_summary['rms_m']:.1f} mm; refined {', '.join(unc['refined'])} "
+                f"(std xy {1000 * unc['translation_std_m'][0]:.1f} {1000 * unc['translation_std_m'][1]:.1f} mm, "
+                f"yaw {unc['rotation_std_deg'][2]:.3f} deg); held {', '.join(unc['held_at_initial'])}"
+            )
+            typer.echo(tf_lines["urdf"])
+            typer.echo(tf_lines["ros2"])
+            typer.echo(str(output))
+            return
         observations = []
-        for raw_frame, scan in read_frame_scan_pairs(recording, topics):
-            frame = correct_frame(raw_frame, correction) if correction is not None else raw_frame
+        for frame, scan in pairs:
             observations.append(
                 observe_board(frame, scan, config.amplitude_filter.threshold, config.pass_through.max_m)
             )
@@ -243,7 +315,7 @@ def register(app: typer.Typer) -> None:
             "uncertainty": summary["uncertainty"],
             "conditioning": summary["conditioning"],
             "initial": {
-                "source": str(initial) if initial else "thesis defaults (config frames.tf_chain)",
+                "source": initial_source,
                 "change": summary["change_from_initial"],
             },
             "depth_correction": str(depth_correction) if depth_correction else "none",

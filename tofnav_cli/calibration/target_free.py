@@ -1,0 +1,333 @@
+"""Target-free refinement of the laser -> ToF camera transform: the laser scan against ToF surfaces.
+
+No board: every laser return that hits a surface the ToF camera also sees is a point-to-plane
+correspondence. The surfaces are steep ones (walls, trunks, boxes): the camera of Teo looks down and
+sees them only below the scan plane, so a surface is followed upwards to the scan plane as an upright
+one (its local normal made level). For every laser return, the steep ToF pixels within a horizontal
+radius of it (through the current estimate) give a local plane (principal components, checked for
+thickness and extent); the return's distance to that plane is the residual. A robust (Huber) point-to-plane ICP
+over several frames: the transform is solved with the correspondences held, the correspondences are
+chosen again, with a gate that tightens. A weak prior on the initial transform keeps what the scene
+cannot determine where it was; the posterior standard deviation of each axis against its prior says
+which axes the data determined (upright surfaces fix x, y and yaw of the laser, not its height, roll
+or pitch).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from tofnav_cli.config import TargetFreeConfig
+from tofnav_cli.core.frames import LaserScan, ToFFrame
+from tofnav_cli.core.transforms import invert, quaternion_from_matrix, rpy_from_matrix
+from tofnav_cli.errors import InputError
+
+Array = npt.NDArray[np.float64]
+AXES = ("roll", "pitch", "yaw", "x", "y", "z")
+
+
+@dataclass
+class SurfaceFrame:
+    """What one frame contributes: its steep ToF points (camera frame) and its laser returns (laser frame)."""
+
+    stamp_ns: int
+    tof_points: Array  # N x 3 camera frame, steep surfaces only
+    laser_points: Array  # M x 3 laser frame (z = 0)
+
+
+@dataclass
+class Correspondences:
+    """Laser returns matched to local ToF planes (the planes in the camera frame)."""
+
+    frame: npt.NDArray[np.int64]
+    laser_points: Array  # K x 3 laser frame
+    normals: Array  # K x 3 camera frame, unit
+    anchors: Array  # K x 3 camera frame, a point of each plane
+
+    def __len__(self) -> int:
+        return len(self.laser_points)
+
+
+@dataclass
+class TargetFreeResult:
+    laser_to_camera: Array  # maps camera points into the laser frame (parent laser, child camera)
+    initial: Array
+    frames: list[SurfaceFrame]
+    correspondences: int
+    frames_used: int
+    rms_m: float
+    median_abs_m: float
+    std: list[float]  # posterior standard deviation per axis (rad, rad, rad, m, m, m), laser frame
+    prior_std: list[float]
+    determined: list[bool]
+    refined: list[bool]
+    iterations: list[dict[str, Any]] = field(default_factory=list)
+
+    def summary(self) -> dict[str, Any]:
+        from tofnav_cli.calibration.extrinsic import rotation_angle_deg
+
+        m = self.laser_to_camera
+        return {
+            "method": "target-free (laser returns against steep ToF surfaces, robust point-to-plane ICP)",
+            "translation": [float(v) for v in m[:3, 3]],
+            "rotation_rpy": [float(v) for v in rpy_from_matrix(m)],
+            "rotation_quaternion": [float(v) for v in quaternion_from_matrix(m)],
+            "rms_m": self.rms_m,
+            "median_abs_residual_m": self.median_abs_m,
+            "correspondences": self.correspondences,
+            "frames_used": self.frames_used,
+            "frames": len(self.frames),
+            "uncertainty": {
+                "axes": "rotation about and translation along the laser's axes, at the laser origin",
+                "translation_std_m": self.std[3:],
+                "rotation_std_deg": [float(np.degrees(v)) for v in self.std[:3]],
+                "refined": [a for a, r in zip(AXES, self.refined, strict=True) if r],
+                "held_at_initial": [a for a, r in zip(AXES, self.refined, strict=True) if not r],
+                "determined_by_the_data": dict(zip(AXES, self.determined, strict=True)),
+            },
+            "change_from_initial": {
+                "translation_m": float(np.linalg.norm(m[:3, 3] - self.initial[:3, 3])),
+                "rotation_deg": rotation_angle_deg(m, self.initial),
+            },
+            "iterations": self.iterations,
+        }
+
+
+def steep_points(frame: ToFFrame, laser_from_camera: Array, cfg: TargetFreeConfig) -> Array:
+    """Valid pixels on steep surfaces (normal within ``cfg.max_normal_z`` of the scan plane), camera frame.
+
+    Normals come from the organized grid (differences over a few pixels), so that the ground, which
+    the laser never sees, drops out before any neighbourhood is formed.
+    """
+    pts = frame.points.astype(np.float64)
+    k = cfg.normal_step_px
+    du = pts[k:-k, 2 * k :] - pts[k:-k, : -2 * k]
+    dv = pts[2 * k :, k:-k] - pts[: -2 * k, k:-k]
+    normals = np.cross(du, dv)
+    norm = np.linalg.norm(normals, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        normals = normals / norm[..., None]
+    centre = pts[k:-k, k:-k]
+    ok = frame.valid[k:-k, k:-k] & np.isfinite(norm) & (norm > 0)
+    ok &= frame.amplitude[k:-k, k:-k] >= cfg.amplitude_min
+    ok &= np.linalg.norm(np.nan_to_num(centre), axis=-1) <= cfg.max_range_m
+    # a normal across a depth jump is not a surface's
+    span = np.maximum(np.linalg.norm(du, axis=-1), np.linalg.norm(dv, axis=-1))
+    with np.errstate(invalid="ignore"):
+        ok &= span < cfg.max_jump_m
+    normals_l = normals[ok] @ laser_from_camera[:3, :3].T
+    steep = np.abs(normals_l[:, 2]) < cfg.max_normal_z
+    out: Array = centre[ok][steep]
+    height = out @ laser_from_camera[:3, :3].T[:, 2] + laser_from_camera[2, 3]
+    out = out[np.abs(height) <= cfg.max_height_m]
+    step = max(1, len(out) // cfg.max_points_per_frame)
+    return out[::step]
+
+
+def surface_frame(frame: ToFFrame, scan: LaserScan, laser_from_camera: Array, cfg: TargetFreeConfig) -> SurfaceFrame:
+    xy = scan.points_xy()
+    keep = np.hypot(xy[:, 0], xy[:, 1]) <= cfg.max_range_m
+    laser = np.column_stack([xy[keep], np.zeros(int(keep.sum()))])
+    return SurfaceFrame(frame.stamp_ns, steep_points(frame, laser_from_camera, cfg), laser)
+
+
+def match(
+    frames: list[SurfaceFrame], laser_from_camera: Array, gate_m: float, cfg: TargetFreeConfig
+) -> Correspondences:
+    """Local ToF planes for the laser returns, through the transform ``laser_from_camera``."""
+    rot, t = laser_from_camera[:3, :3], laser_from_camera[:3, 3]
+    idx_out, laser_out, normal_out, anchor_out = [], [], [], []
+    for i, f in enumerate(frames):
+        if len(f.tof_points) < cfg.min_plane_points or len(f.laser_points) == 0:
+            continue
+        tof_l = f.tof_points @ rot.T + t
+        tree = cKDTree(tof_l[:, :2])
+        neighbours = tree.query_ball_point(f.laser_points[:, :2], cfg.radius_m)
+        for j, near in enumerate(neighbours):
+            if len(near) < cfg.min_plane_points:
+                continue
+            local = f.tof_points[near]
+            centre = local.mean(axis=0)
+            _, s, vt = np.linalg.svd(local - centre, full_matrices=False)
+            spread = s / np.sqrt(len(local))
+            if spread[2] > cfg.max_thickness_m or spread[1] < cfg.min_extent_m:
+                continue
+            normal_l = rot @ vt[2]
+            if abs(float(normal_l[2])) >= cfg.max_normal_z:
+                continue
+            normal = vt[2]
+            # the anchor is chosen along the surface only: choosing by distance across it would pull
+            # the plane towards the current estimate
+            level = np.array([normal_l[0], normal_l[1], 0.0]) / np.linalg.norm(normal_l[:2])
+            along = (tof_l[near, :2] - f.laser_points[j, :2]) @ np.array([-level[1], level[0]])
+            close = np.asarray(near)[np.abs(along) <= cfg.anchor_radius_m]
+            anchor = f.tof_points[close].mean(axis=0) if len(close) >= 3 else centre
+            if abs(float(level @ (f.laser_points[j] - (rot @ anchor + t)))) > gate_m:
+                continue
+            idx_out.append(i)
+            laser_out.append(f.laser_points[j])
+            normal_out.append(normal)
+            anchor_out.append(anchor)
+    if not laser_out:
+        empty = np.zeros((0, 3))
+        return Correspondences(np.zeros(0, np.int64), empty, empty, empty)
+    return Correspondences(
+        np.asarray(idx_out, np.int64), np.asarray(laser_out), np.asarray(normal_out), np.asarray(anchor_out)
+    )
+
+
+def _compose(delta: Array, base: Array) -> Array:
+    """The laser -> camera transform ``base`` moved by a rotation and translation in the laser frame."""
+    step = np.eye(4)
+    step[:3, :3] = Rotation.from_rotvec(delta[:3]).as_matrix()
+    step[:3, 3] = delta[3:]
+    out: Array = step @ base
+    return out
+
+
+def _data_residuals(delta: Array, base: Array, c: Correspondences) -> Array:
+    """Distances of the laser returns to their surfaces, followed upright to the scan plane.
+
+    The normals are made level in the laser frame: a patch a few centimetres tall below the plane
+    cannot fix the tilt that the extrapolation would magnify, and a level normal keeps roll and pitch
+    from trading against the translation.
+    """
+    laser_from_camera = _compose(delta, base)
+    rot, t = laser_from_camera[:3, :3], laser_from_camera[:3, 3]
+    normals = c.normals @ rot.T
+    normals[:, 2] = 0.0
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    anchors = c.anchors @ rot.T + t
+    out: Array = np.einsum("ij,ij->i", c.laser_points - anchors, normals)
+    return out
+
+
+def refine_target_free(
+    frames: Iterable[SurfaceFrame], initial: Array, cfg: TargetFreeConfig, source: str = "recording"
+) -> TargetFreeResult:
+    """Refine the laser -> camera transform (maps camera points into the laser frame) without a target."""
+    frames = list(frames)
+    prior = np.array([np.radians(cfg.prior_rotation_deg)] * 3 + [cfg.prior_translation_m] * 3)
+    unknown = sorted(set(cfg.axes) - set(AXES))
+    if unknown:
+        raise InputError(f"target_free.axes: unknown axes {', '.join(unknown)} (expected some of {', '.join(AXES)})")
+    free_axes = np.array([a in cfg.axes for a in AXES])
+    estimate = initial.copy()
+    iterations: list[dict[str, Any]] = []
+    corr = Correspondences(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
+    sigma = cfg.gates_m[0]
+    info = np.diag(1.0 / prior**2)
+    for gate in cfg.gates_m:
+        for _ in range(cfg.iterations_per_gate):
+            corr = match(frames, estimate, gate, cfg)
+            if len(corr) < cfg.min_correspondences:
+                raise InputError(
+                    f"{source}: {len(corr)} laser returns on steep ToF surfaces within {gate:g} m "
+                    f"(at least {cfg.min_correspondences} needed; the target-free refinement needs walls, "
+                    "trunks or boxes in both sensors' view)"
+                )
+            start = _data_residuals(np.zeros(6), estimate, corr)
+            sigma = float(np.clip(1.4826 * np.median(np.abs(start)), cfg.sigma_min_m, gate))
+            delta, info = _solve(
+                estimate, corr, _total(estimate, initial), prior, sigma, cfg.huber_sigmas, free_axes
+            )
+            previous = estimate
+            estimate = _compose(delta, estimate)
+            moved = float(np.linalg.norm(estimate[:3, 3] - previous[:3, 3]))
+            iterations.append({"gate_m": gate, "correspondences": len(corr), "sigma_m": sigma, "step_m": moved})
+            if moved < 1e-5 and np.linalg.norm(delta[:3]) < 1e-6:
+                break
+    residuals = _data_residuals(np.zeros(6), estimate, corr)
+    free = np.flatnonzero(free_axes)
+    std = np.zeros(6)
+    try:
+        std[free] = np.sqrt(np.abs(np.diag(np.linalg.inv(info[np.ix_(free, free)]))))
+    except np.linalg.LinAlgError:
+        std[free] = prior[free]
+    return TargetFreeResult(
+        laser_to_camera=estimate,
+        initial=initial,
+        frames=frames,
+        correspondences=len(corr),
+        frames_used=len(set(corr.frame.tolist())),
+        rms_m=float(np.sqrt(np.mean(residuals**2))),
+        median_abs_m=float(np.median(np.abs(residuals))),
+        std=[float(v) for v in std],
+        prior_std=[float(v) for v in prior],
+        determined=[
+            bool(f and s < cfg.determined_fraction * p) for f, s, p in zip(free_axes, std, prior, strict=True)
+        ],
+        refined=[bool(f) for f in free_axes],
+        iterations=iterations,
+    )
+
+
+def _total(estimate: Array, initial: Array) -> Array:
+    """How far ``estimate`` is from ``initial``, as a rotation vector and translation in the laser frame."""
+    step = estimate @ invert(initial)
+    out: Array = np.concatenate([Rotation.from_matrix(step[:3, :3]).as_rotvec(), step[:3, 3]])
+    return out
+
+
+def _solve(
+    base: Array,
+    c: Correspondences,
+    offset: Array,
+    prior: Array,
+    sigma: float,
+    huber_sigmas: float,
+    free_axes: npt.NDArray[np.bool_],
+) -> tuple[Array, Array]:
+    """Gauss-Newton with Huber weights (reweighted each step) and a Gaussian prior on the initial transform.
+
+    The prior is kept out of the robust loss so that it holds the axes the scene cannot determine.
+    Returns the step and the information matrix (inverse covariance) at it.
+    """
+    delta = np.zeros(6)
+    free = np.flatnonzero(free_axes)
+    info = np.diag(1.0 / prior**2)
+    eps = 1e-6
+    for _ in range(8):
+        r = _data_residuals(delta, base, c)
+        jac = np.zeros((len(r), 6))
+        for k in free:
+            h = np.zeros(6)
+            h[k] = eps
+            jac[:, k] = (_data_residuals(delta + h, base, c) - _data_residuals(delta - h, base, c)) / (2 * eps)
+        limit = huber_sigmas * sigma
+        w = np.where(np.abs(r) <= limit, 1.0, limit / np.maximum(np.abs(r), 1e-12))
+        info = (jac.T * w) @ jac / sigma**2 + np.diag(1.0 / prior**2)
+        grad = (jac.T * w) @ r / sigma**2 + (offset + delta) / prior**2
+        step = np.zeros(6)
+        step[free] = np.linalg.solve(info[np.ix_(free, free)], grad[free])
+        delta = delta - step
+        if np.linalg.norm(step[:3]) < 1e-8 and np.linalg.norm(step[3:]) < 1e-7:
+            break
+    return delta, info
+
+
+def collect_frames(
+    pairs: Iterable[tuple[ToFFrame, LaserScan]], initial: Array, cfg: TargetFreeConfig
+) -> list[SurfaceFrame]:
+    """At most ``cfg.max_frames`` frames spread evenly over the recording, streamed.
+
+    When the list is full every other frame is dropped and the stride doubles, so memory stays bounded
+    whatever the recording's length.
+    """
+    kept: list[SurfaceFrame] = []
+    stride = 1
+    for i, (frame, scan) in enumerate(pairs):
+        if i % stride:
+            continue
+        kept.append(surface_frame(frame, scan, initial, cfg))
+        if len(kept) > cfg.max_frames:
+            kept = kept[::2]
+            stride *= 2
+    return kept
