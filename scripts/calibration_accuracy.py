@@ -1,7 +1,7 @@
 """Accuracy of the three calibrations on synthetic captures, against their truth (docs/calibration.md).
 
 Usage: python scripts/calibration_accuracy.py OUT_DIR [--seeds 0 1 2] [--board-views 40 120]
-       [--poses 30] [--parts intrinsics depth extrinsic]
+       [--poses 30] [--parts intrinsics depth extrinsic target-free]
 Runs the ``tofnav calibrate`` commands and prints one table per calibration.
 """
 
@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 
 from tofnav_cli.calibration.extrinsic import rotation_angle_deg
-from tofnav_cli.calibration.files import load_camera_info_yaml, load_extrinsics_yaml
-from tofnav_cli.core.transforms import matrix_from_quaternion
+from tofnav_cli.calibration.files import Extrinsics, extrinsics_yaml, load_camera_info_yaml, load_extrinsics_yaml
+from tofnav_cli.core.transforms import matrix_from_quaternion, matrix_from_rpy
 
-PARTS = ("intrinsics", "depth", "extrinsic")
+PARTS = ("intrinsics", "depth", "extrinsic", "target-free")
+CORNER = Path(__file__).resolve().parents[1] / "tests" / "calibration" / "data" / "corner.toml"
 
 
 def tofnav(*args: str) -> str:
@@ -50,6 +51,8 @@ def main() -> None:
         depth_files = depth(out, args.seeds, show="depth" in args.parts)
     if "extrinsic" in args.parts:
         extrinsic(out, args.seeds, args.poses, depth_files)
+    if "target-free" in args.parts:
+        target_free(out, args.seeds)
 
 
 def intrinsics(out: Path, seeds: list[int], board_views: list[int]) -> None:
@@ -144,6 +147,54 @@ def extrinsic(out: Path, seeds: list[int], poses: int, depth_files: dict[int, Pa
                 f"{1000 * np.linalg.norm(m[:3, 3] - true[:3, 3]):12.2f} | "
                 f"{' '.join(f'{1000 * v:4.1f}' for v in unc['translation_std_m']):16s} | "
                 f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])}"
+            )
+
+
+def _laser_errors(m: np.ndarray, true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation (deg, about the laser's axes) and translation (mm) of ``m`` relative to ``true``."""
+    from scipy.spatial.transform import Rotation
+
+    step = m @ np.linalg.inv(true)
+    return np.degrees(Rotation.from_matrix(step[:3, :3]).as_rotvec()), 1000 * step[:3, 3]
+
+
+def target_free(out: Path, seeds: list[int]) -> None:
+    """Start 1 deg of yaw and 2 cm in x and y off; upright surfaces cannot fix z, roll and pitch (held)."""
+    from scipy.spatial.transform import Rotation
+
+    print("\ntarget-free (scene, 12 frames; start 1 deg yaw, 20 mm x and y off the truth; error after)")
+    print("scene  seed | corr. | RMS mm | yaw err deg | x err mm | y err mm | std yaw deg | std x, y mm")
+    offset = np.eye(4)  # in the laser frame: laser -> camera becomes offset @ true
+    offset[:3, :3] = Rotation.from_euler("z", 1.0, degrees=True).as_matrix()
+    offset[:3, 3] = [0.02, 0.02, 0.0]
+    for scene, name in ((str(CORNER), "corner"), ("wall", "wall")):
+        for seed in seeds:
+            rec = out / f"{name}_{seed}.mcap"
+            tofnav("datasets", "synth", scene, "-o", str(rec), "--frames", "12", "--seed", str(seed))
+            (tf,) = [
+                t
+                for t in truth(rec)["static_transforms"]
+                if (t["parent"], t["child"]) == ("front_laser", "camera")
+            ]
+            true = matrix_from_rpy(tf["translation"], tf["rpy"])
+            start = out / f"{name}_{seed}_start.yaml"
+            start.write_text(extrinsics_yaml(Extrinsics("front_laser", "camera", offset @ true, {})))
+            target = out / f"{name}_{seed}_target_free.yaml"
+            summary = json.loads(
+                tofnav(
+                    "calibrate", "extrinsic", str(rec), "--target-free", "--initial", str(start),
+                    "-o", str(target), "--json",
+                )
+            )
+            rot, trans = _laser_errors(load_extrinsics_yaml(target).matrix, true)
+            unc = summary["uncertainty"]
+            det = unc["determined_by_the_data"]
+            held = [a for a in ("yaw", "x", "y") if not det[a]]
+            print(
+                f"{name:6s} {seed:4d} | {summary['correspondences']:5d} | {1000 * summary['rms_m']:6.2f} | "
+                f"{rot[2]:11.3f} | {trans[0]:8.2f} | {trans[1]:8.2f} | {unc['rotation_std_deg'][2]:11.3f} | "
+                f"{1000 * unc['translation_std_m'][0]:.1f}, {1000 * unc['translation_std_m'][1]:.1f}"
+                + (f"  (not determined: {', '.join(held)})" if held else "")
             )
 
 

@@ -339,7 +339,7 @@ class TargetFreeConfig:
         0.05, "m", "4.1", "prior std of the initial translation"
     )
     determined_fraction: float = param(
-        0.3, "", "4.1", "an axis is determined when its std is below this part of its prior"
+        0.2, "", "4.1", "an axis is determined when its std is below this part of its prior"
     )
     max_frames: int = param(60, "frames", "4.1", "frames used (spread over the recording)")
     axes: list[str] = param(

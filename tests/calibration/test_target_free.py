@@ -49,7 +49,7 @@ def test_converges_to_the_truth(corner: Path) -> None:
     cfg = Config().target_free
     result = refine_target_free(collect_frames(read_frame_scan_pairs(corner), initial, cfg), initial, cfg)
     rot, trans = _errors(result.laser_to_camera, true)
-    # measured: 1.0 deg, 28 mm -> 0.15 deg, 4.8 mm (docs/calibration.md)
+    # measured: 1.0 deg, 28 mm -> 0.09 deg, 3.8 mm (seed 3, 4 frames)
     assert abs(rot[2]) < 0.3
     assert np.hypot(trans[0], trans[1]) < 0.008
     assert abs(trans[0]) < 0.002
