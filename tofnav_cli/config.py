@@ -342,6 +342,9 @@ class TargetFreeConfig:
         0.2, "", "4.1", "an axis is determined when its std is below this part of its prior"
     )
     max_frames: int = param(60, "frames", "4.1", "frames used (spread over the recording)")
+    min_normal_spread: float = param(
+        0.2, "", "4.1", "surfaces parallel below this ratio of the level normals' spreads (x, y merged)"
+    )
     axes: list[str] = param(
         ["x", "y", "yaw"],
         "",

@@ -68,6 +68,7 @@ class TargetFreeResult:
     prior_std: list[float]
     determined: list[bool]
     refined: list[bool]
+    undetermined_xy: list[float] | None
     iterations: list[dict[str, Any]] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
@@ -91,6 +92,7 @@ class TargetFreeResult:
                 "refined": [a for a, r in zip(AXES, self.refined, strict=True) if r],
                 "held_at_initial": [a for a, r in zip(AXES, self.refined, strict=True) if not r],
                 "determined_by_the_data": dict(zip(AXES, self.determined, strict=True)),
+                "undetermined_direction_xy": self.undetermined_xy,
             },
             "change_from_initial": {
                 "translation_m": float(np.linalg.norm(m[:3, 3] - self.initial[:3, 3])),
@@ -223,7 +225,8 @@ def refine_target_free(
     iterations: list[dict[str, Any]] = []
     corr = Correspondences(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)))
     sigma = cfg.gates_m[0]
-    info = np.diag(1.0 / prior**2)
+    cov = np.diag(prior**2)
+    weak: Array | None = None
     for gate in cfg.gates_m:
         for _ in range(cfg.iterations_per_gate):
             corr = match(frames, estimate, gate, cfg)
@@ -235,9 +238,8 @@ def refine_target_free(
                 )
             start = _data_residuals(np.zeros(6), estimate, corr)
             sigma = float(np.clip(1.4826 * np.median(np.abs(start)), cfg.sigma_min_m, gate))
-            delta, info = _solve(
-                estimate, corr, _total(estimate, initial), prior, sigma, cfg.huber_sigmas, free_axes
-            )
+            basis, weak = _basis(free_axes, corr, estimate, cfg.min_normal_spread)
+            delta, cov = _solve(estimate, corr, _total(estimate, initial), prior, sigma, cfg.huber_sigmas, basis)
             previous = estimate
             estimate = _compose(delta, estimate)
             moved = float(np.linalg.norm(estimate[:3, 3] - previous[:3, 3]))
@@ -245,12 +247,13 @@ def refine_target_free(
             if moved < 1e-5 and np.linalg.norm(delta[:3]) < 1e-6:
                 break
     residuals = _data_residuals(np.zeros(6), estimate, corr)
-    free = np.flatnonzero(free_axes)
-    std = np.zeros(6)
-    try:
-        std[free] = np.sqrt(np.abs(np.diag(np.linalg.inv(info[np.ix_(free, free)]))))
-    except np.linalg.LinAlgError:
-        std[free] = prior[free]
+    std = np.sqrt(np.abs(np.diag(cov)))
+    determined = [bool(f and sd < cfg.determined_fraction * p) for f, sd, p in zip(free_axes, std, prior, strict=True)]
+    if weak is not None:
+        # along a single surface: the axis the undetermined direction mostly follows is not determined
+        for k in (3, 4):
+            if abs(float(weak[k - 3])) > 0.5:
+                determined[k] = False
     return TargetFreeResult(
         laser_to_camera=estimate,
         initial=initial,
@@ -261,9 +264,8 @@ def refine_target_free(
         median_abs_m=float(np.median(np.abs(residuals))),
         std=[float(v) for v in std],
         prior_std=[float(v) for v in prior],
-        determined=[
-            bool(f and s < cfg.determined_fraction * p) for f, s, p in zip(free_axes, std, prior, strict=True)
-        ],
+        determined=determined,
+        undetermined_xy=None if weak is None else [float(v) for v in weak],
         refined=[bool(f) for f in free_axes],
         iterations=iterations,
     )
@@ -283,34 +285,64 @@ def _solve(
     prior: Array,
     sigma: float,
     huber_sigmas: float,
-    free_axes: npt.NDArray[np.bool_],
+    basis: Array,
 ) -> tuple[Array, Array]:
     """Gauss-Newton with Huber weights (reweighted each step) and a Gaussian prior on the initial transform.
 
-    The prior is kept out of the robust loss so that it holds the axes the scene cannot determine.
-    Returns the step and the information matrix (inverse covariance) at it.
+    The step is confined to the columns of ``basis`` (6 x k): the axes refined, less a direction that
+    the surfaces cannot fix. The prior is kept out of the robust loss so that it holds what the scene
+    cannot determine. Returns the step and the covariance (6 x 6, zero outside the basis).
     """
     delta = np.zeros(6)
-    free = np.flatnonzero(free_axes)
-    info = np.diag(1.0 / prior**2)
+    inv_prior = np.diag(1.0 / prior**2)
+    reduced = basis.T @ inv_prior @ basis
     eps = 1e-6
     for _ in range(8):
         r = _data_residuals(delta, base, c)
-        jac = np.zeros((len(r), 6))
-        for k in free:
-            h = np.zeros(6)
-            h[k] = eps
+        jac = np.empty((len(r), basis.shape[1]))
+        for k in range(basis.shape[1]):
+            h = eps * basis[:, k]
             jac[:, k] = (_data_residuals(delta + h, base, c) - _data_residuals(delta - h, base, c)) / (2 * eps)
         limit = huber_sigmas * sigma
         w = np.where(np.abs(r) <= limit, 1.0, limit / np.maximum(np.abs(r), 1e-12))
-        info = (jac.T * w) @ jac / sigma**2 + np.diag(1.0 / prior**2)
-        grad = (jac.T * w) @ r / sigma**2 + (offset + delta) / prior**2
-        step = np.zeros(6)
-        step[free] = np.linalg.solve(info[np.ix_(free, free)], grad[free])
+        reduced = (jac.T * w) @ jac / sigma**2 + basis.T @ inv_prior @ basis
+        grad = (jac.T * w) @ r / sigma**2 + basis.T @ ((offset + delta) / prior**2)
+        step = basis @ np.linalg.solve(reduced, grad)
         delta = delta - step
         if np.linalg.norm(step[:3]) < 1e-8 and np.linalg.norm(step[3:]) < 1e-7:
             break
-    return delta, info
+    try:
+        cov = basis @ np.linalg.inv(reduced) @ basis.T
+    except np.linalg.LinAlgError:
+        cov = basis @ basis.T * np.diag(prior**2)
+    return delta, cov
+
+
+def _basis(
+    free_axes: npt.NDArray[np.bool_], c: Correspondences, laser_from_camera: Array, min_spread: float
+) -> tuple[Array, Array | None]:
+    """Directions of the step: the free axes, with x and y merged into one when the surfaces are parallel.
+
+    Level normals all alike (a single wall) fix the translation across the surface only; the noise of
+    the local normals would otherwise lend the direction along it a spurious precision. Returns the
+    basis and the undetermined horizontal direction (or None).
+    """
+    columns = [np.eye(6)[k] for k in range(3) if free_axes[k]]
+    weak: Array | None = None
+    if free_axes[3] and free_axes[4]:
+        level = (c.normals @ laser_from_camera[:3, :3].T)[:, :2]
+        level /= np.linalg.norm(level, axis=1, keepdims=True)
+        values, vectors = np.linalg.eigh(level.T @ level / len(level))
+        if np.sqrt(max(values[0], 0.0) / values[1]) < min_spread:
+            weak = vectors[:, 0]
+            columns.append(np.concatenate([np.zeros(3), vectors[:, 1], [0.0]]))
+        else:
+            columns += [np.eye(6)[3], np.eye(6)[4]]
+    else:
+        columns += [np.eye(6)[k] for k in (3, 4) if free_axes[k]]
+    if free_axes[5]:
+        columns.append(np.eye(6)[5])
+    return np.array(columns).T, weak
 
 
 def collect_frames(
