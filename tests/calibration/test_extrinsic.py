@@ -115,3 +115,14 @@ def test_plane_fit_along_rays_removes_the_tilt_of_ray_noise() -> None:
     # measured: 0.061 deg mean tilt of the total least squares planes, 0.009 deg along the rays
     assert np.degrees(np.linalg.norm(np.mean(tls_err, axis=0))) > 0.04
     assert np.degrees(np.linalg.norm(np.mean(ray_err, axis=0))) < 0.02
+
+
+def test_report_draws_before_and_after(observations: list, tmp_path: Path) -> None:
+    from tofnav_cli.calibration.report import extrinsic_report
+
+    result = calibrate_extrinsic(observations, thesis_extrinsics().matrix)
+    html = extrinsic_report(tmp_path, result, {"input": "board.mcap"}).read_text()
+    assert "Laser points over the ToF cloud" in html and "After calibration black lies on green" in html
+    assert html.count("data:image/png;base64,") == 1
+    for o in observations:
+        o.used = True

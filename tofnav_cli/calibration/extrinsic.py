@@ -126,7 +126,7 @@ def ransac_plane(
     sample = points[rng.integers(0, n, min(n, 2000))]
     support = (np.abs(sample @ normals.T - offsets) < tolerance).sum(axis=0)
     best = int(np.argmax(support))
-    inliers = np.abs(points @ normals[best] - offsets[best]) < tolerance
+    inliers: npt.NDArray[np.bool_] = np.abs(points @ normals[best] - offsets[best]) < tolerance
     for _ in range(3):
         normal, offset = fit_plane(points[inliers])
         inliers = np.abs(points @ normal - offset) < tolerance

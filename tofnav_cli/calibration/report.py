@@ -151,7 +151,7 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
         [
             ["translation (m)", ", ".join(f"{v:.4f}" for v in summary["translation"])],
             ["rpy (rad)", ", ".join(f"{v:.5f}" for v in summary["rotation_rpy"])],
-            ["RMS point-to-plane (mm)", 1000 * summary["rms_m"]],
+            ["RMS along the laser beams (mm)", 1000 * summary["rms_m"]],
             [
                 "translation std (mm)",
                 ", ".join(f"{1000 * v:.2f}" for v in summary["uncertainty"]["translation_std_m"]),
