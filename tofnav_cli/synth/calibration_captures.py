@@ -11,7 +11,11 @@ true ranges and reflectances into what the camera reports. Three kinds:
   tf_static with the thesis chain); the true laser -> camera transform (perturbed from the thesis one)
   is in the truth only;
 - ``wall``: a wall square to the optical axis at known distances 0.5 .. 7 m, as a CamCube capture with
-  the true distance of every frame in the truth.
+  the true distance of every frame in the truth;
+- ``wall-laser``: a vertical wall 0.5 .. 7 m ahead of the camera, turned a little at every stop, seen by
+  the ToF camera (tilted down as on Teo) and the front laser together, as a ROS recording (depth,
+  amplitude, camera_info, scan, tf_static with the thesis chain); the true wall plane of every frame
+  is in the truth.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from tofnav_cli.errors import InputError
 from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignetting
 
 Array = npt.NDArray[np.float64]
-KINDS = ("board", "board-laser", "wall")
+KINDS = ("board", "board-laser", "wall", "wall-laser")
 START_NS = 1_700_000_000_000_000_000
 
 
@@ -576,6 +580,135 @@ def write_wall_capture(
             "wiggling_amplitude_m": sensor.wiggling_amplitude_m,
             "fixed_pattern_std_m": sensor.fixed_pattern_std_m,
             "fixed_pattern_tilt_m": sensor.fixed_pattern_tilt_m,
+        },
+    )
+    return Path(output)
+
+
+def wall_plane_in_camera(normal_laser: Array, offset_laser: float, laser_from_camera: Array) -> tuple[Array, float]:
+    """A plane n . p = c of the laser frame as the same plane in the camera frame."""
+    rot, t = laser_from_camera[:3, :3], laser_from_camera[:3, 3]
+    return rot.T @ normal_laser, float(offset_laser - normal_laser @ t)
+
+
+def write_wall_laser_recording(
+    output: Path,
+    seed: int = 0,
+    *,
+    frames_per_distance: int = 2,
+    step_m: float = 0.1,
+    noise_free: bool = False,
+    camera_seed: int = 0,
+    albedos: tuple[float, ...] = (0.2, 0.07),
+    max_turn_deg: float = 12.0,
+    fmt: str | None = None,
+) -> Path:
+    """A recording of a vertical wall at 0.5 .. 7 m from the camera, seen by the ToF camera and the laser.
+
+    At every stop the wall stands at a distance (camera origin to wall plane) from ``wall_distances``,
+    turned by up to ``max_turn_deg`` about the vertical; the camera looks down at it with the thesis
+    mounting, so its rays meet the wall at 10 .. 50 degrees. Every stop is captured in every albedo.
+    """
+    from tofnav_cli.io.writer import RecordingWriter, provenance
+
+    config = Config()
+    camera = thesis_camera(config)
+    laser = LaserModel()
+    sensor = calibration_sensor()
+    if noise_free:
+        sensor = replace(sensor, shot_gain=0.0, read_noise=0.0)
+    laser_from_camera = thesis_laser_to_camera(config)
+    rng = np.random.default_rng([seed, 43])
+    rays = camera.pixel_rays()
+    vig = vignetting(rays, sensor)
+    pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
+    beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.beams)], axis=1)
+    chain = [
+        StampedTransform(
+            0,
+            tf.parent,
+            tf.child,
+            np.asarray(tf.translation, np.float64),
+            quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)),
+            static=True,
+        )
+        for tf in config.frames.tf_chain
+    ]
+    truth_frames: list[dict[str, Any]] = []
+    with RecordingWriter(output, fmt=fmt, metadata=provenance(None, None, capture="wall-laser")) as out:  # type: ignore[arg-type]
+        msgs = out.msgs
+        out.write("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message(chain), START_NS)
+        for stop, dist in enumerate(wall_distances(step=step_m)):
+            turn = np.deg2rad(rng.uniform(-max_turn_deg, max_turn_deg))
+            normal_l = np.array([np.cos(turn), np.sin(turn), 0.0])
+            offset_l = float(normal_l @ laser_from_camera[:3, 3] + dist)
+            normal_c, offset_c = wall_plane_in_camera(normal_l, offset_l, laser_from_camera)
+            ranges = intersect_plane(np.zeros(3), rays, normal_c, offset_c)
+            cos_inc = np.abs(rays @ normal_c)
+            wall_l = intersect_plane(np.zeros(3), beam_dirs, normal_l, offset_l)
+            for albedo in albedos:
+                for _ in range(frames_per_distance):
+                    meas = measure(ranges, albedo * cos_inc, vig, sensor, rng, pattern)
+                    stamp = START_NS + (len(truth_frames) + 1) * 100_000_000
+                    depth = (meas.distance * rays[..., 2]).astype(np.float32)
+                    out.write(
+                        "/camcube/depth",
+                        "sensor_msgs/msg/Image",
+                        msgs.image(stamp, "camera", depth, "32FC1"),
+                        stamp,
+                    )
+                    out.write(
+                        "/camcube/amplitude",
+                        "sensor_msgs/msg/Image",
+                        msgs.image(stamp, "camera", meas.amplitude, "32FC1"),
+                        stamp,
+                    )
+                    out.write(
+                        "/camcube/camera_info",
+                        "sensor_msgs/msg/CameraInfo",
+                        msgs.camera_info(stamp, "camera", camera),
+                        stamp,
+                    )
+                    noisy = wall_l + rng.normal(0.0, laser.noise_m, laser.beams)
+                    beams = np.where(np.isfinite(wall_l) & (wall_l <= laser.range_max), noisy, np.inf)
+                    scan = LaserScan(
+                        stamp,
+                        config.frames.laser_frame,
+                        laser.angle_min,
+                        laser.angle_increment,
+                        laser.range_min,
+                        laser.range_max,
+                        beams.astype(np.float32),
+                    )
+                    out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
+                    truth_frames.append(
+                        {
+                            "stamp_ns": stamp,
+                            "stop": stop,
+                            "albedo": albedo,
+                            "wall_distance_m": float(dist),
+                            "turn_rad": float(turn),
+                            "plane_camera": {"normal": [float(v) for v in normal_c], "offset": offset_c},
+                            "plane_laser": {"normal": [float(v) for v in normal_l], "offset": offset_l},
+                        }
+                    )
+    write_json(
+        truth_dir_for(Path(output)) / "truth.json",
+        {
+            "kind": "wall-laser",
+            "seed": seed,
+            "camera_seed": camera_seed,
+            "camera": camera_truth(camera),
+            "extrinsic_true": transform_truth(
+                config.frames.laser_frame, config.camera.frame_id, laser_from_camera
+            ),
+            "wall": {"albedos": list(albedos), "noise_free": noise_free, "max_turn_deg": max_turn_deg},
+            "laser": {"noise_m": laser.noise_m, "beams": laser.beams},
+            "frames": truth_frames,
+            "wiggling_amplitude_m": sensor.wiggling_amplitude_m,
+            "fixed_pattern_std_m": sensor.fixed_pattern_std_m,
+            "fixed_pattern_tilt_m": sensor.fixed_pattern_tilt_m,
+            "note": "/tf_static holds the thesis chain, which is the true mounting here",
         },
     )
     return Path(output)
