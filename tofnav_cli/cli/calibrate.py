@@ -89,7 +89,19 @@ def register(app: typer.Typer) -> None:
     @guarded
     def depth(
         *,
-        input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="CamCube capture of a flat wall.")],
+        input_path: Annotated[
+            Path,
+            typer.Argument(
+                metavar="INPUT",
+                help="CamCube capture of a wall at known distances, or (--reference laser) a recording.",
+            ),
+        ],
+        reference: Annotated[
+            str,
+            typer.Option(
+                "--reference", help="known: wall distances of the capture's truth; laser: the laser's wall."
+            ),
+        ] = "known",
         distances: Annotated[
             Path | None,
             typer.Option("--distances", help="truth.json with wall_distance_m (default: INPUT.truth/)."),
@@ -97,8 +109,29 @@ def register(app: typer.Typer) -> None:
         intrinsics_file: Annotated[
             Path | None, typer.Option("--intrinsics", help="camera_info YAML (default: the capture's).")
         ] = None,
+        extrinsic: Annotated[
+            Path | None,
+            typer.Option(
+                "--extrinsic",
+                help="laser: front_laser -> camera YAML (default: /tf_static, else the thesis chain).",
+            ),
+        ] = None,
+        depth_topic: Annotated[
+            str | None, typer.Option("--depth-topic", help="laser: depth image topic.")
+        ] = None,
+        amplitude_topic: Annotated[
+            str | None, typer.Option("--amplitude-topic", help="laser: amplitude image topic.")
+        ] = None,
+        camera_info_topic: Annotated[
+            str | None, typer.Option("--camera-info-topic", help="laser: CameraInfo topic.")
+        ] = None,
+        laser_topic: Annotated[str | None, typer.Option("--laser-topic", help="laser: LaserScan topic.")] = None,
         check: Annotated[
-            Path | None, typer.Option("--check", help="Another wall capture to measure the correction on.")
+            Path | None,
+            typer.Option(
+                "--check",
+                help="Another capture (recording for laser) to measure the correction on, against its truth.",
+            ),
         ] = None,
         no_amplitude_term: Annotated[
             bool, typer.Option("--no-amplitude-term", help="Leave the amplitude term out.")
@@ -111,27 +144,62 @@ def register(app: typer.Typer) -> None:
         ] = None,
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
     ) -> None:
-        """Wiggling, per-pixel offset and amplitude term of the depth error; a wall at known distances."""
+        """Wiggling, per-pixel offset and amplitude term of the depth error, from a flat wall."""
         import json
 
-        from tofnav_cli.calibration.depth import evaluate_correction, fit_depth_correction, read_wall_capture
+        from tofnav_cli.calibration.depth import (
+            evaluate_correction,
+            fit_depth_correction,
+            fit_laser_depth_correction,
+            read_laser_wall_recording,
+            read_truth_wall_recording,
+            read_wall_capture,
+        )
         from tofnav_cli.calibration.files import load_camera_info_yaml
+        from tofnav_cli.calibration.recording import CalibrationTopics
         from tofnav_cli.errors import InputError
 
+        if reference not in ("known", "laser"):
+            raise InputError(f"--reference {reference}: expected known or laser")
         camera = load_camera_info_yaml(intrinsics_file) if intrinsics_file else None
-        wall_distances = None
-        if distances is not None:
-            try:
-                wall_distances = [
-                    float(v) for v in json.loads(distances.read_text(encoding="utf-8"))["wall_distance_m"]
-                ]
-            except (OSError, KeyError, TypeError, ValueError) as exc:
-                raise InputError(f"{distances}: expected JSON with a 'wall_distance_m' list ({exc})") from exc
-        data, unambiguous = read_wall_capture(input_path, wall_distances, camera)
-        correction = fit_depth_correction(data, unambiguous, amplitude_term=not no_amplitude_term)
+        topics = CalibrationTopics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
+        laser_info: dict[str, Any] = {}
+        if reference == "laser":
+            if distances is not None:
+                raise InputError("--distances is for --reference known (the laser gives the distances)")
+            result = read_laser_wall_recording(input_path, topics, extrinsic, camera)
+            correction = fit_laser_depth_correction(
+                result.data, result.unambiguous_range_m, amplitude_term=not no_amplitude_term
+            )
+            laser_info = {
+                "reference": "laser",
+                "extrinsic": result.extrinsic_source,
+                "frames": result.stats.frames,
+                "frames_without_wall": result.stats.frames_without_wall,
+                "stops_rejected": result.stats.stops_rejected,
+            }
+            correction.fit.update(laser_info)
+        else:
+            if extrinsic is not None or topics != CalibrationTopics():
+                raise InputError("--extrinsic and the topic flags are for --reference laser")
+            wall_distances = None
+            if distances is not None:
+                try:
+                    wall_distances = [
+                        float(v) for v in json.loads(distances.read_text(encoding="utf-8"))["wall_distance_m"]
+                    ]
+                except (OSError, KeyError, TypeError, ValueError) as exc:
+                    raise InputError(
+                        f"{distances}: expected JSON with a 'wall_distance_m' list ({exc})"
+                    ) from exc
+            data, unambiguous = read_wall_capture(input_path, wall_distances, camera)
+            correction = fit_depth_correction(data, unambiguous, amplitude_term=not no_amplitude_term)
         check_stats = None
         if check is not None:
-            check_data, _ = read_wall_capture(check, None, camera)
+            if reference == "laser":
+                check_data, _ = read_truth_wall_recording(check, topics, camera)
+            else:
+                check_data, _ = read_wall_capture(check, None, camera)
             check_stats = evaluate_correction(check_data, correction)
             correction.fit["check"] = {
                 "capture": str(check),
@@ -141,7 +209,9 @@ def register(app: typer.Typer) -> None:
         _write_text(output, correction.to_yaml())
         summary: dict[str, Any] = {
             "output": str(output),
+            "reference": reference,
             "distances": correction.fit["distances"],
+            "valid_range_m": list(correction.valid_range_m),
             "fit_rms_before_m": correction.fit["rms_before_m"],
             "fit_rms_after_m": correction.fit["rms_after_m"],
             "fit_rms_of_means_before_m": correction.fit["rms_of_means_before_m"],
@@ -150,6 +220,7 @@ def register(app: typer.Typer) -> None:
             "wiggling_sin_m": correction.sin_m,
             "harmonics": correction.harmonics,
             "amplitude_term_m": correction.amplitude_term_m,
+            **laser_info,
         }
         if check_stats is not None:
             summary["check_rms_before_m"] = check_stats["rms_before_m"]
@@ -161,6 +232,11 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json(summary)
             return
+        if reference == "laser":
+            typer.echo(
+                f"laser reference, extrinsic from {result.extrinsic_source}; {result.stats.frames} frames, "
+                f"{result.stats.frames_without_wall} without a wall"
+            )
         typer.echo(
             f"{summary['distances']} distances; image-median error RMS "
             f"{1000 * summary['fit_rms_of_means_before_m']:.1f} mm "
@@ -303,10 +379,12 @@ def register(app: typer.Typer) -> None:
     @guarded
     def synth(
         *,
-        kind: Annotated[str, typer.Argument(help="board | board-laser | wall")],
+        kind: Annotated[str, typer.Argument(help="board | board-laser | wall | wall-laser")],
         output: Annotated[
             Path,
-            typer.Option("-o", "--output", help="Output folder (board, wall) or recording (board-laser)."),
+            typer.Option(
+                "-o", "--output", help="Output folder (board, wall) or recording (board-laser, wall-laser)."
+            ),
         ],
         seed: Annotated[int, typer.Option("--seed", help="Seed of the poses and the noise.")] = 0,
         poses: Annotated[
@@ -316,11 +394,19 @@ def register(app: typer.Typer) -> None:
             int, typer.Option("--camera-seed", help="Seed of the camera's fixed pattern (one camera).")
         ] = 0,
         noise_free: Annotated[
-            bool, typer.Option("--noise-free", help="wall: no shot or read noise (systematic error only).")
+            bool,
+            typer.Option("--noise-free", help="wall, wall-laser: no ToF noise (systematic error only)."),
         ] = False,
         fmt: Annotated[
-            str | None, typer.Option("--format", help="board-laser: mcap | ros2 | ros1 (default by name).")
+            str | None,
+            typer.Option("--format", help="board-laser, wall-laser: mcap | ros2 | ros1 (default by name)."),
         ] = None,
+        step: Annotated[
+            float, typer.Option("--step", help="wall, wall-laser: distance step in metres (0.5 .. 7 m).")
+        ] = 0.1,
+        frames: Annotated[
+            int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")
+        ] = 2,
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.errors import InputError
@@ -332,8 +418,21 @@ def register(app: typer.Typer) -> None:
             if fmt is not None and fmt not in ("mcap", "ros2", "ros1"):
                 raise InputError(f"--format {fmt}: expected mcap, ros2 or ros1")
             path = cc.write_board_laser_recording(output, seed, poses or 30, fmt, camera_seed)
-        elif kind == "wall":
-            path = cc.write_wall_capture(output, seed, noise_free=noise_free, camera_seed=camera_seed)
+        elif kind in ("wall", "wall-laser"):
+            if not 0.01 <= step <= 3.25 or frames < 1:
+                raise InputError(f"--step {step} --frames {frames}: expected 0.01 .. 3.25 m and 1 or more")
+            if kind == "wall":
+                path = cc.write_wall_capture(
+                    output, seed, frames_per_distance=frames, step_m=step, noise_free=noise_free,
+                    camera_seed=camera_seed,
+                )
+            else:
+                if fmt is not None and fmt not in ("mcap", "ros2", "ros1"):
+                    raise InputError(f"--format {fmt}: expected mcap, ros2 or ros1")
+                path = cc.write_wall_laser_recording(
+                    output, seed, frames_per_distance=frames, step_m=step, noise_free=noise_free,
+                    camera_seed=camera_seed, fmt=fmt,
+                )
         else:
             raise InputError(f"calibration capture {kind!r}: expected one of {', '.join(cc.KINDS)}")
         typer.echo(str(path))
