@@ -33,7 +33,7 @@ def test_intrinsics_command(board_views: Path, tmp_path: Path) -> None:
     )
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
-    assert summary["views_used"] >= 12 and summary["rms_reprojection_px"] < 0.3
+    assert summary["views_used"] >= 10 and summary["rms_reprojection_px"] < 0.3
     assert {"views", "coverage", "std_devs", "distortion_terms"} <= set(summary)
     cam = load_camera_info_yaml(out)
     assert abs(cam.fx / truth(board_views)["camera"]["fx"] - 1) < 0.006

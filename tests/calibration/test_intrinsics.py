@@ -27,7 +27,7 @@ def test_tof_board_capture_against_truth(board_views: Path) -> None:
     true = truth(board_views)["camera"]
     result = calibrate_intrinsics(load_image_folder(board_views), (8, 6), 0.05)
     cam = result.camera
-    assert sum(v.used for v in result.views) >= 12
+    assert sum(v.used for v in result.views) >= 10  # views losing many corners to noise are rejected
     assert result.rms_px < 0.3
     # 16 views of a 204 x 204 image; docs/calibration.md gives the figures for 40 and 120 views
     assert abs(cam.fx / true["fx"] - 1) < 0.006 and abs(cam.fy / true["fy"] - 1) < 0.006
@@ -61,21 +61,22 @@ def test_ordinary_camera_matches_plain_opencv() -> None:
     ours = calibrate_intrinsics(views, (8, 6), 0.03)
     assert sum(v.used for v in ours.views) >= 8
     corners = [c for c, v in zip(corners, ours.views, strict=True) if v.used]
-    _, k, d, _, _ = cv2.calibrateCamera(
+    _, k, d, _, _, cv_std, _, _ = cv2.calibrateCameraExtended(
         [objp] * len(corners), corners, (ORDINARY.width, ORDINARY.height), None, None, flags=cv2.CALIB_FIX_K3
     )
     cam = ours.camera
-    # the same within the calibrations' uncertainty (the corners come from different detectors)
-    std = {key: 2**0.5 * value for key, value in ours.std_devs.items()}
-    assert cam.fx == pytest.approx(k[0, 0], abs=3 * std["fx"]) and cam.fy == pytest.approx(
-        k[1, 1], abs=3 * std["fy"]
-    )
-    assert cam.cx == pytest.approx(k[0, 2], abs=3 * std["cx"]) and cam.cy == pytest.approx(
-        k[1, 2], abs=3 * std["cy"]
-    )
+    # the same within the two calibrations' uncertainty (the corners come from different detectors,
+    # and outlying corners are left out of ours)
+    names = ["fx", "fy", "cx", "cy", "k1"]
+    tol = {n: 3 * float(np.hypot(ours.std_devs[n], cv_std.ravel()[i])) for i, n in enumerate(names)}
+    std = ours.std_devs
+    assert cam.fx == pytest.approx(k[0, 0], abs=tol["fx"]) and cam.fy == pytest.approx(k[1, 1], abs=tol["fy"])
+    assert cam.cx == pytest.approx(k[0, 2], abs=tol["cx"]) and cam.cy == pytest.approx(k[1, 2], abs=tol["cy"])
     assert max(std["fx"] / cam.fx, std["fy"] / cam.fy) < 3e-3 and max(std["cx"], std["cy"]) < 1.0
-    assert cam.distortion[0] == pytest.approx(d[0, 0], abs=3 * std["k1"])
+    assert cam.distortion[0] == pytest.approx(d[0, 0], abs=tol["k1"])
     assert cam.fx == pytest.approx(ORDINARY.fx, rel=3e-3)
+    assert abs(cam.cx - ORDINARY.cx) < 3 * std["cx"] and abs(cam.cy - ORDINARY.cy) < 3 * std["cy"]
+    assert cam.distortion[0] == pytest.approx(ORDINARY.distortion[0], abs=3 * std["k1"])
 
 
 def test_no_board_in_any_image() -> None:

@@ -27,6 +27,12 @@ SMALL_IMAGE = 400
 MIN_VIEWS = 3
 PARALLEL_DEG = 5.0
 COVERAGE_CELLS = 10
+MAX_ROUNDS = 8
+VIEW_OUTLIER = 3.0
+VIEW_FLOOR_PX = 0.1
+CORNER_OUTLIER = 3.5
+CORNER_FLOOR_PX = 0.05
+MAX_CORNER_LOSS = 0.4
 
 Image = npt.NDArray[Any]
 
@@ -40,6 +46,11 @@ class ViewResult:
     rms_px: float | None = None
     corners: npt.NDArray[np.float32] | None = None
     residuals: npt.NDArray[np.float64] | None = None
+    keep: npt.NDArray[np.bool_] | None = None  # corners used in the fit (outlying corners left out)
+
+    @property
+    def corners_rejected(self) -> int:
+        return 0 if self.keep is None else int((~self.keep).sum())
 
 
 @dataclass
@@ -73,8 +84,16 @@ class IntrinsicsResult:
             "views_used": sum(v.used for v in self.views),
             "views_rejected": sum(not v.used for v in self.views),
             "views": [
-                {"name": v.name, "used": v.used, "reason": v.reason, "rms_px": v.rms_px} for v in self.views
+                {
+                    "name": v.name,
+                    "used": v.used,
+                    "reason": v.reason,
+                    "rms_px": v.rms_px,
+                    "corners_rejected": v.corners_rejected,
+                }
+                for v in self.views
             ],
+            "corners_rejected": sum(v.corners_rejected for v in self.views if v.used),
         }
 
 
@@ -282,11 +301,14 @@ def object_points(pattern: tuple[int, int], square_m: float) -> npt.NDArray[np.f
 
 
 def _run(
-    objp: npt.NDArray[np.float32], corners: list[npt.NDArray[np.float32]], size: tuple[int, int], flags: int
+    objp: list[npt.NDArray[np.float32]],
+    corners: list[npt.NDArray[np.float32]],
+    size: tuple[int, int],
+    flags: int,
 ) -> tuple[float, Image, Image, list[Image], list[Image], Image]:
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
     rms, k, d, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(
-        [objp] * len(corners),
+        objp,
         [c.reshape(-1, 1, 2) for c in corners],
         size,
         None,
@@ -326,12 +348,16 @@ def calibrate_intrinsics(
         )
     objp = object_points(pattern, square_m)
     active = list(found)
-    for _ in range(4):
-        cover = coverage([v.corners for v in active if v.corners is not None], width, height)
+    for view in active:
+        assert view.corners is not None
+        view.keep = np.ones(len(view.corners), bool)
+    for _ in range(MAX_ROUNDS):
+        kept = [v.corners[v.keep] for v in active if v.corners is not None and v.keep is not None]
+        cover = coverage(kept, width, height)
         flags, model = choose_model(len(active), cover)
         try:
             rms, k, d, rvecs, tvecs, std = _run(
-                objp, [v.corners for v in active if v.corners is not None], (width, height), flags
+                [objp[v.keep] for v in active if v.keep is not None], kept, (width, height), flags
             )
         except cv2.error as exc:
             raise InputError(
@@ -340,17 +366,25 @@ def calibrate_intrinsics(
         per_view = []
         for view, rvec, tvec in zip(active, rvecs, tvecs, strict=True):
             proj, _ = cv2.projectPoints(objp, rvec, tvec, k, d)
-            assert view.corners is not None
+            assert view.corners is not None and view.keep is not None
             view.residuals = view.corners.astype(np.float64) - proj.reshape(-1, 2)
-            view.rms_px = float(np.sqrt(np.mean(np.sum(view.residuals**2, axis=1))))
+            view.rms_px = float(np.sqrt(np.mean(np.sum(view.residuals[view.keep] ** 2, axis=1))))
             per_view.append(view.rms_px)
-        limit = max(3.0 * float(np.median(per_view)), 0.1)
+        limit = max(VIEW_OUTLIER * float(np.median(per_view)), VIEW_FLOOR_PX)
         outliers = [v for v in active if v.rms_px is not None and v.rms_px > limit]
-        if not outliers or len(active) - len(outliers) < MIN_VIEWS:
-            break
+        if len(active) - len(outliers) < MIN_VIEWS:
+            outliers = []
         for v in outliers:
-            v.reason = f"reprojection error {v.rms_px:.3f} px > {limit:.3f} px (3 x median)"
-        active = [v for v in active if v not in outliers]
+            v.reason = f"reprojection error {v.rms_px:.3f} px > {limit:.3f} px ({VIEW_OUTLIER:g} x median)"
+        changed = _reject_corners([v for v in active if v not in outliers], len(objp))
+        if not outliers and not changed:
+            break
+        active = [v for v in active if v.reason == ""]
+        if len(active) < MIN_VIEWS:
+            raise InputError(
+                f"{source}: {len(active)} views left after rejecting unreliable ones, "
+                f"the model needs at least {MIN_VIEWS}"
+            )
     normals = np.array([cv2.Rodrigues(r)[0][:, 2] for r in rvecs])
     spread = max(
         float(np.degrees(np.arccos(np.clip(abs(a @ b), -1.0, 1.0)))) for a in normals for b in normals
@@ -368,6 +402,31 @@ def calibrate_intrinsics(
     std_devs = {n: float(s) for n, s in zip(std_names, std.ravel(), strict=False)}
     cover = coverage([v.corners for v in active if v.corners is not None], width, height)
     return IntrinsicsResult(camera, rms, model, views, cover, std_devs, spread)
+
+
+def _reject_corners(views: list[ViewResult], count: int) -> bool:
+    """Leave out corners whose residual stands out (a corner caught on noise or a neighbour's edge).
+
+    A corner is out when its residual exceeds CORNER_OUTLIER times the median residual of all kept
+    corners (at least CORNER_FLOOR_PX); a view losing more than a quarter of its corners is rejected
+    as a whole. Returns whether anything changed.
+    """
+    norms = [np.linalg.norm(v.residuals, axis=1) for v in views if v.residuals is not None]
+    masks = [v.keep for v in views if v.keep is not None]
+    if not norms:
+        return False
+    limit = max(CORNER_OUTLIER * float(np.median(np.concatenate([n[m] for n, m in zip(norms, masks, strict=True)]))),
+                CORNER_FLOOR_PX)
+    changed = False
+    for view, norm in zip(views, norms, strict=True):
+        assert view.keep is not None
+        keep = view.keep & (norm <= limit)
+        if not np.array_equal(keep, view.keep):
+            changed = True
+            view.keep = keep
+        if keep.sum() < (1.0 - MAX_CORNER_LOSS) * count:
+            view.reason = f"{count - int(keep.sum())} of {count} corners off by more than {limit:.3f} px"
+    return changed
 
 
 def undistorted_example(image: Image, camera: CameraModel) -> npt.NDArray[np.uint8]:
