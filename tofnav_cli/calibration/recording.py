@@ -50,7 +50,7 @@ def _open(path: Path) -> Any:
 
 
 def _pick(reader: Any, msgtype: str, explicit: str | None, *, hint: str, path: Path, flag: str) -> str:
-    topics = {c.topic: c.msgtype for c in reader.connections}
+    topics: dict[str, str] = {c.topic: c.msgtype for c in reader.connections}
     if explicit is not None:
         if explicit not in topics:
             raise InputError(f"{path}: topic {explicit} not found (topics: {', '.join(sorted(topics))})")
