@@ -208,7 +208,12 @@ def target_free_report(directory: Path, result: TargetFreeResult, header: dict[s
         *(f"{1000 * v:.2f} mm" for v in unc["translation_std_m"]),
     ]
     rows = [
-        [axis, "refined" if refined else "held at the initial", s if refined else "", "yes" if det else "no"]
+        [
+            axis,
+            ("refined" if det else "refined, kept near the initial") if refined else "held at the initial",
+            s if refined and det else "",
+            "yes" if det else "no",
+        ]
         for axis, refined, s, det in zip(AXES, result.refined, std, result.determined, strict=True)
     ]
     table = Table(
