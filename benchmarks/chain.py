@@ -4,7 +4,8 @@ Open3D, on the same 204x204 frames in the same run; and peak memory of a short a
 1. Synthesizes the ``courtyard`` scene (``tofnav datasets synth``) into a temporary MCAP.
 2. tofnav: ``process_recording`` over it (read, every chain stage, rolling costmap, MCAP write), timed
    from the first frame read to the closed output, best of ``--repeat``.
-3. Naive: the frames decoded beforehand (not timed), then per frame: amplitude filter (numpy mask),
+3. Naive: the frames decoded beforehand (not timed), then per frame: amplitude filter and the 5 m
+   pass-through (numpy masks),
    ``voxel_down_sample(0.08)``, ``remove_statistical_outlier(20, 1.0)``,
    ``estimate_normals(KDTreeSearchParamKNN(100))`` and the camera-frame normal limit n_y <= -0.2 (normals
    oriented to the camera), best of ``--repeat``. No average filter, no holes, no costmap, no writing:
@@ -13,7 +14,11 @@ Open3D, on the same 204x204 frames in the same run; and peak memory of a short a
    depth and amplitude images with rosbags' AnyReader, points from the camera_info rays, the thesis
    average filter as a static camera would have it (a pixel valid in all of the last 10 frames, their
    mean; no motion), the stages of 3., and the obstacle points written to an MCAP through rosbags'
-   rosbag2 writer; timed like tofnav, from the first frame read to the closed output.
+   rosbag2 writer; timed like tofnav, from the first frame read to the closed output, and its frames
+   per second counted over the frames read, as tofnav's. Naive on purpose: pinhole rays without the
+   distortion, 32FC1 images assumed, and on the driven courtyard the static average keeps only pixels
+   valid in all 10 frames and averages different surfaces, so its later stages see other points than
+   tofnav's: the same job, not the same work.
 5. Memory: ``tofnav process bag --max-frames K`` in a fresh process for each K of ``--memory-frames``,
    peak resident set (ru_maxrss of the child).
 
@@ -37,6 +42,8 @@ from tofnav_cli.chain.run import process_recording
 from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 
+PASS_THROUGH_M = Config().pass_through.max_m
+
 
 def synthesize(path: Path, frames: int) -> None:
     cmd = [sys.executable, "-m", "tofnav_cli", "datasets", "synth", "courtyard", "-o", str(path)]
@@ -54,7 +61,8 @@ def tofnav_run(path: Path, out: Path, frames: int) -> float:
 def naive_stages(clouds: list[np.ndarray], amplitudes: list[np.ndarray], threshold: float) -> float:
     start = time.perf_counter()
     for pts, amp in zip(clouds, amplitudes, strict=True):
-        keep = np.isfinite(pts).all(axis=-1) & (amp >= threshold)
+        with np.errstate(invalid="ignore"):
+            keep = (amp >= threshold) & (np.linalg.norm(pts, axis=-1) <= PASS_THROUGH_M)  # NaN compares False
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[keep].astype(np.float64)))
         pcd = pcd.voxel_down_sample(0.08)
         pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=20, std_ratio=1.0)
@@ -101,32 +109,33 @@ def naive_script(path: Path, out: Path, frames: int, threshold: float, buffer_fr
                 continue
             z, a = depth.pop(key), amp.pop(key)
             pts = rays * z[..., None]
-            history.append(np.where((a >= threshold)[..., None], pts, np.nan))
-            if len(history) < buffer_frames:
-                continue
-            stack = np.stack(history)
-            keep = np.isfinite(stack).all(axis=(0, 3))
-            mean = stack[:, keep].mean(axis=0)
-            pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(mean))
-            pcd = pcd.voxel_down_sample(0.08)
-            pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=20, std_ratio=1.0)
-            pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(100))
-            pcd.orient_normals_towards_camera_location(np.zeros(3))
-            obstacle = np.asarray(pcd.points)[~(np.asarray(pcd.normals)[:, 1] <= -0.2)].astype(np.float32)
-            fields = [point_field(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
-            cloud = cloud_type(
-                header=msg.header,
-                height=1,
-                width=obstacle.shape[0],
-                fields=fields,
-                is_bigendian=False,
-                point_step=12,
-                row_step=12 * obstacle.shape[0],
-                data=obstacle.reshape(-1).view(np.uint8),
-                is_dense=True,
-            )
-            writer.write(conn_out, stamp, store.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2"))
-            done += 1
+            with np.errstate(invalid="ignore"):
+                kept = (a >= threshold) & (np.linalg.norm(pts, axis=-1) <= PASS_THROUGH_M)
+            history.append(np.where(kept[..., None], pts, np.nan))
+            done += 1  # frames read, as tofnav counts them
+            if len(history) == buffer_frames:  # the first 9 frames only fill the average
+                stack = np.stack(history)
+                keep = np.isfinite(stack).all(axis=(0, 3))
+                mean = stack[:, keep].mean(axis=0)
+                pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(mean))
+                pcd = pcd.voxel_down_sample(0.08)
+                pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=20, std_ratio=1.0)
+                pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(100))
+                pcd.orient_normals_towards_camera_location(np.zeros(3))
+                obstacle = np.asarray(pcd.points)[~(np.asarray(pcd.normals)[:, 1] <= -0.2)].astype(np.float32)
+                fields = [point_field(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
+                cloud = cloud_type(
+                    header=msg.header,
+                    height=1,
+                    width=obstacle.shape[0],
+                    fields=fields,
+                    is_bigendian=False,
+                    point_step=12,
+                    row_step=12 * obstacle.shape[0],
+                    data=obstacle.reshape(-1).view(np.uint8),
+                    is_dense=True,
+                )
+                writer.write(conn_out, stamp, store.serialize_cdr(cloud, "sensor_msgs/msg/PointCloud2"))
             if done >= frames:
                 break
     return time.perf_counter() - start
@@ -179,7 +188,7 @@ def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
     for i in range(repeat):
         tofnav_s.append(tofnav_run(rec, tmp / "run.mcap", n))
         naive_s.append(naive_stages(clouds, amps, 200.0))
-        script_s.append(naive_script(rec, tmp / f"naive{i}", n - 9, 200.0))
+        script_s.append(naive_script(rec, tmp / f"naive{i}", n, 200.0))
     t, b, e = min(tofnav_s), min(naive_s), min(script_s)
     print(f"{n} frames of 204x204, best (slowest) of {repeat} alternating runs")
     print("| case | seconds | frames/s |")
@@ -194,10 +203,10 @@ def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
     )
     print(
         "| naive script end to end (rosbags read, static average, the same stages, rosbags MCAP write) "
-        f"| {e:.2f} ({max(script_s):.2f}) | {(n - 9) / e:.1f} ({(n - 9) / max(script_s):.1f}) |"
+        f"| {e:.2f} ({max(script_s):.2f}) | {n / e:.1f} ({n / max(script_s):.1f}) |"
     )
     print(f"tofnav / naive stages frames per second: {b / t:.2f}x")
-    print(f"tofnav / naive script end to end frames per second: {(n / t) / ((n - 9) / e):.2f}x")
+    print(f"tofnav / naive script end to end frames per second: {e / t:.2f}x")
 
 
 if __name__ == "__main__":

@@ -378,6 +378,7 @@ SAME_STOP_M = 0.02
 SAME_STOP_RAD = float(np.deg2rad(1.0))
 REFERENCE_RANGE_M = (0.4, 7.2)
 MIN_AGREEING = 0.5
+MIN_MEASURED_PIXELS = 100  # fewer ToF returns on the wall than this: the stop says too little
 
 
 @dataclass
@@ -547,7 +548,14 @@ def accumulate_plane_wall(
         seen = np.isfinite(ref)
         if not seen.any():
             continue
-        agree = float(np.mean(np.abs(np.where(count > 0, mean, np.inf) - ref)[seen] < OUTLIER_M))
+        # pixels without a return (low amplitude at a far or dark stop) neither agree nor disagree
+        measured = seen & (count > 0)
+        if int(measured.sum()) < MIN_MEASURED_PIXELS:
+            stats.stops_rejected.append(
+                {"distance_m": offset, "measured_pixels": int(measured.sum()), "reason": "too few ToF returns"}
+            )
+            continue
+        agree = float(np.mean(np.abs(mean - ref)[measured] < OUTLIER_M))
         if agree < MIN_AGREEING:
             stats.stops_rejected.append(
                 {"distance_m": offset, "agreeing_pixels": agree, "reason": "ToF does not see the wall"}
@@ -720,6 +728,8 @@ def read_truth_wall_recording(
             )
             for f in json.loads(truth_path.read_text(encoding="utf-8"))["frames"]
         }
+    except OSError as exc:
+        raise InputError(f"{truth_path}: cannot read it ({exc.strerror or exc})") from exc
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{truth_path}: expected 'frames' with stamp_ns and plane_camera") from exc
     unambiguous = 299_792_458.0 / (2.0 * Config().camera.modulation_frequency_hz)

@@ -485,7 +485,8 @@ def register(app: typer.Typer) -> None:
             typer.Option("--format", help="board-laser, wall-laser: mcap | ros2 | ros1 (default by name)."),
         ] = None,
         step: Annotated[
-            float, typer.Option("--step", help="wall, wall-laser: distance step in metres (0.5 .. 7 m).")
+            float,
+            typer.Option("--step", help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m)."),
         ] = 0.1,
         frames: Annotated[
             int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")

@@ -1,15 +1,21 @@
 """numba settings shared by every parallel kernel; import ``prange`` from here.
 
 Open3D loads a TBB older than numba accepts: left to its default order numba would try TBB first and
-print a warning on every run. OpenMP comes first, numba's own work queue (always present) when OpenMP is missing.
+print a warning on every run. OpenMP comes first (libgomp1, installed by ``make``), numba's own work
+queue (always present) when OpenMP is missing, TBB never in practice; a user's own
+``NUMBA_THREADING_LAYER`` or ``NUMBA_THREADING_LAYER_PRIORITY`` wins. The work queue must not be entered
+by two threads at once: tofnav calls the kernels from one thread per process.
 Worker processes are spawned, not forked (``cli/process.py``), as a forked OpenMP runtime is unsafe.
 """
 
 from __future__ import annotations
 
+import os
+
 import numba
 
-numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # type: ignore[attr-defined]  # tbb never reached
+if "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ and "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]  # type: ignore[attr-defined]
 prange = numba.prange
 
 __all__ = ["prange"]
