@@ -98,14 +98,13 @@ def _compare_all(
         intr[8],
     )
     for i in prange(n):
-        found = np.empty(3)
         for k in range(frames):
             occlusion = moved[k]
             slot = slots[k]
-            status = _verdict(
+            status, hit_x, hit_y, hit_z = _verdict(
                 i, p, p_tol, rots[k], trans[k], fx, fy, cx, cy, k1, k2, p1, p2, k3, old_points[slot],
                 old_valid[slot], old_sigma[slot], old_ranges[slot], n_sigma, min_tol,
-                systematic if occlusion else 0.0, 1 if occlusion else 0, occlusion, found,
+                systematic if occlusion else 0.0, 1 if occlusion else 0, occlusion,
             )
             if not occlusion and status in (NO_INFO, OUTSIDE):
                 status = CONTRADICTS
@@ -116,7 +115,7 @@ def _compare_all(
                 b = back_rots[k]
                 t = back_trans[k]
                 for j in range(3):
-                    acc[i, j] += b[j, 0] * found[0] + b[j, 1] * found[1] + b[j, 2] * found[2] + t[j]
+                    acc[i, j] += b[j, 0] * hit_x + b[j, 1] * hit_y + b[j, 2] * hit_z + t[j]
             elif status == CONTRADICTS:
                 contradicted[i] = True
                 break  # dropped whatever the other frames say
@@ -154,15 +153,14 @@ def _verdict(
     systematic: float,
     search: int,
     occlusion: bool,
-    found: npt.NDArray[np.float64],
-) -> int:
-    """The verdict of one buffered frame on point ``i``; a confirming point goes to ``found``."""
+) -> tuple[int, float, float, float]:
+    """The verdict of one buffered frame on point ``i``, and the confirming point (zeros otherwise)."""
     height, width = old_valid.shape
     qx = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2] + trans[0]
     qy = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2] + trans[1]
     qz = rot[2, 0] * p[i, 0] + rot[2, 1] * p[i, 1] + rot[2, 2] * p[i, 2] + trans[2]
     if qz <= 1e-6:
-        return OUTSIDE
+        return OUTSIDE, 0.0, 0.0, 0.0
     x = qx / qz
     y = qy / qz
     r2 = x * x + y * y
@@ -175,7 +173,7 @@ def _verdict(
     row = int(np.rint(v))
     # just outside the image: its in-image neighbours still say something
     if col < -search or col >= width + search or row < -search or row >= height + search:
-        return OUTSIDE
+        return OUTSIDE, 0.0, 0.0, 0.0
     expected = np.sqrt(qx * qx + qy * qy + qz * qz)
     own = p_tol[i]
     own2 = own * own
@@ -207,10 +205,7 @@ def _verdict(
         if abs(ranged - expected) <= tol:
             # the surface itself, on the carried ray: no pixel beside it says more (it lies off the ray)
             scale = ranged / expected
-            found[0] = qx * scale
-            found[1] = qy * scale
-            found[2] = qz * scale
-            return CONFIRMS
+            return CONFIRMS, qx * scale, qy * scale, qz * scale
     for rr in range(max(0, row - search), min(height, row + search + 1)):
         for cc in range(max(0, col - search), min(width, col + search + 1)):
             if not old_valid[rr, cc]:
@@ -231,15 +226,19 @@ def _verdict(
                 best = err
                 source = rr * width + cc
     if source >= 0:
-        found[0] = old_points[source // width, source % width, 0]
-        found[1] = old_points[source // width, source % width, 1]
-        found[2] = old_points[source // width, source % width, 2]
-        return CONFIRMS
+        sr = source // width
+        sc = source % width
+        return (
+            CONFIRMS,
+            float(old_points[sr, sc, 0]),
+            float(old_points[sr, sc, 1]),
+            float(old_points[sr, sc, 2]),
+        )
     if occlusion and any_valid and nearer:
-        return NO_INFO
+        return NO_INFO, 0.0, 0.0, 0.0
     if occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
-        return NO_INFO  # farther from there: its amplitude may have fallen below the threshold
-    return CONTRADICTS
+        return NO_INFO, 0.0, 0.0, 0.0  # farther from there: its amplitude may have fallen below the threshold
+    return CONTRADICTS, 0.0, 0.0, 0.0
 
 
 def range_noise(
