@@ -36,6 +36,7 @@ from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, StampedTransform
 from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_matrix, rpy_from_matrix
 from tofnav_cli.errors import InputError
+from tofnav_cli.synth.laser import LaserParams
 from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignetting
 
 Array = npt.NDArray[np.float64]
@@ -351,20 +352,6 @@ def perturbed_extrinsic(base: Array, seed: int) -> Array:
     return out
 
 
-@dataclass(frozen=True)
-class LaserModel:
-    angle_min: float = float(np.deg2rad(-135.0))
-    angle_increment: float = float(np.deg2rad(0.25))
-    beams: int = 1081
-    range_min: float = 0.05
-    range_max: float = 30.0
-    noise_m: float = 0.01
-
-    def angles(self) -> Array:
-        out: Array = np.asarray(self.angle_min + self.angle_increment * np.arange(self.beams), np.float64)
-        return out
-
-
 def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
     """Board -> laser poses: the board stands 1.0 .. 2.6 m ahead, tilted and turned, cut by the scan plane."""
     poses: list[Array] = []
@@ -391,7 +378,7 @@ def write_board_laser_recording(
 
     config = Config()
     camera = thesis_camera(config)
-    laser = LaserModel()
+    laser = LaserParams()
     sensor = calibration_sensor()
     thesis = thesis_laser_to_camera(config)
     true_lc = perturbed_extrinsic(thesis, seed)
@@ -404,7 +391,7 @@ def write_board_laser_recording(
     vig = vignetting(camera.pixel_rays(), sensor)
     pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
     centre_rays = camera.pixel_rays()
-    beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.beams)], axis=1)
+    beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.count)], axis=1)
     wall_normal, wall_offset = np.array([1.0, 0.0, 0.0]), 6.0
     chain = [
         StampedTransform(
@@ -457,15 +444,15 @@ def write_board_laser_recording(
             )
             wall_l = intersect_plane(np.zeros(3), beam_dirs, wall_normal, wall_offset)
             true_range = np.minimum(laser_hits, wall_l)
-            ranges = true_range + rng.normal(0.0, laser.noise_m, laser.beams)
-            ranges = np.where(np.isfinite(true_range) & (true_range <= laser.range_max), ranges, np.inf)
+            ranges = true_range + rng.normal(0.0, laser.noise_std_m, laser.count)
+            ranges = np.where(np.isfinite(true_range) & (true_range <= laser.range_max_m), ranges, np.inf)
             scan = LaserScan(
                 stamp,
                 config.frames.laser_frame,
                 laser.angle_min,
                 laser.angle_increment,
-                laser.range_min,
-                laser.range_max,
+                laser.range_min_m,
+                laser.range_max_m,
                 ranges.astype(np.float32),
             )
             out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
@@ -492,7 +479,7 @@ def write_board_laser_recording(
             "board": {"width_m": size[0], "height_m": size[1], "albedo": 0.7},
             "extrinsic_true": transform_truth(config.frames.laser_frame, config.camera.frame_id, true_lc),
             "extrinsic_recorded": transform_truth(config.frames.laser_frame, config.camera.frame_id, thesis),
-            "laser": {"noise_m": laser.noise_m, "beams": laser.beams},
+            "laser": {"noise_m": laser.noise_std_m, "beams": laser.count},
             "board_poses": truth_poses,
             "note": "/tf_static holds the thesis chain; extrinsic_true is the true front_laser -> camera",
         },
@@ -613,7 +600,7 @@ def write_wall_laser_recording(
 
     config = Config()
     camera = thesis_camera(config)
-    laser = LaserModel()
+    laser = LaserParams()
     sensor = calibration_sensor()
     if noise_free:
         sensor = replace(sensor, shot_gain=0.0, read_noise=0.0)
@@ -622,7 +609,7 @@ def write_wall_laser_recording(
     rays = camera.pixel_rays()
     vig = vignetting(rays, sensor)
     pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
-    beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.beams)], axis=1)
+    beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.count)], axis=1)
     chain = [
         StampedTransform(
             0,
@@ -669,15 +656,15 @@ def write_wall_laser_recording(
                         msgs.camera_info(stamp, "camera", camera),
                         stamp,
                     )
-                    noisy = wall_l + rng.normal(0.0, laser.noise_m, laser.beams)
-                    beams = np.where(np.isfinite(wall_l) & (wall_l <= laser.range_max), noisy, np.inf)
+                    noisy = wall_l + rng.normal(0.0, laser.noise_std_m, laser.count)
+                    beams = np.where(np.isfinite(wall_l) & (wall_l <= laser.range_max_m), noisy, np.inf)
                     scan = LaserScan(
                         stamp,
                         config.frames.laser_frame,
                         laser.angle_min,
                         laser.angle_increment,
-                        laser.range_min,
-                        laser.range_max,
+                        laser.range_min_m,
+                        laser.range_max_m,
                         beams.astype(np.float32),
                     )
                     out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
@@ -703,7 +690,7 @@ def write_wall_laser_recording(
                 config.frames.laser_frame, config.camera.frame_id, laser_from_camera
             ),
             "wall": {"albedos": list(albedos), "noise_free": noise_free, "max_turn_deg": max_turn_deg},
-            "laser": {"noise_m": laser.noise_m, "beams": laser.beams},
+            "laser": {"noise_m": laser.noise_std_m, "beams": laser.count},
             "frames": truth_frames,
             "wiggling_amplitude_m": sensor.wiggling_amplitude_m,
             "fixed_pattern_std_m": sensor.fixed_pattern_std_m,

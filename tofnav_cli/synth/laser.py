@@ -30,9 +30,18 @@ class LaserParams:
     def angle_min(self) -> float:
         return -math.radians(self.fov_deg) / 2.0
 
+    @property
+    def angle_increment(self) -> float:
+        return math.radians(self.increment_deg)
+
+    def angles(self) -> npt.NDArray[np.float64]:
+        """Beam angles (rad), counter-clockwise from x forward."""
+        out: npt.NDArray[np.float64] = self.angle_min + self.angle_increment * np.arange(self.count, dtype=np.float64)
+        return out
+
     def directions(self) -> npt.NDArray[np.float64]:
         """N x 3 unit beam directions in the laser frame (x forward, counter-clockwise)."""
-        angles = self.angle_min + math.radians(self.increment_deg) * np.arange(self.count)
+        angles = self.angles()
         return np.column_stack([np.cos(angles), np.sin(angles), np.zeros(self.count)])
 
 
