@@ -214,3 +214,34 @@ def test_synth_wall_laser_command(tmp_path: Path) -> None:
     assert len(frames) == 7 * 2 and {f["wall_distance_m"] for f in frames} == {0.5 + i for i in range(7)}
     result = runner.invoke(app, ["calibrate", "synth", "wall-laser", "-o", str(tmp_path / "x.mcap"), "--step", "0"])
     assert result.exit_code == 2
+
+
+def _wall_frames(keep: list[float], seed: int) -> tuple[CameraModel, list[tuple[np.ndarray, np.ndarray, tuple]]]:
+    """Stops of a wall square to the optical axis at 1, 1.5, 2 .. m; at stop k only ``keep[k]`` of the
+    pixels return, every return exactly on the wall."""
+    camera = cc.thesis_camera()
+    rays = camera.pixel_rays()
+    normal = np.array([0.0, 0.0, 1.0])
+    rng = np.random.default_rng(seed)
+    frames = []
+    for k, fraction in enumerate(keep):
+        offset = 1.0 + 0.5 * k
+        ranges = dp.plane_ranges(rays, normal, offset)
+        returned = rng.random(ranges.shape) < fraction
+        frames += [(np.where(returned, ranges, np.nan), np.where(returned, 500.0, 0.0), (normal, offset))] * 2
+    return camera, frames
+
+
+def test_a_stop_with_few_returns_is_judged_on_the_pixels_that_returned() -> None:
+    camera, frames = _wall_frames([1.0] * 7 + [0.3], 0)  # the last stop: 70 % without a return
+    stats = dp.PlaneWallStats()
+    dp.accumulate_plane_wall(frames, camera, 7.49, "mem", stats)
+    assert stats.stops == 8 and stats.stops_rejected == []
+
+
+def test_a_stop_with_almost_no_returns_is_rejected() -> None:
+    camera, frames = _wall_frames([1.0] * 8 + [0.001], 1)
+    stats = dp.PlaneWallStats()
+    dp.accumulate_plane_wall(frames, camera, 7.49, "mem", stats)
+    assert stats.stops == 8
+    assert [r["reason"] for r in stats.stops_rejected] == ["too few ToF returns"]

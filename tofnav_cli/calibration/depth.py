@@ -490,8 +490,9 @@ def accumulate_plane_wall(
 
     Frames whose planes agree (2 cm, 1 degree) are one stop of the wall; the stop's plane is their mean,
     and every pixel's reference range is the range along its ray to that plane. Pixels whose reference
-    range is outside 0.4 .. 7.2 m are left out; a stop where fewer than half the pixels agree with the
-    plane within 0.5 m is rejected (the camera does not see the wall the laser sees).
+    range is outside 0.4 .. 7.2 m are left out; a stop with fewer than ``MIN_MEASURED_PIXELS`` returns
+    on the wall, or where fewer than half of its returns agree with the plane within 0.5 m, is rejected
+    (the camera does not see the wall the laser sees). Pixels without a return do not count either way.
     """
     stats = stats if stats is not None else PlaneWallStats()
     rays = camera.pixel_rays()
