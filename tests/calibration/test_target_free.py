@@ -102,6 +102,7 @@ def test_cli_target_free(corner: Path, tmp_path: Path) -> None:
     assert "correspondences" in text and "held_at_initial" in text and "urdf" in text
     html = (tmp_path / "rep" / "extrinsic.html").read_text()
     assert "Laser points over the ToF cloud" in html and "data:image/png;base64," in html
+    assert "Gap between the laser and the ToF surfaces" in html and html.count("data:image/png;base64,") >= 2
 
 
 def test_too_few_correspondences(tmp_path: Path) -> None:

@@ -174,6 +174,30 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
     )
 
 
+def _gap_histogram(result: TargetFreeResult, reach_m: float = 0.1) -> Figure:
+    """Distance (seen from above) from each laser return to the nearest steep ToF point, before and after."""
+    from scipy.spatial import cKDTree
+
+    fig = new_figure(7.0, 3.5)
+    ax = fig.subplots()
+    bins = np.linspace(0.0, 1000.0 * reach_m, 41)
+    for m, label, colour in ((result.initial, "before", "tab:grey"), (result.laser_to_camera, "after", "tab:blue")):
+        gaps = [
+            cKDTree(apply(m, f.tof_points)[:, :2]).query(f.laser_points[:, :2], distance_upper_bound=reach_m)[0]
+            for f in result.frames
+            if len(f.tof_points) and len(f.laser_points)
+        ]
+        near = np.concatenate(gaps) if gaps else np.zeros(0)
+        near = 1000.0 * near[np.isfinite(near)]
+        median = f"median {np.median(near):.1f} mm" if near.size else "none"
+        ax.hist(near, bins=bins, histtype="step", color=colour, label=f"{label} ({near.size} returns, {median})")
+    ax.set_xlabel("laser return to the nearest steep ToF point, from above (mm)")
+    ax.set_ylabel("returns")
+    ax.legend()
+    note = f"Laser returns within {1000 * reach_m:.0f} mm of a steep ToF point, through each transform."
+    return Figure("Gap between the laser and the ToF surfaces", figure_png(fig), note)
+
+
 def target_free_report(directory: Path, result: TargetFreeResult, header: dict[str, str]) -> Path:
     """Top view of the laser returns over the steep ToF surfaces, through the initial and the refined transform."""
     fig = new_figure(12.0, 5.0)
@@ -201,6 +225,8 @@ def target_free_report(directory: Path, result: TargetFreeResult, header: dict[s
         "returns. After refinement the black lines lie on the green surfaces."
     )
     figure = Figure("Laser points over the ToF cloud", figure_png(fig), note)
+    figures = [figure, _gap_histogram(result)]
+    figures = [figure, _gap_histogram(result)]
     summary = result.summary()
     unc = summary["uncertainty"]
     std = [
@@ -233,7 +259,7 @@ def target_free_report(directory: Path, result: TargetFreeResult, header: dict[s
         ],
     )
     sections = [
-        Section("Target-free extrinsic", tables=[table], figures=[figure]),
+        Section("Target-free extrinsic", tables=[table], figures=figures),
         Section(
             "Axes",
             tables=[Table("Axes (laser frame)", ["axis", "", "std", "determined by the data"], rows)],
