@@ -122,7 +122,7 @@ def test_extrinsic_bad_topic(board_laser: Path, tmp_path: Path) -> None:
     result = runner.invoke(
         app, ["calibrate", "extrinsic", str(board_laser), "--laser-topic", "/nope", "-o", str(out)]
     )
-    assert result.exit_code == 2 and "/nope not found" in result.stderr
+    assert result.exit_code == 2 and "--laser-topic /nope: no such topic" in result.stderr
     assert not out.exists()
 
 

@@ -143,7 +143,7 @@ def _depth_cli(recording: Path, out: Path, *extra: str):
 @pytest.mark.parametrize(
     ("kind", "message"),
     [
-        ("no_scan", "sensor_msgs/msg/LaserScan topic"),
+        ("no_scan", "no LaserScan messages"),
         ("unseen", "sees no wall in front of the camera"),
         ("few", "8 or more distances, got 5"),
     ],

@@ -1,7 +1,8 @@
 """What the calibration commands read from a ROS recording: ToF frames with laser scans, amplitude images.
 
-Read with rosbags' AnyReader (ROS 1 bag, rosbag2 directory, MCAP). Kept in one place so that it can
-be swapped for the reader layer of :mod:`tofnav_cli.io` with the same results.
+Frames and scans come through the reader layer (:func:`tofnav_cli.io.reader.open_recording`); the
+amplitude images of an intrinsics recording are read as plain images with rosbags' AnyReader, since
+they need neither depth nor a camera model.
 """
 
 from __future__ import annotations
@@ -14,13 +15,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, ToFFrame
 from tofnav_cli.errors import InputError
 
 IMAGE = "sensor_msgs/msg/Image"
-CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
-SCAN = "sensor_msgs/msg/LaserScan"
 PAIR_TOLERANCE_NS = 50_000_000
 
 
@@ -86,21 +84,6 @@ def _image_array(msg: Any, topic: str) -> npt.NDArray[np.float32]:
     return out
 
 
-def _camera(msg: Any) -> CameraModel:
-    k = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), np.float64).reshape(3, 3)
-    d = tuple(float(v) for v in np.asarray(getattr(msg, "d", getattr(msg, "D", [])), np.float64))
-    return CameraModel(
-        int(msg.width),
-        int(msg.height),
-        k[0, 0],
-        k[1, 1],
-        k[0, 2],
-        k[1, 2],
-        d or (0.0,) * 5,
-        msg.distortion_model or "plumb_bob",
-    )
-
-
 def _stamp(msg: Any, fallback: int) -> int:
     header = getattr(msg, "header", None)
     if header is None:
@@ -130,63 +113,23 @@ def read_amplitude_images(path: Path, topic: str | None = None) -> list[tuple[st
 def read_frame_scan_pairs(
     path: Path, topics: CalibrationTopics | None = None
 ) -> Iterator[tuple[ToFFrame, LaserScan]]:
-    """ToF frames (z-depth + amplitude + camera_info) each with the laser scan nearest in time."""
+    """ToF frames (z-depth + amplitude + camera_info, through :func:`tofnav_cli.io.reader.open_recording`)
+    each with the laser scan nearest in time (within ``PAIR_TOLERANCE_NS``)."""
+    from tofnav_cli.io.reader import TopicSelection, open_recording
+
     sel = topics or CalibrationTopics()
-    reader = _open(path)
-    try:
-        depth_t = _pick(reader, IMAGE, sel.depth, hint="depth", path=path, flag="--depth-topic")
-        amp_t = _pick(reader, IMAGE, sel.amplitude, hint="amplitude", path=path, flag="--amplitude-topic")
-        info_t = _pick(
-            reader, CAMERA_INFO, sel.camera_info, hint="camera_info", path=path, flag="--camera-info-topic"
-        )
-        scan_t = _pick(reader, SCAN, sel.laser, hint="scan", path=path, flag="--laser-topic")
-        scans: list[LaserScan] = []
-        for conn, stamp, raw in reader.messages(
-            connections=[c for c in reader.connections if c.topic == scan_t]
-        ):
-            msg = reader.deserialize(raw, conn.msgtype)
-            scans.append(
-                LaserScan(
-                    _stamp(msg, stamp),
-                    msg.header.frame_id,
-                    float(msg.angle_min),
-                    float(msg.angle_increment),
-                    float(msg.range_min),
-                    float(msg.range_max),
-                    np.asarray(msg.ranges, np.float32),
-                )
-            )
+    selection = TopicSelection(depth=sel.depth, amplitude=sel.amplitude, camera_info=sel.camera_info, laser=sel.laser)
+    with open_recording(Path(path), selection) as recording:
+        scans = list(recording.scans())
         if not scans:
-            raise InputError(f"{path}: topic {scan_t} holds no scans")
+            raise InputError(f"{path}: no LaserScan messages (give the topic with --laser-topic)")
         scan_stamps = np.array([s.stamp_ns for s in scans])
-        camera: CameraModel | None = None
-        depth: dict[int, tuple[npt.NDArray[np.float32], str]] = {}
-        amplitude: dict[int, npt.NDArray[np.float32]] = {}
-        wanted = [c for c in reader.connections if c.topic in (depth_t, amp_t, info_t)]
         index = 0
-        for conn, stamp, raw in reader.messages(connections=wanted):
-            msg = reader.deserialize(raw, conn.msgtype)
-            t = _stamp(msg, stamp)
-            if conn.topic == info_t:
-                camera = _camera(msg)
-            elif conn.topic == depth_t:
-                depth[t] = (_image_array(msg, depth_t), msg.header.frame_id)
-            else:
-                amplitude[t] = _image_array(msg, amp_t)
-            if camera is None:
-                continue
-            for ready in sorted(set(depth) & set(amplitude)):
-                z, frame_id = depth.pop(ready)
-                amp = amplitude.pop(ready)
-                frame = ToFFrame.from_points(ready, frame_id, camera.zdepth_to_points(z), amp, None, camera)
-                frame.index = index
-                index += 1
-                nearest = int(np.argmin(np.abs(scan_stamps - ready)))
-                if abs(int(scan_stamps[nearest]) - ready) <= PAIR_TOLERANCE_NS:
-                    yield frame, scans[nearest]
+        for frame in recording.frames():
+            frame.index = index
+            index += 1
+            nearest = int(np.argmin(np.abs(scan_stamps - frame.stamp_ns)))
+            if abs(int(scan_stamps[nearest]) - frame.stamp_ns) <= PAIR_TOLERANCE_NS:
+                yield frame, scans[nearest]
         if index == 0:
-            raise InputError(
-                f"{path}: no depth frame of {depth_t} has an amplitude image on {amp_t} and a {info_t}"
-            )
-    finally:
-        reader.close()
+            raise InputError(f"{path}: no ToF frame (depth image with amplitude and camera_info) in it")
