@@ -352,6 +352,23 @@ def perturbed_extrinsic(base: Array, seed: int) -> Array:
     return out
 
 
+def noisy_scan(
+    true_range: Array, laser: LaserParams, rng: np.random.Generator, stamp_ns: int, frame_id: str
+) -> LaserScan:
+    """A scan of the true ranges with the laser's noise; beams without a hit within range report +inf."""
+    noisy = true_range + rng.normal(0.0, laser.noise_std_m, laser.count)
+    ranges = np.where(np.isfinite(true_range) & (true_range <= laser.range_max_m), noisy, np.inf)
+    return LaserScan(
+        stamp_ns,
+        frame_id,
+        laser.angle_min,
+        laser.angle_increment,
+        laser.range_min_m,
+        laser.range_max_m,
+        ranges.astype(np.float32),
+    )
+
+
 def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
     """Board -> laser poses: the board stands 1.0 .. 2.6 m ahead, tilted and turned, cut by the scan plane."""
     poses: list[Array] = []
@@ -444,17 +461,7 @@ def write_board_laser_recording(
             )
             wall_l = intersect_plane(np.zeros(3), beam_dirs, wall_normal, wall_offset)
             true_range = np.minimum(laser_hits, wall_l)
-            ranges = true_range + rng.normal(0.0, laser.noise_std_m, laser.count)
-            ranges = np.where(np.isfinite(true_range) & (true_range <= laser.range_max_m), ranges, np.inf)
-            scan = LaserScan(
-                stamp,
-                config.frames.laser_frame,
-                laser.angle_min,
-                laser.angle_increment,
-                laser.range_min_m,
-                laser.range_max_m,
-                ranges.astype(np.float32),
-            )
+            scan = noisy_scan(true_range, laser, rng, stamp, config.frames.laser_frame)
             out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
             normal_l = board_pose[:3, 2]
             truth_poses.append(
@@ -656,17 +663,7 @@ def write_wall_laser_recording(
                         msgs.camera_info(stamp, "camera", camera),
                         stamp,
                     )
-                    noisy = wall_l + rng.normal(0.0, laser.noise_std_m, laser.count)
-                    beams = np.where(np.isfinite(wall_l) & (wall_l <= laser.range_max_m), noisy, np.inf)
-                    scan = LaserScan(
-                        stamp,
-                        config.frames.laser_frame,
-                        laser.angle_min,
-                        laser.angle_increment,
-                        laser.range_min_m,
-                        laser.range_max_m,
-                        beams.astype(np.float32),
-                    )
+                    scan = noisy_scan(wall_l, laser, rng, stamp, config.frames.laser_frame)
                     out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
                     truth_frames.append(
                         {
