@@ -1,7 +1,7 @@
 """Accuracy of the three calibrations on synthetic captures, against their truth (docs/calibration.md).
 
 Usage: python scripts/calibration_accuracy.py OUT_DIR [--seeds 0 1 2] [--board-views 40 120]
-       [--poses 30] [--parts intrinsics depth extrinsic target-free]
+       [--poses 30] [--laser-noise M] [--parts intrinsics depth extrinsic target-free]
 Runs the ``tofnav calibrate`` commands and prints one table per calibration.
 """
 
@@ -41,6 +41,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--board-views", type=int, nargs="+", default=[40, 120])
     parser.add_argument("--poses", type=int, default=30)
+    parser.add_argument("--laser-noise", type=float, help="board-laser: the laser's range noise (m)")
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
     args = parser.parse_args()
     out: Path = args.out
@@ -50,7 +51,7 @@ def main() -> None:
     if "depth" in args.parts or "extrinsic" in args.parts:
         depth_files = depth(out, args.seeds, show="depth" in args.parts)
     if "extrinsic" in args.parts:
-        extrinsic(out, args.seeds, args.poses, depth_files)
+        extrinsic(out, args.seeds, args.poses, depth_files, args.laser_noise)
     if "target-free" in args.parts:
         target_free(out, args.seeds)
 
@@ -113,8 +114,11 @@ def depth(out: Path, seeds: list[int], show: bool) -> dict[int, Path]:
     return depth_files
 
 
-def extrinsic(out: Path, seeds: list[int], poses: int, depth_files: dict[int, Path]) -> None:
-    print(f"\nextrinsic (board cut by the laser, {poses} poses; error against the true transform)")
+def extrinsic(
+    out: Path, seeds: list[int], poses: int, depth_files: dict[int, Path], laser_noise: float | None = None
+) -> None:
+    noise = "" if laser_noise is None else f", laser noise {laser_noise:g} m"
+    print(f"\nextrinsic (board cut by the laser, {poses} poses{noise}; error against the true transform)")
     print(
         "seed | depth corr. | used | RMS mm | rot err deg | trans err mm | std xyz mm       | std rpy deg"
     )
@@ -130,6 +134,7 @@ def extrinsic(out: Path, seeds: list[int], poses: int, depth_files: dict[int, Pa
             str(seed),
             "--poses",
             str(poses),
+            *([] if laser_noise is None else ["--laser-noise", str(laser_noise)]),
         )
         t = truth(rec)["extrinsic_true"]
         true = matrix_from_quaternion(t["translation"], t["quaternion"])

@@ -54,9 +54,7 @@ def test_intrinsics_bad_input_writes_nothing(tmp_path: Path) -> None:
     assert result.exit_code == 2
     assert "no 8x6 board found" in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not out.exists()
-    result = runner.invoke(
-        app, ["calibrate", "intrinsics", str(folder), "--board", "eight", "--square", "0.03"]
-    )
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--board", "eight", "--square", "0.03"])
     assert result.exit_code == 2
 
 
@@ -119,9 +117,7 @@ def test_extrinsic_command(board_laser: Path, depth_yaml: Path, tmp_path: Path) 
 
 def test_extrinsic_bad_topic(board_laser: Path, tmp_path: Path) -> None:
     out = tmp_path / "e.yaml"
-    result = runner.invoke(
-        app, ["calibrate", "extrinsic", str(board_laser), "--laser-topic", "/nope", "-o", str(out)]
-    )
+    result = runner.invoke(app, ["calibrate", "extrinsic", str(board_laser), "--laser-topic", "/nope", "-o", str(out)])
     assert result.exit_code == 2 and "--laser-topic /nope: no such topic" in result.stderr
     assert not out.exists()
 
@@ -139,9 +135,7 @@ def test_defaults_and_synth_commands(tmp_path: Path) -> None:
     assert len(list((tmp_path / "b").glob("*.png"))) == 2
     assert len(json.loads((tmp_path / "b.truth" / "truth.json").read_text())["board_poses"]) == 2
     assert runner.invoke(app, ["calibrate", "synth", "cube", "-o", str(tmp_path / "c")]).exit_code == 2
-    result = runner.invoke(
-        app, ["calibrate", "synth", "board", "-o", str(tmp_path / "b.mcap"), "--poses", "3"]
-    )
+    result = runner.invoke(app, ["calibrate", "synth", "board", "-o", str(tmp_path / "b.mcap"), "--poses", "3"])
     assert result.exit_code == 0, result.output
     from tofnav_cli.calibration.recording import read_amplitude_images
 
@@ -193,3 +187,18 @@ def test_intrinsics_from_a_recording(board_views: Path, tmp_path: Path) -> None:
         ).stdout
     )
     assert json.loads(result.stdout)["camera"]["fx"] == folder["camera"]["fx"]
+
+
+def test_synth_board_laser_noise_flag(tmp_path: Path) -> None:
+    bad = runner.invoke(
+        app, ["calibrate", "synth", "board-laser", "-o", str(tmp_path / "b.mcap"), "--laser-noise", "-1"]
+    )
+    assert bad.exit_code == 2 and "--laser-noise -1.0: expected 0 .. 0.5 m" in bad.stderr
+    assert not (tmp_path / "b.mcap").exists()
+    good = runner.invoke(
+        app,
+        ["calibrate", "synth", "board-laser", "-o", str(tmp_path / "q.mcap"), "--poses", "5", "--laser-noise", "0"],
+    )
+    assert good.exit_code == 0, good.output
+    truth = json.loads((tmp_path / "q.mcap.truth" / "truth.json").read_text())
+    assert truth["laser"]["noise_m"] == 0.0

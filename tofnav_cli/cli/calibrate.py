@@ -491,6 +491,10 @@ def register(app: typer.Typer) -> None:
         frames: Annotated[
             int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")
         ] = 2,
+        laser_noise: Annotated[
+            float | None,
+            typer.Option("--laser-noise", help="board-laser: the laser's range noise in metres (default 0.01)."),
+        ] = None,
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.errors import InputError
@@ -501,7 +505,9 @@ def register(app: typer.Typer) -> None:
         elif kind == "board-laser":
             if fmt is not None and fmt not in ("mcap", "ros2", "ros1"):
                 raise InputError(f"--format {fmt}: expected mcap, ros2 or ros1")
-            path = cc.write_board_laser_recording(output, seed, poses or 30, fmt, camera_seed)
+            if laser_noise is not None and not 0.0 <= laser_noise <= 0.5:
+                raise InputError(f"--laser-noise {laser_noise}: expected 0 .. 0.5 m")
+            path = cc.write_board_laser_recording(output, seed, poses or 30, fmt, camera_seed, laser_noise)
         elif kind in ("wall", "wall-laser"):
             if not 0.01 <= step <= 3.25 or frames < 1:
                 raise InputError(f"--step {step} --frames {frames}: expected 0.01 .. 3.25 m and 1 or more")

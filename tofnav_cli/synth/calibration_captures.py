@@ -388,14 +388,22 @@ def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
 
 
 def write_board_laser_recording(
-    output: Path, seed: int = 0, poses: int = 30, fmt: str | None = None, camera_seed: int = 0
+    output: Path,
+    seed: int = 0,
+    poses: int = 30,
+    fmt: str | None = None,
+    camera_seed: int = 0,
+    laser_noise_m: float | None = None,
 ) -> Path:
-    """A recording of a plain board cut by the laser plane at many poses, and its truth beside it."""
+    """A recording of a plain board cut by the laser plane at many poses, and its truth beside it.
+
+    ``laser_noise_m``: the laser's range noise (std), default the synthetic laser's.
+    """
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
     config = Config()
     camera = thesis_camera(config)
-    laser = LaserParams()
+    laser = LaserParams() if laser_noise_m is None else LaserParams(noise_std_m=laser_noise_m)
     sensor = calibration_sensor()
     thesis = thesis_laser_to_camera(config)
     true_lc = perturbed_extrinsic(thesis, seed)
