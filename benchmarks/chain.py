@@ -83,6 +83,7 @@ def naive_script(path: Path, out: Path, frames: int, threshold: float, buffer_fr
     store = get_typestore(Stores.ROS2_HUMBLE)
     point_field = store.types["sensor_msgs/msg/PointField"]
     cloud_type = store.types["sensor_msgs/msg/PointCloud2"]
+    fields = [point_field(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
     start = time.perf_counter()
     history: deque[np.ndarray] = deque(maxlen=buffer_frames)
     done = 0
@@ -123,7 +124,6 @@ def naive_script(path: Path, out: Path, frames: int, threshold: float, buffer_fr
                 pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(100))
                 pcd.orient_normals_towards_camera_location(np.zeros(3))
                 obstacle = np.asarray(pcd.points)[~(np.asarray(pcd.normals)[:, 1] <= -0.2)].astype(np.float32)
-                fields = [point_field(name=n, offset=4 * i, datatype=7, count=1) for i, n in enumerate("xyz")]
                 cloud = cloud_type(
                     header=msg.header,
                     height=1,

@@ -352,6 +352,17 @@ def perturbed_extrinsic(base: Array, seed: int) -> Array:
     return out
 
 
+def write_tof_frame(
+    out: Any, stamp_ns: int, depth: npt.NDArray[Any], amplitude: npt.NDArray[Any], camera: CameraModel
+) -> None:
+    """One ToF frame of a calibration recording: z-depth and amplitude images (32FC1) and the camera_info."""
+    msgs = out.msgs
+    for topic, image in (("/camcube/depth", depth), ("/camcube/amplitude", amplitude)):
+        out.write(topic, "sensor_msgs/msg/Image", msgs.image(stamp_ns, "camera", image, "32FC1"), stamp_ns)
+    info = msgs.camera_info(stamp_ns, "camera", camera)
+    out.write("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", info, stamp_ns)
+
+
 def noisy_scan(
     true_range: Array, laser: LaserParams, rng: np.random.Generator, stamp_ns: int, frame_id: str
 ) -> LaserScan:
@@ -452,21 +463,7 @@ def write_board_laser_recording(
             meas = measure(r, refl, vig, sensor, rng, pattern)
             stamp = START_NS + (accepted + 1) * 500_000_000
             depth = (meas.distance * centre_rays[..., 2]).astype(np.float32)
-            out.write(
-                "/camcube/depth", "sensor_msgs/msg/Image", msgs.image(stamp, "camera", depth, "32FC1"), stamp
-            )
-            out.write(
-                "/camcube/amplitude",
-                "sensor_msgs/msg/Image",
-                msgs.image(stamp, "camera", meas.amplitude, "32FC1"),
-                stamp,
-            )
-            out.write(
-                "/camcube/camera_info",
-                "sensor_msgs/msg/CameraInfo",
-                msgs.camera_info(stamp, "camera", camera),
-                stamp,
-            )
+            write_tof_frame(out, stamp, depth, meas.amplitude, camera)
             wall_l = intersect_plane(np.zeros(3), beam_dirs, wall_normal, wall_offset)
             true_range = np.minimum(laser_hits, wall_l)
             scan = noisy_scan(true_range, laser, rng, stamp, config.frames.laser_frame)
@@ -653,24 +650,7 @@ def write_wall_laser_recording(
                     meas = measure(ranges, albedo * cos_inc, vig, sensor, rng, pattern)
                     stamp = START_NS + (len(truth_frames) + 1) * 100_000_000
                     depth = (meas.distance * rays[..., 2]).astype(np.float32)
-                    out.write(
-                        "/camcube/depth",
-                        "sensor_msgs/msg/Image",
-                        msgs.image(stamp, "camera", depth, "32FC1"),
-                        stamp,
-                    )
-                    out.write(
-                        "/camcube/amplitude",
-                        "sensor_msgs/msg/Image",
-                        msgs.image(stamp, "camera", meas.amplitude, "32FC1"),
-                        stamp,
-                    )
-                    out.write(
-                        "/camcube/camera_info",
-                        "sensor_msgs/msg/CameraInfo",
-                        msgs.camera_info(stamp, "camera", camera),
-                        stamp,
-                    )
+                    write_tof_frame(out, stamp, depth, meas.amplitude, camera)
                     scan = noisy_scan(wall_l, laser, rng, stamp, config.frames.laser_frame)
                     out.write("/scan", "sensor_msgs/msg/LaserScan", msgs.laser_scan(scan), stamp)
                     truth_frames.append(
