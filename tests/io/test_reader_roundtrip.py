@@ -106,8 +106,23 @@ def test_cloud_recordings_of_every_kind(tmp_path: Path, kind: str) -> None:
         assert tf.lookup("base_link", "camera")[:3, 3] == pytest.approx([0.1, 0, 0.3])
         # odometry supplies odom -> base_footprint because /tf has no such edge; interpolated between stamps
         assert tf.lookup("odom", "base_footprint", T0 + STEP + STEP // 2)[0, 3] == pytest.approx(0.15)
+        assert rec.tf_children() == set()  # the odometry edge is not a /tf message
         assert len(list(rec.frames(start_ns=T0 + STEP, max_frames=1))) == 1
         assert [f.stamp_ns for f in rec.frames(start_ns=T0 + STEP)] == [T0 + STEP, T0 + 2 * STEP]
+
+
+def test_tf_children_come_from_the_dynamic_tf_messages(tmp_path: Path) -> None:
+    def build(msgs) -> list:
+        out = build_cloud(msgs)
+        for i in range(3):
+            t = T0 + i * STEP
+            wheel = StampedTransform(t, "base_link", "wheel", np.array([0, 0.2, 0]), np.array([0, 0, 0, 1.0]))
+            out.append(("/tf", "tf2_msgs/msg/TFMessage", msgs.tf_message([wheel]), t))
+        return out
+
+    with open_recording(write_bag(tmp_path, "mcap", build)) as rec:
+        assert rec.tf_children() == {"wheel"}  # not camera (/tf_static), not base_footprint (odometry)
+        assert rec.transforms().lookup("base_link", "wheel", T0 + STEP)[1, 3] == pytest.approx(0.2)
 
 
 def build_depth(encoding: str):

@@ -197,10 +197,8 @@ def process_recording(
     output = Path(output)
     allow_defaults = recording.format == "camcube"
     zdepth = recording.format != "camcube" and recording.frame_source() == "depth"
-    tf_children: set[str] = set()
-    if not allow_defaults:
-        for _, _, group in recording.stream(("tf",)):
-            tf_children.update(t.child for t in group.transforms)
+    # from the transforms' own pass: a separate pass over /tf would decompress every chunk once more
+    tf_children: set[str] = set() if allow_defaults else recording.tf_children()
     chain: Chain | None = None
     plan: TransformPlan | None = None
     record: RunRecord | None = None

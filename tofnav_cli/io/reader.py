@@ -132,6 +132,10 @@ class Recording(ABC):
     def transforms(self) -> TransformBuffer:
         """All /tf_static and /tf edges, plus odometry as odom -> base where /tf lacks that edge."""
 
+    def tf_children(self) -> set[str]:
+        """Child frames of the recording's own /tf messages (none for a recording without /tf)."""
+        return set()
+
     @abstractmethod
     def close(self) -> None:
         """Release the files."""
@@ -402,6 +406,7 @@ class RosRecording(Recording):
         self._camera: CameraModel | None = None
         self._camera_read = False
         self._transforms: TransformBuffer | None = None
+        self._tf_children: set[str] = set()
 
     @property
     def start_ns(self) -> int:
@@ -491,12 +496,15 @@ class RosRecording(Recording):
         buffer = TransformBuffer()
         odometry: list[Odometry] = []
         kinds = ("tf", "tf_static", "odom") if self.roles.get("odom") is not None else ("tf", "tf_static")
+        tf_children: set[str] = set()
         for kind, _, item in self.stream(kinds):
             if kind == "odom":
                 odometry.append(item)
             else:
                 for tf in item.transforms:
                     buffer.add(tf)
+                if kind == "tf":
+                    tf_children.update(t.child for t in item.transforms)
         children = {child for _, child, _ in buffer.edges()}
         for odom in odometry:
             if odom.child_frame_id in children or not odom.frame_id or not odom.child_frame_id:
@@ -506,7 +514,13 @@ class RosRecording(Recording):
             )
             buffer.add(edge)
         self._transforms = buffer
+        self._tf_children = tf_children
         return buffer
+
+    def tf_children(self) -> set[str]:
+        """Child frames of the /tf messages, from the pass of :meth:`transforms` (no pass of its own)."""
+        self.transforms()
+        return set(self._tf_children)
 
     def stream(
         self,
