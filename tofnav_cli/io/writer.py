@@ -21,6 +21,7 @@ from mcap.writer import Writer as McapWriter
 from tofnav_cli import __version__
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.messages import MessageFactory
+from tofnav_cli.io.ordered_worker import OrderedWorker
 
 OutputFormat = Literal["mcap", "ros2", "ros1"]
 
@@ -121,6 +122,9 @@ class RecordingWriter:
             self._stream = self.tmp.open("wb")
             self._mcap = McapWriter(self._stream, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
             self._mcap.start(profile="ros2", library=f"tofnav {__version__}")
+            # every call on the MCAP writer goes through this one thread, in order: chunks are compressed
+            # there while the caller prepares the next messages
+            self._worker = OrderedWorker(name="tofnav-mcap")
         elif self.format == "ros2":
             from rosbags.rosbag2 import StoragePlugin
             from rosbags.rosbag2 import Writer as Ros2Writer
@@ -149,10 +153,10 @@ class RecordingWriter:
         if self.format == "mcap":
             if msgtype not in self._schemas:
                 msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
-                self._schemas[msgtype] = self._mcap.register_schema(
-                    name=msgtype, encoding="ros2msg", data=msgdef.encode()
+                self._schemas[msgtype] = self._worker.call(
+                    self._mcap.register_schema, msgtype, "ros2msg", msgdef.encode()
                 )
-            channel = self._mcap.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[msgtype])
+            channel = self._worker.call(self._mcap.register_channel, topic, "cdr", self._schemas[msgtype])
         elif self.format == "ros2":
             channel = self._bag2.add_connection(topic, msgtype, typestore=store)
         else:
@@ -170,7 +174,7 @@ class RecordingWriter:
             if self.format == "mcap":
                 # the mcap writer takes any buffer; copying the message into bytes would cost per frame
                 payload = cast(bytes, data)
-                self._mcap.add_message(channel, log_time=int(stamp_ns), data=payload, publish_time=int(stamp_ns))
+                self._worker.submit(self._mcap.add_message, channel, int(stamp_ns), payload, int(stamp_ns))
             else:
                 self._bag2.write(channel, int(stamp_ns), data)
         self._counts[topic] = self._counts.get(topic, 0) + 1
@@ -178,6 +182,10 @@ class RecordingWriter:
     def close(self) -> None:
         """Finish the file and rename it into place."""
         if self.format == "mcap":
+            try:
+                self._worker.drain()
+            finally:
+                self._worker.close(cancel=True)
             self._mcap.add_metadata("tofnav", self.metadata)
             self._mcap.finish()  # type: ignore[no-untyped-call]
             self._stream.close()
@@ -195,6 +203,7 @@ class RecordingWriter:
         """Drop everything written so far; the final path is left as it was."""
         try:
             if self.format == "mcap":
+                self._worker.close(cancel=True)
                 self._stream.close()
             elif self.format == "ros2":
                 self._bag2.close()
