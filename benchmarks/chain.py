@@ -9,7 +9,10 @@ Open3D, on the same 204x204 frames in the same run; and peak memory of a short a
    ``voxel_down_sample(0.08)``, ``remove_statistical_outlier(20, 1.0)``,
    ``estimate_normals(KDTreeSearchParamKNN(100))`` and the camera-frame normal limit n_y <= -0.2 (normals
    oriented to the camera), best of ``--repeat``. No average filter, no holes, no costmap, no writing:
-   the naive figure is the stages alone.
+   the naive figure is the stages alone. Two more naive rows add the rest of the thesis chain's stages:
+   its average filter (static camera: a pixel valid in all of the last 10 frames, their mean) before
+   them (the naive chain as the chain issue defines it), and then also its hole branch
+   (``voxel_down_sample(0.02)``, the three zones' point counts) after them.
 4. Naive script end to end: what one would script with rosbags and Open3D for the whole job: read the
    depth and amplitude images with rosbags' AnyReader, points from the camera_info rays, the thesis
    average filter as a static camera would have it (a pixel valid in all of the last 10 frames, their
@@ -70,6 +73,46 @@ def naive_stages(clouds: list[np.ndarray], amplitudes: list[np.ndarray], thresho
         pcd.orient_normals_towards_camera_location(np.zeros(3))
         normals = np.asarray(pcd.normals)
         _obstacle = ~(normals[:, 1] <= -0.2)
+    return time.perf_counter() - start
+
+
+def naive_chain_stages(
+    clouds: list[np.ndarray],
+    amplitudes: list[np.ndarray],
+    threshold: float,
+    holes: bool,
+    buffer_frames: int = 10,
+) -> float:
+    """The thesis chain naively (no reading, no writing): the stages of :func:`naive_stages` after the
+    thesis's average filter as a static camera has it (a pixel valid in all of the last 10 frames, their
+    mean); with ``holes`` also the thesis hole branch (``voxel_down_sample(0.02)``, points of the three
+    zones 0.8 - 1.0 m ahead in camera depth, fewer than 50 is a hole)."""
+    from collections import deque
+
+    cfg = Config()
+    half = cfg.holes.zone_width_m / 2.0
+    z_lo, z_hi = cfg.holes.zone_z_m
+    bands = ((-3 * half, -half), (-half, half), (half, 3 * half))
+    history: deque[np.ndarray] = deque(maxlen=buffer_frames)
+    start = time.perf_counter()
+    for pts, amp in zip(clouds, amplitudes, strict=True):
+        with np.errstate(invalid="ignore"):
+            kept = (amp >= threshold) & (np.linalg.norm(pts, axis=-1) <= PASS_THROUGH_M)
+        history.append(np.where(kept[..., None], pts, np.nan))
+        stack = np.stack(history)
+        keep = np.isfinite(stack).all(axis=(0, 3))
+        mean = stack[:, keep].mean(axis=0).astype(np.float64)
+        cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(mean))
+        pcd = cloud.voxel_down_sample(0.08)
+        pcd, _ = pcd.remove_statistical_outlier(nb_neighbors=20, std_ratio=1.0)
+        pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(100))
+        pcd.orient_normals_towards_camera_location(np.zeros(3))
+        _obstacle = ~(np.asarray(pcd.normals)[:, 1] <= -0.2)
+        if not holes:
+            continue
+        fine = np.asarray(cloud.voxel_down_sample(0.02).points)
+        ahead = fine[(fine[:, 2] >= z_lo) & (fine[:, 2] < z_hi)]
+        _holes = [int(((ahead[:, 0] >= a) & (ahead[:, 0] < b)).sum()) < cfg.holes.min_points for a, b in bands]
     return time.perf_counter() - start
 
 
@@ -184,18 +227,29 @@ def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
     n = len(frames)
     tofnav_run(rec, tmp / "warm.mcap", 3)  # compiled kernels loaded before timing
     naive_stages(clouds[:3], amps[:3], 200.0)
-    tofnav_s, naive_s, script_s = [], [], []
+    naive_chain_stages(clouds[:3], amps[:3], 200.0, holes=True)
+    tofnav_s, naive_s, avg_s, chain_s, script_s = [], [], [], [], []
     for i in range(repeat):
         tofnav_s.append(tofnav_run(rec, tmp / "run.mcap", n))
         naive_s.append(naive_stages(clouds, amps, 200.0))
+        avg_s.append(naive_chain_stages(clouds, amps, 200.0, holes=False))
+        chain_s.append(naive_chain_stages(clouds, amps, 200.0, holes=True))
         script_s.append(naive_script(rec, tmp / f"naive{i}", n, 200.0))
-    t, b, e = min(tofnav_s), min(naive_s), min(script_s)
+    t, b, a, c, e = min(tofnav_s), min(naive_s), min(avg_s), min(chain_s), min(script_s)
     print(f"{n} frames of 204x204, best (slowest) of {repeat} alternating runs")
     print("| case | seconds | frames/s |")
     print("|---|---|---|")
     print(
         "| naive Open3D stages alone (voxel, outliers, normals KNN 100, n_y limit) "
         f"| {b:.2f} ({max(naive_s):.2f}) | {n / b:.1f} ({n / max(naive_s):.1f}) |"
+    )
+    print(
+        "| naive Open3D chain alone (static 10-frame average, then the stages above) "
+        f"| {a:.2f} ({max(avg_s):.2f}) | {n / a:.1f} ({n / max(avg_s):.1f}) |"
+    )
+    print(
+        "| naive Open3D, every thesis stage alone (static 10-frame average, the stages above, hole branch) "
+        f"| {c:.2f} ({max(chain_s):.2f}) | {n / c:.1f} ({n / max(chain_s):.1f}) |"
     )
     print(
         "| tofnav process (read, whole chain, costmap, MCAP write) "
@@ -206,6 +260,8 @@ def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
         f"| {e:.2f} ({max(script_s):.2f}) | {n / e:.1f} ({n / max(script_s):.1f}) |"
     )
     print(f"tofnav / naive stages frames per second: {b / t:.2f}x")
+    print(f"tofnav / naive chain with the average filter frames per second: {a / t:.2f}x")
+    print(f"tofnav / naive every thesis stage frames per second: {c / t:.2f}x")
     print(f"tofnav / naive script end to end frames per second: {e / t:.2f}x")
 
 
