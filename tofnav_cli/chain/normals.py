@@ -55,7 +55,7 @@ def knn_normals(points: npt.NDArray[np.floating], neighbours: int) -> tuple[Norm
 
 
 @njit(cache=True, nogil=True)
-def _smallest_eigenvector3(
+def _jacobi_smallest_eigenvector3(
     a00: float, a01: float, a02: float, a11: float, a12: float, a22: float
 ) -> tuple[float, float, float]:
     """Unit eigenvector of the smallest eigenvalue of a symmetric 3x3 matrix (cyclic Jacobi rotations)."""
@@ -112,10 +112,78 @@ def _smallest_eigenvector3(
     return x / norm, y / norm, z / norm
 
 
+# Eigenvalue gap (lambda1 - lambda0) below which the closed form hands over to the Jacobi rotations, as a
+# fraction of the spread lambda2 - lambda0: the cross products of A - lambda0 I lose their direction when
+# the two smallest eigenvalues meet (a line of points, an isotropic blob).
+_CLOSE_GAP = 1e-3
+
+
+@njit(cache=True, nogil=True)
+def _smallest_eigenvector3(
+    a00: float, a01: float, a02: float, a11: float, a12: float, a22: float
+) -> tuple[float, float, float]:
+    """Unit eigenvector of the smallest eigenvalue of a symmetric 3x3 matrix: the eigenvalues in closed
+    form (trigonometric solution of the characteristic cubic), the vector as the largest cross product of
+    two rows of A - lambda0 I; Jacobi rotations when the two smallest eigenvalues nearly coincide."""
+    q = (a00 + a11 + a22) / 3.0
+    b00 = a00 - q
+    b11 = a11 - q
+    b22 = a22 - q
+    off2 = a01 * a01 + a02 * a02 + a12 * a12
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off2
+    if not p2 > 0.0:  # a multiple of the identity (or NaN): no preferred direction
+        return _jacobi_smallest_eigenvector3(a00, a01, a02, a11, a12, a22)
+    p = np.sqrt(p2 / 6.0)
+    inv = 1.0 / p
+    c00 = b00 * inv
+    c11 = b11 * inv
+    c22 = b22 * inv
+    c01 = a01 * inv
+    c02 = a02 * inv
+    c12 = a12 * inv
+    half_det = 0.5 * (
+        c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) + c02 * (c01 * c12 - c11 * c02)
+    )
+    half_det = min(max(half_det, -1.0), 1.0)
+    phi = np.arccos(half_det) / 3.0
+    lam2 = q + 2.0 * p * np.cos(phi)
+    lam0 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    lam1 = 3.0 * q - lam2 - lam0
+    if not lam1 - lam0 > _CLOSE_GAP * (lam2 - lam0):
+        return _jacobi_smallest_eigenvector3(a00, a01, a02, a11, a12, a22)
+    m00 = a00 - lam0
+    m11 = a11 - lam0
+    m22 = a22 - lam0
+    # rows of A - lambda0 I: (m00 a01 a02), (a01 m11 a12), (a02 a12 m22); v0 is orthogonal to all three
+    x01 = a01 * a12 - a02 * m11
+    y01 = a02 * a01 - m00 * a12
+    z01 = m00 * m11 - a01 * a01
+    x02 = a01 * m22 - a02 * a12
+    y02 = a02 * a02 - m00 * m22
+    z02 = m00 * a12 - a01 * a02
+    x12 = m11 * m22 - a12 * a12
+    y12 = a12 * a02 - a01 * m22
+    z12 = a01 * a12 - m11 * a02
+    n01 = x01 * x01 + y01 * y01 + z01 * z01
+    n02 = x02 * x02 + y02 * y02 + z02 * z02
+    n12 = x12 * x12 + y12 * y12 + z12 * z12
+    if n01 >= n02 and n01 >= n12:
+        x, y, z, n = x01, y01, z01, n01
+    elif n02 >= n12:
+        x, y, z, n = x02, y02, z02, n02
+    else:
+        x, y, z, n = x12, y12, z12, n12
+    if not n > 0.0:
+        return _jacobi_smallest_eigenvector3(a00, a01, a02, a11, a12, a22)
+    inv_norm = 1.0 / np.sqrt(n)
+    return x * inv_norm, y * inv_norm, z * inv_norm
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _grid_kernel(
-    points: npt.NDArray[np.float32],
-    valid: npt.NDArray[np.bool_],
+    xs: npt.NDArray[np.float32],
+    ys: npt.NDArray[np.float32],
+    zs: npt.NDArray[np.float32],
     heights: npt.NDArray[np.float32],
     radius: float,
     focal: float,
@@ -123,77 +191,116 @@ def _grid_kernel(
     min_count: int,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
     """Per pixel: the neighbourhood's covariance (centred on the pixel), its smallest eigenvector oriented
-    to the camera, and the height span; one pass, no temporaries per pixel."""
-    height, width = valid.shape
+    to the camera, and the height span.
+
+    ``xs``, ``ys``, ``zs`` and ``heights`` are H x W planes padded by ``max_half`` pixels on every side;
+    an invalid or padding pixel has NaN coordinates, which fail the radius test. Each row accumulates the
+    sums of all its columns at once, one window offset after the other, with branch-free masks (inside the
+    metric radius, offset inside the pixel's own window) and few arrays per loop, so that the column loops
+    vectorise. Every pixel still adds its neighbours row by row, column by column, as float32 deltas and
+    products into float64 sums: the sums of a pixel-by-pixel loop, bit for bit."""
+    m = max(max_half, 0)
+    height = xs.shape[0] - 2 * m
+    width = xs.shape[1] - 2 * m
     out = np.full((height, width, 3), np.nan)
     has = np.zeros((height, width), np.bool_)
     span = np.zeros((height, width), np.float32)
-    r2 = radius * radius
+    r2 = np.float32(radius * radius)
     for r in prange(height):  # rows are independent: every pixel writes only its own outputs
+        xr = xs[r + m, m : m + width]
+        yr = ys[r + m, m : m + width]
+        zr = zs[r + m, m : m + width]
+        halves = np.empty(width, np.int32)  # -1: no window (invalid pixel)
         for c in range(width):
-            if not valid[r, c]:
+            if np.isnan(xr[c]):
+                halves[c] = -1
+            else:
+                depth = max(zr[c], 1e-3)
+                halves[c] = min(max(int(radius * focal / depth) + 1, 1), max_half)
+        n = np.zeros(width)
+        sx = np.zeros(width)
+        sy = np.zeros(width)
+        sz = np.zeros(width)
+        sxx = np.zeros(width)
+        sxy = np.zeros(width)
+        sxz = np.zeros(width)
+        syy = np.zeros(width)
+        syz = np.zeros(width)
+        szz = np.zeros(width)
+        hmin = heights[r + m, m : m + width].copy()
+        hmax = hmin.copy()
+        tx = np.empty(width, np.float32)  # the masked deltas of one offset
+        ty = np.empty(width, np.float32)
+        tz = np.empty(width, np.float32)
+        tw = np.empty(width)
+        for i in range(2 * m + 1):
+            rr = r + i
+            reach_r = abs(i - m)
+            for j in range(2 * m + 1):
+                reach = max(reach_r, abs(j - m))
+                xn = xs[rr, j : j + width]
+                yn = ys[rr, j : j + width]
+                zn = zs[rr, j : j + width]
+                hn = heights[rr, j : j + width]
+                # two loops: one loop over all of these arrays would need more runtime alias checks than
+                # the vectoriser accepts
+                for c in range(width):
+                    dx = xn[c] - xr[c]
+                    dy = yn[c] - yr[c]
+                    dz = zn[c] - zr[c]
+                    inside = (dx * dx + dy * dy + dz * dz <= r2) & (halves[c] >= reach)
+                    tx[c] = dx if inside else np.float32(0.0)
+                    ty[c] = dy if inside else np.float32(0.0)
+                    tz[c] = dz if inside else np.float32(0.0)
+                    tw[c] = 1.0 if inside else 0.0
+                    h = hn[c]
+                    hmin[c] = min(hmin[c], h) if inside else hmin[c]
+                    hmax[c] = max(hmax[c], h) if inside else hmax[c]
+                for c in range(width):
+                    dx = tx[c]
+                    dy = ty[c]
+                    dz = tz[c]
+                    n[c] += tw[c]
+                    sx[c] += dx
+                    sy[c] += dy
+                    sz[c] += dz
+                    sxx[c] += dx * dx
+                    sxy[c] += dx * dy
+                    sxz[c] += dx * dz
+                    syy[c] += dy * dy
+                    syz[c] += dy * dz
+                    szz[c] += dz * dz
+        for c in range(width):
+            if halves[c] < 0:
                 continue
-            px = points[r, c, 0]
-            py = points[r, c, 1]
-            pz = points[r, c, 2]
-            depth = max(pz, 1e-3)
-            half = int(radius * focal / depth) + 1
-            half = min(max(half, 1), max_half)
-            n = 0
-            sx = 0.0
-            sy = 0.0
-            sz = 0.0
-            sxx = 0.0
-            sxy = 0.0
-            sxz = 0.0
-            syy = 0.0
-            syz = 0.0
-            szz = 0.0
-            zmin = heights[r, c]
-            zmax = heights[r, c]
-            for rr in range(max(0, r - half), min(height, r + half + 1)):
-                for cc in range(max(0, c - half), min(width, c + half + 1)):
-                    if not valid[rr, cc]:
-                        continue
-                    dx = points[rr, cc, 0] - px
-                    dy = points[rr, cc, 1] - py
-                    dz = points[rr, cc, 2] - pz
-                    if dx * dx + dy * dy + dz * dz > r2:
-                        continue
-                    n += 1
-                    sx += dx
-                    sy += dy
-                    sz += dz
-                    sxx += dx * dx
-                    sxy += dx * dy
-                    sxz += dx * dz
-                    syy += dy * dy
-                    syz += dy * dz
-                    szz += dz * dz
-                    h = heights[rr, cc]
-                    zmin = min(zmin, h)
-                    zmax = max(zmax, h)
-            span[r, c] = zmax - zmin
-            if n < min_count:
+            span[r, c] = hmax[c] - hmin[c]
+            k = n[c]
+            if k < min_count:
                 continue
-            mx = sx / n
-            my = sy / n
-            mz = sz / n
+            mx = sx[c] / k
+            my = sy[c] / k
+            mz = sz[c] / k
             x, y, z = _smallest_eigenvector3(
-                sxx / n - mx * mx,
-                sxy / n - mx * my,
-                sxz / n - mx * mz,
-                syy / n - my * my,
-                syz / n - my * mz,
-                szz / n - mz * mz,
+                sxx[c] / k - mx * mx,
+                sxy[c] / k - mx * my,
+                sxz[c] / k - mx * mz,
+                syy[c] / k - my * my,
+                syz[c] / k - my * mz,
+                szz[c] / k - mz * mz,
             )
-            if x * px + y * py + z * pz > 0.0:
+            if x * xr[c] + y * yr[c] + z * zr[c] > 0.0:
                 x, y, z = -x, -y, -z
             out[r, c, 0] = x
             out[r, c, 1] = y
             out[r, c, 2] = z
             has[r, c] = True
     return out, has, span
+
+
+def _padded(plane: npt.NDArray[np.float32], pad: int, fill: float) -> npt.NDArray[np.float32]:
+    out = np.full((plane.shape[0] + 2 * pad, plane.shape[1] + 2 * pad), fill, np.float32)
+    out[pad : pad + plane.shape[0], pad : pad + plane.shape[1]] = plane
+    return out
 
 
 def grid_normals(
@@ -207,12 +314,18 @@ def grid_normals(
 ) -> tuple[Normals, npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
     """H x W x 3 normals (camera frame, oriented to the camera; NaN without enough neighbours), the
     mask of pixels with a normal, and the height span (max - min of ``heights``) of each neighbourhood."""
+    pts = np.asarray(points, dtype=np.float32)
+    ok = np.asarray(valid, dtype=np.bool_) & np.isfinite(pts).all(axis=-1)
+    max_half = int(max_half_window_px)
+    pad = max(max_half, 0)
+    planes = [_padded(np.where(ok, pts[..., axis], np.float32(np.nan)), pad, np.nan) for axis in range(3)]
     return _grid_kernel(
-        np.ascontiguousarray(points, dtype=np.float32),
-        np.ascontiguousarray(valid),
-        np.ascontiguousarray(heights, dtype=np.float32),
+        planes[0],
+        planes[1],
+        planes[2],
+        _padded(np.asarray(heights, dtype=np.float32), pad, 0.0),
         float(radius_m),
         float(focal_px),
-        int(max_half_window_px),
+        max_half,
         max(3, int(min_neighbours)),
     )
