@@ -141,13 +141,13 @@ def _smallest_eigenvector3(
     c01 = a01 * inv
     c02 = a02 * inv
     c12 = a12 * inv
-    half_det = 0.5 * (
-        c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) + c02 * (c01 * c12 - c11 * c02)
-    )
+    half_det = 0.5 * (c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) + c02 * (c01 * c12 - c11 * c02))
     half_det = min(max(half_det, -1.0), 1.0)
-    phi = np.arccos(half_det) / 3.0
-    lam2 = q + 2.0 * p * np.cos(phi)
-    lam0 = q + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    phi = np.arccos(half_det) / 3.0  # in [0, pi / 3]
+    cos_phi = np.cos(phi)
+    sin_phi = np.sqrt(max(1.0 - cos_phi * cos_phi, 0.0))
+    lam2 = q + 2.0 * p * cos_phi
+    lam0 = q - p * (cos_phi + np.sqrt(3.0) * sin_phi)  # q + 2 p cos(phi + 2 pi / 3)
     lam1 = 3.0 * q - lam2 - lam0
     if not lam1 - lam0 > _CLOSE_GAP * (lam2 - lam0):
         return _jacobi_smallest_eigenvector3(a00, a01, a02, a11, a12, a22)
@@ -197,8 +197,8 @@ def _grid_kernel(
     an invalid or padding pixel has NaN coordinates, which fail the radius test. Each row accumulates the
     sums of all its columns at once, one window offset after the other, with branch-free masks (inside the
     metric radius, offset inside the pixel's own window) and few arrays per loop, so that the column loops
-    vectorise. Every pixel still adds its neighbours row by row, column by column, as float32 deltas and
-    products into float64 sums: the sums of a pixel-by-pixel loop, bit for bit."""
+    vectorise. The deltas to the pixel (at most the radius) and their products are summed in float32: at
+    most (2 * max_half + 1)^2 terms, the count exact."""
     m = max(max_half, 0)
     height = xs.shape[0] - 2 * m
     width = xs.shape[1] - 2 * m
@@ -217,22 +217,22 @@ def _grid_kernel(
             else:
                 depth = max(zr[c], 1e-3)
                 halves[c] = min(max(int(radius * focal / depth) + 1, 1), max_half)
-        n = np.zeros(width)
-        sx = np.zeros(width)
-        sy = np.zeros(width)
-        sz = np.zeros(width)
-        sxx = np.zeros(width)
-        sxy = np.zeros(width)
-        sxz = np.zeros(width)
-        syy = np.zeros(width)
-        syz = np.zeros(width)
-        szz = np.zeros(width)
+        n = np.zeros(width, np.float32)
+        sx = np.zeros(width, np.float32)
+        sy = np.zeros(width, np.float32)
+        sz = np.zeros(width, np.float32)
+        sxx = np.zeros(width, np.float32)
+        sxy = np.zeros(width, np.float32)
+        sxz = np.zeros(width, np.float32)
+        syy = np.zeros(width, np.float32)
+        syz = np.zeros(width, np.float32)
+        szz = np.zeros(width, np.float32)
         hmin = heights[r + m, m : m + width].copy()
         hmax = hmin.copy()
         tx = np.empty(width, np.float32)  # the masked deltas of one offset
         ty = np.empty(width, np.float32)
         tz = np.empty(width, np.float32)
-        tw = np.empty(width)
+        tw = np.empty(width, np.float32)
         for i in range(2 * m + 1):
             rr = r + i
             reach_r = abs(i - m)
@@ -252,7 +252,7 @@ def _grid_kernel(
                     tx[c] = dx if inside else np.float32(0.0)
                     ty[c] = dy if inside else np.float32(0.0)
                     tz[c] = dz if inside else np.float32(0.0)
-                    tw[c] = 1.0 if inside else 0.0
+                    tw[c] = np.float32(1.0) if inside else np.float32(0.0)
                     h = hn[c]
                     hmin[c] = min(hmin[c], h) if inside else hmin[c]
                     hmax[c] = max(hmax[c], h) if inside else hmax[c]
@@ -274,19 +274,19 @@ def _grid_kernel(
             if halves[c] < 0:
                 continue
             span[r, c] = hmax[c] - hmin[c]
-            k = n[c]
-            if k < min_count:
+            if n[c] < min_count:
                 continue
-            mx = sx[c] / k
-            my = sy[c] / k
-            mz = sz[c] / k
+            inv_k = 1.0 / np.float64(n[c])
+            mx = np.float64(sx[c]) * inv_k
+            my = np.float64(sy[c]) * inv_k
+            mz = np.float64(sz[c]) * inv_k
             x, y, z = _smallest_eigenvector3(
-                sxx[c] / k - mx * mx,
-                sxy[c] / k - mx * my,
-                sxz[c] / k - mx * mz,
-                syy[c] / k - my * my,
-                syz[c] / k - my * mz,
-                szz[c] / k - mz * mz,
+                np.float64(sxx[c]) * inv_k - mx * mx,
+                np.float64(sxy[c]) * inv_k - mx * my,
+                np.float64(sxz[c]) * inv_k - mx * mz,
+                np.float64(syy[c]) * inv_k - my * my,
+                np.float64(syz[c]) * inv_k - my * mz,
+                np.float64(szz[c]) * inv_k - mz * mz,
             )
             if x * xr[c] + y * yr[c] + z * zr[c] > 0.0:
                 x, y, z = -x, -y, -z
@@ -297,10 +297,31 @@ def _grid_kernel(
     return out, has, span
 
 
-def _padded(plane: npt.NDArray[np.float32], pad: int, fill: float) -> npt.NDArray[np.float32]:
-    out = np.full((plane.shape[0] + 2 * pad, plane.shape[1] + 2 * pad), fill, np.float32)
-    out[pad : pad + plane.shape[0], pad : pad + plane.shape[1]] = plane
-    return out
+@njit(cache=True, nogil=True, parallel=True)
+def _padded_planes(
+    points: npt.NDArray[np.float32],
+    valid: npt.NDArray[np.bool_],
+    heights: npt.NDArray[np.float32],
+    pad: int,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """The x, y, z and height planes with ``pad`` pixels around; NaN coordinates where invalid or not
+    finite and in the padding, heights 0 there."""
+    height, width = valid.shape
+    xs = np.full((height + 2 * pad, width + 2 * pad), np.nan, np.float32)
+    ys = xs.copy()
+    zs = xs.copy()
+    hs = np.zeros_like(xs)
+    for r in prange(height):
+        for c in range(width):
+            x = points[r, c, 0]
+            y = points[r, c, 1]
+            z = points[r, c, 2]
+            hs[r + pad, c + pad] = heights[r, c]
+            if valid[r, c] and np.isfinite(x) and np.isfinite(y) and np.isfinite(z):
+                xs[r + pad, c + pad] = x
+                ys[r + pad, c + pad] = y
+                zs[r + pad, c + pad] = z
+    return xs, ys, zs, hs
 
 
 def grid_normals(
@@ -314,18 +335,11 @@ def grid_normals(
 ) -> tuple[Normals, npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
     """H x W x 3 normals (camera frame, oriented to the camera; NaN without enough neighbours), the
     mask of pixels with a normal, and the height span (max - min of ``heights``) of each neighbourhood."""
-    pts = np.asarray(points, dtype=np.float32)
-    ok = np.asarray(valid, dtype=np.bool_) & np.isfinite(pts).all(axis=-1)
     max_half = int(max_half_window_px)
-    pad = max(max_half, 0)
-    planes = [_padded(np.where(ok, pts[..., axis], np.float32(np.nan)), pad, np.nan) for axis in range(3)]
-    return _grid_kernel(
-        planes[0],
-        planes[1],
-        planes[2],
-        _padded(np.asarray(heights, dtype=np.float32), pad, 0.0),
-        float(radius_m),
-        float(focal_px),
-        max_half,
-        max(3, int(min_neighbours)),
+    xs, ys, zs, hs = _padded_planes(
+        np.ascontiguousarray(points, dtype=np.float32),
+        np.ascontiguousarray(valid, dtype=np.bool_),
+        np.ascontiguousarray(heights, dtype=np.float32),
+        max(max_half, 0),
     )
+    return _grid_kernel(xs, ys, zs, hs, float(radius_m), float(focal_px), max_half, max(3, int(min_neighbours)))
