@@ -12,6 +12,7 @@ Normals are oriented towards the camera (the origin), as PCL's default viewpoint
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import numpy.typing as npt
 from numba import njit
@@ -116,6 +117,7 @@ def _jacobi_smallest_eigenvector3(
 # fraction of the spread lambda2 - lambda0: the cross products of A - lambda0 I lose their direction when
 # the two smallest eigenvalues meet (a line of points, an isotropic blob).
 _CLOSE_GAP = 1e-3
+_ROWS_PER_CHUNK = 4
 
 
 @njit(cache=True, nogil=True)
@@ -297,7 +299,7 @@ def _grid_kernel(
     return out, has, span
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _padded_planes(
     points: npt.NDArray[np.float32],
     valid: npt.NDArray[np.bool_],
@@ -311,7 +313,7 @@ def _padded_planes(
     ys = xs.copy()
     zs = xs.copy()
     hs = np.zeros_like(xs)
-    for r in prange(height):
+    for r in range(height):  # a copy: faster on one thread than a parallel region's start and join
         for c in range(width):
             x = points[r, c, 0]
             y = points[r, c, 1]
@@ -342,4 +344,6 @@ def grid_normals(
         np.ascontiguousarray(heights, dtype=np.float32),
         max(max_half, 0),
     )
-    return _grid_kernel(xs, ys, zs, hs, float(radius_m), float(focal_px), max_half, max(3, int(min_neighbours)))
+    # rows handed out a few at a time: a thread the machine's other work holds back delays only its chunk
+    with numba.parallel_chunksize(_ROWS_PER_CHUNK):
+        return _grid_kernel(xs, ys, zs, hs, float(radius_m), float(focal_px), max_half, max(3, int(min_neighbours)))
