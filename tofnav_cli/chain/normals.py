@@ -12,7 +12,6 @@ Normals are oriented towards the camera (the origin), as PCL's default viewpoint
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 import numpy.typing as npt
 from numba import njit
@@ -117,7 +116,6 @@ def _jacobi_smallest_eigenvector3(
 # fraction of the spread lambda2 - lambda0: the cross products of A - lambda0 I lose their direction when
 # the two smallest eigenvalues meet (a line of points, an isotropic blob).
 _CLOSE_GAP = 1e-3
-_ROWS_PER_CHUNK = 4
 
 
 @njit(cache=True, nogil=True)
@@ -344,6 +342,4 @@ def grid_normals(
         np.ascontiguousarray(heights, dtype=np.float32),
         max(max_half, 0),
     )
-    # rows handed out a few at a time: a thread the machine's other work holds back delays only its chunk
-    with numba.parallel_chunksize(_ROWS_PER_CHUNK):
-        return _grid_kernel(xs, ys, zs, hs, float(radius_m), float(focal_px), max_half, max(3, int(min_neighbours)))
+    return _grid_kernel(xs, ys, zs, hs, float(radius_m), float(focal_px), max_half, max(3, int(min_neighbours)))
