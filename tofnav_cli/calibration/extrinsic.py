@@ -6,11 +6,13 @@ consecutive beams within a tolerance of the plane and near the board's points, t
 estimate, bridging single noisy beams), and the range residuals of those laser points along their
 beams. One robust (Huber) least-squares fit of the six parameters over all poses, repeated with a
 tighter segmentation and without the poses that disagree. The conditioning of the problem is the
-spread of the board normals (singular values of the stacked unit normals); the uncertainty is the
-covariance from the Jacobian at the solution."""
+spread of the board normals (singular values of the stacked unit normals, a hard limit) and the
+observability of each axis (the covariance from the Jacobian at the solution, about and along the
+laser's axes: a warning names the directions that the poses leave weakly determined)."""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -37,6 +39,27 @@ SIGMA_MIN_M = 0.002
 SIGMA_MAX_M = 0.05
 HUBER_SIGMAS = 2.5
 GAP_BEAMS = 3
+# an axis is weakly observed when its standard deviation exceeds these (half the 0.2 deg / 5 mm target)
+WEAK_ROTATION_STD_DEG = 0.1
+WEAK_TRANSLATION_STD_M = 0.0025
+AXES = ("roll", "pitch", "yaw", "x", "y", "z")
+AXIS_NAMES = {
+    "roll": "rotation about the laser's x axis (roll)",
+    "pitch": "rotation about the laser's y axis (pitch)",
+    "yaw": "rotation about the laser's z axis (yaw)",
+    "x": "translation along the laser's x axis",
+    "y": "translation along the laser's y axis",
+    "z": "translation along the laser's z axis (height)",
+}
+ADVICE = {
+    "roll": "tilt the board forward and back by 20 - 30 deg, to both sides of the view",
+    "pitch": "tilt the board forward and back by 20 - 30 deg, near and far",
+    "z": "tilt the board forward and back by 20 - 30 deg",
+    "yaw": "turn the board left and right and place it across the view",
+    "x": "place the board near and far",
+    "y": "turn the board left and right",
+}
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -59,8 +82,10 @@ class ExtrinsicResult:
     rms_m: float
     per_pose_rms_m: list[float]
     singular_values: list[float]
-    translation_std_m: list[float]
-    rotation_std_deg: list[float]
+    translation_std_m: list[float]  # along the laser's x, y, z
+    rotation_std_deg: list[float]  # about the laser's x, y, z (through the camera origin)
+    observability: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         from tofnav_cli.core.transforms import quaternion_from_matrix, rpy_from_matrix
@@ -76,7 +101,9 @@ class ExtrinsicResult:
             "conditioning": {
                 "normal_singular_values": self.singular_values,
                 "ratio": self.singular_values[-1] / self.singular_values[0],
+                **self.observability,
             },
+            "warnings": self.warnings,
             "uncertainty": {
                 "translation_std_m": self.translation_std_m,
                 "rotation_std_deg": self.rotation_std_deg,
@@ -253,14 +280,14 @@ def _residuals(x: Array, observations: list[BoardObservation]) -> Array:
     return np.concatenate(out)
 
 
-def _solve(observations: list[BoardObservation], start: Array) -> tuple[Array, Any]:
+def _solve(observations: list[BoardObservation], start: Array) -> Array:
     x0 = _vector(start)
     initial = _residuals(x0, observations)
     sigma = float(np.clip(1.4826 * np.median(np.abs(initial)), SIGMA_MIN_M, SIGMA_MAX_M))
     result = least_squares(
         _residuals, x0, args=(observations,), loss="huber", f_scale=HUBER_SIGMAS * sigma, x_scale="jac"
     )
-    return _matrix(result.x), result
+    return _matrix(result.x)
 
 
 def calibrate_extrinsic(
@@ -276,7 +303,6 @@ def calibrate_extrinsic(
         )
     _check_conditioning(with_plane, source)
     estimate = initial.copy()
-    result: Any = None
     for tolerance in SEGMENT_TOLERANCES_M:
         camera_from_laser = invert(estimate)
         for o in with_plane:
@@ -297,7 +323,7 @@ def calibrate_extrinsic(
                 f"{MIN_LASER_POINTS} or more "
                 f"(most {max(counts)}), at least {MIN_POSES} poses needed"
             )
-        estimate, result = _solve(active, estimate)
+        estimate = _solve(active, estimate)
     active = [o for o in with_plane if o.used]
     for _ in range(2):
         per_pose = [float(np.sqrt(np.mean(_residuals(_vector(estimate), [o]) ** 2))) for o in active]
@@ -310,17 +336,16 @@ def calibrate_extrinsic(
                 o.used = False
                 o.reason = f"disagrees with the others: {1000 * e:.1f} mm RMS > {1000 * limit:.1f} mm"
         active = [o for o in active if o.used]
-        estimate, result = _solve(active, estimate)
+        estimate = _solve(active, estimate)
     singular = _check_conditioning(active, source)
     residuals = _residuals(_vector(estimate), active)
     dof = max(len(residuals) - 6, 1)
     sigma2 = float(residuals @ residuals) / dof
-    jac = result.jac
-    try:
-        cov = np.linalg.inv(jac.T @ jac) * sigma2
-    except np.linalg.LinAlgError:
-        cov = np.full((6, 6), np.inf)
+    cov = laser_axes_covariance(estimate, active, sigma2)
     std = np.sqrt(np.abs(np.diag(cov)))
+    observability, warnings = observability_report(cov, len(active), source)
+    for warning in warnings:
+        log.warning("tofnav: warning: %s", warning)
     per_pose_all = []
     for o in obs:
         if o.on_board.any():
@@ -336,7 +361,85 @@ def calibrate_extrinsic(
         singular_values=singular,
         translation_std_m=[float(v) for v in std[3:]],
         rotation_std_deg=[float(np.degrees(v)) for v in std[:3]],
+        observability=observability,
+        warnings=warnings,
     )
+
+
+def laser_axes_covariance(estimate: Array, observations: list[BoardObservation], sigma2: float) -> Array:
+    """Covariance sigma^2 (J^T J)^-1 of rotations about the laser's x, y, z (through the camera origin), in
+    radians, and translations along them, in metres; J by central differences of the range residuals."""
+    rot, t = estimate[:3, :3], estimate[:3, 3]
+    step = 1e-6
+    columns = []
+    for k in range(6):
+        shifted = []
+        for sign in (1.0, -1.0):
+            delta = np.zeros(6)
+            delta[k] = sign * step
+            m = np.eye(4)
+            m[:3, :3] = Rotation.from_rotvec(delta[:3]).as_matrix() @ rot
+            m[:3, 3] = t + delta[3:]
+            shifted.append(_residuals(_vector(m), observations))
+        columns.append((shifted[0] - shifted[1]) / (2.0 * step))
+    jac = np.column_stack(columns)
+    try:
+        cov = np.asarray(np.linalg.inv(jac.T @ jac), np.float64) * sigma2
+    except np.linalg.LinAlgError:
+        cov = np.full((6, 6), np.inf)
+    return cov
+
+
+def observability_report(cov: Array, poses: int, source: str) -> tuple[dict[str, Any], list[str]]:
+    """Per-axis standard deviations and the weakest directions of the fit, and a warning per weak direction.
+
+    The covariance is scaled by the weak limits (0.1 deg, 2.5 mm), so that rotations and translations
+    compare; its eigenvectors are the directions the data determine least (the smallest singular
+    directions of the scaled normal equations), named by the axes that make them up.
+    """
+    limits = np.array([np.radians(WEAK_ROTATION_STD_DEG)] * 3 + [WEAK_TRANSLATION_STD_M] * 3)
+    std = np.sqrt(np.abs(np.diag(cov)))
+    axes = {
+        name: (float(np.degrees(v)) if i < 3 else float(v))
+        for i, (name, v) in enumerate(zip(AXES, std, strict=True))
+    }
+    if not np.isfinite(cov).all():
+        return {"axis_std": axes, "weak_axes": list(AXES), "weakest_directions": []}, [
+            f"{source}: the {poses} board poses leave the transform undetermined (singular normal equations)"
+        ]
+    scaled = cov / np.outer(limits, limits)
+    values, vectors = np.linalg.eigh(scaled)
+    directions = []
+    warnings = []
+    weak: list[str] = []
+    for value, raw in sorted(zip(values, vectors.T, strict=True), key=lambda vv: -vv[0])[:3]:
+        vector = raw * np.sign(raw[int(np.argmax(np.abs(raw)))])
+        parts = {name: float(c) for name, c in zip(AXES, vector, strict=True) if abs(c) >= 0.3}
+        relative = float(np.sqrt(max(value, 0.0)))
+        directions.append({"components": parts, "std_over_limit": relative})
+        if relative > 1.0:
+            named = [n for n in sorted(parts, key=lambda n: -abs(parts[n])) if n not in weak]
+            weak.extend(named)
+            detail = ", ".join(_axis_std(n, axes[n]) for n in sorted(parts, key=lambda n: -abs(parts[n])))
+            advice = "; ".join(dict.fromkeys(ADVICE[n] for n in parts))
+            warnings.append(
+                f"{source}: weakly observed by the {poses} board poses: {detail} (std; limits "
+                f"{WEAK_ROTATION_STD_DEG:g} deg, {1000 * WEAK_TRANSLATION_STD_M:g} mm): {advice}"
+            )
+    report = {
+        "axis_std": axes,
+        "axis_std_units": "roll, pitch, yaw: deg about the laser's axes; x, y, z: m along them",
+        "weak_axes": weak,
+        "weakest_directions": directions,
+        "scaled_normal_singular_values": [float(1.0 / v) if v > 0 else float("inf") for v in values[::-1]],
+    }
+    return report, warnings
+
+
+def _axis_std(name: str, value: float) -> str:
+    if AXES.index(name) < 3:
+        return f"{AXIS_NAMES[name]} {value:.3f} deg"
+    return f"{AXIS_NAMES[name]} {1000 * value:.1f} mm"
 
 
 def _check_conditioning(observations: list[BoardObservation], source: str) -> list[float]:

@@ -41,6 +41,7 @@ from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignet
 
 Array = npt.NDArray[np.float64]
 KINDS = ("board", "board-laser", "wall", "wall-laser")
+POSE_DESIGNS = ("spread", "random")
 START_NS = 1_700_000_000_000_000_000
 
 
@@ -380,22 +381,98 @@ def noisy_scan(
     )
 
 
+BOARD_FACING = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+"""Board axes in the laser frame before turning: z (normal) away from the sensors (+x), x right (-y), y down (-z)."""
+
+
+def board_pose(
+    distance_m: float, bearing_deg: float, yaw_deg: float, pitch_deg: float, roll_deg: float, height_m: float
+) -> Array:
+    """Board -> laser pose of the board centre: ``distance_m`` ahead at ``bearing_deg``, turned (yaw, pitch, roll)."""
+    rot = Rotation.from_euler("zyx", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix() @ BOARD_FACING
+    bearing = np.deg2rad(bearing_deg)
+    pose = np.eye(4)
+    pose[:3, :3] = rot
+    pose[:3, 3] = [distance_m * np.cos(bearing), distance_m * np.sin(bearing), height_m]
+    return pose
+
+
 def laser_board_poses(rng: np.random.Generator, count: int) -> list[Array]:
-    """Board -> laser poses: the board stands 1.0 .. 2.6 m ahead, tilted and turned, cut by the scan plane."""
-    poses: list[Array] = []
-    while len(poses) < count:
-        dist = rng.uniform(1.0, 2.6)
-        bearing = np.deg2rad(rng.uniform(-12.0, 12.0))
-        yaw, pitch, roll = rng.uniform(-40.0, 40.0), rng.uniform(-30.0, 30.0), rng.uniform(-20.0, 20.0)
-        # board z (normal) points away from the sensors (+x of the laser), x to the right (-y), y down (-z)
-        facing = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
-        rot = Rotation.from_euler("zyx", [yaw, pitch, roll], degrees=True).as_matrix() @ facing
-        centre = np.array([dist * np.cos(bearing), dist * np.sin(bearing), rng.uniform(-0.4, -0.25)])
-        pose = np.eye(4)
-        pose[:3, :3] = rot
-        pose[:3, 3] = centre
-        poses.append(pose)
-    return poses
+    """Random board -> laser poses: 1.0 .. 2.6 m ahead, bearing +-12, yaw +-40, pitch +-30, roll +-20 deg."""
+    return [
+        board_pose(
+            rng.uniform(1.0, 2.6),
+            rng.uniform(-12.0, 12.0),
+            rng.uniform(-40.0, 40.0),
+            rng.uniform(-30.0, 30.0),
+            rng.uniform(-20.0, 20.0),
+            rng.uniform(-0.4, -0.25),
+        )
+        for _ in range(count)
+    ]
+
+
+@dataclass(frozen=True)
+class PoseDesign:
+    """Ranges of a well-spread board pose design (degrees and metres, laser frame)."""
+
+    distance_m: tuple[float, float] = (1.0, 2.6)
+    bearing_deg: tuple[float, float] = (-15.0, 15.0)  # the camera sees +-20 deg
+    yaw_deg: tuple[float, float] = (-40.0, 40.0)
+    pitch_abs_deg: tuple[float, float] = (20.0, 30.0)
+    roll_deg: tuple[float, float] = (-20.0, 20.0)
+    height_m: tuple[float, float] = (-0.4, -0.25)
+
+
+@dataclass(frozen=True)
+class PoseSlot:
+    """One pose of a design: a cell (index of ``count``) per stratified quantity, and the sign of the pitch."""
+
+    count: int
+    distance: int
+    bearing: int
+    yaw: int
+    pitch: int
+    roll: int
+    pitch_sign: float
+
+
+def spread_board_slots(rng: np.random.Generator, count: int) -> list[PoseSlot]:
+    """A stratified design of ``count`` board poses (Latin hypercube over distance, bearing, yaw, pitch, roll).
+
+    Every quantity takes each of ``count`` equal cells of its range once. The pitch is never near
+    level (20 .. 30 deg) and its sign alternates along the bearing, so both signs are on both sides:
+    a rotation of the laser about its forward axis moves a point at lateral offset y by y * angle,
+    which only a pitched board sees, and only against a spread of y; near-level boards drawn at
+    random leave that rotation (and the laser's height and pitch) weakly determined.
+    """
+    if count < 1:
+        raise InputError(f"board-laser: {count} poses requested, at least 1 needed")
+    signs = np.where(np.arange(count) % 2 == 0, 1.0, -1.0) * rng.choice([-1.0, 1.0])
+    cells = [rng.permutation(count) for _ in range(4)]
+    distance, yaw, pitch, roll = (c.tolist() for c in cells)
+    slots = [
+        PoseSlot(count, distance[i], i, yaw[i], pitch[i], roll[i], float(signs[i])) for i in range(count)
+    ]
+    order = rng.permutation(count)
+    return [slots[i] for i in order]
+
+
+def slot_pose(slot: PoseSlot, rng: np.random.Generator, design: PoseDesign | None = None) -> Array:
+    """A board -> laser pose drawn uniformly inside the cells of ``slot`` (drawn again when rejected)."""
+    d = design or PoseDesign()
+
+    def cell(span: tuple[float, float], index: int) -> float:
+        return span[0] + (span[1] - span[0]) * (index + rng.uniform()) / slot.count
+
+    return board_pose(
+        cell(d.distance_m, slot.distance),
+        cell(d.bearing_deg, slot.bearing),
+        cell(d.yaw_deg, slot.yaw),
+        slot.pitch_sign * cell(d.pitch_abs_deg, slot.pitch),
+        cell(d.roll_deg, slot.roll),
+        rng.uniform(*d.height_m),
+    )
 
 
 def write_board_laser_recording(
@@ -405,11 +482,16 @@ def write_board_laser_recording(
     fmt: str | None = None,
     camera_seed: int = 0,
     laser_noise_m: float | None = None,
+    design: str = "spread",
 ) -> Path:
     """A recording of a plain board cut by the laser plane at many poses, and its truth beside it.
 
-    ``laser_noise_m``: the laser's range noise (std), default the synthetic laser's.
+    ``laser_noise_m``: the laser's range noise (std), default the synthetic laser's. ``design``:
+    ``spread`` (stratified, :func:`spread_board_slots`; a rejected pose is drawn again in its cells)
+    or ``random`` (independent uniform poses, :func:`laser_board_poses`).
     """
+    if design not in POSE_DESIGNS:
+        raise InputError(f"board-laser: pose design {design!r}, expected one of {', '.join(POSE_DESIGNS)}")
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
     config = Config()
@@ -442,11 +524,16 @@ def write_board_laser_recording(
     ]
     truth_poses = []
     accepted = 0
+    slots = spread_board_slots(rng, poses) if design == "spread" else []
+    tries = 0
     with RecordingWriter(output, fmt=fmt, metadata=provenance(None, None, capture="board-laser")) as out:  # type: ignore[arg-type]
         msgs = out.msgs
         out.write("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message(chain), START_NS)
         while accepted < poses:
-            pose = laser_board_poses(rng, 1)[0]
+            tries += 1
+            if tries > 200 * poses:
+                raise InputError(f"board-laser: no acceptable board pose after {tries - 1} tries")
+            pose = slot_pose(slots[accepted], rng) if slots else laser_board_poses(rng, 1)[0]
             centre_shift = pose[:3, :3] @ half
             board_pose = pose.copy()
             board_pose[:3, 3] = pose[:3, 3] - centre_shift  # board origin at its top-left corner
@@ -478,6 +565,7 @@ def write_board_laser_recording(
                         "offset": float(normal_l @ board_pose[:3, 3]),
                     },
                     "laser_points_on_board": int(np.isfinite(laser_hits).sum()),
+                    "board_centre_laser": [float(v) for v in pose[:3, 3]],
                 }
             )
             accepted += 1
@@ -492,6 +580,7 @@ def write_board_laser_recording(
             "extrinsic_true": transform_truth(config.frames.laser_frame, config.camera.frame_id, true_lc),
             "extrinsic_recorded": transform_truth(config.frames.laser_frame, config.camera.frame_id, thesis),
             "laser": {"noise_m": laser.noise_std_m, "beams": laser.count},
+            "pose_design": design,
             "board_poses": truth_poses,
             "note": "/tf_static holds the thesis chain; extrinsic_true is the true front_laser -> camera",
         },
