@@ -1,8 +1,11 @@
 """Accuracy of the three calibrations on synthetic captures, against their truth (docs/calibration.md).
 
 Usage: python scripts/calibration_accuracy.py OUT_DIR [--seeds 0 1 2] [--board-views 40 120]
-       [--poses 30] [--laser-noise M] [--parts intrinsics depth extrinsic target-free]
-Runs the ``tofnav calibrate`` commands and prints one table per calibration.
+       [--poses 30 [20 40 ...]] [--laser-noise M] [--reuse-depth] [--corrected-only]
+       [--parts intrinsics depth extrinsic target-free]
+Runs the ``tofnav calibrate`` commands and prints one table per calibration. ``--reuse-depth`` takes
+the depth corrections already in OUT_DIR (``depth_SEED.yaml``) instead of fitting them again;
+``--corrected-only`` leaves out the extrinsic rows without the depth correction.
 """
 
 from __future__ import annotations
@@ -40,7 +43,9 @@ def main() -> None:
     parser.add_argument("out", type=Path)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--board-views", type=int, nargs="+", default=[40, 120])
-    parser.add_argument("--poses", type=int, default=30)
+    parser.add_argument("--poses", type=int, nargs="+", default=[30])
+    parser.add_argument("--reuse-depth", action="store_true", help="reuse OUT/depth_SEED.yaml when present")
+    parser.add_argument("--corrected-only", action="store_true", help="extrinsic: only with the depth correction")
     parser.add_argument("--laser-noise", type=float, help="board-laser: the laser's range noise (m)")
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
     args = parser.parse_args()
@@ -49,9 +54,10 @@ def main() -> None:
     if "intrinsics" in args.parts:
         intrinsics(out, args.seeds, args.board_views)
     if "depth" in args.parts or "extrinsic" in args.parts:
-        depth_files = depth(out, args.seeds, show="depth" in args.parts)
+        depth_files = depth(out, args.seeds, show="depth" in args.parts, reuse=args.reuse_depth)
     if "extrinsic" in args.parts:
-        extrinsic(out, args.seeds, args.poses, depth_files, args.laser_noise)
+        for poses in args.poses:
+            extrinsic(out, args.seeds, poses, depth_files, args.laser_noise, args.corrected_only)
     if "target-free" in args.parts:
         target_free(out, args.seeds)
 
@@ -91,13 +97,18 @@ def intrinsics(out: Path, seeds: list[int], board_views: list[int]) -> None:
 
 
 
-def depth(out: Path, seeds: list[int], show: bool) -> dict[int, Path]:
+def depth(out: Path, seeds: list[int], show: bool, reuse: bool = False) -> dict[int, Path]:
     if show:
         print("\ndepth (wall 0.5 .. 7 m; systematic error = noise-free check capture of the same camera)")
         print("seed | before mm | after mm")
     depth_files = {}
     for seed in seeds:
         wall, clean = out / f"wall_{seed}", out / f"wall_clean_{seed}"
+        if reuse and (out / f"depth_{seed}.yaml").exists():
+            depth_files[seed] = out / f"depth_{seed}.yaml"
+            if show:
+                print(f"{seed:4d} | (reused {depth_files[seed]})")
+            continue
         tofnav("calibrate", "synth", "wall", "-o", str(wall), "--seed", str(seed))
         tofnav("calibrate", "synth", "wall", "-o", str(clean), "--seed", str(seed + 100), "--noise-free")
         depth_files[seed] = out / f"depth_{seed}.yaml"
@@ -115,15 +126,21 @@ def depth(out: Path, seeds: list[int], show: bool) -> dict[int, Path]:
 
 
 def extrinsic(
-    out: Path, seeds: list[int], poses: int, depth_files: dict[int, Path], laser_noise: float | None = None
+    out: Path,
+    seeds: list[int],
+    poses: int,
+    depth_files: dict[int, Path],
+    laser_noise: float | None = None,
+    corrected_only: bool = False,
 ) -> None:
     noise = "" if laser_noise is None else f", laser noise {laser_noise:g} m"
     print(f"\nextrinsic (board cut by the laser, {poses} poses{noise}; error against the true transform)")
     print(
-        "seed | depth corr. | used | RMS mm | rot err deg | trans err mm | std xyz mm       | std rpy deg"
+        "seed | depth corr. | used | RMS mm | rot err deg | trans err mm | err about x y z deg  "
+        "| std xyz mm       | std about x y z deg | weak"
     )
     for seed in seeds:
-        rec = out / f"board_laser_{seed}.mcap"
+        rec = out / f"board_laser_{poses}_{seed}.mcap"
         tofnav(
             "calibrate",
             "synth",
@@ -138,20 +155,24 @@ def extrinsic(
         )
         t = truth(rec)["extrinsic_true"]
         true = matrix_from_quaternion(t["translation"], t["quaternion"])
-        for corrected in (False, True):
+        for corrected in (True,) if corrected_only else (False, True):
             extra = ["--depth-correction", str(depth_files[seed])] if corrected else []
-            target = out / f"extrinsics_{seed}_{int(corrected)}.yaml"
+            target = out / f"extrinsics_{poses}_{seed}_{int(corrected)}.yaml"
             summary = json.loads(
                 tofnav("calibrate", "extrinsic", str(rec), *extra, "-o", str(target), "--json")
             )
             m = load_extrinsics_yaml(target).matrix
             unc = summary["uncertainty"]
+            about, _ = _laser_errors(m, true)
+            weak = ", ".join(summary["conditioning"]["weak_axes"]) or "-"
             print(
                 f"{seed:4d} | {'yes' if corrected else 'no':11s} | {summary['poses_used']:4d} | "
                 f"{1000 * summary['rms_m']:6.2f} | {rotation_angle_deg(m, true):11.3f} | "
                 f"{1000 * np.linalg.norm(m[:3, 3] - true[:3, 3]):12.2f} | "
+                f"{' '.join(f'{v:6.3f}' for v in about):20s} | "
                 f"{' '.join(f'{1000 * v:4.1f}' for v in unc['translation_std_m']):16s} | "
-                f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])}"
+                f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg']):19s} | {weak}",
+                flush=True,
             )
 
 

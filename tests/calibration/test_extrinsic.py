@@ -16,6 +16,7 @@ from tofnav_cli.calibration.files import load_depth_correction, thesis_extrinsic
 from tofnav_cli.calibration.recording import read_frame_scan_pairs
 from tofnav_cli.core.transforms import matrix_from_quaternion
 from tofnav_cli.errors import InputError
+from tofnav_cli.synth import calibration_captures as cc
 
 from .conftest import truth
 
@@ -126,3 +127,96 @@ def test_report_draws_before_and_after(observations: list, tmp_path: Path) -> No
     assert html.count("data:image/png;base64,") == 1
     for o in observations:
         o.used = True
+
+
+def _synthetic_observations(poses: list[np.ndarray], true: np.ndarray, seed: int) -> list:
+    """Board observations made from the geometry alone: exact ToF planes, laser returns with 1 cm noise."""
+    from tofnav_cli.calibration.extrinsic import BoardObservation
+    from tofnav_cli.synth.laser import LaserParams
+
+    laser = LaserParams()
+    rng = np.random.default_rng(seed)
+    beams = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.count)], axis=1)
+    camera_from_laser = np.linalg.inv(true)
+    gu, gv = np.meshgrid(np.linspace(0.0, 1.0, 21), np.linspace(0.0, 1.2, 25))
+    grid = np.stack([gu.ravel(), gv.ravel(), np.zeros(gu.size), np.ones(gu.size)], axis=1)
+    out = []
+    for i, centre_pose in enumerate(poses):
+        corner = centre_pose.copy()
+        corner[:3, 3] -= centre_pose[:3, :3] @ np.array([0.5, 0.6, 0.0])
+        hits = cc._render_rect(np.zeros(3), beams, corner, (1.0, 1.2), 0.7)[0]
+        on = np.isfinite(hits)
+        laser_points = beams[on] * (hits[on] + rng.normal(0.0, laser.noise_std_m, on.sum()))[:, None]
+        board_cam = (grid @ corner.T @ camera_from_laser.T)[:, :3]
+        normal = camera_from_laser[:3, :3] @ corner[:3, 2]
+        offset = float(normal @ board_cam[0])
+        if offset < 0:
+            normal, offset = -normal, -offset
+        out.append(BoardObservation(i, normal, offset, board_cam, laser_points))
+    return out
+
+
+def _pitch_deg(pose: np.ndarray) -> float:
+    return float(np.degrees(np.arcsin(-pose[2, 2])))
+
+
+def test_spread_design_is_stratified_and_pitched_both_ways() -> None:
+    rng = np.random.default_rng(7)
+    count = 20
+    poses = [cc.slot_pose(slot, rng) for slot in cc.spread_board_slots(rng, count)]
+    design = cc.PoseDesign()
+    distance = np.array([np.hypot(p[0, 3], p[1, 3]) for p in poses])
+    bearing = np.array([np.degrees(np.arctan2(p[1, 3], p[0, 3])) for p in poses])
+    yaw = np.array([np.degrees(np.arctan2(p[1, 2], p[0, 2])) for p in poses])
+    pitch = np.array([_pitch_deg(p) for p in poses])
+    for values, (lo, hi) in ((distance, design.distance_m), (bearing, design.bearing_deg), (yaw, design.yaw_deg)):
+        cells = np.floor((values - lo) / (hi - lo) * count).astype(int)
+        assert sorted(cells.tolist()) == list(range(count))  # every cell of the range once
+    magnitude = np.abs(pitch)
+    cells = np.floor((magnitude - 20.0) / 10.0 * count).astype(int)
+    assert sorted(cells.tolist()) == list(range(count))
+    assert abs(int(np.sign(pitch).sum())) <= 1
+    for side in (bearing < 0, bearing > 0):  # both pitch signs on both sides of the view
+        assert (pitch[side] > 0).sum() >= count // 4 and (pitch[side] < 0).sum() >= count // 4
+
+
+def test_spread_design_determines_roll_better_than_random_poses() -> None:
+    true = cc.perturbed_extrinsic(thesis_extrinsics().matrix, 0)
+    for seed in range(3):
+        rng = np.random.default_rng([seed, 31])
+        spread = [cc.slot_pose(slot, rng) for slot in cc.spread_board_slots(rng, 20)]
+        random = cc.laser_board_poses(np.random.default_rng([seed, 32]), 20)
+        a = calibrate_extrinsic(_synthetic_observations(spread, true, seed), thesis_extrinsics().matrix)
+        b = calibrate_extrinsic(_synthetic_observations(random, true, seed), thesis_extrinsics().matrix)
+        assert not a.warnings
+        assert a.summary()["conditioning"]["weak_axes"] == []
+        # roll about the laser's forward axis: std about 0.065 deg against about 0.11 deg
+        assert a.rotation_std_deg[0] < 0.8 * b.rotation_std_deg[0]
+        assert a.rotation_std_deg[0] < 0.09
+        assert rotation_angle_deg(a.laser_to_camera, true) < 0.3
+
+
+def test_level_boards_warn_of_a_weak_roll(caplog: pytest.LogCaptureFixture) -> None:
+    true = cc.perturbed_extrinsic(thesis_extrinsics().matrix, 1)
+    rng = np.random.default_rng(3)
+    poses = [
+        cc.board_pose(
+            rng.uniform(1.0, 2.6), rng.uniform(-12, 12), rng.uniform(-40, 40), pitch, 0.0, -0.3, roll_in_plane=True
+        )
+        for pitch in np.tile([-4.0, 4.0], 10)
+    ]
+    with caplog.at_level("WARNING", logger="tofnav_cli.calibration.extrinsic"):
+        result = calibrate_extrinsic(_synthetic_observations(poses, true, 3), thesis_extrinsics().matrix, "weak.mcap")
+    summary = result.summary()
+    assert "roll" in summary["conditioning"]["weak_axes"]
+    assert summary["conditioning"]["axis_std"]["roll"] > 0.1
+    assert any("rotation about the laser's x axis (roll)" in w for w in summary["warnings"])
+    assert all(w.startswith("weak.mcap: weakly observed by the 20 board poses") for w in summary["warnings"])
+    assert "tilt the board forward and back" in summary["warnings"][0]
+    assert any("weakly observed" in r.getMessage() for r in caplog.records)
+
+
+def test_unknown_pose_design(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="pose design 'grid', expected one of spread, random"):
+        cc.write_board_laser_recording(tmp_path / "b.mcap", poses=5, design="grid")
+    assert not list(tmp_path.iterdir())

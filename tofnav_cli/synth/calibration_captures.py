@@ -386,10 +386,23 @@ BOARD_FACING = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
 def board_pose(
-    distance_m: float, bearing_deg: float, yaw_deg: float, pitch_deg: float, roll_deg: float, height_m: float
+    distance_m: float,
+    bearing_deg: float,
+    yaw_deg: float,
+    pitch_deg: float,
+    roll_deg: float,
+    height_m: float,
+    *,
+    roll_in_plane: bool = False,
 ) -> Array:
-    """Board -> laser pose of the board centre: ``distance_m`` ahead at ``bearing_deg``, turned (yaw, pitch, roll)."""
-    rot = Rotation.from_euler("zyx", [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix() @ BOARD_FACING
+    """Board -> laser pose of the board centre: ``distance_m`` ahead at ``bearing_deg``, turned (yaw, pitch, roll).
+
+    By default the three turns are about the laser's fixed z, y, x axes in that order (the roll then
+    tilts the board sideways too); with ``roll_in_plane`` the board is turned about its own normal
+    first, then pitched and yawed, so that yaw and pitch are exactly the azimuth and tilt of its normal.
+    """
+    order = "ZYX" if roll_in_plane else "zyx"
+    rot = Rotation.from_euler(order, [yaw_deg, pitch_deg, roll_deg], degrees=True).as_matrix() @ BOARD_FACING
     bearing = np.deg2rad(bearing_deg)
     pose = np.eye(4)
     pose[:3, :3] = rot
@@ -440,7 +453,8 @@ class PoseSlot:
 def spread_board_slots(rng: np.random.Generator, count: int) -> list[PoseSlot]:
     """A stratified design of ``count`` board poses (Latin hypercube over distance, bearing, yaw, pitch, roll).
 
-    Every quantity takes each of ``count`` equal cells of its range once. The pitch is never near
+    Every quantity takes each of ``count`` equal cells of its range once; yaw and pitch are the
+    azimuth and tilt of the board's normal, roll turns the board in its plane. The pitch is never near
     level (20 .. 30 deg) and its sign alternates along the bearing, so both signs are on both sides:
     a rotation of the laser about its forward axis moves a point at lateral offset y by y * angle,
     which only a pitched board sees, and only against a spread of y; near-level boards drawn at
@@ -472,6 +486,7 @@ def slot_pose(slot: PoseSlot, rng: np.random.Generator, design: PoseDesign | Non
         slot.pitch_sign * cell(d.pitch_abs_deg, slot.pitch),
         cell(d.roll_deg, slot.roll),
         rng.uniform(*d.height_m),
+        roll_in_plane=True,
     )
 
 
