@@ -1,11 +1,12 @@
 """Accuracy of the three calibrations on synthetic captures, against their truth (docs/calibration.md).
 
 Usage: python scripts/calibration_accuracy.py OUT_DIR [--seeds 0 1 2] [--board-views 40 120]
-       [--poses 30 [20 40 ...]] [--laser-noise M] [--reuse-depth] [--corrected-only]
+       [--poses 30 [20 40 ...]] [--laser-noise M] [--reuse-depth] [--corrected-only] [--pose-design random]
        [--parts intrinsics depth extrinsic target-free]
 Runs the ``tofnav calibrate`` commands and prints one table per calibration. ``--reuse-depth`` takes
 the depth corrections already in OUT_DIR (``depth_SEED.yaml``) instead of fitting them again;
-``--corrected-only`` leaves out the extrinsic rows without the depth correction.
+``--corrected-only`` leaves out the extrinsic rows without the depth correction; ``--pose-design random``
+writes the board-laser recordings with the independent random poses instead of the stratified design.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ def main() -> None:
     parser.add_argument("--board-views", type=int, nargs="+", default=[40, 120])
     parser.add_argument("--poses", type=int, nargs="+", default=[30])
     parser.add_argument("--reuse-depth", action="store_true", help="reuse OUT/depth_SEED.yaml when present")
+    parser.add_argument("--pose-design", choices=("spread", "random"), default="spread")
     parser.add_argument("--corrected-only", action="store_true", help="extrinsic: only with the depth correction")
     parser.add_argument("--laser-noise", type=float, help="board-laser: the laser's range noise (m)")
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
@@ -57,7 +59,7 @@ def main() -> None:
         depth_files = depth(out, args.seeds, show="depth" in args.parts, reuse=args.reuse_depth)
     if "extrinsic" in args.parts:
         for poses in args.poses:
-            extrinsic(out, args.seeds, poses, depth_files, args.laser_noise, args.corrected_only)
+            extrinsic(out, args.seeds, poses, depth_files, args.laser_noise, args.corrected_only, args.pose_design)
     if "target-free" in args.parts:
         target_free(out, args.seeds)
 
@@ -132,32 +134,38 @@ def extrinsic(
     depth_files: dict[int, Path],
     laser_noise: float | None = None,
     corrected_only: bool = False,
+    design: str = "spread",
 ) -> None:
     noise = "" if laser_noise is None else f", laser noise {laser_noise:g} m"
-    print(f"\nextrinsic (board cut by the laser, {poses} poses{noise}; error against the true transform)")
+    print(f"\nextrinsic (board cut by the laser, {poses} {design} poses{noise}; error against the true transform)")
     print(
         "seed | depth corr. | used | RMS mm | rot err deg | trans err mm | err about x y z deg  "
         "| std xyz mm       | std about x y z deg | weak"
     )
     for seed in seeds:
-        rec = out / f"board_laser_{poses}_{seed}.mcap"
-        tofnav(
-            "calibrate",
-            "synth",
-            "board-laser",
-            "-o",
-            str(rec),
-            "--seed",
-            str(seed),
-            "--poses",
-            str(poses),
-            *([] if laser_noise is None else ["--laser-noise", str(laser_noise)]),
-        )
+        rec = out / f"board_laser_{design}_{poses}_{seed}.mcap"
+        if design == "spread":
+            tofnav(
+                "calibrate",
+                "synth",
+                "board-laser",
+                "-o",
+                str(rec),
+                "--seed",
+                str(seed),
+                "--poses",
+                str(poses),
+                *([] if laser_noise is None else ["--laser-noise", str(laser_noise)]),
+            )
+        else:  # the CLI writes the spread design only
+            from tofnav_cli.synth.calibration_captures import write_board_laser_recording
+
+            write_board_laser_recording(rec, seed, poses, laser_noise_m=laser_noise, design=design)
         t = truth(rec)["extrinsic_true"]
         true = matrix_from_quaternion(t["translation"], t["quaternion"])
         for corrected in (True,) if corrected_only else (False, True):
             extra = ["--depth-correction", str(depth_files[seed])] if corrected else []
-            target = out / f"extrinsics_{poses}_{seed}_{int(corrected)}.yaml"
+            target = out / f"extrinsics_{design}_{poses}_{seed}_{int(corrected)}.yaml"
             summary = json.loads(
                 tofnav("calibrate", "extrinsic", str(rec), *extra, "-o", str(target), "--json")
             )
