@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's tofnav_cli, as the CLI calls use
+
 from tofnav_cli.calibration.extrinsic import rotation_angle_deg
 from tofnav_cli.calibration.files import Extrinsics, extrinsics_yaml, load_camera_info_yaml, load_extrinsics_yaml
 from tofnav_cli.core.transforms import matrix_from_quaternion, matrix_from_rpy
