@@ -52,9 +52,9 @@ AXIS_NAMES = {
     "z": "translation along the laser's z axis (height)",
 }
 ADVICE = {
-    "roll": "tilt the board forward and back by 20 - 30 deg, to both sides of the view",
-    "pitch": "tilt the board forward and back by 20 - 30 deg, near and far",
-    "z": "tilt the board forward and back by 20 - 30 deg",
+    "roll": "tilt the board forward and back by 20 - 30 deg, near and far, on both sides of the view",
+    "pitch": "tilt the board forward and back by 20 - 30 deg, near and far, on both sides of the view",
+    "z": "tilt the board forward and back by 20 - 30 deg, near and far, on both sides of the view",
     "yaw": "turn the board left and right and place it across the view",
     "x": "place the board near and far",
     "y": "turn the board left and right",
@@ -417,8 +417,8 @@ def observability_report(cov: Array, poses: int, source: str) -> tuple[dict[str,
         parts = {name: float(c) for name, c in zip(AXES, vector, strict=True) if abs(c) >= 0.3}
         relative = float(np.sqrt(max(value, 0.0)))
         directions.append({"components": parts, "std_over_limit": relative})
-        if relative > 1.0:
-            named = [n for n in sorted(parts, key=lambda n: -abs(parts[n])) if n not in weak]
+        named = [n for n in sorted(parts, key=lambda n: -abs(parts[n])) if n not in weak]
+        if relative > 1.0 and named:
             weak.extend(named)
             detail = ", ".join(_axis_std(n, axes[n]) for n in sorted(parts, key=lambda n: -abs(parts[n])))
             advice = "; ".join(dict.fromkeys(ADVICE[n] for n in parts))
