@@ -202,3 +202,23 @@ def test_synth_board_laser_noise_flag(tmp_path: Path) -> None:
     assert good.exit_code == 0, good.output
     truth = json.loads((tmp_path / "q.mcap.truth" / "truth.json").read_text())
     assert truth["laser"]["noise_m"] == 0.0
+
+
+def test_extrinsic_prints_a_warning_line_for_a_weak_axis(tmp_path: Path) -> None:
+    bad = runner.invoke(
+        app, ["calibrate", "synth", "board-laser", "-o", str(tmp_path / "g.mcap"), "--pose-design", "grid"]
+    )
+    assert bad.exit_code == 2 and "pose design 'grid', expected one of spread, random" in bad.stderr
+    assert not (tmp_path / "g.mcap").exists()
+    rec = tmp_path / "few.mcap"
+    made = runner.invoke(
+        app, ["calibrate", "synth", "board-laser", "-o", str(rec), "--poses", "8", "--pose-design", "random"]
+    )
+    assert made.exit_code == 0, made.output
+    out = tmp_path / "ext.yaml"
+    result = runner.invoke(app, ["calibrate", "extrinsic", str(rec), "-o", str(out), "--json"])
+    assert result.exit_code == 0, result.output
+    lines = [line for line in result.stderr.splitlines() if line.startswith("tofnav: warning: ")]
+    assert lines and all("weakly observed by the 8 board poses" in line for line in lines)
+    assert json.loads(result.stdout)["warnings"] == [line.removeprefix("tofnav: warning: ") for line in lines]
+    assert out.exists()

@@ -196,7 +196,7 @@ def test_spread_design_determines_roll_better_than_random_poses() -> None:
         assert rotation_angle_deg(a.laser_to_camera, true) < 0.3
 
 
-def test_level_boards_warn_of_a_weak_roll(caplog: pytest.LogCaptureFixture) -> None:
+def test_level_boards_warn_of_a_weak_roll() -> None:
     true = cc.perturbed_extrinsic(thesis_extrinsics().matrix, 1)
     rng = np.random.default_rng(3)
     poses = [
@@ -205,15 +205,13 @@ def test_level_boards_warn_of_a_weak_roll(caplog: pytest.LogCaptureFixture) -> N
         )
         for pitch in np.tile([-4.0, 4.0], 10)
     ]
-    with caplog.at_level("WARNING", logger="tofnav_cli.calibration.extrinsic"):
-        result = calibrate_extrinsic(_synthetic_observations(poses, true, 3), thesis_extrinsics().matrix, "weak.mcap")
+    result = calibrate_extrinsic(_synthetic_observations(poses, true, 3), thesis_extrinsics().matrix, "weak.mcap")
     summary = result.summary()
     assert "roll" in summary["conditioning"]["weak_axes"]
     assert summary["conditioning"]["axis_std"]["roll"] > 0.1
     assert any("rotation about the laser's x axis (roll)" in w for w in summary["warnings"])
     assert all(w.startswith("weak.mcap: weakly observed by the 20 board poses") for w in summary["warnings"])
     assert "tilt the board forward and back" in summary["warnings"][0]
-    assert any("weakly observed" in r.getMessage() for r in caplog.records)
 
 
 def test_unknown_pose_design(tmp_path: Path) -> None:

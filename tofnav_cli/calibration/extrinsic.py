@@ -12,7 +12,6 @@ laser's axes: a warning names the directions that the poses leave weakly determi
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
@@ -59,7 +58,6 @@ ADVICE = {
     "x": "place the board near and far",
     "y": "turn the board left and right",
 }
-log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -344,8 +342,6 @@ def calibrate_extrinsic(
     cov = laser_axes_covariance(estimate, active, sigma2)
     std = np.sqrt(np.abs(np.diag(cov)))
     observability, warnings = observability_report(cov, len(active), source)
-    for warning in warnings:
-        log.warning("tofnav: warning: %s", warning)
     per_pose_all = []
     for o in obs:
         if o.on_board.any():

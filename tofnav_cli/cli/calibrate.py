@@ -392,6 +392,8 @@ def register(app: typer.Typer) -> None:
             )
         result = calibrate_extrinsic(observations, start.matrix, str(recording))
         summary = result.summary()
+        for warning in summary["warnings"]:
+            typer.echo(f"tofnav: warning: {warning}", err=True)
         lines = snippets(start.parent_frame, start.child_frame, result.laser_to_camera)
         extra = {
             "residuals": {
@@ -495,6 +497,13 @@ def register(app: typer.Typer) -> None:
             float | None,
             typer.Option("--laser-noise", help="board-laser: the laser's range noise in metres (default 0.01)."),
         ] = None,
+        pose_design: Annotated[
+            str,
+            typer.Option(
+                "--pose-design",
+                help="board-laser: spread (stratified: tilts, bearings and distances all covered) | random.",
+            ),
+        ] = "spread",
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.errors import InputError
@@ -507,7 +516,9 @@ def register(app: typer.Typer) -> None:
                 raise InputError(f"--format {fmt}: expected mcap, ros2 or ros1")
             if laser_noise is not None and not 0.0 <= laser_noise <= 0.5:
                 raise InputError(f"--laser-noise {laser_noise}: expected 0 .. 0.5 m")
-            path = cc.write_board_laser_recording(output, seed, poses or 30, fmt, camera_seed, laser_noise)
+            path = cc.write_board_laser_recording(
+                output, seed, poses or 30, fmt, camera_seed, laser_noise, design=pose_design
+            )
         elif kind in ("wall", "wall-laser"):
             if not 0.01 <= step <= 3.25 or frames < 1:
                 raise InputError(f"--step {step} --frames {frames}: expected 0.01 .. 3.25 m and 1 or more")
