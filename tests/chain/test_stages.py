@@ -71,6 +71,18 @@ def test_voxel_grid_anchored_at_leaf_multiples() -> None:
     assert sorted(counts.tolist()) == [1, 1, 2]
 
 
+def test_packed_keys_keep_the_rows_lexicographic_order() -> None:
+    rng = np.random.default_rng(4)
+    cells = rng.integers(-50, 50, (500, 4)).astype(np.int64)
+    key = voxel.packed_keys(cells)
+    assert key is not None
+    by_key = cells[np.argsort(key, kind="stable")]
+    assert np.array_equal(by_key, cells[np.lexsort(cells.T[::-1])])
+    assert np.unique(key).size == np.unique(cells, axis=0).shape[0]
+    assert voxel.packed_keys(np.array([[0, 0, 0], [2**30, 2**30, 2**30]], np.int64)) is None  # 2^90 cells
+    assert voxel.packed_keys(np.zeros((0, 3), np.int64)).size == 0  # type: ignore[union-attr]
+
+
 def test_statistical_outliers_excludes_query_point() -> None:
     grid = np.stack(np.meshgrid(np.arange(5.0), np.arange(5.0), [0.0]), -1).reshape(-1, 3)
     pts = np.vstack([grid, [[20.0, 20.0, 0.0]]])

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 Cloud = npt.NDArray[np.float64]
 
@@ -22,20 +23,39 @@ def voxel_keys(points: npt.NDArray[np.floating], leaf: float) -> npt.NDArray[np.
     return keys
 
 
+@njit(cache=True, nogil=True)
+def _pack_rows(cells: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], bool]:
+    """The packed keys and True, or an empty array and False when the extents overflow 62 bits."""
+    n, dims = cells.shape
+    low = cells[0].copy()
+    high = cells[0].copy()
+    for i in range(1, n):  # column minima of a C-order array in one pass (numpy's axis-0 reduce is slow)
+        for d in range(dims):
+            v = cells[i, d]
+            if v < low[d]:
+                low[d] = v
+            elif v > high[d]:
+                high[d] = v
+    volume = 1.0
+    for d in range(dims):
+        volume *= float(high[d] - low[d] + 1)
+    if volume >= 2.0**62:
+        return np.zeros(0, np.int64), False
+    key = np.empty(n, np.int64)
+    for i in range(n):
+        k = cells[i, 0] - low[0]
+        for d in range(1, dims):
+            k = k * (high[d] - low[d] + 1) + (cells[i, d] - low[d])
+        key[i] = k
+    return key, True
+
+
 def packed_keys(cells: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
     """One int64 per row of N x D integer cells, in the rows' lexicographic order (None: too wide)."""
-    n, dims = cells.shape
-    if n == 0:
+    if cells.shape[0] == 0:
         return np.zeros(0, np.int64)
-    low = cells.min(axis=0)
-    extent = cells.max(axis=0) - low + 1
-    if float(np.prod(extent.astype(np.float64))) >= 2.0**62:
-        return None
-    key = cells[:, 0] - low[0]
-    for d in range(1, dims):
-        key = key * extent[d] + (cells[:, d] - low[d])
-    packed: npt.NDArray[np.int64] = key.astype(np.int64)
-    return packed
+    key, fits = _pack_rows(np.ascontiguousarray(cells, dtype=np.int64))
+    return key if fits else None
 
 
 def _group(
