@@ -19,6 +19,17 @@ def test_pass_through_on_range() -> None:
     assert keep.tolist() == [[True, True, False]]
 
 
+def test_pass_through_with_the_base_frame_in_one_pass() -> None:
+    pts = np.array([[[3.0, 4.0, 0.0], [0.0, 0.0, 5.5], [np.nan, 0.0, 1.0], [0.0, 0.6, 0.8]]], np.float32)
+    valid = np.array([[True, True, False, True]])
+    base_from_cam = base_from_camera()
+    keep, kept, base = filters.pass_through_to_base(valid, pts, 0.0, 5.0, base_from_cam)
+    assert keep.tolist() == [[True, False, False, True]]  # range 5 kept (closed interval), 5.5 not
+    assert np.array_equal(kept[keep], pts[keep]) and np.isnan(kept[~keep]).all()
+    expected = pts[keep].astype(np.float64) @ base_from_cam[:3, :3].T + base_from_cam[:3, 3]
+    assert np.allclose(base[keep], expected, atol=1e-12) and np.isnan(base[~keep]).all()
+
+
 def test_jump_edge_drops_flying_pixel_keeps_plane() -> None:
     cam = thesis_camera(0.1)
     dist = np.full((cam.height, cam.width), 2.0)

@@ -29,6 +29,53 @@ def pass_through(valid: BoolImage, points: Points, min_m: float, max_m: float) -
 
 
 @njit(cache=True, nogil=True)
+def _pass_through_kernel(
+    valid: BoolImage,
+    points: Points,
+    min_m: float,
+    max_m: float,
+    rot: npt.NDArray[np.float64],
+    trans: npt.NDArray[np.float64],
+) -> tuple[BoolImage, Points, npt.NDArray[np.float64]]:
+    height, width = valid.shape
+    keep = np.zeros((height, width), np.bool_)
+    out = np.full((height, width, 3), np.nan, np.float32)
+    base = np.full((height, width, 3), np.nan)
+    lo = np.float32(min_m)
+    hi = np.float32(max_m)
+    for r in range(height):
+        for c in range(width):
+            if not valid[r, c]:
+                continue
+            x, y, z = points[r, c, 0], points[r, c, 1], points[r, c, 2]
+            rng = np.sqrt(x * x + y * y + z * z)  # float32, as numpy's norm of the float32 points
+            if not (rng >= lo and rng <= hi):
+                continue
+            keep[r, c] = True
+            out[r, c, 0], out[r, c, 1], out[r, c, 2] = x, y, z
+            px, py, pz = np.float64(x), np.float64(y), np.float64(z)
+            for k in range(3):
+                base[r, c, k] = rot[k, 0] * px + rot[k, 1] * py + rot[k, 2] * pz + trans[k]
+    return keep, out, base
+
+
+def pass_through_to_base(
+    valid: BoolImage, points: Points, min_m: float, max_m: float, base_from_camera: npt.NDArray[np.float64]
+) -> tuple[BoolImage, Points, npt.NDArray[np.float64]]:
+    """:func:`pass_through`, the kept points (NaN elsewhere) and the same points in the base frame, in
+    one pass: the mask, the H x W x 3 camera points (float32) and base points (float64)."""
+    m = np.asarray(base_from_camera, np.float64)
+    return _pass_through_kernel(
+        np.ascontiguousarray(valid),
+        np.ascontiguousarray(points, dtype=np.float32),
+        float(min_m),
+        float(max_m),
+        np.ascontiguousarray(m[:3, :3]),
+        np.ascontiguousarray(m[:3, 3]),
+    )
+
+
+@njit(cache=True, nogil=True)
 def _edge(
     p: npt.NDArray[np.float64],
     ray: npt.NDArray[np.float64],

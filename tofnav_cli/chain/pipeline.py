@@ -188,10 +188,6 @@ class Chain:
             zx = holes.thesis_zone_x(h.zone_z_m, base_from_camera)
         return holes.make_zones(zx, h.zone_width_m)
 
-    def _to_base(self, state: _State) -> None:
-        pts = np.where(state.valid[..., None], state.points, np.nan).astype(np.float64)
-        state.base = pts @ state.base_from_camera[:3, :3].T + state.base_from_camera[:3, 3]
-
     # --- stages (each returns the points it leaves) -----------------------------------------------
     def _amplitude(self, s: _State) -> int:
         s.valid = filters.amplitude_filter(s.valid, s.frame.amplitude, self.config.amplitude_filter.threshold)
@@ -217,9 +213,9 @@ class Chain:
 
     def _pass_through(self, s: _State) -> int:
         p = self.config.pass_through
-        s.valid = filters.pass_through(s.valid, s.points, p.min_m, p.max_m)
-        s.points = np.where(s.valid[..., None], s.points, np.nan).astype(np.float32)
-        self._to_base(s)
+        s.valid, s.points, s.base = filters.pass_through_to_base(
+            s.valid, s.points, p.min_m, p.max_m, s.base_from_camera
+        )
         return int(s.valid.sum())
 
     def _grid_normals(self, s: _State) -> int:
