@@ -21,6 +21,8 @@ preallocated arrays, reused as a ring.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 from numba import njit
@@ -30,61 +32,67 @@ from tofnav_cli.core.compiled import prange
 
 Matrix = npt.NDArray[np.float64]
 NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3
+ROW_BLOCKS = 64  # rows are dealt to the threads in interleaved blocks: the work per row varies over the image
+NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2  # how a pixel's range noise is known (see range_noise)
 
 
-@njit(cache=True, nogil=True)
-def _ranges(points: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]:
-    """Range of every valid pixel, in float32 as :func:`_verdict` measures it (0 where invalid)."""
-    height, width = valid.shape
-    out = np.zeros((height, width), np.float32)
-    for r in range(height):
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _noise(amplitude: float, scale: float, floor_m: float) -> float:
+    """``hypot(scale / amplitude, floor_m)``; infinite without a positive amplitude or for a NaN result."""
+    low = scale / max(amplitude, 1e-9) if amplitude > 0 else np.inf
+    sigma = math.hypot(low, floor_m)
+    return np.inf if np.isnan(sigma) else sigma
+
+
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def _noise_image(amplitude: npt.NDArray[np.floating], scale: float, floor_m: float) -> npt.NDArray[np.float32]:
+    height, width = amplitude.shape
+    out = np.empty((height, width), np.float32)
+    for r in prange(height):
         for c in range(width):
-            if valid[r, c]:
-                mx = points[r, c, 0]
-                my = points[r, c, 1]
-                mz = points[r, c, 2]
-                out[r, c] = np.sqrt(mx * mx + my * my + mz * mz)
+            out[r, c] = _noise(np.float64(amplitude[r, c]), scale, floor_m)
     return out
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def _compare_all(
-    p: npt.NDArray[np.float64],
-    p_tol: npt.NDArray[np.float64],
-    rots: npt.NDArray[np.float64],
-    trans: npt.NDArray[np.float64],
-    back_rots: npt.NDArray[np.float64],
-    back_trans: npt.NDArray[np.float64],
+def _filter_frame(
+    points: npt.NDArray[np.floating],
+    valid: npt.NDArray[np.bool_],
+    amplitude: npt.NDArray[np.floating],
+    noise_mode: int,
+    noise_scale: float,
+    noise_floor_m: float,
+    ring_points: npt.NDArray[np.float32],
+    ring_valid: npt.NDArray[np.bool_],
+    ring_surface: npt.NDArray[np.float32],
+    current: int,
+    motions: npt.NDArray[np.float64],
     moved: npt.NDArray[np.bool_],
     slots: npt.NDArray[np.int64],
     intr: npt.NDArray[np.float64],
-    old_points: npt.NDArray[np.float32],
-    old_valid: npt.NDArray[np.bool_],
-    old_sigma: npt.NDArray[np.float32],
-    old_ranges: npt.NDArray[np.float32],
     n_sigma: float,
     min_tol: float,
     systematic: float,
-    contradicted: npt.NDArray[np.bool_],
-    support: npt.NDArray[np.int32],
-    in_view: npt.NDArray[np.int32],
-    acc: npt.NDArray[np.float64],
+    min_frames: int,
+    out: npt.NDArray[np.float32],
+    keep: npt.NDArray[np.bool_],
 ) -> None:
-    """Compare every point with the buffered frames ``old_*[slots[k]]`` (current -> buffered camera
-    ``rots[k], trans[k]``, back ``back_rots[k], back_trans[k]``), in the order of ``slots``.
+    """Filter one frame against the buffered frames ``ring_*[slots[k]]`` and store it in ring slot ``current``.
 
-    Per point a frame says NO_INFO, CONFIRMS, CONTRADICTS or OUTSIDE: the point lies outside that
-    frame's view (behind the camera or more than one pixel off its image), so that frame could not have
-    seen it. A frame taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE
-    contradict, only the pixel itself is compared, and no systematic term is added. The verdicts update
-    ``contradicted``, ``support`` and ``in_view``; a confirming point is added to ``acc`` in the current
-    camera frame. Points are independent, so they run in parallel.
+    Per valid pixel: its range noise (:func:`_noise`), stored with its range in ``ring_surface`` (range,
+    noise) beside its point and validity; then the verdict of every buffered frame (:func:`_verdict`,
+    current -> buffered camera ``motions[k, :12]`` as a 3 x 3 rotation and a translation, back
+    ``motions[k, 12:]``). A frame taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO
+    and OUTSIDE contradict, only the pixel itself is compared, and no systematic term is added. A pixel is
+    kept when no frame contradicts and enough confirm: all of them when no frame moved, else
+    ``min_frames`` (current included) or the current frame plus every frame whose view held it, when
+    those are fewer. ``out`` gets the mean of the confirming points (NaN where not kept) in the current
+    camera frame, summed in the order of ``slots``. Pixels are independent, so rows run in parallel.
 
-    ``p_tol`` is the current point's range noise (std, m); the tolerance of a comparison is
-    ``systematic`` plus ``n_sigma`` times the noise of the difference (both points' noise), at least
-    ``min_tol``.
+    The tolerance of a comparison is ``systematic`` plus ``n_sigma`` times the noise of the difference
+    (both points' noise), at least ``min_tol``.
     """
-    n = p.shape[0]
+    height, width = valid.shape
     frames = slots.shape[0]
     fx, fy, cx, cy, k1, k2, p1, p2, k3 = (
         intr[0],
@@ -97,28 +105,76 @@ def _compare_all(
         intr[7],
         intr[8],
     )
-    for i in prange(n):
-        for k in range(frames):
-            occlusion = moved[k]
-            slot = slots[k]
-            status, hit_x, hit_y, hit_z = _verdict(
-                i, p, p_tol, rots[k], trans[k], fx, fy, cx, cy, k1, k2, p1, p2, k3, old_points[slot],
-                old_valid[slot], old_sigma[slot], old_ranges[slot], n_sigma, min_tol,
-                systematic if occlusion else 0.0, 1 if occlusion else 0, occlusion,
-            )
-            if not occlusion and status in (NO_INFO, OUTSIDE):
-                status = CONTRADICTS
-            if status != OUTSIDE:
-                in_view[i] += 1
-            if status == CONFIRMS:
-                support[i] += 1
-                b = back_rots[k]
-                t = back_trans[k]
-                for j in range(3):
-                    acc[i, j] += b[j, 0] * hit_x + b[j, 1] * hit_y + b[j, 2] * hit_z + t[j]
-            elif status == CONTRADICTS:
-                contradicted[i] = True
-                break  # dropped whatever the other frames say
+    all_static = True
+    for k in range(frames):
+        if moved[k]:
+            all_static = False
+    blocks = min(ROW_BLOCKS, height)
+    for block in prange(blocks):
+        for r in range(block, height, blocks):
+            for c in range(width):
+                ok = valid[r, c]
+                ring_valid[current, r, c] = ok
+                keep[r, c] = False
+                out[r, c, 0] = np.nan
+                out[r, c, 1] = np.nan
+                out[r, c, 2] = np.nan
+                if not ok:
+                    continue
+                mx = np.float32(points[r, c, 0])
+                my = np.float32(points[r, c, 1])
+                mz = np.float32(points[r, c, 2])
+                ring_points[current, r, c, 0] = mx
+                ring_points[current, r, c, 1] = my
+                ring_points[current, r, c, 2] = mz
+                if noise_mode == NOISE_AMPLITUDE:
+                    sigma = np.float32(_noise(np.float64(amplitude[r, c]), noise_scale, noise_floor_m))
+                elif noise_mode == NOISE_FIXED:
+                    sigma = np.float32(noise_floor_m)
+                else:
+                    sigma = np.float32(0.0)
+                ring_surface[current, r, c, 0] = np.sqrt(mx * mx + my * my + mz * mz)
+                ring_surface[current, r, c, 1] = sigma
+                px = np.float64(points[r, c, 0])
+                py = np.float64(points[r, c, 1])
+                pz = np.float64(points[r, c, 2])
+                own = np.float64(sigma)
+                own2 = own * own
+                ax = px
+                ay = py
+                az = pz
+                support = 1
+                in_view = 0
+                contradicted = False
+                for k in range(frames):
+                    occlusion = moved[k]
+                    slot = slots[k]
+                    status, hit_x, hit_y, hit_z = _verdict(
+                        px, py, pz, own2, motions, k, fx, fy, cx, cy, k1, k2, p1, p2, k3, ring_points,
+                        ring_valid, ring_surface, slot, n_sigma, min_tol, systematic if occlusion else 0.0,
+                        1 if occlusion else 0, occlusion,
+                    )
+                    if not occlusion and (status == NO_INFO or status == OUTSIDE):
+                        status = CONTRADICTS
+                    if status == CONTRADICTS:
+                        contradicted = True
+                        break  # dropped whatever the other frames say
+                    if status != OUTSIDE:
+                        in_view += 1
+                    if status == CONFIRMS:
+                        support += 1
+                        ax += motions[k, 12] * hit_x + motions[k, 13] * hit_y + motions[k, 14] * hit_z + motions[k, 21]
+                        ay += motions[k, 15] * hit_x + motions[k, 16] * hit_y + motions[k, 17] * hit_z + motions[k, 22]
+                        az += motions[k, 18] * hit_x + motions[k, 19] * hit_y + motions[k, 20] * hit_z + motions[k, 23]
+                if contradicted:
+                    continue
+                # a point that entered the view lately can only have the confirmations of the frames that saw it
+                needed = frames + 1 if all_static else min(min_frames, in_view + 1)
+                if support >= needed:
+                    keep[r, c] = True
+                    out[r, c, 0] = np.float32(ax / support)
+                    out[r, c, 1] = np.float32(ay / support)
+                    out[r, c, 2] = np.float32(az / support)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -130,11 +186,12 @@ def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, s
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _verdict(
-    i: int,
-    p: npt.NDArray[np.float64],
-    p_tol: npt.NDArray[np.float64],
-    rot: npt.NDArray[np.float64],
-    trans: npt.NDArray[np.float64],
+    px: float,
+    py: float,
+    pz: float,
+    own2: float,
+    motions: npt.NDArray[np.float64],
+    k: int,
     fx: float,
     fy: float,
     cx: float,
@@ -144,21 +201,23 @@ def _verdict(
     p1: float,
     p2: float,
     k3: float,
-    old_points: npt.NDArray[np.float32],
-    old_valid: npt.NDArray[np.bool_],
-    old_sigma: npt.NDArray[np.float32],
-    old_ranges: npt.NDArray[np.float32],
+    ring_points: npt.NDArray[np.float32],
+    ring_valid: npt.NDArray[np.bool_],
+    ring_surface: npt.NDArray[np.float32],
+    slot: int,
     n_sigma: float,
     min_tol: float,
     systematic: float,
     search: int,
     occlusion: bool,
 ) -> tuple[int, float, float, float]:
-    """The verdict of one buffered frame on point ``i``, and the confirming point (zeros otherwise)."""
-    height, width = old_valid.shape
-    qx = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2] + trans[0]
-    qy = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2] + trans[1]
-    qz = rot[2, 0] * p[i, 0] + rot[2, 1] * p[i, 1] + rot[2, 2] * p[i, 2] + trans[2]
+    """The verdict of buffered frame ``slot`` on the point ``p`` (squared noise ``own2``), and the
+    confirming point in that frame's camera (zeros otherwise)."""
+    height = ring_valid.shape[1]
+    width = ring_valid.shape[2]
+    qx = motions[k, 0] * px + motions[k, 1] * py + motions[k, 2] * pz + motions[k, 9]
+    qy = motions[k, 3] * px + motions[k, 4] * py + motions[k, 5] * pz + motions[k, 10]
+    qz = motions[k, 6] * px + motions[k, 7] * py + motions[k, 8] * pz + motions[k, 11]
     if qz <= 1e-6:
         return OUTSIDE, 0.0, 0.0, 0.0
     x = qx / qz
@@ -175,22 +234,16 @@ def _verdict(
     if col < -search or col >= width + search or row < -search or row >= height + search:
         return OUTSIDE, 0.0, 0.0, 0.0
     expected = np.sqrt(qx * qx + qy * qy + qz * qz)
-    own = p_tol[i]
-    own2 = own * own
-    best = np.inf
-    source = -1  # the confirming pixel (row * width + col)
-    nearer = True
-    any_valid = False
     # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
     c0 = int(np.floor(u))
     r0 = int(np.floor(v))
     inside = search > 0 and c0 >= 0 and r0 >= 0 and c0 + 1 < width and r0 + 1 < height
     if (
         inside
-        and old_valid[r0, c0]
-        and old_valid[r0, c0 + 1]
-        and old_valid[r0 + 1, c0]
-        and old_valid[r0 + 1, c0 + 1]
+        and ring_valid[slot, r0, c0]
+        and ring_valid[slot, r0, c0 + 1]
+        and ring_valid[slot, r0 + 1, c0]
+        and ring_valid[slot, r0 + 1, c0 + 1]
     ):
         a = u - c0
         b = v - r0
@@ -199,44 +252,57 @@ def _verdict(
         for dr in range(2):
             for dc in range(2):
                 w = (a if dc else 1.0 - a) * (b if dr else 1.0 - b)
-                ranged += w * old_ranges[r0 + dr, c0 + dc]
-                sig = max(sig, old_sigma[r0 + dr, c0 + dc])
-        tol = max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig))
-        if abs(ranged - expected) <= tol:
+                ranged += w * ring_surface[slot, r0 + dr, c0 + dc, 0]
+                sig = max(sig, ring_surface[slot, r0 + dr, c0 + dc, 1])
+        err = abs(ranged - expected)
+        # the noise term is worked out only when the fixed tolerance does not settle the question
+        if err <= min_tol or err <= max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig)):
             # the surface itself, on the carried ray: no pixel beside it says more (it lies off the ray)
             scale = ranged / expected
             return CONFIRMS, qx * scale, qy * scale, qz * scale
+    best = np.inf
+    source_r = -1  # the confirming pixel
+    source_c = -1
+    nearer = True
+    any_valid = False
     for rr in range(max(0, row - search), min(height, row + search + 1)):
         for cc in range(max(0, col - search), min(width, col + search + 1)):
-            if not old_valid[rr, cc]:
+            if not ring_valid[slot, rr, cc]:
                 continue
             any_valid = True
-            measured = old_ranges[rr, cc]
+            measured = ring_surface[slot, rr, cc, 0]
             err = abs(measured - expected)
             # the tolerance is at least min_tol (max returns min_tol for a NaN noise term): it is worked
-            # out only when a comparison with min_tol does not settle the question
-            if nearer and (
-                measured > expected - min_tol
-                or measured > expected - _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
-            ):
-                nearer = False
-            if err < best and (
-                err <= min_tol or err <= _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
-            ):
-                best = err
-                source = rr * width + cc
-    if source >= 0:
-        sr = source // width
-        sc = source % width
+            # out only when a comparison with min_tol does not settle the question, once per pixel
+            tol = -1.0
+            if nearer:
+                if measured > expected - min_tol:
+                    nearer = False
+                else:
+                    tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, 1])
+                    nearer = not measured > expected - tol
+            if err < best:
+                if err <= min_tol:
+                    best = err
+                    source_r = rr
+                    source_c = cc
+                else:
+                    if tol < 0.0:
+                        tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, 1])
+                    if err <= tol:
+                        best = err
+                        source_r = rr
+                        source_c = cc
+    if source_r >= 0:
         return (
             CONFIRMS,
-            float(old_points[sr, sc, 0]),
-            float(old_points[sr, sc, 1]),
-            float(old_points[sr, sc, 2]),
+            float(ring_points[slot, source_r, source_c, 0]),
+            float(ring_points[slot, source_r, source_c, 1]),
+            float(ring_points[slot, source_r, source_c, 2]),
         )
     if occlusion and any_valid and nearer:
         return NO_INFO, 0.0, 0.0, 0.0
-    if occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
+    if occlusion and not any_valid and expected > np.sqrt(px**2 + py**2 + pz**2):
         return NO_INFO, 0.0, 0.0, 0.0  # farther from there: its amplitude may have fallen below the threshold
     return CONTRADICTS, 0.0, 0.0, 0.0
 
@@ -247,50 +313,48 @@ def range_noise(
     """Expected range noise (std, m) per pixel: ``hypot(scale / amplitude, floor_m)``.
 
     The phase noise of the four-bucket estimate falls as the amplitude rises (section 3.1.2):
-    ``scale`` is std x amplitude at low amplitude, ``floor_m`` what remains at high amplitude.
-    Zeros when no amplitude is given or ``scale`` is 0 (then only the fixed tolerance applies).
+    ``scale`` is std x amplitude at low amplitude, ``floor_m`` what remains at high amplitude; infinite
+    where the amplitude is not positive. Zeros when no amplitude is given, ``floor_m`` when ``scale`` is
+    0 (then only the fixed tolerance applies).
     """
     if amplitude is None or scale <= 0.0:
         return np.full(shape, floor_m if amplitude is not None else 0.0, np.float32)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = np.asarray(amplitude, np.float64)
-        sigma = np.hypot(np.where(a > 0, scale / np.maximum(a, 1e-9), np.inf), floor_m)
-    out: npt.NDArray[np.float32] = np.nan_to_num(sigma, nan=np.inf, posinf=np.inf).astype(np.float32)
-    return out
+    return _noise_image(_float_array(amplitude), float(scale), float(floor_m))
+
+
+def _float_array(values: npt.NDArray[np.floating]) -> npt.NDArray[np.floating]:
+    """``values`` as a contiguous float32 or float64 array (the kernels read either as float64, exactly)."""
+    a = np.ascontiguousarray(values)
+    if a.dtype != np.float32 and a.dtype != np.float64:
+        a = a.astype(np.float64)
+    return a
 
 
 class _Ring:
-    """The buffered frames in preallocated arrays (slot k of each), oldest first by :meth:`slots`."""
+    """The buffered frames in preallocated arrays (slot k of each), oldest first by :meth:`slots`.
+
+    One slot more than the frames it keeps: the frame being filtered is written into the free slot while
+    the others are compared with it, then :meth:`advance` makes it the newest buffered frame.
+    """
 
     def __init__(self, capacity: int, height: int, width: int) -> None:
         self.capacity = capacity
         self.shape = (height, width)
-        self.points = np.zeros((capacity, height, width, 3), np.float32)
-        self.valid = np.zeros((capacity, height, width), np.bool_)
-        self.sigma = np.zeros((capacity, height, width), np.float32)
-        self.ranges = np.zeros((capacity, height, width), np.float32)
-        self.poses = np.zeros((capacity, 4, 4))
+        slots = capacity + 1
+        self.points = np.zeros((slots, height, width, 3), np.float32)
+        self.valid = np.zeros((slots, height, width), np.bool_)
+        self.surface = np.zeros((slots, height, width, 2), np.float32)  # range (float32), range noise
+        self.poses = np.zeros((slots, 4, 4))
         self.count = 0
-        self.next = 0
+        self.next = 0  # the free slot
 
     def slots(self) -> npt.NDArray[np.int64]:
         first = self.next - self.count
-        return np.array([(first + j) % self.capacity for j in range(self.count)], np.int64)
+        return np.array([(first + j) % (self.capacity + 1) for j in range(self.count)], np.int64)
 
-    def push(
-        self,
-        points: npt.NDArray[np.float32],
-        valid: npt.NDArray[np.bool_],
-        sigma: npt.NDArray[np.float32],
-        pose: Matrix,
-    ) -> None:
-        k = self.next
-        self.points[k] = points
-        self.valid[k] = valid
-        self.sigma[k] = sigma
-        self.ranges[k] = _ranges(self.points[k], self.valid[k])
-        self.poses[k] = pose
-        self.next = (k + 1) % self.capacity
+    def advance(self, pose: Matrix) -> None:
+        self.poses[self.next] = pose
+        self.next = (self.next + 1) % (self.capacity + 1)
         self.count = min(self.count + 1, self.capacity)
 
 
@@ -341,64 +405,66 @@ class TemporalAverage:
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
         """Push the frame, return (averaged points, validity)."""
         height, width = valid.shape
-        sigma = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
+        points = _float_array(points)
+        valid = np.ascontiguousarray(valid, np.bool_)
+        if self._capacity <= 0:
+            # nothing buffered: every valid point is its own mean
+            return np.where(valid[..., None], points, np.nan).astype(np.float32), valid.copy()
         pose = np.asarray(odom_from_camera, np.float64)
         ring = self._ring
-        if ring is not None and ring.shape != (height, width):
-            ring = None  # another image size: the buffered frames cannot be compared pixel by pixel
-        if ring is None and self._capacity > 0:
+        if ring is None or ring.shape != (height, width):
+            # (another image size: the buffered frames cannot be compared pixel by pixel)
             ring = self._ring = _Ring(self._capacity, height, width)
-        idx = np.flatnonzero(valid)
-        p = points.reshape(-1, 3)[idx].astype(np.float64)
-        p_sigma = sigma.reshape(-1)[idx].astype(np.float64)
-        intr = np.array(
-            [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]]
-        )
-        contradicted = np.zeros(idx.size, np.bool_)
-        support = np.ones(idx.size, np.int32)
-        in_view = np.zeros(idx.size, np.int32)  # buffered frames whose view held the point
-        acc = p.copy()
-        all_static = True
-        buffered = 0
-        if ring is not None and ring.count:
-            slots = ring.slots()
-            buffered = slots.size
+        if amplitude is None:
+            noise_mode, amp = NOISE_NONE, np.zeros((1, 1), np.float32)
+        elif self.noise_scale <= 0.0:
+            noise_mode, amp = NOISE_FIXED, np.zeros((1, 1), np.float32)
+        else:
+            noise_mode, amp = NOISE_AMPLITUDE, _float_array(amplitude)
+            if amp.shape != (height, width):
+                raise ValueError(f"amplitude image {amp.shape} does not match the points {(height, width)}")
+        slots = ring.slots()
+        motions = np.empty((slots.size, 24))
+        moved = np.zeros(slots.size, np.bool_)
+        if slots.size:
             old_from_current = np.linalg.solve(ring.poses[slots], np.broadcast_to(pose, (slots.size, 4, 4)))
             current_from_old = np.linalg.inv(old_from_current)
-            moved = ~np.all(np.isclose(old_from_current, np.eye(4), rtol=1e-5, atol=1e-9), axis=(1, 2))
-            all_static = not bool(moved.any())
-            _compare_all(
-                p,
-                p_sigma,
-                np.ascontiguousarray(old_from_current[:, :3, :3]),
-                np.ascontiguousarray(old_from_current[:, :3, 3]),
-                np.ascontiguousarray(current_from_old[:, :3, :3]),
-                np.ascontiguousarray(current_from_old[:, :3, 3]),
-                moved,
-                slots,
-                intr,
-                ring.points,
-                ring.valid,
-                ring.sigma,
-                ring.ranges,
-                self.noise_sigmas,
-                self.max_disagreement_m,
-                self.systematic_m,
-                contradicted,
-                support,
-                in_view,
-                acc,
-            )
-        if all_static:
-            needed: npt.NDArray[np.int32] | int = buffered + 1
-        else:
-            # a point that entered the view lately can only have the confirmations of the frames that saw it
-            needed = np.minimum(self.min_frames, in_view + 1)
-        ok = ~contradicted & (support >= needed)
-        if ring is not None:
-            ring.push(points, valid, sigma, pose)
-        keep = np.zeros(height * width, np.bool_)
-        keep[idx[ok]] = True
-        out = np.full((height * width, 3), np.nan, dtype=np.float64)
-        out[idx[ok]] = acc[ok] / support[ok, None]
-        return out.reshape(height, width, 3).astype(np.float32), keep.reshape(height, width)
+            motions[:, :9] = old_from_current[:, :3, :3].reshape(-1, 9)
+            motions[:, 9:12] = old_from_current[:, :3, 3]
+            motions[:, 12:21] = current_from_old[:, :3, :3].reshape(-1, 9)
+            motions[:, 21:] = current_from_old[:, :3, 3]
+            # np.isclose(old_from_current, I, rtol=1e-5, atol=1e-9) for finite values; NaN is not close
+            close = np.abs(old_from_current - _EYE) <= 1e-9 + 1e-5 * _EYE
+            moved = ~close.all(axis=(1, 2))
+        intr = np.array(
+            [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]], np.float64
+        )
+        out = np.empty((height, width, 3), np.float32)
+        keep = np.empty((height, width), np.bool_)
+        _filter_frame(
+            points,
+            valid,
+            amp,
+            noise_mode,
+            self.noise_scale,
+            self.noise_floor_m,
+            ring.points,
+            ring.valid,
+            ring.surface,
+            ring.next,
+            motions,
+            moved,
+            slots,
+            intr,
+            self.noise_sigmas,
+            self.max_disagreement_m,
+            self.systematic_m,
+            self.min_frames,
+            out,
+            keep,
+        )
+        ring.advance(pose)
+        return out, keep
+
+
+_EYE = np.eye(4)
