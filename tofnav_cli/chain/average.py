@@ -111,7 +111,17 @@ def _filter_frame(
             all_static = False
     blocks = min(ROW_BLOCKS, height)
     for block in prange(blocks):
+        # per row: its valid pixels, their state, and their projection into one buffered frame
+        cols = np.empty(width, np.int64)
+        p = np.empty((3, width))
+        own2 = np.empty(width)
+        acc = np.empty((3, width))
+        support = np.empty(width, np.int64)
+        in_view = np.empty(width, np.int64)
+        alive = np.empty(width, np.bool_)
+        q = np.empty((6, width))  # camera point, image location, range
         for r in range(block, height, blocks):
+            n = 0
             for c in range(width):
                 ok = valid[r, c]
                 ring_valid[current, r, c] = ok
@@ -135,61 +145,58 @@ def _filter_frame(
                     sigma = np.float32(0.0)
                 ring_surface[current, r, c, 0] = np.sqrt(mx * mx + my * my + mz * mz)
                 ring_surface[current, r, c, 1] = sigma
-                px = np.float64(points[r, c, 0])
-                py = np.float64(points[r, c, 1])
-                pz = np.float64(points[r, c, 2])
+                cols[n] = c
+                for j in range(3):
+                    p[j, n] = np.float64(points[r, c, j])
+                    acc[j, n] = p[j, n]
                 own = np.float64(sigma)
-                own2 = own * own
-                ax = px
-                ay = py
-                az = pz
-                support = 1
-                in_view = 0
-                contradicted = False
-                for k in range(frames):
-                    occlusion = moved[k]
-                    slot = slots[k]
+                own2[n] = own * own
+                support[n] = 1
+                in_view[n] = 0
+                alive[n] = True
+                n += 1
+            for k in range(frames):
+                _project(p, n, motions, k, fx, fy, cx, cy, k1, k2, p1, p2, k3, q)
+                occlusion = moved[k]
+                slot = slots[k]
+                for i in range(n):
+                    if not alive[i]:
+                        continue
                     status, hit_x, hit_y, hit_z = _verdict(
-                        px, py, pz, own2, motions, k, fx, fy, cx, cy, k1, k2, p1, p2, k3, ring_points,
-                        ring_valid, ring_surface, slot, n_sigma, min_tol, systematic if occlusion else 0.0,
-                        1 if occlusion else 0, occlusion,
+                        q[0, i], q[1, i], q[2, i], q[3, i], q[4, i], q[5, i], p[0, i], p[1, i], p[2, i],
+                        own2[i], ring_points, ring_valid, ring_surface, slot, n_sigma, min_tol,
+                        systematic if occlusion else 0.0, 1 if occlusion else 0, occlusion,
                     )
                     if not occlusion and (status == NO_INFO or status == OUTSIDE):
                         status = CONTRADICTS
                     if status == CONTRADICTS:
-                        contradicted = True
-                        break  # dropped whatever the other frames say
+                        alive[i] = False  # dropped whatever the other frames say
+                        continue
                     if status != OUTSIDE:
-                        in_view += 1
+                        in_view[i] += 1
                     if status == CONFIRMS:
-                        support += 1
-                        ax += motions[k, 12] * hit_x + motions[k, 13] * hit_y + motions[k, 14] * hit_z + motions[k, 21]
-                        ay += motions[k, 15] * hit_x + motions[k, 16] * hit_y + motions[k, 17] * hit_z + motions[k, 22]
-                        az += motions[k, 18] * hit_x + motions[k, 19] * hit_y + motions[k, 20] * hit_z + motions[k, 23]
-                if contradicted:
-                    continue
+                        support[i] += 1
+                        for j in range(3):
+                            acc[j, i] += (
+                                motions[k, 12 + 3 * j] * hit_x
+                                + motions[k, 13 + 3 * j] * hit_y
+                                + motions[k, 14 + 3 * j] * hit_z
+                                + motions[k, 21 + j]
+                            )
+            for i in range(n):
                 # a point that entered the view lately can only have the confirmations of the frames that saw it
-                needed = frames + 1 if all_static else min(min_frames, in_view + 1)
-                if support >= needed:
+                needed = frames + 1 if all_static else min(min_frames, in_view[i] + 1)
+                if alive[i] and support[i] >= needed:
+                    c = cols[i]
                     keep[r, c] = True
-                    out[r, c, 0] = np.float32(ax / support)
-                    out[r, c, 1] = np.float32(ay / support)
-                    out[r, c, 2] = np.float32(az / support)
+                    for j in range(3):
+                        out[r, c, j] = np.float32(acc[j, i] / support[i])
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, sig32: float) -> float:
-    """Range tolerance of a comparison: the point's squared noise ``own2``, the buffered pixel's ``sig32``."""
-    sig = np.float64(sig32)
-    return float(max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig)))
-
-
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _verdict(
-    px: float,
-    py: float,
-    pz: float,
-    own2: float,
+def _project(
+    p: npt.NDArray[np.float64],
+    n: int,
     motions: npt.NDArray[np.float64],
     k: int,
     fx: float,
@@ -201,6 +208,60 @@ def _verdict(
     p1: float,
     p2: float,
     k3: float,
+    q: npt.NDArray[np.float64],
+) -> None:
+    """The points ``p[:, :n]`` in buffered camera ``k`` (``q[:3]``), their image location (``q[3:5]``,
+    distortion applied; meaningless behind the camera) and range (``q[5]``). One branch-free loop the
+    compiler vectorises: the points are independent."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+        motions[k, 0],
+        motions[k, 1],
+        motions[k, 2],
+        motions[k, 3],
+        motions[k, 4],
+        motions[k, 5],
+        motions[k, 6],
+        motions[k, 7],
+        motions[k, 8],
+    )
+    t0, t1, t2 = motions[k, 9], motions[k, 10], motions[k, 11]
+    for i in range(n):
+        qx = r00 * p[0, i] + r01 * p[1, i] + r02 * p[2, i] + t0
+        qy = r10 * p[0, i] + r11 * p[1, i] + r12 * p[2, i] + t1
+        qz = r20 * p[0, i] + r21 * p[1, i] + r22 * p[2, i] + t2
+        x = qx / qz
+        y = qy / qz
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+        q[0, i] = qx
+        q[1, i] = qy
+        q[2, i] = qz
+        q[3, i] = fx * xd + cx
+        q[4, i] = fy * yd + cy
+        q[5, i] = np.sqrt(qx * qx + qy * qy + qz * qz)
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, sig32: float) -> float:
+    """Range tolerance of a comparison: the point's squared noise ``own2``, the buffered pixel's ``sig32``."""
+    sig = np.float64(sig32)
+    return float(max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig)))
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _verdict(
+    qx: float,
+    qy: float,
+    qz: float,
+    u: float,
+    v: float,
+    expected: float,
+    px: float,
+    py: float,
+    pz: float,
+    own2: float,
     ring_points: npt.NDArray[np.float32],
     ring_valid: npt.NDArray[np.bool_],
     ring_surface: npt.NDArray[np.float32],
@@ -211,29 +272,18 @@ def _verdict(
     search: int,
     occlusion: bool,
 ) -> tuple[int, float, float, float]:
-    """The verdict of buffered frame ``slot`` on the point ``p`` (squared noise ``own2``), and the
-    confirming point in that frame's camera (zeros otherwise)."""
+    """The verdict of buffered frame ``slot`` on the point ``p`` (squared noise ``own2``), seen there at
+    ``q`` and at the image location ``u, v`` (:func:`_project`) and range ``expected``; and the confirming
+    point in that frame's camera (zeros otherwise)."""
     height = ring_valid.shape[1]
     width = ring_valid.shape[2]
-    qx = motions[k, 0] * px + motions[k, 1] * py + motions[k, 2] * pz + motions[k, 9]
-    qy = motions[k, 3] * px + motions[k, 4] * py + motions[k, 5] * pz + motions[k, 10]
-    qz = motions[k, 6] * px + motions[k, 7] * py + motions[k, 8] * pz + motions[k, 11]
     if qz <= 1e-6:
         return OUTSIDE, 0.0, 0.0, 0.0
-    x = qx / qz
-    y = qy / qz
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    u = fx * xd + cx
-    v = fy * yd + cy
     col = int(np.rint(u))
     row = int(np.rint(v))
     # just outside the image: its in-image neighbours still say something
     if col < -search or col >= width + search or row < -search or row >= height + search:
         return OUTSIDE, 0.0, 0.0, 0.0
-    expected = np.sqrt(qx * qx + qy * qy + qz * qz)
     # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
     c0 = int(np.floor(u))
     r0 = int(np.floor(v))
