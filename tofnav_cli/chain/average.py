@@ -159,6 +159,18 @@ def _filter_frame(
                 _project(p, n, motions, k, fx, fy, cx, cy, k1, k2, p1, p2, k3, q)
                 occlusion = moved[k]
                 slot = slots[k]
+                b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
+                    motions[k, 12],
+                    motions[k, 13],
+                    motions[k, 14],
+                    motions[k, 15],
+                    motions[k, 16],
+                    motions[k, 17],
+                    motions[k, 18],
+                    motions[k, 19],
+                    motions[k, 20],
+                )
+                t0, t1, t2 = motions[k, 21], motions[k, 22], motions[k, 23]
                 for i in range(n):
                     if not alive[i]:
                         continue
@@ -176,13 +188,9 @@ def _filter_frame(
                         in_view[i] += 1
                     if status == CONFIRMS:
                         support[i] += 1
-                        for j in range(3):
-                            acc[j, i] += (
-                                motions[k, 12 + 3 * j] * hit_x
-                                + motions[k, 13 + 3 * j] * hit_y
-                                + motions[k, 14 + 3 * j] * hit_z
-                                + motions[k, 21 + j]
-                            )
+                        acc[0, i] += b00 * hit_x + b01 * hit_y + b02 * hit_z + t0
+                        acc[1, i] += b10 * hit_x + b11 * hit_y + b12 * hit_z + t1
+                        acc[2, i] += b20 * hit_x + b21 * hit_y + b22 * hit_z + t2
             for i in range(n):
                 # a point that entered the view lately can only have the confirmations of the frames that saw it
                 needed = frames + 1 if all_static else min(min_frames, in_view[i] + 1)
