@@ -33,7 +33,11 @@ from tofnav_cli.core.compiled import prange
 Matrix = npt.NDArray[np.float64]
 NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3
 ROW_BLOCKS = 64  # rows are dealt to the threads in interleaved blocks: the work per row varies over the image
-NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2  # how a pixel's range noise is known (see range_noise)
+NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2
+# the surface record of a buffered pixel (float32): its range and range noise; for the 2 x 2 block it
+# starts (itself, right, below, diagonal) whether all four are valid, the other three ranges, the largest noise
+RANGE, NOISE, QUAD, RIGHT, BELOW, DIAGONAL, QUAD_NOISE = 0, 1, 2, 3, 4, 5, 6
+SURFACE_FIELDS = 8  # 32 bytes: one record never straddles two cache lines  # how a pixel's range noise is known (see range_noise)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -109,28 +113,11 @@ def _filter_frame(
     for k in range(frames):
         if moved[k]:
             all_static = False
-    blocks = min(ROW_BLOCKS, height)
-    for block in prange(blocks):
-        # per row: its valid pixels, their state, and their projection into one buffered frame
-        cols = np.empty(width, np.int64)
-        p = np.empty((3, width))
-        own2 = np.empty(width)
-        acc = np.empty((3, width))
-        support = np.empty(width, np.int64)
-        in_view = np.empty(width, np.int64)
-        alive = np.empty(width, np.bool_)
-        q = np.empty((6, width))  # camera point, image location, range
-        for r in range(block, height, blocks):
-            n = 0
-            for c in range(width):
-                ok = valid[r, c]
-                ring_valid[current, r, c] = ok
-                keep[r, c] = False
-                out[r, c, 0] = np.nan
-                out[r, c, 1] = np.nan
-                out[r, c, 2] = np.nan
-                if not ok:
-                    continue
+    for r in prange(height):
+        for c in range(width):
+            ok = valid[r, c]
+            ring_valid[current, r, c] = ok
+            if ok:
                 mx = np.float32(points[r, c, 0])
                 my = np.float32(points[r, c, 1])
                 mz = np.float32(points[r, c, 2])
@@ -143,13 +130,34 @@ def _filter_frame(
                     sigma = np.float32(noise_floor_m)
                 else:
                     sigma = np.float32(0.0)
-                ring_surface[current, r, c, 0] = np.sqrt(mx * mx + my * my + mz * mz)
-                ring_surface[current, r, c, 1] = sigma
+                ring_surface[current, r, c, RANGE] = np.sqrt(mx * mx + my * my + mz * mz)
+                ring_surface[current, r, c, NOISE] = sigma
+    blocks = min(ROW_BLOCKS, height)
+    for block in prange(blocks):
+        # per row: its valid pixels, their state, and their projection into one buffered frame
+        cols = np.empty(width, np.int64)
+        p = np.empty((3, width))
+        own2 = np.empty(width)
+        acc = np.empty((3, width))
+        support = np.empty(width, np.int64)
+        in_view = np.empty(width, np.int64)
+        alive = np.empty(width, np.bool_)
+        q = np.empty((6, width))  # camera point, image location, range
+        for r in range(block, height, blocks):
+            _store_quads(ring_valid, ring_surface, current, r)
+            n = 0
+            for c in range(width):
+                keep[r, c] = False
+                out[r, c, 0] = np.nan
+                out[r, c, 1] = np.nan
+                out[r, c, 2] = np.nan
+                if not valid[r, c]:
+                    continue
                 cols[n] = c
                 for j in range(3):
                     p[j, n] = np.float64(points[r, c, j])
                     acc[j, n] = p[j, n]
-                own = np.float64(sigma)
+                own = np.float64(ring_surface[current, r, c, NOISE])
                 own2[n] = own * own
                 support[n] = 1
                 in_view[n] = 0
@@ -199,6 +207,36 @@ def _filter_frame(
                     keep[r, c] = True
                     for j in range(3):
                         out[r, c, j] = np.float32(acc[j, i] / support[i])
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _store_quads(
+    ring_valid: npt.NDArray[np.bool_], ring_surface: npt.NDArray[np.float32], slot: int, r: int
+) -> None:
+    """The 2 x 2 blocks whose top left pixel lies on row ``r`` of ``slot``: whether all four are valid
+    (``QUAD``), their ranges and their largest noise, so that one record answers a sub-pixel look-up."""
+    height = ring_valid.shape[1]
+    width = ring_valid.shape[2]
+    for c in range(width):
+        if (
+            r + 1 < height
+            and c + 1 < width
+            and ring_valid[slot, r, c]
+            and ring_valid[slot, r, c + 1]
+            and ring_valid[slot, r + 1, c]
+            and ring_valid[slot, r + 1, c + 1]
+        ):
+            sig = 0.0
+            for dr in range(2):
+                for dc in range(2):
+                    sig = max(sig, ring_surface[slot, r + dr, c + dc, NOISE])
+            ring_surface[slot, r, c, RIGHT] = ring_surface[slot, r, c + 1, RANGE]
+            ring_surface[slot, r, c, BELOW] = ring_surface[slot, r + 1, c, RANGE]
+            ring_surface[slot, r, c, DIAGONAL] = ring_surface[slot, r + 1, c + 1, RANGE]
+            ring_surface[slot, r, c, QUAD_NOISE] = sig
+            ring_surface[slot, r, c, QUAD] = 1.0
+        else:
+            ring_surface[slot, r, c, QUAD] = 0.0
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -295,23 +333,15 @@ def _verdict(
     # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
     c0 = int(np.floor(u))
     r0 = int(np.floor(v))
-    inside = search > 0 and c0 >= 0 and r0 >= 0 and c0 + 1 < width and r0 + 1 < height
-    if (
-        inside
-        and ring_valid[slot, r0, c0]
-        and ring_valid[slot, r0, c0 + 1]
-        and ring_valid[slot, r0 + 1, c0]
-        and ring_valid[slot, r0 + 1, c0 + 1]
-    ):
+    if search > 0 and 0 <= c0 < width and 0 <= r0 < height and ring_surface[slot, r0, c0, QUAD] != 0.0:
         a = u - c0
         b = v - r0
         ranged = 0.0
-        sig = 0.0
-        for dr in range(2):
-            for dc in range(2):
-                w = (a if dc else 1.0 - a) * (b if dr else 1.0 - b)
-                ranged += w * ring_surface[slot, r0 + dr, c0 + dc, 0]
-                sig = max(sig, ring_surface[slot, r0 + dr, c0 + dc, 1])
+        ranged += ((1.0 - a) * (1.0 - b)) * ring_surface[slot, r0, c0, RANGE]
+        ranged += (a * (1.0 - b)) * ring_surface[slot, r0, c0, RIGHT]
+        ranged += ((1.0 - a) * b) * ring_surface[slot, r0, c0, BELOW]
+        ranged += (a * b) * ring_surface[slot, r0, c0, DIAGONAL]
+        sig = np.float64(ring_surface[slot, r0, c0, QUAD_NOISE])
         err = abs(ranged - expected)
         # the noise term is worked out only when the fixed tolerance does not settle the question
         if err <= min_tol or err <= max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig)):
@@ -328,7 +358,7 @@ def _verdict(
             if not ring_valid[slot, rr, cc]:
                 continue
             any_valid = True
-            measured = ring_surface[slot, rr, cc, 0]
+            measured = ring_surface[slot, rr, cc, RANGE]
             err = abs(measured - expected)
             # the tolerance is at least min_tol (max returns min_tol for a NaN noise term): it is worked
             # out only when a comparison with min_tol does not settle the question, once per pixel
@@ -337,7 +367,7 @@ def _verdict(
                 if measured > expected - min_tol:
                     nearer = False
                 else:
-                    tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, 1])
+                    tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, NOISE])
                     nearer = not measured > expected - tol
             if err < best:
                 if err <= min_tol:
@@ -346,7 +376,7 @@ def _verdict(
                     source_c = cc
                 else:
                     if tol < 0.0:
-                        tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, 1])
+                        tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, NOISE])
                     if err <= tol:
                         best = err
                         source_r = rr
@@ -401,7 +431,7 @@ class _Ring:
         slots = capacity + 1
         self.points = np.zeros((slots, height, width, 3), np.float32)
         self.valid = np.zeros((slots, height, width), np.bool_)
-        self.surface = np.zeros((slots, height, width, 2), np.float32)  # range (float32), range noise
+        self.surface = np.zeros((slots, height, width, SURFACE_FIELDS), np.float32)
         self.poses = np.zeros((slots, 4, 4))
         self.count = 0
         self.next = 0  # the free slot
