@@ -31,7 +31,7 @@ from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.compiled import prange
 
 Matrix = npt.NDArray[np.float64]
-NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3
+NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE, PENDING = 0, 1, 2, 3, 4
 ROW_BLOCKS = 64  # rows are dealt to the threads in interleaved blocks: the work per row varies over the image
 NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2
 # the surface record of a buffered pixel (float32): its range and range noise; for the 2 x 2 block it
@@ -142,6 +142,7 @@ def _filter_frame(
         support = np.empty(width, np.int64)
         in_view = np.empty(width, np.int64)
         alive = np.empty(width, np.bool_)
+        waiting = np.empty(width, np.int64)
         q = np.empty((6, width))  # camera point, image location, range
         for r in range(block, height, blocks):
             _store_quads(ring_valid, ring_surface, current, r)
@@ -179,26 +180,31 @@ def _filter_frame(
                     motions[k, 20],
                 )
                 t0, t1, t2 = motions[k, 21], motions[k, 22], motions[k, 23]
+                search = 1 if occlusion else 0
+                offset = systematic if occlusion else 0.0
+                # the look-up in the 2 x 2 block answers most points; the others are judged pixel by pixel
+                pending = 0
                 for i in range(n):
                     if not alive[i]:
                         continue
-                    status, hit_x, hit_y, hit_z = _verdict(
-                        q[0, i], q[1, i], q[2, i], q[3, i], q[4, i], q[5, i], p[0, i], p[1, i], p[2, i],
-                        own2[i], ring_points, ring_valid, ring_surface, slot, n_sigma, min_tol,
-                        systematic if occlusion else 0.0, 1 if occlusion else 0, occlusion,
+                    status, hit_x, hit_y, hit_z = _block_verdict(
+                        q[0, i], q[1, i], q[2, i], q[3, i], q[4, i], q[5, i], own2[i], ring_surface, slot,
+                        n_sigma, min_tol, offset, search,
                     )
-                    if not occlusion and (status == NO_INFO or status == OUTSIDE):
-                        status = CONTRADICTS
-                    if status == CONTRADICTS:
-                        alive[i] = False  # dropped whatever the other frames say
-                        continue
-                    if status != OUTSIDE:
-                        in_view[i] += 1
-                    if status == CONFIRMS:
-                        support[i] += 1
-                        acc[0, i] += b00 * hit_x + b01 * hit_y + b02 * hit_z + t0
-                        acc[1, i] += b10 * hit_x + b11 * hit_y + b12 * hit_z + t1
-                        acc[2, i] += b20 * hit_x + b21 * hit_y + b22 * hit_z + t2
+                    if status == PENDING:
+                        waiting[pending] = i
+                        pending += 1
+                    else:
+                        _tally(i, status, hit_x, hit_y, hit_z, occlusion, alive, in_view, support, acc,
+                               b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                for j in range(pending):
+                    i = waiting[j]
+                    status, hit_x, hit_y, hit_z = _pixel_verdict(
+                        q[3, i], q[4, i], q[5, i], p[0, i], p[1, i], p[2, i], own2[i], ring_points,
+                        ring_valid, ring_surface, slot, n_sigma, min_tol, offset, search, occlusion,
+                    )
+                    _tally(i, status, hit_x, hit_y, hit_z, occlusion, alive, in_view, support, acc,
+                           b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
             for i in range(n):
                 # a point that entered the view lately can only have the confirmations of the frames that saw it
                 needed = frames + 1 if all_static else min(min_frames, in_view[i] + 1)
@@ -297,32 +303,68 @@ def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, s
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _verdict(
+def _tally(
+    i: int,
+    status: int,
+    hit_x: float,
+    hit_y: float,
+    hit_z: float,
+    occlusion: bool,
+    alive: npt.NDArray[np.bool_],
+    in_view: npt.NDArray[np.int64],
+    support: npt.NDArray[np.int64],
+    acc: npt.NDArray[np.float64],
+    b00: float,
+    b01: float,
+    b02: float,
+    b10: float,
+    b11: float,
+    b12: float,
+    b20: float,
+    b21: float,
+    b22: float,
+    t0: float,
+    t1: float,
+    t2: float,
+) -> None:
+    """Count the verdict of one buffered frame on point ``i``; a confirming point (``hit``, in that frame's
+    camera) is added to its sum in the current camera (rotation ``b``, translation ``t``)."""
+    if not occlusion and (status == NO_INFO or status == OUTSIDE):
+        status = CONTRADICTS
+    if status == CONTRADICTS:
+        alive[i] = False  # dropped whatever the other frames say
+        return
+    if status != OUTSIDE:
+        in_view[i] += 1
+    if status == CONFIRMS:
+        support[i] += 1
+        acc[0, i] += b00 * hit_x + b01 * hit_y + b02 * hit_z + t0
+        acc[1, i] += b10 * hit_x + b11 * hit_y + b12 * hit_z + t1
+        acc[2, i] += b20 * hit_x + b21 * hit_y + b22 * hit_z + t2
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _block_verdict(
     qx: float,
     qy: float,
     qz: float,
     u: float,
     v: float,
     expected: float,
-    px: float,
-    py: float,
-    pz: float,
     own2: float,
-    ring_points: npt.NDArray[np.float32],
-    ring_valid: npt.NDArray[np.bool_],
     ring_surface: npt.NDArray[np.float32],
     slot: int,
     n_sigma: float,
     min_tol: float,
     systematic: float,
     search: int,
-    occlusion: bool,
 ) -> tuple[int, float, float, float]:
-    """The verdict of buffered frame ``slot`` on the point ``p`` (squared noise ``own2``), seen there at
-    ``q`` and at the image location ``u, v`` (:func:`_project`) and range ``expected``; and the confirming
-    point in that frame's camera (zeros otherwise)."""
-    height = ring_valid.shape[1]
-    width = ring_valid.shape[2]
+    """The verdict of buffered frame ``slot`` on a point of squared noise ``own2``, seen there at ``q``,
+    at the image location ``u, v`` (:func:`_project`) and range ``expected``, when the point lies outside
+    that frame's view or the surface interpolated in the 2 x 2 block around ``u, v`` confirms it (with the
+    confirming point on the carried ray); PENDING when the pixels must say (:func:`_pixel_verdict`)."""
+    height = ring_surface.shape[1]
+    width = ring_surface.shape[2]
     if qz <= 1e-6:
         return OUTSIDE, 0.0, 0.0, 0.0
     col = int(np.rint(u))
@@ -330,7 +372,6 @@ def _verdict(
     # just outside the image: its in-image neighbours still say something
     if col < -search or col >= width + search or row < -search or row >= height + search:
         return OUTSIDE, 0.0, 0.0, 0.0
-    # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
     c0 = int(np.floor(u))
     r0 = int(np.floor(v))
     if search > 0 and 0 <= c0 < width and 0 <= r0 < height and ring_surface[slot, r0, c0, QUAD] != 0.0:
@@ -348,6 +389,37 @@ def _verdict(
             # the surface itself, on the carried ray: no pixel beside it says more (it lies off the ray)
             scale = ranged / expected
             return CONFIRMS, qx * scale, qy * scale, qz * scale
+    return PENDING, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _pixel_verdict(
+    u: float,
+    v: float,
+    expected: float,
+    px: float,
+    py: float,
+    pz: float,
+    own2: float,
+    ring_points: npt.NDArray[np.float32],
+    ring_valid: npt.NDArray[np.bool_],
+    ring_surface: npt.NDArray[np.float32],
+    slot: int,
+    n_sigma: float,
+    min_tol: float,
+    systematic: float,
+    search: int,
+    occlusion: bool,
+) -> tuple[int, float, float, float]:
+    """The verdict of buffered frame ``slot`` on the point ``p`` that :func:`_block_verdict` left PENDING,
+    from the pixel nearest to ``u, v`` and (after motion, ``search`` 1) its 8 neighbours: the closest
+    range that agrees confirms (with that pixel's point); none agreeing, NO_INFO when every valid pixel
+    there lies nearer (the point is occluded from there) or none is valid while the point lies farther
+    from that camera than from the current one, else CONTRADICTS."""
+    height = ring_valid.shape[1]
+    width = ring_valid.shape[2]
+    col = int(np.rint(u))
+    row = int(np.rint(v))
     best = np.inf
     source_r = -1  # the confirming pixel
     source_c = -1
