@@ -37,6 +37,11 @@ NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2
 # the surface record of a buffered pixel (float32): its range and range noise; for the 2 x 2 block it
 # starts (itself, right, below, diagonal) whether all four are valid, the other three ranges, the largest noise
 RANGE, NOISE, QUAD, RIGHT, BELOW, DIAGONAL, QUAD_NOISE = 0, 1, 2, 3, 4, 5, 6
+# a point projected into a buffered frame: the point in that camera, its image location (and that rounded
+# down and to the nearest pixel), its range there
+QX, QY, QZ, U, V, FLOOR_U, FLOOR_V, NEAREST_U, NEAREST_V, EXPECTED = range(10)
+PROJECTION_FIELDS = 10
+DROPPED, IN_BLOCK = 5, 6  # where a point stands before the verdict of a buffered frame (else OUTSIDE, PENDING)
 SURFACE_FIELDS = 8  # 32 bytes: one record never straddles two cache lines  # how a pixel's range noise is known (see range_noise)
 
 
@@ -143,7 +148,11 @@ def _filter_frame(
         in_view = np.empty(width, np.int64)
         alive = np.empty(width, np.bool_)
         waiting = np.empty(width, np.int64)
-        q = np.empty((6, width))  # camera point, image location, range
+        q = np.empty((PROJECTION_FIELDS, width))
+        state = np.empty(width, np.int64)
+        block_surface = np.zeros((5, width))  # the 2 x 2 ranges, their largest noise
+        agree = np.empty(width, np.bool_)
+        hits = np.empty((3, width))
         for r in range(block, height, blocks):
             _store_quads(ring_valid, ring_surface, current, r)
             n = 0
@@ -182,25 +191,28 @@ def _filter_frame(
                 t0, t1, t2 = motions[k, 21], motions[k, 22], motions[k, 23]
                 search = 1 if occlusion else 0
                 offset = systematic if occlusion else 0.0
-                # the look-up in the 2 x 2 block answers most points; the others are judged pixel by pixel
+                # the surface interpolated in the 2 x 2 block answers most points; the others are judged
+                # pixel by pixel
+                _gather_blocks(q, n, alive, ring_surface, slot, search, state, block_surface)
+                _block_agreement(q, block_surface, own2, n, n_sigma, min_tol, offset, agree, hits)
                 pending = 0
                 for i in range(n):
-                    if not alive[i]:
+                    where = state[i]
+                    if where == DROPPED:
                         continue
-                    status, hit_x, hit_y, hit_z = _block_verdict(
-                        q[0, i], q[1, i], q[2, i], q[3, i], q[4, i], q[5, i], own2[i], ring_surface, slot,
-                        n_sigma, min_tol, offset, search,
-                    )
-                    if status == PENDING:
+                    if where == IN_BLOCK and agree[i]:
+                        _tally(i, CONFIRMS, hits[0, i], hits[1, i], hits[2, i], occlusion, alive, in_view,
+                               support, acc, b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                    elif where == OUTSIDE:
+                        _tally(i, OUTSIDE, 0.0, 0.0, 0.0, occlusion, alive, in_view, support, acc,
+                               b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                    else:
                         waiting[pending] = i
                         pending += 1
-                    else:
-                        _tally(i, status, hit_x, hit_y, hit_z, occlusion, alive, in_view, support, acc,
-                               b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
                 for j in range(pending):
                     i = waiting[j]
                     status, hit_x, hit_y, hit_z = _pixel_verdict(
-                        q[3, i], q[4, i], q[5, i], p[0, i], p[1, i], p[2, i], own2[i], ring_points,
+                        q[U, i], q[V, i], q[EXPECTED, i], p[0, i], p[1, i], p[2, i], own2[i], ring_points,
                         ring_valid, ring_surface, slot, n_sigma, min_tol, offset, search, occlusion,
                     )
                     _tally(i, status, hit_x, hit_y, hit_z, occlusion, alive, in_view, support, acc,
@@ -262,9 +274,9 @@ def _project(
     k3: float,
     q: npt.NDArray[np.float64],
 ) -> None:
-    """The points ``p[:, :n]`` in buffered camera ``k`` (``q[:3]``), their image location (``q[3:5]``,
-    distortion applied; meaningless behind the camera) and range (``q[5]``). One branch-free loop the
-    compiler vectorises: the points are independent."""
+    """The points ``p[:, :n]`` in buffered camera ``k``: the fields of ``q`` (``QX`` ... ``EXPECTED``);
+    the image location has the distortion applied and means nothing behind the camera. One branch-free
+    loop the compiler vectorises: the points are independent."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
         motions[k, 0],
         motions[k, 1],
@@ -287,12 +299,18 @@ def _project(
         radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
         xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
         yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-        q[0, i] = qx
-        q[1, i] = qy
-        q[2, i] = qz
-        q[3, i] = fx * xd + cx
-        q[4, i] = fy * yd + cy
-        q[5, i] = np.sqrt(qx * qx + qy * qy + qz * qz)
+        u = fx * xd + cx
+        v = fy * yd + cy
+        q[QX, i] = qx
+        q[QY, i] = qy
+        q[QZ, i] = qz
+        q[U, i] = u
+        q[V, i] = v
+        q[FLOOR_U, i] = np.floor(u)
+        q[FLOOR_V, i] = np.floor(v)
+        q[NEAREST_U, i] = np.rint(u)
+        q[NEAREST_V, i] = np.rint(v)
+        q[EXPECTED, i] = np.sqrt(qx * qx + qy * qy + qz * qz)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -344,52 +362,78 @@ def _tally(
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _block_verdict(
-    qx: float,
-    qy: float,
-    qz: float,
-    u: float,
-    v: float,
-    expected: float,
-    own2: float,
+def _gather_blocks(
+    q: npt.NDArray[np.float64],
+    n: int,
+    alive: npt.NDArray[np.bool_],
     ring_surface: npt.NDArray[np.float32],
     slot: int,
+    search: int,
+    state: npt.NDArray[np.int64],
+    block_surface: npt.NDArray[np.float64],
+) -> None:
+    """Where each of the ``n`` projected points (:func:`_project`) stands in buffered frame ``slot``:
+    DROPPED (no longer alive), OUTSIDE that frame's view (behind the camera, or more than ``search``
+    pixels off its image), IN_BLOCK of 2 x 2 valid pixels (their ranges and largest noise copied to
+    ``block_surface``; after motion only) or PENDING (the pixels must say, :func:`_pixel_verdict`)."""
+    height = ring_surface.shape[1]
+    width = ring_surface.shape[2]
+    for i in range(n):
+        where = PENDING
+        if not alive[i]:
+            where = DROPPED
+        elif q[QZ, i] <= 1e-6:
+            where = OUTSIDE
+        else:
+            col = int(q[NEAREST_U, i])
+            row = int(q[NEAREST_V, i])
+            # just outside the image: its in-image neighbours still say something
+            if col < -search or col >= width + search or row < -search or row >= height + search:
+                where = OUTSIDE
+            elif search > 0:
+                c0 = int(q[FLOOR_U, i])
+                r0 = int(q[FLOOR_V, i])
+                if 0 <= c0 < width and 0 <= r0 < height and ring_surface[slot, r0, c0, QUAD] != 0.0:
+                    where = IN_BLOCK
+                    block_surface[0, i] = ring_surface[slot, r0, c0, RANGE]
+                    block_surface[1, i] = ring_surface[slot, r0, c0, RIGHT]
+                    block_surface[2, i] = ring_surface[slot, r0, c0, BELOW]
+                    block_surface[3, i] = ring_surface[slot, r0, c0, DIAGONAL]
+                    block_surface[4, i] = ring_surface[slot, r0, c0, QUAD_NOISE]
+        state[i] = where
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _block_agreement(
+    q: npt.NDArray[np.float64],
+    block_surface: npt.NDArray[np.float64],
+    own2: npt.NDArray[np.float64],
+    n: int,
     n_sigma: float,
     min_tol: float,
     systematic: float,
-    search: int,
-) -> tuple[int, float, float, float]:
-    """The verdict of buffered frame ``slot`` on a point of squared noise ``own2``, seen there at ``q``,
-    at the image location ``u, v`` (:func:`_project`) and range ``expected``, when the point lies outside
-    that frame's view or the surface interpolated in the 2 x 2 block around ``u, v`` confirms it (with the
-    confirming point on the carried ray); PENDING when the pixels must say (:func:`_pixel_verdict`)."""
-    height = ring_surface.shape[1]
-    width = ring_surface.shape[2]
-    if qz <= 1e-6:
-        return OUTSIDE, 0.0, 0.0, 0.0
-    col = int(np.rint(u))
-    row = int(np.rint(v))
-    # just outside the image: its in-image neighbours still say something
-    if col < -search or col >= width + search or row < -search or row >= height + search:
-        return OUTSIDE, 0.0, 0.0, 0.0
-    c0 = int(np.floor(u))
-    r0 = int(np.floor(v))
-    if search > 0 and 0 <= c0 < width and 0 <= r0 < height and ring_surface[slot, r0, c0, QUAD] != 0.0:
-        a = u - c0
-        b = v - r0
+    agree: npt.NDArray[np.bool_],
+    hits: npt.NDArray[np.float64],
+) -> None:
+    """For the points IN_BLOCK (:func:`_gather_blocks`): whether the range interpolated in the block
+    agrees with the point's range there, and that surface on the carried ray (no pixel beside it says
+    more: it lies off the ray). One branch-free loop over every point (the others get values nobody
+    reads), which the compiler vectorises."""
+    for i in range(n):
+        a = q[U, i] - q[FLOOR_U, i]
+        b = q[V, i] - q[FLOOR_V, i]
         ranged = 0.0
-        ranged += ((1.0 - a) * (1.0 - b)) * ring_surface[slot, r0, c0, RANGE]
-        ranged += (a * (1.0 - b)) * ring_surface[slot, r0, c0, RIGHT]
-        ranged += ((1.0 - a) * b) * ring_surface[slot, r0, c0, BELOW]
-        ranged += (a * b) * ring_surface[slot, r0, c0, DIAGONAL]
-        sig = np.float64(ring_surface[slot, r0, c0, QUAD_NOISE])
-        err = abs(ranged - expected)
-        # the noise term is worked out only when the fixed tolerance does not settle the question
-        if err <= min_tol or err <= max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig)):
-            # the surface itself, on the carried ray: no pixel beside it says more (it lies off the ray)
-            scale = ranged / expected
-            return CONFIRMS, qx * scale, qy * scale, qz * scale
-    return PENDING, 0.0, 0.0, 0.0
+        ranged += ((1.0 - a) * (1.0 - b)) * block_surface[0, i]
+        ranged += (a * (1.0 - b)) * block_surface[1, i]
+        ranged += ((1.0 - a) * b) * block_surface[2, i]
+        ranged += (a * b) * block_surface[3, i]
+        sig = block_surface[4, i]
+        expected = q[EXPECTED, i]
+        agree[i] = abs(ranged - expected) <= max(min_tol, systematic + n_sigma * np.sqrt(own2[i] + sig * sig))
+        scale = ranged / expected
+        hits[0, i] = q[QX, i] * scale
+        hits[1, i] = q[QY, i] * scale
+        hits[2, i] = q[QZ, i] * scale
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
