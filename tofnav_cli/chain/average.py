@@ -31,18 +31,18 @@ from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.compiled import prange
 
 Matrix = npt.NDArray[np.float64]
-NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE, PENDING = 0, 1, 2, 3, 4
+NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE, PENDING = 0, 1, 2, 3, 4  # the verdict of a buffered frame
+DROPPED, IN_BLOCK = 5, 6  # where a point stands before that verdict (else OUTSIDE or PENDING)
+NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2  # how a pixel's range noise is known (see range_noise)
 ROW_BLOCKS = 64  # rows are dealt to the threads in interleaved blocks: the work per row varies over the image
-NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2
 # the surface record of a buffered pixel (float32): its range and range noise; for the 2 x 2 block it
 # starts (itself, right, below, diagonal) whether all four are valid, the other three ranges, the largest noise
 RANGE, NOISE, QUAD, RIGHT, BELOW, DIAGONAL, QUAD_NOISE = 0, 1, 2, 3, 4, 5, 6
+SURFACE_FIELDS = 8  # padded to 32 bytes
 # a point projected into a buffered frame: the point in that camera, its image location (and that rounded
 # down and to the nearest pixel), its range there
 QX, QY, QZ, U, V, FLOOR_U, FLOOR_V, NEAREST_U, NEAREST_V, EXPECTED = range(10)
 PROJECTION_FIELDS = 10
-DROPPED, IN_BLOCK = 5, 6  # where a point stands before the verdict of a buffered frame (else OUTSIDE, PENDING)
-SURFACE_FIELDS = 8  # 32 bytes: one record never straddles two cache lines  # how a pixel's range noise is known (see range_noise)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -347,7 +347,7 @@ def _tally(
 ) -> None:
     """Count the verdict of one buffered frame on point ``i``; a confirming point (``hit``, in that frame's
     camera) is added to its sum in the current camera (rotation ``b``, translation ``t``)."""
-    if not occlusion and (status == NO_INFO or status == OUTSIDE):
+    if not occlusion and status in (NO_INFO, OUTSIDE):
         status = CONTRADICTS
     if status == CONTRADICTS:
         alive[i] = False  # dropped whatever the other frames say
@@ -529,7 +529,7 @@ def range_noise(
 def _float_array(values: npt.NDArray[np.floating]) -> npt.NDArray[np.floating]:
     """``values`` as a contiguous float32 or float64 array (the kernels read either as float64, exactly)."""
     a = np.ascontiguousarray(values)
-    if a.dtype != np.float32 and a.dtype != np.float64:
+    if a.dtype not in (np.float32, np.float64):
         a = a.astype(np.float64)
     return a
 
@@ -639,7 +639,7 @@ class TemporalAverage:
             motions[:, 21:] = current_from_old[:, :3, 3]
             # np.isclose(old_from_current, I, rtol=1e-5, atol=1e-9) for finite values; NaN is not close
             close = np.abs(old_from_current - _EYE) <= 1e-9 + 1e-5 * _EYE
-            moved = ~close.all(axis=(1, 2))
+            moved = ~np.all(close, axis=(1, 2))
         intr = np.array(
             [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]], np.float64
         )
