@@ -20,14 +20,14 @@ def _wall(z: float) -> np.ndarray:
     return np.stack([x, y, np.full_like(x, z)], axis=2).astype(np.float32)
 
 
-def _pose(x: float) -> np.ndarray:
+def _pose(x: float, y: float = 0.0) -> np.ndarray:
     pose = np.eye(4)
-    pose[0, 3] = x
+    pose[:2, 3] = x, y
     return pose
 
 
 ALL = np.ones((8, 8), bool)
-MOVE = np.array([0.1, 0.0, 0.0])  # the camera's move between the two frames
+MOVE = np.array([0.1, 0.05, 0.0])  # the camera's move between the two frames: 0.4 px right, 0.2 px down
 
 
 def test_range_noise_is_the_hypot_of_the_amplitude_term_and_the_floor() -> None:
@@ -46,14 +46,15 @@ def test_after_motion_the_range_interpolated_in_the_block_confirms_on_the_carrie
     f = TemporalAverage(2, 0.05, 2)
     old = _wall(2.0)
     f.apply(old, ALL, _pose(0.0), CAM)
-    new = _wall(2.0)  # the same wall from 0.1 m to the right
-    out, keep = f.apply(new, ALL, _pose(0.1), CAM)
+    new = _wall(2.0)  # the same wall seen from the moved camera
+    out, keep = f.apply(new, ALL, _pose(*MOVE[:2]), CAM)
     r, c = 4, 2
     p = new[r, c].astype(np.float64)
-    q = p + MOVE  # in the old camera: at u = c + 0.4, v = r
-    assert np.isclose(CAM.fx * q[0] / q[2] + CAM.cx, c + 0.4)
-    ranges = np.linalg.norm(old.astype(np.float32), axis=2)
-    surface = 0.6 * ranges[r, c] + 0.4 * ranges[r, c + 1]
+    q = p + MOVE  # in the old camera: at u = c + 0.4, v = r + 0.2
+    assert np.allclose(CAM.project(q[None]), [[c + 0.4], [r + 0.2]])
+    ranges = np.linalg.norm(old.astype(np.float32), axis=2).astype(np.float64)
+    block = ranges[r : r + 2, c : c + 2]
+    surface = 0.6 * 0.8 * block[0, 0] + 0.4 * 0.8 * block[0, 1] + 0.6 * 0.2 * block[1, 0] + 0.4 * 0.2 * block[1, 1]
     hit = q * surface / np.linalg.norm(q) - MOVE
     assert keep[r, c]
     assert np.allclose(out[r, c], (p + hit) / 2.0, atol=1e-6)
@@ -65,10 +66,12 @@ def test_without_a_full_block_the_closest_pixel_confirms_with_its_own_point() ->
     old = _wall(2.0)
     valid = ALL.copy()
     r, c = 4, 2
-    valid[r + 1, c + 1] = False  # the 2 x 2 block around u = c + 0.4, v = r is incomplete
-    f.apply(old, valid, _pose(0.0), CAM)
+    valid[r + 1, c + 1] = False  # the 2 x 2 block around u = c + 0.4, v = r + 0.2 is incomplete
+    # (the third frame reuses the first one's slot: the missing pixel's old range is still there)
+    for mask in (ALL, ALL, valid):
+        f.apply(old, mask, _pose(0.0), CAM)
     new = _wall(2.0)
-    out, keep = f.apply(new, ALL, _pose(0.1), CAM)
+    out, keep = f.apply(new, ALL, _pose(*MOVE[:2]), CAM)
     p = new[r, c].astype(np.float64)
     expected = np.linalg.norm(p + MOVE)
     ranges = np.linalg.norm(old.astype(np.float32), axis=2).astype(np.float64)
