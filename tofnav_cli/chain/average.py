@@ -33,7 +33,7 @@ from tofnav_cli.core.compiled import prange
 Matrix = npt.NDArray[np.float64]
 NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE, PENDING = 0, 1, 2, 3, 4  # the verdict of a buffered frame
 DROPPED, IN_BLOCK = 5, 6  # where a point stands before that verdict (else OUTSIDE or PENDING)
-NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE = 0, 1, 2  # how a pixel's range noise is known (see range_noise)
+NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE, NOISE_GIVEN = 0, 1, 2, 3  # how a pixel's range noise is known
 ROW_BLOCKS = 64  # rows are dealt to the threads in interleaved blocks: the work per row varies over the image
 # the surface record of a buffered pixel (float32): its range and range noise; for the 2 x 2 block it
 # starts (itself, right, below, diagonal) whether all four are valid, the other three ranges, the largest noise
@@ -65,9 +65,9 @@ def _noise_image(amplitude: npt.NDArray[np.floating], scale: float, floor_m: flo
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _filter_frame(
-    points: npt.NDArray[np.floating],
+    points: npt.NDArray[np.float32],
     valid: npt.NDArray[np.bool_],
-    amplitude: npt.NDArray[np.floating],
+    noise_source: npt.NDArray[np.float32],
     noise_mode: int,
     noise_scale: float,
     noise_floor_m: float,
@@ -88,15 +88,17 @@ def _filter_frame(
 ) -> None:
     """Filter one frame against the buffered frames ``ring_*[slots[k]]`` and store it in ring slot ``current``.
 
-    Per valid pixel: its range noise (:func:`_noise`), stored with its range in ``ring_surface`` (range,
-    noise) beside its point and validity; then the verdict of every buffered frame (:func:`_verdict`,
-    current -> buffered camera ``motions[k, :12]`` as a 3 x 3 rotation and a translation, back
-    ``motions[k, 12:]``). A frame taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO
-    and OUTSIDE contradict, only the pixel itself is compared, and no systematic term is added. A pixel is
-    kept when no frame contradicts and enough confirm: all of them when no frame moved, else
-    ``min_frames`` (current included) or the current frame plus every frame whose view held it, when
-    those are fewer. ``out`` gets the mean of the confirming points (NaN where not kept) in the current
-    camera frame, summed in the order of ``slots``. Pixels are independent, so rows run in parallel.
+    First every valid pixel goes into slot ``current``: its point, its range and its range noise
+    (``noise_mode``: :func:`_noise` of the amplitude ``noise_source``, the noise ``noise_source`` itself,
+    ``noise_floor_m`` or 0). Then, row by row, the 2 x 2 blocks of that slot (:func:`_store_quads`) and the
+    verdicts of the buffered frames on the row's points, frame by frame in the order of ``slots``: current
+    -> buffered camera ``motions[k, :12]`` (3 x 3 rotation, translation), back ``motions[k, 12:]``. A frame
+    taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE contradict, only the
+    pixel itself is compared, and no systematic term is added. A pixel is kept when no frame contradicts
+    and enough confirm: all of them when no frame moved, else ``min_frames`` (current included) or the
+    current frame plus every frame whose view held it, when those are fewer. ``out`` gets the mean of the
+    confirming points (NaN where not kept) in the current camera frame. Pixels are independent, so rows run
+    in parallel, in interleaved blocks.
 
     The tolerance of a comparison is ``systematic`` plus ``n_sigma`` times the noise of the difference
     (both points' noise), at least ``min_tol``.
@@ -123,14 +125,16 @@ def _filter_frame(
             ok = valid[r, c]
             ring_valid[current, r, c] = ok
             if ok:
-                mx = np.float32(points[r, c, 0])
-                my = np.float32(points[r, c, 1])
-                mz = np.float32(points[r, c, 2])
+                mx = points[r, c, 0]
+                my = points[r, c, 1]
+                mz = points[r, c, 2]
                 ring_points[current, r, c, 0] = mx
                 ring_points[current, r, c, 1] = my
                 ring_points[current, r, c, 2] = mz
                 if noise_mode == NOISE_AMPLITUDE:
-                    sigma = np.float32(_noise(np.float64(amplitude[r, c]), noise_scale, noise_floor_m))
+                    sigma = np.float32(_noise(np.float64(noise_source[r, c]), noise_scale, noise_floor_m))
+                elif noise_mode == NOISE_GIVEN:
+                    sigma = noise_source[r, c]
                 elif noise_mode == NOISE_FIXED:
                     sigma = np.float32(noise_floor_m)
                 else:
@@ -455,7 +459,7 @@ def _pixel_verdict(
     search: int,
     occlusion: bool,
 ) -> tuple[int, float, float, float]:
-    """The verdict of buffered frame ``slot`` on the point ``p`` that :func:`_block_verdict` left PENDING,
+    """The verdict of buffered frame ``slot`` on the point ``p`` that :func:`_gather_blocks` left PENDING,
     from the pixel nearest to ``u, v`` and (after motion, ``search`` 1) its 8 neighbours: the closest
     range that agrees confirms (with that pixel's point); none agreeing, NO_INFO when every valid pixel
     there lies nearer (the point is occluded from there) or none is valid while the point lies farther
@@ -607,9 +611,9 @@ class TemporalAverage:
         camera: CameraModel,
         amplitude: npt.NDArray[np.floating] | None = None,
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
-        """Push the frame, return (averaged points, validity)."""
+        """Push the frame, return (averaged points, validity). The points are read as float32."""
         height, width = valid.shape
-        points = _float_array(points)
+        points = np.ascontiguousarray(points, np.float32)
         valid = np.ascontiguousarray(valid, np.bool_)
         if self._capacity <= 0:
             # nothing buffered: every valid point is its own mean
@@ -619,14 +623,19 @@ class TemporalAverage:
         if ring is None or ring.shape != (height, width):
             # (another image size: the buffered frames cannot be compared pixel by pixel)
             ring = self._ring = _Ring(self._capacity, height, width)
-        if amplitude is None:
-            noise_mode, amp = NOISE_NONE, np.zeros((1, 1), np.float32)
-        elif self.noise_scale <= 0.0:
-            noise_mode, amp = NOISE_FIXED, np.zeros((1, 1), np.float32)
-        else:
-            noise_mode, amp = NOISE_AMPLITUDE, _float_array(amplitude)
-            if amp.shape != (height, width):
-                raise ValueError(f"amplitude image {amp.shape} does not match the points {(height, width)}")
+        # one compiled signature: a float32 amplitude is read as it is, any other type gives its noise first
+        noise_mode, noise_source = NOISE_NONE, np.zeros((1, 1), np.float32)
+        if amplitude is not None and self.noise_scale <= 0.0:
+            noise_mode = NOISE_FIXED
+        elif amplitude is not None:
+            amplitude = np.asarray(amplitude)
+            if amplitude.shape != (height, width):
+                raise ValueError(f"amplitude image {amplitude.shape} does not match the points {(height, width)}")
+            if amplitude.dtype == np.float32:
+                noise_mode, noise_source = NOISE_AMPLITUDE, np.ascontiguousarray(amplitude)
+            else:
+                noise_mode = NOISE_GIVEN
+                noise_source = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
         slots = ring.slots()
         motions = np.empty((slots.size, 24))
         moved = np.zeros(slots.size, np.bool_)
@@ -648,7 +657,7 @@ class TemporalAverage:
         _filter_frame(
             points,
             valid,
-            amp,
+            noise_source,
             noise_mode,
             self.noise_scale,
             self.noise_floor_m,
