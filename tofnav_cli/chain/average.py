@@ -231,7 +231,7 @@ def _filter_frame(
                         out[r, c, j] = np.float32(acc[j, i] / support[i])
 
 
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _store_quads(
     ring_valid: npt.NDArray[np.bool_], ring_surface: npt.NDArray[np.float32], slot: int, r: int
 ) -> None:
@@ -440,7 +440,7 @@ def _block_agreement(
         hits[2, i] = q[QZ, i] * scale
 
 
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+@njit(cache=True, nogil=True, error_model="numpy")
 def _pixel_verdict(
     u: float,
     v: float,
