@@ -15,8 +15,12 @@ moved), behind a nearer surface (occluded from there), or among pixels without a
 farther from that camera (its amplitude falls with the range): such frames are not counted; every other
 buffered frame must confirm, and at least ``min_frames`` frames (current included) must have, or the
 current frame plus every buffered frame whose view held the point when those are fewer (a point that
-just entered the view cannot have more). Memory is bounded: the N - 1 buffered frames live in
-preallocated arrays, reused as a ring.
+just entered the view cannot have more). Memory is bounded: the N - 1 buffered frames and the newest
+live in N preallocated slots, reused as a ring.
+
+One compiled pass per frame does the work: it stores the newest frame in its slot (points, ranges, noise,
+the 2 x 2 blocks), carries each row's points into every buffered frame in one vectorised loop, settles
+most verdicts from the 2 x 2 block record, judges the rest pixel by pixel and writes the output image.
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ def _noise(amplitude: float, scale: float, floor_m: float) -> float:
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _noise_image(amplitude: npt.NDArray[np.floating], scale: float, floor_m: float) -> npt.NDArray[np.float32]:
+    """:func:`_noise` of every pixel, as float32."""
     height, width = amplitude.shape
     out = np.empty((height, width), np.float32)
     for r in prange(height):
