@@ -15,11 +15,17 @@ moved), behind a nearer surface (occluded from there), or among pixels without a
 farther from that camera (its amplitude falls with the range): such frames are not counted; every other
 buffered frame must confirm, and at least ``min_frames`` frames (current included) must have, or the
 current frame plus every buffered frame whose view held the point when those are fewer (a point that
-just entered the view cannot have more). Memory is bounded: the N - 1 buffered frames live in
-preallocated arrays, reused as a ring.
+just entered the view cannot have more). Memory is bounded: the N - 1 buffered frames and the newest
+live in N preallocated slots, reused as a ring.
+
+One compiled pass per frame does the work: it stores the newest frame in its slot (points, ranges, noise,
+the 2 x 2 blocks), carries each row's points into every buffered frame in one vectorised loop, settles
+most verdicts from the 2 x 2 block record, judges the rest pixel by pixel and writes the output image.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -29,62 +35,80 @@ from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.compiled import prange
 
 Matrix = npt.NDArray[np.float64]
-NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3
+NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE, PENDING = 0, 1, 2, 3, 4  # the verdict of a buffered frame
+DROPPED, IN_BLOCK = 5, 6  # where a point stands before that verdict (else OUTSIDE or PENDING)
+NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE, NOISE_GIVEN = 0, 1, 2, 3  # how a pixel's range noise is known
+ROW_BLOCKS = 64  # rows are dealt to the threads in interleaved blocks: the work per row varies over the image
+# the surface record of a buffered pixel (float32): its range and range noise; for the 2 x 2 block it
+# starts (itself, right, below, diagonal) whether all four are valid, the other three ranges, the largest noise
+RANGE, NOISE, QUAD, RIGHT, BELOW, DIAGONAL, QUAD_NOISE = 0, 1, 2, 3, 4, 5, 6
+SURFACE_FIELDS = 8  # padded to 32 bytes
+# a point projected into a buffered frame: the point in that camera, its image location (and that rounded
+# down and to the nearest pixel), its range there
+QX, QY, QZ, U, V, FLOOR_U, FLOOR_V, NEAREST_U, NEAREST_V, EXPECTED = range(10)
+PROJECTION_FIELDS = 10
 
 
-@njit(cache=True, nogil=True)
-def _ranges(points: npt.NDArray[np.float32], valid: npt.NDArray[np.bool_]) -> npt.NDArray[np.float32]:
-    """Range of every valid pixel, in float32 as :func:`_verdict` measures it (0 where invalid)."""
-    height, width = valid.shape
-    out = np.zeros((height, width), np.float32)
-    for r in range(height):
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _noise(amplitude: float, scale: float, floor_m: float) -> float:
+    """``hypot(scale / amplitude, floor_m)``; infinite without a positive amplitude or for a NaN result."""
+    low = scale / max(amplitude, 1e-9) if amplitude > 0 else np.inf
+    sigma = math.hypot(low, floor_m)
+    return np.inf if np.isnan(sigma) else sigma
+
+
+@njit(cache=True, nogil=True, parallel=True, error_model="numpy")
+def _noise_image(amplitude: npt.NDArray[np.floating], scale: float, floor_m: float) -> npt.NDArray[np.float32]:
+    """:func:`_noise` of every pixel, as float32."""
+    height, width = amplitude.shape
+    out = np.empty((height, width), np.float32)
+    for r in prange(height):
         for c in range(width):
-            if valid[r, c]:
-                mx = points[r, c, 0]
-                my = points[r, c, 1]
-                mz = points[r, c, 2]
-                out[r, c] = np.sqrt(mx * mx + my * my + mz * mz)
+            out[r, c] = _noise(np.float64(amplitude[r, c]), scale, floor_m)
     return out
 
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
-def _compare_all(
-    p: npt.NDArray[np.float64],
-    p_tol: npt.NDArray[np.float64],
-    rots: npt.NDArray[np.float64],
-    trans: npt.NDArray[np.float64],
-    back_rots: npt.NDArray[np.float64],
-    back_trans: npt.NDArray[np.float64],
+def _filter_frame(
+    points: npt.NDArray[np.float32],
+    valid: npt.NDArray[np.bool_],
+    noise_source: npt.NDArray[np.float32],
+    noise_mode: int,
+    noise_scale: float,
+    noise_floor_m: float,
+    ring_points: npt.NDArray[np.float32],
+    ring_valid: npt.NDArray[np.bool_],
+    ring_surface: npt.NDArray[np.float32],
+    current: int,
+    motions: npt.NDArray[np.float64],
     moved: npt.NDArray[np.bool_],
     slots: npt.NDArray[np.int64],
     intr: npt.NDArray[np.float64],
-    old_points: npt.NDArray[np.float32],
-    old_valid: npt.NDArray[np.bool_],
-    old_sigma: npt.NDArray[np.float32],
-    old_ranges: npt.NDArray[np.float32],
     n_sigma: float,
     min_tol: float,
     systematic: float,
-    contradicted: npt.NDArray[np.bool_],
-    support: npt.NDArray[np.int32],
-    in_view: npt.NDArray[np.int32],
-    acc: npt.NDArray[np.float64],
+    min_frames: int,
+    out: npt.NDArray[np.float32],
+    keep: npt.NDArray[np.bool_],
 ) -> None:
-    """Compare every point with the buffered frames ``old_*[slots[k]]`` (current -> buffered camera
-    ``rots[k], trans[k]``, back ``back_rots[k], back_trans[k]``), in the order of ``slots``.
+    """Filter one frame against the buffered frames ``ring_*[slots[k]]`` and store it in ring slot ``current``.
 
-    Per point a frame says NO_INFO, CONFIRMS, CONTRADICTS or OUTSIDE: the point lies outside that
-    frame's view (behind the camera or more than one pixel off its image), so that frame could not have
-    seen it. A frame taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE
-    contradict, only the pixel itself is compared, and no systematic term is added. The verdicts update
-    ``contradicted``, ``support`` and ``in_view``; a confirming point is added to ``acc`` in the current
-    camera frame. Points are independent, so they run in parallel.
+    First every valid pixel goes into slot ``current``: its point, its range and its range noise
+    (``noise_mode``: :func:`_noise` of the amplitude ``noise_source``, the noise ``noise_source`` itself,
+    ``noise_floor_m`` or 0). Then, row by row, the 2 x 2 blocks of that slot (:func:`_store_quads`) and the
+    verdicts of the buffered frames on the row's points, frame by frame in the order of ``slots``: current
+    -> buffered camera ``motions[k, :12]`` (3 x 3 rotation, translation), back ``motions[k, 12:]``. A frame
+    taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE contradict, only the
+    pixel itself is compared, and no systematic term is added. A pixel is kept when no frame contradicts
+    and enough confirm: all of them when no frame moved, else ``min_frames`` (current included) or the
+    current frame plus every frame whose view held it, when those are fewer. ``out`` gets the mean of the
+    confirming points (NaN where not kept) in the current camera frame. Pixels are independent, so rows run
+    in parallel, in interleaved blocks.
 
-    ``p_tol`` is the current point's range noise (std, m); the tolerance of a comparison is
-    ``systematic`` plus ``n_sigma`` times the noise of the difference (both points' noise), at least
-    ``min_tol``.
+    The tolerance of a comparison is ``systematic`` plus ``n_sigma`` times the noise of the difference
+    (both points' noise), at least ``min_tol``.
     """
-    n = p.shape[0]
+    height, width = valid.shape
     frames = slots.shape[0]
     fx, fy, cx, cy, k1, k2, p1, p2, k3 = (
         intr[0],
@@ -97,28 +121,205 @@ def _compare_all(
         intr[7],
         intr[8],
     )
-    for i in prange(n):
-        for k in range(frames):
-            occlusion = moved[k]
-            slot = slots[k]
-            status, hit_x, hit_y, hit_z = _verdict(
-                i, p, p_tol, rots[k], trans[k], fx, fy, cx, cy, k1, k2, p1, p2, k3, old_points[slot],
-                old_valid[slot], old_sigma[slot], old_ranges[slot], n_sigma, min_tol,
-                systematic if occlusion else 0.0, 1 if occlusion else 0, occlusion,
-            )
-            if not occlusion and status in (NO_INFO, OUTSIDE):
-                status = CONTRADICTS
-            if status != OUTSIDE:
-                in_view[i] += 1
-            if status == CONFIRMS:
-                support[i] += 1
-                b = back_rots[k]
-                t = back_trans[k]
+    all_static = True
+    for k in range(frames):
+        if moved[k]:
+            all_static = False
+    for r in prange(height):
+        for c in range(width):
+            ok = valid[r, c]
+            ring_valid[current, r, c] = ok
+            if ok:
+                mx = points[r, c, 0]
+                my = points[r, c, 1]
+                mz = points[r, c, 2]
+                ring_points[current, r, c, 0] = mx
+                ring_points[current, r, c, 1] = my
+                ring_points[current, r, c, 2] = mz
+                if noise_mode == NOISE_AMPLITUDE:
+                    sigma = np.float32(_noise(np.float64(noise_source[r, c]), noise_scale, noise_floor_m))
+                elif noise_mode == NOISE_GIVEN:
+                    sigma = noise_source[r, c]
+                elif noise_mode == NOISE_FIXED:
+                    sigma = np.float32(noise_floor_m)
+                else:
+                    sigma = np.float32(0.0)
+                ring_surface[current, r, c, RANGE] = np.sqrt(mx * mx + my * my + mz * mz)
+                ring_surface[current, r, c, NOISE] = sigma
+    blocks = min(ROW_BLOCKS, height)
+    for block in prange(blocks):
+        # per row: its valid pixels, their state, and their projection into one buffered frame
+        cols = np.empty(width, np.int64)
+        p = np.empty((3, width))
+        own2 = np.empty(width)
+        acc = np.empty((3, width))
+        support = np.empty(width, np.int64)
+        in_view = np.empty(width, np.int64)
+        alive = np.empty(width, np.bool_)
+        waiting = np.empty(width, np.int64)
+        q = np.empty((PROJECTION_FIELDS, width))
+        state = np.empty(width, np.int64)
+        block_surface = np.zeros((5, width))  # the 2 x 2 ranges, their largest noise
+        agree = np.empty(width, np.bool_)
+        hits = np.empty((3, width))
+        for r in range(block, height, blocks):
+            _store_quads(ring_valid, ring_surface, current, r)
+            n = 0
+            for c in range(width):
+                keep[r, c] = False
+                out[r, c, 0] = np.nan
+                out[r, c, 1] = np.nan
+                out[r, c, 2] = np.nan
+                if not valid[r, c]:
+                    continue
+                cols[n] = c
                 for j in range(3):
-                    acc[i, j] += b[j, 0] * hit_x + b[j, 1] * hit_y + b[j, 2] * hit_z + t[j]
-            elif status == CONTRADICTS:
-                contradicted[i] = True
-                break  # dropped whatever the other frames say
+                    p[j, n] = np.float64(points[r, c, j])
+                    acc[j, n] = p[j, n]
+                own = np.float64(ring_surface[current, r, c, NOISE])
+                own2[n] = own * own
+                support[n] = 1
+                in_view[n] = 0
+                alive[n] = True
+                n += 1
+            for k in range(frames):
+                _project(p, n, motions, k, fx, fy, cx, cy, k1, k2, p1, p2, k3, q)
+                occlusion = moved[k]
+                slot = slots[k]
+                b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
+                    motions[k, 12],
+                    motions[k, 13],
+                    motions[k, 14],
+                    motions[k, 15],
+                    motions[k, 16],
+                    motions[k, 17],
+                    motions[k, 18],
+                    motions[k, 19],
+                    motions[k, 20],
+                )
+                t0, t1, t2 = motions[k, 21], motions[k, 22], motions[k, 23]
+                search = 1 if occlusion else 0
+                offset = systematic if occlusion else 0.0
+                # the surface interpolated in the 2 x 2 block answers most points; the others are judged
+                # pixel by pixel
+                _gather_blocks(q, n, alive, ring_surface, slot, search, state, block_surface)
+                _block_agreement(q, block_surface, own2, n, n_sigma, min_tol, offset, agree, hits)
+                pending = 0
+                for i in range(n):
+                    where = state[i]
+                    if where == DROPPED:
+                        continue
+                    if where == IN_BLOCK and agree[i]:
+                        _tally(i, CONFIRMS, hits[0, i], hits[1, i], hits[2, i], occlusion, alive, in_view,
+                               support, acc, b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                    elif where == OUTSIDE:
+                        _tally(i, OUTSIDE, 0.0, 0.0, 0.0, occlusion, alive, in_view, support, acc,
+                               b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                    else:
+                        waiting[pending] = i
+                        pending += 1
+                for j in range(pending):
+                    i = waiting[j]
+                    status, hit_x, hit_y, hit_z = _pixel_verdict(
+                        q[U, i], q[V, i], q[EXPECTED, i], p[0, i], p[1, i], p[2, i], own2[i], ring_points,
+                        ring_valid, ring_surface, slot, n_sigma, min_tol, offset, search, occlusion,
+                    )
+                    _tally(i, status, hit_x, hit_y, hit_z, occlusion, alive, in_view, support, acc,
+                           b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+            for i in range(n):
+                # a point that entered the view lately can only have the confirmations of the frames that saw it
+                needed = frames + 1 if all_static else min(min_frames, in_view[i] + 1)
+                if alive[i] and support[i] >= needed:
+                    c = cols[i]
+                    keep[r, c] = True
+                    for j in range(3):
+                        out[r, c, j] = np.float32(acc[j, i] / support[i])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _store_quads(
+    ring_valid: npt.NDArray[np.bool_], ring_surface: npt.NDArray[np.float32], slot: int, r: int
+) -> None:
+    """The 2 x 2 blocks whose top left pixel lies on row ``r`` of ``slot``: whether all four are valid
+    (``QUAD``), their ranges and their largest noise, so that one record answers a sub-pixel look-up."""
+    height = ring_valid.shape[1]
+    width = ring_valid.shape[2]
+    for c in range(width):
+        if (
+            r + 1 < height
+            and c + 1 < width
+            and ring_valid[slot, r, c]
+            and ring_valid[slot, r, c + 1]
+            and ring_valid[slot, r + 1, c]
+            and ring_valid[slot, r + 1, c + 1]
+        ):
+            sig = 0.0
+            for dr in range(2):
+                for dc in range(2):
+                    sig = max(sig, ring_surface[slot, r + dr, c + dc, NOISE])
+            ring_surface[slot, r, c, RIGHT] = ring_surface[slot, r, c + 1, RANGE]
+            ring_surface[slot, r, c, BELOW] = ring_surface[slot, r + 1, c, RANGE]
+            ring_surface[slot, r, c, DIAGONAL] = ring_surface[slot, r + 1, c + 1, RANGE]
+            ring_surface[slot, r, c, QUAD_NOISE] = sig
+            ring_surface[slot, r, c, QUAD] = 1.0
+        else:
+            ring_surface[slot, r, c, QUAD] = 0.0
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _project(
+    p: npt.NDArray[np.float64],
+    n: int,
+    motions: npt.NDArray[np.float64],
+    k: int,
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    k1: float,
+    k2: float,
+    p1: float,
+    p2: float,
+    k3: float,
+    q: npt.NDArray[np.float64],
+) -> None:
+    """The points ``p[:, :n]`` in buffered camera ``k``: the fields of ``q`` (``QX`` ... ``EXPECTED``);
+    the image location has the distortion applied and means nothing behind the camera. One branch-free
+    loop the compiler vectorises: the points are independent."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+        motions[k, 0],
+        motions[k, 1],
+        motions[k, 2],
+        motions[k, 3],
+        motions[k, 4],
+        motions[k, 5],
+        motions[k, 6],
+        motions[k, 7],
+        motions[k, 8],
+    )
+    t0, t1, t2 = motions[k, 9], motions[k, 10], motions[k, 11]
+    for i in range(n):
+        qx = r00 * p[0, i] + r01 * p[1, i] + r02 * p[2, i] + t0
+        qy = r10 * p[0, i] + r11 * p[1, i] + r12 * p[2, i] + t1
+        qz = r20 * p[0, i] + r21 * p[1, i] + r22 * p[2, i] + t2
+        x = qx / qz
+        y = qy / qz
+        r2 = x * x + y * y
+        radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+        yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+        u = fx * xd + cx
+        v = fy * yd + cy
+        q[QX, i] = qx
+        q[QY, i] = qy
+        q[QZ, i] = qz
+        q[U, i] = u
+        q[V, i] = v
+        q[FLOOR_U, i] = np.floor(u)
+        q[FLOOR_V, i] = np.floor(v)
+        q[NEAREST_U, i] = np.rint(u)
+        q[NEAREST_V, i] = np.rint(v)
+        q[EXPECTED, i] = np.sqrt(qx * qx + qy * qy + qz * qz)
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -129,114 +330,192 @@ def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, s
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _verdict(
+def _tally(
     i: int,
-    p: npt.NDArray[np.float64],
-    p_tol: npt.NDArray[np.float64],
-    rot: npt.NDArray[np.float64],
-    trans: npt.NDArray[np.float64],
-    fx: float,
-    fy: float,
-    cx: float,
-    cy: float,
-    k1: float,
-    k2: float,
-    p1: float,
-    p2: float,
-    k3: float,
-    old_points: npt.NDArray[np.float32],
-    old_valid: npt.NDArray[np.bool_],
-    old_sigma: npt.NDArray[np.float32],
-    old_ranges: npt.NDArray[np.float32],
+    status: int,
+    hit_x: float,
+    hit_y: float,
+    hit_z: float,
+    occlusion: bool,
+    alive: npt.NDArray[np.bool_],
+    in_view: npt.NDArray[np.int64],
+    support: npt.NDArray[np.int64],
+    acc: npt.NDArray[np.float64],
+    b00: float,
+    b01: float,
+    b02: float,
+    b10: float,
+    b11: float,
+    b12: float,
+    b20: float,
+    b21: float,
+    b22: float,
+    t0: float,
+    t1: float,
+    t2: float,
+) -> None:
+    """Count the verdict of one buffered frame on point ``i``; a confirming point (``hit``, in that frame's
+    camera) is added to its sum in the current camera (rotation ``b``, translation ``t``)."""
+    if not occlusion and status in (NO_INFO, OUTSIDE):
+        status = CONTRADICTS
+    if status == CONTRADICTS:
+        alive[i] = False  # dropped whatever the other frames say
+        return
+    if status != OUTSIDE:
+        in_view[i] += 1
+    if status == CONFIRMS:
+        support[i] += 1
+        acc[0, i] += b00 * hit_x + b01 * hit_y + b02 * hit_z + t0
+        acc[1, i] += b10 * hit_x + b11 * hit_y + b12 * hit_z + t1
+        acc[2, i] += b20 * hit_x + b21 * hit_y + b22 * hit_z + t2
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _gather_blocks(
+    q: npt.NDArray[np.float64],
+    n: int,
+    alive: npt.NDArray[np.bool_],
+    ring_surface: npt.NDArray[np.float32],
+    slot: int,
+    search: int,
+    state: npt.NDArray[np.int64],
+    block_surface: npt.NDArray[np.float64],
+) -> None:
+    """Where each of the ``n`` projected points (:func:`_project`) stands in buffered frame ``slot``:
+    DROPPED (no longer alive), OUTSIDE that frame's view (behind the camera, or more than ``search``
+    pixels off its image), IN_BLOCK of 2 x 2 valid pixels (their ranges and largest noise copied to
+    ``block_surface``; after motion only) or PENDING (the pixels must say, :func:`_pixel_verdict`)."""
+    height = ring_surface.shape[1]
+    width = ring_surface.shape[2]
+    for i in range(n):
+        where = PENDING
+        if not alive[i]:
+            where = DROPPED
+        elif q[QZ, i] <= 1e-6:
+            where = OUTSIDE
+        else:
+            col = int(q[NEAREST_U, i])
+            row = int(q[NEAREST_V, i])
+            # just outside the image: its in-image neighbours still say something
+            if col < -search or col >= width + search or row < -search or row >= height + search:
+                where = OUTSIDE
+            elif search > 0:
+                c0 = int(q[FLOOR_U, i])
+                r0 = int(q[FLOOR_V, i])
+                if 0 <= c0 < width and 0 <= r0 < height and ring_surface[slot, r0, c0, QUAD] != 0.0:
+                    where = IN_BLOCK
+                    block_surface[0, i] = ring_surface[slot, r0, c0, RANGE]
+                    block_surface[1, i] = ring_surface[slot, r0, c0, RIGHT]
+                    block_surface[2, i] = ring_surface[slot, r0, c0, BELOW]
+                    block_surface[3, i] = ring_surface[slot, r0, c0, DIAGONAL]
+                    block_surface[4, i] = ring_surface[slot, r0, c0, QUAD_NOISE]
+        state[i] = where
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _block_agreement(
+    q: npt.NDArray[np.float64],
+    block_surface: npt.NDArray[np.float64],
+    own2: npt.NDArray[np.float64],
+    n: int,
+    n_sigma: float,
+    min_tol: float,
+    systematic: float,
+    agree: npt.NDArray[np.bool_],
+    hits: npt.NDArray[np.float64],
+) -> None:
+    """For the points IN_BLOCK (:func:`_gather_blocks`): whether the range interpolated in the block
+    agrees with the point's range there, and that surface on the carried ray (no pixel beside it says
+    more: it lies off the ray). One branch-free loop over every point (the others get values nobody
+    reads), which the compiler vectorises."""
+    for i in range(n):
+        a = q[U, i] - q[FLOOR_U, i]
+        b = q[V, i] - q[FLOOR_V, i]
+        ranged = 0.0
+        ranged += ((1.0 - a) * (1.0 - b)) * block_surface[0, i]
+        ranged += (a * (1.0 - b)) * block_surface[1, i]
+        ranged += ((1.0 - a) * b) * block_surface[2, i]
+        ranged += (a * b) * block_surface[3, i]
+        sig = block_surface[4, i]
+        expected = q[EXPECTED, i]
+        agree[i] = abs(ranged - expected) <= max(min_tol, systematic + n_sigma * np.sqrt(own2[i] + sig * sig))
+        scale = ranged / expected
+        hits[0, i] = q[QX, i] * scale
+        hits[1, i] = q[QY, i] * scale
+        hits[2, i] = q[QZ, i] * scale
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _pixel_verdict(
+    u: float,
+    v: float,
+    expected: float,
+    px: float,
+    py: float,
+    pz: float,
+    own2: float,
+    ring_points: npt.NDArray[np.float32],
+    ring_valid: npt.NDArray[np.bool_],
+    ring_surface: npt.NDArray[np.float32],
+    slot: int,
     n_sigma: float,
     min_tol: float,
     systematic: float,
     search: int,
     occlusion: bool,
 ) -> tuple[int, float, float, float]:
-    """The verdict of one buffered frame on point ``i``, and the confirming point (zeros otherwise)."""
-    height, width = old_valid.shape
-    qx = rot[0, 0] * p[i, 0] + rot[0, 1] * p[i, 1] + rot[0, 2] * p[i, 2] + trans[0]
-    qy = rot[1, 0] * p[i, 0] + rot[1, 1] * p[i, 1] + rot[1, 2] * p[i, 2] + trans[1]
-    qz = rot[2, 0] * p[i, 0] + rot[2, 1] * p[i, 1] + rot[2, 2] * p[i, 2] + trans[2]
-    if qz <= 1e-6:
-        return OUTSIDE, 0.0, 0.0, 0.0
-    x = qx / qz
-    y = qy / qz
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    u = fx * xd + cx
-    v = fy * yd + cy
+    """The verdict of buffered frame ``slot`` on the point ``p`` that :func:`_gather_blocks` left PENDING,
+    from the pixel nearest to ``u, v`` and (after motion, ``search`` 1) its 8 neighbours: the closest
+    range that agrees confirms (with that pixel's point); none agreeing, NO_INFO when every valid pixel
+    there lies nearer (the point is occluded from there) or none is valid while the point lies farther
+    from that camera than from the current one, else CONTRADICTS."""
+    height = ring_valid.shape[1]
+    width = ring_valid.shape[2]
     col = int(np.rint(u))
     row = int(np.rint(v))
-    # just outside the image: its in-image neighbours still say something
-    if col < -search or col >= width + search or row < -search or row >= height + search:
-        return OUTSIDE, 0.0, 0.0, 0.0
-    expected = np.sqrt(qx * qx + qy * qy + qz * qz)
-    own = p_tol[i]
-    own2 = own * own
     best = np.inf
-    source = -1  # the confirming pixel (row * width + col)
+    source_r = -1  # the confirming pixel
+    source_c = -1
     nearer = True
     any_valid = False
-    # the buffered surface at the sub-pixel location: ranges interpolated over the 2 x 2 pixels
-    c0 = int(np.floor(u))
-    r0 = int(np.floor(v))
-    inside = search > 0 and c0 >= 0 and r0 >= 0 and c0 + 1 < width and r0 + 1 < height
-    if (
-        inside
-        and old_valid[r0, c0]
-        and old_valid[r0, c0 + 1]
-        and old_valid[r0 + 1, c0]
-        and old_valid[r0 + 1, c0 + 1]
-    ):
-        a = u - c0
-        b = v - r0
-        ranged = 0.0
-        sig = 0.0
-        for dr in range(2):
-            for dc in range(2):
-                w = (a if dc else 1.0 - a) * (b if dr else 1.0 - b)
-                ranged += w * old_ranges[r0 + dr, c0 + dc]
-                sig = max(sig, old_sigma[r0 + dr, c0 + dc])
-        tol = max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig))
-        if abs(ranged - expected) <= tol:
-            # the surface itself, on the carried ray: no pixel beside it says more (it lies off the ray)
-            scale = ranged / expected
-            return CONFIRMS, qx * scale, qy * scale, qz * scale
     for rr in range(max(0, row - search), min(height, row + search + 1)):
         for cc in range(max(0, col - search), min(width, col + search + 1)):
-            if not old_valid[rr, cc]:
+            if not ring_valid[slot, rr, cc]:
                 continue
             any_valid = True
-            measured = old_ranges[rr, cc]
+            measured = ring_surface[slot, rr, cc, RANGE]
             err = abs(measured - expected)
             # the tolerance is at least min_tol (max returns min_tol for a NaN noise term): it is worked
-            # out only when a comparison with min_tol does not settle the question
-            if nearer and (
-                measured > expected - min_tol
-                or measured > expected - _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
-            ):
-                nearer = False
-            if err < best and (
-                err <= min_tol or err <= _tolerance(min_tol, systematic, n_sigma, own2, old_sigma[rr, cc])
-            ):
-                best = err
-                source = rr * width + cc
-    if source >= 0:
-        sr = source // width
-        sc = source % width
+            # out only when a comparison with min_tol does not settle the question, once per pixel
+            tol = -1.0
+            if nearer:
+                if measured > expected - min_tol:
+                    nearer = False
+                else:
+                    tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, NOISE])
+                    nearer = not measured > expected - tol
+            if err < best:
+                if err <= min_tol:
+                    best = err
+                    source_r = rr
+                    source_c = cc
+                else:
+                    if tol < 0.0:
+                        tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, NOISE])
+                    if err <= tol:
+                        best = err
+                        source_r = rr
+                        source_c = cc
+    if source_r >= 0:
         return (
             CONFIRMS,
-            float(old_points[sr, sc, 0]),
-            float(old_points[sr, sc, 1]),
-            float(old_points[sr, sc, 2]),
+            float(ring_points[slot, source_r, source_c, 0]),
+            float(ring_points[slot, source_r, source_c, 1]),
+            float(ring_points[slot, source_r, source_c, 2]),
         )
     if occlusion and any_valid and nearer:
         return NO_INFO, 0.0, 0.0, 0.0
-    if occlusion and not any_valid and expected > np.sqrt(p[i, 0] ** 2 + p[i, 1] ** 2 + p[i, 2] ** 2):
+    if occlusion and not any_valid and expected > np.sqrt(px**2 + py**2 + pz**2):
         return NO_INFO, 0.0, 0.0, 0.0  # farther from there: its amplitude may have fallen below the threshold
     return CONTRADICTS, 0.0, 0.0, 0.0
 
@@ -247,50 +526,48 @@ def range_noise(
     """Expected range noise (std, m) per pixel: ``hypot(scale / amplitude, floor_m)``.
 
     The phase noise of the four-bucket estimate falls as the amplitude rises (section 3.1.2):
-    ``scale`` is std x amplitude at low amplitude, ``floor_m`` what remains at high amplitude.
-    Zeros when no amplitude is given or ``scale`` is 0 (then only the fixed tolerance applies).
+    ``scale`` is std x amplitude at low amplitude, ``floor_m`` what remains at high amplitude; infinite
+    where the amplitude is not positive. Zeros when no amplitude is given, ``floor_m`` when ``scale`` is
+    0 (then only the fixed tolerance applies).
     """
     if amplitude is None or scale <= 0.0:
         return np.full(shape, floor_m if amplitude is not None else 0.0, np.float32)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a = np.asarray(amplitude, np.float64)
-        sigma = np.hypot(np.where(a > 0, scale / np.maximum(a, 1e-9), np.inf), floor_m)
-    out: npt.NDArray[np.float32] = np.nan_to_num(sigma, nan=np.inf, posinf=np.inf).astype(np.float32)
-    return out
+    return _noise_image(_float_array(amplitude), float(scale), float(floor_m))
+
+
+def _float_array(values: npt.NDArray[np.floating]) -> npt.NDArray[np.floating]:
+    """``values`` as a contiguous float32 or float64 array (the kernels read either as float64, exactly)."""
+    a = np.ascontiguousarray(values)
+    if a.dtype not in (np.float32, np.float64):
+        a = a.astype(np.float64)
+    return a
 
 
 class _Ring:
-    """The buffered frames in preallocated arrays (slot k of each), oldest first by :meth:`slots`."""
+    """The buffered frames in preallocated arrays (slot k of each), oldest first by :meth:`slots`.
+
+    One slot more than the frames it keeps: the frame being filtered is written into the free slot while
+    the others are compared with it, then :meth:`advance` makes it the newest buffered frame.
+    """
 
     def __init__(self, capacity: int, height: int, width: int) -> None:
         self.capacity = capacity
         self.shape = (height, width)
-        self.points = np.zeros((capacity, height, width, 3), np.float32)
-        self.valid = np.zeros((capacity, height, width), np.bool_)
-        self.sigma = np.zeros((capacity, height, width), np.float32)
-        self.ranges = np.zeros((capacity, height, width), np.float32)
-        self.poses = np.zeros((capacity, 4, 4))
+        slots = capacity + 1
+        self.points = np.zeros((slots, height, width, 3), np.float32)
+        self.valid = np.zeros((slots, height, width), np.bool_)
+        self.surface = np.zeros((slots, height, width, SURFACE_FIELDS), np.float32)
+        self.poses = np.zeros((slots, 4, 4))
         self.count = 0
-        self.next = 0
+        self.next = 0  # the free slot
 
     def slots(self) -> npt.NDArray[np.int64]:
         first = self.next - self.count
-        return np.array([(first + j) % self.capacity for j in range(self.count)], np.int64)
+        return np.array([(first + j) % (self.capacity + 1) for j in range(self.count)], np.int64)
 
-    def push(
-        self,
-        points: npt.NDArray[np.float32],
-        valid: npt.NDArray[np.bool_],
-        sigma: npt.NDArray[np.float32],
-        pose: Matrix,
-    ) -> None:
-        k = self.next
-        self.points[k] = points
-        self.valid[k] = valid
-        self.sigma[k] = sigma
-        self.ranges[k] = _ranges(self.points[k], self.valid[k])
-        self.poses[k] = pose
-        self.next = (k + 1) % self.capacity
+    def advance(self, pose: Matrix) -> None:
+        self.poses[self.next] = pose
+        self.next = (self.next + 1) % (self.capacity + 1)
         self.count = min(self.count + 1, self.capacity)
 
 
@@ -339,66 +616,73 @@ class TemporalAverage:
         camera: CameraModel,
         amplitude: npt.NDArray[np.floating] | None = None,
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
-        """Push the frame, return (averaged points, validity)."""
+        """Push the frame, return (averaged points, validity). The points are read as float32."""
         height, width = valid.shape
-        sigma = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
+        points = np.ascontiguousarray(points, np.float32)
+        valid = np.ascontiguousarray(valid, np.bool_)
+        if self._capacity <= 0:
+            # nothing buffered: every valid point is its own mean
+            return np.where(valid[..., None], points, np.nan).astype(np.float32), valid.copy()
         pose = np.asarray(odom_from_camera, np.float64)
         ring = self._ring
-        if ring is not None and ring.shape != (height, width):
-            ring = None  # another image size: the buffered frames cannot be compared pixel by pixel
-        if ring is None and self._capacity > 0:
+        if ring is None or ring.shape != (height, width):
+            # (another image size: the buffered frames cannot be compared pixel by pixel)
             ring = self._ring = _Ring(self._capacity, height, width)
-        idx = np.flatnonzero(valid)
-        p = points.reshape(-1, 3)[idx].astype(np.float64)
-        p_sigma = sigma.reshape(-1)[idx].astype(np.float64)
-        intr = np.array(
-            [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]]
-        )
-        contradicted = np.zeros(idx.size, np.bool_)
-        support = np.ones(idx.size, np.int32)
-        in_view = np.zeros(idx.size, np.int32)  # buffered frames whose view held the point
-        acc = p.copy()
-        all_static = True
-        buffered = 0
-        if ring is not None and ring.count:
-            slots = ring.slots()
-            buffered = slots.size
+        # one compiled signature: a float32 amplitude is read as it is, any other type gives its noise first
+        noise_mode, noise_source = NOISE_NONE, np.zeros((1, 1), np.float32)
+        if amplitude is not None and self.noise_scale <= 0.0:
+            noise_mode = NOISE_FIXED
+        elif amplitude is not None:
+            amplitude = np.asarray(amplitude)
+            if amplitude.shape != (height, width):
+                raise ValueError(f"amplitude image {amplitude.shape} does not match the points {(height, width)}")
+            if amplitude.dtype == np.float32:
+                noise_mode, noise_source = NOISE_AMPLITUDE, np.ascontiguousarray(amplitude)
+            else:
+                noise_mode = NOISE_GIVEN
+                noise_source = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
+        slots = ring.slots()
+        motions = np.empty((slots.size, 24))
+        moved = np.zeros(slots.size, np.bool_)
+        if slots.size:
             old_from_current = np.linalg.solve(ring.poses[slots], np.broadcast_to(pose, (slots.size, 4, 4)))
             current_from_old = np.linalg.inv(old_from_current)
-            moved = ~np.all(np.isclose(old_from_current, np.eye(4), rtol=1e-5, atol=1e-9), axis=(1, 2))
-            all_static = not bool(moved.any())
-            _compare_all(
-                p,
-                p_sigma,
-                np.ascontiguousarray(old_from_current[:, :3, :3]),
-                np.ascontiguousarray(old_from_current[:, :3, 3]),
-                np.ascontiguousarray(current_from_old[:, :3, :3]),
-                np.ascontiguousarray(current_from_old[:, :3, 3]),
-                moved,
-                slots,
-                intr,
-                ring.points,
-                ring.valid,
-                ring.sigma,
-                ring.ranges,
-                self.noise_sigmas,
-                self.max_disagreement_m,
-                self.systematic_m,
-                contradicted,
-                support,
-                in_view,
-                acc,
-            )
-        if all_static:
-            needed: npt.NDArray[np.int32] | int = buffered + 1
-        else:
-            # a point that entered the view lately can only have the confirmations of the frames that saw it
-            needed = np.minimum(self.min_frames, in_view + 1)
-        ok = ~contradicted & (support >= needed)
-        if ring is not None:
-            ring.push(points, valid, sigma, pose)
-        keep = np.zeros(height * width, np.bool_)
-        keep[idx[ok]] = True
-        out = np.full((height * width, 3), np.nan, dtype=np.float64)
-        out[idx[ok]] = acc[ok] / support[ok, None]
-        return out.reshape(height, width, 3).astype(np.float32), keep.reshape(height, width)
+            motions[:, :9] = old_from_current[:, :3, :3].reshape(-1, 9)
+            motions[:, 9:12] = old_from_current[:, :3, 3]
+            motions[:, 12:21] = current_from_old[:, :3, :3].reshape(-1, 9)
+            motions[:, 21:] = current_from_old[:, :3, 3]
+            # np.isclose(old_from_current, I, rtol=1e-5, atol=1e-9) for finite values; NaN is not close
+            close = np.abs(old_from_current - _EYE) <= 1e-9 + 1e-5 * _EYE
+            moved = ~np.all(close, axis=(1, 2))
+        intr = np.array(
+            [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]], np.float64
+        )
+        out = np.empty((height, width, 3), np.float32)
+        keep = np.empty((height, width), np.bool_)
+        _filter_frame(
+            points,
+            valid,
+            noise_source,
+            noise_mode,
+            self.noise_scale,
+            self.noise_floor_m,
+            ring.points,
+            ring.valid,
+            ring.surface,
+            ring.next,
+            motions,
+            moved,
+            slots,
+            intr,
+            self.noise_sigmas,
+            self.max_disagreement_m,
+            self.systematic_m,
+            self.min_frames,
+            out,
+            keep,
+        )
+        ring.advance(pose)
+        return out, keep
+
+
+_EYE = np.eye(4)
