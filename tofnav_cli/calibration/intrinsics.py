@@ -28,6 +28,7 @@ MIN_VIEWS = 3
 PARALLEL_DEG = 5.0
 COVERAGE_CELLS = 10
 MAX_ROUNDS = 8
+SUBPIX_MAX_MOVE = 1.0  # px of the original image: cornerSubPix moved a detected corner this far
 VIEW_OUTLIER = 3.0
 VIEW_FLOOR_PX = 0.1
 CORNER_OUTLIER = 3.5
@@ -167,19 +168,34 @@ def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[
         return None, "no board found"
     half = max(3, round(0.35 * _square_px(corners.reshape(-1, 2), pattern)))
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 0.001)
+    detected = corners.reshape(-1, 2).astype(np.float64)
     refined = cv2.cornerSubPix(big, corners.astype(np.float32), (half, half), (-1, -1), criteria)
-    pts = refined.reshape(-1, 2).astype(np.float64)
     # cv2.resize puts original pixel centres at (u + 0.5) * factor - 0.5 of the enlarged image
-    pts = (pts + 0.5) / factor - 0.5
+    pts = (refined.reshape(-1, 2).astype(np.float64) + 0.5) / factor - 0.5
+    detected = (detected + 0.5) / factor - 0.5
     if _square_px(pts, pattern) < 4.0:
         return None, "board too small in the image (squares under 4 px)"
-    pts = refine_corners_model(np.asarray(image, np.float64), pts, pattern)
+    values = np.asarray(image, np.float64)
+    pts, cost = refine_corners_model(values, pts, pattern, return_cost=True)
+    # cornerSubPix's window can reach a neighbouring corner or the board's border (strong distortion,
+    # blur) and leave the detected corner; where it moved far, the corner model fitted from the
+    # detector's corner decides which of the two the image supports
+    strayed = np.flatnonzero(np.linalg.norm(pts - detected, axis=1) > SUBPIX_MAX_MOVE)
+    if strayed.size:
+        alt, alt_cost = refine_corners_model(values, detected, pattern, return_cost=True, only=strayed)
+        better = strayed[alt_cost[strayed] < cost[strayed]]
+        pts[better] = alt[better]
     return pts.astype(np.float32), ""
 
 
 def refine_corners_model(
-    image: npt.NDArray[np.float64], pts: npt.NDArray[np.float64], pattern: tuple[int, int]
-) -> npt.NDArray[np.float64]:
+    image: npt.NDArray[np.float64],
+    pts: npt.NDArray[np.float64],
+    pattern: tuple[int, int],
+    *,
+    return_cost: bool = False,
+    only: npt.NDArray[np.intp] | None = None,
+) -> Any:
     """Each corner moved to the saddle of a blurred two-line checker model fitted on the original pixels.
 
     The model of a window around a corner: two straight edges through (x0, y0) at angles t1, t2 (the
@@ -187,6 +203,8 @@ def refine_corners_model(
     and the optics); sectors alternate between levels a and b, times a linear illumination ramp. The
     image values are used as they are (no contrast stretch, no resampling), so the fit sees the linear
     amplitudes. A fit that fails or moves the corner by more than a pixel keeps the detector's corner.
+    With ``return_cost`` also the mean squared residual of each corner's fit (inf where the corner was
+    kept); ``only`` limits the fits to those corner indices.
     """
     from scipy.optimize import least_squares
 
@@ -197,8 +215,10 @@ def refine_corners_model(
     values = np.nan_to_num(image, nan=0.0)
     height, width = values.shape[:2]
     out = pts.copy()
-    for index, (x, y) in enumerate(pts):
-        r, c = divmod(index, pattern[0])
+    cost = np.full(len(pts), np.inf)
+    for index in range(len(pts)) if only is None else only:
+        x, y = pts[index]
+        r, c = divmod(int(index), pattern[0])
         half = int(np.clip(np.floor(0.4 * step[r, c]), 2, 9))
         cx, cy = round(float(x)), round(float(y))
         if cx - half < 0 or cy - half < 0 or cx + half >= width or cy + half >= height:
@@ -226,7 +246,8 @@ def refine_corners_model(
         moved = float(np.hypot(fit.x[0] - x, fit.x[1] - y))
         if fit.success and np.all(np.isfinite(fit.x)) and moved < max(1.0, 0.2 * step[r, c]):
             out[index] = fit.x[:2]
-    return out
+            cost[index] = 2.0 * float(fit.cost) / obs.size
+    return (out, cost) if return_cost else out
 
 
 def _checker_model(
