@@ -82,6 +82,22 @@ def test_voxel_grid_anchored_at_leaf_multiples() -> None:
     assert sorted(counts.tolist()) == [1, 1, 2]
 
 
+def test_voxels_per_class_never_mix_classes() -> None:
+    pts = np.array(
+        [
+            [[0.01, 0.01, 0.01], [0.03, 0.05, 0.02], [0.02, 0.02, 0.02]],
+            [[0.10, 0.0, 0.0], [0.05, 0.05, 0.05], [-0.01, 0.0, 0.0]],
+        ]
+    )
+    labels = np.array([[GROUND, GROUND, OBSTACLE], [GROUND, HOLE, OBSTACLE]], np.uint8)
+    cents, voxel_labels, pixel_voxel = voxel.voxel_downsample_classes(pts, labels, (OBSTACLE, GROUND), 0.08)
+    # obstacle voxels first, each class in cell order; the hole pixel belongs to none
+    assert voxel_labels.tolist() == [OBSTACLE, OBSTACLE, GROUND, GROUND]
+    assert pixel_voxel.tolist() == [[2, 2, 1], [3, -1, 0]]  # cell (-1, 0, 0) before (0, 0, 0)
+    assert np.allclose(cents[2], [0.02, 0.03, 0.015]) and np.allclose(cents[1], [0.02, 0.02, 0.02])
+    assert np.allclose(cents[0], [-0.01, 0.0, 0.0]) and np.allclose(cents[3], [0.10, 0.0, 0.0])
+
+
 def test_packed_keys_keep_the_rows_lexicographic_order() -> None:
     rng = np.random.default_rng(4)
     cells = rng.integers(-50, 50, (500, 4)).astype(np.int64)

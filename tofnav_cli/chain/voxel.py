@@ -84,6 +84,38 @@ def voxel_downsample(
     return _group(pts, voxel_keys(pts, leaf))
 
 
+@njit(cache=True, nogil=True)
+def _class_cells(
+    pts: Cloud, point_rank: npt.NDArray[np.int64], chosen: npt.NDArray[np.intp], leaf: float
+) -> npt.NDArray[np.int64]:
+    """(class rank, floor(p / leaf)) of the chosen points, without gathering their coordinates first."""
+    cells = np.empty((chosen.size, 4), np.int64)
+    for j in range(chosen.size):
+        i = chosen[j]
+        cells[j, 0] = point_rank[i]
+        for axis in range(3):
+            cells[j, axis + 1] = np.int64(np.floor(pts[i, axis] / leaf))
+    return cells
+
+
+@njit(cache=True, nogil=True)
+def _centroids(
+    pts: Cloud, chosen: npt.NDArray[np.intp], inverse: npt.NDArray[np.intp], counts: npt.NDArray[np.int64]
+) -> tuple[Cloud, npt.NDArray[np.intp]]:
+    """Mean of each voxel's points (summed in point order, as np.bincount) and its last point."""
+    sums = np.zeros((counts.size, 3))
+    first = np.zeros(counts.size, np.intp)
+    for j in range(chosen.size):
+        v = inverse[j]
+        for axis in range(3):
+            sums[v, axis] += pts[chosen[j], axis]
+        first[v] = j
+    for v in range(counts.size):
+        for axis in range(3):
+            sums[v, axis] /= counts[v]
+    return sums, first
+
+
 def voxel_downsample_classes(
     points: npt.NDArray[np.floating],
     labels: npt.NDArray[np.integer],
@@ -108,11 +140,14 @@ def voxel_downsample_classes(
     pixel_voxel = np.full(lab.shape, -1, np.intp)
     if chosen.size == 0:
         return np.zeros((0, 3)), np.zeros(0, np.uint8), pixel_voxel.reshape(np.shape(labels))
-    sel = pts[chosen]
-    cells = np.column_stack([point_rank[chosen], voxel_keys(sel, leaf)])
-    cents, inverse, _ = _group(sel, cells)
-    first = np.zeros(cents.shape[0], np.intp)
-    first[inverse] = np.arange(inverse.size)
+    cells = _class_cells(pts, point_rank, chosen, float(leaf))
+    key = packed_keys(cells)
+    if key is None:
+        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    else:
+        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1).astype(np.intp)
+    cents, first = _centroids(pts, chosen, inverse, counts.astype(np.int64))
     voxel_labels = np.asarray(classes, np.uint8)[point_rank[chosen][first]]
     pixel_voxel[chosen] = inverse
     return cents, voxel_labels, pixel_voxel.reshape(np.shape(labels))
