@@ -29,13 +29,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 from scipy import ndimage
 
-from tofnav_cli.chain.traversability import GROUND, HOLE, OBSTACLE, OVERHEAD
+from tofnav_cli.chain.average import _noise
+from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE, OVERHEAD
 from tofnav_cli.chain.voxel import packed_keys, voxel_keys
 
 Matrix = npt.NDArray[np.float64]
 ZONE_NAMES = ("left", "centre", "right")
+MAX_ZONE_TABLE = 1 << 22  # largest occupancy table of a zone's cells; wider extents are counted by sorting
 
 
 @dataclass
@@ -68,7 +71,42 @@ class GroundModel:
 
     expected_xy: npt.NDArray[np.float64]  # H x W x 2
     expected_range: npt.NDArray[np.float64]  # H x W, metres along the ray
-    zone_cache: dict[tuple[float, ...], tuple[npt.NDArray[np.bool_], int]] = field(default_factory=dict)
+    # per zone (x0, x1, y0, y1, leaf): the flat indices of the pixels whose ground lies in it, its cells
+    zone_cache: dict[tuple[float, ...], tuple[npt.NDArray[np.intp], int]] = field(default_factory=dict)
+    cell_cache: dict[float, CellTable] = field(default_factory=dict)
+
+    def cells(self, cell_m: float) -> CellTable:
+        """The ground cells of ``cell_m`` under the pixels (computed once per cell size)."""
+        if cell_m not in self.cell_cache:
+            self.cell_cache[cell_m] = _cell_table(self, cell_m)
+        return self.cell_cache[cell_m]
+
+
+@dataclass
+class CellTable:
+    """Ground cells (``cell_m``) of a ground model: each pixel's cell in a dense grid from ``low``."""
+
+    keys: npt.NDArray[np.int64]  # H x W x 2 floor(expected_xy / cell_m), valid where ``flat >= 0``
+    flat: npt.NDArray[np.intp]  # H x W index into the grid, -1 where the ray misses the ground
+    low: npt.NDArray[np.int64]  # (2,) smallest cell
+    shape: tuple[int, int]
+    total: npt.NDArray[np.int64]  # grid shape, pixels per cell
+
+
+def _cell_table(model: GroundModel, cell_m: float) -> CellTable:
+    expected = np.isfinite(model.expected_range)
+    keys = np.zeros(model.expected_xy.shape, np.int64)
+    keys[expected] = np.floor(model.expected_xy[expected] / cell_m).astype(np.int64)
+    flat = np.full(expected.shape, -1, np.intp)
+    if not expected.any():
+        return CellTable(keys, flat, np.zeros(2, np.int64), (0, 0), np.zeros((0, 0), np.int64))
+    sel = keys[expected]
+    low = sel.min(axis=0)
+    shape = sel.max(axis=0) - low + 1
+    flat[expected] = (sel[:, 0] - low[0]) * shape[1] + (sel[:, 1] - low[1])
+    size = int(shape[0] * shape[1])
+    total = np.bincount(flat[expected], minlength=size).reshape(shape)
+    return CellTable(keys, flat, low, (int(shape[0]), int(shape[1])), total)
 
 
 def ground_model(
@@ -131,11 +169,19 @@ def check_zones(
     max_occluded: float,
 ) -> None:
     """The thesis test per zone: ground voxels (``leaf``) in the zone below ``min_points`` is a hole."""
-    ground = labels == GROUND
-    ground_pts = base_points[ground]
-    for zone in zones:
-        pts = ground_pts[_in_zone(ground_pts[:, :2], zone)]
-        zone.ground_points = _count_cells(voxel_keys(pts, leaf)) if pts.size else 0
+    if not zones:
+        return
+    bounds = np.array([(*z.x, *z.y) for z in zones], np.float64)
+    points = base_points.reshape(-1, 3)
+    counts, members, starts = _zone_ground_cells(
+        points, np.ascontiguousarray(labels).reshape(-1), bounds, float(leaf), MAX_ZONE_TABLE
+    )
+    flat_labels = labels.reshape(-1)
+    for k, zone in enumerate(zones):
+        if counts[k] < 0:  # cell extents too wide for a table: count the rows as numpy does
+            zone.ground_points = _count_cells(voxel_keys(points[members[starts[k] : starts[k + 1]]], leaf))
+        else:
+            zone.ground_points = int(counts[k])
         if model is None:
             zone.checked = True
             zone.hole = zone.ground_points < min_points
@@ -145,12 +191,93 @@ def check_zones(
             inside = _in_zone(model.expected_xy, zone)
             exp_xy = model.expected_xy[inside]
             count = _count_cells(np.floor(exp_xy / leaf).astype(np.int64)) if exp_xy.size else 0
-            model.zone_cache[key] = (inside, count)
+            model.zone_cache[key] = (np.flatnonzero(inside), count)
         expected, zone.expected_voxels = model.zone_cache[key]
-        blocked = np.isin(labels[expected], (OBSTACLE, OVERHEAD)).sum()
-        zone.occluded = bool(expected.sum() > 0 and blocked / max(int(expected.sum()), 1) > max_occluded)
+        seen = flat_labels[expected]
+        blocked = int(np.count_nonzero((seen == OBSTACLE) | (seen == OVERHEAD)))
+        zone.occluded = bool(expected.size > 0 and blocked / max(expected.size, 1) > max_occluded)
         zone.checked = zone.expected_voxels >= min_expected and not zone.occluded
         zone.hole = zone.checked and zone.ground_points < min_points
+
+
+@njit(cache=True, nogil=True)
+def _zone_ground_cells(
+    points: npt.NDArray[np.floating],
+    labels: npt.NDArray[np.uint8],
+    bounds: npt.NDArray[np.float64],
+    leaf: float,
+    max_table: int,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Distinct ``leaf`` cells of the ground points in each zone (x0 <= x < x1, y0 <= y < y1).
+
+    Returns the counts (-1 where the cells span more than ``max_table``), and the members of each zone
+    (point indices, zone k at ``members[starts[k]:starts[k + 1]]``).
+    """
+    n_zones = bounds.shape[0]
+    n = points.shape[0]
+    per_zone = np.zeros(n_zones, np.int64)
+    for i in range(n):
+        if labels[i] != GROUND:
+            continue
+        x = points[i, 0]
+        y = points[i, 1]
+        for k in range(n_zones):
+            if x >= bounds[k, 0] and x < bounds[k, 1] and y >= bounds[k, 2] and y < bounds[k, 3]:
+                per_zone[k] += 1
+    starts = np.zeros(n_zones + 1, np.int64)
+    for k in range(n_zones):
+        starts[k + 1] = starts[k] + per_zone[k]
+    members = np.empty(starts[n_zones], np.int64)
+    fill = starts[:n_zones].copy()
+    for i in range(n):
+        if labels[i] != GROUND:
+            continue
+        x = points[i, 0]
+        y = points[i, 1]
+        for k in range(n_zones):
+            if x >= bounds[k, 0] and x < bounds[k, 1] and y >= bounds[k, 2] and y < bounds[k, 3]:
+                members[fill[k]] = i
+                fill[k] += 1
+    counts = np.zeros(n_zones, np.int64)
+    for k in range(n_zones):
+        m = per_zone[k]
+        if m == 0:
+            continue
+        cells = np.empty((m, 3), np.int64)
+        finite = True
+        for j in range(m):
+            for d in range(3):
+                v = np.floor(np.float64(points[members[starts[k] + j], d]) / leaf)
+                if not np.isfinite(v) or abs(v) > 2.0**61:
+                    finite = False
+                    v = 0.0
+                cells[j, d] = np.int64(v)
+        if not finite:
+            counts[k] = -1
+            continue
+        low = cells[0].copy()
+        high = cells[0].copy()
+        for j in range(1, m):
+            for d in range(3):
+                low[d] = min(low[d], cells[j, d])
+                high[d] = max(high[d], cells[j, d])
+        volume = 1.0
+        for d in range(3):
+            volume *= float(high[d] - low[d] + 1)
+        if volume > max_table:
+            counts[k] = -1
+            continue
+        ny = high[1] - low[1] + 1
+        nz = high[2] - low[2] + 1
+        table = np.zeros(int(volume), np.bool_)
+        distinct = 0
+        for j in range(m):
+            at = ((cells[j, 0] - low[0]) * ny + (cells[j, 1] - low[1])) * nz + (cells[j, 2] - low[2])
+            if not table[at]:
+                table[at] = True
+                distinct += 1
+        counts[k] = distinct
+    return counts, members, starts
 
 
 def _count_cells(cells: npt.NDArray[np.int64]) -> int:
@@ -170,24 +297,156 @@ def missing_ground_evidence(
     ``usable_gap``: the pixels without a label that may count (those with no return, or whose raw
     return lies beyond the expected ground); a pixel that the filters removed is not evidence.
     """
-    expected = np.isfinite(model.expected_range)
-    below = labels == HOLE
-    ground = labels == GROUND
-    blocked = np.isin(labels, (OBSTACLE, OVERHEAD))
-    if edge_margin_px > 0:
-        size = 2 * edge_margin_px + 1
-        blocked = ndimage.maximum_filter(blocked, size=size, mode="nearest")  # = square binary dilation
-    far_ground = np.where(ground & expected, model.expected_range, -np.inf).max(axis=0)
-    near_ground = np.where(ground & expected, model.expected_range, np.inf).min(axis=0)
-    with np.errstate(invalid="ignore"):
-        bracketed = (model.expected_range < far_ground[None, :]) & (
-            model.expected_range > near_ground[None, :]
-        )
-        gap = (labels == 0) & expected & bracketed & ~blocked
-    if usable_gap is not None:
-        gap &= usable_gap
-    out: npt.NDArray[np.bool_] = expected & (below | gap)
+    usable = np.ones(labels.shape, np.bool_) if usable_gap is None else np.ascontiguousarray(usable_gap)
+    out: npt.NDArray[np.bool_] = _near_evidence(
+        np.ascontiguousarray(labels), np.ascontiguousarray(model.expected_range), usable, max(int(edge_margin_px), 0)
+    )
     return out
+
+
+@njit(cache=True, nogil=True)
+def _near_evidence(
+    labels: npt.NDArray[np.uint8],
+    expected_range: npt.NDArray[np.float64],
+    usable: npt.NDArray[np.bool_],
+    margin: int,
+) -> npt.NDArray[np.bool_]:
+    """:func:`missing_ground_evidence` in one pass per image axis (square dilation of the objects by
+    ``margin`` clipped at the border, column extents of the seen ground, the pixel tests)."""
+    height, width = labels.shape
+    across = np.zeros((height, width), np.bool_)  # objects dilated along the rows
+    far_ground = np.full(width, -np.inf)
+    near_ground = np.full(width, np.inf)
+    for r in range(height):
+        last = -(1 << 30)  # column of the latest object at or left of c + margin
+        for c in range(min(margin, width - 1) + 1):
+            if labels[r, c] == OBSTACLE or labels[r, c] == OVERHEAD:
+                last = c
+        for c in range(width):
+            ahead = c + margin
+            if ahead < width and (labels[r, ahead] == OBSTACLE or labels[r, ahead] == OVERHEAD):
+                last = ahead
+            across[r, c] = last >= c - margin
+            e = expected_range[r, c]
+            if labels[r, c] == GROUND and np.isfinite(e):
+                far_ground[c] = max(far_ground[c], e)
+                near_ground[c] = min(near_ground[c], e)
+    out = np.zeros((height, width), np.bool_)
+    for c in range(width):
+        last = -(1 << 30)
+        for r in range(min(margin, height - 1) + 1):
+            if across[r, c]:
+                last = r
+        for r in range(height):
+            ahead = r + margin
+            if ahead < height and across[ahead, c]:
+                last = ahead
+            e = expected_range[r, c]
+            if not np.isfinite(e):
+                continue
+            if labels[r, c] == HOLE:
+                out[r, c] = True
+            elif labels[r, c] == NONE and usable[r, c] and e < far_ground[c] and e > near_ground[c]:
+                out[r, c] = last < r - margin
+    return out
+
+
+@dataclass
+class RawTests:
+    """The tests on a frame's raw returns (before any filter)."""
+
+    usable_gap: npt.NDArray[np.bool_]  # no return after the filters, or a raw return beyond the ground
+    far: npt.NDArray[np.bool_]  # far_range_evidence before the group size test
+
+
+def raw_tests(
+    points: npt.NDArray[np.floating],
+    returned: npt.NDArray[np.bool_],
+    amplitude: npt.NDArray[np.floating] | None,
+    model: GroundModel,
+    gap_margin_m: float,
+    far_model: GroundModel | None,
+    near_m: float,
+    far_margin_m: float,
+    sigmas: float,
+    noise_scale: float,
+    noise_floor_m: float,
+) -> RawTests:
+    """Usable gaps (raw range beyond ``model``'s ground + ``gap_margin_m``, or no return after the filters)
+    and the far test of :func:`far_range_evidence` on ``far_model`` in one pass over the raw points.
+
+    The raw range is the float32 norm of ``points``; the noise is ``average.range_noise`` of the amplitude.
+    """
+    height, width = returned.shape
+    if amplitude is None or noise_scale <= 0.0:
+        mode, fixed = 0, (noise_floor_m if amplitude is not None else 0.0)
+        amp = np.zeros((1, 1))
+    else:
+        mode, fixed = 1, 0.0
+        amp = np.ascontiguousarray(amplitude)
+        if amp.dtype not in (np.float32, np.float64):
+            amp = amp.astype(np.float64)
+    far_range = model.expected_range if far_model is None else far_model.expected_range
+    usable, far = _raw_tests(
+        np.ascontiguousarray(points),
+        np.ascontiguousarray(returned),
+        amp,
+        np.ascontiguousarray(model.expected_range),
+        float(gap_margin_m),
+        np.ascontiguousarray(far_range),
+        far_model is not None,
+        float(near_m),
+        float(far_margin_m),
+        np.float32(sigmas),
+        mode,
+        np.float32(fixed),
+        float(noise_scale),
+        float(noise_floor_m),
+    )
+    return RawTests(usable, far)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _raw_tests(
+    points: npt.NDArray[np.floating],
+    returned: npt.NDArray[np.bool_],
+    amplitude: npt.NDArray[np.floating],
+    expected_range: npt.NDArray[np.float64],
+    gap_margin: float,
+    far_range: npt.NDArray[np.float64],
+    with_far: bool,
+    near_m: float,
+    far_margin: float,
+    sigmas: np.float32,
+    noise_mode: int,
+    fixed_noise: np.float32,
+    noise_scale: float,
+    noise_floor: float,
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+    height, width = returned.shape
+    usable = np.empty((height, width), np.bool_)
+    far = np.zeros((height, width), np.bool_)
+    for r in range(height):
+        for c in range(width):
+            x = points[r, c, 0]
+            y = points[r, c, 1]
+            z = points[r, c, 2]
+            raw = np.float64(np.sqrt(x * x + y * y + z * z))  # in the points' precision, as numpy's norm
+            usable[r, c] = (not returned[r, c]) or raw > expected_range[r, c] + gap_margin
+            if not with_far:
+                continue
+            e = far_range[r, c]
+            if not (np.isfinite(e) and e > near_m):
+                continue
+            excess = raw - e
+            if not excess > far_margin:
+                continue
+            if noise_mode == 0:
+                sigma = fixed_noise
+            else:
+                sigma = np.float32(_noise(np.float64(amplitude[r, c]), noise_scale, noise_floor))
+            far[r, c] = excess > np.float64(np.float32(sigmas * sigma))
+    return usable, far
 
 
 def far_range_evidence(
@@ -211,22 +470,29 @@ def far_range_evidence(
         excess = raw_range - model.expected_range
         far = np.isfinite(model.expected_range) & (model.expected_range > near_m)
         out: npt.NDArray[np.bool_] = far & (excess > margin_m) & (excess > sigmas * sigma)
-    if min_pixels > 1 and out.any():
-        lab, n = ndimage.label(out, structure=np.ones((3, 3), bool))
+    return keep_groups(out, min_pixels)
+
+
+def keep_groups(mask: npt.NDArray[np.bool_], min_pixels: int) -> npt.NDArray[np.bool_]:
+    """``mask`` without its image-connected (8-neighbour) groups smaller than ``min_pixels``."""
+    if min_pixels > 1 and mask.any():
+        lab, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
         sizes = np.bincount(lab.reshape(-1), minlength=n + 1)
         sizes[0] = 0
-        out = sizes[lab] >= min_pixels
-    return out
+        out: npt.NDArray[np.bool_] = sizes[lab] >= min_pixels
+        return out
+    return mask
 
 
 def evidence_cells(
     evidence: npt.NDArray[np.bool_], model: GroundModel, cell_m: float
 ) -> npt.NDArray[np.float64]:
     """Centres (K x 2, base frame) of the ground cells where evidence rays crossed the ground plane."""
-    sel = evidence & np.isfinite(model.expected_range)
+    table = model.cells(cell_m)
+    sel = evidence & (table.flat >= 0)
     if not sel.any():
         return np.zeros((0, 2))
-    keys = np.unique(np.floor(model.expected_xy[sel] / cell_m).astype(np.int64), axis=0)
+    keys = np.unique(table.keys[sel], axis=0)
     out: npt.NDArray[np.float64] = ((keys + 0.5) * cell_m).astype(np.float64)
     return out
 
@@ -240,24 +506,19 @@ def hole_cells(
     min_hole_cells: int,
 ) -> npt.NDArray[np.float64]:
     """Centres (K x 2, base frame) of ground cells whose expected pixels are mostly hole evidence."""
-    expected = np.isfinite(model.expected_range)
     if not evidence.any():
         return np.zeros((0, 2))
-    keys = np.floor(model.expected_xy[expected] / cell_m).astype(np.int64)
-    ev = evidence[expected]
-    lo = keys.min(axis=0)
-    shape = keys.max(axis=0) - lo + 1
-    flat = (keys[:, 0] - lo[0]) * shape[1] + (keys[:, 1] - lo[1])
-    total = np.bincount(flat, minlength=int(shape[0] * shape[1])).reshape(shape)
-    hits = np.bincount(flat, weights=ev.astype(np.float64), minlength=int(shape[0] * shape[1])).reshape(shape)
+    table = model.cells(cell_m)
+    flat = table.flat[evidence]
+    hits = np.bincount(flat[flat >= 0], minlength=table.total.size).reshape(table.shape).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
-        hole = (hits >= min_cell_pixels) & (hits >= min_cell_fraction * total)
+        hole = (hits >= min_cell_pixels) & (hits >= min_cell_fraction * table.total)
     if min_hole_cells > 1 and hole.any():
         lab, n = ndimage.label(hole, structure=np.ones((3, 3), bool))
         sizes = np.bincount(lab.reshape(-1), minlength=n + 1)
         hole = hole & (sizes[lab] >= min_hole_cells)
     ij = np.argwhere(hole)
-    out: npt.NDArray[np.float64] = (ij + lo + 0.5) * cell_m
+    out: npt.NDArray[np.float64] = (ij + table.low + 0.5) * cell_m
     return out
 
 

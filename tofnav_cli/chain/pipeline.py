@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.chain import average, filters, holes, normals, open3d_naive, outliers, traversability, voxel
+from tofnav_cli.chain import filters, holes, normals, open3d_naive, outliers, traversability, voxel
 from tofnav_cli.chain.average import TemporalAverage
 from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE
 from tofnav_cli.config import Config
@@ -392,24 +392,30 @@ class Chain:
         cells: list[Cloud] = [holes.zone_cells(z, model, s.labels, h.cell_m) for z in zones if z.hole]
         evidence = np.zeros(s.valid.shape, np.bool_)
         if h.missing_ground and model is not None:
-            with np.errstate(invalid="ignore"):
-                raw_range = np.linalg.norm(s.frame.points, axis=-1)
-                beyond = raw_range > model.expected_range + h.gap_range_margin_m
-            usable = ~s.returned | (s.returned & beyond)
-            evidence = holes.missing_ground_evidence(s.labels, model, h.edge_margin_px, usable)
+            far_reach = min(h.far_check_range_m, self.config.pass_through.max_m)
+            far_model = self._ground(s, far_reach) if far_reach > h.check_range_m else None
+            a = self.config.average_filter
+            raw = holes.raw_tests(
+                s.frame.points,
+                s.returned,
+                s.frame.amplitude,
+                model,
+                h.gap_range_margin_m,
+                far_model,
+                h.check_range_m,
+                h.far_margin_m,
+                h.far_noise_sigmas,
+                a.noise_scale,
+                a.noise_floor_m,
+            )
+            evidence = holes.missing_ground_evidence(s.labels, model, h.edge_margin_px, raw.usable_gap)
             cells.append(
                 holes.hole_cells(
                     evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells
                 )
             )
-            far_reach = min(h.far_check_range_m, self.config.pass_through.max_m)
-            far_model = self._ground(s, far_reach) if far_reach > h.check_range_m else None
             if far_model is not None:
-                a = self.config.average_filter
-                sigma = average.range_noise(s.frame.amplitude, raw_range.shape, a.noise_scale, a.noise_floor_m)
-                far = holes.far_range_evidence(
-                    raw_range, sigma, far_model, h.check_range_m, h.far_margin_m, h.far_noise_sigmas, h.far_min_pixels
-                )
+                far = holes.keep_groups(raw.far, h.far_min_pixels)
                 evidence |= far
                 cells.append(holes.evidence_cells(far, far_model, h.cell_m))
         elif h.missing_ground:
