@@ -377,7 +377,6 @@ def raw_tests(
 
     The raw range is the float32 norm of ``points``; the noise is ``average.range_noise`` of the amplitude.
     """
-    height, width = returned.shape
     if amplitude is None or noise_scale <= 0.0:
         mode, fixed = 0, (noise_floor_m if amplitude is not None else 0.0)
         amp = np.zeros((1, 1))
@@ -518,7 +517,7 @@ def hole_cells(
         sizes = np.bincount(lab.reshape(-1), minlength=n + 1)
         hole = hole & (sizes[lab] >= min_hole_cells)
     ij = np.argwhere(hole)
-    out: npt.NDArray[np.float64] = (ij + table.low + 0.5) * cell_m
+    out: npt.NDArray[np.float64] = ((ij + table.low + 0.5) * cell_m).astype(np.float64)
     return out
 
 
