@@ -215,12 +215,21 @@ def _zone_ground_cells(
     """
     n_zones = bounds.shape[0]
     n = points.shape[0]
-    per_zone = np.zeros(n_zones, np.int64)
+    x_low, x_high = bounds[:, 0].min(), bounds[:, 1].max()
+    y_low, y_high = bounds[:, 2].min(), bounds[:, 3].max()
+    near = np.empty(n, np.int64)  # ground points within the box around all zones: most points are not
+    n_near = 0
     for i in range(n):
-        if labels[i] != GROUND:
-            continue
-        x = points[i, 0]
-        y = points[i, 1]
+        if labels[i] == GROUND:
+            x = points[i, 0]
+            y = points[i, 1]
+            if x >= x_low and x < x_high and y >= y_low and y < y_high:
+                near[n_near] = i
+                n_near += 1
+    per_zone = np.zeros(n_zones, np.int64)
+    for j in range(n_near):
+        x = points[near[j], 0]
+        y = points[near[j], 1]
         for k in range(n_zones):
             if x >= bounds[k, 0] and x < bounds[k, 1] and y >= bounds[k, 2] and y < bounds[k, 3]:
                 per_zone[k] += 1
@@ -229,14 +238,12 @@ def _zone_ground_cells(
         starts[k + 1] = starts[k] + per_zone[k]
     members = np.empty(starts[n_zones], np.int64)
     fill = starts[:n_zones].copy()
-    for i in range(n):
-        if labels[i] != GROUND:
-            continue
-        x = points[i, 0]
-        y = points[i, 1]
+    for j in range(n_near):
+        x = points[near[j], 0]
+        y = points[near[j], 1]
         for k in range(n_zones):
             if x >= bounds[k, 0] and x < bounds[k, 1] and y >= bounds[k, 2] and y < bounds[k, 3]:
-                members[fill[k]] = i
+                members[fill[k]] = near[j]
                 fill[k] += 1
     counts = np.zeros(n_zones, np.int64)
     for k in range(n_zones):
