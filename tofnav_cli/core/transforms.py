@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation, Slerp
 
+from tofnav_cli.config import TransformConfig
 from tofnav_cli.core.frames import StampedTransform
 from tofnav_cli.errors import InputError
 
@@ -181,3 +182,17 @@ class TransformBuffer:
         out: Matrix = invert(m_parent) @ m_child
         return out
 
+
+def static_chain(chain: list[TransformConfig], stamp_ns: int) -> list[StampedTransform]:
+    """The configured transforms (translation, roll pitch yaw) as static transforms stamped ``stamp_ns``."""
+    return [
+        StampedTransform(
+            stamp_ns,
+            tf.parent,
+            tf.child,
+            np.asarray(tf.translation, np.float64),
+            quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)),
+            static=True,
+        )
+        for tf in chain
+    ]

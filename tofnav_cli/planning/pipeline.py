@@ -241,7 +241,7 @@ def write_plan_recording(
 ) -> dict[str, int]:
     """MCAP with /tofnav/plan, /tofnav/trajectory, /tofnav/cmd_vel, /tofnav/costmap, /tf_static, /tf."""
     from tofnav_cli.core.frames import StampedTransform
-    from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_matrix, quaternion_from_yaw
+    from tofnav_cli.core.transforms import quaternion_from_yaw, static_chain
     from tofnav_cli.io.writer import RecordingWriter
     from tofnav_cli.mapping.inflation import to_occupancy
 
@@ -250,17 +250,7 @@ def write_plan_recording(
     with RecordingWriter(path, metadata=metadata) as writer:
         msgs = writer.msgs
         first = min([g.stamp_ns for g in grids] + [s for s, _ in outcomes])
-        statics = [
-            StampedTransform(
-                first,
-                tf.parent,
-                tf.child,
-                np.asarray(tf.translation, dtype=np.float64),
-                quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)),
-                static=True,
-            )
-            for tf in config.frames.tf_chain
-        ]
+        statics = static_chain(config.frames.tf_chain, first)
         writer.write("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message(statics), first)
         for grid in grids:
             writer.write(

@@ -33,8 +33,8 @@ from scipy.spatial.transform import Rotation
 from tofnav_cli.calibration.files import thesis_extrinsics, thesis_intrinsics
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
-from tofnav_cli.core.frames import LaserScan, StampedTransform
-from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_matrix, rpy_from_matrix
+from tofnav_cli.core.frames import LaserScan
+from tofnav_cli.core.transforms import quaternion_from_matrix, rpy_from_matrix, static_chain
 from tofnav_cli.errors import InputError
 from tofnav_cli.synth.laser import LaserParams
 from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignetting
@@ -526,17 +526,7 @@ def write_board_laser_recording(
     centre_rays = camera.pixel_rays()
     beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.count)], axis=1)
     wall_normal, wall_offset = np.array([1.0, 0.0, 0.0]), 6.0
-    chain = [
-        StampedTransform(
-            0,
-            tf.parent,
-            tf.child,
-            np.asarray(tf.translation, np.float64),
-            quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)),
-            static=True,
-        )
-        for tf in config.frames.tf_chain
-    ]
+    chain = static_chain(config.frames.tf_chain, 0)
     truth_poses = []
     accepted = 0
     slots = spread_board_slots(rng, poses) if design == "spread" else []
@@ -726,17 +716,7 @@ def write_wall_laser_recording(
     vig = vignetting(rays, sensor)
     pattern = fixed_pattern(camera.height, camera.width, sensor, camera_seed)
     beam_dirs = np.stack([np.cos(laser.angles()), np.sin(laser.angles()), np.zeros(laser.count)], axis=1)
-    chain = [
-        StampedTransform(
-            0,
-            tf.parent,
-            tf.child,
-            np.asarray(tf.translation, np.float64),
-            quaternion_from_matrix(matrix_from_rpy(tf.translation, tf.rpy)),
-            static=True,
-        )
-        for tf in config.frames.tf_chain
-    ]
+    chain = static_chain(config.frames.tf_chain, 0)
     truth_frames: list[dict[str, Any]] = []
     with RecordingWriter(output, fmt=fmt, metadata=provenance(None, None, capture="wall-laser")) as out:  # type: ignore[arg-type]
         msgs = out.msgs
