@@ -50,7 +50,7 @@ PROJECTION_FIELDS = 10
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _noise(amplitude: float, scale: float, floor_m: float) -> float:
+def pixel_noise(amplitude: float, scale: float, floor_m: float) -> float:
     """``hypot(scale / amplitude, floor_m)``; infinite without a positive amplitude or for a NaN result."""
     low = scale / max(amplitude, 1e-9) if amplitude > 0 else np.inf
     sigma = math.hypot(low, floor_m)
@@ -59,12 +59,12 @@ def _noise(amplitude: float, scale: float, floor_m: float) -> float:
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _noise_image(amplitude: npt.NDArray[np.floating], scale: float, floor_m: float) -> npt.NDArray[np.float32]:
-    """:func:`_noise` of every pixel, as float32."""
+    """:func:`pixel_noise` of every pixel, as float32."""
     height, width = amplitude.shape
     out = np.empty((height, width), np.float32)
     for r in prange(height):
         for c in range(width):
-            out[r, c] = _noise(np.float64(amplitude[r, c]), scale, floor_m)
+            out[r, c] = pixel_noise(np.float64(amplitude[r, c]), scale, floor_m)
     return out
 
 
@@ -94,7 +94,7 @@ def _filter_frame(
     """Filter one frame against the buffered frames ``ring_*[slots[k]]`` and store it in ring slot ``current``.
 
     First every valid pixel goes into slot ``current``: its point, its range and its range noise
-    (``noise_mode``: :func:`_noise` of the amplitude ``noise_source``, the noise ``noise_source`` itself,
+    (``noise_mode``: :func:`pixel_noise` of the amplitude ``noise_source``, the noise ``noise_source`` itself,
     ``noise_floor_m`` or 0). Then, row by row, the 2 x 2 blocks of that slot (:func:`_store_quads`) and the
     verdicts of the buffered frames on the row's points, frame by frame in the order of ``slots``: current
     -> buffered camera ``motions[k, :12]`` (3 x 3 rotation, translation), back ``motions[k, 12:]``. A frame
@@ -137,7 +137,7 @@ def _filter_frame(
                 ring_points[current, r, c, 1] = my
                 ring_points[current, r, c, 2] = mz
                 if noise_mode == NOISE_AMPLITUDE:
-                    sigma = np.float32(_noise(np.float64(noise_source[r, c]), noise_scale, noise_floor_m))
+                    sigma = np.float32(pixel_noise(np.float64(noise_source[r, c]), noise_scale, noise_floor_m))
                 elif noise_mode == NOISE_GIVEN:
                     sigma = noise_source[r, c]
                 elif noise_mode == NOISE_FIXED:

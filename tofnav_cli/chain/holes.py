@@ -32,7 +32,7 @@ import numpy.typing as npt
 from numba import njit
 from scipy import ndimage
 
-from tofnav_cli.chain.average import _noise
+from tofnav_cli.chain.average import pixel_noise
 from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE, OVERHEAD
 from tofnav_cli.chain.voxel import packed_keys, voxel_keys
 
@@ -450,7 +450,7 @@ def _raw_tests(
             if noise_mode == 0:
                 sigma = fixed_noise
             else:
-                sigma = np.float32(_noise(np.float64(amplitude[r, c]), noise_scale, noise_floor))
+                sigma = np.float32(pixel_noise(np.float64(amplitude[r, c]), noise_scale, noise_floor))
             far[r, c] = excess > np.float64(np.float32(sigmas * sigma))
     return usable, far
 
