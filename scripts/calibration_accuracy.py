@@ -23,8 +23,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's tofnav_cli, as the CLI calls use
 
 from tofnav_cli.calibration.extrinsic import rotation_angle_deg
-from tofnav_cli.calibration.files import Extrinsics, extrinsics_yaml, load_camera_info_yaml, load_extrinsics_yaml
+from tofnav_cli.config import Config
 from tofnav_cli.core.transforms import matrix_from_quaternion, matrix_from_rpy
+from tofnav_cli.io.calibration_files import Extrinsics, extrinsics_yaml, load_camera_info_yaml, load_extrinsics_yaml
 
 PARTS = ("intrinsics", "depth", "extrinsic", "target-free")
 CORNER = Path(__file__).resolve().parents[1] / "tests" / "calibration" / "data" / "corner.toml"
@@ -162,7 +163,7 @@ def extrinsic(
         else:  # the CLI writes the spread design only
             from tofnav_cli.synth.calibration_captures import write_board_laser_recording
 
-            write_board_laser_recording(rec, seed, poses, laser_noise_m=laser_noise, design=design)
+            write_board_laser_recording(rec, Config(), seed, poses, laser_noise_m=laser_noise, design=design)
         t = truth(rec)["extrinsic_true"]
         true = matrix_from_quaternion(t["translation"], t["quaternion"])
         for corrected in (True,) if corrected_only else (False, True):

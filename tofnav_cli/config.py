@@ -35,7 +35,9 @@ class CameraConfig:
 
     @property
     def unambiguous_range_m(self) -> float:
-        return 299_792_458.0 / (2.0 * self.modulation_frequency_hz)
+        from tofnav_cli.core.tof import unambiguous_range_m
+
+        return unambiguous_range_m(self.modulation_frequency_hz)
 
 
 @dataclass

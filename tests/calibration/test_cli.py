@@ -4,8 +4,8 @@ from pathlib import Path
 import numpy as np
 from typer.testing import CliRunner
 
-from tofnav_cli.calibration.files import load_camera_info_yaml, load_depth_correction, load_extrinsics_yaml
 from tofnav_cli.cli.app import app
+from tofnav_cli.io.calibration_files import load_camera_info_yaml, load_depth_correction, load_extrinsics_yaml
 
 from .conftest import truth
 

@@ -4,24 +4,19 @@ import numpy as np
 import pytest
 from ruamel.yaml import YAML
 
-from tofnav_cli.calibration.depth import (
-    DepthCorrection,
-    accumulate_wall,
-    apply_depth_correction,
-    correct_frame,
-    evaluate_correction,
-    read_wall_capture,
-)
+from tofnav_cli.calibration.depth import accumulate_wall, evaluate_correction, read_wall_capture
 from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.depth_correction import DepthCorrection, apply_depth_correction, correct_frame
 from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import depth_correction_from, depth_correction_yaml, load_depth_correction
 
 from .conftest import truth
 
 
 @pytest.fixture(scope="module")
 def fitted(depth_yaml: Path) -> tuple[DepthCorrection, float]:
-    corr = DepthCorrection.from_yaml(YAML(typ="safe").load(depth_yaml.read_text()), depth_yaml)
+    corr = load_depth_correction(depth_yaml)
     return corr, corr.unambiguous_range_m
 
 
@@ -45,8 +40,8 @@ def test_wiggling_of_period_l_over_4_is_found(fitted: tuple[DepthCorrection, flo
 
 def test_yaml_round_trip(fitted: tuple[DepthCorrection, float], tmp_path: Path) -> None:
     corr = fitted[0]
-    text = corr.to_yaml()
-    back = DepthCorrection.from_yaml(YAML(typ="safe").load(text), "depth.yaml")
+    text = depth_correction_yaml(corr)
+    back = depth_correction_from(YAML(typ="safe").load(text), "depth.yaml")
     assert back.cos_m == corr.cos_m and back.harmonics == corr.harmonics
     assert back.pixel_offset_m is not None and corr.pixel_offset_m is not None
     assert np.array_equal(back.pixel_offset_m, corr.pixel_offset_m)

@@ -10,12 +10,14 @@ import pytest
 from typer.testing import CliRunner
 
 from tofnav_cli.calibration import depth as dp
-from tofnav_cli.calibration.files import load_depth_correction
 from tofnav_cli.cli.app import app
+from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, StampedTransform
 from tofnav_cli.core.transforms import quaternion_from_matrix
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import load_depth_correction
+from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.synth import calibration_captures as cc
 
 runner = CliRunner()
@@ -24,9 +26,9 @@ runner = CliRunner()
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     base = tmp_path_factory.mktemp("wall_laser")
-    fit = cc.write_wall_laser_recording(base / "wall.mcap", seed=3, step_m=0.25, frames_per_distance=1)
+    fit = cc.write_wall_laser_recording(base / "wall.mcap", Config(), seed=3, step_m=0.25, frames_per_distance=1)
     check = cc.write_wall_laser_recording(
-        base / "check.mcap", seed=4, step_m=0.5, frames_per_distance=1, noise_free=True, albedos=(0.2,)
+        base / "check.mcap", Config(), seed=4, step_m=0.5, frames_per_distance=1, noise_free=True, albedos=(0.2,)
     )
     return fit, check
 
@@ -47,14 +49,14 @@ def command(recordings: tuple[Path, Path], tmp_path_factory: pytest.TempPathFact
 
 
 def _truth(path: Path) -> dict:
-    return json.loads((cc.truth_dir_for(path) / "truth.json").read_text())
+    return json.loads((truth_dir_for(path) / "truth.json").read_text())
 
 
 def test_laser_reference_matches_the_true_wall(recordings: tuple[Path, Path]) -> None:
-    result = dp.read_laser_wall_recording(recordings[0])
+    result = dp.read_laser_wall_recording(recordings[0], Config())
     assert result.extrinsic_source.endswith("/tf_static")
     assert result.stats.frames == 54 and result.stats.frames_without_wall == 0 and result.stats.stops == 27
-    truth_data, _ = dp.read_truth_wall_recording(recordings[0])
+    truth_data, _ = dp.read_truth_wall_recording(recordings[0], Config())
     assert truth_data.true_range.shape == result.data.true_range.shape
     both = (result.data.count > 0) & (truth_data.count > 0)
     diff = result.data.true_range[both] - truth_data.true_range[both]
@@ -67,7 +69,7 @@ def test_systematic_error_after_laser_correction_is_under_5_mm(
     recordings: tuple[Path, Path], command: tuple[dict, Path, Path]
 ) -> None:
     corr = load_depth_correction(command[1])
-    check, _ = dp.read_truth_wall_recording(recordings[1])
+    check, _ = dp.read_truth_wall_recording(recordings[1], Config())
     stats = dp.evaluate_correction(check, corr)
     assert stats["rms_before_m"] > 0.015
     assert stats["rms_after_m"] < 0.005
@@ -98,7 +100,7 @@ def _tiny_recording(path: Path, *, scan: bool, wall_seen: bool, stops: int = 10)
     from tofnav_cli.io.writer import RecordingWriter
 
     camera = CameraModel(24, 20, 30.0, 30.0, 11.5, 9.5)
-    laser_from_camera = cc.thesis_laser_to_camera()
+    laser_from_camera = cc.thesis_laser_to_camera(Config())
     with RecordingWriter(path) as out:
         tf = StampedTransform(
             0,
@@ -161,12 +163,12 @@ def test_bad_laser_wall_input_exits_2_and_writes_nothing(tmp_path: Path, kind: s
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not out.exists() and rec.read_bytes() == before
     with pytest.raises(InputError, match=message):
-        dp.read_laser_wall_recording(rec)
+        dp.read_laser_wall_recording(rec, Config())
 
 
 def test_tiny_square_wall_without_error_fits_zero(tmp_path: Path) -> None:
     rec = _tiny_recording(tmp_path / "ok.mcap", scan=True, wall_seen=True)
-    result = dp.read_laser_wall_recording(rec)
+    result = dp.read_laser_wall_recording(rec, Config())
     corr = dp.fit_laser_depth_correction(result.data, result.unambiguous_range_m, amplitude_term=False)
     assert result.stats.stops == 10
     assert corr.fit["rms_after_m"] < 1e-4
@@ -219,7 +221,7 @@ def test_synth_wall_laser_command(tmp_path: Path) -> None:
 def _wall_frames(keep: list[float], seed: int) -> tuple[CameraModel, list[tuple[np.ndarray, np.ndarray, tuple]]]:
     """Stops of a wall square to the optical axis at 1, 1.5, 2 .. m; at stop k only ``keep[k]`` of the
     pixels return, every return exactly on the wall."""
-    camera = cc.thesis_camera()
+    camera = cc.thesis_camera(Config())
     rays = camera.pixel_rays()
     normal = np.array([0.0, 0.0, 1.0])
     rng = np.random.default_rng(seed)

@@ -3,7 +3,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tofnav_cli.calibration.depth import correct_frame
 from tofnav_cli.calibration.extrinsic import (
     calibrate_extrinsic,
     fit_plane,
@@ -12,10 +11,12 @@ from tofnav_cli.calibration.extrinsic import (
     rotation_angle_deg,
     snippets,
 )
-from tofnav_cli.calibration.files import load_depth_correction, thesis_extrinsics
 from tofnav_cli.calibration.recording import read_frame_scan_pairs
+from tofnav_cli.config import Config
+from tofnav_cli.core.depth_correction import correct_frame
 from tofnav_cli.core.transforms import matrix_from_quaternion
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import load_depth_correction, thesis_extrinsics
 from tofnav_cli.synth import calibration_captures as cc
 
 from .conftest import truth
@@ -36,7 +37,7 @@ def _true(board_laser: Path) -> np.ndarray:
 
 def test_recovers_the_true_transform(observations: list, board_laser: Path) -> None:
     true = _true(board_laser)
-    start = thesis_extrinsics().matrix
+    start = thesis_extrinsics(Config()).matrix
     assert rotation_angle_deg(start, true) > 1.0 or np.linalg.norm(start[:3, 3] - true[:3, 3]) > 0.02
     result = calibrate_extrinsic(observations, start)
     assert len(observations) == 30
@@ -55,7 +56,7 @@ def test_laser_never_cuts_the_board(observations: list) -> None:
         o.laser_points = o.laser_points + np.array([0.0, 0.0, 2.0])
     try:
         with pytest.raises(InputError, match="never cuts the board"):
-            calibrate_extrinsic(observations, thesis_extrinsics().matrix)
+            calibrate_extrinsic(observations, thesis_extrinsics(Config()).matrix)
     finally:
         for o in observations:
             o.laser_points = o.laser_points - np.array([0.0, 0.0, 2.0])
@@ -64,7 +65,7 @@ def test_laser_never_cuts_the_board(observations: list) -> None:
 
 def test_too_few_laser_points_on_the_board(observations: list) -> None:
     saved = [o.laser_points for o in observations]
-    start = thesis_extrinsics().matrix
+    start = thesis_extrinsics(Config()).matrix
     for o in observations:
         o.laser_points = o.laser_points[::40]
     try:
@@ -79,12 +80,12 @@ def test_too_few_laser_points_on_the_board(observations: list) -> None:
 def test_poses_too_alike(observations: list) -> None:
     alike = [observations[0]] * 8
     with pytest.raises(InputError, match="too alike"):
-        calibrate_extrinsic(alike, thesis_extrinsics().matrix)
+        calibrate_extrinsic(alike, thesis_extrinsics(Config()).matrix)
     observations[0].used = True
 
 
 def test_snippets() -> None:
-    lines = snippets("front_laser", "camera", thesis_extrinsics().matrix)
+    lines = snippets("front_laser", "camera", thesis_extrinsics(Config()).matrix)
     assert 'xyz="0.130000 0.000000 0.000000"' in lines["urdf"]
     assert "--frame-id front_laser --child-frame-id camera" in lines["ros2"]
     assert lines["ros1"].split()[3:9] == [
@@ -121,7 +122,7 @@ def test_plane_fit_along_rays_removes_the_tilt_of_ray_noise() -> None:
 def test_report_draws_before_and_after(observations: list, tmp_path: Path) -> None:
     from tofnav_cli.calibration.report import extrinsic_report
 
-    result = calibrate_extrinsic(observations, thesis_extrinsics().matrix)
+    result = calibrate_extrinsic(observations, thesis_extrinsics(Config()).matrix)
     html = extrinsic_report(tmp_path, result, {"input": "board.mcap"}).read_text()
     assert "Laser points over the ToF cloud" in html and "After calibration black lies on green" in html
     assert html.count("data:image/png;base64,") == 1
@@ -181,13 +182,13 @@ def test_spread_design_is_stratified_and_pitched_both_ways() -> None:
 
 
 def test_spread_design_determines_roll_better_than_random_poses() -> None:
-    true = cc.perturbed_extrinsic(thesis_extrinsics().matrix, 0)
+    true = cc.perturbed_extrinsic(thesis_extrinsics(Config()).matrix, 0)
     for seed in range(3):
         rng = np.random.default_rng([seed, 31])
         spread = [cc.slot_pose(slot, rng) for slot in cc.spread_board_slots(rng, 20)]
         random = cc.laser_board_poses(np.random.default_rng([seed, 32]), 20)
-        a = calibrate_extrinsic(_synthetic_observations(spread, true, seed), thesis_extrinsics().matrix)
-        b = calibrate_extrinsic(_synthetic_observations(random, true, seed), thesis_extrinsics().matrix)
+        a = calibrate_extrinsic(_synthetic_observations(spread, true, seed), thesis_extrinsics(Config()).matrix)
+        b = calibrate_extrinsic(_synthetic_observations(random, true, seed), thesis_extrinsics(Config()).matrix)
         assert not a.warnings
         assert a.summary()["conditioning"]["weak_axes"] == []
         # roll about the laser's forward axis: std about 0.065 deg against about 0.11 deg
@@ -197,7 +198,7 @@ def test_spread_design_determines_roll_better_than_random_poses() -> None:
 
 
 def test_level_boards_warn_of_a_weak_roll() -> None:
-    true = cc.perturbed_extrinsic(thesis_extrinsics().matrix, 1)
+    true = cc.perturbed_extrinsic(thesis_extrinsics(Config()).matrix, 1)
     rng = np.random.default_rng(3)
     poses = [
         cc.board_pose(
@@ -205,7 +206,8 @@ def test_level_boards_warn_of_a_weak_roll() -> None:
         )
         for pitch in np.tile([-4.0, 4.0], 10)
     ]
-    result = calibrate_extrinsic(_synthetic_observations(poses, true, 3), thesis_extrinsics().matrix, "weak.mcap")
+    start = thesis_extrinsics(Config()).matrix
+    result = calibrate_extrinsic(_synthetic_observations(poses, true, 3), start, "weak.mcap")
     summary = result.summary()
     assert "roll" in summary["conditioning"]["weak_axes"]
     assert summary["conditioning"]["axis_std"]["roll"] > 0.1
@@ -216,5 +218,5 @@ def test_level_boards_warn_of_a_weak_roll() -> None:
 
 def test_unknown_pose_design(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="pose design 'grid', expected one of spread, random"):
-        cc.write_board_laser_recording(tmp_path / "b.mcap", poses=5, design="grid")
+        cc.write_board_laser_recording(tmp_path / "b.mcap", Config(), poses=5, design="grid")
     assert not list(tmp_path.iterdir())

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from ruamel.yaml import YAML
 
-from tofnav_cli.calibration import files
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.transforms import matrix_from_rpy
 from tofnav_cli.errors import InputError
+from tofnav_cli.io import calibration_files as files
 
 REPO = Path(__file__).resolve().parents[2]
 LAYOUT = [
@@ -24,7 +24,7 @@ LAYOUT = [
 
 
 def test_committed_defaults_are_generated_from_config() -> None:
-    for name, text in files.default_files().items():
+    for name, text in files.default_files(Config()).items():
         assert (REPO / "calib" / name).read_text(encoding="utf-8") == text, (
             f"calib/{name}: run tofnav calibrate defaults"
         )
@@ -70,16 +70,21 @@ def test_thesis_defaults_match_config() -> None:
     assert np.allclose(ext.matrix, matrix_from_rpy([0.13, 0.0, 0.0], [-2.090, 0.0, -1.5707]))
 
 
-def test_load_calibration_says_when_thesis_defaults_are_used(tmp_path: Path) -> None:
-    calib = files.load_calibration(None)
-    assert any("thesis defaults" in n for n in calib.notes if n.startswith("intrinsics"))
-    files.write_default_files(tmp_path)
+def test_a_directory_is_read_by_content(tmp_path: Path) -> None:
+    files.write_default_files(tmp_path, Config())
     calib = files.load_calibration(tmp_path)
-    assert "(thesis defaults)" in calib.notes[0] and calib.depth is None
-    (tmp_path / files.CALIBRATED_INTRINSICS).write_text(
-        files.camera_info_yaml(CameraModel(10, 8, 5, 5, 4, 3), "x")
-    )
-    assert files.load_calibration(tmp_path).camera.width == 10
+    assert calib.camera_file == tmp_path / files.INTRINSICS_FILE and calib.depth is None
+    assert calib.extrinsics is not None and calib.extrinsics.source == tmp_path / files.EXTRINSICS_FILE
+    (tmp_path / "second.yaml").write_text(files.camera_info_yaml(CameraModel(10, 8, 5, 5, 4, 3), "x"))
+    with pytest.raises(InputError, match="a second intrinsics file"):
+        files.load_calibration(tmp_path)
+
+
+def test_a_file_in_another_encoding_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "cam.yaml"
+    path.write_text(files.camera_info_yaml(CameraModel(10, 8, 5, 5, 4, 3), "x"), encoding="utf-16")
+    with pytest.raises(InputError, match="not UTF-8"):
+        files.load_camera_info_yaml(path)
 
 
 def test_bad_calibration_files(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ from tofnav_cli.calibration.intrinsics import (
     parse_board,
     refine_corners_model,
 )
+from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.transforms import matrix_from_quaternion
 from tofnav_cli.errors import InputError
@@ -151,7 +152,7 @@ def test_model_fit_pulls_displaced_corners_back(board_views: Path) -> None:
 
 def test_renderer_pixel_centres_are_opencv_s() -> None:
     """Pixel centres at integer coordinates, as OpenCV: the mean of a pixel's sub-rays projects onto it."""
-    cam = cc.thesis_camera()
+    cam = cc.thesis_camera(Config())
     rays = cc.subpixel_rays(cam, 4)
     centre = rays[60:64, 30:34].reshape(-1, 3)
     u, v = cam.project(centre)

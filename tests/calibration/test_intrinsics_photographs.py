@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from tofnav_cli.calibration.files import load_camera_info_yaml
 from tofnav_cli.cli.app import app
+from tofnav_cli.io.calibration_files import load_camera_info_yaml
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 PHOTOS = DATA / "opencv-left"

@@ -10,13 +10,13 @@ import pytest
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
-from tofnav_cli.calibration.files import Extrinsics, extrinsics_yaml, load_extrinsics_yaml
 from tofnav_cli.calibration.recording import read_frame_scan_pairs
 from tofnav_cli.calibration.target_free import _compose, collect_frames, refine_target_free
 from tofnav_cli.cli.app import app
 from tofnav_cli.config import Config
 from tofnav_cli.core.transforms import matrix_from_rpy
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import Extrinsics, extrinsics_yaml, load_extrinsics_yaml
 from tofnav_cli.synth.generate import synthesize
 
 SCENES = Path(__file__).parent / "data"

@@ -3,12 +3,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tofnav_cli.calibration.depth import DepthCorrection
-from tofnav_cli.calibration.files import write_default_files
-from tofnav_cli.chain.calib_inputs import correct_depth, load_calibration
+from tofnav_cli.chain.calib_inputs import correct_depth
+from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.depth_correction import DepthCorrection
 from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import depth_correction_yaml, load_calibration, write_default_files
 
 
 def constant_correction(offset_m: float) -> DepthCorrection:
@@ -25,19 +26,19 @@ def constant_correction(offset_m: float) -> DepthCorrection:
 
 
 def test_directory_of_every_kind(tmp_path: Path) -> None:
-    write_default_files(tmp_path)
-    (tmp_path / "my-depth.yaml").write_text(constant_correction(0.02).to_yaml())
+    write_default_files(tmp_path, Config())
+    (tmp_path / "my-depth.yaml").write_text(depth_correction_yaml(constant_correction(0.02)))
     (tmp_path / "notes.yaml").write_text("comment: not a calibration\n")
     calib = load_calibration(tmp_path)
     assert calib.camera is not None and calib.camera.width == 204
-    assert calib.extrinsics is not None and calib.extrinsics.child == "camera"
+    assert calib.extrinsics is not None and calib.extrinsics.child_frame == "camera"
     assert calib.depth_file == tmp_path / "my-depth.yaml"
     assert calib.not_applied == [tmp_path / "notes.yaml"]
     assert calib.describe()["depth_correction"].endswith("my-depth.yaml")
 
 
 def test_depth_correction_moves_points_along_their_rays(tmp_path: Path) -> None:
-    (tmp_path / "depth.yaml").write_text(constant_correction(0.02).to_yaml())
+    (tmp_path / "depth.yaml").write_text(depth_correction_yaml(constant_correction(0.02)))
     calib = load_calibration(tmp_path)
     cam = CameraModel(8, 6, 10.0, 10.0, 3.5, 2.5)
     frame = ToFFrame.from_points(0, "camera", cam.radial_to_points(np.full((6, 8), 2.0)), np.full((6, 8), 500.0))

@@ -9,8 +9,9 @@ import pytest
 from tests.io.bagfactory import CAMERA, KINDS, image, pointcloud, write_bag
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
+from tofnav_cli.core.tof import unambiguous_range_m
 from tofnav_cli.errors import InputError
-from tofnav_cli.io.camcube import SPEED_OF_LIGHT, CamCubeWriter, CaptureInfo
+from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 from tofnav_cli.io.reader import TopicSelection, open_recording
 
 H, W = CAMERA.height, CAMERA.width
@@ -209,7 +210,7 @@ def camcube(tmp_path: Path, kind: str) -> tuple[Path, list[np.ndarray]]:
             if kind == "distance":
                 writer.write_distance(T0 + i, dist, np.full((4, 5), 300.0), np.full((4, 5), 40.0))
             else:
-                phase = dist / (SPEED_OF_LIGHT / 2 / 20e6) * 2 * np.pi
+                phase = dist / unambiguous_range_m(20e6) * 2 * np.pi
                 m = [1000 + 250 * np.sin(phase + k * np.pi / 2) for k in range(4)]
                 writer.write_phase(T0 + i, *m)
     return tmp_path / "cap", truth

@@ -12,8 +12,9 @@ from typer.testing import CliRunner
 
 from tofnav_cli.cli.app import app
 from tofnav_cli.io.camcube import CamCubeCapture
+from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.synth.generate import SYNTH_EPOCH_NS, TOPICS, synthesize
-from tofnav_cli.synth.truth import GroundTruth, truth_dir_for
+from tofnav_cli.synth.truth import GroundTruth
 
 runner = CliRunner()
 EXPECTED_TYPES = {

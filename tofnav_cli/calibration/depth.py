@@ -14,9 +14,7 @@ biased, but far distances must still count).
 
 from __future__ import annotations
 
-import base64
 import json
-import zlib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,143 +23,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.depth_correction import AMPLITUDE_REF, HARMONICS, DepthCorrection, apply_depth_correction
 from tofnav_cli.core.frames import LaserScan, ToFFrame
+from tofnav_cli.core.tof import unambiguous_range_m
 from tofnav_cli.errors import InputError
 
 Array = npt.NDArray[np.float64]
-HARMONICS = (2, 4, 8)
-AMPLITUDE_REF = 1000.0
 OUTLIER_M = 0.5
 MIN_DISTANCES = 8
-
-
-@dataclass
-class DepthCorrection:
-    unambiguous_range_m: float
-    constant_m: float
-    slope: float
-    cos_m: list[float]
-    sin_m: list[float]
-    amplitude_term_m: float
-    pixel_offset_m: npt.NDArray[np.float32] | None
-    harmonics: list[int] = field(default_factory=lambda: list(HARMONICS))
-    amplitude_ref: float = AMPLITUDE_REF
-    valid_range_m: tuple[float, float] = (0.5, 7.0)
-    fit: dict[str, Any] = field(default_factory=dict)
-
-    def global_error(self, distance: Array, amplitude: Array) -> Array:
-        d = np.asarray(distance, np.float64)
-        out = self.constant_m + self.slope * d
-        for k, a, b in zip(self.harmonics, self.cos_m, self.sin_m, strict=True):
-            arg = 2.0 * np.pi * k * d / self.unambiguous_range_m
-            out = out + a * np.cos(arg) + b * np.sin(arg)
-        amp = np.maximum(np.asarray(amplitude, np.float64), 1.0)
-        result: Array = out + self.amplitude_term_m * np.log(amp / self.amplitude_ref)
-        return result
-
-    def error(self, distance: Array, amplitude: Array) -> Array:
-        out = self.global_error(distance, amplitude)
-        if self.pixel_offset_m is not None:
-            if out.shape[-2:] != self.pixel_offset_m.shape:
-                raise InputError(
-                    f"depth correction is for {self.pixel_offset_m.shape[1]}x{self.pixel_offset_m.shape[0]} "
-                    "images, "
-                    f"not {out.shape[-1]}x{out.shape[-2]}"
-                )
-            out = out + self.pixel_offset_m
-        return out
-
-    def to_yaml(self) -> str:
-        lines = [
-            "# tofnav depth correction (docs/calibration.md): corrected = d - e(d, A, pixel)",
-            "kind: tofnav_depth_correction",
-            "format_version: 1",
-            "model: 'e = constant_m + slope d"
-            " + sum_k (cos_m[k] cos(2 pi k d / L) + sin_m[k] sin(2 pi k d / L))"
-            " + amplitude_term_m ln(A / amplitude_ref) + pixel_offset_m[row, col]'",
-            f"unambiguous_range_m: {self.unambiguous_range_m!r}",
-            f"harmonics: {json.dumps(self.harmonics)}",
-            f"constant_m: {self.constant_m!r}",
-            f"slope: {self.slope!r}",
-            f"cos_m: {json.dumps(self.cos_m)}",
-            f"sin_m: {json.dumps(self.sin_m)}",
-            f"amplitude_term_m: {self.amplitude_term_m!r}",
-            f"amplitude_ref: {self.amplitude_ref!r}",
-            f"valid_range_m: {json.dumps(list(self.valid_range_m))}",
-        ]
-        if self.pixel_offset_m is not None:
-            rows, cols = self.pixel_offset_m.shape
-            payload = zlib.compress(np.ascontiguousarray(self.pixel_offset_m, "<f4").tobytes(), 9)
-            lines += [
-                "pixel_offset_m:",
-                f"  rows: {rows}",
-                f"  cols: {cols}",
-                "  encoding: base64 of zlib of float32 little-endian, row-major",
-                f"  data: {base64.b64encode(payload).decode()}",
-            ]
-        lines.append(f"fit: {json.dumps(self.fit, sort_keys=True)}")
-        return "\n".join(lines) + "\n"
-
-    @staticmethod
-    def from_yaml(data: dict[str, Any], path: Path | str) -> DepthCorrection:
-        if data.get("kind") != "tofnav_depth_correction":
-            raise InputError(
-                f"{path}: not a tofnav depth correction (kind: tofnav_depth_correction expected)"
-            )
-        try:
-            offset = None
-            block = data.get("pixel_offset_m")
-            if block is not None:
-                raw = zlib.decompress(base64.b64decode(str(block["data"])))
-                offset = (
-                    np.frombuffer(raw, "<f4")
-                    .reshape(int(block["rows"]), int(block["cols"]))
-                    .astype(np.float32)
-                )
-            harmonics = [int(k) for k in data["harmonics"]]
-            cos_m = [float(v) for v in data["cos_m"]]
-            sin_m = [float(v) for v in data["sin_m"]]
-            if not len(harmonics) == len(cos_m) == len(sin_m):
-                raise ValueError("harmonics, cos_m and sin_m differ in length")
-            return DepthCorrection(
-                unambiguous_range_m=float(data["unambiguous_range_m"]),
-                constant_m=float(data["constant_m"]),
-                slope=float(data["slope"]),
-                cos_m=cos_m,
-                sin_m=sin_m,
-                amplitude_term_m=float(data.get("amplitude_term_m", 0.0)),
-                pixel_offset_m=offset,
-                harmonics=harmonics,
-                amplitude_ref=float(data.get("amplitude_ref", AMPLITUDE_REF)),
-                valid_range_m=tuple(float(v) for v in data.get("valid_range_m", [0.0, np.inf]))[:2],  # type: ignore[arg-type]
-                fit=dict(data.get("fit") or {}),
-            )
-        except (KeyError, TypeError, ValueError, zlib.error) as exc:
-            raise InputError(f"{path}: malformed depth correction ({exc})") from exc
-
-
-def apply_depth_correction(
-    distance: npt.NDArray[np.floating], amplitude: npt.NDArray[np.floating], correction: DepthCorrection
-) -> npt.NDArray[np.float32]:
-    """Radial distance image (H x W, metres) -> corrected distance; NaN stays NaN."""
-    d = np.asarray(distance, np.float64)
-    out: npt.NDArray[np.float32] = (d - correction.error(d, np.asarray(amplitude, np.float64))).astype(
-        np.float32
-    )
-    return out
-
-
-def correct_frame(frame: ToFFrame, correction: DepthCorrection) -> ToFFrame:
-    """The frame with every point moved along its ray to the corrected distance."""
-    rng = frame.range_m
-    corrected = apply_depth_correction(rng, frame.amplitude, correction)
-    out = frame.copy()
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(frame.valid, corrected / rng, np.nan)
-    out.points = (frame.points * scale[..., np.newaxis]).astype(np.float32)
-    out.valid = frame.valid & np.isfinite(out.points).all(axis=2)
-    return out
 
 
 @dataclass
@@ -325,7 +196,7 @@ def read_wall_capture(
 ) -> tuple[WallData, float]:
     """A CamCube capture of the wall and the true wall distance of every frame (from its truth by default)."""
     from tofnav_cli.io.camcube import CamCubeCapture
-    from tofnav_cli.synth.calibration_captures import truth_dir_for
+    from tofnav_cli.io.truth_layout import truth_dir_for
 
     capture = CamCubeCapture(path)
     if distances is None:
@@ -361,7 +232,7 @@ def read_wall_capture(
             else:
                 yield arrays["distance"], arrays["amplitude"], wall
 
-    unambiguous = 299_792_458.0 / (2.0 * capture.info.modulation_frequency_hz)
+    unambiguous = unambiguous_range_m(capture.info.modulation_frequency_hz)
     return accumulate_wall(frames(), cam, unambiguous), unambiguous
 
 
@@ -632,9 +503,9 @@ def _range_image(frame: ToFFrame, camera: CameraModel | None) -> npt.NDArray[np.
 
 
 def _laser_from_camera(
-    path: Path, laser_frame: str, camera_frame: str, extrinsic: Path | None
+    path: Path, laser_frame: str, camera_frame: str, extrinsic: Path | None, config: Config
 ) -> tuple[Array, str]:
-    from tofnav_cli.calibration.files import load_extrinsics_yaml, thesis_extrinsics
+    from tofnav_cli.io.calibration_files import load_extrinsics_yaml, thesis_extrinsics
     from tofnav_cli.io.reader import open_recording
 
     if extrinsic is not None:
@@ -650,7 +521,7 @@ def _laser_from_camera(
     try:
         return buffer.lookup(laser_frame, camera_frame), f"{path} /tf_static"
     except InputError:
-        ext = thesis_extrinsics()
+        ext = thesis_extrinsics(config)
         if (ext.parent_frame, ext.child_frame) != (laser_frame, camera_frame):
             raise InputError(
                 f"{path}: no {laser_frame} -> {camera_frame} transform in /tf_static or /tf "
@@ -661,26 +532,24 @@ def _laser_from_camera(
 
 def read_laser_wall_recording(
     path: Path,
+    config: Config,
     topics: Any = None,
     extrinsic: Path | None = None,
     camera: CameraModel | None = None,
-    modulation_frequency_hz: float | None = None,
 ) -> LaserWallResult:
     """A recording of a wall at many distances, referenced by the laser (``topics``: CalibrationTopics)."""
     from tofnav_cli.calibration.recording import read_frame_scan_pairs
-    from tofnav_cli.config import Config
 
     pairs = iter(read_frame_scan_pairs(path, topics))
     first = next(pairs, None)
     if first is None:
         raise InputError(f"{path}: no depth frame has a laser scan within 50 ms")
     frame0, scan0 = first
-    matrix, source = _laser_from_camera(path, scan0.frame_id, frame0.frame_id, extrinsic)
+    matrix, source = _laser_from_camera(path, scan0.frame_id, frame0.frame_id, extrinsic, config)
     cam = camera or frame0.camera
     if cam is None:
         raise InputError(f"{path}: no camera_info for the depth frames (give --intrinsics)")
-    frequency = modulation_frequency_hz or Config().camera.modulation_frequency_hz
-    unambiguous = 299_792_458.0 / (2.0 * frequency)
+    unambiguous = config.camera.unambiguous_range_m
     stats = PlaneWallStats()
 
     def frames() -> Iterator[
@@ -711,12 +580,11 @@ def _chain_first(first: Any, rest: Iterator[Any]) -> Iterator[Any]:
 
 
 def read_truth_wall_recording(
-    path: Path, topics: Any = None, camera: CameraModel | None = None
+    path: Path, config: Config, topics: Any = None, camera: CameraModel | None = None
 ) -> tuple[WallData, float]:
     """A ``synth wall-laser`` recording measured against the true wall planes of its truth."""
     from tofnav_cli.calibration.recording import read_frame_scan_pairs
-    from tofnav_cli.config import Config
-    from tofnav_cli.synth.calibration_captures import truth_dir_for
+    from tofnav_cli.io.truth_layout import truth_dir_for
 
     truth_path = truth_dir_for(Path(path)) / "truth.json"
     if not truth_path.is_file():
@@ -733,7 +601,7 @@ def read_truth_wall_recording(
         raise InputError(f"{truth_path}: cannot read it ({exc.strerror or exc})") from exc
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{truth_path}: expected 'frames' with stamp_ns and plane_camera") from exc
-    unambiguous = 299_792_458.0 / (2.0 * Config().camera.modulation_frequency_hz)
+    unambiguous = config.camera.unambiguous_range_m
     pairs = iter(read_frame_scan_pairs(path, topics))
     first = next(pairs, None)
     if first is None:

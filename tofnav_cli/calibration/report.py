@@ -8,10 +8,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.calibration.depth import DepthCorrection
 from tofnav_cli.calibration.extrinsic import ExtrinsicResult
 from tofnav_cli.calibration.intrinsics import IntrinsicsResult, undistorted_example
 from tofnav_cli.calibration.target_free import AXES, TargetFreeResult
+from tofnav_cli.core.depth_correction import DepthCorrection
 from tofnav_cli.core.transforms import apply
 from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
 

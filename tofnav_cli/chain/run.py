@@ -22,13 +22,14 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.chain import outputs
-from tofnav_cli.chain.calib_inputs import Calibration, correct_depth, reproject
+from tofnav_cli.chain.calib_inputs import correct_depth, reproject
 from tofnav_cli.chain.pipeline import Chain, FrameResult, frame_transforms
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quaternion_from_matrix
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import Calibration
 from tofnav_cli.mapping.costmap import CostmapGrid
 
 Wrap = Callable[[Iterator[tuple[str, int, Any]]], Iterator[tuple[str, int, Any]]]
@@ -137,8 +138,8 @@ def plan_transforms(
     added: list[tuple[str, str, npt.NDArray[np.float64]]] = []
     if calibration is not None and calibration.extrinsics is not None:
         e = calibration.extrinsics
-        added.append((e.parent, e.child, e.matrix))
-        tf.add_static_matrix(e.parent, e.child, e.matrix)
+        added.append((e.parent_frame, e.child_frame, e.matrix))
+        tf.add_static_matrix(e.parent_frame, e.child_frame, e.matrix)
         sources["camera_transform"] = f"calibration {e.source}"
     if not tf.can_lookup(base, camera_frame) and allow_defaults:
         for t in config.frames.tf_chain:

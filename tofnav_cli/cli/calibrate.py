@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
 
 
 def _header(input_path: Path) -> dict[str, str]:
@@ -47,12 +47,14 @@ def register(app: typer.Typer) -> None:
             str, typer.Option("--camera-name", help="camera_name in the YAML.")
         ] = "camcube",
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        config_file: ConfigOption = None,
     ) -> None:
         """Camera matrix and distortion from checkerboard views."""
-        from tofnav_cli.calibration.files import camera_info_yaml
         from tofnav_cli.calibration.intrinsics import calibrate_intrinsics, load_image_folder, parse_board
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.calibration_files import camera_info_yaml
 
+        load_config_option(config_file)
         pattern = parse_board(board)
         if square <= 0:
             raise InputError(f"--square {square}: expected a positive size in metres")
@@ -143,6 +145,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--report", help="Directory for the HTML report.")
         ] = None,
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        config_file: ConfigOption = None,
     ) -> None:
         """Wiggling, per-pixel offset and amplitude term of the depth error, from a flat wall."""
         import json
@@ -155,19 +158,20 @@ def register(app: typer.Typer) -> None:
             read_truth_wall_recording,
             read_wall_capture,
         )
-        from tofnav_cli.calibration.files import load_camera_info_yaml
         from tofnav_cli.calibration.recording import CalibrationTopics
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.calibration_files import depth_correction_yaml, load_camera_info_yaml
 
         if reference not in ("known", "laser"):
             raise InputError(f"--reference {reference}: expected known or laser")
+        config = load_config_option(config_file)
         camera = load_camera_info_yaml(intrinsics_file) if intrinsics_file else None
         topics = CalibrationTopics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
         laser_info: dict[str, Any] = {}
         if reference == "laser":
             if distances is not None:
                 raise InputError("--distances is for --reference known (the laser gives the distances)")
-            result = read_laser_wall_recording(input_path, topics, extrinsic, camera)
+            result = read_laser_wall_recording(input_path, config, topics, extrinsic, camera)
             correction = fit_laser_depth_correction(
                 result.data, result.unambiguous_range_m, amplitude_term=not no_amplitude_term
             )
@@ -197,7 +201,7 @@ def register(app: typer.Typer) -> None:
         check_stats = None
         if check is not None:
             if reference == "laser":
-                check_data, _ = read_truth_wall_recording(check, topics, camera)
+                check_data, _ = read_truth_wall_recording(check, config, topics, camera)
             else:
                 check_data, _ = read_wall_capture(check, None, camera)
             check_stats = evaluate_correction(check_data, correction)
@@ -206,7 +210,7 @@ def register(app: typer.Typer) -> None:
                 "rms_before_m": check_stats["rms_before_m"],
                 "rms_after_m": check_stats["rms_after_m"],
             }
-        _write_text(output, correction.to_yaml())
+        _write_text(output, depth_correction_yaml(correction))
         summary: dict[str, Any] = {
             "output": str(output),
             "reference": reference,
@@ -277,6 +281,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--report", help="Directory for the HTML report.")
         ] = None,
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        config_file: ConfigOption = None,
         target_free: Annotated[
             bool,
             typer.Option(
@@ -286,20 +291,19 @@ def register(app: typer.Typer) -> None:
         ] = False,
     ) -> None:
         """Laser -> ToF camera transform from a planar board at many poses (point-to-plane), or target-free."""
-        from tofnav_cli.calibration.depth import correct_frame
         from tofnav_cli.calibration.extrinsic import calibrate_extrinsic, observe_board, snippets
-        from tofnav_cli.calibration.files import (
+        from tofnav_cli.calibration.recording import CalibrationTopics, read_frame_scan_pairs
+        from tofnav_cli.core.depth_correction import correct_frame
+        from tofnav_cli.errors import InputError
+        from tofnav_cli.io.calibration_files import (
             Extrinsics,
             extrinsics_yaml,
             load_depth_correction,
             load_extrinsics_yaml,
             thesis_extrinsics,
         )
-        from tofnav_cli.calibration.recording import CalibrationTopics, read_frame_scan_pairs
-        from tofnav_cli.config import Config
-        from tofnav_cli.errors import InputError
 
-        config = Config()
+        config = load_config_option(config_file)
         start = load_extrinsics_yaml(initial) if initial else thesis_extrinsics(config)
         if (start.parent_frame, start.child_frame) != (config.frames.laser_frame, config.camera.frame_id):
             raise InputError(
@@ -453,11 +457,12 @@ def register(app: typer.Typer) -> None:
         output: Annotated[
             Path, typer.Option("-o", "--output", help="Directory for the thesis default files.")
         ] = Path("calib"),
+        config_file: ConfigOption = None,
     ) -> None:
-        """Write the thesis intrinsics and Teo's laser -> camera transform (from config.py) as files."""
-        from tofnav_cli.calibration.files import write_default_files
+        """Write the thesis intrinsics and Teo's laser -> camera transform (from the configuration) as files."""
+        from tofnav_cli.io.calibration_files import write_default_files
 
-        for path in write_default_files(output):
+        for path in write_default_files(output, load_config_option(config_file)):
             typer.echo(str(path))
 
     @group.command("synth")
@@ -504,39 +509,43 @@ def register(app: typer.Typer) -> None:
                 help="board-laser: spread (stratified: tilts, bearings and distances all covered) | random.",
             ),
         ] = "spread",
+        config_file: ConfigOption = None,
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.truth_layout import truth_dir_for
         from tofnav_cli.synth import calibration_captures as cc
 
+        config = load_config_option(config_file)
+
         if kind == "board":
-            path = cc.write_board_images(output, seed, poses or 40, camera_seed=camera_seed)
+            path = cc.write_board_images(output, config, seed, poses or 40, camera_seed=camera_seed)
         elif kind == "board-laser":
             if fmt is not None and fmt not in ("mcap", "ros2", "ros1"):
                 raise InputError(f"--format {fmt}: expected mcap, ros2 or ros1")
             if laser_noise is not None and not 0.0 <= laser_noise <= 0.5:
                 raise InputError(f"--laser-noise {laser_noise}: expected 0 .. 0.5 m")
             path = cc.write_board_laser_recording(
-                output, seed, poses or 30, fmt, camera_seed, laser_noise, design=pose_design
+                output, config, seed, poses or 30, fmt, camera_seed, laser_noise, design=pose_design
             )
         elif kind in ("wall", "wall-laser"):
             if not 0.01 <= step <= 3.25 or frames < 1:
                 raise InputError(f"--step {step} --frames {frames}: expected 0.01 .. 3.25 m and 1 or more")
             if kind == "wall":
                 path = cc.write_wall_capture(
-                    output, seed, frames_per_distance=frames, step_m=step, noise_free=noise_free,
+                    output, config, seed, frames_per_distance=frames, step_m=step, noise_free=noise_free,
                     camera_seed=camera_seed,
                 )
             else:
                 if fmt is not None and fmt not in ("mcap", "ros2", "ros1"):
                     raise InputError(f"--format {fmt}: expected mcap, ros2 or ros1")
                 path = cc.write_wall_laser_recording(
-                    output, seed, frames_per_distance=frames, step_m=step, noise_free=noise_free,
+                    output, config, seed, frames_per_distance=frames, step_m=step, noise_free=noise_free,
                     camera_seed=camera_seed, fmt=fmt,
                 )
         else:
             raise InputError(f"calibration capture {kind!r}: expected one of {', '.join(cc.KINDS)}")
         typer.echo(str(path))
-        typer.echo(str(cc.truth_dir_for(path)))
+        typer.echo(str(truth_dir_for(path)))
 
     app.add_typer(group, name="calibrate")

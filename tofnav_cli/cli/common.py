@@ -5,11 +5,15 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Iterable, Iterator
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import typer
 
 from tofnav_cli.errors import TofnavError
+
+if TYPE_CHECKING:
+    from tofnav_cli.config import Config
 
 T = TypeVar("T")
 
@@ -33,6 +37,16 @@ def register_all(app: typer.Typer) -> None:
 
     for name in COMMAND_MODULES:
         importlib.import_module(f"tofnav_cli.cli.{name}").register(app)
+
+
+ConfigOption = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
+
+
+def load_config_option(path: Path | None) -> Config:
+    """The configuration of a command: the thesis defaults, then ``--config FILE.toml`` over them."""
+    from tofnav_cli.config import load_config
+
+    return load_config(path)
 
 
 def fail(error: TofnavError) -> typer.Exit:

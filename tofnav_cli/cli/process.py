@@ -209,9 +209,9 @@ class Task:
     topics: Any
 
     def run(self, show_progress: bool = False) -> dict[str, Any]:
-        from tofnav_cli.chain.calib_inputs import load_calibration
         from tofnav_cli.chain.run import process_recording
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.calibration_files import load_calibration
         from tofnav_cli.io.camcube import is_capture
         from tofnav_cli.io.reader import open_recording
 

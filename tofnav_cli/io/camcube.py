@@ -24,10 +24,10 @@ import numpy.typing as npt
 
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import ToFFrame
+from tofnav_cli.core.tof import unambiguous_range_m
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.writer import commit_path, discard_path, temporary_path
 
-SPEED_OF_LIGHT = 299_792_458.0
 FRAME_KINDS = ("distance", "phase")
 ZIP_MEMBER_TIME = (1980, 1, 1, 0, 0, 0)  # the zip epoch, for every member: same arrays, same bytes
 Image = npt.NDArray[np.float32]
@@ -51,8 +51,7 @@ def demodulate(m0: Image, m1: Image, m2: Image, m3: Image, modulation_frequency_
     amplitude = np.sqrt(a * a + b * b) / 2.0
     offset = (np.asarray(m0, np.float64) + m1 + m2 + m3) / 4.0
     phase = np.mod(np.arctan2(a, b), 2.0 * np.pi)
-    unambiguous = SPEED_OF_LIGHT / (2.0 * modulation_frequency_hz)
-    distance = unambiguous * phase / (2.0 * np.pi)
+    distance = unambiguous_range_m(modulation_frequency_hz) * phase / (2.0 * np.pi)
     return Demodulated(
         amplitude.astype(np.float32), offset.astype(np.float32), phase.astype(np.float32), distance.astype(np.float32)
     )

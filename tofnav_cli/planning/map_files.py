@@ -15,7 +15,6 @@ placement into the PGM header as comments (``# tofnav resolution R``, ``# tofnav
 
 from __future__ import annotations
 
-import io
 import math
 from pathlib import Path
 from typing import Any
@@ -146,21 +145,9 @@ def _number(meta: dict[str, Any], key: str, path: Path, default: float | None = 
 
 def load_map_yaml(path: Path) -> PlanningGrid:
     """A ROS map_server map as costmap_2d values (not inflated)."""
-    from ruamel.yaml import YAML
-    from ruamel.yaml.error import YAMLError
+    from tofnav_cli.io.yaml_files import read_yaml_mapping
 
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise InputError(f"{path}: map YAML not found") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read the map YAML ({exc})") from exc
-    try:
-        meta = YAML(typ="safe", pure=True).load(io.StringIO(text))
-    except YAMLError as exc:
-        raise InputError(f"{path}: not valid YAML ({str(exc).splitlines()[0]})") from exc
-    if not isinstance(meta, dict):
-        raise InputError(f"{path}: expected a map_server YAML mapping (image, resolution, origin, ...)")
+    meta = read_yaml_mapping(path, "map YAML", "a map_server YAML mapping (image, resolution, origin, ...)")
     image = meta.get("image")
     if not isinstance(image, str) or not image:
         raise InputError(f"{path}: missing 'image' (the PGM or PNG file of the map)")

@@ -30,12 +30,13 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
-from tofnav_cli.calibration.files import thesis_extrinsics, thesis_intrinsics
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan
 from tofnav_cli.core.transforms import quaternion_from_matrix, rpy_from_matrix, static_chain
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import thesis_extrinsics, thesis_intrinsics
+from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.synth.laser import LaserParams
 from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignetting
 
@@ -56,17 +57,11 @@ def calibration_sensor() -> SensorParams:
     return replace(base, offset_per_amplitude=max(base.offset_per_amplitude, 1.0 + 2.0 * base.third_harmonic))
 
 
-def truth_dir_for(output: Path) -> Path:
-    """The truth directory beside an output: OUT (without trailing slash) + ``.truth``."""
-    path = Path(str(output).rstrip("/"))
-    return path.with_name(path.name + ".truth")
-
-
-def thesis_camera(config: Config | None = None) -> CameraModel:
+def thesis_camera(config: Config) -> CameraModel:
     return thesis_intrinsics(config)
 
 
-def thesis_laser_to_camera(config: Config | None = None) -> Array:
+def thesis_laser_to_camera(config: Config) -> Array:
     """Matrix mapping camera points into the front laser frame, from the configured TF chain."""
     return thesis_extrinsics(config).matrix
 
@@ -276,7 +271,7 @@ def transform_truth(parent: str, child: str, m: Array) -> dict[str, Any]:
 
 
 def write_board_images(
-    output: Path, seed: int = 0, poses: int = 40, board: Board | None = None, camera_seed: int = 0
+    output: Path, config: Config, seed: int = 0, poses: int = 40, board: Board | None = None, camera_seed: int = 0
 ) -> Path:
     """Folder of 16-bit amplitude PNGs of a checkerboard (or, for OUT.mcap / OUT.bag, a recording with
     /camcube/amplitude and /camcube/camera_info), and its truth beside it."""
@@ -287,7 +282,7 @@ def write_board_images(
     from tofnav_cli.io.writer import commit_path, discard_path, temporary_path
 
     board = board or Board()
-    camera = thesis_camera()
+    camera = thesis_camera(config)
     views = board_amplitude_views(board, camera, poses, seed, camera_seed=camera_seed)
     final = Path(str(output).rstrip("/"))
     if final.suffix in (".mcap", ".bag"):
@@ -492,6 +487,7 @@ def slot_pose(slot: PoseSlot, rng: np.random.Generator, design: PoseDesign | Non
 
 def write_board_laser_recording(
     output: Path,
+    config: Config,
     seed: int = 0,
     poses: int = 30,
     fmt: str | None = None,
@@ -509,7 +505,6 @@ def write_board_laser_recording(
         raise InputError(f"board-laser: pose design {design!r}, expected one of {', '.join(POSE_DESIGNS)}")
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
-    config = Config()
     camera = thesis_camera(config)
     laser = LaserParams() if laser_noise_m is None else LaserParams(noise_std_m=laser_noise_m)
     sensor = calibration_sensor()
@@ -614,6 +609,7 @@ def wall_distances(start: float = 0.5, stop: float = 7.0, step: float = 0.1) -> 
 
 def write_wall_capture(
     output: Path,
+    config: Config,
     seed: int = 0,
     *,
     frames_per_distance: int = 2,
@@ -629,7 +625,6 @@ def write_wall_capture(
     """
     from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 
-    config = Config()
     camera = thesis_camera(config)
     sensor = calibration_sensor()
     if noise_free:
@@ -686,6 +681,7 @@ def wall_plane_in_camera(normal_laser: Array, offset_laser: float, laser_from_ca
 
 def write_wall_laser_recording(
     output: Path,
+    config: Config,
     seed: int = 0,
     *,
     frames_per_distance: int = 2,
@@ -704,7 +700,6 @@ def write_wall_laser_recording(
     """
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
-    config = Config()
     camera = thesis_camera(config)
     laser = LaserParams()
     sensor = calibration_sensor()

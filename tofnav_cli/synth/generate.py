@@ -24,6 +24,7 @@ from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
 from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_yaw
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
+from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.io.writer import RecordingWriter, commit_path, discard_path, output_format_for, temporary_path
 from tofnav_cli.synth.laser import LaserParams, simulate_scan
 from tofnav_cli.synth.motion import odometry_poses, pose_matrix, true_poses
@@ -36,7 +37,6 @@ from tofnav_cli.synth.truth import (
     GroundTruth,
     footprint_grids,
     grid_for,
-    truth_dir_for,
 )
 
 SYNTH_EPOCH_NS = 1_325_376_000 * 1_000_000_000  # 2012-01-01T00:00:00Z, the first stamp of every recording

@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.report.html import Figure, figure_png, new_figure
-from tofnav_cli.synth.truth import GroundTruth, truth_dir_for
+from tofnav_cli.synth.truth import GroundTruth
 
 LABEL_COLOURS = np.array([[0.1, 0.1, 0.1], [0.35, 0.7, 0.35], [0.85, 0.25, 0.2], [0.25, 0.35, 0.9]])
 

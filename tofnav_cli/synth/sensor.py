@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.config import CameraConfig
-from tofnav_cli.io.camcube import SPEED_OF_LIGHT
+from tofnav_cli.core.tof import SPEED_OF_LIGHT_M_S, unambiguous_range_m
 
 _CAMERA = CameraConfig()
 
@@ -60,7 +60,7 @@ class SensorParams:
 
     @property
     def unambiguous_range_m(self) -> float:
-        return SPEED_OF_LIGHT / (2.0 * self.modulation_frequency_hz)
+        return unambiguous_range_m(self.modulation_frequency_hz)
 
     @property
     def third_harmonic(self) -> float:
@@ -140,7 +140,7 @@ def measure(
     clean = np.empty((4, height, width), np.float64)
     has_return = np.empty((height, width), np.bool_)
     scale = params.reference_amplitude * params.integration_scale
-    k_phase = 4.0 * np.pi * params.modulation_frequency_hz / SPEED_OF_LIGHT
+    k_phase = 4.0 * np.pi * params.modulation_frequency_hz / SPEED_OF_LIGHT_M_S
     base = params.dark_offset + params.background * params.integration_scale
     pat = (
         np.zeros((height, width))

@@ -24,12 +24,6 @@ TRUTH_FORMAT_VERSION = 1
 ZIP_EPOCH = (2012, 1, 1, 0, 0, 0)  # fixed member time: the same content gives the same bytes
 
 
-def truth_dir_for(recording_path: Path | str) -> Path:
-    """``OUT`` (trailing slash dropped) plus ``.truth``."""
-    text = str(recording_path).rstrip("/")
-    return Path(text + ".truth")
-
-
 def save_npz_deterministic(path: Path, arrays: dict[str, npt.NDArray[Any]]) -> None:
     """As ``np.savez_compressed`` but with fixed member times (byte-identical for identical arrays)."""
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as archive:
