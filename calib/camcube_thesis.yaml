@@ -1,4 +1,5 @@
 # PMD CamCube 3.0 intrinsics of the thesis, section 4.1 (config intrinsics)
+# tofnav camera intrinsics (ROS camera_info layout)
 image_width: 204
 image_height: 204
 camera_name: camcube

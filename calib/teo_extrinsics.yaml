@@ -1,4 +1,5 @@
 # Teo: front_laser -> camera of the thesis, section 4.1 (config frames.tf_chain)
+# tofnav extrinsics: the transform parent_frame -> child_frame
 parent_frame: front_laser
 child_frame: camera
 translation: [0.13, 0.0, 0.0]

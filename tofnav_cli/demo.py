@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from tofnav_cli import __version__
 from tofnav_cli.config import Config
 
 Say = Callable[[str], None]
@@ -54,6 +55,28 @@ class DemoPaths:
     @property
     def index(self) -> Path:
         return self.root / "index.html"
+
+
+def demo_outputs(out_dir: Path) -> list[Any]:
+    """Every path the demo writes (io/output_guard.py checks them before any work)."""
+    from tofnav_cli.chain.run import run_output_paths
+    from tofnav_cli.io.output_guard import output, recording_outputs, report_outputs
+
+    paths = DemoPaths(Path(out_dir))
+    _, _, summary_csv, page = run_output_paths(paths.run, paths.csv, paths.run_report)
+    assert summary_csv is not None and page is not None
+    return [
+        output(paths.root, "-o", "into"),
+        *recording_outputs(paths.recording, truth=True),
+        output(paths.run, "the processed run"),
+        output(paths.csv, "the per-frame CSV"),
+        output(summary_csv, "the run summary CSV"),
+        *report_outputs(paths.run_report, page.name, "the run report"),
+        output(paths.evaluation, "the evaluation"),
+        output(paths.plan, "the plan"),
+        *report_outputs(paths.plan_report, "plan.html", "the plan report"),
+        output(paths.index, "the overview page"),
+    ]
 
 
 def _pose_at(odometry: list[tuple[int, float, float, float]], stamp_ns: int) -> tuple[float, float, float]:
@@ -108,7 +131,8 @@ def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say 
     tell("evaluating against the ground truth")
     scores = evaluate_run(paths.run, truth_dir)
     with AtomicFile(paths.evaluation) as handle:
-        json.dump(scores, handle, indent=2, sort_keys=True, default=float)
+        # tofnav_version marks the file as tofnav's, so that the next demo may replace it
+        json.dump({"tofnav_version": __version__, **scores}, handle, indent=2, sort_keys=True, default=float)
 
     tell("planning through the run's costmap")
     grids = read_costmaps(paths.run)

@@ -56,7 +56,12 @@ def camera_info_yaml(camera: CameraModel, camera_name: str) -> str:
     """The camera_info YAML text (projection matrix = [K | 0], no rectification: a monocular camera)."""
     p = np.zeros((3, 4))
     p[:3, :3] = camera.k
-    lines = [f"image_width: {camera.width}", f"image_height: {camera.height}", f"camera_name: {camera_name}"]
+    lines = [
+        "# tofnav camera intrinsics (ROS camera_info layout)",
+        f"image_width: {camera.width}",
+        f"image_height: {camera.height}",
+        f"camera_name: {camera_name}",
+    ]
     lines += _matrix_block("camera_matrix", camera.k)
     lines.append(f"distortion_model: {camera.distortion_model}")
     lines += _matrix_block("distortion_coefficients", camera.d.reshape(1, -1))
@@ -131,6 +136,7 @@ def extrinsics_yaml(ext: Extrinsics) -> str:
     """The extrinsics YAML text; ``extra`` (residuals, per-pose errors, uncertainty) follows the transform."""
     rpy = ext.rpy if ext.rpy is not None else rpy_from_matrix(ext.matrix)
     lines = [
+        "# tofnav extrinsics: the transform parent_frame -> child_frame",
         f"parent_frame: {ext.parent_frame}",
         f"child_frame: {ext.child_frame}",
         f"translation: {_flow(ext.matrix[:3, 3])}",

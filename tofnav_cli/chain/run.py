@@ -299,19 +299,28 @@ def process_recording(
             calibration=calib_text,
         )
         summary["topics"] = dict(out.counts)
-        if csv_path is not None:
+        _, _, summary_csv, report_path = run_output_paths(output, csv_path, report_dir)
+        if csv_path is not None and summary_csv is not None:
             summary["csv"] = str(csv_path)
-            summary_csv = Path(csv_path).with_suffix(".summary.csv")
             write_summary_csv(stack.enter_context(AtomicFile(summary_csv)), [summary])
             summary["summary_csv"] = str(summary_csv)
-        if report_dir is not None:
+        if report_path is not None:
             from tofnav_cli.report.run_report import render_run_report
 
-            report_path = Path(report_dir) / f"{output.stem}.html"
             summary["report"] = str(report_path)
             html = render_run_report(summary, record, meta, config)
             stack.enter_context(AtomicFile(report_path)).write(html)
     return summary
+
+
+def run_output_paths(
+    output: Path | str, csv_path: Path | None, report_dir: Path | None
+) -> tuple[Path, Path | None, Path | None, Path | None]:
+    """The MCAP, the per-frame CSV, its summary CSV and the report page a run writes."""
+    output = Path(output)
+    summary_csv = Path(csv_path).with_suffix(".summary.csv") if csv_path is not None else None
+    page = Path(report_dir) / f"{output.stem}.html" if report_dir is not None else None
+    return output, csv_path, summary_csv, page
 
 
 def run_summary(

@@ -8,6 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.topic_options import ForceFlag
 
 
 def _header(input_path: Path) -> dict[str, str]:
@@ -22,6 +23,17 @@ def _write_text(path: Path, text: str) -> None:
 
     with AtomicFile(path) as handle:
         handle.write(text)
+
+
+def _check(
+    output: Path, report: Path | None, page: str, inputs: list[Path | None], force: bool
+) -> None:
+    """The calibration file and its report page may be written (io/output_guard.py); before any work."""
+    from tofnav_cli.io.output_guard import check_outputs, report_outputs
+    from tofnav_cli.io.output_guard import output as planned
+
+    given = [p for p in inputs if p is not None]
+    check_outputs([planned(output, "-o"), *report_outputs(report, page)], given, force)
 
 
 def register(app: typer.Typer) -> None:
@@ -47,6 +59,7 @@ def register(app: typer.Typer) -> None:
             str, typer.Option("--camera-name", help="camera_name in the YAML.")
         ] = "camcube",
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        force: ForceFlag = False,
     ) -> None:
         """Camera matrix and distortion from checkerboard views."""
         from tofnav_cli.calibration.files import camera_info_yaml
@@ -56,6 +69,7 @@ def register(app: typer.Typer) -> None:
         pattern = parse_board(board)
         if square <= 0:
             raise InputError(f"--square {square}: expected a positive size in metres")
+        _check(output, report, "intrinsics.html", [input_path], force)
         if input_path.is_dir() and not (input_path / "metadata.yaml").is_file():
             images = load_image_folder(input_path)
         elif input_path.exists():
@@ -143,6 +157,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--report", help="Directory for the HTML report.")
         ] = None,
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        force: ForceFlag = False,
     ) -> None:
         """Wiggling, per-pixel offset and amplitude term of the depth error, from a flat wall."""
         import json
@@ -161,6 +176,7 @@ def register(app: typer.Typer) -> None:
 
         if reference not in ("known", "laser"):
             raise InputError(f"--reference {reference}: expected known or laser")
+        _check(output, report, "depth.html", [input_path, distances, intrinsics_file, extrinsic, check], force)
         camera = load_camera_info_yaml(intrinsics_file) if intrinsics_file else None
         topics = CalibrationTopics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
         laser_info: dict[str, Any] = {}
@@ -284,6 +300,7 @@ def register(app: typer.Typer) -> None:
                 help="No board: refine x, y, yaw against upright ToF surfaces that the scan plane cuts.",
             ),
         ] = False,
+        force: ForceFlag = False,
     ) -> None:
         """Laser -> ToF camera transform from a planar board at many poses (point-to-plane), or target-free."""
         from tofnav_cli.calibration.depth import correct_frame
@@ -299,6 +316,7 @@ def register(app: typer.Typer) -> None:
         from tofnav_cli.config import Config
         from tofnav_cli.errors import InputError
 
+        _check(output, report, "extrinsic.html", [recording, initial, depth_correction], force)
         config = Config()
         start = load_extrinsics_yaml(initial) if initial else thesis_extrinsics(config)
         if (start.parent_frame, start.child_frame) != (config.frames.laser_frame, config.camera.frame_id):
@@ -453,9 +471,15 @@ def register(app: typer.Typer) -> None:
         output: Annotated[
             Path, typer.Option("-o", "--output", help="Directory for the thesis default files.")
         ] = Path("calib"),
+        force: ForceFlag = False,
     ) -> None:
         """Write the thesis intrinsics and Teo's laser -> camera transform (from config.py) as files."""
-        from tofnav_cli.calibration.files import write_default_files
+        from tofnav_cli.calibration.files import default_files, write_default_files
+        from tofnav_cli.io.output_guard import check_outputs
+        from tofnav_cli.io.output_guard import output as planned
+
+        names = list(default_files())
+        check_outputs([planned(output, "-o", "into"), *(planned(output / n, "-o") for n in names)], [], force)
 
         for path in write_default_files(output):
             typer.echo(str(path))
@@ -504,11 +528,21 @@ def register(app: typer.Typer) -> None:
                 help="board-laser: spread (stratified: tilts, bearings and distances all covered) | random.",
             ),
         ] = "spread",
+        force: ForceFlag = False,
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.synth import calibration_captures as cc
 
+        if kind in ("board", "wall"):
+            folder = kind == "wall" or output.suffix not in (".mcap", ".bag")
+            planned = recording_outputs(output, "camcube" if folder else None, truth=True)
+        elif kind in ("board-laser", "wall-laser"):
+            planned = recording_outputs(output, fmt if fmt in ("mcap", "ros2", "ros1") else None, truth=True)
+        else:
+            planned = []
+        check_outputs(planned, [], force)
         if kind == "board":
             path = cc.write_board_images(output, seed, poses or 40, camera_seed=camera_seed)
         elif kind == "board-laser":

@@ -41,16 +41,42 @@ def fail(error: TofnavError) -> typer.Exit:
     return typer.Exit(error.exit_code)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every atomic writer discards its temporary on the way out."""
+
+
+TERMINATED_EXIT = 128 + 15  # the shell's code for a process ended by SIGTERM
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise Terminated
+
+
 def guarded(func: Any) -> Any:
-    """Decorator for command bodies: a TofnavError becomes one line on stderr and its exit code."""
+    """Decorator for command bodies: a TofnavError or an I/O failure becomes one line on stderr and its
+    exit code; SIGTERM ends the command as Ctrl-C does, with exit 143."""
     import functools
+    import signal
+    import threading
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, _terminate) if main else None
         try:
             return func(*args, **kwargs)
         except TofnavError as error:
             raise fail(error) from None
+        except OSError as error:
+            from tofnav_cli.io.output_guard import describe_os_error
+
+            raise fail(TofnavError(describe_os_error(error))) from None
+        except Terminated:
+            typer.echo("tofnav: error: terminated (SIGTERM); partial outputs removed", err=True)
+            raise typer.Exit(TERMINATED_EXIT) from None
+        finally:
+            if main:
+                signal.signal(signal.SIGTERM, previous)
 
     return wrapper
 

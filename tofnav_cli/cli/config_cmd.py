@@ -21,10 +21,14 @@ def register(app: typer.Typer) -> None:
         """Write the full configuration with the thesis defaults, units and sections as comments."""
         from tofnav_cli.config import Config, dump_config
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.output_guard import check_outputs
+        from tofnav_cli.io.output_guard import output as planned
         from tofnav_cli.io.writer import AtomicFile
 
-        if output.exists() and not force:
+        # a configuration is meant to be edited: even one tofnav wrote is replaced only with --force
+        if output.is_file() and not force:
             raise InputError(f"{output}: exists already (use --force to replace it)")
+        check_outputs([planned(output, "-o")], [], force)
         with AtomicFile(output) as handle:
             handle.write(dump_config(Config()))
         typer.echo(str(output))

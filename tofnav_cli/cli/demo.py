@@ -19,17 +19,20 @@ def register(app: typer.Typer) -> None:
         ),
         config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
         json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
+        force: bool = typer.Option(False, "--force", help="Replace outputs tofnav did not write."),
     ) -> None:
         """Synthesize the courtyard, process it, evaluate it, plan through it, and report."""
         import sys
 
         from tofnav_cli.config import load_config
-        from tofnav_cli.demo import run_demo
+        from tofnav_cli.demo import demo_outputs, run_demo
+        from tofnav_cli.io.output_guard import check_outputs
 
         def say(text: str) -> None:
             if not json_out:
                 typer.echo(f"tofnav demo: {text}", err=True)
 
+        check_outputs(demo_outputs(output), [config] if config else [], force)
         summary = run_demo(output, load_config(config), frames=frames, say=say)
         if json_out:
             print_json(summary)

@@ -13,6 +13,7 @@ from tofnav_cli.cli.topic_options import (
     CameraInfoTopic,
     CloudTopic,
     DepthTopic,
+    ForceFlag,
     InputPath,
     IntensityTopic,
     JsonFlag,
@@ -42,6 +43,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--config", help="A TOML file over the defaults.")
         ] = None,
         json_out: JsonFlag = False,
+        force: ForceFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,
@@ -53,12 +55,14 @@ def register(app: typer.Typer) -> None:
         """Write /tof/points (x y z amplitude intensity), /tof/camera_info, laser, odometry and TF."""
         from tofnav_cli.config import load_config
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.io.reader import open_recording
 
         if start is not None and end is not None and end < start:
             raise InputError(f"--end {end} is before --start {start}")
-        if Path(output).resolve() == path.resolve():
-            raise InputError(f"{output}: the output would replace the input")
+        if not path.exists():
+            raise InputError(f"{path}: no such file or directory")
+        check_outputs(recording_outputs(output), [path, *([config] if config else [])], force)
         resolved = load_config(config)
         topics = selection_of(locals())
         with open_recording(path, topics) as recording:

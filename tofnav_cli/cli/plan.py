@@ -44,10 +44,13 @@ def register(app: typer.Typer) -> None:
         config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
         report: Path | None = typer.Option(None, "--report", help="Directory for the HTML report."),
         json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
+        force: bool = typer.Option(False, "--force", help="Replace outputs tofnav did not write."),
     ) -> None:
         """Plan from a start to a goal pose and follow the plan with a local planner in simulation."""
         from tofnav_cli.config import load_config
         from tofnav_cli.errors import InputError, WorkFailed
+        from tofnav_cli.io.output_guard import check_outputs, report_outputs
+        from tofnav_cli.io.output_guard import output as planned_output
         from tofnav_cli.io.writer import provenance
         from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, read_robot_poses, select_costmap
         from tofnav_cli.planning.pipeline import (
@@ -80,6 +83,8 @@ def register(app: typer.Typer) -> None:
             raise InputError("expected exactly one of --map MAP.yaml, --costmap FILE.pgm, --from RUN.mcap")
         if at_ns is not None and run is None:
             raise InputError("--at needs --from RUN.mcap (it picks one costmap of a processed run)")
+        planned = [planned_output(output, "-o"), *report_outputs(report, "plan.html")]
+        check_outputs(planned, [*sources, *([config] if config else [])], force)
         replanning = None
         if run is not None:
             grids = read_costmaps(run)

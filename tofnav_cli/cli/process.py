@@ -20,6 +20,7 @@ from tofnav_cli.cli.topic_options import (
     CameraInfoTopic,
     CloudTopic,
     DepthTopic,
+    ForceFlag,
     IntensityTopic,
     JsonFlag,
     LaserTopic,
@@ -65,6 +66,7 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
+        force: ForceFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,
@@ -88,6 +90,7 @@ def register(app: typer.Typer) -> None:
             scheduler,
             json_out,
             topics,
+            force,
         )
 
     @group.command("capture")
@@ -104,6 +107,7 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
+        force: ForceFlag = False,
     ) -> None:
         """The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."""
         run(
@@ -119,6 +123,7 @@ def register(app: typer.Typer) -> None:
             scheduler,
             json_out,
             None,
+            force,
         )
 
 
@@ -135,9 +140,12 @@ def run(
     scheduler: str | None,
     json_out: bool,
     topics: Any,
+    force: bool = False,
 ) -> None:
     from tofnav_cli.config import load_config
     from tofnav_cli.errors import InputError, WorkFailed
+    from tofnav_cli.io import output_guard
+    from tofnav_cli.io.output_guard import check_outputs
 
     if scheduler is not None:
         try:
@@ -151,10 +159,10 @@ def run(
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
     batch = len(inputs) > 1 or output.endswith(("/", os.sep))
+    given = [*inputs, *(p for p in (calib, config_file) if p is not None)]
     if not batch:
         task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
-        if Path(output).resolve() == inputs[0].resolve():
-            raise InputError(f"{output}: the output would replace the input")
+        check_outputs(task.outputs(), given, force)
         summary = task.run(show_progress=True)
         if json_out:
             print_json(summary)
@@ -169,8 +177,10 @@ def run(
         Task(p, outdir / f"{n}.mcap", kind, report, outdir / f"{n}.csv", calib, config, max_frames, topics)
         for p, n in zip(inputs, names, strict=True)
     ]
-    summaries = _run_batch(tasks, jobs, scheduler)
     summary_csv = csv_path or outdir / "summary.csv"
+    planned = [output_guard.output(outdir, "-o", "into"), output_guard.output(summary_csv, "--csv")]
+    check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
+    summaries = _run_batch(tasks, jobs, scheduler)
     from tofnav_cli.chain.run import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
 
@@ -207,6 +217,19 @@ class Task:
     config: Any
     max_frames: int | None
     topics: Any
+
+    def outputs(self) -> list[Any]:
+        """Every path the run writes (io/output_guard.py checks them before any work)."""
+        from tofnav_cli.chain.run import run_output_paths
+        from tofnav_cli.io.output_guard import output, report_outputs
+
+        mcap, csv_file, summary_csv, page = run_output_paths(self.output, self.csv_path, self.report)
+        items = [output(mcap, "-o")]
+        if csv_file is not None and summary_csv is not None:
+            items += [output(csv_file, "--csv"), output(summary_csv, "--csv summary")]
+        if self.report is not None and page is not None:
+            items += report_outputs(self.report, page.name)
+        return items
 
     def run(self, show_progress: bool = False) -> dict[str, Any]:
         from tofnav_cli.chain.calib_inputs import load_calibration

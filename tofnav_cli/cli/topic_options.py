@@ -74,3 +74,6 @@ InputPath = Annotated[
     typer.Argument(help="A CamCube capture, a ROS 1 .bag, a rosbag2 directory, a .db3 or an .mcap file."),
 ]
 JsonFlag = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
+ForceFlag = Annotated[
+    bool, typer.Option("--force", help="Replace outputs tofnav did not write (files) or directories it wrote.")
+]

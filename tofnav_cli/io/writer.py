@@ -22,6 +22,9 @@ from tofnav_cli import __version__
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.messages import MessageFactory
 from tofnav_cli.io.ordered_worker import OrderedWorker
+from tofnav_cli.io.output_guard import ROS1_CALLERID, is_tofnav_directory, naming, temporary_base, temporary_path
+
+__all__ = ["AtomicFile", "RecordingWriter", "commit_path", "discard_path", "provenance", "temporary_path"]
 
 OutputFormat = Literal["mcap", "ros2", "ros1"]
 
@@ -65,15 +68,25 @@ def provenance(config: dict[str, Any] | None = None, input_path: Path | None = N
     return meta
 
 
-def temporary_path(final: Path) -> Path:
-    return final.with_name(f".{final.name}.partial-{os.getpid()}")
-
-
 def commit_path(tmp: Path, final: Path) -> None:
-    """Move a completed temporary output into place, replacing an older output of the same name."""
-    if final.is_dir() and not final.is_symlink():
-        shutil.rmtree(final)
-    tmp.replace(final)
+    """Move a completed temporary output into place, replacing an older output of the same name.
+
+    A directory is replaced only when tofnav wrote it (commands check this and ``--force`` before any
+    work; this is the last guard): it is moved aside, the new one renamed in, and the old one removed.
+    """
+    if not (final.is_dir() and not final.is_symlink()):
+        tmp.replace(final)
+        return
+    if not is_tofnav_directory(final):
+        raise InputError(f"{final}: is a directory tofnav did not write; tofnav never removes it")
+    old = final.with_name(temporary_base(final) + ".old-" + str(os.getpid()))
+    final.replace(old)
+    try:
+        tmp.replace(final)
+    except BaseException:
+        old.replace(final)
+        raise
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def discard_path(tmp: Path) -> None:
@@ -81,6 +94,14 @@ def discard_path(tmp: Path) -> None:
         shutil.rmtree(tmp, ignore_errors=True)
     elif tmp.exists():
         tmp.unlink()
+
+
+def _rename_error(exc: BaseException | None, final: Path) -> None:
+    """Raise an I/O error that names no file again with the output's final path."""
+    if isinstance(exc, OSError):
+        named = naming(exc, final)
+        if named is not exc:
+            raise named from exc
 
 
 class RecordingWriter:
@@ -160,7 +181,8 @@ class RecordingWriter:
         elif self.format == "ros2":
             channel = self._bag2.add_connection(topic, msgtype, typestore=store)
         else:
-            channel = self._bag1.add_connection(topic, msgtype, typestore=store)
+            # the connection header's recording node marks the bag as tofnav's (io/output_guard.py)
+            channel = self._bag1.add_connection(topic, msgtype, typestore=store, callerid=ROS1_CALLERID)
         self._channels[key] = (channel, msgtype)
         return channel
 
@@ -220,9 +242,15 @@ class RecordingWriter:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         if exc_type is None:
-            self.close()
+            try:
+                self.close()
+            except BaseException as error:
+                self.abort()
+                _rename_error(error, self.final)
+                raise
         else:
             self.abort()
+            _rename_error(exc, self.final)
 
 
 class AtomicFile:
@@ -242,8 +270,14 @@ class AtomicFile:
     def __exit__(
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
-        self._handle.close()
-        if exc_type is None:
-            commit_path(self.tmp, self.final)
-        else:
+        try:
+            self._handle.close()
+            if exc_type is None:
+                commit_path(self.tmp, self.final)
+        except OSError as error:
             discard_path(self.tmp)
+            _rename_error(error, self.final)
+            raise
+        if exc_type is not None:
+            discard_path(self.tmp)
+            _rename_error(exc, self.final)
