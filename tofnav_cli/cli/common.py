@@ -75,7 +75,8 @@ def guarded(func: Any) -> Any:
             typer.echo("tofnav: error: terminated (SIGTERM); partial outputs removed", err=True)
             raise typer.Exit(TERMINATED_EXIT) from None
         finally:
-            if main:
+            # None: a handler installed outside Python, which cannot be put back from here
+            if main and previous is not None:
                 signal.signal(signal.SIGTERM, previous)
 
     return wrapper
