@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.topic_options import ForceFlag
 
 SceneArg = Annotated[
     str, typer.Argument(help="A scene name from `tofnav datasets list` or a scene file (.toml).")
@@ -24,9 +25,6 @@ SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of every random draw 
 RawOpt = Annotated[bool, typer.Option("--raw-phase", help="Write the four phase samples m0..m3 (camcube).")]
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
-ForceOpt = Annotated[
-    bool, typer.Option("--force", help="Replace outputs tofnav did not write (files) or directories it wrote.")
-]
 
 
 def register(app: typer.Typer) -> None:
@@ -59,18 +57,14 @@ def register(app: typer.Typer) -> None:
         raw_phase: RawOpt = False,
         config: ConfigOpt = None,
         json_out: JsonOpt = False,
-        force: ForceOpt = False,
+        force: ForceFlag = False,
     ) -> None:
         """Render a scene into a recording and write its ground truth beside it (OUT.truth/)."""
         from tofnav_cli.config import load_config
-        from tofnav_cli.errors import InputError
         from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.synth.generate import synthesize
 
         resolved = load_config(config)
-        target = Path(output)
-        if target.exists() and not target.is_dir() and (fmt in ("ros2", "camcube") or output.endswith("/")):
-            raise InputError(f"{target}: exists and is a file; a rosbag2 or camcube output is a directory")
         scene_file = [Path(scene)] if Path(scene).suffix == ".toml" else []
         inputs = scene_file + ([config] if config is not None else [])
         check_outputs(recording_outputs(output, fmt, truth=True), inputs, force)
