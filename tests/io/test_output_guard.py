@@ -143,3 +143,15 @@ def test_stale_temporaries_of_dead_processes_are_removed(tmp_path: Path, capsys:
     assert not stale_file.exists() and running.exists() and other.exists()
     line = capsys.readouterr().err.strip()
     assert line.startswith("tofnav: removed ") and str(dead) in line and "\n" not in line
+
+
+def test_an_io_error_without_a_file_names_the_outputs(tmp_path: Path) -> None:
+    import errno
+
+    from tofnav_cli.io.output_guard import describe_os_error
+
+    check_outputs([output(tmp_path / "a.mcap", "-o"), output(tmp_path / "rep", "--report", "into")])
+    full = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert describe_os_error(full) == f"writing {tmp_path / 'a.mcap'}: No space left on device"
+    named = OSError(errno.EACCES, os.strerror(errno.EACCES), str(temporary_path(tmp_path / "b.csv")))
+    assert describe_os_error(named) == f"{tmp_path / 'b.csv'}: Permission denied"

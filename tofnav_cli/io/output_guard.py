@@ -37,6 +37,9 @@ ROS1_CALLERID = "/tofnav"
 
 Kind = Literal["file", "dir", "truth", "into"]
 
+# the outputs of the command running in this process: an I/O error that names no file names them
+_checked: list[Path] = []
+
 
 @dataclass(frozen=True)
 class Output:
@@ -337,6 +340,7 @@ def check_outputs(outputs: Sequence[Output], inputs: Sequence[Path | str] = (), 
             for a, a_path, b, b_path in ((item, path, other, other_path), (other, other_path, item, path)):
                 if a.kind in ("dir", "truth") and _under(b_path, a_path):
                     raise _refuse(b, f"would land inside the {a.role} output {a.path}")
+    _checked[:] = [item.path for item in outputs if item.kind != "into"]
     for item, path in resolved:
         if item.kind != "into":
             remove_stale_temporaries(path)
@@ -353,6 +357,6 @@ def describe_os_error(error: OSError) -> str:
     """One line for an I/O failure: the final path (not the temporary) and the cause."""
     cause = error.strerror or str(error)
     if error.filename is None:
-        return cause
+        return f"writing {', '.join(map(str, _checked))}: {cause}" if _checked else cause
     path = final_of_temporary(Path(os.fsdecode(error.filename)))
     return f"{path}: {cause}"
