@@ -82,6 +82,15 @@ def _matrix_block(matrix: npt.ArrayLike) -> dict[str, Any]:
     return {"rows": int(arr.shape[0]), "cols": int(arr.shape[1]), "data": _flow(arr)}
 
 
+INTRINSICS_MARK = "tofnav camera intrinsics (ROS camera_info layout)"
+EXTRINSICS_MARK = "tofnav extrinsics: the transform parent_frame -> child_frame"
+
+
+def _with_mark(header: str | None, mark: str) -> str:
+    """The leading comment: what the caller says, then the line by which tofnav knows its own file."""
+    return f"{header}\n{mark}" if header else mark
+
+
 def camera_info_yaml(camera: CameraModel, camera_name: str, header: str | None = None) -> str:
     """The camera_info YAML text (projection matrix = [K | 0], no rectification: a monocular camera)."""
     projection = np.zeros((3, 4))
@@ -97,7 +106,7 @@ def camera_info_yaml(camera: CameraModel, camera_name: str, header: str | None =
             "rectification_matrix": _matrix_block(np.eye(3)),
             "projection_matrix": _matrix_block(projection),
         },
-        header,
+        _with_mark(header, INTRINSICS_MARK),
     )
 
 
@@ -157,7 +166,7 @@ def extrinsics_yaml(ext: Extrinsics, header: str | None = None) -> str:
         "rotation_quaternion": _flow(quaternion_from_matrix(ext.matrix)),
     }
     mapping.update(_plain(ext.extra))
-    return dump_yaml(mapping, header)
+    return dump_yaml(mapping, _with_mark(header, EXTRINSICS_MARK))
 
 
 EXTRINSICS_KEYS = frozenset({"parent_frame", "child_frame", "translation", "rotation_rpy", "rotation_quaternion"})
