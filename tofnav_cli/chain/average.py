@@ -26,6 +26,7 @@ most verdicts from the 2 x 2 block record, judges the rest pixel by pixel and wr
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -47,6 +48,57 @@ SURFACE_FIELDS = 8  # padded to 32 bytes
 # down and to the nearest pixel), its range there
 QX, QY, QZ, U, V, FLOOR_U, FLOOR_V, NEAREST_U, NEAREST_V, EXPECTED = range(10)
 PROJECTION_FIELDS = 10
+# the votes on a point of the row: not yet contradicted (1, else 0), frames whose view held it, confirming
+# frames (the current one included)
+ALIVE, IN_VIEW, SUPPORT = 0, 1, 2
+
+
+class _Frame(NamedTuple):
+    """The frame to filter: its points, validity and the source of its range noise (``_Noise.mode``)."""
+
+    points: npt.NDArray[np.float32]
+    valid: npt.NDArray[np.bool_]
+    noise_source: npt.NDArray[np.float32]
+
+
+class _Noise(NamedTuple):
+    """How a pixel's range noise is known (NOISE_*) and the model of :func:`pixel_noise`."""
+
+    mode: int
+    scale: float
+    floor_m: float
+
+
+class _RingArrays(NamedTuple):
+    """The ring's slots: points, validity and surface records (``SURFACE_FIELDS``) of the buffered frames."""
+
+    points: npt.NDArray[np.float32]
+    valid: npt.NDArray[np.bool_]
+    surface: npt.NDArray[np.float32]
+
+
+class _Motions(NamedTuple):
+    """Per buffered frame: the 4 x 4 transforms current -> buffered camera and back, whether it moved."""
+
+    old_from_current: npt.NDArray[np.float64]
+    current_from_old: npt.NDArray[np.float64]
+    moved: npt.NDArray[np.bool_]
+
+
+class _Lens(NamedTuple):
+    """The camera matrix K (3 x 3) and the plumb_bob distortion k1 k2 p1 p2 k3."""
+
+    k: npt.NDArray[np.float64]
+    d: npt.NDArray[np.float64]
+
+
+class _Tolerance(NamedTuple):
+    """Two ranges agree within ``systematic_m`` plus ``sigmas`` times the noise of their difference, at least
+    ``min_m``."""
+
+    min_m: float
+    systematic_m: float
+    sigmas: float
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -70,60 +122,43 @@ def _noise_image(amplitude: npt.NDArray[np.floating], scale: float, floor_m: flo
 
 @njit(cache=True, nogil=True, parallel=True, error_model="numpy")
 def _filter_frame(
-    points: npt.NDArray[np.float32],
-    valid: npt.NDArray[np.bool_],
-    noise_source: npt.NDArray[np.float32],
-    noise_mode: int,
-    noise_scale: float,
-    noise_floor_m: float,
-    ring_points: npt.NDArray[np.float32],
-    ring_valid: npt.NDArray[np.bool_],
-    ring_surface: npt.NDArray[np.float32],
+    frame: _Frame,
+    noise: _Noise,
+    ring: _RingArrays,
     current: int,
-    motions: npt.NDArray[np.float64],
-    moved: npt.NDArray[np.bool_],
     slots: npt.NDArray[np.int64],
-    intr: npt.NDArray[np.float64],
-    n_sigma: float,
-    min_tol: float,
-    systematic: float,
+    motions: _Motions,
+    lens: _Lens,
+    tolerance: _Tolerance,
     min_frames: int,
     out: npt.NDArray[np.float32],
     keep: npt.NDArray[np.bool_],
 ) -> None:
-    """Filter one frame against the buffered frames ``ring_*[slots[k]]`` and store it in ring slot ``current``.
+    """Filter one frame against the buffered frames ``ring[slots[k]]`` and store it in ring slot ``current``.
 
     First every valid pixel goes into slot ``current``: its point, its range and its range noise
-    (``noise_mode``: :func:`pixel_noise` of the amplitude ``noise_source``, the noise ``noise_source`` itself,
-    ``noise_floor_m`` or 0). Then, row by row, the 2 x 2 blocks of that slot (:func:`_store_quads`) and the
-    verdicts of the buffered frames on the row's points, frame by frame in the order of ``slots``: current
-    -> buffered camera ``motions[k, :12]`` (3 x 3 rotation, translation), back ``motions[k, 12:]``. A frame
-    taken from the same pose (``moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE contradict, only the
-    pixel itself is compared, and no systematic term is added. A pixel is kept when no frame contradicts
-    and enough confirm: all of them when no frame moved, else ``min_frames`` (current included) or the
-    current frame plus every frame whose view held it, when those are fewer. ``out`` gets the mean of the
-    confirming points (NaN where not kept) in the current camera frame. Pixels are independent, so rows run
-    in parallel, in interleaved blocks.
+    (``noise.mode``: :func:`pixel_noise` of the amplitude ``frame.noise_source``, that noise itself,
+    ``noise.floor_m`` or 0). Then, row by row, the 2 x 2 blocks of that slot (:func:`_store_quads`) and the
+    verdicts of the buffered frames on the row's points, frame by frame in the order of ``slots`` (``motions``
+    k). A frame taken from the same pose (``motions.moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE
+    contradict, only the pixel itself is compared, and no systematic term is added. A pixel is kept when no
+    frame contradicts and enough confirm: all of them when no frame moved, else ``min_frames`` (current
+    included) or the current frame plus every frame whose view held it, when those are fewer. ``out`` gets
+    the mean of the confirming points (NaN where not kept) in the current camera frame. Pixels are
+    independent, so rows run in parallel, in interleaved blocks.
 
-    The tolerance of a comparison is ``systematic`` plus ``n_sigma`` times the noise of the difference
-    (both points' noise), at least ``min_tol``.
+    The tolerance of a comparison (:func:`_tolerance`) follows the noise of both points.
     """
+    # the arrays written leave their tuples before the parallel loops: numba's parfors lose the writes made
+    # through a tuple's fields (reads through them are kept)
+    points, valid, noise_source = frame
+    ring_points, ring_valid, ring_surface = ring
+    old_from_current, current_from_old, moved_frames = motions
     height, width = valid.shape
     frames = slots.shape[0]
-    fx, fy, cx, cy, k1, k2, p1, p2, k3 = (
-        intr[0],
-        intr[1],
-        intr[2],
-        intr[3],
-        intr[4],
-        intr[5],
-        intr[6],
-        intr[7],
-        intr[8],
-    )
     all_static = True
     for k in range(frames):
-        if moved[k]:
+        if moved_frames[k]:
             all_static = False
     for r in prange(height):
         for c in range(width):
@@ -136,12 +171,12 @@ def _filter_frame(
                 ring_points[current, r, c, 0] = mx
                 ring_points[current, r, c, 1] = my
                 ring_points[current, r, c, 2] = mz
-                if noise_mode == NOISE_AMPLITUDE:
-                    sigma = np.float32(pixel_noise(np.float64(noise_source[r, c]), noise_scale, noise_floor_m))
-                elif noise_mode == NOISE_GIVEN:
+                if noise.mode == NOISE_AMPLITUDE:
+                    sigma = np.float32(pixel_noise(np.float64(noise_source[r, c]), noise.scale, noise.floor_m))
+                elif noise.mode == NOISE_GIVEN:
                     sigma = noise_source[r, c]
-                elif noise_mode == NOISE_FIXED:
-                    sigma = np.float32(noise_floor_m)
+                elif noise.mode == NOISE_FIXED:
+                    sigma = np.float32(noise.floor_m)
                 else:
                     sigma = np.float32(0.0)
                 ring_surface[current, r, c, RANGE] = np.sqrt(mx * mx + my * my + mz * mz)
@@ -152,10 +187,8 @@ def _filter_frame(
         cols = np.empty(width, np.int64)
         p = np.empty((3, width))
         own2 = np.empty(width)
-        acc = np.empty((3, width))
-        support = np.empty(width, np.int64)
-        in_view = np.empty(width, np.int64)
-        alive = np.empty(width, np.bool_)
+        votes = np.empty((3, width), np.int64)
+        total = np.empty((3, width))  # the sum of the confirming points
         waiting = np.empty(width, np.int64)
         q = np.empty((PROJECTION_FIELDS, width))
         state = np.empty(width, np.int64)
@@ -175,71 +208,53 @@ def _filter_frame(
                 cols[n] = c
                 for j in range(3):
                     p[j, n] = np.float64(points[r, c, j])
-                    acc[j, n] = p[j, n]
+                    total[j, n] = p[j, n]
                 own = np.float64(ring_surface[current, r, c, NOISE])
                 own2[n] = own * own
-                support[n] = 1
-                in_view[n] = 0
-                alive[n] = True
+                votes[ALIVE, n] = 1
+                votes[IN_VIEW, n] = 0
+                votes[SUPPORT, n] = 1
                 n += 1
             for k in range(frames):
-                _project(p, n, motions, k, fx, fy, cx, cy, k1, k2, p1, p2, k3, q)
-                occlusion = moved[k]
+                rotation, translation = current_from_old[k, :3, :3], current_from_old[k, :3, 3]
+                _project(p, n, old_from_current[k, :3, :3], old_from_current[k, :3, 3], lens, q)
+                moved = moved_frames[k]
                 slot = slots[k]
-                b00, b01, b02, b10, b11, b12, b20, b21, b22 = (
-                    motions[k, 12],
-                    motions[k, 13],
-                    motions[k, 14],
-                    motions[k, 15],
-                    motions[k, 16],
-                    motions[k, 17],
-                    motions[k, 18],
-                    motions[k, 19],
-                    motions[k, 20],
-                )
-                t0, t1, t2 = motions[k, 21], motions[k, 22], motions[k, 23]
-                search = 1 if occlusion else 0
-                offset = systematic if occlusion else 0.0
+                tol = _Tolerance(tolerance.min_m, tolerance.systematic_m if moved else 0.0, tolerance.sigmas)
                 # the surface interpolated in the 2 x 2 block answers most points; the others are judged
                 # pixel by pixel
-                _gather_blocks(q, n, alive, ring_surface, slot, search, state, block_surface)
-                _block_agreement(q, block_surface, own2, n, n_sigma, min_tol, offset, agree, hits)
+                _gather_blocks(q, n, votes[ALIVE], ring_surface, slot, moved, state, block_surface)
+                _block_agreement(q, block_surface, own2, n, tol, agree, hits)
                 pending = 0
                 for i in range(n):
                     where = state[i]
                     if where == DROPPED:
                         continue
                     if where == IN_BLOCK and agree[i]:
-                        _tally(i, CONFIRMS, hits[0, i], hits[1, i], hits[2, i], occlusion, alive, in_view,
-                               support, acc, b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                        hit = (hits[0, i], hits[1, i], hits[2, i])
+                        _tally(i, CONFIRMS, hit, moved, votes, total, rotation, translation)
                     elif where == OUTSIDE:
-                        _tally(i, OUTSIDE, 0.0, 0.0, 0.0, occlusion, alive, in_view, support, acc,
-                               b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                        _tally(i, OUTSIDE, (0.0, 0.0, 0.0), moved, votes, total, rotation, translation)
                     else:
                         waiting[pending] = i
                         pending += 1
                 for j in range(pending):
                     i = waiting[j]
-                    status, hit_x, hit_y, hit_z = _pixel_verdict(
-                        q[U, i], q[V, i], q[EXPECTED, i], p[0, i], p[1, i], p[2, i], own2[i], ring_points,
-                        ring_valid, ring_surface, slot, n_sigma, min_tol, offset, search, occlusion,
-                    )
-                    _tally(i, status, hit_x, hit_y, hit_z, occlusion, alive, in_view, support, acc,
-                           b00, b01, b02, b10, b11, b12, b20, b21, b22, t0, t1, t2)
+                    status, hit = _pixel_verdict(q, i, p, own2[i], ring, slot, tol, moved)
+                    _tally(i, status, hit, moved, votes, total, rotation, translation)
             for i in range(n):
                 # a point that entered the view lately can only have the confirmations of the frames that saw it
-                needed = frames + 1 if all_static else min(min_frames, in_view[i] + 1)
-                if alive[i] and support[i] >= needed:
+                support = votes[SUPPORT, i]
+                needed = frames + 1 if all_static else min(min_frames, votes[IN_VIEW, i] + 1)
+                if votes[ALIVE, i] and support >= needed:
                     c = cols[i]
                     keep[r, c] = True
                     for j in range(3):
-                        out[r, c, j] = np.float32(acc[j, i] / support[i])
+                        out[r, c, j] = np.float32(total[j, i] / support)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _store_quads(
-    ring_valid: npt.NDArray[np.bool_], ring_surface: npt.NDArray[np.float32], slot: int, r: int
-) -> None:
+def _store_quads(ring_valid: npt.NDArray[np.bool_], ring_surface: npt.NDArray[np.float32], slot: int, r: int) -> None:
     """The 2 x 2 blocks whose top left pixel lies on row ``r`` of ``slot``: whether all four are valid
     (``QUAD``), their ranges and their largest noise, so that one record answers a sub-pixel look-up."""
     height = ring_valid.shape[1]
@@ -270,34 +285,21 @@ def _store_quads(
 def _project(
     p: npt.NDArray[np.float64],
     n: int,
-    motions: npt.NDArray[np.float64],
-    k: int,
-    fx: float,
-    fy: float,
-    cx: float,
-    cy: float,
-    k1: float,
-    k2: float,
-    p1: float,
-    p2: float,
-    k3: float,
+    rotation: npt.NDArray[np.float64],
+    translation: npt.NDArray[np.float64],
+    lens: _Lens,
     q: npt.NDArray[np.float64],
 ) -> None:
-    """The points ``p[:, :n]`` in buffered camera ``k``: the fields of ``q`` (``QX`` ... ``EXPECTED``);
-    the image location has the distortion applied and means nothing behind the camera. One branch-free
-    loop the compiler vectorises: the points are independent."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-        motions[k, 0],
-        motions[k, 1],
-        motions[k, 2],
-        motions[k, 3],
-        motions[k, 4],
-        motions[k, 5],
-        motions[k, 6],
-        motions[k, 7],
-        motions[k, 8],
-    )
-    t0, t1, t2 = motions[k, 9], motions[k, 10], motions[k, 11]
+    """The points ``p[:, :n]`` carried into a buffered camera (``rotation`` p + ``translation``): the fields
+    of ``q`` (``QX`` ... ``EXPECTED``); the image location has the distortion applied and means nothing
+    behind the camera. One branch-free loop the compiler vectorises: the points are independent."""
+    # scalars, not array reads inside the loop: the compiler cannot tell that the writes to q leave them
+    r00, r01, r02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
+    r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
+    r20, r21, r22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
+    t0, t1, t2 = translation[0], translation[1], translation[2]
+    fx, fy, cx, cy = lens.k[0, 0], lens.k[1, 1], lens.k[0, 2], lens.k[1, 2]
+    k1, k2, p1, p2, k3 = lens.d[0], lens.d[1], lens.d[2], lens.d[3], lens.d[4]
     for i in range(n):
         qx = r00 * p[0, i] + r01 * p[1, i] + r02 * p[2, i] + t0
         qy = r10 * p[0, i] + r11 * p[1, i] + r12 * p[2, i] + t1
@@ -323,70 +325,58 @@ def _project(
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _tolerance(min_tol: float, systematic: float, n_sigma: float, own2: float, sig32: float) -> float:
-    """Range tolerance of a comparison: the point's squared noise ``own2``, the buffered pixel's ``sig32``."""
-    sig = np.float64(sig32)
-    return float(max(min_tol, systematic + n_sigma * np.sqrt(own2 + sig * sig)))
+def _tolerance(tol: _Tolerance, own2: float, noise: float) -> float:
+    """Range tolerance of a comparison: the point's squared noise ``own2``, the buffered pixel's ``noise``."""
+    sig = np.float64(noise)
+    return float(max(tol.min_m, tol.systematic_m + tol.sigmas * np.sqrt(own2 + sig * sig)))
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _tally(
     i: int,
     status: int,
-    hit_x: float,
-    hit_y: float,
-    hit_z: float,
-    occlusion: bool,
-    alive: npt.NDArray[np.bool_],
-    in_view: npt.NDArray[np.int64],
-    support: npt.NDArray[np.int64],
-    acc: npt.NDArray[np.float64],
-    b00: float,
-    b01: float,
-    b02: float,
-    b10: float,
-    b11: float,
-    b12: float,
-    b20: float,
-    b21: float,
-    b22: float,
-    t0: float,
-    t1: float,
-    t2: float,
+    hit: tuple[float, float, float],
+    moved: bool,
+    votes: npt.NDArray[np.int64],
+    total: npt.NDArray[np.float64],
+    rotation: npt.NDArray[np.float64],
+    translation: npt.NDArray[np.float64],
 ) -> None:
-    """Count the verdict of one buffered frame on point ``i``; a confirming point (``hit``, in that frame's
-    camera) is added to its sum in the current camera (rotation ``b``, translation ``t``)."""
-    if not occlusion and status in (NO_INFO, OUTSIDE):
+    """Count the verdict of one buffered frame on point ``i`` in ``votes`` (ALIVE, IN_VIEW, SUPPORT); a
+    confirming point (``hit``, in that frame's camera) is added to ``total`` in the current camera
+    (``rotation`` hit + ``translation``)."""
+    if not moved and status in (NO_INFO, OUTSIDE):
         status = CONTRADICTS
     if status == CONTRADICTS:
-        alive[i] = False  # dropped whatever the other frames say
+        votes[ALIVE, i] = 0  # dropped whatever the other frames say
         return
     if status != OUTSIDE:
-        in_view[i] += 1
+        votes[IN_VIEW, i] += 1
     if status == CONFIRMS:
-        support[i] += 1
-        acc[0, i] += b00 * hit_x + b01 * hit_y + b02 * hit_z + t0
-        acc[1, i] += b10 * hit_x + b11 * hit_y + b12 * hit_z + t1
-        acc[2, i] += b20 * hit_x + b21 * hit_y + b22 * hit_z + t2
+        votes[SUPPORT, i] += 1
+        for j in range(3):
+            total[j, i] += rotation[j, 0] * hit[0] + rotation[j, 1] * hit[1] + rotation[j, 2] * hit[2] + translation[j]
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _gather_blocks(
     q: npt.NDArray[np.float64],
     n: int,
-    alive: npt.NDArray[np.bool_],
+    alive: npt.NDArray[np.int64],
     ring_surface: npt.NDArray[np.float32],
     slot: int,
-    search: int,
+    moved: bool,
     state: npt.NDArray[np.int64],
     block_surface: npt.NDArray[np.float64],
 ) -> None:
     """Where each of the ``n`` projected points (:func:`_project`) stands in buffered frame ``slot``:
-    DROPPED (no longer alive), OUTSIDE that frame's view (behind the camera, or more than ``search``
-    pixels off its image), IN_BLOCK of 2 x 2 valid pixels (their ranges and largest noise copied to
-    ``block_surface``; after motion only) or PENDING (the pixels must say, :func:`_pixel_verdict`)."""
+    DROPPED (no longer alive), OUTSIDE that frame's view (behind the camera, or its nearest pixel off its
+    image, by more than one pixel after motion), IN_BLOCK of 2 x 2 valid pixels (their ranges and largest
+    noise copied to ``block_surface``; after motion only) or PENDING (the pixels must say,
+    :func:`_pixel_verdict`)."""
     height = ring_surface.shape[1]
     width = ring_surface.shape[2]
+    search = 1 if moved else 0
     for i in range(n):
         where = PENDING
         if not alive[i]:
@@ -418,9 +408,7 @@ def _block_agreement(
     block_surface: npt.NDArray[np.float64],
     own2: npt.NDArray[np.float64],
     n: int,
-    n_sigma: float,
-    min_tol: float,
-    systematic: float,
+    tol: _Tolerance,
     agree: npt.NDArray[np.bool_],
     hits: npt.NDArray[np.float64],
 ) -> None:
@@ -438,7 +426,7 @@ def _block_agreement(
         ranged += (a * b) * block_surface[3, i]
         sig = block_surface[4, i]
         expected = q[EXPECTED, i]
-        agree[i] = abs(ranged - expected) <= max(min_tol, systematic + n_sigma * np.sqrt(own2[i] + sig * sig))
+        agree[i] = abs(ranged - expected) <= _tolerance(tol, own2[i], sig)
         scale = ranged / expected
         hits[0, i] = q[QX, i] * scale
         hits[1, i] = q[QY, i] * scale
@@ -447,32 +435,28 @@ def _block_agreement(
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _pixel_verdict(
-    u: float,
-    v: float,
-    expected: float,
-    px: float,
-    py: float,
-    pz: float,
+    q: npt.NDArray[np.float64],
+    i: int,
+    p: npt.NDArray[np.float64],
     own2: float,
-    ring_points: npt.NDArray[np.float32],
-    ring_valid: npt.NDArray[np.bool_],
-    ring_surface: npt.NDArray[np.float32],
+    ring: _RingArrays,
     slot: int,
-    n_sigma: float,
-    min_tol: float,
-    systematic: float,
-    search: int,
-    occlusion: bool,
-) -> tuple[int, float, float, float]:
-    """The verdict of buffered frame ``slot`` on the point ``p`` that :func:`_gather_blocks` left PENDING,
-    from the pixel nearest to ``u, v`` and (after motion, ``search`` 1) its 8 neighbours: the closest
-    range that agrees confirms (with that pixel's point); none agreeing, NO_INFO when every valid pixel
-    there lies nearer (the point is occluded from there) or none is valid while the point lies farther
-    from that camera than from the current one, else CONTRADICTS."""
+    tol: _Tolerance,
+    moved: bool,
+) -> tuple[int, tuple[float, float, float]]:
+    """The verdict of buffered frame ``slot`` on the point ``p[:, i]`` (projected: ``q[:, i]``) that
+    :func:`_gather_blocks` left PENDING, from the pixel nearest to its projection and (after motion) its 8
+    neighbours: the closest range that agrees confirms (with that pixel's point); none agreeing, NO_INFO
+    when every valid pixel there lies nearer (the point is occluded from there) or none is valid while the
+    point lies farther from that camera than from the current one, else CONTRADICTS."""
+    ring_valid, ring_surface = ring.valid, ring.surface
     height = ring_valid.shape[1]
     width = ring_valid.shape[2]
-    col = int(np.rint(u))
-    row = int(np.rint(v))
+    search = 1 if moved else 0
+    min_tol = tol.min_m
+    expected = q[EXPECTED, i]
+    col = int(np.rint(q[U, i]))
+    row = int(np.rint(q[V, i]))
     best = np.inf
     source_r = -1  # the confirming pixel
     source_c = -1
@@ -487,37 +471,34 @@ def _pixel_verdict(
             err = abs(measured - expected)
             # the tolerance is at least min_tol (max returns min_tol for a NaN noise term): it is worked
             # out only when a comparison with min_tol does not settle the question, once per pixel
-            tol = -1.0
+            limit = -1.0
             if nearer:
                 if measured > expected - min_tol:
                     nearer = False
                 else:
-                    tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, NOISE])
-                    nearer = not measured > expected - tol
+                    limit = _tolerance(tol, own2, ring_surface[slot, rr, cc, NOISE])
+                    nearer = not measured > expected - limit
             if err < best:
                 if err <= min_tol:
                     best = err
                     source_r = rr
                     source_c = cc
                 else:
-                    if tol < 0.0:
-                        tol = _tolerance(min_tol, systematic, n_sigma, own2, ring_surface[slot, rr, cc, NOISE])
-                    if err <= tol:
+                    if limit < 0.0:
+                        limit = _tolerance(tol, own2, ring_surface[slot, rr, cc, NOISE])
+                    if err <= limit:
                         best = err
                         source_r = rr
                         source_c = cc
     if source_r >= 0:
-        return (
-            CONFIRMS,
-            float(ring_points[slot, source_r, source_c, 0]),
-            float(ring_points[slot, source_r, source_c, 1]),
-            float(ring_points[slot, source_r, source_c, 2]),
-        )
-    if occlusion and any_valid and nearer:
-        return NO_INFO, 0.0, 0.0, 0.0
-    if occlusion and not any_valid and expected > np.sqrt(px**2 + py**2 + pz**2):
-        return NO_INFO, 0.0, 0.0, 0.0  # farther from there: its amplitude may have fallen below the threshold
-    return CONTRADICTS, 0.0, 0.0, 0.0
+        source = ring.points[slot, source_r, source_c]
+        return CONFIRMS, (float(source[0]), float(source[1]), float(source[2]))
+    nothing = (0.0, 0.0, 0.0)
+    if moved and any_valid and nearer:
+        return NO_INFO, nothing
+    if moved and not any_valid and expected > np.sqrt(p[0, i] ** 2 + p[1, i] ** 2 + p[2, i] ** 2):
+        return NO_INFO, nothing  # farther from there: its amplitude may have fallen below the threshold
+    return CONTRADICTS, nothing
 
 
 def range_noise(
@@ -642,41 +623,24 @@ class TemporalAverage:
                 noise_mode = NOISE_GIVEN
                 noise_source = range_noise(amplitude, (height, width), self.noise_scale, self.noise_floor_m)
         slots = ring.slots()
-        motions = np.empty((slots.size, 24))
-        moved = np.zeros(slots.size, np.bool_)
-        if slots.size:
-            old_from_current = np.linalg.solve(ring.poses[slots], np.broadcast_to(pose, (slots.size, 4, 4)))
-            current_from_old = np.linalg.inv(old_from_current)
-            motions[:, :9] = old_from_current[:, :3, :3].reshape(-1, 9)
-            motions[:, 9:12] = old_from_current[:, :3, 3]
-            motions[:, 12:21] = current_from_old[:, :3, :3].reshape(-1, 9)
-            motions[:, 21:] = current_from_old[:, :3, 3]
-            # np.isclose(old_from_current, I, rtol=1e-5, atol=1e-9) for finite values; NaN is not close
-            close = np.abs(old_from_current - _EYE) <= 1e-9 + 1e-5 * _EYE
-            moved = ~np.all(close, axis=(1, 2))
-        intr = np.array(
-            [camera.fx, camera.fy, camera.cx, camera.cy, *camera.d[:2], *camera.d[2:4], camera.d[4]], np.float64
+        old_from_current = np.asarray(
+            np.linalg.solve(ring.poses[slots], np.broadcast_to(pose, (slots.size, 4, 4))), np.float64
         )
+        # np.isclose(old_from_current, I, rtol=1e-5, atol=1e-9) for finite values; NaN is not close
+        close = np.abs(old_from_current - _EYE) <= 1e-9 + 1e-5 * _EYE
+        current_from_old = np.asarray(np.linalg.inv(old_from_current), np.float64)
+        motions = _Motions(old_from_current, current_from_old, ~np.all(close, axis=(1, 2)))
         out = np.empty((height, width, 3), np.float32)
         keep = np.empty((height, width), np.bool_)
         _filter_frame(
-            points,
-            valid,
-            noise_source,
-            noise_mode,
-            self.noise_scale,
-            self.noise_floor_m,
-            ring.points,
-            ring.valid,
-            ring.surface,
+            _Frame(points, valid, noise_source),
+            _Noise(noise_mode, self.noise_scale, self.noise_floor_m),
+            _RingArrays(ring.points, ring.valid, ring.surface),
             ring.next,
-            motions,
-            moved,
             slots,
-            intr,
-            self.noise_sigmas,
-            self.max_disagreement_m,
-            self.systematic_m,
+            motions,
+            _Lens(camera.k, camera.d),
+            _Tolerance(self.max_disagreement_m, self.systematic_m, self.noise_sigmas),
             self.min_frames,
             out,
             keep,
