@@ -21,6 +21,7 @@ live in N preallocated slots, reused as a ring.
 One compiled pass per frame does the work: it stores the newest frame in its slot (points, ranges, noise,
 the 2 x 2 blocks), carries each row's points into every buffered frame in one vectorised loop, settles
 most verdicts from the 2 x 2 block record, judges the rest pixel by pixel and writes the output image.
+:mod:`tofnav_cli.chain.average_reference` is the same filter as plain numpy, and gives the same bits.
 """
 
 from __future__ import annotations
