@@ -8,6 +8,7 @@ import pytest
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.camcube import CamCubeCapture, CamCubeWriter, CaptureInfo, demodulate
+from tofnav_cli.io.damage import strict_reading
 
 CAM = CameraModel(8, 6, 10.0, 10.0, 3.5, 2.5, (-0.1, 0.01, 0.0, 0.0, 0.0))
 F = 20e6
@@ -70,8 +71,11 @@ def test_corrupt_frame_is_named(tmp_path) -> None:
         z = np.ones((6, 8), np.float32)
         out.write_distance(0, z, z, z)
     (tmp_path / "cap" / "frames" / "000000.npz").write_bytes(b"garbage")
-    with pytest.raises(InputError, match=r"000000\.npz: frame 0 is corrupt"):
+    with strict_reading(True), pytest.raises(InputError, match=r"000000\.npz: frame 0 is corrupt"):
         list(CamCubeCapture(tmp_path / "cap").frames())
+    capture = CamCubeCapture(tmp_path / "cap")
+    assert list(capture.frames()) == []
+    assert capture.damage is not None and capture.damage.skipped[0].startswith("frame 0 (frame 0 is corrupt")
 
 
 def test_not_a_capture(tmp_path) -> None:

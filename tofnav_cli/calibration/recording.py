@@ -1,7 +1,7 @@
 """What the calibration commands read from a ROS recording: ToF frames with laser scans, amplitude images.
 
 Frames and scans come through the reader layer (:func:`tofnav_cli.io.reader.open_recording`); the
-amplitude images of an intrinsics recording are read as plain images with rosbags' AnyReader, since
+amplitude images of an intrinsics recording are read as plain images through the bag access, since
 they need neither depth nor a camera model.
 """
 
@@ -31,20 +31,22 @@ class CalibrationTopics:
 
 
 def _open(path: Path) -> Any:
-    from rosbags.highlevel import AnyReader
-
-    from tofnav_cli.io.messages import typestore
+    """The recording through the reader layer's bag access: cut recordings are read as far as their
+    complete messages go, with the same warning (or refusal under --strict) as every reader."""
+    from tofnav_cli.io.bags import BagSource
+    from tofnav_cli.io.damage import refuse_or_warn
 
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: recording not found")
-    ros1 = p.suffix == ".bag"
-    reader = AnyReader([p], default_typestore=typestore(1 if ros1 else 2))
-    try:
-        reader.open()
-    except Exception as exc:
-        raise InputError(f"{p}: not a readable ROS 1 bag, rosbag2 or MCAP recording ({exc})") from exc
-    return reader
+    source = BagSource(p)
+    if source.damage is not None:
+        try:
+            refuse_or_warn(source.damage)
+        except InputError:
+            source.close()
+            raise
+    return source
 
 
 def _pick(reader: Any, msgtype: str, explicit: str | None, *, hint: str, path: Path, flag: str) -> str:
@@ -100,10 +102,8 @@ def read_amplitude_images(path: Path, topic: str | None = None) -> list[tuple[st
             chosen = _pick(reader, IMAGE, topic, hint="amplitude", path=path, flag="--amplitude-topic")
         except InputError:
             chosen = _pick(reader, IMAGE, topic, hint="intensity", path=path, flag="--amplitude-topic")
-        conns = [c for c in reader.connections if c.topic == chosen]
         out = []
-        for conn, stamp, raw in reader.messages(connections=conns):
-            msg = reader.deserialize(raw, conn.msgtype)
+        for _, _, stamp, msg in reader.messages([chosen]):
             out.append((f"{chosen}@{_stamp(msg, stamp)}", _image_array(msg, chosen)))
         return out
     finally:

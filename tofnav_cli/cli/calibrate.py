@@ -8,6 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.topic_options import StrictFlag
 
 
 def _header(input_path: Path) -> dict[str, str]:
@@ -47,6 +48,7 @@ def register(app: typer.Typer) -> None:
             str, typer.Option("--camera-name", help="camera_name in the YAML.")
         ] = "camcube",
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        strict: StrictFlag = False,
     ) -> None:
         """Camera matrix and distortion from checkerboard views."""
         from tofnav_cli.calibration.files import camera_info_yaml
@@ -143,6 +145,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--report", help="Directory for the HTML report.")
         ] = None,
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
+        strict: StrictFlag = False,
     ) -> None:
         """Wiggling, per-pixel offset and amplitude term of the depth error, from a flat wall."""
         import json
@@ -284,6 +287,7 @@ def register(app: typer.Typer) -> None:
                 help="No board: refine x, y, yaw against upright ToF surfaces that the scan plane cuts.",
             ),
         ] = False,
+        strict: StrictFlag = False,
     ) -> None:
         """Laser -> ToF camera transform from a planar board at many poses (point-to-plane), or target-free."""
         from tofnav_cli.calibration.depth import correct_frame

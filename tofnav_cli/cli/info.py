@@ -18,6 +18,7 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
+    StrictFlag,
     selection_of,
 )
 
@@ -29,6 +30,7 @@ def register(app: typer.Typer) -> None:
         path: InputPath,
         *,
         json_out: JsonFlag = False,
+        strict: StrictFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,
@@ -51,6 +53,15 @@ def register(app: typer.Typer) -> None:
 
 def _number(value: float | None, digits: int = 2) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
+
+
+def damage_text(damage: dict[str, Any]) -> str:
+    """The damage a reader read past, in one line."""
+    where = f"cut at byte {damage['offset']} of {damage['size']}" if damage["offset"] is not None else damage["kind"]
+    text = f"{where} ({damage['detail']}), {damage['messages']} complete messages"
+    if damage["skipped"]:
+        text += f"; skipped {', '.join(damage['skipped'])}"
+    return text
 
 
 def render(summary: dict[str, Any]) -> None:
@@ -84,6 +95,9 @@ def render(summary: dict[str, Any]) -> None:
     for key in ("frame_kind", "modulation_frequency_hz", "integration_time_us", "camera_name"):
         if key in summary:
             head.add_row(key.replace("_", " "), str(summary[key]))
+    damage = summary.get("damage")
+    if damage:
+        head.add_row("damage", escape(damage_text(damage)))
     console.print(head)
     if summary["topics"]:
         table = Table(title="Topics")

@@ -18,6 +18,7 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
+    StrictFlag,
     selection_of,
 )
 
@@ -42,6 +43,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--config", help="A TOML file over the defaults.")
         ] = None,
         json_out: JsonFlag = False,
+        strict: StrictFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,

@@ -8,7 +8,7 @@ One input: ``-o OUT.mcap``. Several inputs (or ``-o DIR/``): one ``DIR/<name>.mc
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -24,8 +24,11 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
+    StrictFlag,
     selection_of,
 )
+from tofnav_cli.io.damage import strict as reading_strict
+from tofnav_cli.io.damage import strict_reading
 
 Output = Annotated[
     str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
@@ -65,6 +68,7 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
+        strict: StrictFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,
@@ -104,6 +108,7 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
+        strict: StrictFlag = False,
     ) -> None:
         """The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."""
         run(
@@ -207,6 +212,7 @@ class Task:
     config: Any
     max_frames: int | None
     topics: Any
+    strict: bool = field(default_factory=reading_strict)
 
     def run(self, show_progress: bool = False) -> dict[str, Any]:
         from tofnav_cli.chain.calib_inputs import load_calibration
@@ -220,7 +226,9 @@ class Task:
                 f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)"
             )
         calibration = load_calibration(self.calib) if self.calib is not None else None
-        with open_recording(self.path, None if self.kind == "capture" else self.topics) as recording:
+        topics = None if self.kind == "capture" else self.topics
+        # a worker process does not share the parent's policy: the task carries it
+        with strict_reading(self.strict), open_recording(self.path, topics) as recording:
             return process_recording(
                 recording,
                 self.output,

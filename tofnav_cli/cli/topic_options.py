@@ -74,3 +74,20 @@ InputPath = Annotated[
     typer.Argument(help="A CamCube capture, a ROS 1 .bag, a rosbag2 directory, a .db3 or an .mcap file."),
 ]
 JsonFlag = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
+
+
+def _set_strict(value: bool) -> bool:
+    from tofnav_cli.io.damage import set_strict
+
+    set_strict(value)
+    return value
+
+
+StrictFlag = Annotated[
+    bool,
+    typer.Option(
+        "--strict",
+        callback=_set_strict,
+        help="Refuse a cut or damaged recording (exit 2) instead of reading its complete messages.",
+    ),
+]

@@ -6,6 +6,8 @@ unreadable) becomes an InputError that names the file, at this boundary and nowh
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 from collections.abc import Collection, Iterator
 from pathlib import Path
 from typing import Any
@@ -15,6 +17,7 @@ from rosbags.interfaces import Connection
 from rosbags.typesys import Stores, get_typestore
 
 from tofnav_cli.errors import InputError, TofnavError
+from tofnav_cli.io.damage import Damage, decompress_bounded
 
 FORMAT_LABELS = {"ros1": "a ROS 1 bag", "ros2": "a rosbag2 recording", "mcap": "an MCAP recording"}
 
@@ -50,18 +53,63 @@ class BagSource:
             raise InputError(
                 f"{path}: a directory without metadata.yaml is neither a rosbag2 bag nor a CamCube capture"
             )
+        _bound_decompression()
         humble = get_typestore(Stores.ROS2_HUMBLE)
+        self.damage: Damage | None = None
+        self._repaired: Path | None = None
+        from tofnav_cli.io.repair import sqlite3_cut
+
+        storage = _storage_file(path)
+        if storage is not None and storage.suffix == ".db3" and sqlite3_cut(storage) is not None:
+            # sqlite opens a cut file and fails only at the first missing page, mid-read
+            cut = InputError(f"{path}: cannot be read as a {self.format} recording (sqlite3 file cut short)")
+            self._reader = self._open_repaired(path, humble, cut)
+        else:
+            try:
+                self._reader = self._open(path, humble)
+            except InputError as error:
+                self._reader = self._open_repaired(path, humble, error)
+        self._complete_typestore(humble)
+        self.connections: list[Connection] = list(self._reader.connections)
+
+    def _open(self, path: Path, humble: Any) -> AnyReader:
         try:
-            self._reader = AnyReader([path], default_typestore=humble)
-            self._reader.open()
+            reader = AnyReader([path], default_typestore=humble)
+            reader.open()
         except TofnavError:
             raise
         except Exception as error:  # rosbags raises anything from UnicodeDecodeError to sqlite errors
             raise InputError(
                 f"{path}: cannot be read as a {self.format} recording ({_reason(error)})"
             ) from None
-        self._complete_typestore(humble)
-        self.connections: list[Connection] = list(self._reader.connections)
+        return reader
+
+    def _open_repaired(self, path: Path, humble: Any, error: InputError) -> AnyReader:
+        """A cut MCAP or ROS 1 bag (bare or as a rosbag2 storage file) through a readable copy of its
+        complete records; the original error when the file is not cut but unreadable."""
+        from tofnav_cli.io import repair
+
+        storage = _storage_file(path)
+        if storage is None:
+            raise error
+        workdir = Path(tempfile.mkdtemp(prefix="tofnav-read-"))
+        try:
+            copy = workdir / storage.name
+            if storage.suffix == ".bag":
+                self.damage = repair.repair_ros1(storage, copy)
+            elif storage.suffix == ".mcap":
+                self.damage = repair.repair_mcap(storage, copy)
+            else:
+                self.damage = repair.repair_sqlite3(storage, copy)
+            reader = self._open(copy, humble)
+        except repair.NotRepairable:
+            shutil.rmtree(workdir, ignore_errors=True)
+            raise error from None
+        except BaseException:
+            shutil.rmtree(workdir, ignore_errors=True)
+            raise
+        self._repaired = workdir
+        return reader
 
     def _complete_typestore(self, humble: Any) -> None:
         """Types a ROS 2 bag did not define come from the Humble store."""
@@ -154,3 +202,42 @@ class BagSource:
     def close(self) -> None:
         if self._reader.stack is not None:
             self._reader.close()
+        if self._repaired is not None:
+            shutil.rmtree(self._repaired, ignore_errors=True)
+            self._repaired = None
+
+
+def _storage_file(path: Path) -> Path | None:
+    """The one file of a recording that a repair can copy: the file itself, or a rosbag2 directory's
+    single storage file (None when there are several, or none)."""
+    if path.is_file():
+        return path if path.suffix in (".bag", ".mcap", ".db3") else None
+    files = sorted(p for p in path.iterdir() if p.suffix in (".mcap", ".db3") and p.is_file())
+    return files[0] if len(files) == 1 else None
+
+
+def _mcap_zstd(data: bytes, size: int) -> bytes:
+    return decompress_bounded(data, "zstd", size, "MCAP chunk")
+
+
+def _mcap_lz4(data: bytes, size: int) -> bytes:
+    return decompress_bounded(data, "lz4", size, "MCAP chunk")
+
+
+def _ros1_bz2(data: bytes) -> bytes:
+    return decompress_bounded(data, "bz2", None, "ROS 1 chunk")
+
+
+def _ros1_lz4(data: bytes) -> bytes:
+    return decompress_bounded(data, "lz4", None, "ROS 1 chunk")
+
+
+def _bound_decompression() -> None:
+    """rosbags decompresses a chunk with no bound on its output: a small chunk can claim (and hold)
+    gigabytes. Its decompressors are replaced by ones that stop at the chunk's claimed size and
+    refuse a claim out of proportion to the compressed size."""
+    from rosbags.rosbag1 import reader as ros1_reader
+    from rosbags.rosbag2 import storage_mcap
+
+    storage_mcap.DECOMPRESSORS.update(zstd=_mcap_zstd, lz4=_mcap_lz4)
+    ros1_reader.decompressors.update(bz2=_ros1_bz2, lz4=_ros1_lz4)

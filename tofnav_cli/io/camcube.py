@@ -25,6 +25,7 @@ import numpy.typing as npt
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.damage import Damage, check_frame_size, refuse_or_warn, strict
 from tofnav_cli.io.writer import commit_path, discard_path, temporary_path
 
 SPEED_OF_LIGHT = 299_792_458.0
@@ -173,6 +174,19 @@ class CamCubeWriter:
             self.abort()
 
 
+def _member_shape(archive: zipfile.ZipFile, key: str) -> tuple[int, ...] | None:
+    """The array shape in a .npy member's header, read before its data is."""
+    with archive.open(f"{key}.npy") as handle:
+        version = np.lib.format.read_magic(handle)
+        if version == (1, 0):
+            shape, _, _ = np.lib.format.read_array_header_1_0(handle)
+        elif version == (2, 0):
+            shape, _, _ = np.lib.format.read_array_header_2_0(handle)
+        else:
+            return None
+    return tuple(int(v) for v in shape)
+
+
 def is_capture(path: Path) -> bool:
     return path.is_dir() and (path / "capture.toml").is_file()
 
@@ -216,12 +230,38 @@ class CamCubeCapture:
             raise InputError(f"{meta_path}: missing or malformed entry {exc}") from exc
         if self.info.frame_kind not in FRAME_KINDS:
             raise InputError(f"{meta_path}: frame_kind {self.info.frame_kind!r}, expected distance or phase")
+        check_frame_size(self.info.width, self.info.height, str(meta_path))
+        self.damage: Damage | None = None
+        self._warned = False
         self.stamps = self._read_stamps()
         declared = int(meta.get("frames", len(self.stamps)))
-        if declared != len(self.stamps):
+        if declared > len(self.stamps) and self.stamps:
+            self._damaged(f"stamps.csv ends after {len(self.stamps)} of the {declared} frames capture.toml declares")
+        elif declared != len(self.stamps):
             raise InputError(
                 f"{self.path / 'stamps.csv'}: {len(self.stamps)} rows, capture.toml declares {declared} frames"
             )
+        missing = [i for i in range(len(self.stamps)) if not self.frame_path(i).is_file()]
+        for index in missing:
+            self._damaged(f"frame {index} (missing)")
+
+    def frame_path(self, index: int) -> Path:
+        return self.path / "frames" / f"{index:06d}.npz"
+
+    def _damaged(self, what: str) -> None:
+        """Note a damaged or missing part; refused at once when reading is strict."""
+        if self.damage is None:
+            self.damage = Damage(self.path, "damaged frames", "frames left out")
+        self.damage.skipped.append(what)
+        if strict():
+            raise InputError(f"{self.path}: {what} (refused: --strict)")
+
+    def warn_damage(self, frames: int) -> None:
+        """The one warning line for the damage met so far (once per capture)."""
+        if self.damage is not None and not self._warned:
+            self._warned = True
+            self.damage.messages = frames
+            refuse_or_warn(self.damage, frames)
 
     def _read_stamps(self) -> list[int]:
         path = self.path / "stamps.csv"
@@ -229,25 +269,34 @@ class CamCubeCapture:
             raise InputError(f"{path}: missing (expected index,stamp_ns rows)")
         stamps: list[int] = []
         with path.open(newline="", encoding="utf-8") as handle:
-            for row in csv.DictReader(handle):
-                try:
-                    stamps.append(int(row["stamp_ns"]))
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise InputError(f"{path}: row {len(stamps) + 1} has no integer stamp_ns") from exc
+            rows = list(csv.DictReader(handle))
+        for number, row in enumerate(rows, 1):
+            try:
+                stamps.append(int(row["stamp_ns"]))
+            except (KeyError, TypeError, ValueError) as exc:
+                if number == len(rows) and stamps:
+                    break  # a last row cut short: the frames before it are complete
+                raise InputError(f"{path}: row {number} has no integer stamp_ns") from exc
         return stamps
 
     def __len__(self) -> int:
         return len(self.stamps)
 
     def read_arrays(self, index: int) -> dict[str, Image]:
-        path = self.path / "frames" / f"{index:06d}.npz"
+        path = self.frame_path(index)
         try:
-            with np.load(path) as data:
+            with np.load(path, allow_pickle=False) as data:
+                for key in data.files:
+                    shape = _member_shape(data.zip, key)
+                    if shape is not None and len(shape) == 2:
+                        check_frame_size(shape[1], shape[0], f"{path} '{key}'")
                 arrays = {k: np.asarray(data[k], np.float32) for k in data.files}
         except FileNotFoundError as exc:
             raise InputError(f"{path}: frame {index} is missing") from exc
-        except (zipfile.BadZipFile, ValueError, OSError, EOFError) as exc:
-            raise InputError(f"{path}: frame {index} is corrupt ({exc})") from exc
+        except InputError:
+            raise
+        except Exception as exc:  # zlib, zipfile, numpy's header parser: a damaged archive raises any of them
+            raise InputError(f"{path}: frame {index} is corrupt ({type(exc).__name__}: {exc})") from exc
         needed = (
             ("distance", "amplitude", "intensity") if self.info.frame_kind == "distance" else ("m0", "m1", "m2", "m3")
         )
@@ -269,8 +318,15 @@ class CamCubeCapture:
             if (start_ns is not None and stamp < start_ns) or (end_ns is not None and stamp > end_ns):
                 continue
             if max_frames is not None and count >= max_frames:
-                return
-            arrays = self.read_arrays(index)
+                break
+            try:
+                arrays = self.read_arrays(index)
+            except InputError as error:
+                if strict():
+                    raise
+                if self.damage is None or f"frame {index} (missing)" not in self.damage.skipped:
+                    self._damaged(f"frame {index} ({str(error).split(': ', 1)[-1]})")
+                continue
             if self.info.frame_kind == "phase":
                 demod = demodulate(
                     arrays["m0"], arrays["m1"], arrays["m2"], arrays["m3"], self.info.modulation_frequency_hz
@@ -282,3 +338,4 @@ class CamCubeCapture:
             points = (rays * np.where(ok, distance, np.nan)[..., np.newaxis]).astype(np.float32)
             yield ToFFrame(stamp, self.info.frame_id, points, amplitude, intensity, ok, camera, True, index)
             count += 1
+        self.warn_damage(count)

@@ -13,6 +13,7 @@ import numpy.typing as npt
 
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.damage import check_frame_size
 
 # encoding -> (numpy kind, channels)
 IMAGE_ENCODINGS: dict[str, tuple[str, int]] = {
@@ -41,6 +42,7 @@ def image_array(msg: Any, where: str) -> npt.NDArray[Any]:
     kind, _ = IMAGE_ENCODINGS[encoding]
     dtype = np.dtype((">" if msg.is_bigendian else "<") + kind)
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
+    check_frame_size(width, height, where)
     row_bytes = width * dtype.itemsize
     data = msg.data.view(np.uint8) if isinstance(msg.data, np.ndarray) else np.frombuffer(msg.data, np.uint8)
     if step < row_bytes or data.size < step * max(height - 1, 0) + row_bytes:
@@ -98,6 +100,7 @@ def camera_from_info(msg: Any, where: str) -> CameraModel:
     width, height = int(msg.width), int(msg.height)
     if width <= 0 or height <= 0:
         raise InputError(f"{where}: image size {width}x{height} in CameraInfo")
+    check_frame_size(width, height, f"{where} CameraInfo")
     coeffs = (d + [0.0] * 5)[:5]
     return CameraModel(
         width, height, float(k[0]), float(k[4]), float(k[2]), float(k[5]), tuple(coeffs), "plumb_bob"

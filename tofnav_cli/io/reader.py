@@ -28,6 +28,7 @@ from tofnav_cli.errors import InputError
 from tofnav_cli.io import images, topics
 from tofnav_cli.io.bags import BagSource
 from tofnav_cli.io.camcube import CamCubeCapture, is_capture
+from tofnav_cli.io.damage import Damage, refuse_or_warn
 from tofnav_cli.io.pointcloud2 import decode_pointcloud2, xyz_and_channels
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
@@ -87,6 +88,11 @@ class Recording(ABC):
 
     path: Path
     format: str
+
+    @property
+    def damage(self) -> Damage | None:
+        """What was found cut or damaged and read past (None for an intact recording)."""
+        return None
 
     @property
     @abstractmethod
@@ -192,7 +198,12 @@ class CamCubeRecording(Recording):
             "tf_frames": [],
             "tf_edges": [],
             "problems": [],
+            "damage": None if self.damage is None else self.damage.summary(),
         }
+
+    @property
+    def damage(self) -> Damage | None:
+        return self.capture.damage
 
     def frames(
         self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
@@ -397,6 +408,8 @@ class RosRecording(Recording):
         self.topic_types = self.source.topic_types()
         try:
             self.roles = topics.resolve_roles(self.topic_types, self.selection.flags(), str(path))
+            if self.source.damage is not None:
+                refuse_or_warn(self.source.damage, self._complete_frames())
         except InputError:
             self.source.close()
             raise
@@ -411,6 +424,17 @@ class RosRecording(Recording):
     @property
     def start_ns(self) -> int:
         return self.source.start_ns
+
+    @property
+    def damage(self) -> Damage | None:
+        return self.source.damage
+
+    def _complete_frames(self) -> int | None:
+        """The frame topic's complete messages, None when the frame topic cannot be decided."""
+        try:
+            return self.source.counts().get(self.frame_topic(), 0)
+        except InputError:
+            return None
 
     def close(self) -> None:
         self.source.close()
@@ -686,6 +710,7 @@ class RosRecording(Recording):
         summary["tf_frames"] = buffer.frames
         summary["tf_edges"] = [{"parent": p, "child": c, "static": s} for p, c, s in buffer.edges()]
         summary["problems"] = problems
+        summary["damage"] = None if self.damage is None else self.damage.summary()
         return summary
 
     def _frame_size(self, source: str, topic: str) -> dict[str, Any]:
