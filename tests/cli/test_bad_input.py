@@ -43,7 +43,13 @@ def test_truncated_bag(tmp_path: Path) -> None:
     data = (DATA / "embag_test.bag").read_bytes()
     path = tmp_path / "cut.bag"
     path.write_bytes(data[: len(data) // 2])
-    assert_bad(tmp_path, [str(path)], "cut.bag")
+    assert_bad(tmp_path, [str(path), "--strict"], "cut.bag", "cut at byte")
+    assert path.read_bytes() == data[: len(data) // 2]
+    # without --strict the complete chunks are read, with one warning naming the cut
+    result = runner.invoke(app, ["ingest", str(path), "-o", str(tmp_path / "o.mcap")])
+    assert result.exit_code == 0, result.output
+    warning = result.stderr.strip().splitlines()
+    assert len(warning) == 1 and "cut.bag: cut at byte" in warning[0] and "2 complete frames" in warning[0]
     assert path.read_bytes() == data[: len(data) // 2]
 
 

@@ -14,6 +14,7 @@ import numpy.typing as npt
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.damage import check_frame_size
+from tofnav_cli.io.plausibility import ImplausibleMessage
 
 # encoding -> (numpy kind, channels)
 IMAGE_ENCODINGS: dict[str, tuple[str, int]] = {
@@ -45,9 +46,9 @@ def image_array(msg: Any, where: str) -> npt.NDArray[Any]:
     check_frame_size(width, height, where)
     row_bytes = width * dtype.itemsize
     data = msg.data.view(np.uint8) if isinstance(msg.data, np.ndarray) else np.frombuffer(msg.data, np.uint8)
-    if step < row_bytes or data.size < step * max(height - 1, 0) + row_bytes:
-        raise InputError(
-            f"{where}: {data.size} bytes for a {width}x{height} {encoding} image with step {step}"
+    if step < row_bytes or data.size < step * max(height - 1, 0) + row_bytes or data.size > step * height:
+        raise ImplausibleMessage(
+            f"{where}: {data.size} bytes for a {width}x{height} {encoding} image with step {step}", "sizes"
         )
     if step == row_bytes:
         return data[: height * row_bytes].view(dtype).reshape(height, width)

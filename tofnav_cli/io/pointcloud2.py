@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.plausibility import ImplausibleMessage
 
 # sensor_msgs/PointField datatypes -> numpy scalar kinds (byte order added per message)
 POINTFIELD_DTYPES: dict[int, str] = {1: "i1", 2: "u1", 3: "i2", 4: "u2", 5: "i4", 6: "u4", 7: "f4", 8: "f8"}
@@ -72,7 +73,7 @@ def decode_pointcloud2(msg: Any, where: str) -> DecodedCloud:
     height, width = int(msg.height), int(msg.width)
     point_step, row_step = int(msg.point_step), int(msg.row_step)
     if point_step <= 0:
-        raise InputError(f"{where}: point_step is {point_step}, expected a positive size")
+        raise ImplausibleMessage(f"{where}: point_step is {point_step}, expected a positive size", "sizes")
     dtype = cloud_dtype(list(msg.fields), point_step, bool(msg.is_bigendian), where)
     data = (
         np.frombuffer(msg.data, dtype=np.uint8)
@@ -82,11 +83,15 @@ def decode_pointcloud2(msg: Any, where: str) -> DecodedCloud:
     row_bytes = width * point_step
     row_step = max(row_step, row_bytes) if height <= 1 else row_step
     if row_step < row_bytes:
-        raise InputError(f"{where}: row_step {row_step} is shorter than width x point_step = {row_bytes}")
+        raise ImplausibleMessage(
+            f"{where}: row_step {row_step} is shorter than width x point_step = {row_bytes}", "sizes"
+        )
     needed = row_step * (height - 1) + row_bytes if height > 0 else 0
-    if data.size < needed:
-        raise InputError(
-            f"{where}: {data.size} bytes of data, {height}x{width} points of {point_step} bytes need {needed}"
+    if data.size < needed or data.size > row_step * height:
+        raise ImplausibleMessage(
+            f"{where}: {data.size} bytes of data, {height}x{width} points of {point_step} bytes "
+            f"in rows of {row_step} need {needed}",
+            "sizes",
         )
     if height == 0 or width == 0:
         return DecodedCloud(height, width, np.zeros((height, width), dtype=dtype))

@@ -29,6 +29,7 @@ from tofnav_cli.io import images, topics
 from tofnav_cli.io.bags import BagSource
 from tofnav_cli.io.camcube import CamCubeCapture, is_capture
 from tofnav_cli.io.damage import Damage, refuse_or_warn
+from tofnav_cli.io.plausibility import ImplausibleMessage, Plausibility
 from tofnav_cli.io.pointcloud2 import decode_pointcloud2, xyz_and_channels
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
@@ -414,6 +415,7 @@ class RosRecording(Recording):
             self.source.close()
             raise
         self.pair_tolerance_ns = PAIR_TOLERANCE_NS
+        self.checks = Plausibility(path)
         self.rays = images.RayCache()
         self.unpaired_depth = 0
         self._camera: CameraModel | None = None
@@ -577,6 +579,23 @@ class RosRecording(Recording):
         for topic in topics.tf_topics(self.topic_types):
             if ("tf_static" if topics.is_static_tf(topic) else "tf") in wanted:
                 role_of.setdefault(topic, "tf")
+        checks = self.checks
+        try:
+            yield from self._checked_stream(role_of, depth, wanted, start_ns, end_ns, max_frames, camera_in_pass)
+        finally:
+            checks.report()
+
+    def _checked_stream(
+        self,
+        role_of: dict[str, str],
+        depth: _DepthStream | None,
+        wanted: set[str],
+        start_ns: int | None,
+        end_ns: int | None,
+        max_frames: int | None,
+        camera_in_pass: str | None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        checks = self.checks
         count = 0
         logged = 0
         limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
@@ -592,11 +611,18 @@ class RosRecording(Recording):
             if role in FRAME_ROLES:
                 if limit_ns is not None:
                     continue
-                if role == "cloud":
-                    frames = [self._cloud_frame(msg, logged, topic)]
-                else:
-                    frames = depth.add(role, msg, logged) if depth is not None else []
+                try:
+                    if role != "cloud":
+                        checks.same(topic, "encoding", str(msg.encoding))
+                    if role == "cloud":
+                        frames = [self._cloud_frame(msg, logged, topic)]
+                    else:
+                        frames = depth.add(role, msg, logged) if depth is not None else []
+                except ImplausibleMessage as error:
+                    checks.flag(topic, error.problem, str(error).removeprefix(f"{self.path} {topic}: "))
+                    continue
                 for frame in frames:
+                    checks.stamp(self.frame_topic(), frame.stamp_ns)
                     frame.index = count
                     yield "frame", logged, frame
                     count += 1
@@ -606,15 +632,17 @@ class RosRecording(Recording):
                         limit_ns = logged
                         break
             elif role == "laser":
-                yield "scan", logged, scan_from_message(msg, logged)
+                scan = scan_from_message(msg, logged)
+                checks.stamp(topic, scan.stamp_ns)
+                yield "scan", logged, scan
             elif role == "odom":
-                yield "odom", logged, odometry_from_message(msg, logged)
+                odom = odometry_from_message(msg, logged)
+                if checks.odometry(topic, odom):
+                    yield "odom", logged, odom
             else:
-                yield (
-                    ("tf_static" if topics.is_static_tf(topic) else "tf"),
-                    logged,
-                    tf_group_from_message(topic, msg, logged),
-                )
+                group = tf_group_from_message(topic, msg, logged)
+                group.transforms = checks.transforms(topic, group.transforms)
+                yield ("tf_static" if group.static else "tf"), logged, group
         if depth is not None and limit_ns is None:
             for frame in depth.flush():
                 frame.index = count
