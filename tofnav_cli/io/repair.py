@@ -144,7 +144,11 @@ def repair_mcap(src: Path, dst: Path) -> Damage:
         except InputError:
             raise
         except _mcap_errors() as error:
-            reason = f"{type(error).__name__} after the last complete record"
+            reason = (
+                "the file ends inside a record, no summary or footer"
+                if type(error).__name__ == "EndOfFile"
+                else f"{type(error).__name__}: {error} after the last complete record"
+            )
         if data_end == 0:
             raise NotRepairable(f"{src}: not an MCAP file, or cut inside its header ({reason})")
         if data_end >= size:
@@ -272,7 +276,7 @@ def repair_ros1(src: Path, dst: Path) -> Damage:
             except InputError:
                 raise
             except errors as error:
-                reason = f"{type(error).__name__}: {error} after the last complete chunk"
+                reason = f"no index, {error}" if isinstance(error, ReaderError) else f"{type(error).__name__}: {error}"
         finally:
             writer.close()
     if messages == 0:
