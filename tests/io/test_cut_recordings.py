@@ -242,3 +242,40 @@ def test_capture_cut_in_its_stamps(tmp_path: Path, capsys: Any) -> None:
             assert "stamps.csv ends after" in capsys.readouterr().err
             with strict_reading(True), pytest.raises(InputError, match=r"stamps\.csv"):
                 frames_of(path)
+
+
+def test_ros1_with_a_damaged_index_reads_every_frame(tmp_path: Path, capsys: Any) -> None:
+    path = write_bag(tmp_path, "ros1-lz4", build_cloud)
+    oracle = frames_of(path)
+    data = bytearray(path.read_bytes())
+    header_at = data.index(b"index_pos=") + len(b"index_pos=")
+    (index_pos,) = struct.unpack_from("<Q", data, header_at)
+    data[index_pos : index_pos + 16] = b"\xff" * 16  # the first connection record of the index
+    path.write_bytes(bytes(data))
+    got = frames_of(path)
+    assert_prefix(got, oracle, len(oracle))
+    assert "complete frames" in capsys.readouterr().err
+
+
+def test_sqlite3_cut_is_read_or_refused_by_name(tmp_path: Path, capsys: Any) -> None:
+    path = write_bag(tmp_path, "ros2-sqlite3", build_cloud)
+    target = next(path.glob("*.db3"))
+    data = target.read_bytes()
+    oracle = frames_of(path)
+    page = int.from_bytes(data[16:18], "big")
+    for cut in range(page, len(data), page):
+        got = cut_and_read(path, target, data, cut, capsys, strict=False)
+        if got is not None:
+            assert_prefix(got, oracle, len(got))
+    target.write_bytes(data)
+
+
+def test_byte_flips_in_a_frame_archive_never_escape_as_tracebacks(tmp_path: Path, capsys: Any) -> None:
+    path = write_capture(tmp_path / "cap", frames=2)
+    frame = path / "frames" / "000000.npz"
+    whole = frame.read_bytes()
+    for at in range(0, len(whole), max(1, len(whole) // 60)):
+        frame.write_bytes(whole[:at] + bytes([whole[at] ^ 0x5A]) + whole[at + 1 :])
+        got = frames_of(path)  # any failure other than a named skip would raise here
+        assert len(got) in (1, 2)
+    capsys.readouterr()
