@@ -79,3 +79,11 @@ def test_ingest_writes_a_complete_indexed_mcap(cut_mcap: tuple[Path, int], tmp_p
 def test_every_reading_command_has_strict(command: list[str]) -> None:
     result = runner.invoke(app, [*command, "--help"], env={"COLUMNS": "200"})
     assert result.exit_code == 0 and "--strict" in result.stdout
+
+
+def test_strict_ends_with_its_command(cut_mcap: tuple[Path, int]) -> None:
+    from tofnav_cli.io.damage import strict
+
+    path, _ = cut_mcap
+    assert runner.invoke(app, ["info", str(path), "--strict"]).exit_code == 2
+    assert not strict()

@@ -76,10 +76,11 @@ InputPath = Annotated[
 JsonFlag = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
 
 
-def _set_strict(value: bool) -> bool:
-    from tofnav_cli.io.damage import set_strict
+def _set_strict(ctx: typer.Context, value: bool) -> bool:
+    """The reading policy for the command's run, reset when the command ends."""
+    from tofnav_cli.io.damage import strict_reading
 
-    set_strict(value)
+    ctx.with_resource(strict_reading(value))
     return value
 
 

@@ -3,7 +3,7 @@ decompression (docs/formats.md, "Damaged and cut recordings").
 
 A reader that meets damage it can read past (a cut, a missing index, a damaged frame) records a
 :class:`Damage` and prints one warning line, or raises an InputError when reading is strict
-(``--strict``). The policy is set once per command by the shared ``--strict`` option.
+(``--strict``). The shared ``--strict`` option sets the policy for the run of a command.
 """
 
 from __future__ import annotations
@@ -29,10 +29,6 @@ UNCHECKED_BYTES = 256 * 1024 * 1024
 def strict() -> bool:
     """True when damage is to be refused instead of read past."""
     return _STRICT.get()
-
-
-def set_strict(value: bool) -> None:
-    _STRICT.set(bool(value))
 
 
 @contextmanager
