@@ -596,6 +596,7 @@ class RosRecording(Recording):
         camera_in_pass: str | None,
     ) -> Iterator[tuple[str, int, Any]]:
         checks = self.checks
+        frame_topic = self.frame_topic() if "frame" in wanted else ""
         count = 0
         logged = 0
         limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
@@ -622,7 +623,7 @@ class RosRecording(Recording):
                     checks.flag(topic, error.problem, str(error).removeprefix(f"{self.path} {topic}: "))
                     continue
                 for frame in frames:
-                    checks.stamp(self.frame_topic(), frame.stamp_ns)
+                    checks.stamp(frame_topic, frame.stamp_ns)
                     frame.index = count
                     yield "frame", logged, frame
                     count += 1
@@ -645,6 +646,7 @@ class RosRecording(Recording):
                 yield ("tf_static" if group.static else "tf"), logged, group
         if depth is not None and limit_ns is None:
             for frame in depth.flush():
+                checks.stamp(frame_topic, frame.stamp_ns)
                 frame.index = count
                 yield "frame", logged, frame
                 count += 1
