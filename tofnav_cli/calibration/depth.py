@@ -345,8 +345,14 @@ def read_wall_capture(
     cam = camera or capture.info.camera
 
     def frames() -> Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], float]]:
+        read = 0
         for index, wall in enumerate(distances):
-            arrays = capture.read_arrays(index)
+            try:
+                arrays = capture.read_arrays(index)
+            except InputError as error:
+                capture.skip_frame(index, error)  # with its wall distance; InputError under --strict
+                continue
+            read += 1
             if "distance" not in arrays:
                 from tofnav_cli.io.camcube import demodulate
 
@@ -360,6 +366,7 @@ def read_wall_capture(
                 yield demod.distance, demod.amplitude, wall
             else:
                 yield arrays["distance"], arrays["amplitude"], wall
+        capture.warn_damage(read)
 
     unambiguous = 299_792_458.0 / (2.0 * capture.info.modulation_frequency_hz)
     return accumulate_wall(frames(), cam, unambiguous), unambiguous

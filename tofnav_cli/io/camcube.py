@@ -256,6 +256,13 @@ class CamCubeCapture:
         if strict():
             raise InputError(f"{self.path}: {what} (refused: --strict)")
 
+    def skip_frame(self, index: int, error: InputError) -> None:
+        """Leave out a frame that cannot be read, named; the error itself under --strict."""
+        if strict():
+            raise error
+        if self.damage is None or f"frame {index} (missing)" not in self.damage.skipped:
+            self._damaged(f"frame {index} ({str(error).split(': ', 1)[-1]})")
+
     def warn_damage(self, frames: int) -> None:
         """The one warning line for the damage met so far (once per capture)."""
         if self.damage is not None and not self._warned:
@@ -322,10 +329,7 @@ class CamCubeCapture:
             try:
                 arrays = self.read_arrays(index)
             except InputError as error:
-                if strict():
-                    raise
-                if self.damage is None or f"frame {index} (missing)" not in self.damage.skipped:
-                    self._damaged(f"frame {index} ({str(error).split(': ', 1)[-1]})")
+                self.skip_frame(index, error)
                 continue
             if self.info.frame_kind == "phase":
                 demod = demodulate(

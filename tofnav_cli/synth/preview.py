@@ -21,9 +21,9 @@ def _frames_of(path: Path, indices: list[int]) -> dict[int, tuple[np.ndarray, np
     out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     if is_capture(path):
         capture = CamCubeCapture(path)
-        for index, frame in enumerate(capture.frames()):
-            if index in indices:
-                out[index] = (frame.amplitude, frame.points[..., 2])
+        for frame in capture.frames():  # a damaged frame is skipped: its index says which one this is
+            if frame.index in indices:
+                out[frame.index] = (frame.amplitude, frame.points[..., 2])
         return out
     from rosbags.highlevel import AnyReader
 
