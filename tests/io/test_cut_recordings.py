@@ -224,6 +224,10 @@ def test_capture_with_damaged_or_missing_frames(tmp_path: Path, capsys: Any) -> 
         assert len(warning) == 1 and "frame 1" in warning[0] and "2 complete frames" in warning[0], warning
         with strict_reading(True), pytest.raises(InputError, match="frame 1"):
             frames_of(path)
+        if name == "missing":  # found without reading the frames: info reports it
+            with open_recording(path) as recording:
+                damage = recording.info()["damage"]
+            assert damage["skipped"] == ["frame 1 (missing)"] and damage["messages"] == 2
         frame.write_bytes(whole)
 
 

@@ -244,6 +244,8 @@ class CamCubeCapture:
         missing = [i for i in range(len(self.stamps)) if not self.frame_path(i).is_file()]
         for index in missing:
             self._damaged(f"frame {index} (missing)")
+        if self.damage is not None:
+            self.damage.messages = len(self.stamps) - len(missing)
 
     def frame_path(self, index: int) -> Path:
         return self.path / "frames" / f"{index:06d}.npz"
