@@ -39,12 +39,26 @@ def test_info_reports_the_cut(cut_mcap: tuple[Path, int]) -> None:
 
 def test_strict_refuses_in_one_line(cut_mcap: tuple[Path, int], tmp_path: Path) -> None:
     path, end = cut_mcap
-    for args in (["info", str(path)], ["ingest", str(path), "-o", str(tmp_path / "o.mcap")]):
+    for args in (
+        ["info", str(path)],
+        ["ingest", str(path), "-o", str(tmp_path / "o.mcap")],
+        ["process", "bag", str(path), "-o", str(tmp_path / "o.mcap")],
+    ):
         result = runner.invoke(app, [*args, "--strict"])
         assert result.exit_code == 2
         lines = result.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("tofnav: error: ") and f"cut at byte {end}" in lines[0]
     assert not (tmp_path / "o.mcap").exists()
+
+
+def test_strict_reaches_the_tasks_of_a_batch(cut_mcap: tuple[Path, int], tmp_path: Path) -> None:
+    path, end = cut_mcap
+    other = tmp_path / "other.mcap"
+    other.write_bytes(path.read_bytes())
+    args = ["process", "bag", str(path), str(other), "-o", f"{tmp_path / 'runs'}/", "--jobs", "1", "--strict"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 2
+    assert result.stderr.count("--strict") == 2 and f"cut at byte {end}" in result.stderr
 
 
 def test_ingest_writes_a_complete_indexed_mcap(cut_mcap: tuple[Path, int], tmp_path: Path) -> None:
