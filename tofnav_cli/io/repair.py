@@ -6,8 +6,9 @@ complete records go.
   followed by a new summary (schemas, channels, chunk indexes, statistics) and footer.
 - ROS 1: the chunks are read sequentially and their messages written again with rosbags' writer,
   which writes the index.
+- rosbag2 sqlite3: the rows sqlite can still reach are copied, in id order.
 
-Both return a :class:`Damage` describing the cut; an input with no complete message is an InputError.
+Each returns a :class:`Damage` describing the cut; an input with no complete message is an InputError.
 """
 
 from __future__ import annotations
@@ -31,7 +32,6 @@ READ_ERRORS: tuple[type[BaseException], ...] = (
     UnicodeDecodeError,
     IndexError,
     OverflowError,
-    MemoryError,
 )
 
 
