@@ -283,3 +283,23 @@ def test_byte_flips_in_a_frame_archive_never_escape_as_tracebacks(tmp_path: Path
         got = frames_of(path)  # any failure other than a named skip would raise here
         assert len(got) in (1, 2)
     capsys.readouterr()
+
+
+def test_rosbag2_directory_without_metadata(tmp_path: Path, capsys: Any) -> None:
+    path = write_bag(tmp_path, "ros2-mcap", build_cloud)
+    oracle = frames_of(path)
+    (path / "metadata.yaml").unlink()  # rosbag2 writes it on close: a recorder that lost power has none
+    capsys.readouterr()
+    assert_prefix(frames_of(path), oracle, len(oracle))
+    warning = capsys.readouterr().err.strip().splitlines()
+    assert len(warning) == 1 and "no metadata.yaml" in warning[0] and "3 complete frames" in warning[0]
+    storage = next(path.glob("*.mcap"))
+    data = storage.read_bytes()
+    end = next(end for end, frames in mcap_boundaries(storage) if frames == len(oracle))
+    storage.write_bytes(data[: end + 1])
+    got = frames_of(path)
+    assert_prefix(got, oracle, len(oracle))
+    warning = capsys.readouterr().err.strip().splitlines()
+    assert len(warning) == 1 and "no metadata.yaml" in warning[0] and f"cut at byte {end}" in warning[0]
+    with strict_reading(True), pytest.raises(InputError, match="no metadata.yaml"):
+        frames_of(path)

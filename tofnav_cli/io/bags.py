@@ -49,26 +49,32 @@ class BagSource:
     def __init__(self, path: Path) -> None:
         self.path = path
         self.format = bag_format(path)
+        storage = _storage_file(path)
+        target = path
         if path.is_dir() and not (path / "metadata.yaml").is_file():
-            raise InputError(
-                f"{path}: a directory without metadata.yaml is neither a rosbag2 bag nor a CamCube capture"
-            )
+            if storage is None:
+                raise InputError(
+                    f"{path}: a directory without metadata.yaml is neither a rosbag2 bag nor a CamCube capture"
+                )
+            # rosbag2 writes metadata.yaml when it closes: a recorder that lost power leaves none
+            target = storage
         _bound_decompression()
         humble = get_typestore(Stores.ROS2_HUMBLE)
         self.damage: Damage | None = None
         self._repaired: Path | None = None
         from tofnav_cli.io.repair import sqlite3_cut
 
-        storage = _storage_file(path)
         if storage is not None and storage.suffix == ".db3" and sqlite3_cut(storage) is not None:
             # sqlite opens a cut file and fails only at the first missing page, mid-read
             cut = InputError(f"{path}: cannot be read as a {self.format} recording (sqlite3 file cut short)")
             self._reader = self._open_repaired(path, humble, cut)
         else:
             try:
-                self._reader = self._open(path, humble)
+                self._reader = self._open(target, humble)
             except InputError as error:
                 self._reader = self._open_repaired(path, humble, error)
+        if target != path:
+            self._note_missing_metadata(storage)
         self._complete_typestore(humble)
         self.connections: list[Connection] = list(self._reader.connections)
 
@@ -110,6 +116,15 @@ class BagSource:
             raise
         self._repaired = workdir
         return reader
+
+    def _note_missing_metadata(self, storage: Path | None) -> None:
+        missing = "no metadata.yaml, read from its storage file"
+        if self.damage is not None:
+            self.damage.detail = f"{missing}; {self.damage.detail}"
+            return
+        count = sum(c.msgcount for c in self._reader.connections)
+        end = int(self._reader.end_time) - 1 if count else None
+        self.damage = Damage(self.path, "no metadata", f"{missing} {storage}", messages=count, last_ns=end)
 
     def _complete_typestore(self, humble: Any) -> None:
         """Types a ROS 2 bag did not define come from the Humble store."""
