@@ -301,5 +301,5 @@ def test_rosbag2_directory_without_metadata(tmp_path: Path, capsys: Any) -> None
     assert_prefix(got, oracle, len(oracle))
     warning = capsys.readouterr().err.strip().splitlines()
     assert len(warning) == 1 and "no metadata.yaml" in warning[0] and f"cut at byte {end}" in warning[0]
-    with strict_reading(True), pytest.raises(InputError, match="no metadata.yaml"):
+    with strict_reading(True), pytest.raises(InputError, match=r"no metadata\.yaml"):
         frames_of(path)
