@@ -110,3 +110,30 @@ def test_intact_recording_gives_no_warning(tmp_path: Path, capsys: Any) -> None:
         frames, _ = read_all(write_bag(tmp_path, kind, build_cloud))
         assert len(frames) == 3 and frames[0].points.shape == (CAMERA.height, CAMERA.width, 3)
     assert warnings_of(capsys) == []
+
+
+@pytest.mark.parametrize("kind", ["ros1-none", "db3"])
+def test_a_message_that_does_not_decode_is_left_out(tmp_path: Path, kind: str, capsys: Any) -> None:
+    def build(msgs: Any) -> list:
+        store = msgs.store
+        name = "serialize_ros1" if kind.startswith("ros1") else "serialize_cdr"
+        real = getattr(store, name)
+        cut = {"left": 1}
+
+        def damaged(msg: Any, msgtype: str) -> Any:
+            data = real(msg, msgtype)
+            if msgtype.endswith("PointCloud2") and cut["left"] and msg.header.stamp.nanosec == STEP:
+                cut["left"] = 0
+                return data[: len(data) // 3]  # a length field or sequence that runs past the bytes
+            return data
+
+        setattr(store, name, damaged)
+        return build_cloud(msgs)
+
+    path = write_bag(tmp_path, kind, build)
+    frames, _ = read_all(path)
+    assert [f.stamp_ns for f in frames] == [T0, T0 + 2 * STEP]
+    lines = warnings_of(capsys)
+    assert len(lines) == 1 and "/cam/points: 1 message with bytes that do not decode" in lines[0], lines
+    with strict_reading(True), pytest.raises(InputError, match=r"do not decode|--strict"):
+        read_all(path)

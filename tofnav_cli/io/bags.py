@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
-from collections.abc import Collection, Iterator
+from collections.abc import Callable, Collection, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -187,9 +187,11 @@ class BagSource:
         start_ns: int | None = None,
         end_ns: int | None = None,
         first_only: Collection[str] = (),
+        undecodable: Callable[[str, str], None] | None = None,
     ) -> Iterator[tuple[str, str, int, Any]]:
         """(topic, msgtype, log time ns, message) in log-time order; ``end_ns`` inclusive. Of a topic in
-        ``first_only`` only the first message is deserialized and yielded."""
+        ``first_only`` only the first message is deserialized and yielded. A message that does not
+        deserialize goes to ``undecodable(topic, reason)`` and is left out; without it, InputError."""
         conns = [c for c in self.connections if c.topic in topics]
         if not conns:
             return
@@ -207,9 +209,15 @@ class BagSource:
                 conn, stamp, raw = item
                 if conn.topic in done:
                     continue
-                message = self._reader.deserialize(raw, conn.msgtype)
-            except Exception as error:  # a corrupt chunk or message, see the module doc
+            except Exception as error:  # a corrupt chunk, see the module doc
                 raise InputError(f"{self.path}: damaged data ({_reason(error)})") from None
+            try:
+                message = self._reader.deserialize(raw, conn.msgtype)
+            except Exception as error:  # a message whose bytes do not match its type
+                if undecodable is None:
+                    raise InputError(f"{self.path} {conn.topic}: damaged message ({_reason(error)})") from None
+                undecodable(conn.topic, f"log time {int(stamp)} ns: {_reason(error)}")
+                continue
             if conn.topic in first_only:
                 done.add(conn.topic)
             yield conn.topic, conn.msgtype, int(stamp), message

@@ -601,7 +601,11 @@ class RosRecording(Recording):
         logged = 0
         limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
         first_only = () if camera_in_pass is None else (camera_in_pass,)
-        for topic, _, stamp, msg in self.source.messages(list(role_of), start_ns, end_ns, first_only):
+        def undecodable(topic: str, reason: str) -> None:
+            checks.flag(topic, "bytes that do not decode", reason)
+
+        messages = self.source.messages(list(role_of), start_ns, end_ns, first_only, undecodable)
+        for topic, _, stamp, msg in messages:
             role = role_of[topic]
             if role == "camera_info":
                 self._note_camera(topic, msg)
