@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
-from tofnav_cli.cli.topic_options import ForceFlag
+from tofnav_cli.cli.topic_options import ForceFlag, StrictFlag
 
 
 def _header(input_path: Path) -> dict[str, str]:
@@ -61,6 +61,7 @@ def register(app: typer.Typer) -> None:
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
         config_file: ConfigOption = None,
         force: ForceFlag = False,
+        strict: StrictFlag = False,
     ) -> None:
         """Camera matrix and distortion from checkerboard views."""
         from tofnav_cli.calibration.intrinsics import calibrate_intrinsics, load_image_folder, parse_board
@@ -161,6 +162,7 @@ def register(app: typer.Typer) -> None:
         json_out: Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")] = False,
         config_file: ConfigOption = None,
         force: ForceFlag = False,
+        strict: StrictFlag = False,
     ) -> None:
         """Wiggling, per-pixel offset and amplitude term of the depth error, from a flat wall."""
         import json
@@ -306,6 +308,7 @@ def register(app: typer.Typer) -> None:
             ),
         ] = False,
         force: ForceFlag = False,
+        strict: StrictFlag = False,
     ) -> None:
         """Laser -> ToF camera transform from a planar board at many poses (point-to-plane), or target-free."""
         from tofnav_cli.calibration.extrinsic import calibrate_extrinsic, observe_board, snippets

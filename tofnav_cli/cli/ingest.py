@@ -19,6 +19,7 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
+    StrictFlag,
     selection_of,
 )
 
@@ -44,6 +45,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
+        strict: StrictFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,

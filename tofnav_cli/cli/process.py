@@ -8,7 +8,7 @@ One input: ``-o OUT.mcap``. Several inputs (or ``-o DIR/``): one ``DIR/<name>.mc
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -25,8 +25,11 @@ from tofnav_cli.cli.topic_options import (
     JsonFlag,
     LaserTopic,
     OdomTopic,
+    StrictFlag,
     selection_of,
 )
+from tofnav_cli.io.damage import strict as reading_strict
+from tofnav_cli.io.damage import strict_reading
 
 Output = Annotated[
     str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
@@ -67,6 +70,7 @@ def register(app: typer.Typer) -> None:
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
+        strict: StrictFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,
@@ -108,6 +112,7 @@ def register(app: typer.Typer) -> None:
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
+        strict: StrictFlag = False,
     ) -> None:
         """The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."""
         run(
@@ -217,6 +222,7 @@ class Task:
     config: Any
     max_frames: int | None
     topics: Any
+    strict: bool = field(default_factory=reading_strict)
 
     def outputs(self) -> list[Any]:
         """Every path the run writes (io/output_guard.py checks them before any work)."""
@@ -243,7 +249,9 @@ class Task:
                 f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)"
             )
         calibration = load_calibration(self.calib) if self.calib is not None else None
-        with open_recording(self.path, None if self.kind == "capture" else self.topics) as recording:
+        topics = None if self.kind == "capture" else self.topics
+        # a worker process does not share the parent's policy: the task carries it
+        with strict_reading(self.strict), open_recording(self.path, topics) as recording:
             return process_recording(
                 recording,
                 self.output,

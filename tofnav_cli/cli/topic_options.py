@@ -77,3 +77,21 @@ JsonFlag = Annotated[bool, typer.Option("--json", help="One JSON object on stdou
 ForceFlag = Annotated[
     bool, typer.Option("--force", help="Replace outputs tofnav did not write (files) or directories it wrote.")
 ]
+
+
+def _set_strict(ctx: typer.Context, value: bool) -> bool:
+    """The reading policy for the command's run, reset when the command ends."""
+    from tofnav_cli.io.damage import strict_reading
+
+    ctx.with_resource(strict_reading(value))
+    return value
+
+
+StrictFlag = Annotated[
+    bool,
+    typer.Option(
+        "--strict",
+        callback=_set_strict,
+        help="Refuse a cut or damaged recording (exit 2) instead of reading its complete messages.",
+    ),
+]

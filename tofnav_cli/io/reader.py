@@ -28,6 +28,8 @@ from tofnav_cli.errors import InputError
 from tofnav_cli.io import images, topics
 from tofnav_cli.io.bags import BagSource
 from tofnav_cli.io.camcube import CamCubeCapture, is_capture
+from tofnav_cli.io.damage import Damage, refuse_or_warn
+from tofnav_cli.io.plausibility import ImplausibleMessage, Plausibility
 from tofnav_cli.io.pointcloud2 import decode_pointcloud2, xyz_and_channels
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
@@ -87,6 +89,11 @@ class Recording(ABC):
 
     path: Path
     format: str
+
+    @property
+    def damage(self) -> Damage | None:
+        """What was found cut or damaged and read past (None for an intact recording)."""
+        return None
 
     @property
     @abstractmethod
@@ -192,7 +199,12 @@ class CamCubeRecording(Recording):
             "tf_frames": [],
             "tf_edges": [],
             "problems": [],
+            "damage": None if self.damage is None else self.damage.summary(),
         }
+
+    @property
+    def damage(self) -> Damage | None:
+        return self.capture.damage
 
     def frames(
         self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
@@ -397,10 +409,13 @@ class RosRecording(Recording):
         self.topic_types = self.source.topic_types()
         try:
             self.roles = topics.resolve_roles(self.topic_types, self.selection.flags(), str(path))
+            if self.source.damage is not None:
+                refuse_or_warn(self.source.damage, self._complete_frames())
         except InputError:
             self.source.close()
             raise
         self.pair_tolerance_ns = PAIR_TOLERANCE_NS
+        self.checks = Plausibility(path)
         self.rays = images.RayCache()
         self.unpaired_depth = 0
         self._camera: CameraModel | None = None
@@ -411,6 +426,17 @@ class RosRecording(Recording):
     @property
     def start_ns(self) -> int:
         return self.source.start_ns
+
+    @property
+    def damage(self) -> Damage | None:
+        return self.source.damage
+
+    def _complete_frames(self) -> int | None:
+        """The frame topic's complete messages, None when the frame topic cannot be decided."""
+        try:
+            return self.source.counts().get(self.frame_topic(), 0)
+        except InputError:
+            return None
 
     def close(self) -> None:
         self.source.close()
@@ -553,11 +579,33 @@ class RosRecording(Recording):
         for topic in topics.tf_topics(self.topic_types):
             if ("tf_static" if topics.is_static_tf(topic) else "tf") in wanted:
                 role_of.setdefault(topic, "tf")
+        checks = self.checks
+        try:
+            yield from self._checked_stream(role_of, depth, wanted, start_ns, end_ns, max_frames, camera_in_pass)
+        finally:
+            checks.report()
+
+    def _checked_stream(
+        self,
+        role_of: dict[str, str],
+        depth: _DepthStream | None,
+        wanted: set[str],
+        start_ns: int | None,
+        end_ns: int | None,
+        max_frames: int | None,
+        camera_in_pass: str | None,
+    ) -> Iterator[tuple[str, int, Any]]:
+        checks = self.checks
+        frame_topic = self.frame_topic() if "frame" in wanted else ""
         count = 0
         logged = 0
         limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
         first_only = () if camera_in_pass is None else (camera_in_pass,)
-        for topic, _, stamp, msg in self.source.messages(list(role_of), start_ns, end_ns, first_only):
+        def undecodable(topic: str, reason: str) -> None:
+            checks.flag(topic, "bytes that do not decode", reason)
+
+        messages = self.source.messages(list(role_of), start_ns, end_ns, first_only, undecodable)
+        for topic, _, stamp, msg in messages:
             role = role_of[topic]
             if role == "camera_info":
                 self._note_camera(topic, msg)
@@ -568,11 +616,18 @@ class RosRecording(Recording):
             if role in FRAME_ROLES:
                 if limit_ns is not None:
                     continue
-                if role == "cloud":
-                    frames = [self._cloud_frame(msg, logged, topic)]
-                else:
-                    frames = depth.add(role, msg, logged) if depth is not None else []
+                try:
+                    if role != "cloud":
+                        checks.same(topic, "encoding", str(msg.encoding))
+                    if role == "cloud":
+                        frames = [self._cloud_frame(msg, logged, topic)]
+                    else:
+                        frames = depth.add(role, msg, logged) if depth is not None else []
+                except ImplausibleMessage as error:
+                    checks.flag(topic, error.problem, str(error).removeprefix(f"{self.path} {topic}: "))
+                    continue
                 for frame in frames:
+                    checks.stamp(frame_topic, frame.stamp_ns)
                     frame.index = count
                     yield "frame", logged, frame
                     count += 1
@@ -582,17 +637,20 @@ class RosRecording(Recording):
                         limit_ns = logged
                         break
             elif role == "laser":
-                yield "scan", logged, scan_from_message(msg, logged)
+                scan = scan_from_message(msg, logged)
+                checks.stamp(topic, scan.stamp_ns)
+                yield "scan", logged, scan
             elif role == "odom":
-                yield "odom", logged, odometry_from_message(msg, logged)
+                odom = odometry_from_message(msg, logged)
+                if checks.odometry(topic, odom):
+                    yield "odom", logged, odom
             else:
-                yield (
-                    ("tf_static" if topics.is_static_tf(topic) else "tf"),
-                    logged,
-                    tf_group_from_message(topic, msg, logged),
-                )
+                group = tf_group_from_message(topic, msg, logged)
+                group.transforms = checks.transforms(topic, group.transforms)
+                yield ("tf_static" if group.static else "tf"), logged, group
         if depth is not None and limit_ns is None:
             for frame in depth.flush():
+                checks.stamp(frame_topic, frame.stamp_ns)
                 frame.index = count
                 yield "frame", logged, frame
                 count += 1
@@ -686,6 +744,7 @@ class RosRecording(Recording):
         summary["tf_frames"] = buffer.frames
         summary["tf_edges"] = [{"parent": p, "child": c, "static": s} for p, c, s in buffer.edges()]
         summary["problems"] = problems
+        summary["damage"] = None if self.damage is None else self.damage.summary()
         return summary
 
     def _frame_size(self, source: str, topic: str) -> dict[str, Any]:
