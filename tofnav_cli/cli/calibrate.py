@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import echo, echo_lines, guarded, print_json, print_warning
 
 
 def _header(input_path: Path) -> dict[str, str]:
@@ -76,14 +76,14 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
             return
         cam = result.camera
-        typer.echo(f"fx {cam.fx:.3f}  fy {cam.fy:.3f}  cx {cam.cx:.3f}  cy {cam.cy:.3f}  ({result.model})")
-        typer.echo(f"distortion {', '.join(f'{d:.6f}' for d in cam.distortion)}")
-        typer.echo(
+        echo(f"fx {cam.fx:.3f}  fy {cam.fy:.3f}  cx {cam.cx:.3f}  cy {cam.cy:.3f}  ({result.model})")
+        echo(f"distortion {', '.join(f'{d:.6f}' for d in cam.distortion)}")
+        echo(
             f"RMS {result.rms_px:.4f} px, {summary['views_used']} views used, "
             f"{summary['views_rejected']} rejected, "
             f"coverage {result.coverage:.0%}"
         )
-        typer.echo(str(output))
+        echo(str(output))
 
     @group.command("depth")
     @guarded
@@ -233,21 +233,21 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
             return
         if reference == "laser":
-            typer.echo(
+            echo(
                 f"laser reference, extrinsic from {result.extrinsic_source}; {result.stats.frames} frames, "
                 f"{result.stats.frames_without_wall} without a wall"
             )
-        typer.echo(
+        echo(
             f"{summary['distances']} distances; image-median error RMS "
             f"{1000 * summary['fit_rms_of_means_before_m']:.1f} mm "
             f"-> {1000 * summary['fit_rms_of_means_after_m']:.1f} mm"
         )
         if check_stats is not None:
-            typer.echo(
+            echo(
                 f"check {check}: systematic error RMS {1000 * check_stats['rms_before_m']:.1f} mm -> "
                 f"{1000 * check_stats['rms_after_m']:.1f} mm"
             )
-        typer.echo(str(output))
+        echo(str(output))
 
     @group.command("extrinsic")
     @guarded
@@ -357,10 +357,10 @@ def register(app: typer.Typer) -> None:
                 print_json(tf_out)
                 return
             if initial is None:
-                typer.echo("initial transform: thesis defaults (config frames.tf_chain)")
+                echo("initial transform: thesis defaults (config frames.tf_chain)")
             t, rpy = tf_summary["translation"], tf_summary["rotation_rpy"]
             unc = tf_summary["uncertainty"]
-            typer.echo(
+            echo(
                 f"{start.parent_frame} -> {start.child_frame}: xyz {t[0]:.4f} {t[1]:.4f} {t[2]:.4f} m, "
                 f"rpy {rpy[0]:.5f} {rpy[1]:.5f} {rpy[2]:.5f} rad"
             )
@@ -370,7 +370,7 @@ def register(app: typer.Typer) -> None:
                 return f"{axis} {value:.3f} {unit}" if known.get(axis) else f"{axis} -"
 
             undetermined = [a for a in unc["refined"] if not known.get(a)]
-            typer.echo(
+            echo(
                 f"target-free: {tf_summary['correspondences']} correspondences in {tf_summary['frames_used']} "
                 f"frames, RMS {1000 * tf_summary['rms_m']:.1f} mm; refined {', '.join(unc['refined'])} "
                 f"(std {std('x', 1000 * unc['translation_std_m'][0], 'mm')}, "
@@ -378,12 +378,12 @@ def register(app: typer.Typer) -> None:
                 f"{std('yaw', unc['rotation_std_deg'][2], 'deg')}); held {', '.join(unc['held_at_initial'])}"
             )
             if undetermined:
-                typer.echo(
+                echo(
                     f"  not determined by these surfaces (kept near the initial value): {', '.join(undetermined)}"
                 )
-            typer.echo(tf_lines["urdf"])
-            typer.echo(tf_lines["ros2"])
-            typer.echo(str(output))
+            echo_lines(tf_lines["urdf"])
+            echo(tf_lines["ros2"])
+            echo(str(output))
             return
         observations = []
         for frame, scan in pairs:
@@ -393,7 +393,7 @@ def register(app: typer.Typer) -> None:
         result = calibrate_extrinsic(observations, start.matrix, str(recording))
         summary = result.summary()
         for warning in summary["warnings"]:
-            typer.echo(f"tofnav: warning: {warning}", err=True)
+            print_warning(warning)
         lines = snippets(start.parent_frame, start.child_frame, result.laser_to_camera)
         extra = {
             "residuals": {
@@ -430,22 +430,22 @@ def register(app: typer.Typer) -> None:
             print_json(out)
             return
         if initial is None:
-            typer.echo("initial transform: thesis defaults (config frames.tf_chain)")
+            echo("initial transform: thesis defaults (config frames.tf_chain)")
         t, rpy = summary["translation"], summary["rotation_rpy"]
         unc = summary["uncertainty"]
-        typer.echo(
+        echo(
             f"{start.parent_frame} -> {start.child_frame}: xyz {t[0]:.4f} {t[1]:.4f} {t[2]:.4f} m, "
             f"rpy {rpy[0]:.5f} {rpy[1]:.5f} {rpy[2]:.5f} rad"
         )
-        typer.echo(
+        echo(
             f"RMS {1000 * summary['rms_m']:.1f} mm over {summary['poses_used']} poses "
             f"({summary['poses_rejected']} rejected); std xyz "
             f"{' '.join(f'{1000 * v:.1f}' for v in unc['translation_std_m'])} mm, rpy "
             f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])} deg"
         )
-        typer.echo(lines["urdf"])
-        typer.echo(lines["ros2"])
-        typer.echo(str(output))
+        echo_lines(lines["urdf"])
+        echo(lines["ros2"])
+        echo(str(output))
 
     @group.command("defaults")
     @guarded
@@ -458,7 +458,7 @@ def register(app: typer.Typer) -> None:
         from tofnav_cli.calibration.files import write_default_files
 
         for path in write_default_files(output):
-            typer.echo(str(path))
+            echo(str(path))
 
     @group.command("synth")
     @guarded
@@ -536,7 +536,7 @@ def register(app: typer.Typer) -> None:
                 )
         else:
             raise InputError(f"calibration capture {kind!r}: expected one of {', '.join(cc.KINDS)}")
-        typer.echo(str(path))
-        typer.echo(str(cc.truth_dir_for(path)))
+        echo(str(path))
+        echo(str(cc.truth_dir_for(path)))
 
     app.add_typer(group, name="calibrate")

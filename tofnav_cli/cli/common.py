@@ -10,6 +10,7 @@ from typing import Any, TypeVar
 import typer
 
 from tofnav_cli.errors import TofnavError
+from tofnav_cli.text import printable
 
 T = TypeVar("T")
 
@@ -35,9 +36,28 @@ def register_all(app: typer.Typer) -> None:
         importlib.import_module(f"tofnav_cli.cli.{name}").register(app)
 
 
+def echo(line: str, err: bool = False) -> None:
+    """Print one line of results (or of diagnostics, ``err``) with its control characters escaped."""
+    typer.echo(printable(line), err=err)
+
+
+def echo_lines(text: str) -> None:
+    """Print a block of several lines, each escaped."""
+    for line in text.splitlines():
+        echo(line)
+
+
+def print_error(message: object) -> None:
+    echo(f"tofnav: error: {message}", err=True)
+
+
+def print_warning(message: object) -> None:
+    echo(f"tofnav: warning: {message}", err=True)
+
+
 def fail(error: TofnavError) -> typer.Exit:
     """Print a known error as one line and return the exit to raise."""
-    typer.echo(f"tofnav: error: {error}", err=True)
+    print_error(error)
     return typer.Exit(error.exit_code)
 
 

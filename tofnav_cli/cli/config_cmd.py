@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import echo, guarded, print_json
 
 
 def register(app: typer.Typer) -> None:
@@ -27,7 +27,7 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"{output}: exists already (use --force to replace it)")
         with AtomicFile(output) as handle:
             handle.write(dump_config(Config()))
-        typer.echo(str(output))
+        echo(str(output))
 
     @group.command("show")
     @guarded

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.common import echo, guarded, print_json, progress
 
 SceneArg = Annotated[
     str, typer.Argument(help="A scene name from `tofnav datasets list` or a scene file (.toml).")
@@ -42,7 +42,7 @@ def register(app: typer.Typer) -> None:
         for scene in scenes:
             objects = ", ".join(f"{n} {k}" for k, n in sorted(scene["objects"].items())) or "ground only"
             motion = f"driven {scene['path_length_m']:.1f} m" if scene["driven"] else "static"
-            typer.echo(f"{scene['name']:<12} {motion:<16} {objects}  -- {scene['description']}")
+            echo(f"{scene['name']:<12} {motion:<16} {objects}  -- {scene['description']}")
 
     @group.command("synth")
     @guarded
@@ -80,7 +80,7 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json(result.to_json())
         else:
-            typer.echo(f"{result.path}  ({result.format}, {result.frames} frames of {result.scene})")
-            typer.echo(f"{result.truth_dir}  (ground truth)")
+            echo(f"{result.path}  ({result.format}, {result.frames} frames of {result.scene})")
+            echo(f"{result.truth_dir}  (ground truth)")
 
     app.add_typer(group, name="datasets")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import echo, guarded, print_json
 
 
 def register(app: typer.Typer) -> None:
@@ -28,7 +28,7 @@ def register(app: typer.Typer) -> None:
 
         def say(text: str) -> None:
             if not json_out:
-                typer.echo(f"tofnav demo: {text}", err=True)
+                echo(f"tofnav demo: {text}", err=True)
 
         summary = run_demo(output, load_config(config), frames=frames, say=say)
         if json_out:
@@ -36,17 +36,17 @@ def register(app: typer.Typer) -> None:
             return
         obstacles = summary["scores"].get("obstacle_cells", {})
         plan = summary["plan_summary"]
-        typer.echo(f"recording      {summary['recording']}  (truth {summary['truth']})")
-        typer.echo(f"processed run  {summary['run']}")
-        typer.echo(f"run report     {summary['run_report']}")
-        typer.echo(f"evaluation     {summary['evaluation']}")
-        typer.echo(f"plan           {summary['plan']}")
-        typer.echo(f"plan report    {summary['plan_report']}")
-        typer.echo(f"overview       {summary['index']}")
+        echo(f"recording      {summary['recording']}  (truth {summary['truth']})")
+        echo(f"processed run  {summary['run']}")
+        echo(f"run report     {summary['run_report']}")
+        echo(f"evaluation     {summary['evaluation']}")
+        echo(f"plan           {summary['plan']}")
+        echo(f"plan report    {summary['plan_report']}")
+        echo(f"overview       {summary['index']}")
         if obstacles:
-            typer.echo(
+            echo(
                 f"obstacle cells: precision {obstacles.get('precision', float('nan')):.3f} "
                 f"recall {obstacles.get('recall', float('nan')):.3f} F1 {obstacles.get('f1', float('nan')):.3f}"
             )
-        typer.echo(f"plan: {plan.get('length_m', 0.0):.2f} m, {plan.get('planning_ms', 0.0):.1f} ms")
+        echo(f"plan: {plan.get('length_m', 0.0):.2f} m, {plan.get('planning_ms', 0.0):.1f} ms")
         sys.stdout.flush()

@@ -52,7 +52,9 @@ def _print_table(result: dict[str, Any]) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"{result['run']} against {result['truth']}")
+    from tofnav_cli.text import for_rich
+
+    table = Table(title=for_rich(f"{result['run']} against {result['truth']}"))
     for column in ("measure", "precision", "recall", "F1", "detected", "true"):
         table.add_column(column, justify="right" if column != "measure" else "left")
     for key, name in (("obstacle_cells", "obstacle cells"), ("hole_cells", "hole cells")):
@@ -70,7 +72,7 @@ def _print_table(result: dict[str, Any]) -> None:
         table.add_row(
             "obstacle pixels", f"{p['precision']:.3f}", f"{p['recall']:.3f}", f"{p['f1']:.3f}", "", ""
         )
-    console = Console()
+    console = Console(emoji=False)
     console.print(table)
     holes = result["holes"]
     console.print(

@@ -54,36 +54,39 @@ def _number(value: float | None, digits: int = 2) -> str:
 
 
 def render(summary: dict[str, Any]) -> None:
-    """The summary as rich tables on stdout."""
+    """The summary as rich tables on stdout; every value is escaped (recordings name topics and frames)."""
     from rich.console import Console
-    from rich.markup import escape
     from rich.table import Table
 
-    console = Console() if sys.stdout.isatty() else Console(width=160)
+    from tofnav_cli.text import for_rich
+
+    def row(table: Table, *cells: object) -> None:
+        table.add_row(*(for_rich(cell) for cell in cells))
+
+    console = Console(emoji=False) if sys.stdout.isatty() else Console(width=160, emoji=False)
     head = Table.grid(padding=(0, 2))
-    head.add_row("path", escape(summary["path"]))
-    head.add_row("format", summary["format"])
-    head.add_row("duration", f"{_number(summary['duration_s'], 3)} s")
-    head.add_row("messages", str(summary["message_count"]))
+    row(head, "path", summary["path"])
+    row(head, "format", summary["format"])
+    row(head, "duration", f"{_number(summary['duration_s'], 3)} s")
+    row(head, "messages", summary["message_count"])
     size = summary.get("frame_size")
     if size:
         kind = "organized" if size["organized"] else "unorganized"
-        head.add_row("frames", f"{summary['frame_count']} x {size['width']}x{size['height']} ({kind})")
+        row(head, "frames", f"{summary['frame_count']} x {size['width']}x{size['height']} ({kind})")
     if summary.get("frame_topic"):
-        head.add_row("frames from", f"{summary['frame_source']} {summary['frame_topic']}")
+        row(head, "frames from", f"{summary['frame_source']} {summary['frame_topic']}")
     camera = summary.get("camera")
     if camera:
-        head.add_row(
+        row(
+            head,
             "camera",
-            escape(
-                f"{camera['width']}x{camera['height']} fx {camera['fx']:.3f} fy {camera['fy']:.3f} "
-                f"cx {camera['cx']:.3f} cy {camera['cy']:.3f} "
-                f"{camera['distortion_model']} {camera['distortion']}"
-            ),
+            f"{camera['width']}x{camera['height']} fx {camera['fx']:.3f} fy {camera['fy']:.3f} "
+            f"cx {camera['cx']:.3f} cy {camera['cy']:.3f} "
+            f"{camera['distortion_model']} {camera['distortion']}",
         )
     for key in ("frame_kind", "modulation_frequency_hz", "integration_time_us", "camera_name"):
         if key in summary:
-            head.add_row(key.replace("_", " "), str(summary[key]))
+            row(head, key.replace("_", " "), summary[key])
     console.print(head)
     if summary["topics"]:
         table = Table(title="Topics")
@@ -93,23 +96,18 @@ def render(summary: dict[str, Any]) -> None:
         for role, candidates in summary["ambiguous"].items():
             for topic in candidates:
                 role_of.setdefault(topic, f"{role}?")
-        for row in summary["topics"]:
-            table.add_row(
-                escape(row["topic"]),
-                row["type"],
-                str(row["count"]),
-                _number(row["rate_hz"]),
-                role_of.get(row["topic"], ""),
-            )
+        for topic in summary["topics"]:
+            name = topic["topic"]
+            row(table, name, topic["type"], topic["count"], _number(topic["rate_hz"]), role_of.get(name, ""))
         console.print(table)
     if summary["tf_edges"]:
         tf = Table(title="TF")
         for column in ("parent", "child", "kind"):
             tf.add_column(column)
         for edge in summary["tf_edges"]:
-            tf.add_row(edge["parent"], edge["child"], "static" if edge["static"] else "dynamic")
+            row(tf, edge["parent"], edge["child"], "static" if edge["static"] else "dynamic")
         console.print(tf)
     for role, candidates in summary["ambiguous"].items():
-        console.print(f"ambiguous {role}: {', '.join(candidates)}")
+        console.print(for_rich(f"ambiguous {role}: {', '.join(candidates)}"))
     for problem in summary["problems"]:
-        console.print(f"problem: {problem}", markup=False)
+        console.print(for_rich(f"problem: {problem}"))

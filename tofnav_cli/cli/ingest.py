@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.common import echo, guarded, print_json, progress
 from tofnav_cli.cli.topic_options import (
     AmplitudeTopic,
     CameraInfoTopic,
@@ -69,7 +69,7 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
         else:
             counts = ", ".join(f"{topic} {count}" for topic, count in sorted(summary["topics"].items()))
-            typer.echo(f"{summary['output']}: {summary['frames']} frames ({counts})")
+            echo(f"{summary['output']}: {summary['frames']} frames ({counts})")
 
 
 def ingest_recording(

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import echo, guarded, print_json
 
 
 def register(app: typer.Typer) -> None:
@@ -111,13 +111,13 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
         else:
             g = summary["global"]
-            typer.echo(
+            echo(
                 f"{output}: {g['planner']} plan {summary['length_m']:.2f} m, cost {summary['cost']:.1f}, "
                 f"{summary['planning_ms']:.1f} ms"
             )
             if outcome.local is not None:
                 m = outcome.local.metrics
-                typer.echo(
+                echo(
                     f"local planner ({options.local}): {m['outcome']}, "
                     f"{m['length_m']:.2f} m in {m['simulated_s']:.1f} s"
                 )

@@ -14,7 +14,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.common import echo, guarded, print_error, print_json, progress
 from tofnav_cli.cli.topic_options import (
     AmplitudeTopic,
     CameraInfoTopic,
@@ -183,10 +183,10 @@ def run(
     else:
         for s in summaries:
             if s.get("error"):
-                typer.echo(f"tofnav: error: {s['error']}", err=True)
+                print_error(s["error"])
             else:
                 _print_summary(s)
-        typer.echo(f"{summary_csv}: {len(summaries)} runs, {len(failed)} failed")
+        echo(f"{summary_csv}: {len(summaries)} runs, {len(failed)} failed")
     if failed:
         code = max(int(s.get("exit_code", 1)) for s in failed)
         if code == 2:
@@ -271,17 +271,17 @@ def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> li
 def _print_summary(summary: dict[str, Any]) -> None:
     calib = summary["calibration"]
     skipped = ", ".join(summary["skipped_stages"])
-    typer.echo(
+    echo(
         f"{summary['output']}: {summary['frames']} frames, {summary['frames_per_s']} frames/s, "
         f"{summary['obstacle_points']} obstacle points, {summary['hole_frames']} frames with holes, "
         f"{summary['lethal_cells_seen']} lethal cells"
     )
-    typer.echo(
+    echo(
         f"  intrinsics: {calib['intrinsics']}; camera transform: {calib['camera_transform']}; "
         f"odometry: {calib['odometry']}"
     )
     if skipped:
-        typer.echo(f"  skipped (unorganized frames): {skipped}")
+        echo(f"  skipped (unorganized frames): {skipped}")
     for key in ("csv", "summary_csv", "report"):
         if key in summary:
-            typer.echo(f"  {key.replace('_', ' ')}: {summary[key]}")
+            echo(f"  {key.replace('_', ' ')}: {summary[key]}")

@@ -51,6 +51,8 @@ def new_figure(width: float = 6.0, height: float = 4.0) -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
+    # a user's matplotlibrc must not hand recording names to LaTeX
+    matplotlib.rcParams["text.usetex"] = False
     import matplotlib.pyplot as plt
 
     return plt.figure(figsize=(width, height))

@@ -12,6 +12,7 @@ from tofnav_cli.planning.global_planner import GlobalPlan
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.pipeline import PlanOutcome, Replanning
 from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
+from tofnav_cli.text import for_figure
 
 
 def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
@@ -25,7 +26,7 @@ def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
     shown = np.ma.masked_equal(grid.costs.astype(np.float64), 255)
     ax.set_facecolor("#c8c8e0")
     ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")
-    ax.set_xlabel(f"x [m] ({grid.frame_id})")
+    ax.set_xlabel(f"x [m] ({for_figure(grid.frame_id)})")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
 
