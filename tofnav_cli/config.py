@@ -653,6 +653,12 @@ def _check_value(value: Any, accepts: Range, where: str, unit: str) -> None:
         raise InputError(f"{where} = {_shown(value)}: expected {expected}")
 
 
+def check_parameter(section: type, name: str, value: Any, where: str) -> None:
+    """Refuse ``value`` read from elsewhere (a calibration file) when it is outside the range of ``section.name``."""
+    f = next(f for f in dataclasses.fields(section) if f.name == name)
+    _check_value(value, f.metadata["range"], where, f.metadata["unit"])
+
+
 def check_config(config: Config, where: str) -> None:
     """Refuse a value out of its range, in one line naming the key, the value and the range."""
     for section in dataclasses.fields(config):

@@ -91,3 +91,41 @@ def test_bad_calibration_files(tmp_path: Path) -> None:
         files.load_extrinsics_yaml(tmp_path / "missing.yaml")
     with pytest.raises(InputError, match="directory"):
         files.load_calibration(bad)
+
+
+def test_calibration_file_in_another_encoding(tmp_path: Path) -> None:
+    text = files.camera_info_yaml(CameraModel(6, 4, 5.0, 5.5, 2.4, 1.6), "cam")
+    path = tmp_path / "intrinsics.yaml"
+    path.write_text(text, encoding="utf-16")
+    with pytest.raises(InputError, match=r"intrinsics.yaml: not UTF-8 text \(UTF-16.*expected a UTF-8 YAML file"):
+        files.load_camera_info_yaml(path)
+    path.write_text(text, encoding="utf-8-sig")  # a UTF-8 byte order mark is fine
+    assert files.load_camera_info_yaml(path).width == 6
+
+
+@pytest.mark.parametrize(
+    ("replace", "message"),
+    [
+        (("image_width: 6", "image_width: 100000"), "image_width = 100000: expected a whole number from 1 to 4096"),
+        (("image_height: 4", "image_height: 100000"), "image_height = 100000"),
+        (("image_width: 6", "image_width: .inf"), "image_width and image_height are required"),
+        (("[5.0, 0.0, 2.4", "[-5.0, 0.0, 2.4"), "camera_matrix fx = -5.0"),
+        (("[5.0, 0.0, 2.4", "[.nan, 0.0, 2.4"), "camera_matrix fx = nan"),
+    ],
+)
+def test_absurd_intrinsics_are_refused_before_any_allocation(
+    tmp_path: Path, replace: tuple[str, str], message: str
+) -> None:
+    text = files.camera_info_yaml(CameraModel(6, 4, 5.0, 5.5, 2.4, 1.6), "cam")
+    assert replace[0] in text, text
+    path = tmp_path / "intrinsics.yaml"
+    path.write_text(text.replace(*replace))
+    with pytest.raises(InputError, match=message.replace("[", r"\[").replace(".", r"\.")):
+        files.load_camera_info_yaml(path)
+
+
+def test_extrinsics_with_nan(tmp_path: Path) -> None:
+    path = tmp_path / "extrinsics.yaml"
+    path.write_text("parent_frame: a\nchild_frame: b\ntranslation: [0, .nan, 0]\nrotation_rpy: [0, 0, 0]\n")
+    with pytest.raises(InputError, match="must be finite"):
+        files.load_extrinsics_yaml(path)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.config import Config
+from tofnav_cli.config import CameraConfig, Config, IntrinsicsConfig, check_parameter
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.transforms import (
     matrix_from_quaternion,
@@ -70,9 +70,16 @@ def read_yaml_mapping(path: Path) -> dict[str, Any]:
     from ruamel.yaml.error import YAMLError
 
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        raw = Path(path).read_bytes()
     except FileNotFoundError as exc:
         raise InputError(f"{path}: calibration file not found") from exc
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the calibration file ({exc.strerror or exc})") from exc
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        found = " (UTF-16, by its byte order mark)" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else ""
+        raise InputError(f"{path}: not UTF-8 text{found} at byte {exc.start}; expected a UTF-8 YAML file") from exc
     try:
         data = YAML(typ="safe", pure=True).load(io.StringIO(text))
     except YAMLError as exc:
@@ -100,9 +107,13 @@ def load_camera_info_yaml(path: Path) -> CameraModel:
     data = read_yaml_mapping(path)
     try:
         width, height = int(data["image_width"]), int(data["image_height"])
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise InputError(f"{path}: image_width and image_height are required") from exc
+    check_parameter(CameraConfig, "width", width, f"{path}: image_width")
+    check_parameter(CameraConfig, "height", height, f"{path}: image_height")
     k = _matrix(data, "camera_matrix", (3, 3), path)
+    for name, value in (("fx", k[0, 0]), ("fy", k[1, 1]), ("cx", k[0, 2]), ("cy", k[1, 2])):
+        check_parameter(IntrinsicsConfig, name, float(value), f"{path}: camera_matrix {name}")
     dist_block = data.get("distortion_coefficients", {"rows": 1, "cols": 5, "data": [0.0] * 5})
     try:
         dist = tuple(float(v) for v in dist_block["data"])
@@ -178,6 +189,8 @@ def load_extrinsics_yaml(path: Path) -> Extrinsics:
         raise InputError(
             f"{path}: rotation_quaternion [x, y, z, w] or rotation_rpy [r, p, y] is required"
         ) from exc
+    if not np.isfinite(matrix).all():
+        raise InputError(f"{path}: translation and rotation must be finite numbers")
     known = {"parent_frame", "child_frame", "translation", "rotation_rpy", "rotation_quaternion"}
     return Extrinsics(parent, child, matrix, {k: v for k, v in data.items() if k not in known})
 
