@@ -1,18 +1,79 @@
 """The ``tofnav`` command: a thin typer layer over the pure core.
 
 Each command group lives in its own module and is imported when it runs, so ``--help`` stays fast.
-Known errors end as one line on stderr with exit code 2 (bad input) or 1 (the work failed).
+Known errors end as one line on stderr with exit code 2 (bad input) or 1 (the work failed); so do
+click's usage errors (unknown flags, values out of range, missing arguments); Ctrl-C ends with one
+line and exit code 130.
 """
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Sequence
+from typing import Any
+
 import typer
+
+# typer carries its own copy of click: its exceptions are these, not the click package's
+from typer._click.exceptions import ClickException, NoArgsIsHelpError
+from typer.core import TyperGroup
 
 from tofnav_cli import __version__
 from tofnav_cli.cli import common
 
+INTERRUPTED = 130
+
+
+class _Root(TyperGroup):
+    """The root command: usage errors and interruptions as one line instead of click's or rich's blocks."""
+
+    def main(  # type: ignore[override]
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        try:
+            result = super().main(args, prog_name, complete_var, standalone_mode=False, **extra)
+            code = result if isinstance(result, int) else 0
+        except NoArgsIsHelpError as exc:
+            code = exc.exit_code  # typer printed the help already
+        except ClickException as exc:
+            common.print_error(usage_message(exc))
+            code = exc.exit_code
+        except typer.Abort:
+            common.echo("tofnav: interrupted", err=True)
+            code = INTERRUPTED
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
+    def invoke(self, ctx: typer.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except BaseException as exc:
+            if not common.interrupted(exc):
+                raise
+            common.echo("tofnav: interrupted", err=True)
+            raise typer.Exit(INTERRUPTED) from None
+
+
+def usage_message(exc: ClickException) -> str:
+    """click's message with the command it is about and where its usage is described, on one line."""
+    ctx: typer.Context | None = getattr(exc, "ctx", None)
+    message = " ".join(exc.format_message().split())
+    if ctx is None:
+        return message
+    command = ctx.command_path.partition(" ")[2]
+    where = f"{command}: " if command else ""
+    return f"{where}{message} (see 'tofnav {command + ' ' if command else ''}--help')"
+
+
 app = typer.Typer(
     name="tofnav",
+    cls=_Root,
     help="Time-of-Flight camera recordings: calibration, obstacle and hole detection, costmaps, plans.",
     no_args_is_help=True,
     add_completion=False,
@@ -38,4 +99,4 @@ common.register_all(app)
 
 def main() -> None:
     """Console entry point."""
-    app()
+    app(prog_name="tofnav")

@@ -33,7 +33,7 @@ def register(app: typer.Typer) -> None:
         *,
         input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="Folder of images or a recording.")],
         board: Annotated[str, typer.Option("--board", help="Inner corners COLSxROWS (OpenCV patternSize).")],
-        square: Annotated[float, typer.Option("--square", help="Square size in metres.")],
+        square: Annotated[float, typer.Option("--square", min=1e-6, help="Square size in metres.")],
         output: Annotated[Path, typer.Option("-o", "--output", help="camera_info YAML to write.")] = Path(
             "calib/intrinsics.yaml"
         ),
@@ -471,7 +471,7 @@ def register(app: typer.Typer) -> None:
                 "-o", "--output", help="Output folder (board, wall) or recording (board-laser, wall-laser)."
             ),
         ],
-        seed: Annotated[int, typer.Option("--seed", help="Seed of the poses and the noise.")] = 0,
+        seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the poses and the noise.")] = 0,
         poses: Annotated[
             int, typer.Option("--poses", help="Board poses (default 40 board, 30 board-laser).")
         ] = 0,

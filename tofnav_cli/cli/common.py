@@ -61,6 +61,18 @@ def fail(error: TofnavError) -> typer.Exit:
     return typer.Exit(error.exit_code)
 
 
+def interrupted(exc: BaseException) -> bool:
+    """Ctrl-C, also when it surfaced as another exception (a compiled kernel returns a SystemError)."""
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return True
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return False
+
+
 def guarded(func: Any) -> Any:
     """Decorator for command bodies: a TofnavError becomes one line on stderr and its exit code."""
     import functools

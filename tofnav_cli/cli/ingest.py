@@ -32,9 +32,9 @@ def register(app: typer.Typer) -> None:
             str, typer.Option("-o", "--output", help="The normalized recording (.mcap; '/' rosbag2).")
         ],
         start: Annotated[
-            float | None, typer.Option("--start", help="Seconds after the first message.")
+            float | None, typer.Option("--start", min=0.0, help="Seconds after the first message.")
         ] = None,
-        end: Annotated[float | None, typer.Option("--end", help="Seconds after the first message.")] = None,
+        end: Annotated[float | None, typer.Option("--end", min=0.0, help="Seconds after the first message.")] = None,
         max_frames: Annotated[
             int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")
         ] = None,

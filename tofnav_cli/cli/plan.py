@@ -65,7 +65,7 @@ def register(app: typer.Typer) -> None:
             if not bspline_dt > 0:
                 raise InputError(f"--bspline-dt {bspline_dt}: expected a positive time in seconds")
             overrides["global_planner.bspline_dt_s"] = float(bspline_dt)
-        if tolerance is not None and tolerance < 0:
+        if tolerance is not None and not tolerance >= 0:
             raise InputError(f"--tolerance {tolerance}: expected a distance >= 0 in metres")
         resolved = load_config(config, overrides)
         options = PlanOptions(
