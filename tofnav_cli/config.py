@@ -733,7 +733,8 @@ def dump_config(config: Config) -> str:
             comment = ""
             if meta:
                 unit = f" [{meta['unit']}]" if meta.get("unit") else ""
-                comment = f"  # {meta['doc']}{unit} (section {meta['section']})"
+                accepts = f"; {meta['range']}" if meta.get("range") else ""
+                comment = f"  # {meta['doc']}{unit} (section {meta['section']}{accepts})"
             if f.name == "tf_chain":
                 tables.append(f"# {meta['doc']} [{meta['unit']}] (section {meta['section']})")
                 for tf in value:

@@ -8,6 +8,7 @@ line and exit code 130.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -99,4 +100,13 @@ common.register_all(app)
 
 def main() -> None:
     """Console entry point."""
-    app(prog_name="tofnav")
+    try:
+        app(prog_name="tofnav")
+    except SystemExit as exc:
+        if exc.code != INTERRUPTED:
+            raise
+        # the temporaries are gone already; an interrupt that landed in Python code an extension ran
+        # while importing makes the interpreter kill itself with SIGINT after finalization instead
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(INTERRUPTED)

@@ -250,6 +250,55 @@ def _call(task: Task) -> dict[str, Any]:
     return task()
 
 
+_stopped: Any = None  # in a worker: the parent's event, set when the batch was interrupted
+
+
+def _worker_init(stopped: Any) -> None:
+    """Workers ignore Ctrl-C while idle; the parent passes it on to those that run a task."""
+    import signal
+
+    global _stopped  # noqa: PLW0603 (one per worker process)
+    _stopped = stopped
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _call_in_worker(task: Task) -> dict[str, Any]:
+    import signal
+
+    if _stopped is not None and _stopped.is_set():
+        raise KeyboardInterrupt  # queued before the interruption: not started
+
+    def interrupt_once(signum: int, frame: Any) -> None:
+        # the terminal's Ctrl-C and the parent's both arrive: the second must not interrupt the clean-up
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, interrupt_once)
+    try:
+        return task()
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _stop_workers(pool: Any, stopped: Any, grace_s: float = 10.0) -> None:
+    """Interrupt the workers' tasks (they remove their temporaries), then end those still running."""
+    import signal
+    import time
+
+    stopped.set()
+    processes = list(pool._processes.values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive() and process.pid is not None:
+            os.kill(process.pid, signal.SIGINT)
+    deadline = time.monotonic() + grace_s
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.terminate()
+            process.join(1.0)
+
+
 def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> list[dict[str, Any]]:
     if scheduler is not None:
         from dask.distributed import Client
@@ -264,8 +313,14 @@ def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> li
     from concurrent.futures import ProcessPoolExecutor
 
     # spawned: a forked child of a process that already ran the OpenMP kernels may hang
-    with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(_call, tasks))
+    context = multiprocessing.get_context("spawn")
+    stopped = context.Event()
+    with ProcessPoolExecutor(workers, context, initializer=_worker_init, initargs=(stopped,)) as pool:
+        try:
+            return list(pool.map(_call_in_worker, tasks))
+        except KeyboardInterrupt:
+            _stop_workers(pool, stopped)
+            raise
 
 
 def _print_summary(summary: dict[str, Any]) -> None:
