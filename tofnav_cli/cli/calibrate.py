@@ -473,10 +473,10 @@ def register(app: typer.Typer) -> None:
         ],
         seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the poses and the noise.")] = 0,
         poses: Annotated[
-            int, typer.Option("--poses", help="Board poses (default 40 board, 30 board-laser).")
+            int, typer.Option("--poses", min=0, max=10_000, help="Board poses (default 40 board, 30 board-laser).")
         ] = 0,
         camera_seed: Annotated[
-            int, typer.Option("--camera-seed", help="Seed of the camera's fixed pattern (one camera).")
+            int, typer.Option("--camera-seed", min=0, help="Seed of the camera's fixed pattern (one camera).")
         ] = 0,
         noise_free: Annotated[
             bool,
@@ -488,14 +488,21 @@ def register(app: typer.Typer) -> None:
         ] = None,
         step: Annotated[
             float,
-            typer.Option("--step", help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m)."),
+            typer.Option(
+                "--step",
+                min=0.01,
+                max=3.25,
+                help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m).",
+            ),
         ] = 0.1,
         frames: Annotated[
-            int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")
+            int, typer.Option("--frames", min=1, max=10_000, help="wall, wall-laser: frames per distance and albedo.")
         ] = 2,
         laser_noise: Annotated[
             float | None,
-            typer.Option("--laser-noise", help="board-laser: the laser's range noise in metres (default 0.01)."),
+            typer.Option(
+                "--laser-noise", min=0.0, max=1.0, help="board-laser: the laser's range noise in metres (default 0.01)."
+            ),
         ] = None,
         pose_design: Annotated[
             str,
