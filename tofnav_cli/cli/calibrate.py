@@ -33,7 +33,7 @@ def register(app: typer.Typer) -> None:
         *,
         input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="Folder of images or a recording.")],
         board: Annotated[str, typer.Option("--board", help="Inner corners COLSxROWS (OpenCV patternSize).")],
-        square: Annotated[float, typer.Option("--square", min=1e-6, help="Square size in metres.")],
+        square: Annotated[float, typer.Option("--square", help="Square size in metres.")],
         output: Annotated[Path, typer.Option("-o", "--output", help="camera_info YAML to write.")] = Path(
             "calib/intrinsics.yaml"
         ),
@@ -54,7 +54,7 @@ def register(app: typer.Typer) -> None:
         from tofnav_cli.errors import InputError
 
         pattern = parse_board(board)
-        if square <= 0:
+        if not square > 0:
             raise InputError(f"--square {square}: expected a positive size in metres")
         if input_path.is_dir() and not (input_path / "metadata.yaml").is_file():
             images = load_image_folder(input_path)
@@ -488,21 +488,14 @@ def register(app: typer.Typer) -> None:
         ] = None,
         step: Annotated[
             float,
-            typer.Option(
-                "--step",
-                min=0.01,
-                max=3.25,
-                help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m).",
-            ),
+            typer.Option("--step", help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m)."),
         ] = 0.1,
         frames: Annotated[
-            int, typer.Option("--frames", min=1, max=10_000, help="wall, wall-laser: frames per distance and albedo.")
+            int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")
         ] = 2,
         laser_noise: Annotated[
             float | None,
-            typer.Option(
-                "--laser-noise", min=0.0, max=1.0, help="board-laser: the laser's range noise in metres (default 0.01)."
-            ),
+            typer.Option("--laser-noise", help="board-laser: the laser's range noise in metres (default 0.01)."),
         ] = None,
         pose_design: Annotated[
             str,

@@ -18,10 +18,8 @@ OutputOpt = Annotated[
 FormatOpt = Annotated[
     str | None, typer.Option("--format", help="ros1, ros2, mcap or camcube (default: from the name).")
 ]
-FramesOpt = Annotated[int | None, typer.Option("--frames", min=1, help="Frame count (default: the scene's).")]
-RateOpt = Annotated[
-    float | None, typer.Option("--rate", min=1e-3, max=1e4, help="Frame rate in Hz (default: the scene's).")
-]
+FramesOpt = Annotated[int | None, typer.Option("--frames", help="Frame count (default: the scene's).")]
+RateOpt = Annotated[float | None, typer.Option("--rate", help="Frame rate in Hz (default: the scene's).")]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of every random draw (same seed, same bytes).")]
 RawOpt = Annotated[bool, typer.Option("--raw-phase", help="Write the four phase samples m0..m3 (camcube).")]
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
