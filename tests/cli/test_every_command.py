@@ -124,3 +124,20 @@ def test_bad_arguments_give_one_line_and_exit_2(tmp_path: Path, command: str, ar
     assert len(lines) == 1 and lines[0].startswith("tofnav: error: "), result.stderr
     assert "Traceback" not in result.output and result.stdout == ""
     assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize(
+    ("args", "needles"),
+    [
+        ("process bag a.bag -o b.mcap --max-frames 0", ["process bag: ", "'--max-frames'", "given 0", "--help"]),
+        ("evaluate r --truth t --min-f1 1.5", ["evaluate: ", "'--min-f1'", "given 1.5"]),
+        ("info --bogus", ["info: No such option: --bogus"]),
+        ("no-such-command", ["No such command 'no-such-command'", "'tofnav --help'"]),
+        ("datasets synth courtyard -o x.mcap --seed -1", ["'--seed'", "given -1"]),
+    ],
+)
+def test_usage_errors_name_the_command_the_flag_and_the_value(args: str, needles: list[str]) -> None:
+    result = runner.invoke(app, args.split())
+    assert result.exit_code == 2
+    for needle in needles:
+        assert needle in result.stderr, result.stderr

@@ -65,11 +65,23 @@ def usage_message(exc: ClickException) -> str:
     """click's message with the command it is about and where its usage is described, on one line."""
     ctx: typer.Context | None = getattr(exc, "ctx", None)
     message = " ".join(exc.format_message().split())
+    given = _rejected_value(exc)
+    if given is not None:
+        message = f"{message} (given {given})"
     if ctx is None:
         return message
     command = ctx.command_path.partition(" ")[2]
     where = f"{command}: " if command else ""
     return f"{where}{message} (see 'tofnav {command + ' ' if command else ''}--help')"
+
+
+def _rejected_value(exc: ClickException) -> object | None:
+    """The value a range check refused: typer validates through pydantic, whose error keeps the input."""
+    errors = getattr(exc.__cause__, "errors", None)
+    try:
+        return errors()[0]["input"] if callable(errors) else None
+    except (IndexError, KeyError, TypeError):
+        return None
 
 
 app = typer.Typer(
