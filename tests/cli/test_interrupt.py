@@ -16,12 +16,13 @@ from typer.testing import CliRunner
 from tests.chain.recordings import write_recording
 from tests.cli.test_process_evaluate import SCENE
 from tofnav_cli.cli.app import app
+from tofnav_cli.errors import InputError
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.mark.parametrize("raised", ["plain", "kernel"])
+@pytest.mark.parametrize("raised", ["plain", "kernel", "wrapped"])
 def test_interrupt_inside_a_command(monkeypatch: pytest.MonkeyPatch, raised: str) -> None:
     def interrupted(*args: object, **kwargs: object) -> None:
         if raised == "plain":
@@ -29,6 +30,8 @@ def test_interrupt_inside_a_command(monkeypatch: pytest.MonkeyPatch, raised: str
         try:
             raise KeyboardInterrupt
         except KeyboardInterrupt as exc:
+            if raised == "wrapped":
+                raise InputError("x.bag: cannot read") from exc
             # what a compiled kernel that was running when the signal came returns
             raise SystemError("<numba kernel> returned a result with an exception set") from exc
 

@@ -82,6 +82,8 @@ def guarded(func: Any) -> Any:
         try:
             return func(*args, **kwargs)
         except TofnavError as error:
+            if interrupted(error):
+                raise  # a reader that wrapped the interrupt: the root command reports it
             raise fail(error) from None
 
     return wrapper
