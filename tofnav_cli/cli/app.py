@@ -45,11 +45,16 @@ class _Root(TyperGroup):
             common.print_error(usage_message(exc))
             code = exc.exit_code
         except typer.Abort:
-            common.echo("tofnav: interrupted", err=True)
-            code = INTERRUPTED
+            code = _interrupted().exit_code
         if standalone_mode:
             sys.exit(code)
         return code
+
+    def make_context(self, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return super().make_context(*args, **kwargs)
+        except KeyboardInterrupt:
+            raise _interrupted() from None
 
     def invoke(self, ctx: typer.Context) -> Any:
         try:
@@ -57,8 +62,12 @@ class _Root(TyperGroup):
         except BaseException as exc:
             if not common.interrupted(exc):
                 raise
-            common.echo("tofnav: interrupted", err=True)
-            raise typer.Exit(INTERRUPTED) from None
+            raise _interrupted() from None
+
+
+def _interrupted() -> typer.Exit:
+    common.echo("tofnav: interrupted", err=True)
+    return typer.Exit(INTERRUPTED)
 
 
 def usage_message(exc: ClickException) -> str:
@@ -114,11 +123,15 @@ def main() -> None:
     """Console entry point."""
     try:
         app(prog_name="tofnav")
+    except KeyboardInterrupt:  # while typer builds the command, before any work
+        _interrupted()
     except SystemExit as exc:
         if exc.code != INTERRUPTED:
             raise
-        # the temporaries are gone already; an interrupt that landed in Python code an extension ran
-        # while importing makes the interpreter kill itself with SIGINT after finalization instead
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(INTERRUPTED)
+    else:
+        return
+    # the temporaries are gone already; an interrupt that landed in Python code an extension ran
+    # while importing makes the interpreter kill itself with SIGINT after finalization instead
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(INTERRUPTED)
