@@ -105,3 +105,13 @@ def test_flag_overrides_are_checked_too() -> None:
 def test_a_directory_as_configuration(tmp_path) -> None:
     with pytest.raises(InputError, match="is a directory"):
         load_config(tmp_path)
+
+
+def test_dump_escapes_names_that_do_not_print(tmp_path) -> None:
+    config = Config()
+    config.camera.frame_id = 'cam"\\\n\x1b[31m\u202e\x7f😀'
+    text = dump_config(config)
+    assert "\x1b" not in text and "\u202e" not in text and 'cam\\"' in text
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    assert load_config(path).camera.frame_id == config.camera.frame_id
