@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
+from tofnav_cli.cli.common import ConfigOption, echo, echo_lines, guarded, load_config_option, print_json, print_warning
 from tofnav_cli.cli.topic_options import ForceFlag, StrictFlag
 
 
@@ -70,7 +70,7 @@ def register(app: typer.Typer) -> None:
 
         load_config_option(config_file)
         pattern = parse_board(board)
-        if square <= 0:
+        if not square > 0:
             raise InputError(f"--square {square}: expected a positive size in metres")
         _check(output, report, "intrinsics.html", [input_path], force)
         if input_path.is_dir() and not (input_path / "metadata.yaml").is_file():
@@ -93,14 +93,14 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
             return
         cam = result.camera
-        typer.echo(f"fx {cam.fx:.3f}  fy {cam.fy:.3f}  cx {cam.cx:.3f}  cy {cam.cy:.3f}  ({result.model})")
-        typer.echo(f"distortion {', '.join(f'{d:.6f}' for d in cam.distortion)}")
-        typer.echo(
+        echo(f"fx {cam.fx:.3f}  fy {cam.fy:.3f}  cx {cam.cx:.3f}  cy {cam.cy:.3f}  ({result.model})")
+        echo(f"distortion {', '.join(f'{d:.6f}' for d in cam.distortion)}")
+        echo(
             f"RMS {result.rms_px:.4f} px, {summary['views_used']} views used, "
             f"{summary['views_rejected']} rejected, "
             f"coverage {result.coverage:.0%}"
         )
-        typer.echo(str(output))
+        echo(str(output))
 
     @group.command("depth")
     @guarded
@@ -255,21 +255,21 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
             return
         if reference == "laser":
-            typer.echo(
+            echo(
                 f"laser reference, extrinsic from {result.extrinsic_source}; {result.stats.frames} frames, "
                 f"{result.stats.frames_without_wall} without a wall"
             )
-        typer.echo(
+        echo(
             f"{summary['distances']} distances; image-median error RMS "
             f"{1000 * summary['fit_rms_of_means_before_m']:.1f} mm "
             f"-> {1000 * summary['fit_rms_of_means_after_m']:.1f} mm"
         )
         if check_stats is not None:
-            typer.echo(
+            echo(
                 f"check {check}: systematic error RMS {1000 * check_stats['rms_before_m']:.1f} mm -> "
                 f"{1000 * check_stats['rms_after_m']:.1f} mm"
             )
-        typer.echo(str(output))
+        echo(str(output))
 
     @group.command("extrinsic")
     @guarded
@@ -382,10 +382,10 @@ def register(app: typer.Typer) -> None:
                 print_json(tf_out)
                 return
             if initial is None:
-                typer.echo("initial transform: thesis defaults (config frames.tf_chain)")
+                echo("initial transform: thesis defaults (config frames.tf_chain)")
             t, rpy = tf_summary["translation"], tf_summary["rotation_rpy"]
             unc = tf_summary["uncertainty"]
-            typer.echo(
+            echo(
                 f"{start.parent_frame} -> {start.child_frame}: xyz {t[0]:.4f} {t[1]:.4f} {t[2]:.4f} m, "
                 f"rpy {rpy[0]:.5f} {rpy[1]:.5f} {rpy[2]:.5f} rad"
             )
@@ -395,7 +395,7 @@ def register(app: typer.Typer) -> None:
                 return f"{axis} {value:.3f} {unit}" if known.get(axis) else f"{axis} -"
 
             undetermined = [a for a in unc["refined"] if not known.get(a)]
-            typer.echo(
+            echo(
                 f"target-free: {tf_summary['correspondences']} correspondences in {tf_summary['frames_used']} "
                 f"frames, RMS {1000 * tf_summary['rms_m']:.1f} mm; refined {', '.join(unc['refined'])} "
                 f"(std {std('x', 1000 * unc['translation_std_m'][0], 'mm')}, "
@@ -403,12 +403,12 @@ def register(app: typer.Typer) -> None:
                 f"{std('yaw', unc['rotation_std_deg'][2], 'deg')}); held {', '.join(unc['held_at_initial'])}"
             )
             if undetermined:
-                typer.echo(
+                echo(
                     f"  not determined by these surfaces (kept near the initial value): {', '.join(undetermined)}"
                 )
-            typer.echo(tf_lines["urdf"])
-            typer.echo(tf_lines["ros2"])
-            typer.echo(str(output))
+            echo_lines(tf_lines["urdf"])
+            echo(tf_lines["ros2"])
+            echo(str(output))
             return
         observations = []
         for frame, scan in pairs:
@@ -418,7 +418,7 @@ def register(app: typer.Typer) -> None:
         result = calibrate_extrinsic(observations, start.matrix, str(recording))
         summary = result.summary()
         for warning in summary["warnings"]:
-            typer.echo(f"tofnav: warning: {warning}", err=True)
+            print_warning(warning)
         lines = snippets(start.parent_frame, start.child_frame, result.laser_to_camera)
         extra = {
             "residuals": {
@@ -455,22 +455,22 @@ def register(app: typer.Typer) -> None:
             print_json(out)
             return
         if initial is None:
-            typer.echo("initial transform: thesis defaults (config frames.tf_chain)")
+            echo("initial transform: thesis defaults (config frames.tf_chain)")
         t, rpy = summary["translation"], summary["rotation_rpy"]
         unc = summary["uncertainty"]
-        typer.echo(
+        echo(
             f"{start.parent_frame} -> {start.child_frame}: xyz {t[0]:.4f} {t[1]:.4f} {t[2]:.4f} m, "
             f"rpy {rpy[0]:.5f} {rpy[1]:.5f} {rpy[2]:.5f} rad"
         )
-        typer.echo(
+        echo(
             f"RMS {1000 * summary['rms_m']:.1f} mm over {summary['poses_used']} poses "
             f"({summary['poses_rejected']} rejected); std xyz "
             f"{' '.join(f'{1000 * v:.1f}' for v in unc['translation_std_m'])} mm, rpy "
             f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])} deg"
         )
-        typer.echo(lines["urdf"])
-        typer.echo(lines["ros2"])
-        typer.echo(str(output))
+        echo_lines(lines["urdf"])
+        echo(lines["ros2"])
+        echo(str(output))
 
     @group.command("defaults")
     @guarded
@@ -491,7 +491,7 @@ def register(app: typer.Typer) -> None:
         check_outputs([planned(output, "-o", "into"), *(planned(output / n, "-o") for n in names)], [], force)
 
         for path in write_default_files(output, config):
-            typer.echo(str(path))
+            echo(str(path))
 
     @group.command("synth")
     @guarded
@@ -504,12 +504,12 @@ def register(app: typer.Typer) -> None:
                 "-o", "--output", help="Output folder (board, wall) or recording (board-laser, wall-laser)."
             ),
         ],
-        seed: Annotated[int, typer.Option("--seed", help="Seed of the poses and the noise.")] = 0,
+        seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the poses and the noise.")] = 0,
         poses: Annotated[
-            int, typer.Option("--poses", help="Board poses (default 40 board, 30 board-laser).")
+            int, typer.Option("--poses", min=0, max=10_000, help="Board poses (default 40 board, 30 board-laser).")
         ] = 0,
         camera_seed: Annotated[
-            int, typer.Option("--camera-seed", help="Seed of the camera's fixed pattern (one camera).")
+            int, typer.Option("--camera-seed", min=0, help="Seed of the camera's fixed pattern (one camera).")
         ] = 0,
         noise_free: Annotated[
             bool,
@@ -582,7 +582,7 @@ def register(app: typer.Typer) -> None:
                 )
         else:
             raise InputError(f"calibration capture {kind!r}: expected one of {', '.join(cc.KINDS)}")
-        typer.echo(str(path))
-        typer.echo(str(truth_dir_for(path)))
+        echo(str(path))
+        echo(str(truth_dir_for(path)))
 
     app.add_typer(group, name="calibrate")

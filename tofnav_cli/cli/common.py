@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 import typer
 
 from tofnav_cli.errors import TofnavError
+from tofnav_cli.text import printable
 
 if TYPE_CHECKING:
     from tofnav_cli.config import Config
@@ -49,9 +50,28 @@ def load_config_option(path: Path | None) -> Config:
     return load_config(path)
 
 
+def echo(line: str, err: bool = False) -> None:
+    """Print one line of results (or of diagnostics, ``err``) with its control characters escaped."""
+    typer.echo(printable(line), err=err)
+
+
+def echo_lines(text: str) -> None:
+    """Print a block of several lines, each escaped."""
+    for line in text.splitlines():
+        echo(line)
+
+
+def print_error(message: object) -> None:
+    echo(f"tofnav: error: {message}", err=True)
+
+
+def print_warning(message: object) -> None:
+    echo(f"tofnav: warning: {message}", err=True)
+
+
 def fail(error: TofnavError) -> typer.Exit:
     """Print a known error as one line and return the exit to raise."""
-    typer.echo(f"tofnav: error: {error}", err=True)
+    print_error(error)
     return typer.Exit(error.exit_code)
 
 
@@ -64,6 +84,18 @@ TERMINATED_EXIT = 128 + 15  # the shell's code for a process ended by SIGTERM
 
 def _terminate(signum: int, frame: Any) -> None:
     raise Terminated
+
+
+def interrupted(exc: BaseException) -> bool:
+    """Ctrl-C, also when it surfaced as another exception (a compiled kernel returns a SystemError)."""
+    seen: set[int] = set()
+    current: BaseException | None = exc
+    while current is not None and id(current) not in seen:
+        if isinstance(current, KeyboardInterrupt):
+            return True
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return False
 
 
 def guarded(func: Any) -> Any:
@@ -80,6 +112,8 @@ def guarded(func: Any) -> Any:
         try:
             return func(*args, **kwargs)
         except TofnavError as error:
+            if interrupted(error):
+                raise  # a reader that wrapped the interrupt: the root command reports it
             raise fail(error) from None
         except OSError as error:
             from tofnav_cli.io.output_guard import describe_os_error

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.common import echo, guarded, print_json, progress
 from tofnav_cli.cli.topic_options import ForceFlag
 
 SceneArg = Annotated[
@@ -21,7 +21,7 @@ FormatOpt = Annotated[
 ]
 FramesOpt = Annotated[int | None, typer.Option("--frames", help="Frame count (default: the scene's).")]
 RateOpt = Annotated[float | None, typer.Option("--rate", help="Frame rate in Hz (default: the scene's).")]
-SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of every random draw (same seed, same bytes).")]
+SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of every random draw (same seed, same bytes).")]
 RawOpt = Annotated[bool, typer.Option("--raw-phase", help="Write the four phase samples m0..m3 (camcube).")]
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
@@ -43,7 +43,7 @@ def register(app: typer.Typer) -> None:
         for scene in scenes:
             objects = ", ".join(f"{n} {k}" for k, n in sorted(scene["objects"].items())) or "ground only"
             motion = f"driven {scene['path_length_m']:.1f} m" if scene["driven"] else "static"
-            typer.echo(f"{scene['name']:<12} {motion:<16} {objects}  -- {scene['description']}")
+            echo(f"{scene['name']:<12} {motion:<16} {objects}  -- {scene['description']}")
 
     @group.command("synth")
     @guarded
@@ -82,7 +82,7 @@ def register(app: typer.Typer) -> None:
         if json_out:
             print_json(result.to_json())
         else:
-            typer.echo(f"{result.path}  ({result.format}, {result.frames} frames of {result.scene})")
-            typer.echo(f"{result.truth_dir}  (ground truth)")
+            echo(f"{result.path}  ({result.format}, {result.frames} frames of {result.scene})")
+            echo(f"{result.truth_dir}  (ground truth)")
 
     app.add_typer(group, name="datasets")

@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.common import echo, guarded, print_json, progress
 from tofnav_cli.cli.topic_options import (
     AmplitudeTopic,
     CameraInfoTopic,
@@ -34,9 +34,9 @@ def register(app: typer.Typer) -> None:
             str, typer.Option("-o", "--output", help="The normalized recording (.mcap; '/' rosbag2).")
         ],
         start: Annotated[
-            float | None, typer.Option("--start", help="Seconds after the first message.")
+            float | None, typer.Option("--start", min=0.0, help="Seconds after the first message.")
         ] = None,
-        end: Annotated[float | None, typer.Option("--end", help="Seconds after the first message.")] = None,
+        end: Annotated[float | None, typer.Option("--end", min=0.0, help="Seconds after the first message.")] = None,
         max_frames: Annotated[
             int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")
         ] = None,
@@ -75,7 +75,7 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
         else:
             counts = ", ".join(f"{topic} {count}" for topic, count in sorted(summary["topics"].items()))
-            typer.echo(f"{summary['output']}: {summary['frames']} frames ({counts})")
+            echo(f"{summary['output']}: {summary['frames']} frames ({counts})")
 
 
 def ingest_recording(

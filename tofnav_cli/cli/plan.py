@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import echo, guarded, print_json
 
 
 def register(app: typer.Typer) -> None:
@@ -68,7 +68,7 @@ def register(app: typer.Typer) -> None:
             if not bspline_dt > 0:
                 raise InputError(f"--bspline-dt {bspline_dt}: expected a positive time in seconds")
             overrides["global_planner.bspline_dt_s"] = float(bspline_dt)
-        if tolerance is not None and tolerance < 0:
+        if tolerance is not None and not tolerance >= 0:
             raise InputError(f"--tolerance {tolerance}: expected a distance >= 0 in metres")
         resolved = load_config(config, overrides)
         options = PlanOptions(
@@ -116,13 +116,13 @@ def register(app: typer.Typer) -> None:
             print_json(summary)
         else:
             g = summary["global"]
-            typer.echo(
+            echo(
                 f"{output}: {g['planner']} plan {summary['length_m']:.2f} m, cost {summary['cost']:.1f}, "
                 f"{summary['planning_ms']:.1f} ms"
             )
             if outcome.local is not None:
                 m = outcome.local.metrics
-                typer.echo(
+                echo(
                     f"local planner ({options.local}): {m['outcome']}, "
                     f"{m['length_m']:.2f} m in {m['simulated_s']:.1f} s"
                 )

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.config import Config
+from tofnav_cli.config import CameraConfig, Config, IntrinsicsConfig, check_parameter
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.depth_correction import AMPLITUDE_REF, DEPTH_CORRECTION_KIND, DepthCorrection
 from tofnav_cli.core.transforms import (
@@ -126,9 +126,13 @@ def load_camera_info_yaml(path: Path) -> CameraModel:
     data = read_yaml_mapping(path)
     try:
         width, height = int(data["image_width"]), int(data["image_height"])
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise InputError(f"{path}: image_width and image_height are required") from exc
+    check_parameter(CameraConfig, "width", width, f"{path}: image_width")
+    check_parameter(CameraConfig, "height", height, f"{path}: image_height")
     k = _matrix(data, "camera_matrix", (3, 3), path)
+    for name, value in (("fx", k[0, 0]), ("fy", k[1, 1]), ("cx", k[0, 2]), ("cy", k[1, 2])):
+        check_parameter(IntrinsicsConfig, name, float(value), f"{path}: camera_matrix {name}")
     dist_block = data.get("distortion_coefficients", {"rows": 1, "cols": 5, "data": [0.0] * 5})
     try:
         dist = tuple(float(v) for v in dist_block["data"])
@@ -186,7 +190,7 @@ def _extrinsics_from(data: dict[str, Any], path: Path) -> Extrinsics:
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"{path}: rotation_quaternion [x, y, z, w] or rotation_rpy [r, p, y] is required") from exc
     if not np.isfinite(matrix).all():
-        raise InputError(f"{path}: the transform is not finite")
+        raise InputError(f"{path}: translation and rotation must be finite numbers")
     extra = {k: v for k, v in data.items() if k not in EXTRINSICS_KEYS}
     return Extrinsics(parent, child, matrix, extra, source=Path(path))
 

@@ -15,15 +15,18 @@ def read_yaml_mapping(path: Path, what: str = "calibration file", expected: str 
     from tofnav_cli.errors import InputError
 
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        raw = Path(path).read_bytes()
     except FileNotFoundError as exc:
         raise InputError(f"{path}: {what} not found") from exc
     except IsADirectoryError as exc:
         raise InputError(f"{path}: a directory, expected a {what} (YAML)") from exc
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text, expected a {what} (YAML)") from exc
     except OSError as exc:
         raise InputError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from exc
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        found = " (UTF-16, by its byte order mark)" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else ""
+        raise InputError(f"{path}: not UTF-8 text{found} at byte {exc.start}; expected a UTF-8 YAML file") from exc
     try:
         data = YAML(typ="safe", pure=True).load(io.StringIO(text))
     except YAMLError as exc:
