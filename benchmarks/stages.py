@@ -38,8 +38,8 @@ import open3d as o3d
 from scipy.spatial import cKDTree
 
 from tofnav_cli.chain import filters, normals, outliers, voxel
-from tofnav_cli.chain.average import TemporalAverage
 from tofnav_cli.chain.pipeline import frame_transforms
+from tofnav_cli.chain.stages import temporal_average
 from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 
@@ -103,15 +103,7 @@ def main() -> None:
 
 def run(path: Path, cfg: Config, frame_count: int, warm: int) -> None:
     a, n = cfg.average_filter, cfg.normals
-    ours_avg = TemporalAverage(
-        a.buffer_frames,
-        a.max_disagreement_m,
-        a.min_frames,
-        noise_scale=a.noise_scale,
-        noise_floor_m=a.noise_floor_m,
-        noise_sigmas=a.noise_sigmas,
-        systematic_m=a.systematic_m,
-    )
+    ours_avg = temporal_average(a)
     tree_avg = KdTreeAverage(a.buffer_frames, a.max_disagreement_m)
     ms: dict[str, list[float]] = {
         k: [] for k in ("avg", "avg_kd", "nrm", "nrm_o3d", "vox", "vox_o3d", "sor", "sor_o3d")

@@ -8,31 +8,37 @@ Open3D variant (``"open3d"``): ... pass-through -> Open3D's voxel_down_sample, r
 estimate_normals (KNN) and the thesis's camera-frame normal limit (chain/open3d_naive.py) -> hole branch
 -> costmap.
 Every frame reports the points left after each stage and the milliseconds each stage took.
+
+The stages are the typed functions of ``chain/stages.py``; :class:`StageList` composes them so that
+each stage's output type is the next one's input type, and one factory per variant builds the list.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Generic, TypeVar
 
 import numpy as np
 import numpy.typing as npt
 
-from tofnav_cli.chain import filters, holes, normals, open3d_naive, outliers, traversability, voxel
+from tofnav_cli.chain import holes
+from tofnav_cli.chain import stages as st
 from tofnav_cli.chain.average import TemporalAverage
-from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE
-from tofnav_cli.config import Config
+from tofnav_cli.config import Config, OutlierConfig
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import ToFFrame
-from tofnav_cli.core.transforms import TransformBuffer, invert
+from tofnav_cli.core.transforms import TransformBuffer
 from tofnav_cli.errors import InputError
 from tofnav_cli.mapping.costmap import CostmapGrid, RollingCostmap
 
 Matrix = npt.NDArray[np.float64]
 Cloud = npt.NDArray[np.float64]
-GRID_STAGES = ("average", "jump_edge", "missing_ground")
-HOLE_MARK_HEIGHT_M = 0.05  # hole marker points sit in the lowest costmap voxel
+In = TypeVar("In")
+Out = TypeVar("Out")
+Next = TypeVar("Next")
+WithVoxels = TypeVar("WithVoxels", st.Oriented, st.Classified)
 
 
 @dataclass
@@ -43,9 +49,7 @@ class FrameResult:
     stamp_ns: int
     frame_id: str
     filtered: npt.NDArray[np.float32]  # H x W x 3 camera frame, NaN where removed
-    labels: npt.NDArray[
-        np.uint8
-    ]  # H x W, traversability labels (0 none, 1 ground, 2 obstacle, 3 hole, 4 overhead)
+    labels: npt.NDArray[np.uint8]  # H x W, io.labels.Label values
     obstacles: Cloud
     traversable: Cloud
     hole_points: Cloud
@@ -58,54 +62,69 @@ class FrameResult:
     skipped: list[str] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class Stage(Generic[In, Out]):
+    """One named stage; ``count`` gives the points it leaves; an unorganized frame reports
+    ``unorganized_skip`` as the part of the stage it skipped."""
+
+    name: str
+    run: Callable[[st.FrameView, In], Out]
+    count: Callable[[Out], int]
+    unorganized_skip: str | None = None
+
+
+class StageLog:
+    """The points left after each stage of one frame and the milliseconds each took."""
+
+    def __init__(self, counts: dict[str, int]) -> None:
+        self.counts = counts
+        self.ms: dict[str, float] = {}
+
+    def run(self, stage: Stage[In, Out], view: st.FrameView, value: In) -> Out:
+        start = time.perf_counter()
+        out = stage.run(view, value)
+        self.counts[stage.name] = stage.count(out)
+        self.ms[stage.name] = (time.perf_counter() - start) * 1e3
+        return out
+
+
+@dataclass(frozen=True)
+class StageList(Generic[Out]):
+    """Stages composed in order from a frame's pixels to ``Out``."""
+
+    names: tuple[str, ...]
+    unorganized_skips: tuple[str, ...]
+    run: Callable[[st.FrameView, st.Pixels, StageLog], Out]
+
+    @staticmethod
+    def start() -> StageList[st.Pixels]:
+        return StageList((), (), lambda _view, pixels, _log: pixels)
+
+    def then(self, stage: Stage[Out, Next]) -> StageList[Next]:
+        before = self.run
+
+        def run(view: st.FrameView, pixels: st.Pixels, log: StageLog) -> Next:
+            return log.run(stage, view, before(view, pixels, log))
+
+        skips = (*self.unorganized_skips, stage.unorganized_skip) if stage.unorganized_skip else self.unorganized_skips
+        return StageList((*self.names, stage.name), skips, run)
+
+    def then_if(self, enabled: bool, stage: Stage[Out, Out]) -> StageList[Out]:
+        return self.then(stage) if enabled else self
+
+
 @dataclass
-class _State:
-    frame: ToFFrame
-    points: npt.NDArray[np.float32]
-    valid: npt.NDArray[np.bool_]
-    base_from_camera: Matrix
-    odom_from_camera: Matrix
-    returned: npt.NDArray[np.bool_] = field(default_factory=lambda: np.zeros((0, 0), np.bool_))
-    base: npt.NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0, 3)))
-    labels: npt.NDArray[np.uint8] = field(default_factory=lambda: np.zeros((0, 0), np.uint8))
-    normals_base: npt.NDArray[np.float64] | None = None
-    has_normal: npt.NDArray[np.bool_] | None = None
-    span: npt.NDArray[np.float32] | None = None
-    obstacles: Cloud = field(default_factory=lambda: np.zeros((0, 3)))
-    traversable: Cloud = field(default_factory=lambda: np.zeros((0, 3)))
-    voxel_cloud: Cloud = field(default_factory=lambda: np.zeros((0, 3)))
-    voxel_labels: npt.NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, np.uint8))
-    pixel_voxel: npt.NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, np.intp))
-    hole_result: holes.HoleResult | None = None
-    hole_points: Cloud = field(default_factory=lambda: np.zeros((0, 3)))
-    costmap: CostmapGrid | None = None
-    skipped: list[str] = field(default_factory=list)
+class RunState:
+    """What the stages keep from frame to frame."""
 
-    @property
-    def organized(self) -> bool:
-        return bool(self.frame.organized and self.points.shape[0] > 1 and self.frame.camera is not None)
+    average: TemporalAverage
+    costmap: RollingCostmap
+    geometry: st.Geometry
 
-
-Stage = tuple[str, Callable[[_State], int]]
-
-
-class Chain:
-    """The configured stages plus the per-run state (average buffer, rolling costmap, cached geometry)."""
-
-    def __init__(self, config: Config, camera: CameraModel | None = None) -> None:
-        self.config = config
-        self.camera = camera
-        self.average = TemporalAverage(
-            config.average_filter.buffer_frames,
-            config.average_filter.max_disagreement_m,
-            config.average_filter.min_frames,
-            noise_scale=config.average_filter.noise_scale,
-            noise_floor_m=config.average_filter.noise_floor_m,
-            noise_sigmas=config.average_filter.noise_sigmas,
-            systematic_m=config.average_filter.systematic_m,
-        )
+    @staticmethod
+    def from_config(config: Config) -> RunState:
         c = config.costmap
-        self.costmap = RollingCostmap(
+        costmap = RollingCostmap(
             c.resolution_m,
             c.width_m,
             c.z_resolution_m,
@@ -117,390 +136,156 @@ class Chain:
             c.cost_scaling_factor,
             c.min_points_per_cell,
         )
-        self._ground_cache: dict[tuple[bytes, int, float], holes.GroundModel] = {}
-        self._slope_cache: dict[bytes, float] = {}
-        self.stages = self.build_stages()
+        return RunState(
+            st.temporal_average(config.average_filter),
+            costmap,
+            st.Geometry(config.traversability, config.holes, config.pass_through),
+        )
+
+
+def outlier_stage(config: OutlierConfig) -> Stage[WithVoxels, WithVoxels]:
+    """Statistical outlier removal on the voxels (tofnav's own, PCL's semantics)."""
+    return Stage(
+        "outliers", lambda _v, x: replace(x, voxels=st.remove_outliers(x.voxels, config)), lambda x: x.voxels.count()
+    )
+
+
+def pixel_stages(config: Config, state: RunState) -> StageList[st.BasePixels]:
+    """The pixel filters and the pass-through, shared by every variant."""
+    a, j, p = config.amplitude_filter, config.jump_edge, config.pass_through
+    average = state.average
+    return (
+        StageList.start()
+        .then_if(a.enabled, Stage("amplitude", lambda v, x: st.amplitude(v, x, a), st.Pixels.count))
+        .then_if(
+            config.average_filter.enabled,
+            Stage("average", lambda v, x: st.average(v, x, average), st.Pixels.count, "average"),
+        )
+        .then_if(j.enabled, Stage("jump_edge", lambda v, x: st.jump_edge(v, x, j), st.Pixels.count, "jump_edge"))
+        .then(Stage("pass_through", lambda v, x: st.pass_through(v, x, p), st.BasePixels.count))
+    )
+
+
+def grid_stages(config: Config, state: RunState) -> StageList[st.Classified]:
+    """Normals and classification on the image grid at full resolution, then voxels per class."""
+    n, t, o, leaf = config.normals, config.traversability, config.outliers, config.voxel.obstacle_leaf_m
+    geometry = state.geometry
+    return (
+        pixel_stages(config, state)
+        .then(Stage("normals", lambda v, x: st.grid_normals(v, x, n), lambda x: x.normals.count(), "normals(grid)"))
+        .then(Stage("classify", lambda v, x: st.classify_pixels(v, x, geometry, t), st.Classified.obstacle_pixels))
+        .then(Stage("voxel", lambda _v, x: st.voxel_classified(x, leaf), lambda x: x.voxels.count()))
+        .then_if(o.enabled, outlier_stage(o))
+    )
+
+
+def knn_stages(config: Config, state: RunState) -> StageList[st.Classified]:
+    """The thesis order: voxels of the filtered cloud, outliers, k-NN normals, classification."""
+    n, t, o, leaf = config.normals, config.traversability, config.outliers, config.voxel.obstacle_leaf_m
+    geometry = state.geometry
+    return (
+        pixel_stages(config, state)
+        .then(Stage("voxel", lambda v, x: st.voxel_cloud(v, x, leaf), lambda x: x.voxels.count()))
+        .then_if(o.enabled, outlier_stage(o))
+        .then(Stage("normals", lambda v, x: st.knn_normals(v, x, n), lambda x: x.normals.count()))
+        .then(
+            Stage(
+                "classify",
+                lambda v, x: st.classify_voxels(v, x, geometry, t),
+                lambda x: x.voxels.obstacle_count(),
+            )
+        )
+    )
+
+
+def open3d_stages(config: Config, state: RunState) -> StageList[st.Classified]:
+    """The thesis obstacle branch called naively through Open3D."""
+    n, t, o, leaf = config.normals, config.traversability, config.outliers, config.voxel.obstacle_leaf_m
+    return (
+        pixel_stages(config, state)
+        .then(Stage("voxel", lambda v, x: st.o3d_voxel(v, x, leaf), lambda x: x.voxels.count()))
+        .then_if(o.enabled, Stage("outliers", lambda v, x: st.o3d_outliers(v, x, o), lambda x: x.voxels.count()))
+        .then(Stage("normals", lambda v, x: st.o3d_normals(v, x, n), lambda x: x.normals.count()))
+        .then(Stage("classify", lambda v, x: st.o3d_classify(v, x, t, leaf), lambda x: x.voxels.obstacle_count()))
+    )
+
+
+VARIANTS: dict[str, Callable[[Config, RunState], StageList[st.Classified]]] = {
+    "grid": grid_stages,
+    "knn": knn_stages,
+    "open3d": open3d_stages,
+}
+
+
+def chain_stages(config: Config, state: RunState) -> StageList[st.Mapped]:
+    """The configured variant followed by the hole branch and the costmap."""
+    method = config.normals.method
+    if method not in VARIANTS:
+        raise InputError(f"configuration normals.method = {method!r}: expected 'grid', 'knn' or 'open3d'")
+    h, c = config.holes, config.costmap
+    hole_leaf, reach, noise = config.voxel.hole_leaf_m, config.pass_through.max_m, config.average_filter
+    geometry, costmap, grid = state.geometry, state.costmap, method == "grid"
+    return (
+        VARIANTS[method](config, state)
+        .then(
+            Stage(
+                "holes",
+                lambda v, x: st.find_holes(v, x, geometry, h, hole_leaf, reach, noise),
+                st.Holes.count,
+                "missing_ground" if h.missing_ground else None,
+            )
+        )
+        .then(Stage("costmap", lambda v, x: st.update_costmap(v, x, costmap, c, grid), st.Mapped.count))
+    )
+
+
+class Chain:
+    """The configured stages plus the per-run state (average buffer, rolling costmap, cached geometry)."""
+
+    def __init__(self, config: Config, camera: CameraModel | None = None) -> None:
+        self.config = config
+        self.camera = camera
+        self.state = RunState.from_config(config)
+        self.stages = chain_stages(config, self.state)
 
     @property
     def stage_names(self) -> list[str]:
-        return [name for name, _ in self.stages]
+        return list(self.stages.names)
 
-    def build_stages(self) -> list[Stage]:
-        cfg = self.config
-        stages: list[Stage] = []
-        if cfg.amplitude_filter.enabled:
-            stages.append(("amplitude", self._amplitude))
-        if cfg.average_filter.enabled:
-            stages.append(("average", self._average))
-        if cfg.jump_edge.enabled:
-            stages.append(("jump_edge", self._jump_edge))
-        stages.append(("pass_through", self._pass_through))
-        method = cfg.normals.method
-        if method == "grid":
-            stages += [
-                ("normals", self._grid_normals),
-                ("classify", self._classify_grid),
-                ("voxel", self._voxel_classified),
-            ]
-            if cfg.outliers.enabled:
-                stages.append(("outliers", self._outliers))
-        elif method == "knn":
-            stages.append(("voxel", self._voxel_cloud))
-            if cfg.outliers.enabled:
-                stages.append(("outliers", self._outliers))
-            stages += [("normals", self._knn_normals), ("classify", self._classify_knn)]
-        elif method == "open3d":
-            stages.append(("voxel", self._o3d_voxel))
-            if cfg.outliers.enabled:
-                stages.append(("outliers", self._o3d_outliers))
-            stages += [("normals", self._o3d_normals), ("classify", self._o3d_classify)]
-        else:
-            raise InputError(f"configuration normals.method = {method!r}: expected 'grid', 'knn' or 'open3d'")
-        stages += [("holes", self._holes), ("costmap", self._costmap)]
-        return stages
-
-    # --- geometry helpers -------------------------------------------------------------------------
-    def _slope(self, base_from_camera: Matrix) -> float:
-        key = base_from_camera[:3, :3].round(9).tobytes()
-        if key not in self._slope_cache:
-            t = self.config.traversability
-            self._slope_cache[key] = traversability.slope_limit_deg(
-                t.max_slope_deg, t.normal_limit_camera, base_from_camera
-            )
-        return self._slope_cache[key]
-
-    def _ground(self, state: _State, reach: float | None = None) -> holes.GroundModel | None:
-        camera = state.frame.camera
-        if not state.organized or camera is None:
-            return None
-        if reach is None:
-            reach = min(self.config.holes.check_range_m, self.config.pass_through.max_m)
-        key = (state.base_from_camera.round(9).tobytes(), hash(camera), reach)
-        if key not in self._ground_cache:
-            self._ground_cache[key] = holes.ground_model(camera.pixel_rays(), state.base_from_camera, reach)
-        return self._ground_cache[key]
-
-    def _zones(self, base_from_camera: Matrix) -> list[holes.Zone]:
-        h = self.config.holes
-        if len(h.zone_base_x_m) == 2:
-            zx = (float(h.zone_base_x_m[0]), float(h.zone_base_x_m[1]))
-        else:
-            zx = holes.thesis_zone_x(h.zone_z_m, base_from_camera)
-        return holes.make_zones(zx, h.zone_width_m)
-
-    # --- stages (each returns the points it leaves) -----------------------------------------------
-    def _amplitude(self, s: _State) -> int:
-        s.valid = filters.amplitude_filter(s.valid, s.frame.amplitude, self.config.amplitude_filter.threshold)
-        s.returned = s.valid.copy()
-        return int(s.valid.sum())
-
-    def _average(self, s: _State) -> int:
-        if not s.organized or s.frame.camera is None:
-            s.skipped.append("average")
-            return int(s.valid.sum())
-        s.points, s.valid = self.average.apply(
-            s.points, s.valid, s.odom_from_camera, s.frame.camera, s.frame.amplitude
-        )
-        return int(s.valid.sum())
-
-    def _jump_edge(self, s: _State) -> int:
-        if not s.organized:
-            s.skipped.append("jump_edge")
-            return int(s.valid.sum())
-        j = self.config.jump_edge
-        s.valid = filters.jump_edge_filter(s.valid, s.points, j.max_angle_deg, j.min_jump_m)
-        return int(s.valid.sum())
-
-    def _pass_through(self, s: _State) -> int:
-        p = self.config.pass_through
-        s.valid, s.points, s.base = filters.pass_through_to_base(
-            s.valid, s.points, p.min_m, p.max_m, s.base_from_camera
-        )
-        return int(s.valid.sum())
-
-    def _grid_normals(self, s: _State) -> int:
-        camera = s.frame.camera
-        if not s.organized or camera is None:
-            s.skipped.append("normals(grid)")
-            return self._knn_pixel_normals(s)
-        n = self.config.normals
-        heights = np.where(s.valid, s.base[..., 2], 0.0).astype(np.float32)
-        nrm, has, span = normals.grid_normals(
-            s.points,
-            s.valid,
-            heights,
-            0.5 * (camera.fx + camera.fy),
-            n.radius_m,
-            n.max_half_window_px,
-            n.min_neighbours,
-        )
-        s.normals_base = nrm @ s.base_from_camera[:3, :3].T
-        if n.open_top_edge:
-            # a face in the top rows may continue above the view: its height is not known to be a step
-            span = span.copy()
-            span[: n.max_half_window_px] = np.inf
-        s.has_normal, s.span = has, span
-        return int(has.sum())
-
-    def _knn_pixel_normals(self, s: _State) -> int:
-        """Normals of an unorganized cloud from its k nearest neighbours (no image grid)."""
-        pts = s.points[s.valid].astype(np.float64)
-        nrm, _ = normals.knn_normals(pts, self.config.normals.neighbours)
-        full = np.full(s.points.shape, np.nan)
-        full[s.valid] = nrm
-        s.normals_base = full @ s.base_from_camera[:3, :3].T
-        s.has_normal = s.valid & np.isfinite(full).all(axis=-1)
-        s.span = None
-        return int(s.has_normal.sum())
-
-    def _classify_grid(self, s: _State) -> int:
-        t = self.config.traversability
-        assert s.normals_base is not None and s.has_normal is not None
-        s.labels = traversability.classify(
-            s.base[..., 2],
-            s.normals_base,
-            s.has_normal,
-            s.span,
-            self._slope(s.base_from_camera),
-            t.max_step_m,
-            t.robot_height_m,
-            t.ground_tolerance_m,
-            t.min_face_height_m,
-        )
-        s.labels[~s.valid] = NONE
-        return int((s.labels == OBSTACLE).sum())
-
-    def _voxel_classified(self, s: _State) -> int:
-        """Voxel grid of the classified cloud, one set of voxels per class (obstacle, ground)."""
-        s.voxel_cloud, s.voxel_labels, s.pixel_voxel = voxel.voxel_downsample_classes(
-            s.base, s.labels, (OBSTACLE, GROUND), self.config.voxel.obstacle_leaf_m
-        )
-        self._split(s)
-        return int(s.voxel_cloud.shape[0])
-
-    def _voxel_cloud(self, s: _State) -> int:
-        """The thesis voxel grid on the filtered cloud (camera frame, as PCL on the camera's cloud)."""
-        cam = s.points[s.valid].astype(np.float64)
-        cents, inverse, _ = voxel.voxel_downsample(cam, self.config.voxel.obstacle_leaf_m)
-        s.pixel_voxel = np.full(s.valid.shape, -1, np.intp)
-        s.pixel_voxel[s.valid] = inverse
-        s.voxel_cloud = cents @ s.base_from_camera[:3, :3].T + s.base_from_camera[:3, 3]
-        s.voxel_labels = np.full(cents.shape[0], GROUND, np.uint8)
-        return int(cents.shape[0])
-
-    def _outliers(self, s: _State) -> int:
-        o = self.config.outliers
-        keep = outliers.statistical_outliers(s.voxel_cloud, o.neighbours, o.std_multiplier)
-        remap = np.full(keep.size + 1, -1, np.intp)
-        remap[:-1][keep] = np.arange(int(keep.sum()))
-        s.pixel_voxel = remap[s.pixel_voxel]
-        s.voxel_cloud, s.voxel_labels = s.voxel_cloud[keep], s.voxel_labels[keep]
-        if s.labels.size and self.config.normals.method != "grid":
-            s.labels[(s.pixel_voxel < 0) & np.isin(s.labels, (OBSTACLE, GROUND))] = NONE
-        self._split(s)
-        return int(keep.sum())
-
-    def _knn_normals(self, s: _State) -> int:
-        cam = (s.voxel_cloud - s.base_from_camera[:3, 3]) @ s.base_from_camera[:3, :3]
-        nrm, _ = normals.knn_normals(cam, self.config.normals.neighbours)
-        s.normals_base = nrm @ s.base_from_camera[:3, :3].T
-        has: npt.NDArray[np.bool_] = np.asarray(np.isfinite(nrm).all(axis=1))
-        s.has_normal = has
-        return int(has.sum())
-
-    def _classify_knn(self, s: _State) -> int:
-        t = self.config.traversability
-        assert s.normals_base is not None and s.has_normal is not None
-        s.voxel_labels = traversability.classify(
-            s.voxel_cloud[:, 2],
-            s.normals_base,
-            s.has_normal,
-            None,
-            self._slope(s.base_from_camera),
-            t.max_step_m,
-            t.robot_height_m,
-            t.ground_tolerance_m,
-            t.min_face_height_m,
-        )
-        table = np.concatenate([s.voxel_labels, [NONE]]).astype(np.uint8)
-        s.labels = table[s.pixel_voxel]
-        with np.errstate(invalid="ignore"):
-            below = s.valid & (s.base[..., 2] < -t.ground_tolerance_m)
-        s.labels[below & (s.labels != OBSTACLE)] = HOLE
-        self._split(s)
-        return int((s.voxel_labels == OBSTACLE).sum())
-
-    # --- the naive Open3D branch (clouds in the camera frame, as the thesis) ------------------------
-    def _camera_cloud(self, s: _State) -> Cloud:
-        cam: Cloud = (s.voxel_cloud - s.base_from_camera[:3, 3]) @ s.base_from_camera[:3, :3]
-        return cam
-
-    def _o3d_voxel(self, s: _State) -> int:
-        cam = open3d_naive.voxel_down_sample(s.points[s.valid].astype(np.float64), self.config.voxel.obstacle_leaf_m)
-        s.voxel_cloud = cam @ s.base_from_camera[:3, :3].T + s.base_from_camera[:3, 3]
-        s.voxel_labels = np.full(cam.shape[0], GROUND, np.uint8)
-        return int(cam.shape[0])
-
-    def _o3d_outliers(self, s: _State) -> int:
-        o = self.config.outliers
-        keep = open3d_naive.remove_statistical_outlier(self._camera_cloud(s), o.neighbours, o.std_multiplier)
-        s.voxel_cloud, s.voxel_labels = s.voxel_cloud[keep], s.voxel_labels[keep]
-        return int(keep.sum())
-
-    def _o3d_normals(self, s: _State) -> int:
-        nrm = open3d_naive.estimate_normals(self._camera_cloud(s), self.config.normals.neighbours)
-        s.normals_base = nrm @ s.base_from_camera[:3, :3].T
-        s.has_normal = np.ones(nrm.shape[0], np.bool_)
-        return int(nrm.shape[0])
-
-    def _o3d_classify(self, s: _State) -> int:
-        t = self.config.traversability
-        assert s.normals_base is not None
-        s.voxel_labels = open3d_naive.classify(s.normals_base @ s.base_from_camera[:3, :3], t.normal_limit_camera)
-        s.labels = np.full(s.valid.shape, NONE, np.uint8)
-        s.labels[s.valid] = open3d_naive.pixel_labels(
-            s.points[s.valid].astype(np.float64),
-            self._camera_cloud(s),
-            s.voxel_labels,
-            self.config.voxel.obstacle_leaf_m,
-        )
-        # tofnav's hole branch reads pixels below the ground plane as seeing into a hole (as for knn)
-        with np.errstate(invalid="ignore"):
-            below = s.valid & (s.base[..., 2] < -t.ground_tolerance_m)
-        s.labels[below & (s.labels != OBSTACLE)] = HOLE
-        self._split(s)
-        return int((s.voxel_labels == OBSTACLE).sum())
-
-    def _split(self, s: _State) -> None:
-        s.obstacles = s.voxel_cloud[s.voxel_labels == OBSTACLE]
-        s.traversable = s.voxel_cloud[s.voxel_labels == GROUND]
-
-    def _holes(self, s: _State) -> int:
-        h = self.config.holes
-        model = self._ground(s)
-        zones = self._zones(s.base_from_camera)
-        holes.check_zones(
-            zones,
-            s.base,
-            s.labels,
-            model,
-            self.config.voxel.hole_leaf_m,
-            h.min_points,
-            h.zone_min_expected,
-            h.zone_max_occluded,
-        )
-        cells: list[Cloud] = [holes.zone_cells(z, model, s.labels, h.cell_m) for z in zones if z.hole]
-        evidence = np.zeros(s.valid.shape, np.bool_)
-        if h.missing_ground and model is not None:
-            far_reach = min(h.far_check_range_m, self.config.pass_through.max_m)
-            far_model = self._ground(s, far_reach) if far_reach > h.check_range_m else None
-            a = self.config.average_filter
-            raw = holes.raw_tests(
-                s.frame.points,
-                s.returned,
-                s.frame.amplitude,
-                model,
-                h.gap_range_margin_m,
-                far_model,
-                h.check_range_m,
-                h.far_margin_m,
-                h.far_noise_sigmas,
-                a.noise_scale,
-                a.noise_floor_m,
-            )
-            evidence = holes.missing_ground_evidence(s.labels, model, h.edge_margin_px, raw.usable_gap)
-            cells.append(
-                holes.hole_cells(
-                    evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells
-                )
-            )
-            if far_model is not None:
-                far = holes.keep_groups(raw.far, h.far_min_pixels)
-                evidence |= far
-                cells.append(holes.evidence_cells(far, far_model, h.cell_m))
-        elif h.missing_ground:
-            s.skipped.append("missing_ground")
-        all_cells = (
-            np.unique(np.round(np.concatenate(cells) / h.cell_m - 0.5).astype(np.int64), axis=0)
-            if cells
-            else np.zeros((0, 2), np.int64)
-        )
-        cells_xy: Cloud = (
-            ((all_cells + 0.5) * h.cell_m).astype(np.float64) if all_cells.size else np.zeros((0, 2))
-        )
-        s.hole_result = holes.HoleResult(zones, cells_xy, h.cell_m, evidence)
-        s.hole_points = holes.marker_points(cells_xy, h.cell_m, h.marker_spacing_m, HOLE_MARK_HEIGHT_M)
-        return int(cells_xy.shape[0])
-
-    def _costmap(self, s: _State) -> int:
-        odom_from_base = s.odom_from_camera @ invert(s.base_from_camera)
-
-        def to_odom(p: Cloud) -> Cloud:
-            out: Cloud = p @ odom_from_base[:3, :3].T + odom_from_base[:3, 3]
-            return out
-
-        origin = s.odom_from_camera[:3, 3]
-        marks = s.obstacles
-        if (
-            self.config.costmap.mark_full_resolution
-            and self.config.normals.method == "grid"
-            and s.labels.size
-        ):
-            marks = s.base[s.labels == OBSTACLE]
-        clearing = np.concatenate([s.obstacles, s.traversable])
-        s.costmap = self.costmap.update(
-            origin,
-            odom_from_base[:3, 3],
-            to_odom(marks),
-            to_odom(clearing),
-            to_odom(s.traversable),
-            to_odom(s.hole_points),
-        )
-        return int(s.costmap.lethal.sum())
-
-    # --- running ------------------------------------------------------------------------------------
     def process(self, frame: ToFFrame, base_from_camera: Matrix, odom_from_base: Matrix) -> FrameResult:
         """Run every stage on one frame with its transforms (camera -> base, base -> odom at its stamp)."""
-        if frame.camera is None and self.camera is not None and frame.organized:
-            frame.camera = self.camera
-        valid = frame.valid & np.isfinite(frame.points).all(axis=-1)
-        state = _State(
-            frame,
-            frame.points.astype(np.float32),
-            valid,
-            base_from_camera,
-            odom_from_base @ base_from_camera,
-            valid.copy(),
-        )
-        counts: dict[str, int] = {"input": int(valid.sum())}
-        ms: dict[str, float] = {}
-        for name, stage in self.stages:
-            start = time.perf_counter()
-            counts[name] = stage(state)
-            ms[name] = (time.perf_counter() - start) * 1e3
-        assert state.hole_result is not None and state.costmap is not None
-        counts["obstacle_points"] = int(state.obstacles.shape[0])
-        counts["traversable_points"] = int(state.traversable.shape[0])
-        for zone in state.hole_result.zones:
+        camera = frame.camera if frame.camera is not None or not frame.organized else self.camera
+        view = st.FrameView(frame, camera, base_from_camera, odom_from_base @ base_from_camera)
+        pixels = st.initial_pixels(frame)
+        log = StageLog({"input": pixels.count()})
+        mapped = self.stages.run(view, pixels, log)
+        found, classified = mapped.holes, mapped.holes.classified
+        voxels, kept = classified.voxels, classified.pixels
+        counts = log.counts
+        counts["obstacle_points"] = int(voxels.obstacles.shape[0])
+        counts["traversable_points"] = int(voxels.traversable.shape[0])
+        for zone in found.result.zones:
             counts[f"hole_{zone.name}"] = int(zone.hole)
-        counts["hole_cells"] = int(state.hole_result.cells_xy.shape[0])
-        labels = state.labels if state.labels.shape == valid.shape else np.zeros(valid.shape, np.uint8)
+        counts["hole_cells"] = int(found.result.cells_xy.shape[0])
+        labels = classified.labels
+        if labels.shape != pixels.valid.shape:
+            labels = np.zeros(pixels.valid.shape, np.uint8)
         return FrameResult(
             index=frame.index,
             stamp_ns=frame.stamp_ns,
             frame_id=frame.frame_id,
-            filtered=np.where(state.valid[..., None], state.points, np.nan).astype(np.float32),
+            filtered=np.where(kept.valid[..., None], kept.points, np.nan).astype(np.float32),
             labels=labels,
-            obstacles=state.obstacles,
-            traversable=state.traversable,
-            hole_points=state.hole_points,
-            holes=state.hole_result,
-            costmap=state.costmap,
+            obstacles=voxels.obstacles,
+            traversable=voxels.traversable,
+            hole_points=found.points,
+            holes=found.result,
+            costmap=mapped.costmap,
             base_from_camera=base_from_camera,
             odom_from_base=odom_from_base,
             counts=counts,
-            ms=ms,
-            skipped=sorted(set(state.skipped)),
+            ms=log.ms,
+            skipped=sorted(set(self.stages.unorganized_skips)) if not view.organized else [],
         )
 
 

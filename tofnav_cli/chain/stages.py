@@ -1,0 +1,471 @@
+"""The chain's stages as functions: each reads the frame's view and one typed input, returns a new value.
+
+The values flow pixels -> pixels in the robot frame -> (normals) -> classified -> holes -> costmap; each
+type holds what later stages read, and no stage writes into its input or into the frame. Per-run state
+(the average filter's buffer, the rolling costmap, cached geometry) lives in the objects passed in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import cached_property
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.chain import filters, holes, normals, open3d_naive, outliers, traversability, voxel
+from tofnav_cli.chain.average import TemporalAverage
+from tofnav_cli.config import (
+    AmplitudeFilterConfig,
+    AverageFilterConfig,
+    CostmapConfig,
+    HoleConfig,
+    JumpEdgeConfig,
+    NormalsConfig,
+    OutlierConfig,
+    PassThroughConfig,
+    TraversabilityConfig,
+)
+from tofnav_cli.core.camera import CameraModel
+from tofnav_cli.core.frames import ToFFrame
+from tofnav_cli.core.transforms import invert
+from tofnav_cli.io.labels import Label
+from tofnav_cli.mapping.costmap import CostmapGrid, RollingCostmap
+
+Matrix = npt.NDArray[np.float64]
+Cloud = npt.NDArray[np.float64]
+BoolImage = npt.NDArray[np.bool_]
+HOLE_MARK_HEIGHT_M = 0.05  # hole marker points sit in the lowest costmap voxel
+
+
+@dataclass(frozen=True)
+class FrameView:
+    """One frame with its transforms, as the stages read it (never written)."""
+
+    frame: ToFFrame
+    camera: CameraModel | None  # the frame's intrinsics, else the run's for an organized frame
+    base_from_camera: Matrix
+    odom_from_camera: Matrix
+
+    @property
+    def organized(self) -> bool:
+        return bool(self.frame.organized and self.frame.points.shape[0] > 1 and self.camera is not None)
+
+
+@dataclass(frozen=True)
+class Pixels:
+    """The frame's points (camera frame) and which of them the filters kept so far."""
+
+    points: npt.NDArray[np.float32]
+    valid: BoolImage
+    returned: BoolImage  # pixels with a return above the amplitude threshold, before any other filter
+
+    def count(self) -> int:
+        return int(self.valid.sum())
+
+
+@dataclass(frozen=True)
+class BasePixels(Pixels):
+    """Pixels after the pass-through, with their positions in base_footprint."""
+
+    base: npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Normals:
+    """Base-frame normals of pixels (grid) or voxels (knn, open3d); span: height span of each normal's
+    neighbourhood (grid only)."""
+
+    normals_base: npt.NDArray[np.float64]
+    has_normal: npt.NDArray[np.bool_]
+    span: npt.NDArray[np.float32] | None = None
+
+    def count(self) -> int:
+        return int(self.has_normal.sum())
+
+
+@dataclass(frozen=True)
+class Voxels:
+    """Voxel centroids in base_footprint, their labels, and the voxel of each pixel (-1: none)."""
+
+    cloud: Cloud
+    labels: npt.NDArray[np.uint8]
+    pixel_voxel: npt.NDArray[np.intp]
+
+    @cached_property
+    def obstacles(self) -> Cloud:
+        cloud: Cloud = self.cloud[self.labels == Label.OBSTACLE]
+        return cloud
+
+    @cached_property
+    def traversable(self) -> Cloud:
+        cloud: Cloud = self.cloud[self.labels == Label.GROUND]
+        return cloud
+
+    def count(self) -> int:
+        return int(self.cloud.shape[0])
+
+    def obstacle_count(self) -> int:
+        return int((self.labels == Label.OBSTACLE).sum())
+
+
+NO_VOXELS = Voxels(np.zeros((0, 3)), np.zeros(0, np.uint8), np.zeros(0, np.intp))
+
+
+@dataclass(frozen=True)
+class Oriented:
+    """Pixels with normals: the input of classification."""
+
+    pixels: BasePixels
+    voxels: Voxels
+    normals: Normals
+
+
+@dataclass(frozen=True)
+class Classified:
+    """Per-pixel labels and the labelled voxels."""
+
+    pixels: BasePixels
+    labels: npt.NDArray[np.uint8]
+    voxels: Voxels
+
+    def obstacle_pixels(self) -> int:
+        return int((self.labels == Label.OBSTACLE).sum())
+
+
+@dataclass(frozen=True)
+class Holes:
+    """The hole branch's result and the points that mark hole cells in the costmap."""
+
+    classified: Classified
+    result: holes.HoleResult
+    points: Cloud
+
+    def count(self) -> int:
+        return int(self.result.cells_xy.shape[0])
+
+
+@dataclass(frozen=True)
+class Mapped:
+    """The frame's costmap after its marks and clearing."""
+
+    holes: Holes
+    costmap: CostmapGrid
+
+    def count(self) -> int:
+        return int(self.costmap.lethal.sum())
+
+
+class Geometry:
+    """Per-run caches of what depends only on the camera pose and intrinsics."""
+
+    def __init__(
+        self,
+        traversability_config: TraversabilityConfig,
+        hole_config: HoleConfig,
+        pass_through_config: PassThroughConfig,
+    ) -> None:
+        self._traversability = traversability_config
+        self._holes = hole_config
+        self._pass_through = pass_through_config
+        self._ground_cache: dict[tuple[bytes, int, float], holes.GroundModel] = {}
+        self._slope_cache: dict[bytes, float] = {}
+
+    def slope(self, base_from_camera: Matrix) -> float:
+        key = base_from_camera[:3, :3].round(9).tobytes()
+        if key not in self._slope_cache:
+            t = self._traversability
+            self._slope_cache[key] = traversability.slope_limit_deg(
+                t.max_slope_deg, t.normal_limit_camera, base_from_camera
+            )
+        return self._slope_cache[key]
+
+    def ground(self, view: FrameView, reach: float | None = None) -> holes.GroundModel | None:
+        camera = view.camera
+        if not view.organized or camera is None:
+            return None
+        if reach is None:
+            reach = min(self._holes.check_range_m, self._pass_through.max_m)
+        key = (view.base_from_camera.round(9).tobytes(), hash(camera), reach)
+        if key not in self._ground_cache:
+            self._ground_cache[key] = holes.ground_model(camera.pixel_rays(), view.base_from_camera, reach)
+        return self._ground_cache[key]
+
+    def zones(self, base_from_camera: Matrix) -> list[holes.Zone]:
+        h = self._holes
+        if len(h.zone_base_x_m) == 2:
+            zx = (float(h.zone_base_x_m[0]), float(h.zone_base_x_m[1]))
+        else:
+            zx = holes.thesis_zone_x(h.zone_z_m, base_from_camera)
+        return holes.make_zones(zx, h.zone_width_m)
+
+
+def temporal_average(config: AverageFilterConfig) -> TemporalAverage:
+    """The average filter's buffer for a run."""
+    return TemporalAverage(
+        config.buffer_frames,
+        config.max_disagreement_m,
+        config.min_frames,
+        noise_scale=config.noise_scale,
+        noise_floor_m=config.noise_floor_m,
+        noise_sigmas=config.noise_sigmas,
+        systematic_m=config.systematic_m,
+    )
+
+
+# --- pixel filters ----------------------------------------------------------------------------------
+def initial_pixels(frame: ToFFrame) -> Pixels:
+    """The frame's finite valid points, copied as float32."""
+    valid = frame.valid & np.isfinite(frame.points).all(axis=-1)
+    return Pixels(frame.points.astype(np.float32), valid, valid.copy())
+
+
+def amplitude(view: FrameView, pixels: Pixels, config: AmplitudeFilterConfig) -> Pixels:
+    valid = filters.amplitude_filter(pixels.valid, view.frame.amplitude, config.threshold)
+    return Pixels(pixels.points, valid, valid.copy())
+
+
+def average(view: FrameView, pixels: Pixels, buffer: TemporalAverage) -> Pixels:
+    if not view.organized or view.camera is None:
+        return pixels
+    points, valid = buffer.apply(pixels.points, pixels.valid, view.odom_from_camera, view.camera, view.frame.amplitude)
+    return Pixels(points, valid, pixels.returned)
+
+
+def jump_edge(view: FrameView, pixels: Pixels, config: JumpEdgeConfig) -> Pixels:
+    if not view.organized:
+        return pixels
+    valid = filters.jump_edge_filter(pixels.valid, pixels.points, config.max_angle_deg, config.min_jump_m)
+    return replace(pixels, valid=valid)
+
+
+def pass_through(view: FrameView, pixels: Pixels, config: PassThroughConfig) -> BasePixels:
+    valid, points, base = filters.pass_through_to_base(
+        pixels.valid, pixels.points, config.min_m, config.max_m, view.base_from_camera
+    )
+    return BasePixels(points, valid, pixels.returned, base)
+
+
+# --- grid variant: normals and classification on the image grid, then voxels -------------------------
+def grid_normals(view: FrameView, pixels: BasePixels, config: NormalsConfig) -> Oriented:
+    camera = view.camera
+    if not view.organized or camera is None:
+        return Oriented(pixels, NO_VOXELS, pixel_knn_normals(view, pixels, config))
+    heights = np.where(pixels.valid, pixels.base[..., 2], 0.0).astype(np.float32)
+    nrm, has, span = normals.grid_normals(
+        pixels.points,
+        pixels.valid,
+        heights,
+        0.5 * (camera.fx + camera.fy),
+        config.radius_m,
+        config.max_half_window_px,
+        config.min_neighbours,
+    )
+    if config.open_top_edge:
+        # a face in the top rows may continue above the view: its height is not known to be a step
+        span = span.copy()
+        span[: config.max_half_window_px] = np.inf
+    return Oriented(pixels, NO_VOXELS, Normals(nrm @ view.base_from_camera[:3, :3].T, has, span))
+
+
+def pixel_knn_normals(view: FrameView, pixels: BasePixels, config: NormalsConfig) -> Normals:
+    """Normals of an unorganized cloud from its k nearest neighbours (no image grid)."""
+    nrm, _ = normals.knn_normals(pixels.points[pixels.valid].astype(np.float64), config.neighbours)
+    full = np.full(pixels.points.shape, np.nan)
+    full[pixels.valid] = nrm
+    return Normals(full @ view.base_from_camera[:3, :3].T, pixels.valid & np.isfinite(full).all(axis=-1))
+
+
+def _classify(
+    heights: npt.NDArray[np.float64], normals_: Normals, slope_deg: float, t: TraversabilityConfig
+) -> npt.NDArray[np.uint8]:
+    return traversability.classify(
+        heights,
+        normals_.normals_base,
+        normals_.has_normal,
+        normals_.span,
+        slope_deg,
+        t.max_step_m,
+        t.robot_height_m,
+        t.ground_tolerance_m,
+        t.min_face_height_m,
+    )
+
+
+def classify_pixels(
+    view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
+) -> Classified:
+    pixels = oriented.pixels
+    labels = _classify(pixels.base[..., 2], oriented.normals, geometry.slope(view.base_from_camera), config)
+    labels[~pixels.valid] = Label.NONE
+    return Classified(pixels, labels, NO_VOXELS)
+
+
+def voxel_classified(classified: Classified, leaf_m: float) -> Classified:
+    """Voxel grid of the classified cloud, one set of voxels per class (obstacle, ground)."""
+    cloud, labels, pixel_voxel = voxel.voxel_downsample_classes(
+        classified.pixels.base, classified.labels, (Label.OBSTACLE, Label.GROUND), leaf_m
+    )
+    return replace(classified, voxels=Voxels(cloud, labels, pixel_voxel))
+
+
+def remove_outliers(voxels: Voxels, config: OutlierConfig) -> Voxels:
+    keep = outliers.statistical_outliers(voxels.cloud, config.neighbours, config.std_multiplier)
+    remap = np.full(keep.size + 1, -1, np.intp)
+    remap[:-1][keep] = np.arange(int(keep.sum()))
+    return Voxels(voxels.cloud[keep], voxels.labels[keep], remap[voxels.pixel_voxel])
+
+
+# --- knn variant (the thesis order): voxels, outliers, k-NN normals, classification ------------------
+def voxel_cloud(view: FrameView, pixels: BasePixels, leaf_m: float) -> Oriented:
+    """The thesis voxel grid on the filtered cloud (camera frame, as PCL on the camera's cloud)."""
+    cents, inverse, _ = voxel.voxel_downsample(pixels.points[pixels.valid].astype(np.float64), leaf_m)
+    pixel_voxel = np.full(pixels.valid.shape, -1, np.intp)
+    pixel_voxel[pixels.valid] = inverse
+    cloud = cents @ view.base_from_camera[:3, :3].T + view.base_from_camera[:3, 3]
+    labels = np.full(cents.shape[0], Label.GROUND, np.uint8)
+    return Oriented(pixels, Voxels(cloud, labels, pixel_voxel), NO_NORMALS)
+
+
+NO_NORMALS = Normals(np.zeros((0, 3)), np.zeros(0, np.bool_))
+
+
+def _camera_cloud(view: FrameView, voxels: Voxels) -> Cloud:
+    cam: Cloud = (voxels.cloud - view.base_from_camera[:3, 3]) @ view.base_from_camera[:3, :3]
+    return cam
+
+
+def knn_normals(view: FrameView, oriented: Oriented, config: NormalsConfig) -> Oriented:
+    nrm, _ = normals.knn_normals(_camera_cloud(view, oriented.voxels), config.neighbours)
+    has: npt.NDArray[np.bool_] = np.asarray(np.isfinite(nrm).all(axis=1))
+    return replace(oriented, normals=Normals(nrm @ view.base_from_camera[:3, :3].T, has))
+
+
+def _mark_below_ground(pixels: BasePixels, labels: npt.NDArray[np.uint8], config: TraversabilityConfig) -> None:
+    # tofnav's hole branch reads pixels below the ground plane as seeing into a hole
+    with np.errstate(invalid="ignore"):
+        below = pixels.valid & (pixels.base[..., 2] < -config.ground_tolerance_m)
+    labels[below & (labels != Label.OBSTACLE)] = Label.HOLE
+
+
+def classify_voxels(
+    view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
+) -> Classified:
+    v = oriented.voxels
+    voxel_labels = _classify(v.cloud[:, 2], oriented.normals, geometry.slope(view.base_from_camera), config)
+    table = np.concatenate([voxel_labels, [Label.NONE]]).astype(np.uint8)
+    labels = table[v.pixel_voxel]
+    _mark_below_ground(oriented.pixels, labels, config)
+    return Classified(oriented.pixels, labels, Voxels(v.cloud, voxel_labels, v.pixel_voxel))
+
+
+# --- open3d variant (clouds in the camera frame, as the thesis) -------------------------------------
+def o3d_voxel(view: FrameView, pixels: BasePixels, leaf_m: float) -> Oriented:
+    cam = open3d_naive.voxel_down_sample(pixels.points[pixels.valid].astype(np.float64), leaf_m)
+    cloud = cam @ view.base_from_camera[:3, :3].T + view.base_from_camera[:3, 3]
+    labels = np.full(cam.shape[0], Label.GROUND, np.uint8)
+    return Oriented(pixels, Voxels(cloud, labels, NO_VOXELS.pixel_voxel), NO_NORMALS)
+
+
+def o3d_outliers(view: FrameView, oriented: Oriented, config: OutlierConfig) -> Oriented:
+    v = oriented.voxels
+    keep = open3d_naive.remove_statistical_outlier(_camera_cloud(view, v), config.neighbours, config.std_multiplier)
+    return replace(oriented, voxels=Voxels(v.cloud[keep], v.labels[keep], v.pixel_voxel))
+
+
+def o3d_normals(view: FrameView, oriented: Oriented, config: NormalsConfig) -> Oriented:
+    nrm = open3d_naive.estimate_normals(_camera_cloud(view, oriented.voxels), config.neighbours)
+    normals_ = Normals(nrm @ view.base_from_camera[:3, :3].T, np.ones(nrm.shape[0], np.bool_))
+    return replace(oriented, normals=normals_)
+
+
+def o3d_classify(view: FrameView, oriented: Oriented, config: TraversabilityConfig, leaf_m: float) -> Classified:
+    pixels, v = oriented.pixels, oriented.voxels
+    voxel_labels = open3d_naive.classify(
+        oriented.normals.normals_base @ view.base_from_camera[:3, :3], config.normal_limit_camera
+    )
+    labels = np.full(pixels.valid.shape, Label.NONE, np.uint8)
+    labels[pixels.valid] = open3d_naive.pixel_labels(
+        pixels.points[pixels.valid].astype(np.float64), _camera_cloud(view, v), voxel_labels, leaf_m
+    )
+    _mark_below_ground(pixels, labels, config)
+    return Classified(pixels, labels, Voxels(v.cloud, voxel_labels, v.pixel_voxel))
+
+
+# --- hole branch and costmap ------------------------------------------------------------------------
+def find_holes(
+    view: FrameView,
+    classified: Classified,
+    geometry: Geometry,
+    config: HoleConfig,
+    hole_leaf_m: float,
+    reach_m: float,
+    noise: AverageFilterConfig,
+) -> Holes:
+    """Zones and missing ground; ``reach_m`` is the pass-through's limit, ``noise`` the range noise model."""
+    h = config
+    pixels, labels = classified.pixels, classified.labels
+    model = geometry.ground(view)
+    zones = geometry.zones(view.base_from_camera)
+    holes.check_zones(
+        zones, pixels.base, labels, model, hole_leaf_m, h.min_points, h.zone_min_expected, h.zone_max_occluded
+    )
+    cells: list[Cloud] = [holes.zone_cells(z, model, labels, h.cell_m) for z in zones if z.hole]
+    evidence = np.zeros(pixels.valid.shape, np.bool_)
+    if h.missing_ground and model is not None:
+        far_reach = min(h.far_check_range_m, reach_m)
+        far_model = geometry.ground(view, far_reach) if far_reach > h.check_range_m else None
+        raw = holes.raw_tests(
+            view.frame.points,
+            pixels.returned,
+            view.frame.amplitude,
+            model,
+            h.gap_range_margin_m,
+            far_model,
+            h.check_range_m,
+            h.far_margin_m,
+            h.far_noise_sigmas,
+            noise.noise_scale,
+            noise.noise_floor_m,
+        )
+        evidence = holes.missing_ground_evidence(labels, model, h.edge_margin_px, raw.usable_gap)
+        cells.append(
+            holes.hole_cells(evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells)
+        )
+        if far_model is not None:
+            far = holes.keep_groups(raw.far, h.far_min_pixels)
+            evidence |= far
+            cells.append(holes.evidence_cells(far, far_model, h.cell_m))
+    all_cells = (
+        np.unique(np.round(np.concatenate(cells) / h.cell_m - 0.5).astype(np.int64), axis=0)
+        if cells
+        else np.zeros((0, 2), np.int64)
+    )
+    cells_xy: Cloud = ((all_cells + 0.5) * h.cell_m).astype(np.float64) if all_cells.size else np.zeros((0, 2))
+    result = holes.HoleResult(zones, cells_xy, h.cell_m, evidence)
+    return Holes(classified, result, holes.marker_points(cells_xy, h.cell_m, h.marker_spacing_m, HOLE_MARK_HEIGHT_M))
+
+
+def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, config: CostmapConfig, grid: bool) -> Mapped:
+    """Mark and clear the rolling costmap; ``grid``: the labels are full-resolution pixel labels."""
+    c = found.classified
+    odom_from_base = view.odom_from_camera @ invert(view.base_from_camera)
+
+    def to_odom(p: Cloud) -> Cloud:
+        out: Cloud = p @ odom_from_base[:3, :3].T + odom_from_base[:3, 3]
+        return out
+
+    obstacles, traversable = c.voxels.obstacles, c.voxels.traversable
+    marks = obstacles
+    if config.mark_full_resolution and grid and c.labels.size:
+        marks = c.pixels.base[c.labels == Label.OBSTACLE]
+    clearing = np.concatenate([obstacles, traversable])
+    grid_ = costmap.update(
+        view.odom_from_camera[:3, 3],
+        odom_from_base[:3, 3],
+        to_odom(marks),
+        to_odom(clearing),
+        to_odom(traversable),
+        to_odom(found.points),
+    )
+    return Mapped(found, grid_)
