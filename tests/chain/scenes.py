@@ -11,9 +11,8 @@ from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, apply, invert, matrix_from_rpy, quaternion_from_yaw
+from tofnav_cli.io.labels import Label
 from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignetting
-
-NONE, GROUND, OBSTACLE, HOLE = 0, 1, 2, 3
 
 
 @dataclass
@@ -68,7 +67,7 @@ def cast(
     with np.errstate(divide="ignore", invalid="ignore"):
         t_ground = np.where(d[..., 2] < 0, -o[2] / d[..., 2], np.inf)
     t = t_ground.copy()
-    label = np.where(np.isfinite(t), GROUND, NONE).astype(np.uint8)
+    label = np.where(np.isfinite(t), Label.GROUND, Label.NONE).astype(np.uint8)
     hit = o + d * np.where(np.isfinite(t), t, 0.0)[..., None]
     for pit in scene.pits:
         inside = (
@@ -84,12 +83,12 @@ def cast(
             ty = np.maximum((pit.lo[1] - o[1]) / d[..., 1], (pit.hi[1] - o[1]) / d[..., 1])
         t_in = np.minimum(t_floor, np.minimum(tx, ty))
         t = np.where(inside, t_in, t)
-        label[inside] = HOLE
+        label[inside] = Label.HOLE
     for box in scene.boxes:
         tb = _ray_box(o, d, box)
         closer = tb < t
         t = np.where(closer, tb, t)
-        label[closer] = OBSTACLE
+        label[closer] = Label.OBSTACLE
     hit = o + d * np.where(np.isfinite(t), t, np.nan)[..., None]
     return t, label, hit
 
@@ -108,7 +107,7 @@ def make_frame(
     world_from_camera = world_from_base @ base_from_camera()
     t, label, hit = cast(scene, world_from_camera, cam)
     t = np.where(t <= max_range, t, np.nan)
-    label[~np.isfinite(t)] = NONE
+    label[~np.isfinite(t)] = Label.NONE
     params = sensor_params()
     rng = np.random.default_rng(noise_seed if noise_seed is not None else 0)
     meas = measure(t, np.where(np.isfinite(t), 0.6, 0.0), vignetting(cam.pixel_rays(), params), params, rng)

@@ -8,7 +8,7 @@ import pytest
 from scipy import ndimage
 
 from tofnav_cli.chain import average, holes
-from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE, OVERHEAD
+from tofnav_cli.io.labels import Label
 
 LEAF = 0.02
 
@@ -24,7 +24,7 @@ def _model(xy: npt.NDArray[np.float64]) -> holes.GroundModel:
 
 def test_zone_counts_distinct_cells() -> None:
     base = np.full((2, 4, 3), np.nan)
-    labels = np.full((2, 4), GROUND, np.uint8)
+    labels = np.full((2, 4), Label.GROUND, np.uint8)
     # cells (x, y, z) / 0.02: (15, 0, 0) twice, (15, 1, 0), (16, 0, 0), (15, 0, -1): 4 distinct in the zone
     base[0, 0] = (0.301, 0.001, 0.001)
     base[0, 1] = (0.309, 0.019, 0.019)
@@ -33,7 +33,7 @@ def test_zone_counts_distinct_cells() -> None:
     base[1, 0] = (0.301, 0.001, -0.001)
     base[1, 1] = (0.60, 0.0, 0.0)  # beyond the zone in x
     base[1, 2] = (0.31, 0.0, 0.0)  # in the zone, but an obstacle
-    labels[1, 2] = OBSTACLE
+    labels[1, 2] = Label.OBSTACLE
     zone = _zone()
     holes.check_zones([zone], base, labels, None, LEAF, 5, 0, 0.5)
     assert zone.ground_points == 4
@@ -46,7 +46,7 @@ def test_zone_counts_wide_extents_fall_back() -> None:
     base = np.zeros((1, 3, 3))
     base[0, :, 0] = 0.4
     base[0, :, 2] = (0.0, 1e5, -1e5)  # a table over these z cells would be too large
-    labels = np.full((1, 3), GROUND, np.uint8)
+    labels = np.full((1, 3), Label.GROUND, np.uint8)
     zone = _zone()
     holes.check_zones([zone], base, labels, None, LEAF, 1, 0, 0.5)
     assert zone.ground_points == 3
@@ -57,10 +57,10 @@ def test_zone_counts_match_unique_rows() -> None:
     base = np.column_stack(
         [rng.uniform(0.2, 0.6, 5000), rng.uniform(-1.0, 1.0, 5000), rng.normal(0.0, 0.03, 5000)]
     ).reshape(50, 100, 3)
-    labels = rng.choice(np.array([NONE, GROUND, OBSTACLE], np.uint8), (50, 100))
+    labels = rng.choice(np.array([Label.NONE, Label.GROUND, Label.OBSTACLE], np.uint8), (50, 100))
     zones = holes.make_zones((0.3, 0.5), 0.6)
     holes.check_zones(zones, base, labels, None, LEAF, 50, 0, 0.5)
-    pts = base[labels == GROUND]
+    pts = base[labels == Label.GROUND]
     for zone in zones:
         inside = (pts[:, 0] >= zone.x[0]) & (pts[:, 0] < zone.x[1]) & (pts[:, 1] >= zone.y[0]) & (pts[:, 1] < zone.y[1])
         want = np.unique(np.floor(pts[inside] / LEAF).astype(np.int64), axis=0).shape[0]
@@ -80,9 +80,9 @@ def _zone_view() -> tuple[holes.GroundModel, npt.NDArray[np.float64]]:
 
 def test_occluded_zone_is_not_a_hole() -> None:
     model, base = _zone_view()
-    labels = np.full((4, 5), NONE, np.uint8)
-    labels[0, :] = OBSTACLE
-    labels[1, :2] = OVERHEAD  # 7 of 10 expected pixels blocked
+    labels = np.full((4, 5), Label.NONE, np.uint8)
+    labels[0, :] = Label.OBSTACLE
+    labels[1, :2] = Label.OVERHEAD  # 7 of 10 expected pixels blocked
     zone = _zone()
     holes.check_zones([zone], base, labels, model, LEAF, 50, 5, 0.6)
     assert zone.expected_voxels == 10
@@ -95,7 +95,7 @@ def test_zone_partly_out_of_view() -> None:
     model, base = _zone_view()
     model.expected_xy[1] = np.nan  # the second row's rays miss the ground: 5 cells in view
     model.expected_range[1] = np.nan
-    labels = np.full((4, 5), NONE, np.uint8)
+    labels = np.full((4, 5), Label.NONE, np.uint8)
     zone = _zone()
     holes.check_zones([zone], base, labels, model, LEAF, 50, 6, 0.5)
     assert zone.expected_voxels == 5 and not zone.checked and not zone.hole
@@ -107,16 +107,16 @@ def _reference_near(
     labels: npt.NDArray[np.uint8], model: holes.GroundModel, margin: int, usable: npt.NDArray[np.bool_]
 ) -> npt.NDArray[np.bool_]:
     expected = np.isfinite(model.expected_range)
-    ground = (labels == GROUND) & expected
-    blocked = np.isin(labels, (OBSTACLE, OVERHEAD))
+    ground = (labels == Label.GROUND) & expected
+    blocked = np.isin(labels, (Label.OBSTACLE, Label.OVERHEAD))
     if margin > 0:
         blocked = ndimage.maximum_filter(blocked, size=2 * margin + 1, mode="nearest")
     far = np.where(ground, model.expected_range, -np.inf).max(axis=0)
     near = np.where(ground, model.expected_range, np.inf).min(axis=0)
     with np.errstate(invalid="ignore"):
         bracketed = (model.expected_range < far) & (model.expected_range > near)
-    gap = (labels == NONE) & expected & bracketed & ~blocked & usable
-    out: npt.NDArray[np.bool_] = expected & ((labels == HOLE) | gap)
+    gap = (labels == Label.NONE) & expected & bracketed & ~blocked & usable
+    out: npt.NDArray[np.bool_] = expected & ((labels == Label.HOLE) | gap)
     return out
 
 
@@ -126,9 +126,7 @@ def test_missing_ground_matches_the_filter_formulation(margin: int) -> None:
     xy = rng.uniform(0.2, 1.5, (40, 30, 2))
     xy[rng.random((40, 30)) < 0.1] = np.nan
     model = _model(xy)
-    labels = rng.choice(
-        np.array([NONE, GROUND, OBSTACLE, HOLE, OVERHEAD], np.uint8), (40, 30), p=[0.4, 0.45, 0.05, 0.05, 0.05]
-    )
+    labels = rng.choice(np.array(list(Label), np.uint8), (40, 30), p=[0.4, 0.45, 0.05, 0.05, 0.05])
     usable = rng.random((40, 30)) < 0.8
     got = holes.missing_ground_evidence(labels, model, margin, usable)
     assert np.array_equal(got, _reference_near(labels, model, margin, usable))
@@ -139,10 +137,10 @@ def test_gap_next_to_an_object_is_not_evidence() -> None:
     xy = np.zeros((5, 1, 2))
     xy[:, 0, 0] = np.arange(5) * 0.1 + 0.3
     model = _model(xy)
-    labels = np.array([GROUND, NONE, NONE, NONE, GROUND], np.uint8)[:, None]
+    labels = np.array([Label.GROUND, Label.NONE, Label.NONE, Label.NONE, Label.GROUND], np.uint8)[:, None]
     assert holes.missing_ground_evidence(labels, model, 1)[:, 0].tolist() == [False, True, True, True, False]
-    labels[0, 0] = OBSTACLE  # still ground at row 4 only: nothing brackets the gap
-    labels[2, 0] = GROUND
+    labels[0, 0] = Label.OBSTACLE  # still ground at row 4 only: nothing brackets the gap
+    labels[2, 0] = Label.GROUND
     assert holes.missing_ground_evidence(labels, model, 1)[:, 0].tolist() == [False, False, False, True, False]
 
 

@@ -13,10 +13,10 @@ from tofnav_cli.chain import normals as tofnav_normals
 from tofnav_cli.chain import open3d_naive
 from tofnav_cli.chain.pipeline import Chain
 from tofnav_cli.chain.run import process_recording
-from tofnav_cli.chain.traversability import GROUND, NONE, OBSTACLE
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError
 from tofnav_cli.evaluation.run_file import evaluate_run
+from tofnav_cli.io.labels import Label
 from tofnav_cli.io.reader import open_recording
 
 
@@ -54,8 +54,8 @@ def test_plane_and_wall_the_wall_is_obstacle_the_plane_not() -> None:
     wall_top = (base[:, 0] > 1.9) & (base[:, 2] > 0.5)
     far_ground = (base[:, 0] < 1.3) & (base[:, 2] < 0.05)
     assert wall_top.sum() > 20 and far_ground.sum() > 50
-    assert (labels[wall_top] == OBSTACLE).all()
-    assert (labels[far_ground] == GROUND).all()
+    assert (labels[wall_top] == Label.OBSTACLE).all()
+    assert (labels[far_ground] == Label.GROUND).all()
     # the wall's normal points back to the robot (-x), the ground's up
     up = normals[far_ground] @ m[:3, :3].T
     back = normals[wall_top] @ m[:3, :3].T
@@ -65,11 +65,11 @@ def test_plane_and_wall_the_wall_is_obstacle_the_plane_not() -> None:
 def test_the_camera_limit_and_pixel_labels() -> None:
     limits = [1.0, -0.2, 1.0]
     normals = np.array([[0.0, -0.9, -0.44], [0.0, -0.1, -0.99], [0.0, -0.2, -0.98]])
-    assert open3d_naive.classify(normals, limits).tolist() == [GROUND, OBSTACLE, GROUND]
+    assert open3d_naive.classify(normals, limits).tolist() == [Label.GROUND, Label.OBSTACLE, Label.GROUND]
     voxels = np.array([[0.0, 0.0, 1.0], [0.5, 0.0, 1.0]])
     pixels = np.array([[0.01, 0.0, 1.02], [0.52, 0.03, 1.0], [2.0, 0.0, 1.0]])
-    got = open3d_naive.pixel_labels(pixels, voxels, np.array([GROUND, OBSTACLE], np.uint8), 0.08)
-    assert got.tolist() == [GROUND, OBSTACLE, NONE]
+    got = open3d_naive.pixel_labels(pixels, voxels, np.array([Label.GROUND, Label.OBSTACLE], np.uint8), 0.08)
+    assert got.tolist() == [Label.GROUND, Label.OBSTACLE, Label.NONE]
     empty = np.zeros((0, 3))
     assert open3d_naive.voxel_down_sample(empty, 0.08).shape == (0, 3)
     assert open3d_naive.remove_statistical_outlier(empty, 20, 1.0).shape == (0,)

@@ -4,7 +4,7 @@ import pytest
 from tests.chain.scenes import base_from_camera, thesis_camera
 from tofnav_cli.chain import filters, holes, normals, outliers, traversability, voxel
 from tofnav_cli.chain.average import TemporalAverage
-from tofnav_cli.chain.traversability import GROUND, HOLE, OBSTACLE, OVERHEAD
+from tofnav_cli.io.labels import Label
 
 
 def test_amplitude_filter_keeps_threshold_and_above() -> None:
@@ -89,10 +89,11 @@ def test_voxels_per_class_never_mix_classes() -> None:
             [[0.10, 0.0, 0.0], [0.05, 0.05, 0.05], [-0.01, 0.0, 0.0]],
         ]
     )
-    labels = np.array([[GROUND, GROUND, OBSTACLE], [GROUND, HOLE, OBSTACLE]], np.uint8)
-    cents, voxel_labels, pixel_voxel = voxel.voxel_downsample_classes(pts, labels, (OBSTACLE, GROUND), 0.08)
+    g, o = Label.GROUND, Label.OBSTACLE
+    labels = np.array([[g, g, o], [g, Label.HOLE, o]], np.uint8)
+    cents, voxel_labels, pixel_voxel = voxel.voxel_downsample_classes(pts, labels, (Label.OBSTACLE, Label.GROUND), 0.08)
     # obstacle voxels first, each class in cell order; the hole pixel belongs to none
-    assert voxel_labels.tolist() == [OBSTACLE, OBSTACLE, GROUND, GROUND]
+    assert voxel_labels.tolist() == [Label.OBSTACLE, Label.OBSTACLE, Label.GROUND, Label.GROUND]
     assert pixel_voxel.tolist() == [[2, 2, 1], [3, -1, 0]]  # cell (-1, 0, 0) before (0, 0, 0)
     assert np.allclose(cents[2], [0.02, 0.03, 0.015]) and np.allclose(cents[1], [0.02, 0.02, 0.02])
     assert np.allclose(cents[0], [-0.01, 0.0, 0.0]) and np.allclose(cents[3], [0.10, 0.0, 0.0])
@@ -147,7 +148,7 @@ def test_classify_slope_step_overhang_hole() -> None:
     nb = np.array([up, side, up, up, up, side])
     span = np.array([0.0, 0.3, 0.0, 0.0, 0.0, 0.02])
     labels = traversability.classify(z, nb, np.ones(6, bool), span, 48.8, 0.05, 1.0, 0.05)
-    assert labels.tolist() == [GROUND, OBSTACLE, OBSTACLE, OVERHEAD, HOLE, GROUND]
+    assert labels.tolist() == [Label.GROUND, Label.OBSTACLE, Label.OBSTACLE, Label.OVERHEAD, Label.HOLE, Label.GROUND]
 
 
 def test_steep_face_below_the_ground_is_a_hole_wall_not_an_obstacle() -> None:
@@ -157,8 +158,9 @@ def test_steep_face_below_the_ground_is_a_hole_wall_not_an_obstacle() -> None:
     nb = np.array([side, side, side, side])
     span = np.array([0.082, np.inf, 0.3, 0.3])
     args = (z, nb, np.ones(4, bool), span, 48.8, 0.05, 1.0, 0.05)
-    assert traversability.classify(*args).tolist() == [OBSTACLE] * 4
-    assert traversability.classify(*args, min_face_height_m=0.0).tolist() == [GROUND, GROUND, OBSTACLE, OBSTACLE]
+    assert traversability.classify(*args).tolist() == [Label.OBSTACLE] * 4
+    got = traversability.classify(*args, min_face_height_m=0.0).tolist()
+    assert got == [Label.GROUND, Label.GROUND, Label.OBSTACLE, Label.OBSTACLE]
 
 
 def test_thesis_zone_in_robot_frame_for_default_mounting() -> None:

@@ -33,8 +33,8 @@ from numba import njit
 from scipy import ndimage
 
 from tofnav_cli.chain.average import pixel_noise
-from tofnav_cli.chain.traversability import GROUND, HOLE, NONE, OBSTACLE, OVERHEAD
 from tofnav_cli.chain.voxel import packed_keys, voxel_keys
+from tofnav_cli.io.labels import Label
 
 Matrix = npt.NDArray[np.float64]
 ZONE_NAMES = ("left", "centre", "right")
@@ -194,7 +194,7 @@ def check_zones(
             model.zone_cache[key] = (np.flatnonzero(inside), count)
         expected, zone.expected_voxels = model.zone_cache[key]
         seen = flat_labels[expected]
-        blocked = int(np.count_nonzero((seen == OBSTACLE) | (seen == OVERHEAD)))
+        blocked = int(np.count_nonzero((seen == Label.OBSTACLE) | (seen == Label.OVERHEAD)))
         zone.occluded = bool(expected.size > 0 and blocked / max(expected.size, 1) > max_occluded)
         zone.checked = zone.expected_voxels >= min_expected and not zone.occluded
         zone.hole = zone.checked and zone.ground_points < min_points
@@ -220,7 +220,7 @@ def _zone_ground_cells(
     near = np.empty(n, np.int64)  # ground points within the box around all zones: most points are not
     n_near = 0
     for i in range(n):
-        if labels[i] == GROUND:
+        if labels[i] == Label.GROUND:
             x = points[i, 0]
             y = points[i, 1]
             if x >= x_low and x < x_high and y >= y_low and y < y_high:
@@ -327,15 +327,15 @@ def _near_evidence(
     for r in range(height):
         last = -(1 << 30)  # column of the latest object at or left of c + margin
         for c in range(min(margin, width - 1) + 1):
-            if labels[r, c] == OBSTACLE or labels[r, c] == OVERHEAD:
+            if labels[r, c] == Label.OBSTACLE or labels[r, c] == Label.OVERHEAD:
                 last = c
         for c in range(width):
             ahead = c + margin
-            if ahead < width and (labels[r, ahead] == OBSTACLE or labels[r, ahead] == OVERHEAD):
+            if ahead < width and (labels[r, ahead] == Label.OBSTACLE or labels[r, ahead] == Label.OVERHEAD):
                 last = ahead
             across[r, c] = last >= c - margin
             e = expected_range[r, c]
-            if labels[r, c] == GROUND and np.isfinite(e):
+            if labels[r, c] == Label.GROUND and np.isfinite(e):
                 far_ground[c] = max(far_ground[c], e)
                 near_ground[c] = min(near_ground[c], e)
     out = np.zeros((height, width), np.bool_)
@@ -351,9 +351,9 @@ def _near_evidence(
             e = expected_range[r, c]
             if not np.isfinite(e):
                 continue
-            if labels[r, c] == HOLE:
+            if labels[r, c] == Label.HOLE:
                 out[r, c] = True
-            elif labels[r, c] == NONE and usable[r, c] and e < far_ground[c] and e > near_ground[c]:
+            elif labels[r, c] == Label.NONE and usable[r, c] and e < far_ground[c] and e > near_ground[c]:
                 out[r, c] = last < r - margin
     return out
 
@@ -542,7 +542,7 @@ def zone_cells(
         return centres
     expected = np.isfinite(model.expected_range) & _in_zone(model.expected_xy, zone)
     keys = np.floor(model.expected_xy[expected] / cell_m).astype(np.int64)
-    ground = labels[expected] == GROUND
+    ground = labels[expected] == Label.GROUND
     seen = {tuple(k) for k in keys}
     grounded = {tuple(k) for k in keys[ground]}
     cells = [c for c in seen if c not in grounded]

@@ -15,7 +15,8 @@ import numpy.typing as npt
 import open3d as o3d
 from scipy.spatial import cKDTree
 
-from tofnav_cli.chain.traversability import GROUND, NONE, OBSTACLE, camera_limit_accepts
+from tofnav_cli.chain.traversability import camera_limit_accepts
+from tofnav_cli.io.labels import Label
 
 Cloud = npt.NDArray[np.float64]
 
@@ -56,7 +57,7 @@ def estimate_normals(points: Cloud, neighbours: int) -> Cloud:
 def classify(normals_camera: Cloud, limits: list[float]) -> npt.NDArray[np.uint8]:
     """Thesis classification: obstacle where the camera-frame limits reject the normal, else ground."""
     accepted = camera_limit_accepts(normals_camera, limits)
-    labels: npt.NDArray[np.uint8] = np.where(accepted, GROUND, OBSTACLE).astype(np.uint8)
+    labels: npt.NDArray[np.uint8] = np.where(accepted, Label.GROUND, Label.OBSTACLE).astype(np.uint8)
     return labels
 
 
@@ -68,7 +69,7 @@ def pixel_labels(
     ``voxel_down_sample`` does not say which points formed a voxel; a point lies within one voxel
     diagonal of its own centroid, so pixels farther from every kept centroid get none.
     """
-    out = np.full(pixels.shape[0], NONE, np.uint8)
+    out = np.full(pixels.shape[0], Label.NONE, np.uint8)
     if pixels.shape[0] == 0 or voxels.shape[0] == 0:
         return out
     distance, nearest = cKDTree(voxels).query(pixels, distance_upper_bound=leaf_m * np.sqrt(3.0))

@@ -29,6 +29,7 @@ from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quaternion_from_matrix
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.labels import Label
 from tofnav_cli.mapping.costmap import CostmapGrid
 
 Wrap = Callable[[Iterator[tuple[str, int, Any]]], Iterator[tuple[str, int, Any]]]
@@ -81,7 +82,7 @@ class RunRecord:
         if result.labels.ndim != 2 or result.labels.shape[0] < 2:
             return
         holes = result.holes.counts
-        obstacles = int((result.labels == 2).sum())
+        obstacles = int((result.labels == Label.OBSTACLE).sum())
 
         def keep(why: str) -> None:
             self.snapshots[why] = Snapshot(

@@ -16,12 +16,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-NONE = 0
-GROUND = 1
-OBSTACLE = 2
-HOLE = 3
-OVERHEAD = 4
-LABEL_NAMES = {NONE: "none", GROUND: "ground", OBSTACLE: "obstacle", HOLE: "hole", OVERHEAD: "overhead"}
+from tofnav_cli.io.labels import Label
 
 
 def camera_limit_accepts(
@@ -70,7 +65,7 @@ def classify(
     ground_tolerance_m: float,
     min_face_height_m: float | None = None,
 ) -> npt.NDArray[np.uint8]:
-    """Labels (NONE for NaN heights) of points with base-frame heights and base-frame normals.
+    """Labels (Label.NONE for NaN heights) of points with base-frame heights and base-frame normals.
 
     Works on any shape: ``heights`` (...), ``normals_base`` (..., 3), ``has_normal`` (...), ``span``
     (...) or None (then steep surfaces are obstacles whatever their extent, as the thesis).
@@ -91,8 +86,8 @@ def classify(
         high = z > max_step_m
         low = z < -ground_tolerance_m
         overhead = z >= robot_height_m
-    labels[finite] = GROUND
-    labels[finite & (steep | high)] = OBSTACLE
-    labels[finite & low] = HOLE
-    labels[finite & overhead] = OVERHEAD
+    labels[finite] = Label.GROUND
+    labels[finite & (steep | high)] = Label.OBSTACLE
+    labels[finite & low] = Label.HOLE
+    labels[finite & overhead] = Label.OVERHEAD
     return labels

@@ -23,8 +23,9 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from tofnav_cli.evaluation.truth_files import TruthGrid
+from tofnav_cli.io.labels import LABEL_NAMES, Label
 
-LABELS = ("none", "ground", "obstacle", "hole", "overhead")
+LABELS = LABEL_NAMES
 
 
 @dataclass
@@ -178,9 +179,10 @@ class RunAccumulator:
                 "columns_predicted": list(LABELS),
                 "counts": c.tolist(),
             }
-            pred_obs, true_obs = c[:, 2].sum(), c[2].sum()
-            p = float(c[2, 2] / pred_obs) if pred_obs else 0.0
-            r = float(c[2, 2] / true_obs) if true_obs else 0.0
+            o = Label.OBSTACLE  # the truth's rows use the same codes for none .. hole
+            pred_obs, true_obs = c[:, o].sum(), c[o].sum()
+            p = float(c[o, o] / pred_obs) if pred_obs else 0.0
+            r = float(c[o, o] / true_obs) if true_obs else 0.0
             out["pixel_obstacle"] = {"precision": p, "recall": r, "f1": 2 * p * r / (p + r) if p + r else 0.0}
         return out
 

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tofnav_cli.io.labels import LABEL_NAMES, Label
 from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
 
 if TYPE_CHECKING:
@@ -17,7 +18,6 @@ if TYPE_CHECKING:
 LABEL_COLOURS = np.array(
     [[0.15, 0.15, 0.15], [0.30, 0.75, 0.30], [0.85, 0.20, 0.15], [0.85, 0.25, 0.75], [0.95, 0.65, 0.10]]
 )
-LABEL_NAMES = ("none", "ground", "obstacle", "hole", "overhead")
 
 
 def _summary_table(summary: dict[str, Any]) -> Table:
@@ -119,7 +119,7 @@ def _frame_figures(record: RunRecord) -> list[Figure]:
         amp = np.where(np.isfinite(snap.amplitude), snap.amplitude, 0.0)
         left.imshow(amp, cmap="gray", vmin=0, vmax=float(np.percentile(amp, 99)) or 1.0)
         left.set_title("amplitude")
-        right.imshow(LABEL_COLOURS[np.clip(snap.labels, 0, 4)], interpolation="nearest")
+        right.imshow(LABEL_COLOURS[np.clip(snap.labels, 0, max(Label))], interpolation="nearest")
         right.set_title("classification")
         for ax in (left, right):
             ax.set_xticks([])

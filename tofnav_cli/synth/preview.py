@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from tofnav_cli.report.html import Figure, figure_png, new_figure
+from tofnav_cli.synth.raycast import LABEL_HOLE, LABEL_OBSTACLE
 from tofnav_cli.synth.truth import GroundTruth, truth_dir_for
 
 LABEL_COLOURS = np.array([[0.1, 0.1, 0.1], [0.35, 0.7, 0.35], [0.85, 0.25, 0.2], [0.25, 0.35, 0.9]])
@@ -52,7 +53,7 @@ def _interesting_frames(truth: GroundTruth, count: int) -> list[int]:
     chosen = []
     for lo, hi in itertools.pairwise(bounds):
         labels = np.asarray(truth.labels[lo:hi])
-        score = ((labels == 2) | (labels == 3)).reshape(hi - lo, -1).sum(axis=1)
+        score = ((labels == LABEL_OBSTACLE) | (labels == LABEL_HOLE)).reshape(hi - lo, -1).sum(axis=1)
         chosen.append(lo + int(np.argmax(score)))
     return sorted(set(chosen))
 
