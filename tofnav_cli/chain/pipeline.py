@@ -123,22 +123,9 @@ class RunState:
 
     @staticmethod
     def from_config(config: Config) -> RunState:
-        c = config.costmap
-        costmap = RollingCostmap(
-            c.resolution_m,
-            c.width_m,
-            c.z_resolution_m,
-            c.max_obstacle_height_m,
-            c.raytrace_range_m,
-            c.obstacle_range_m,
-            config.robot.footprint,
-            c.inflation_radius_m,
-            c.cost_scaling_factor,
-            c.min_points_per_cell,
-        )
         return RunState(
             st.temporal_average(config.average_filter),
-            costmap,
+            st.rolling_costmap(config.costmap, config.robot.footprint),
             st.Geometry(config.traversability, config.holes, config.pass_through),
         )
 

@@ -213,6 +213,22 @@ def temporal_average(config: AverageFilterConfig) -> TemporalAverage:
     )
 
 
+def rolling_costmap(config: CostmapConfig, footprint: list[list[float]]) -> RollingCostmap:
+    """The run's rolling costmap."""
+    return RollingCostmap(
+        resolution=config.resolution_m,
+        width_m=config.width_m,
+        z_resolution=config.z_resolution_m,
+        max_obstacle_height=config.max_obstacle_height_m,
+        raytrace_range=config.raytrace_range_m,
+        obstacle_range=config.obstacle_range_m,
+        footprint=footprint,
+        inflation_radius=config.inflation_radius_m,
+        cost_scaling_factor=config.cost_scaling_factor,
+        min_points_per_cell=config.min_points_per_cell,
+    )
+
+
 # --- pixel filters ----------------------------------------------------------------------------------
 def initial_pixels(frame: ToFFrame) -> Pixels:
     """The frame's finite valid points, copied as float32."""
@@ -256,10 +272,10 @@ def grid_normals(view: FrameView, pixels: BasePixels, config: NormalsConfig) -> 
         pixels.points,
         pixels.valid,
         heights,
-        0.5 * (camera.fx + camera.fy),
-        config.radius_m,
-        config.max_half_window_px,
-        config.min_neighbours,
+        focal_px=0.5 * (camera.fx + camera.fy),
+        radius_m=config.radius_m,
+        max_half_window_px=config.max_half_window_px,
+        min_neighbours=config.min_neighbours,
     )
     if config.open_top_edge:
         # a face in the top rows may continue above the view: its height is not known to be a step
@@ -284,11 +300,11 @@ def _classify(
         normals_.normals_base,
         normals_.has_normal,
         normals_.span,
-        slope_deg,
-        t.max_step_m,
-        t.robot_height_m,
-        t.ground_tolerance_m,
-        t.min_face_height_m,
+        max_slope_deg=slope_deg,
+        max_step_m=t.max_step_m,
+        robot_height_m=t.robot_height_m,
+        ground_tolerance_m=t.ground_tolerance_m,
+        min_face_height_m=t.min_face_height_m,
     )
 
 
@@ -408,7 +424,14 @@ def find_holes(
     model = geometry.ground(view)
     zones = geometry.zones(view.base_from_camera)
     holes.check_zones(
-        zones, pixels.base, labels, model, hole_leaf_m, h.min_points, h.zone_min_expected, h.zone_max_occluded
+        zones,
+        pixels.base,
+        labels,
+        model,
+        leaf=hole_leaf_m,
+        min_points=h.min_points,
+        min_expected=h.zone_min_expected,
+        max_occluded=h.zone_max_occluded,
     )
     cells: list[Cloud] = [holes.zone_cells(z, model, labels, h.cell_m) for z in zones if z.hole]
     evidence = np.zeros(pixels.valid.shape, np.bool_)
@@ -420,17 +443,24 @@ def find_holes(
             pixels.returned,
             view.frame.amplitude,
             model,
-            h.gap_range_margin_m,
-            far_model,
-            h.check_range_m,
-            h.far_margin_m,
-            h.far_noise_sigmas,
-            noise.noise_scale,
-            noise.noise_floor_m,
+            gap_margin_m=h.gap_range_margin_m,
+            far_model=far_model,
+            near_m=h.check_range_m,
+            far_margin_m=h.far_margin_m,
+            sigmas=h.far_noise_sigmas,
+            noise_scale=noise.noise_scale,
+            noise_floor_m=noise.noise_floor_m,
         )
         evidence = holes.missing_ground_evidence(labels, model, h.edge_margin_px, raw.usable_gap)
         cells.append(
-            holes.hole_cells(evidence, model, h.cell_m, h.min_cell_pixels, h.min_cell_fraction, h.min_hole_cells)
+            holes.hole_cells(
+                evidence,
+                model,
+                cell_m=h.cell_m,
+                min_cell_pixels=h.min_cell_pixels,
+                min_cell_fraction=h.min_cell_fraction,
+                min_hole_cells=h.min_hole_cells,
+            )
         )
         if far_model is not None:
             far = holes.keep_groups(raw.far, h.far_min_pixels)
