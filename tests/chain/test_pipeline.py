@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from tests.chain.scenes import Box, Pit, Scene, make_frame, pose, transforms, truth_cells
-from tofnav_cli.chain.pipeline import Chain, run_chain
+from tofnav_cli.chain import stages
+from tofnav_cli.chain.pipeline import Chain, RunState, chain_stages, grid_stages, knn_stages, open3d_stages, run_chain
 from tofnav_cli.config import Config
 from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer
@@ -96,3 +97,48 @@ def test_missing_transform_is_one_input_error() -> None:
     f, _, _ = make_frame(Scene(), pose(0, 0, 0))
     with pytest.raises(InputError, match=r"frame 0 .*odom <- base_footprint <- camera"):
         list(run_chain([f], TransformBuffer(), Config()))
+
+
+@pytest.mark.parametrize("method", ["grid", "knn", "open3d"])
+def test_the_chain_leaves_its_input_frames_as_they_were(method: str) -> None:
+    cfg = Config()
+    cfg.normals.method = method
+    f, _, _ = make_frame(SCENE, pose(0, 0, 0))
+    frame = ToFFrame.from_points(0, "camera", f.points, f.amplitude)
+    before = (frame.points.copy(), frame.amplitude.copy(), frame.valid.copy())
+    chain = Chain(cfg, f.camera)
+    for _ in range(3):
+        r = chain.process(frame, _bfc(), np.eye(4))
+    assert frame.camera is None
+    for was, now in zip(before, (frame.points, frame.amplitude, frame.valid), strict=True):
+        np.testing.assert_array_equal(was, now)
+    assert r.counts["pass_through"] > 0 and not r.skipped  # the run's camera made the frame organized
+
+
+def test_each_variant_is_one_typed_stage_list() -> None:
+    cfg = Config()
+    cfg.average_filter.enabled = False
+    cfg.outliers.enabled = False
+    state = RunState.from_config(cfg)
+    expected = {
+        grid_stages: ("amplitude", "jump_edge", "pass_through", "normals", "classify", "voxel"),
+        knn_stages: ("amplitude", "jump_edge", "pass_through", "voxel", "normals", "classify"),
+        open3d_stages: ("amplitude", "jump_edge", "pass_through", "voxel", "normals", "classify"),
+    }
+    for factory, names in expected.items():
+        assert factory(cfg, state).names == names
+    assert chain_stages(cfg, state).names[-2:] == ("holes", "costmap")
+    assert set(chain_stages(cfg, state).unorganized_skips) == {"jump_edge", "normals(grid)", "missing_ground"}
+
+
+def test_a_stage_returns_new_values_and_leaves_its_input() -> None:
+    f, _, _ = make_frame(SCENE, pose(0, 0, 0))
+    view = stages.FrameView(f, f.camera, _bfc(), _bfc())
+    pixels = stages.initial_pixels(f)
+    valid = pixels.valid.copy()
+    kept = stages.amplitude(view, pixels, Config().amplitude_filter)
+    in_base = stages.pass_through(view, kept, Config().pass_through)
+    np.testing.assert_array_equal(pixels.valid, valid)
+    assert kept.valid is not pixels.valid and kept.count() <= pixels.count()
+    assert in_base.base.shape == (*f.points.shape[:2], 3)
+    assert in_base.returned is kept.returned

@@ -10,7 +10,7 @@ listed as not applied.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -113,6 +113,5 @@ def reproject(frame: ToFFrame, camera: CameraModel, zdepth: bool) -> ToFFrame:
             points = camera.zdepth_to_points(frame.points[..., 2])
         else:
             points = camera.radial_to_points(np.linalg.norm(frame.points, axis=-1))
-    frame.points = np.where(frame.valid[..., None], points, np.nan).astype(np.float32)
-    frame.camera = camera
-    return frame
+    kept = np.where(frame.valid[..., None], points, np.nan).astype(np.float32)
+    return replace(frame, points=kept, camera=camera)

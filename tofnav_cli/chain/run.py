@@ -14,7 +14,7 @@ import time
 from array import array
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -229,7 +229,7 @@ def process_recording(
                 continue
             frame: ToFFrame = item
             if not frame.frame_id:
-                frame.frame_id = config.camera.frame_id
+                frame = replace(frame, frame_id=config.camera.frame_id)
             if calibration is not None and calibration.camera is not None and frame.points.size:
                 frame = reproject(frame, calibration.camera, zdepth)
             if calibration is not None and calibration.depth is not None and frame.points.size:
