@@ -231,14 +231,15 @@ def rolling_costmap(config: CostmapConfig, footprint: list[list[float]]) -> Roll
 
 # --- pixel filters ----------------------------------------------------------------------------------
 def initial_pixels(frame: ToFFrame) -> Pixels:
-    """The frame's finite valid points, copied as float32."""
+    """The frame's finite valid points as float32 (the frame's own array when it is float32)."""
     valid = frame.valid & np.isfinite(frame.points).all(axis=-1)
-    return Pixels(frame.points.astype(np.float32), valid, valid.copy())
+    # no stage writes into an array it was given, so the masks and the points are shared, not copied
+    return Pixels(np.asarray(frame.points, np.float32), valid, valid)
 
 
 def amplitude(view: FrameView, pixels: Pixels, config: AmplitudeFilterConfig) -> Pixels:
     valid = filters.amplitude_filter(pixels.valid, view.frame.amplitude, config.threshold)
-    return Pixels(pixels.points, valid, valid.copy())
+    return Pixels(pixels.points, valid, valid)
 
 
 def average(view: FrameView, pixels: Pixels, buffer: TemporalAverage) -> Pixels:
