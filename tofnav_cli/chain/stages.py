@@ -73,8 +73,10 @@ class BasePixels(Pixels):
 
 @dataclass(frozen=True)
 class Normals:
-    """Base-frame normals of pixels (grid) or voxels (knn, open3d); span: height span of each normal's
-    neighbourhood (grid only)."""
+    """Base-frame normals of pixels (grid) or of voxels (knn, open3d).
+
+    ``span`` is the height span of each normal's neighbourhood (grid only).
+    """
 
     normals_base: npt.NDArray[np.float64]
     has_normal: npt.NDArray[np.bool_]
@@ -110,11 +112,15 @@ class Voxels:
 
 
 NO_VOXELS = Voxels(np.zeros((0, 3)), np.zeros(0, np.uint8), np.zeros(0, np.intp))
+NO_NORMALS = Normals(np.zeros((0, 3)), np.zeros(0, np.bool_))
 
 
 @dataclass(frozen=True)
 class Oriented:
-    """Pixels with normals: the input of classification."""
+    """Pixels on their way to classification, with what the variant has so far.
+
+    grid: normals of the pixels, no voxels yet; knn and open3d: voxels first, then their normals.
+    """
 
     pixels: BasePixels
     voxels: Voxels
@@ -342,9 +348,6 @@ def voxel_cloud(view: FrameView, pixels: BasePixels, leaf_m: float) -> Oriented:
     cloud = cents @ view.base_from_camera[:3, :3].T + view.base_from_camera[:3, 3]
     labels = np.full(cents.shape[0], Label.GROUND, np.uint8)
     return Oriented(pixels, Voxels(cloud, labels, pixel_voxel), NO_NORMALS)
-
-
-NO_NORMALS = Normals(np.zeros((0, 3)), np.zeros(0, np.bool_))
 
 
 def _camera_cloud(view: FrameView, voxels: Voxels) -> Cloud:
