@@ -4,6 +4,8 @@ The files are read by :func:`tofnav_cli.io.calibration_files.load_calibration` (
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from tofnav_cli.core.camera import CameraModel
@@ -36,6 +38,5 @@ def reproject(frame: ToFFrame, camera: CameraModel, zdepth: bool) -> ToFFrame:
             points = camera.zdepth_to_points(frame.points[..., 2])
         else:
             points = camera.radial_to_points(np.linalg.norm(frame.points, axis=-1))
-    frame.points = np.where(frame.valid[..., None], points, np.nan).astype(np.float32)
-    frame.camera = camera
-    return frame
+    kept = np.where(frame.valid[..., None], points, np.nan).astype(np.float32)
+    return replace(frame, points=kept, camera=camera)

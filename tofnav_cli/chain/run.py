@@ -14,7 +14,7 @@ import time
 from array import array
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ from tofnav_cli.core.frames import StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quaternion_from_matrix
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.calibration_files import Calibration
+from tofnav_cli.io.labels import Label
 from tofnav_cli.mapping.costmap import CostmapGrid
 
 Wrap = Callable[[Iterator[tuple[str, int, Any]]], Iterator[tuple[str, int, Any]]]
@@ -82,7 +83,7 @@ class RunRecord:
         if result.labels.ndim != 2 or result.labels.shape[0] < 2:
             return
         holes = result.holes.counts
-        obstacles = int((result.labels == 2).sum())
+        obstacles = int((result.labels == Label.OBSTACLE).sum())
 
         def keep(why: str) -> None:
             self.snapshots[why] = Snapshot(
@@ -229,7 +230,7 @@ def process_recording(
                 continue
             frame: ToFFrame = item
             if not frame.frame_id:
-                frame.frame_id = config.camera.frame_id
+                frame = replace(frame, frame_id=config.camera.frame_id)
             if calibration is not None and calibration.camera is not None and frame.points.size:
                 frame = reproject(frame, calibration.camera, zdepth)
             if calibration is not None and calibration.depth is not None and frame.points.size:
