@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 
-from tofnav_cli.chain.run import process_recording
+from tofnav_cli.app.process import process_recording
 from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 

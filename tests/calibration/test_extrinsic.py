@@ -120,7 +120,7 @@ def test_plane_fit_along_rays_removes_the_tilt_of_ray_noise() -> None:
 
 
 def test_report_draws_before_and_after(observations: list, tmp_path: Path) -> None:
-    from tofnav_cli.calibration.report import extrinsic_report
+    from tofnav_cli.report.calibration_report import extrinsic_report
 
     result = calibrate_extrinsic(observations, thesis_extrinsics(Config()).matrix)
     html = extrinsic_report(tmp_path, result, {"input": "board.mcap"}).read_text()

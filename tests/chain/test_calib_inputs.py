@@ -3,7 +3,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tofnav_cli.chain.calib_inputs import correct_depth
+from tofnav_cli.app.calib_inputs import correct_depth
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.depth_correction import DepthCorrection

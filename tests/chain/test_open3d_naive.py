@@ -9,10 +9,10 @@ import pytest
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Scene, base_from_camera
+from tofnav_cli.app.process import process_recording
 from tofnav_cli.chain import normals as tofnav_normals
 from tofnav_cli.chain import open3d_naive
 from tofnav_cli.chain.pipeline import Chain
-from tofnav_cli.chain.run import process_recording
 from tofnav_cli.chain.traversability import GROUND, NONE, OBSTACLE
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError

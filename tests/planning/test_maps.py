@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 
 from tests.planning.conftest import courtyard_costs
+from tofnav_cli.app.plan import plan_blocked, replan_along
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.writer import RecordingWriter
 from tofnav_cli.mapping.inflation import LETHAL, UNKNOWN, to_occupancy
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.maps import inflate_grid, load_grid, parse_stamp, read_costmaps, select_costmap
-from tofnav_cli.planning.pipeline import PlanOptions, plan_blocked, replan_along
+from tofnav_cli.planning.outcome import PlanOptions
 
 CONFIG = Config()
 T0 = 1_700_000_000_000_000_000

@@ -4,12 +4,13 @@ from pathlib import Path
 
 import pytest
 
-from tofnav_cli.chain.run import process_recording
+from tofnav_cli.app.plan import plan_on_grid
+from tofnav_cli.app.process import process_recording
 from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL
 from tofnav_cli.planning.maps import read_costmaps, select_costmap
-from tofnav_cli.planning.pipeline import PlanOptions, plan_on_grid
+from tofnav_cli.planning.outcome import PlanOptions
 from tofnav_cli.synth.generate import synthesize
 
 

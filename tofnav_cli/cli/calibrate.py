@@ -70,7 +70,7 @@ def register(app: typer.Typer) -> None:
         _write_text(output, camera_info_yaml(result.camera, camera_name))
         summary: dict[str, Any] = {"output": str(output), **result.summary()}
         if report is not None:
-            from tofnav_cli.calibration.report import intrinsics_report
+            from tofnav_cli.report.calibration_report import intrinsics_report
 
             example = next(img for (name, img), v in zip(images, result.views, strict=True) if v.used)
             summary["report"] = str(intrinsics_report(report, result, example, _header(input_path)))
@@ -230,7 +230,7 @@ def register(app: typer.Typer) -> None:
             summary["check_rms_before_m"] = check_stats["rms_before_m"]
             summary["check_rms_after_m"] = check_stats["rms_after_m"]
         if report is not None:
-            from tofnav_cli.calibration.report import depth_report
+            from tofnav_cli.report.calibration_report import depth_report
 
             summary["report"] = str(depth_report(report, correction, check_stats, _header(input_path)))
         if json_out:
@@ -354,7 +354,7 @@ def register(app: typer.Typer) -> None:
                 "snippets": tf_lines,
             }
             if report is not None:
-                from tofnav_cli.calibration.report import target_free_report
+                from tofnav_cli.report.calibration_report import target_free_report
 
                 tf_out["report"] = str(target_free_report(report, tf_result, _header(recording)))
             if json_out:
@@ -427,7 +427,7 @@ def register(app: typer.Typer) -> None:
             "snippets": lines,
         }
         if report is not None:
-            from tofnav_cli.calibration.report import extrinsic_report
+            from tofnav_cli.report.calibration_report import extrinsic_report
 
             out["report"] = str(extrinsic_report(report, result, _header(recording)))
         if json_out:

@@ -23,8 +23,8 @@ def register(app: typer.Typer) -> None:
         """Synthesize the courtyard, process it, evaluate it, plan through it, and report."""
         import sys
 
+        from tofnav_cli.app.demo import run_demo
         from tofnav_cli.config import load_config
-        from tofnav_cli.demo import run_demo
 
         def say(text: str) -> None:
             if not json_out:

@@ -46,17 +46,17 @@ def register(app: typer.Typer) -> None:
         json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
     ) -> None:
         """Plan from a start to a goal pose and follow the plan with a local planner in simulation."""
-        from tofnav_cli.config import load_config
-        from tofnav_cli.errors import InputError, WorkFailed
-        from tofnav_cli.io.writer import provenance
-        from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, read_robot_poses, select_costmap
-        from tofnav_cli.planning.pipeline import (
-            PlanOptions,
+        from tofnav_cli.app.plan import (
             parse_pose,
             plan_on_grid,
             replan_along,
             write_plan_recording,
         )
+        from tofnav_cli.config import load_config
+        from tofnav_cli.errors import InputError, WorkFailed
+        from tofnav_cli.io.writer import provenance
+        from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, read_robot_poses, select_costmap
+        from tofnav_cli.planning.outcome import PlanOptions
 
         start_pose = parse_pose(start, "start")
         goal_pose = parse_pose(goal, "goal")

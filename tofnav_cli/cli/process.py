@@ -171,7 +171,7 @@ def run(
     ]
     summaries = _run_batch(tasks, jobs, scheduler)
     summary_csv = csv_path or outdir / "summary.csv"
-    from tofnav_cli.chain.run import write_summary_csv
+    from tofnav_cli.app.process import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
 
     with AtomicFile(summary_csv) as handle:
@@ -209,7 +209,7 @@ class Task:
     topics: Any
 
     def run(self, show_progress: bool = False) -> dict[str, Any]:
-        from tofnav_cli.chain.run import process_recording
+        from tofnav_cli.app.process import process_recording
         from tofnav_cli.errors import InputError
         from tofnav_cli.io.calibration_files import load_calibration
         from tofnav_cli.io.camcube import is_capture

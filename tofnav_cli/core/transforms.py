@@ -3,17 +3,27 @@
 from __future__ import annotations
 
 import bisect
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation, Slerp
 
-from tofnav_cli.config import TransformConfig
 from tofnav_cli.core.frames import StampedTransform
 from tofnav_cli.errors import InputError
 
 Matrix = npt.NDArray[np.float64]
+
+
+class TransformSpec(Protocol):
+    """A configured rigid transform: translation in metres, roll pitch yaw in radians."""
+
+    parent: str
+    child: str
+    translation: list[float]
+    rpy: list[float]
 
 
 def matrix_from_rpy(translation: npt.ArrayLike, rpy: npt.ArrayLike) -> Matrix:
@@ -183,7 +193,7 @@ class TransformBuffer:
         return out
 
 
-def static_chain(chain: list[TransformConfig], stamp_ns: int) -> list[StampedTransform]:
+def static_chain(chain: Sequence[TransformSpec], stamp_ns: int) -> list[StampedTransform]:
     """The configured transforms (translation, roll pitch yaw) as static transforms stamped ``stamp_ns``."""
     return [
         StampedTransform(

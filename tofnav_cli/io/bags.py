@@ -16,8 +16,6 @@ from rosbags.typesys import Stores, get_typestore
 
 from tofnav_cli.errors import InputError, TofnavError
 
-FORMAT_LABELS = {"ros1": "a ROS 1 bag", "ros2": "a rosbag2 recording", "mcap": "an MCAP recording"}
-
 
 def bag_format(path: Path) -> str:
     """ "ros1" for a .bag, "mcap" for a bare .mcap, "ros2" for a rosbag2 directory or a bare .db3."""

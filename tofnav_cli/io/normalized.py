@@ -17,7 +17,6 @@ LASER_TOPIC = "/scan"
 ODOM_TOPIC = "/odom"
 TF_TOPIC = "/tf"
 TF_STATIC_TOPIC = "/tf_static"
-POINT_FIELDS = ("x", "y", "z", "amplitude", "intensity")
 
 
 def write_frame(

@@ -75,14 +75,3 @@ def sample(control: Points, spacing: float) -> Points:
         chunks.append(segment(polygon, i, t if i == len(polygon) - 3 else t[:-1]))
     out: Points = np.vstack(chunks)
     return out
-
-
-def kinematic_bspline(
-    start: tuple[float, float, float],
-    goal: tuple[float, float, float],
-    speed: float,
-    dt: float,
-    spacing: float,
-) -> Points:
-    """The kinematic B-spline between two poses, sampled every ``spacing`` metres or closer."""
-    return sample(control_points(start, goal, speed, dt), spacing)

@@ -10,7 +10,7 @@ import numpy as np
 
 from tofnav_cli.planning.global_planner import GlobalPlan
 from tofnav_cli.planning.grid import PlanningGrid
-from tofnav_cli.planning.pipeline import PlanOutcome, Replanning
+from tofnav_cli.planning.outcome import PlanOutcome, Replanning
 from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
 
 

@@ -11,7 +11,7 @@ import numpy as np
 from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
 
 if TYPE_CHECKING:
-    from tofnav_cli.chain.run import RunRecord
+    from tofnav_cli.chain.run_record import RunRecord
     from tofnav_cli.config import Config
 
 LABEL_COLOURS = np.array(

@@ -48,6 +48,8 @@ def _frames_of(path: Path, indices: list[int]) -> dict[int, tuple[np.ndarray, np
 
 
 def _interesting_frames(truth: GroundTruth, count: int) -> list[int]:
+    if truth.labels is None:
+        return []
     n = truth.frames
     bounds = np.linspace(0, n, min(count, n) + 1).astype(int)
     chosen = []

@@ -77,16 +77,17 @@ def choose_plan_poses(
 
 def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say | None = None) -> dict[str, Any]:
     """Run every step into ``out_dir``; return a summary with the paths and the headline figures."""
-    from tofnav_cli.chain.run import process_recording
+    from tofnav_cli.app.plan import plan_on_grid, write_plan_recording
+    from tofnav_cli.app.process import process_recording
     from tofnav_cli.core.transforms import yaw_from_quaternion
     from tofnav_cli.evaluation.run_file import evaluate_run
     from tofnav_cli.io.reader import open_recording
     from tofnav_cli.io.writer import AtomicFile, provenance
     from tofnav_cli.planning.maps import read_costmaps, select_costmap
-    from tofnav_cli.planning.pipeline import PlanOptions, plan_on_grid, write_plan_recording
+    from tofnav_cli.planning.outcome import PlanOptions
+    from tofnav_cli.report.dataset_preview import preview_figures
     from tofnav_cli.report.plan_report import write_plan_report
     from tofnav_cli.synth.generate import synthesize_courtyard
-    from tofnav_cli.synth.preview import preview_figures
 
     tell = say or (lambda _text: None)
     paths = DemoPaths(Path(out_dir))

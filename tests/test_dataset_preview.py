@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from tofnav_cli.report.dataset_preview import preview_figures, write_preview_pngs
 from tofnav_cli.synth.generate import synthesize, synthesize_courtyard
-from tofnav_cli.synth.preview import preview_figures, write_preview_pngs
 from tofnav_cli.synth.truth import GroundTruth
 
 PNG = b"\x89PNG\r\n\x1a\n"

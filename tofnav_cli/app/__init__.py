@@ -1,0 +1,1 @@
+"""The application layer: the workflows the commands run, over the algorithm packages."""

@@ -1,0 +1,89 @@
+"""What a run keeps across frames for its summary and report: a few numbers per frame, the lethal cells,
+the trajectory and at most four frames."""
+
+from __future__ import annotations
+
+from array import array
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from tofnav_cli.chain.pipeline import FrameResult
+from tofnav_cli.mapping.costmap import CostmapGrid
+
+
+@dataclass
+class Snapshot:
+    """One frame kept for the report."""
+
+    why: str
+    index: int
+    stamp_ns: int
+    amplitude: npt.NDArray[np.float32]
+    labels: npt.NDArray[np.uint8]
+    obstacles: int
+    holes: dict[str, int]
+
+
+@dataclass
+class RunRecord:
+    """What a run keeps for its summary and report (bounded, apart from a few numbers per frame)."""
+
+    stage_names: list[str]
+    series: dict[str, array[float]] = field(default_factory=dict)
+    lethal_cells: set[tuple[int, int]] = field(default_factory=set)
+    resolution: float = 0.05
+    trajectory: array[float] = field(default_factory=lambda: array("d"))
+    snapshots: dict[str, Snapshot] = field(default_factory=dict)
+    final_costmap: CostmapGrid | None = None
+    skipped: set[str] = field(default_factory=set)
+
+    def add(self, result: FrameResult, amplitude: npt.NDArray[np.float32]) -> None:
+        values: dict[str, float] = {"stamp_s": result.stamp_ns / 1e9}
+        values.update({f"points_{k}": float(v) for k, v in result.counts.items()})
+        values.update({f"ms_{k}": float(v) for k, v in result.ms.items()})
+        values["lethal_cells"] = float(result.costmap.lethal.sum())
+        for key, value in values.items():
+            self.series.setdefault(key, array("d")).append(value)
+        grid = result.costmap
+        rows, cols = np.nonzero(grid.lethal)
+        ox, oy = round(grid.origin_xy[0] / grid.resolution), round(grid.origin_xy[1] / grid.resolution)
+        self.resolution = grid.resolution
+        self.lethal_cells.update(zip((cols + ox).tolist(), (rows + oy).tolist(), strict=True))
+        self.trajectory.extend(result.odom_from_base[:2, 3].tolist())
+        self.skipped.update(result.skipped)
+        self._snapshot(result, amplitude)
+
+    def _snapshot(self, result: FrameResult, amplitude: npt.NDArray[np.float32]) -> None:
+        if result.labels.ndim != 2 or result.labels.shape[0] < 2:
+            return
+        holes = result.holes.counts
+        obstacles = int((result.labels == 2).sum())
+
+        def keep(why: str) -> None:
+            self.snapshots[why] = Snapshot(
+                why, result.index, result.stamp_ns, amplitude.copy(), result.labels.copy(), obstacles, holes
+            )
+
+        if "first" not in self.snapshots:
+            keep("first")
+        best = self.snapshots.get("most obstacles")
+        if obstacles > 0 and (best is None or obstacles > best.obstacles):
+            keep("most obstacles")
+        if "first hole" not in self.snapshots and result.holes.cells_xy.shape[0] > 0:
+            keep("first hole")
+        keep("last")
+
+    def column(self, key: str) -> npt.NDArray[np.float64]:
+        return np.frombuffer(self.series[key], dtype=np.float64) if key in self.series else np.zeros(0)
+
+    def trajectory_xy(self) -> npt.NDArray[np.float64]:
+        return np.frombuffer(self.trajectory, dtype=np.float64).reshape(-1, 2)
+
+    def lethal_xy(self) -> npt.NDArray[np.float64]:
+        if not self.lethal_cells:
+            return np.zeros((0, 2))
+        cells = np.array(sorted(self.lethal_cells), dtype=np.float64)
+        out: npt.NDArray[np.float64] = (cells + 0.5) * self.resolution
+        return out
