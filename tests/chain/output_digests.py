@@ -19,7 +19,7 @@ from typing import Any
 
 from mcap.reader import make_reader
 
-from tofnav_cli.chain.run import process_recording
+from tofnav_cli.app.process import process_recording
 from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 from tofnav_cli.synth.generate import synthesize

@@ -24,8 +24,8 @@ def register(app: typer.Typer) -> None:
         """Synthesize the courtyard, process it, evaluate it, plan through it, and report."""
         import sys
 
+        from tofnav_cli.app.demo import demo_outputs, run_demo
         from tofnav_cli.config import load_config
-        from tofnav_cli.demo import demo_outputs, run_demo
         from tofnav_cli.io.output_guard import check_outputs
 
         def say(text: str) -> None:

@@ -186,7 +186,7 @@ def run(
     planned = [output_guard.output(outdir, "-o", "into"), output_guard.output(summary_csv, "--csv")]
     check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
     summaries = _run_batch(tasks, jobs, scheduler)
-    from tofnav_cli.chain.run import write_summary_csv
+    from tofnav_cli.io.run_tables import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
 
     with AtomicFile(summary_csv) as handle:
@@ -226,7 +226,7 @@ class Task:
 
     def outputs(self) -> list[Any]:
         """Every path the run writes (io/output_guard.py checks them before any work)."""
-        from tofnav_cli.chain.run import run_output_paths
+        from tofnav_cli.app.process import run_output_paths
         from tofnav_cli.io.output_guard import output, report_outputs
 
         mcap, csv_file, summary_csv, page = run_output_paths(self.output, self.csv_path, self.report)
@@ -238,7 +238,7 @@ class Task:
         return items
 
     def run(self, show_progress: bool = False) -> dict[str, Any]:
-        from tofnav_cli.chain.run import process_recording
+        from tofnav_cli.app.process import process_recording
         from tofnav_cli.errors import InputError
         from tofnav_cli.io.calibration_files import load_calibration
         from tofnav_cli.io.camcube import is_capture

@@ -182,7 +182,7 @@ def _ros1_is_tofnav(path: Path) -> bool:
 
 
 def _csv_is_tofnav(path: Path) -> bool:
-    from tofnav_cli.chain.run import SUMMARY_COLUMNS
+    from tofnav_cli.io.run_tables import SUMMARY_COLUMNS
 
     first = _head(path, 1024).split("\n", 1)[0].strip()
     return first.startswith("frame,stamp_ns,points_input,") or first.startswith(",".join(SUMMARY_COLUMNS[:4]))
