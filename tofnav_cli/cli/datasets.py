@@ -10,7 +10,10 @@ import typer
 from tofnav_cli.cli.common import guarded, print_json, progress
 
 SceneArg = Annotated[
-    str, typer.Argument(help="A scene name from `tofnav datasets list` or a scene file (.toml).")
+    str,
+    typer.Argument(
+        help="A scene name from `tofnav datasets list`, a scene file (.toml), or `random` (a layout from --seed)."
+    ),
 ]
 OutputOpt = Annotated[
     str, typer.Option("-o", "--output", help="Recording path: .bag ROS 1, trailing / rosbag2, .mcap MCAP.")
@@ -24,6 +27,20 @@ SeedOpt = Annotated[int, typer.Option("--seed", help="Seed of every random draw 
 RawOpt = Annotated[bool, typer.Option("--raw-phase", help="Write the four phase samples m0..m3 (camcube).")]
 ConfigOpt = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
+ArtifactOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--artifact",
+        help="KEY=VALUE over the scene's [artifacts], repeatable (e.g. wiggle_amplitude_m=0.02; docs/quality.md).",
+    ),
+]
+MountingOpt = Annotated[
+    str | None, typer.Option("--mounting", help="Camera mounting: thesis, high or low (default: the scene's).")
+]
+SpeedOpt = Annotated[float | None, typer.Option("--speed", help="Robot speed in m/s (default: the scene's).")]
+KindOpt = Annotated[
+    str, typer.Option("--kind", help="ROS formats: depth (depth + amplitude images) or cloud (organized cloud).")
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -56,10 +73,15 @@ def register(app: typer.Typer) -> None:
         raw_phase: RawOpt = False,
         config: ConfigOpt = None,
         json_out: JsonOpt = False,
+        artifact: ArtifactOpt = None,
+        mounting: MountingOpt = None,
+        speed: SpeedOpt = None,
+        kind: KindOpt = "depth",
     ) -> None:
         """Render a scene into a recording and write its ground truth beside it (OUT.truth/)."""
         from tofnav_cli.config import load_config
         from tofnav_cli.errors import InputError
+        from tofnav_cli.synth.artifacts import parse_assignments
         from tofnav_cli.synth.generate import synthesize
 
         resolved = load_config(config)
@@ -76,6 +98,10 @@ def register(app: typer.Typer) -> None:
             raw_phase=raw_phase,
             config=resolved,
             progress=lambda items, total: progress(items, "synthesizing", total),
+            artifacts=parse_assignments(artifact or []),
+            mounting=mounting,
+            speed_mps=speed,
+            kind=kind,
         )
         if json_out:
             print_json(result.to_json())

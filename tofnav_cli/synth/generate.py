@@ -7,6 +7,7 @@ that the same scene, options and seed give byte-identical outputs.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 from collections.abc import Callable, Iterable, Iterator
@@ -25,7 +26,9 @@ from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_yaw
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 from tofnav_cli.io.writer import RecordingWriter, commit_path, discard_path, output_format_for, temporary_path
+from tofnav_cli.synth.artifacts import ArtifactModel, apply_mounting, artifact_params
 from tofnav_cli.synth.laser import LaserParams, simulate_scan
+from tofnav_cli.synth.layouts import RANDOM_SCENE, random_scene
 from tofnav_cli.synth.motion import odometry_poses, pose_matrix, true_poses
 from tofnav_cli.synth.raycast import LABEL_NONE, SceneGeometry
 from tofnav_cli.synth.render import ToFRig
@@ -41,11 +44,13 @@ from tofnav_cli.synth.truth import (
 
 SYNTH_EPOCH_NS = 1_325_376_000 * 1_000_000_000  # 2012-01-01T00:00:00Z, the first stamp of every recording
 FORMATS = ("ros1", "ros2", "mcap", "camcube")
+KINDS = ("depth", "cloud")  # what carries the camera in ROS formats: depth + amplitude images, or a cloud
 TOPICS = {
     "depth": "/camcube/depth",
     "amplitude": "/camcube/amplitude",
     "intensity": "/camcube/intensity",
     "camera_info": "/camcube/camera_info",
+    "cloud": "/camcube/points",
     "scan": "/scan",
     "odom": "/odom",
     "tf": "/tf",
@@ -117,7 +122,7 @@ class Synthesizer:
         self.scene, self.config, self.frames, self.rate_hz, self.seed = scene, config, frames, rate_hz, seed
         self.geometry: SceneGeometry = scene_geometry(scene, config)
         self.camera = camera_model(config)
-        self.params = scene.sensor
+        self.params = scene.artifacts.sensor_params(scene.sensor)
         self.laser = laser or LaserParams()
         self.chain = chain_matrices(scene)
         base = config.frames.base_frame
@@ -132,6 +137,10 @@ class Synthesizer:
         self.odom = odometry_poses(self.poses, scene.odometry, np.random.default_rng([seed, 3]))
         self.view_range = config.pass_through.max_m
         self.truth_range = self.params.unambiguous_range_m
+        self.artifacts: ArtifactModel | None = None
+        if scene.artifacts.active:
+            rays = self.rig.centre_rays.reshape(self.camera.height, self.camera.width, 3)
+            self.artifacts = ArtifactModel(scene.artifacts, self.params, self.geometry, rays, seed)
 
     def static_transforms(self) -> list[dict[str, Any]]:
         return [
@@ -152,8 +161,13 @@ class Synthesizer:
             far = ~(true_range <= self.truth_range)
             labels[far] = LABEL_NONE
             truth_range = np.where(far, np.nan, true_range).astype(np.float32)
+            hits = frame.origin + frame.centre_dirs * frame.centre.range[:, np.newaxis]
             near = frame.centre.range <= self.view_range
-            seen = frame.origin + frame.centre_dirs[near] * frame.centre.range[near, np.newaxis]
+            seen = hits[near]
+            measurement, depth = frame.measurement, frame.depth
+            if self.artifacts is not None:
+                hit_xy = np.where(frame.centre.hit[:, np.newaxis], hits[:, :2], np.nan).reshape(h, w, 2)
+                measurement, depth = self.artifacts.apply(measurement, truth_range, labels, hit_xy)
             scan = simulate_scan(
                 self.geometry,
                 world_base @ self.base_from_laser,
@@ -173,8 +187,8 @@ class Synthesizer:
                 self.poses[k],
                 self.odom[k],
                 twist,
-                frame.measurement,
-                frame.depth,
+                measurement,
+                depth,
                 labels,
                 truth_range,
                 seen[:, :2],
@@ -193,6 +207,7 @@ class SynthResult:
     seed: int
     raw_phase: bool
     topics: dict[str, int]
+    kind: str = "depth"
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -204,6 +219,7 @@ class SynthResult:
             "rate_hz": self.rate_hz,
             "seed": self.seed,
             "raw_phase": self.raw_phase,
+            "kind": self.kind,
             "topics": self.topics,
         }
 
@@ -211,9 +227,9 @@ class SynthResult:
 def _metadata(scene: Scene, config: Config, options: dict[str, Any]) -> dict[str, str]:
     import json
 
-    digest = "sha256:" + hashlib.sha256(scene.path.read_bytes()).hexdigest()
+    digest = "sha256:" + hashlib.sha256(scene.source).hexdigest()
     flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in options.items())
-    return {
+    meta = {
         "tofnav_version": __version__,
         "command_line": f"tofnav datasets synth {scene.name} {flags}",
         "configuration": json.dumps(config.to_dict(), sort_keys=True),
@@ -222,6 +238,9 @@ def _metadata(scene: Scene, config: Config, options: dict[str, Any]) -> dict[str
         "scene": scene.name,
         "synthetic": "true",
     }
+    if scene.artifacts.active:
+        meta["artifacts"] = json.dumps(scene.artifacts.to_dict(), sort_keys=True)
+    return meta
 
 
 class _TruthSink:
@@ -256,6 +275,10 @@ def synthesize(
     raw_phase: bool = False,
     config: Config | None = None,
     progress: Callable[[Iterable[SynthFrame], int], Iterable[SynthFrame]] | None = None,
+    artifacts: dict[str, Any] | None = None,
+    mounting: str | None = None,
+    speed_mps: float | None = None,
+    kind: str = "depth",
 ) -> SynthResult:
     """Write the recording at ``out`` and its truth at ``truth_dir_for(out)``; both atomic.
 
@@ -269,15 +292,26 @@ def synthesize(
         raw_phase: write the four phase samples m0..m3 (camcube only).
         config: parameters (thesis defaults).
         progress: wraps the frame iterator (a progress bar).
+        artifacts: artifact levels over the scene's ``[artifacts]`` (ArtifactParams fields).
+        mounting: a camera mounting of ``artifacts.MOUNTINGS`` instead of the scene's.
+        speed_mps: robot speed instead of the scene's.
+        kind: ``depth`` (depth + amplitude + intensity images) or ``cloud`` (an organized
+            PointCloud2 with amplitude and intensity) in ROS formats.
     """
     config = config or Config()
     if not isinstance(scene, Scene):
-        scene = load_scene(scene, config)
+        scene = random_scene(seed, config) if str(scene) == RANDOM_SCENE else load_scene(scene, config)
+    scene = vary_scene(scene, artifacts, mounting, speed_mps)
     if fmt is not None and fmt not in FORMATS:
         raise InputError(f"--format {fmt}: expected one of {', '.join(FORMATS)}")
+    if kind not in KINDS:
+        raise InputError(f"--kind {kind}: expected one of {', '.join(KINDS)}")
+    camera_kind = kind
     kind = fmt or output_format_for(out)
     if raw_phase and kind != "camcube":
         raise InputError("--raw-phase: the four phase samples are written only with --format camcube")
+    if camera_kind == "cloud" and kind == "camcube":
+        raise InputError("--kind cloud: a raw capture holds images; use a ROS format")
     rate = float(rate_hz if rate_hz is not None else scene.rate_hz)
     count = int(frames if frames is not None else scene.default_frames(rate))
     synth = Synthesizer(scene, config, count, rate, seed)
@@ -286,9 +320,17 @@ def synthesize(
     truth_tmp = temporary_path(truth_final)
     discard_path(truth_tmp)
     truth_tmp.mkdir(parents=True)
-    options = {"format": kind, "frames": count, "rate": rate, "seed": seed}
+    options: dict[str, Any] = {"format": kind, "frames": count, "rate": rate, "seed": seed}
     if raw_phase:
         options["raw_phase"] = "true"
+    if camera_kind != "depth":
+        options["kind"] = camera_kind
+    if mounting is not None:
+        options["mounting"] = mounting
+    if speed_mps is not None:
+        options["speed"] = speed_mps
+    if artifacts:
+        options["artifact"] = " --artifact ".join(f"{k}={v}" for k, v in sorted(artifacts.items()))
     sink: _TruthSink | None = None
     try:
         sink = _TruthSink(truth_tmp, synth)
@@ -299,17 +341,45 @@ def synthesize(
             topics = _write_capture(synth, out_path, raw_phase, frames_iter, sink)
         else:
             topics = _write_ros(
-                synth, out_path, kind, _metadata(scene, config, options), frames_iter, sink=sink
+                synth,
+                out_path,
+                kind,
+                _metadata(scene, config, options),
+                frames_iter,
+                sink=sink,
+                cloud=camera_kind == "cloud",
             )
         sink.close()
         _truth(synth, sink, out_path.name, kind).save(truth_tmp)
+        if scene.text is not None:
+            (truth_tmp / "scene.toml").write_text(scene.text, encoding="utf-8")
         commit_path(truth_tmp, truth_final)
     except BaseException:
         if sink is not None:
             sink.close()
         discard_path(truth_tmp)
         raise
-    return SynthResult(out_path, truth_final, kind, scene.name, count, rate, seed, raw_phase, topics)
+    return SynthResult(
+        out_path, truth_final, kind, scene.name, count, rate, seed, raw_phase, topics, camera_kind
+    )
+
+
+def vary_scene(
+    scene: Scene,
+    artifacts: dict[str, Any] | None = None,
+    mounting: str | None = None,
+    speed_mps: float | None = None,
+) -> Scene:
+    """The scene with artifact levels over its own, another camera mounting and another speed."""
+    if artifacts:
+        scene = dataclasses.replace(scene, artifacts=artifact_params(artifacts, "--artifact ", scene.artifacts))
+    if mounting is not None:
+        scene = dataclasses.replace(scene, tf_chain=apply_mounting(scene.tf_chain, mounting))
+    if speed_mps is not None:
+        if not speed_mps > 0:
+            raise InputError(f"--speed {speed_mps}: expected a speed > 0 m/s")
+        scene = dataclasses.replace(scene, speed_mps=float(speed_mps))
+    return scene
 
 
 def _truth(synth: Synthesizer, sink: _TruthSink, recording: str, kind: str) -> GroundTruth:
@@ -344,6 +414,8 @@ def _truth(synth: Synthesizer, sink: _TruthSink, recording: str, kind: str) -> G
             "format": kind,
             "truth_range_m": synth.truth_range,
             "view_range_m": synth.view_range,
+            "artifacts": synth.scene.artifacts.to_dict(),
+            "speed_mps": synth.scene.speed_mps if synth.scene.driven else 0.0,
             "odometry_poses": [[round(float(v), 9) for v in p] for p in synth.odom],
         },
     )
@@ -381,6 +453,7 @@ def _write_ros(
     frames: Iterable[SynthFrame],
     *,
     sink: _TruthSink,
+    cloud: bool = False,
 ) -> dict[str, int]:
     cfg = synth.config
     cam_frame, odom_frame, base_frame = cfg.camera.frame_id, cfg.frames.odom_frame, cfg.frames.base_frame
@@ -393,6 +466,7 @@ def _write_ros(
         ]
         writer.write(TOPICS["tf_static"], tf_type, msgs.tf_message(statics), synth.stamps[0])
         info_msg = "sensor_msgs/msg/CameraInfo"
+        rays = synth.rig.centre_rays.reshape(synth.camera.height, synth.camera.width, 3)
         for frame in frames:
             stamp = frame.stamp_ns
             x, y, yaw = (float(v) for v in frame.odom_pose)
@@ -408,13 +482,20 @@ def _write_ros(
                 TOPICS["camera_info"], info_msg, msgs.camera_info(stamp, cam_frame, synth.camera), stamp
             )
             m = frame.measurement
-            for key, image in (
-                ("depth", frame.depth),
-                ("amplitude", m.amplitude),
-                ("intensity", m.intensity),
-            ):
-                msg = msgs.image(stamp, cam_frame, image, "32FC1")
-                writer.write(TOPICS[key], "sensor_msgs/msg/Image", msg, stamp)
+            if cloud:
+                xyz = m.distance[..., np.newaxis] * rays
+                fields = {"x": xyz[..., 0], "y": xyz[..., 1], "z": xyz[..., 2]}
+                fields.update(amplitude=m.amplitude, intensity=m.intensity)
+                msg = msgs.pointcloud2(stamp, cam_frame, fields, synth.camera.height, synth.camera.width)
+                writer.write(TOPICS["cloud"], "sensor_msgs/msg/PointCloud2", msg, stamp)
+            else:
+                for key, image in (
+                    ("depth", frame.depth),
+                    ("amplitude", m.amplitude),
+                    ("intensity", m.intensity),
+                ):
+                    msg = msgs.image(stamp, cam_frame, image, "32FC1")
+                    writer.write(TOPICS[key], "sensor_msgs/msg/Image", msg, stamp)
             sink.record(frame)
         return writer.counts
 

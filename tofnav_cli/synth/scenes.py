@@ -20,6 +20,7 @@ import numpy as np
 from tofnav_cli.config import Config, TransformConfig
 from tofnav_cli.errors import InputError
 from tofnav_cli.synth import raycast
+from tofnav_cli.synth.artifacts import ArtifactParams, artifact_params
 from tofnav_cli.synth.raycast import LABEL_GROUND, LABEL_HOLE, LABEL_OBSTACLE, SceneGeometry, Surface
 from tofnav_cli.synth.sensor import SensorParams
 
@@ -59,6 +60,13 @@ class Scene:
     tf_chain: list[TransformConfig]
     sensor: SensorParams
     odometry: OdometryDrift = field(default_factory=OdometryDrift)
+    artifacts: ArtifactParams = field(default_factory=ArtifactParams)
+    text: str | None = None  # the scene file's content when it exists only in memory (random layouts)
+
+    @property
+    def source(self) -> bytes:
+        """The scene file's bytes (digested into the recording's metadata)."""
+        return self.text.encode() if self.text is not None else self.path.read_bytes()
 
     @property
     def driven(self) -> bool:
@@ -238,10 +246,19 @@ def _object(path: Path, kind: str, index: int, table: Any) -> dict[str, Any]:
 def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
     """Read and validate a scene file (InputError naming the file and the key on bad content)."""
     path = resolve_scene(str(name_or_path))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a valid TOML file ({exc})") from exc
+    return parse_scene(path, text, config)
+
+
+def parse_scene(path: Path, text: str, config: Config | None = None, in_memory: bool = False) -> Scene:
+    """A scene from the text of a scene file; ``path`` names it in errors (``in_memory``: no file)."""
     config = config or Config()
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not a valid TOML file ({exc})") from exc
     top = _Reader(path, data, "")
     name = top.text("name", path.stem)
@@ -256,7 +273,7 @@ def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
         if not isinstance(items, list):
             raise InputError(f"{path}: {kind}: expected an array of tables ([[{kind}]])")
         objects += [_object(path, kind, i, item) for i, item in enumerate(items)]
-    top.used.update({"ground", "robot", "mounting", "sensor", "odometry"})
+    top.used.update({"ground", "robot", "mounting", "sensor", "odometry", "artifacts"})
     top.done()
 
     ground = _Reader(path, _table(path, data, "ground"), "[ground] ")
@@ -335,6 +352,7 @@ def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
         angular_noise_deg=odo.number("angular_noise_deg", base.angular_noise_deg, minimum=0.0),
     )
     odo.done()
+    artifacts = artifact_params(_table(path, data, "artifacts"), f"{path}: [artifacts] ")
     return Scene(
         name=name,
         path=path,
@@ -350,6 +368,8 @@ def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
         tf_chain=tf_chain,
         sensor=sensor,
         odometry=drift,
+        artifacts=artifacts,
+        text=text if in_memory else None,
     )
 
 
