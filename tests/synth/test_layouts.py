@@ -50,6 +50,8 @@ def test_layout_respects_its_ranges(seed: int) -> None:
     assert step - RANGES["kerb_margin_m"][1] - 1e-4 <= below["size"][2] < step
     for kerb in (above, below):
         assert abs(kerb["centre"][1]) - kerb["size"][1] / 2 >= CORRIDOR_M - 1e-3
+    for ramp in (o for o in scene.objects if o["kind"] == "ramp"):
+        assert abs(ramp["start"][1]) - ramp["width"] / 2 > CORRIDOR_M or ramp["start"][0] > length + 0.9
     limit = max_slope_rad(config)
     drivable, steep = by_name.get("drivable slope"), by_name.get("steep slope")
     assert drivable is not None or steep is not None

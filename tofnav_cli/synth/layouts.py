@@ -32,7 +32,7 @@ RANGES = {
     "pit_width_m": (0.3, 1.5),
     "pit_depth_m": (0.3, 0.8),
     "pits": (1, 2),
-    "pit_offset_m": (-2.0, 2.0),  # lateral offset of the pit centre from the path
+    "pit_offset_m": (-1.5, 1.5),  # lateral offset of the pit centre from the path
     "kerb_margin_m": (0.005, 0.02),  # height above / below max_step_m
     "drivable_slope": (0.3, 0.8),  # fraction of the slope limit
     "steep_slope_deg": (5.0, 15.0),  # above the slope limit
@@ -42,6 +42,7 @@ RANGES = {
     "grass_patch_m": (0.4, 1.0),
 }
 MAX_TRIES = 200
+LATERAL_M = (-1.4, 1.4)  # where objects go across the path: the camera sees about +-1 to +-1.5 m
 
 
 class _Placer:
@@ -54,17 +55,23 @@ class _Placer:
     def free(self, x: float, y: float, r: float) -> bool:
         return all(math.hypot(x - a, y - b) > r + c + 0.15 for a, b, c in self.taken)
 
-    def clear_of_path(self, x: float, y: float, r: float) -> bool:
+    def clear_of_path(self, x: float, y: float, r: float, half_width: float) -> bool:
         """Outside the corridor, or ahead of the stop point with room to spare."""
-        return abs(y) - r > CORRIDOR_M or x - r > self.length + 0.9
+        return abs(y) - half_width > CORRIDOR_M or x - r > self.length + 0.9
 
     def place(
-        self, r: float, y_range: tuple[float, float] = (-1.8, 1.8), need_clear: bool = True
+        self,
+        r: float,
+        y_range: tuple[float, float] = LATERAL_M,
+        need_clear: bool = True,
+        half_width: float | None = None,
     ) -> tuple[float, float] | None:
+        """A free spot for a footprint of radius ``r`` (``half_width`` across the path, default r)."""
+        across = r if half_width is None else half_width
         for _ in range(MAX_TRIES):
             x = float(self.rng.uniform(1.2, self.length + 3.0))
             y = float(self.rng.uniform(*y_range))
-            if self.free(x, y, r) and (not need_clear or self.clear_of_path(x, y, r)):
+            if self.free(x, y, r) and (not need_clear or self.clear_of_path(x, y, r, across)):
                 self.taken.append((x, y, r))
                 return x, y
         return None
@@ -116,6 +123,36 @@ def random_layout(seed: int, config: Config | None = None) -> str:
             else:
                 lines.append(f"{key} = {_f(float(value))}")  # type: ignore[arg-type]
 
+    # the long, narrow items first: they find room before the round ones take it
+    for name, sign in (("kerb above step", 1.0), ("kerb below step", -1.0)):
+        height = step + sign * _u(rng, "kerb_margin_m")
+        length_k = float(rng.uniform(0.8, 1.5))
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        spot = placer.place(length_k / 2, (0.6, 1.2) if side > 0 else (-1.2, -0.6), half_width=0.1)
+        if spot:
+            table("box", name, centre=list(spot), size=[length_k, 0.2, height], albedo=float(rng.uniform(0.3, 0.7)))
+    for name, steep in (("drivable slope", False), ("steep slope", True)):
+        angle = limit + math.radians(_u(rng, "steep_slope_deg")) if steep else _u(rng, "drivable_slope") * limit
+        run = float(rng.uniform(1.0, 1.8))
+        width = float(rng.uniform(0.6, 1.0))
+        spot = placer.place(math.hypot(run, width) / 2, half_width=width / 2)
+        if spot:
+            yaw = 0.0 if rng.random() < 0.5 else 180.0
+            start = [spot[0] - math.cos(math.radians(yaw)) * run / 2, spot[1]]
+            table("ramp", name, start=start, yaw_deg=yaw, length=run, width=width, height=run * math.tan(angle))
+    for k in range(_n(rng, "pits")):
+        sx, sy = _u(rng, "pit_width_m"), _u(rng, "pit_width_m")
+        depth = _u(rng, "pit_depth_m")
+        spot = placer.place(math.hypot(sx, sy) / 2, RANGES["pit_offset_m"])
+        if spot:
+            table(
+                "hole",
+                f"pit {k + 1}",
+                centre=list(spot),
+                size=[sx, sy],
+                depth=depth,
+                albedo=float(rng.uniform(0.2, 0.5)),
+            )
     for k in range(_n(rng, "obstacles")):
         size = _u(rng, "obstacle_size_m")
         height = _u(rng, "obstacle_size_m")
@@ -130,36 +167,6 @@ def random_layout(seed: int, config: Config | None = None) -> str:
             spot = placer.place(size / 2)
             if spot:
                 table("tree", f"trunk {k + 1}", centre=list(spot), radius=size / 2, height=height, albedo=albedo)
-    for k in range(_n(rng, "pits")):
-        sx, sy = _u(rng, "pit_width_m"), _u(rng, "pit_width_m")
-        depth = _u(rng, "pit_depth_m")
-        spot = placer.place(math.hypot(sx, sy) / 2, RANGES["pit_offset_m"])
-        if spot:
-            table(
-                "hole",
-                f"pit {k + 1}",
-                centre=list(spot),
-                size=[sx, sy],
-                depth=depth,
-                albedo=float(rng.uniform(0.2, 0.5)),
-            )
-    for name, sign in (("kerb above step", 1.0), ("kerb below step", -1.0)):
-        height = step + sign * _u(rng, "kerb_margin_m")
-        length_k = float(rng.uniform(0.8, 1.5))
-        side = 1.0 if rng.random() < 0.5 else -1.0
-        # parallel to the path with the inner edge at the corridor: the circle test alone would push it far
-        spot = placer.place(length_k / 2, (0.6, 1.4) if side > 0 else (-1.4, -0.6), need_clear=False)
-        if spot:
-            table("box", name, centre=list(spot), size=[length_k, 0.2, height], albedo=float(rng.uniform(0.3, 0.7)))
-    for name, steep in (("drivable slope", False), ("steep slope", True)):
-        angle = limit + math.radians(_u(rng, "steep_slope_deg")) if steep else _u(rng, "drivable_slope") * limit
-        run = float(rng.uniform(1.0, 1.8))
-        width = float(rng.uniform(0.6, 1.0))
-        spot = placer.place(math.hypot(run, width) / 2)
-        if spot:
-            yaw = 0.0 if rng.random() < 0.5 else 180.0
-            start = [spot[0] - math.cos(math.radians(yaw)) * run / 2, spot[1]]
-            table("ramp", name, start=start, yaw_deg=yaw, length=run, width=width, height=run * math.tan(angle))
     patch = _u(rng, "grass_patch_m")
     spot = placer.place(patch * math.sqrt(0.5))
     if spot:
