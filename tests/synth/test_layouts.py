@@ -41,9 +41,9 @@ def test_layout_respects_its_ranges(seed: int) -> None:
     assert 1 <= len(pits) <= RANGES["pits"][1]
     for pit in pits:
         assert all(_within(v, "pit_width_m") for v in pit["size"]) and _within(pit["centre"][1], "pit_offset_m")
-        half = math.hypot(*pit["size"]) / 2
         # a pit in the corridor lies ahead of the stop point
-        assert abs(pit["centre"][1]) - half > CORRIDOR_M or pit["centre"][0] - half > length + 0.9
+        clear = abs(pit["centre"][1]) - pit["size"][1] / 2 > CORRIDOR_M
+        assert clear or pit["centre"][0] - math.hypot(*pit["size"]) / 2 > length + 0.9
     step = config.traversability.max_step_m
     above, below = by_name["kerb above step"], by_name["kerb below step"]
     assert step < above["size"][2] <= step + RANGES["kerb_margin_m"][1] + 1e-4
@@ -67,6 +67,12 @@ def test_layout_respects_its_ranges(seed: int) -> None:
         centre = obj["centre"]
         half = obj["radius"] if obj["kind"] == "tree" else math.hypot(*obj["size"][:2]) / 2
         assert abs(centre[1]) - half > CORRIDOR_M or centre[0] - half > length + 0.9
+
+
+def test_most_layouts_have_a_pit_in_view_early() -> None:
+    low, high = RANGES["near_pit_x_m"]
+    early = [any(low <= o["centre"][0] <= high for o in random_scene(s).objects if o["kind"] == "hole") for s in SEEDS]
+    assert sum(early) >= 0.8 * len(early)
 
 
 def test_layouts_hold_every_kind_over_the_seeds() -> None:

@@ -1,15 +1,16 @@
 """Randomized scene layouts: ``tofnav datasets synth random --seed N``.
 
-The robot drives a straight path along +x; around it the generator places, deterministically from the
-seed (ranges in :data:`RANGES`): obstacles (boxes and trunks 0.1 .. 1 m wide and high), pits 0.3 ..
-1.5 m wide at any lateral offset (a pit on the path lies ahead of where the robot stops, so it is
-seen from afar and never driven into), a kerb just above and one just below the climbable step
-(``traversability.max_step_m``), a slope that can be driven and one that cannot (below and 5 to 15 deg
-above the slope limit of the truth, :func:`tofnav_cli.synth.scenes.max_slope_rad`), and a patch of tall grass-like
-clutter (thin stalks that give scattered thin returns). Nothing but low kerbs and pits ahead of the
-stop enters the corridor the robot's footprint sweeps. The layout is written as a scene file
-(docs/synthetic.md) and read back with the scene reader, so it has the same meaning as a file in
-``datasets/``; the recording's truth directory keeps it as ``scene.toml``.
+The robot drives a straight path along +x; around it the generator places, deterministically from
+the seed (ranges in :data:`RANGES`): obstacles (boxes and trunks 0.1 .. 1 m wide and high); pits
+0.3 .. 1.5 m wide at any lateral offset (the first 1.5 to 3.5 m along the path, in view early; a pit
+on the path lies ahead of where the robot stops, so it is seen from afar and never driven into); a
+kerb just above and one just below the climbable step (``traversability.max_step_m``); a slope that
+can be driven and one that cannot (below, and 5 to 15 deg above, the slope limit of the truth,
+:func:`tofnav_cli.synth.scenes.max_slope_rad`); and a patch of tall grass-like clutter (thin stalks
+that give scattered thin returns). Nothing but pits ahead of the stop enters the corridor that the
+robot's footprint sweeps. The layout is written as a scene file (docs/synthetic.md) and read back
+with the scene reader, so it has the same meaning as a file in ``datasets/``; the recording's truth
+directory keeps it as ``scene.toml``.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ RANGES = {
     "pit_width_m": (0.3, 1.5),
     "pit_depth_m": (0.3, 0.8),
     "pits": (1, 2),
+    "near_pit_x_m": (1.5, 3.5),  # where the first pit lies along the path: in view early in the drive
     "pit_offset_m": (-1.5, 1.5),  # lateral offset of the pit centre from the path
     "kerb_margin_m": (0.005, 0.02),  # height above / below max_step_m
     "drivable_slope": (0.3, 0.8),  # fraction of the slope limit
@@ -65,11 +67,13 @@ class _Placer:
         y_range: tuple[float, float] = LATERAL_M,
         need_clear: bool = True,
         half_width: float | None = None,
+        x_range: tuple[float, float] | None = None,
     ) -> tuple[float, float] | None:
         """A free spot for a footprint of radius ``r`` (``half_width`` across the path, default r)."""
         across = r if half_width is None else half_width
+        low, high = x_range or (1.2, self.length + 3.0)
         for _ in range(MAX_TRIES):
-            x = float(self.rng.uniform(1.2, self.length + 3.0))
+            x = float(self.rng.uniform(low, high))
             y = float(self.rng.uniform(*y_range))
             if self.free(x, y, r) and (not need_clear or self.clear_of_path(x, y, r, across)):
                 self.taken.append((x, y, r))
@@ -143,7 +147,11 @@ def random_layout(seed: int, config: Config | None = None) -> str:
     for k in range(_n(rng, "pits")):
         sx, sy = _u(rng, "pit_width_m"), _u(rng, "pit_width_m")
         depth = _u(rng, "pit_depth_m")
-        spot = placer.place(math.hypot(sx, sy) / 2, RANGES["pit_offset_m"])
+        r, across = math.hypot(sx, sy) / 2, sy / 2
+        spot = None
+        if k == 0:
+            spot = placer.place(r, RANGES["pit_offset_m"], half_width=across, x_range=RANGES["near_pit_x_m"])
+        spot = spot or placer.place(r, RANGES["pit_offset_m"], half_width=across)
         if spot:
             table(
                 "hole",

@@ -1,0 +1,75 @@
+"""scripts/quality_matrix.py: its cells, the held-out seeds, pooled scores and the table."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "quality_matrix.py"
+
+
+@pytest.fixture(scope="module")
+def qm() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("quality_matrix", SCRIPT)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["quality_matrix"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run(det: int, tp: int, found: int, truth: int, holes: tuple[int, int], flat: tuple[int, int]) -> dict[str, Any]:
+    scene = {
+        "obstacle_cells": {"detected": det, "true_positive_detections": tp, "found_truth": found, "truth": truth},
+        "hole_cells": {"found_truth": holes[0], "truth": holes[1]},
+        "false_hole_frames": 0,
+        "frames_without_hole": 0,
+    }
+    ground = {"false_hole_frames": flat[0], "frames_without_hole": flat[1]}
+    return {"grid": {"scene": scene, "flat": ground}}
+
+
+def test_seeds_tune_and_report_are_apart(qm: ModuleType) -> None:
+    assert qm._seeds(["tune"]) == list(range(10)) and qm._seeds(["report"]) == list(range(100, 120))
+    assert not set(qm.TUNE_SEEDS) & set(qm.REPORT_SEEDS)
+    assert qm._seeds(["3", "report"])[:2] == [3, 100]
+
+
+def test_cells_one_axis_at_a_time_and_full(qm: ModuleType) -> None:
+    axes = qm.cells(["none", "wiggle"], ["thesis", "high"], ["depth", "raw"], full=False, top_only=False)
+    assert len(axes) == 1 + 3 + 3  # every level at thesis / depth, then every other mounting x kind
+    assert {(c.mounting, c.kind) for c in axes if c.artifact == "wiggle"} == {("thesis", "depth")}
+    full = qm.cells(["wiggle", "speed"], ["thesis", "high"], ["depth", "raw"], full=True, top_only=True)
+    # speeds are not raw captures (no odometry in a capture)
+    assert len(full) == 4 + 2 and all(not (c.kind == "raw" and c.artifact == "speed") for c in full)
+    assert all(c.level == qm.ARTIFACTS[c.artifact][-1] for c in full)
+
+
+def test_highest_levels_merge_every_sensor_artifact(qm: ModuleType) -> None:
+    merged = qm.ARTIFACTS["all"][0].artifacts
+    assert merged["noise_m"] == 0.03 and merged["flying_fraction"] == 1.0 and merged["multipath_m"] == 0.06
+
+
+def test_pooled_counts_over_seeds_and_failures(qm: ModuleType) -> None:
+    runs = [_run(10, 9, 9, 10, (5, 10), (0, 10)), _run(10, 10, 10, 10, (4, 10), (1, 10))]
+    s = qm.pooled(runs, "grid")
+    assert s["precision"] == pytest.approx(0.95) and s["recall"] == pytest.approx(0.95)
+    assert s["f1"] == pytest.approx(0.95) and s["hole_recall"] == pytest.approx(0.45)
+    assert s["false_hole_rate"] == pytest.approx(0.05)
+    assert qm.failures(s) == ["holes", "flat"]
+    nothing = qm.pooled([_run(0, 0, 0, 0, (0, 0), (0, 0))], "grid")
+    assert nothing["f1"] is None and nothing["hole_recall"] is None and qm.failures(nothing) == []
+
+
+def test_markdown_table_has_the_extra_chains(qm: ModuleType) -> None:
+    cell = qm.Cell("wiggle", qm.ARTIFACTS["wiggle"][0], "thesis", "depth")
+    s = qm.pooled([_run(10, 10, 10, 10, (9, 10), (0, 10))], "grid")
+    text = qm.markdown([(cell, {"grid": s, "knn": s, "open3d": s})], ["grid", "knn", "open3d"])
+    head, rule, row = text.splitlines()
+    assert "knn: F1" in head and "open3d: F1" in head and head.count("|") == rule.count("|") == row.count("|")
+    assert "| 1.000 / 1.000 / 1.000 | 0.900 | 0 / 10 |" in row and row.endswith("| none |")
