@@ -34,7 +34,7 @@ from typing import Any
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's tofnav_cli
 
 from tofnav_cli.chain.run import process_recording
-from tofnav_cli.config import Config, load_config
+from tofnav_cli.config import Config, TransformConfig, load_config
 from tofnav_cli.evaluation.run_file import evaluate_run
 from tofnav_cli.io.reader import open_recording
 from tofnav_cli.synth.generate import synthesize, vary_scene
@@ -155,14 +155,19 @@ def cells(artifacts: list[str], mountings: list[str], kinds: list[str], full: bo
     return out
 
 
-def _config(method: str) -> Config:
+def _config(method: str, tf_chain: list[TransformConfig] | None = None) -> Config:
+    """The default chain with ``normals.method``; a raw capture's mounting (no /tf_static) from the cell."""
     config = load_config(None)
     config.normals.method = method
+    if tf_chain is not None:
+        config.frames.tf_chain = tf_chain
     return config
 
 
-def synth_cell(cell: Cell, seed: int, directory: Path, frames: int, flat: bool) -> tuple[Path, Path]:
-    """The recording of one cell and seed (the flat-ground twin when ``flat``) and its truth."""
+def synth_cell(
+    cell: Cell, seed: int, directory: Path, frames: int, flat: bool
+) -> tuple[Path, Path, list[TransformConfig]]:
+    """The recording of one cell and seed (the flat-ground twin when ``flat``), its truth, its TF chain."""
     scene = random_scene(seed)
     if flat:
         scene = dataclasses.replace(scene, objects=[], name=f"{scene.name}-flat")
@@ -182,13 +187,15 @@ def synth_cell(cell: Cell, seed: int, directory: Path, frames: int, flat: bool) 
         rate_hz=cell.level.rate_hz,
         seed=seed,
     )
-    return result.path, result.truth_dir
+    return result.path, result.truth_dir, scene.tf_chain
 
 
-def score(recording: Path, truth: Path, method: str, directory: Path) -> dict[str, Any]:
+def score(
+    recording: Path, truth: Path, method: str, directory: Path, tf_chain: list[TransformConfig] | None
+) -> dict[str, Any]:
     run = directory / f"{recording.name}.{method}.mcap"
     with open_recording(recording) as rec:
-        process_recording(rec, run, _config(method))
+        process_recording(rec, run, _config(method, tf_chain))
     scores = evaluate_run(run, truth)
     run.unlink()
     keep = ("obstacle_cells", "hole_cells", "false_hole_frames", "frames_without_hole", "frames")
@@ -203,15 +210,17 @@ def run_cell(cell: Cell, seed: int, work: Path, frames: int, flat_frames: int, m
         return cached
     recordings = work / "recordings"
     recordings.mkdir(parents=True, exist_ok=True)
-    scene, scene_truth = synth_cell(cell, seed, recordings, frames, flat=False)
-    ground, ground_truth = synth_cell(cell, seed, recordings, flat_frames, flat=True)
+    scene, scene_truth, chain = synth_cell(cell, seed, recordings, frames, flat=False)
+    ground, ground_truth, _ = synth_cell(cell, seed, recordings, flat_frames, flat=True)
+    # a raw capture holds no TF: the chain is told the mounting, as a user of a static camera would
+    mounting = chain if cell.kind == "raw" else None
     for method in methods:
         if method in cached:
             continue
         started = time.perf_counter()
         cached[method] = {
-            "scene": score(scene, scene_truth, method, recordings),
-            "flat": score(ground, ground_truth, method, recordings),
+            "scene": score(scene, scene_truth, method, recordings, mounting),
+            "flat": score(ground, ground_truth, method, recordings, mounting),
         }
         print(f"  {cell.key} seed {seed} {method}: {time.perf_counter() - started:.0f} s", file=sys.stderr)
     cache.parent.mkdir(parents=True, exist_ok=True)
