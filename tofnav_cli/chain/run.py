@@ -22,13 +22,14 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.chain import outputs
-from tofnav_cli.chain.calib_inputs import Calibration, correct_depth, reproject
+from tofnav_cli.chain.calib_inputs import correct_depth, reproject
 from tofnav_cli.chain.pipeline import Chain, FrameResult, frame_transforms
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quaternion_from_matrix
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import Calibration
 from tofnav_cli.mapping.costmap import CostmapGrid
 
 Wrap = Callable[[Iterator[tuple[str, int, Any]]], Iterator[tuple[str, int, Any]]]
@@ -137,8 +138,8 @@ def plan_transforms(
     added: list[tuple[str, str, npt.NDArray[np.float64]]] = []
     if calibration is not None and calibration.extrinsics is not None:
         e = calibration.extrinsics
-        added.append((e.parent, e.child, e.matrix))
-        tf.add_static_matrix(e.parent, e.child, e.matrix)
+        added.append((e.parent_frame, e.child_frame, e.matrix))
+        tf.add_static_matrix(e.parent_frame, e.child_frame, e.matrix)
         sources["camera_transform"] = f"calibration {e.source}"
     if not tf.can_lookup(base, camera_frame) and allow_defaults:
         for t in config.frames.tf_chain:
@@ -299,19 +300,28 @@ def process_recording(
             calibration=calib_text,
         )
         summary["topics"] = dict(out.counts)
-        if csv_path is not None:
+        _, _, summary_csv, report_path = run_output_paths(output, csv_path, report_dir)
+        if csv_path is not None and summary_csv is not None:
             summary["csv"] = str(csv_path)
-            summary_csv = Path(csv_path).with_suffix(".summary.csv")
             write_summary_csv(stack.enter_context(AtomicFile(summary_csv)), [summary])
             summary["summary_csv"] = str(summary_csv)
-        if report_dir is not None:
+        if report_path is not None:
             from tofnav_cli.report.run_report import render_run_report
 
-            report_path = Path(report_dir) / f"{output.stem}.html"
             summary["report"] = str(report_path)
             html = render_run_report(summary, record, meta, config)
             stack.enter_context(AtomicFile(report_path)).write(html)
     return summary
+
+
+def run_output_paths(
+    output: Path | str, csv_path: Path | None, report_dir: Path | None
+) -> tuple[Path, Path | None, Path | None, Path | None]:
+    """The MCAP, the per-frame CSV, its summary CSV and the report page a run writes."""
+    output = Path(output)
+    summary_csv = Path(csv_path).with_suffix(".summary.csv") if csv_path is not None else None
+    page = Path(report_dir) / f"{output.stem}.html" if report_dir is not None else None
+    return output, csv_path, summary_csv, page
 
 
 def run_summary(

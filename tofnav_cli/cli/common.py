@@ -5,11 +5,15 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Iterable, Iterator
-from typing import Any, TypeVar
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import typer
 
 from tofnav_cli.errors import TofnavError
+
+if TYPE_CHECKING:
+    from tofnav_cli.config import Config
 
 T = TypeVar("T")
 
@@ -35,22 +39,59 @@ def register_all(app: typer.Typer) -> None:
         importlib.import_module(f"tofnav_cli.cli.{name}").register(app)
 
 
+ConfigOption = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
+
+
+def load_config_option(path: Path | None) -> Config:
+    """The configuration of a command: the thesis defaults, then ``--config FILE.toml`` over them."""
+    from tofnav_cli.config import load_config
+
+    return load_config(path)
+
+
 def fail(error: TofnavError) -> typer.Exit:
     """Print a known error as one line and return the exit to raise."""
     typer.echo(f"tofnav: error: {error}", err=True)
     return typer.Exit(error.exit_code)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every atomic writer discards its temporary on the way out."""
+
+
+TERMINATED_EXIT = 128 + 15  # the shell's code for a process ended by SIGTERM
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    raise Terminated
+
+
 def guarded(func: Any) -> Any:
-    """Decorator for command bodies: a TofnavError becomes one line on stderr and its exit code."""
+    """Decorator for command bodies: a TofnavError or an I/O failure becomes one line on stderr and its
+    exit code; SIGTERM ends the command as Ctrl-C does, with exit 143."""
     import functools
+    import signal
+    import threading
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGTERM, _terminate) if main else None
         try:
             return func(*args, **kwargs)
         except TofnavError as error:
             raise fail(error) from None
+        except OSError as error:
+            from tofnav_cli.io.output_guard import describe_os_error
+
+            raise fail(TofnavError(describe_os_error(error))) from None
+        except Terminated:
+            typer.echo("tofnav: error: terminated (SIGTERM); partial outputs removed", err=True)
+            raise typer.Exit(TERMINATED_EXIT) from None
+        finally:
+            # None: a handler installed outside Python, which cannot be put back from here
+            if main and previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     return wrapper
 

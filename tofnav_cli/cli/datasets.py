@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from tofnav_cli.cli.common import guarded, print_json, progress
+from tofnav_cli.cli.topic_options import ForceFlag
 
 SceneArg = Annotated[
     str,
@@ -77,17 +78,18 @@ def register(app: typer.Typer) -> None:
         mounting: MountingOpt = None,
         speed: SpeedOpt = None,
         kind: KindOpt = "depth",
+        force: ForceFlag = False,
     ) -> None:
         """Render a scene into a recording and write its ground truth beside it (OUT.truth/)."""
         from tofnav_cli.config import load_config
-        from tofnav_cli.errors import InputError
+        from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.synth.artifacts import parse_assignments
         from tofnav_cli.synth.generate import synthesize
 
         resolved = load_config(config)
-        target = Path(output)
-        if target.exists() and not target.is_dir() and (fmt in ("ros2", "camcube") or output.endswith("/")):
-            raise InputError(f"{target}: exists and is a file; a rosbag2 or camcube output is a directory")
+        scene_file = [Path(scene)] if Path(scene).suffix == ".toml" else []
+        inputs = scene_file + ([config] if config is not None else [])
+        check_outputs(recording_outputs(output, fmt, truth=True), inputs, force)
         result = synthesize(
             scene,
             output,

@@ -8,7 +8,7 @@ One input: ``-o OUT.mcap``. Several inputs (or ``-o DIR/``): one ``DIR/<name>.mc
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -20,12 +20,16 @@ from tofnav_cli.cli.topic_options import (
     CameraInfoTopic,
     CloudTopic,
     DepthTopic,
+    ForceFlag,
     IntensityTopic,
     JsonFlag,
     LaserTopic,
     OdomTopic,
+    StrictFlag,
     selection_of,
 )
+from tofnav_cli.io.damage import strict as reading_strict
+from tofnav_cli.io.damage import strict_reading
 
 Output = Annotated[
     str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
@@ -65,6 +69,8 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
+        force: ForceFlag = False,
+        strict: StrictFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
         amplitude_topic: AmplitudeTopic = None,
@@ -88,6 +94,7 @@ def register(app: typer.Typer) -> None:
             scheduler,
             json_out,
             topics,
+            force,
         )
 
     @group.command("capture")
@@ -104,6 +111,8 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         json_out: JsonFlag = False,
+        force: ForceFlag = False,
+        strict: StrictFlag = False,
     ) -> None:
         """The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."""
         run(
@@ -119,6 +128,7 @@ def register(app: typer.Typer) -> None:
             scheduler,
             json_out,
             None,
+            force,
         )
 
 
@@ -135,9 +145,12 @@ def run(
     scheduler: str | None,
     json_out: bool,
     topics: Any,
+    force: bool = False,
 ) -> None:
     from tofnav_cli.config import load_config
     from tofnav_cli.errors import InputError, WorkFailed
+    from tofnav_cli.io import output_guard
+    from tofnav_cli.io.output_guard import check_outputs
 
     if scheduler is not None:
         try:
@@ -151,10 +164,10 @@ def run(
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
     batch = len(inputs) > 1 or output.endswith(("/", os.sep))
+    given = [*inputs, *(p for p in (calib, config_file) if p is not None)]
     if not batch:
         task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
-        if Path(output).resolve() == inputs[0].resolve():
-            raise InputError(f"{output}: the output would replace the input")
+        check_outputs(task.outputs(), given, force)
         summary = task.run(show_progress=True)
         if json_out:
             print_json(summary)
@@ -169,8 +182,10 @@ def run(
         Task(p, outdir / f"{n}.mcap", kind, report, outdir / f"{n}.csv", calib, config, max_frames, topics)
         for p, n in zip(inputs, names, strict=True)
     ]
-    summaries = _run_batch(tasks, jobs, scheduler)
     summary_csv = csv_path or outdir / "summary.csv"
+    planned = [output_guard.output(outdir, "-o", "into"), output_guard.output(summary_csv, "--csv")]
+    check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
+    summaries = _run_batch(tasks, jobs, scheduler)
     from tofnav_cli.chain.run import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
 
@@ -207,11 +222,25 @@ class Task:
     config: Any
     max_frames: int | None
     topics: Any
+    strict: bool = field(default_factory=reading_strict)
+
+    def outputs(self) -> list[Any]:
+        """Every path the run writes (io/output_guard.py checks them before any work)."""
+        from tofnav_cli.chain.run import run_output_paths
+        from tofnav_cli.io.output_guard import output, report_outputs
+
+        mcap, csv_file, summary_csv, page = run_output_paths(self.output, self.csv_path, self.report)
+        items = [output(mcap, "-o")]
+        if csv_file is not None and summary_csv is not None:
+            items += [output(csv_file, "--csv"), output(summary_csv, "--csv summary")]
+        if self.report is not None and page is not None:
+            items += report_outputs(self.report, page.name)
+        return items
 
     def run(self, show_progress: bool = False) -> dict[str, Any]:
-        from tofnav_cli.chain.calib_inputs import load_calibration
         from tofnav_cli.chain.run import process_recording
         from tofnav_cli.errors import InputError
+        from tofnav_cli.io.calibration_files import load_calibration
         from tofnav_cli.io.camcube import is_capture
         from tofnav_cli.io.reader import open_recording
 
@@ -220,7 +249,9 @@ class Task:
                 f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)"
             )
         calibration = load_calibration(self.calib) if self.calib is not None else None
-        with open_recording(self.path, None if self.kind == "capture" else self.topics) as recording:
+        topics = None if self.kind == "capture" else self.topics
+        # a worker process does not share the parent's policy: the task carries it
+        with strict_reading(self.strict), open_recording(self.path, topics) as recording:
             return process_recording(
                 recording,
                 self.output,

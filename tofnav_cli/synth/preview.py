@@ -8,8 +8,9 @@ from typing import Any
 
 import numpy as np
 
+from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.report.html import Figure, figure_png, new_figure
-from tofnav_cli.synth.truth import GroundTruth, truth_dir_for
+from tofnav_cli.synth.truth import GroundTruth
 
 LABEL_COLOURS = np.array([[0.1, 0.1, 0.1], [0.35, 0.7, 0.35], [0.85, 0.25, 0.2], [0.25, 0.35, 0.9]])
 
@@ -21,9 +22,9 @@ def _frames_of(path: Path, indices: list[int]) -> dict[int, tuple[np.ndarray, np
     out: dict[int, tuple[np.ndarray, np.ndarray]] = {}
     if is_capture(path):
         capture = CamCubeCapture(path)
-        for index, frame in enumerate(capture.frames()):
-            if index in indices:
-                out[index] = (frame.amplitude, frame.points[..., 2])
+        for frame in capture.frames():  # a damaged frame is skipped: its index says which one this is
+            if frame.index in indices:
+                out[frame.index] = (frame.amplitude, frame.points[..., 2])
         return out
     from rosbags.highlevel import AnyReader
 
