@@ -60,12 +60,16 @@ class _Root(TyperGroup):
         try:
             return super().invoke(ctx)
         except BaseException as exc:
-            if not common.interrupted(exc):
+            cause = common.interruption(exc)
+            if cause is None:
                 raise
-            raise _interrupted() from None
+            raise _interrupted(cause) from None
 
 
-def _interrupted() -> typer.Exit:
+def _interrupted(cause: KeyboardInterrupt | None = None) -> typer.Exit:
+    if isinstance(cause, common.Terminated):
+        common.echo("tofnav: error: terminated (SIGTERM); partial outputs removed", err=True)
+        return typer.Exit(common.TERMINATED_EXIT)
     common.echo("tofnav: interrupted", err=True)
     return typer.Exit(INTERRUPTED)
 
@@ -123,15 +127,16 @@ def main() -> None:
     """Console entry point."""
     try:
         app(prog_name="tofnav")
-    except KeyboardInterrupt:  # while typer builds the command, before any work
-        _interrupted()
+    except KeyboardInterrupt as exc:  # while typer builds the command, before any work
+        code = _interrupted(exc).exit_code
     except SystemExit as exc:
-        if exc.code != INTERRUPTED:
+        if exc.code not in (INTERRUPTED, common.TERMINATED_EXIT):
             raise
+        code = int(exc.code)
     else:
         return
     # the temporaries are gone already; an interrupt that landed in Python code an extension ran
     # while importing makes the interpreter kill itself with SIGINT after finalization instead
     sys.stdout.flush()
     sys.stderr.flush()
-    os._exit(INTERRUPTED)
+    os._exit(code)

@@ -86,16 +86,21 @@ def _terminate(signum: int, frame: Any) -> None:
     raise Terminated
 
 
-def interrupted(exc: BaseException) -> bool:
-    """Ctrl-C, also when it surfaced as another exception (a compiled kernel returns a SystemError)."""
+def interruption(exc: BaseException) -> KeyboardInterrupt | None:
+    """The Ctrl-C (or SIGTERM) behind an exception, also when it surfaced as another exception (a
+    compiled kernel returns a SystemError, a reader may wrap it)."""
     seen: set[int] = set()
     current: BaseException | None = exc
     while current is not None and id(current) not in seen:
         if isinstance(current, KeyboardInterrupt):
-            return True
+            return current
         seen.add(id(current))
         current = current.__cause__ or current.__context__
-    return False
+    return None
+
+
+def interrupted(exc: BaseException) -> bool:
+    return interruption(exc) is not None
 
 
 def guarded(func: Any) -> Any:
