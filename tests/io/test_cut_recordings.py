@@ -303,3 +303,16 @@ def test_rosbag2_directory_without_metadata(tmp_path: Path, capsys: Any) -> None
     assert len(warning) == 1 and "no metadata.yaml" in warning[0] and f"cut at byte {end}" in warning[0]
     with strict_reading(True), pytest.raises(InputError, match=r"no metadata\.yaml"):
         frames_of(path)
+
+
+def test_capture_stamps_cut_inside_the_last_row(tmp_path: Path, capsys: Any) -> None:
+    path = write_capture(tmp_path / "cap")
+    oracle = frames_of(path)
+    stamps = path / "stamps.csv"
+    rows = stamps.read_text().splitlines(keepends=True)
+    for keep in (2, len(rows) - 1):  # the file short of rows, and every row there with the last one cut
+        stamps.write_text("".join(rows[:keep]) + rows[keep][:-4])
+        capsys.readouterr()
+        got = frames_of(path)
+        assert [s for s, _ in got] == [s for s, _ in oracle[: keep - 1]]
+        assert "stamps.csv ends after" in capsys.readouterr().err

@@ -190,6 +190,22 @@ def is_capture(path: Path) -> bool:
     return path.is_dir() and (path / "capture.toml").is_file()
 
 
+def _ends_with_newline(path: Path) -> bool:
+    with path.open("rb") as handle:
+        handle.seek(0, 2)
+        if handle.tell() == 0:
+            return False
+        handle.seek(-1, 2)
+        return handle.read(1) == b"\n"
+
+
+def _cut_short(stamps: list[int], declared: Any) -> bool:
+    """Whether an unterminated last row is cut: the file holds fewer rows than declared, or its stamp
+    runs back (a stamp that lost digits is far smaller than the one before)."""
+    short = isinstance(declared, int) and declared > len(stamps)
+    return short or (len(stamps) > 1 and stamps[-1] < stamps[-2])
+
+
 class CamCubeCapture:
     """Reads a capture directory into ToF frames (points through the camera model)."""
 
@@ -232,7 +248,7 @@ class CamCubeCapture:
         check_frame_size(self.info.width, self.info.height, str(meta_path))
         self.damage: Damage | None = None
         self._warned = False
-        self.stamps = self._read_stamps()
+        self.stamps = self._read_stamps(meta.get("frames"))
         declared = int(meta.get("frames", len(self.stamps)))
         if declared > len(self.stamps) and self.stamps:
             self._damaged(f"stamps.csv ends after {len(self.stamps)} of the {declared} frames capture.toml declares")
@@ -271,7 +287,7 @@ class CamCubeCapture:
             self.damage.messages = frames
             refuse_or_warn(self.damage, frames)
 
-    def _read_stamps(self) -> list[int]:
+    def _read_stamps(self, declared: Any) -> list[int]:
         path = self.path / "stamps.csv"
         if not path.is_file():
             raise InputError(f"{path}: missing (expected index,stamp_ns rows)")
@@ -285,6 +301,9 @@ class CamCubeCapture:
                 if number == len(rows) and stamps:
                     break  # a last row cut short: the frames before it are complete
                 raise InputError(f"{path}: row {number} has no integer stamp_ns") from exc
+        else:
+            if stamps and not _ends_with_newline(path) and _cut_short(stamps, declared):
+                stamps.pop()  # an unterminated last row that lost digits
         return stamps
 
     def __len__(self) -> int:
