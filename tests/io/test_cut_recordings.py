@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tests.io.bagfactory import write_bag
-from tests.io.test_reader_roundtrip import build_cloud
+from tests.io.bagfactory import Build, write_bag
+from tests.io.test_reader_roundtrip import build_cloud, build_depth
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 from tofnav_cli.io.damage import strict_reading
@@ -24,8 +24,8 @@ from tofnav_cli.io.reader import open_recording
 FRAME_TOPIC = "/cam/points"
 
 
-def write_chunked_mcap(path: Path) -> Path:
-    """build_cloud's messages as an MCAP with one message per zstd chunk: a boundary between any two."""
+def write_chunked_mcap(path: Path, build: Build = build_cloud) -> Path:
+    """build's messages as an MCAP with one message per zstd chunk: a boundary between any two."""
     from mcap.writer import CompressionType, Writer
 
     msgs = MessageFactory(2)
@@ -35,7 +35,7 @@ def write_chunked_mcap(path: Path) -> Path:
         writer.start(profile="ros2", library="test")
         schemas: dict[str, int] = {}
         channels: dict[str, int] = {}
-        for topic, msgtype, msg, stamp in build_cloud(msgs):
+        for topic, msgtype, msg, stamp in build(msgs):
             if msgtype not in schemas:
                 msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
                 schemas[msgtype] = writer.register_schema(msgtype, "ros2msg", msgdef.encode())
@@ -316,3 +316,21 @@ def test_capture_stamps_cut_inside_the_last_row(tmp_path: Path, capsys: Any) -> 
         got = frames_of(path)
         assert [s for s, _ in got] == [s for s, _ in oracle[: keep - 1]]
         assert "stamps.csv ends after" in capsys.readouterr().err
+
+
+def test_complete_frames_of_depth_images_need_their_amplitude(tmp_path: Path, capsys: Any) -> None:
+    path = write_chunked_mcap(tmp_path / "depth.mcap", build_depth("32FC1"))
+    data = path.read_bytes()
+    cut_path = tmp_path / "cut.mcap"
+    counted = set()
+    for end, _ in mcap_boundaries(path)[:-1]:
+        cut_path.write_bytes(data[:end])
+        capsys.readouterr()
+        try:
+            got = frames_of(cut_path)
+        except InputError:
+            continue
+        warning = capsys.readouterr().err
+        assert f"read {len(got)} complete frames" in warning, warning  # a depth image cut from its amplitude
+        counted.add(len(got))
+    assert len(counted) > 1

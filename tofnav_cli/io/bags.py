@@ -156,6 +156,17 @@ class BagSource:
             out[c.topic] = out.get(c.topic, 0) + c.msgcount
         return out
 
+    def log_times(self, topics: Collection[str]) -> dict[str, list[int]]:
+        """The log times of every message of ``topics``, without deserializing them."""
+        times: dict[str, list[int]] = {topic: [] for topic in topics}
+        conns = [c for c in self.connections if c.topic in times]
+        try:
+            for conn, stamp, _ in self._reader.messages(connections=conns):
+                times[conn.topic].append(int(stamp))
+        except Exception as error:  # the storage layer's own errors, see the module doc
+            raise InputError(f"{self.path}: damaged data ({_reason(error)})") from None
+        return times
+
     def topic_spans(self) -> dict[str, tuple[int, int]]:
         """First and last log time of every topic: from the index of a ROS 1 bag, else by one pass."""
         spans: dict[str, tuple[int, int]] = {}

@@ -10,6 +10,7 @@ CameraInfo is preferred over a PointCloud2, because it carries the camera model.
 
 from __future__ import annotations
 
+import bisect
 from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -409,8 +410,9 @@ class RosRecording(Recording):
         self.topic_types = self.source.topic_types()
         try:
             self.roles = topics.resolve_roles(self.topic_types, self.selection.flags(), str(path))
+            self.complete_frames = self._complete_frames() if self.source.damage is not None else None
             if self.source.damage is not None:
-                refuse_or_warn(self.source.damage, self._complete_frames())
+                refuse_or_warn(self.source.damage, self.complete_frames)
         except InputError:
             self.source.close()
             raise
@@ -432,11 +434,19 @@ class RosRecording(Recording):
         return self.source.damage
 
     def _complete_frames(self) -> int | None:
-        """The frame topic's complete messages, None when the frame topic cannot be decided."""
+        """The frame topic's complete messages (depth images with an amplitude partner), None when the
+        frame topic cannot be decided."""
         try:
-            return self.source.counts().get(self.frame_topic(), 0)
+            topic = self.frame_topic()
+            amplitude = self.roles.get("amplitude") if self.frame_source() == "depth" else None
+            if amplitude is None or amplitude == topic:
+                return self.source.counts().get(topic, 0)
+            times = self.source.log_times([topic, amplitude])
         except InputError:
             return None
+        # a cut may fall between a depth image and its partner; log times stand in for the header stamps
+        partners = sorted(times[amplitude])
+        return sum(_has_partner(partners, stamp, PAIR_TOLERANCE_NS) for stamp in times[topic])
 
     def close(self) -> None:
         self.source.close()
@@ -736,7 +746,8 @@ class RosRecording(Recording):
         try:
             source = self.frame_source()
             topic = self.frame_topic()
-            summary.update(frame_source=source, frame_topic=topic, frame_count=counts[topic])
+            frames = counts[topic] if self.complete_frames is None else self.complete_frames
+            summary.update(frame_source=source, frame_topic=topic, frame_count=frames)
             summary.update(self._frame_size(source, topic))
         except InputError as error:
             problems.append(str(error))
@@ -763,6 +774,12 @@ class RosRecording(Recording):
             "frame_size": {"width": width, "height": height, "organized": source == "depth" or height > 1},
             "frame_id": frame_name(msg.header.frame_id),
         }
+
+
+def _has_partner(stamps: list[int], stamp: int, tolerance_ns: int) -> bool:
+    """Whether the sorted ``stamps`` hold one within ``tolerance_ns`` of ``stamp``."""
+    at = bisect.bisect_left(stamps, stamp - tolerance_ns)
+    return at < len(stamps) and stamps[at] <= stamp + tolerance_ns
 
 
 def _rate(count: int, span: tuple[int, int] | None) -> float | None:
