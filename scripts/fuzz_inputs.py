@@ -389,10 +389,12 @@ def run_case(
     case.exit_code = proc.returncode
     case.stderr = stderr.strip().splitlines()[-12:]
     after = {**digest(recording), **digest(work / "notes")} if recording.exists() else digest(work / "notes")
-    judge(case, stdout, stderr, before, after)
+    judge(case, recording, stdout, stderr, before, after)
 
 
-def judge(case: Case, stdout: str, stderr: str, before: dict[str, str], after: dict[str, str]) -> None:
+def judge(
+    case: Case, recording: Path, stdout: str, stderr: str, before: dict[str, str], after: dict[str, str]
+) -> None:
     if "Traceback" in stderr or case.exit_code not in (0, 1, 2):
         case.verdict, case.detail = "traceback", (case.stderr[-1] if case.stderr else f"exit {case.exit_code}")
         return
@@ -412,9 +414,14 @@ def judge(case: Case, stdout: str, stderr: str, before: dict[str, str], after: d
         return
     if case.command[0] == "info" and case.target.startswith("frames/"):
         return  # info does not read a capture's frame archives: their damage is found when read
-    named = case.exit_code == 2 and len(case.stderr) == 1 and case.stderr[0].startswith("tofnav: error: ")
+    named = (
+        case.exit_code == 2
+        and len(case.stderr) == 1
+        and case.stderr[0].startswith("tofnav: error: ")
+        and str(recording) in case.stderr[0]
+    )
     if case.strict:
-        if not (named and "--strict" in case.stderr[0]) and not (named and case.oracle in (0, None)):
+        if not named:  # the damage itself, or the cut with "--strict"
             case.verdict, case.detail = "mismatch", f"--strict: exit {case.exit_code}, expected a named refusal"
     elif case.exit_code == 2:
         if not named or (case.oracle or 0) > 0:

@@ -334,3 +334,13 @@ def test_complete_frames_of_depth_images_need_their_amplitude(tmp_path: Path, ca
         assert f"read {len(got)} complete frames" in warning, warning  # a depth image cut from its amplitude
         counted.add(len(got))
     assert len(counted) > 1
+
+
+def test_capture_stamps_not_utf8_is_refused_by_name(tmp_path: Path) -> None:
+    path = write_capture(tmp_path / "cap")
+    stamps = path / "stamps.csv"
+    data = bytearray(stamps.read_bytes())
+    data[-4] = 0xCC  # a flipped byte: no longer UTF-8
+    stamps.write_bytes(bytes(data))
+    with pytest.raises(InputError, match=r"stamps\.csv: not a CSV of UTF-8 text"):
+        frames_of(path)

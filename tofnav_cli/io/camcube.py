@@ -292,8 +292,11 @@ class CamCubeCapture:
         if not path.is_file():
             raise InputError(f"{path}: missing (expected index,stamp_ns rows)")
         stamps: list[int] = []
-        with path.open(newline="", encoding="utf-8") as handle:
-            rows = list(csv.DictReader(handle))
+        try:
+            with path.open(newline="", encoding="utf-8") as handle:
+                rows = list(csv.DictReader(handle))
+        except (UnicodeDecodeError, csv.Error) as exc:
+            raise InputError(f"{path}: not a CSV of UTF-8 text ({exc}); expected index,stamp_ns rows") from None
         for number, row in enumerate(rows, 1):
             try:
                 stamps.append(int(row["stamp_ns"]))
