@@ -461,7 +461,7 @@ def summarize(cases: list[Case], args: argparse.Namespace, elapsed: float) -> di
         "changed_user_files": verdicts["changed"],
         "cut_mismatches": verdicts["mismatch"],
         "cuts": len(cuts),
-        "cuts_matching_oracle": sum(c.frames_read is not None and c.frames_read == c.oracle for c in cuts),
+        "cuts_matching_oracle": sum(c.verdict == "read" and c.frames_read == c.oracle for c in cuts),
         "cuts_refused_by_name": sum(c.verdict == "refused" for c in cuts),
         "by_format": {
             fmt: dict(Counter(f"{c.mutation} {c.verdict}" for c in cases if c.fmt == fmt))
