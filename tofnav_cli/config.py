@@ -131,16 +131,61 @@ class FramesConfig:
     odom_frame: str = param("odom", "", "3.4.1", "fixed frame of the wheel odometry")
     base_frame: str = param("base_footprint", "", "4.1", "gravity-aligned robot frame on the ground")
     laser_frame: str = param("front_laser", "", "4.1", "frame of the front 2D laser")
+    static_sensor: bool = param(
+        False,
+        "",
+        "4.1",
+        "a sensor that does not move: odom = base_footprint, and the camera transform from tf_chain "
+        "when the recording has none",
+    )
     tf_chain: list[TransformConfig] = field(
         default_factory=_thesis_tf_chain,
         metadata={"unit": "m, rad", "section": "4.1", "doc": "static TF chain of Teo, parent -> child"},
     )
 
 
+AMPLITUDE_MODES = ("threshold", "noise")
+AMPLITUDE_APPLIES = ("auto", "always", "never")
+
+
 @dataclass
 class AmplitudeFilterConfig:
     enabled: bool = param(True, "", "3.2.1", "drop pixels of low amplitude")
-    threshold: float = param(200.0, "camera units", "3.2.1, 4.2", "minimum amplitude kept", NON_NEGATIVE)
+    threshold: float = param(
+        200.0, "camera units", "3.2.1, 4.2", "minimum amplitude kept (mode threshold)", NON_NEGATIVE
+    )
+    mode: str = param(
+        "threshold",
+        "",
+        "3.2.1, 3.1.2",
+        "threshold: the fixed threshold | noise: the amplitude at which the range noise fitted to the "
+        "recording reaches noise_limit_m",
+    )
+    noise_limit_m: float = param(
+        0.063,
+        "m",
+        "3.1.2, 4.2",
+        "mode noise: largest range noise std kept; the noise model at the thesis threshold 200, "
+        "hypot(12.5 / 200, 0.008)",
+        above(0.0, 10.0),
+    )
+    noise_frames: int = param(
+        10, "frames", "3.2.1", "mode noise: first frames the noise model is fitted on", whole(1, 10_000)
+    )
+    applies: str = param(
+        "auto",
+        "",
+        "3.2.1",
+        "auto: only on a ToF amplitude (a channel named amplitude, or a --calib depth correction) | "
+        "always | never",
+    )
+
+    def joint_problem(self) -> str | None:
+        if self.mode not in AMPLITUDE_MODES:
+            return f"mode = {self.mode!r}: expected one of {', '.join(AMPLITUDE_MODES)}"
+        if self.applies not in AMPLITUDE_APPLIES:
+            return f"applies = {self.applies!r}: expected one of {', '.join(AMPLITUDE_APPLIES)}"
+        return None
 
 
 @dataclass

@@ -9,15 +9,14 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+from tests.synth.small_camera import SIZE, tiny_config
 from tofnav_cli.cli.app import app
-from tofnav_cli.config import Config
 from tofnav_cli.io.camcube import CamCubeCapture
 from tofnav_cli.io.reader import open_recording
 from tofnav_cli.synth.generate import synthesize
 from tofnav_cli.synth.truth import GroundTruth
 
 runner = CliRunner()
-SIZE = 48
 LEVELS = {
     "noise_law": "inverse",
     "noise_m": 0.02,
@@ -30,16 +29,6 @@ LEVELS = {
 }
 
 
-def _tiny() -> Config:
-    """A 48 x 48 camera with the thesis field of view: fast recordings."""
-    config = Config()
-    scale = SIZE / config.camera.width
-    config.camera.width = config.camera.height = SIZE
-    i = config.intrinsics
-    i.fx, i.fy, i.cx, i.cy = i.fx * scale, i.fy * scale, i.cx * scale, i.cy * scale
-    return config
-
-
 def _files(path: Path) -> dict[str, bytes]:
     if path.is_file():
         return {"": path.read_bytes()}
@@ -47,7 +36,7 @@ def _files(path: Path) -> dict[str, bytes]:
 
 
 def _synth(out: Path, **kwargs: object) -> Path:
-    args: dict[str, object] = {"frames": 3, "seed": 5, "config": _tiny(), "artifacts": LEVELS}
+    args: dict[str, object] = {"frames": 3, "seed": 5, "config": tiny_config(), "artifacts": LEVELS}
     args.update(kwargs)
     return synthesize("random", out, **args).truth_dir  # type: ignore[arg-type]
 

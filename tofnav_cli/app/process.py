@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tofnav_cli.app.amplitude import AmplitudeSetting, resolve_amplitude
 from tofnav_cli.app.calib_inputs import correct_depth, reproject
 from tofnav_cli.chain import outputs
 from tofnav_cli.chain.pipeline import Chain, frame_transforms
@@ -30,8 +31,10 @@ from tofnav_cli.core.frames import StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quaternion_from_matrix
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.calibration_files import Calibration
+from tofnav_cli.io.damage import warn
 from tofnav_cli.io.run_tables import write_summary_csv
 from tofnav_cli.mapping.costmap import CostmapGrid
+from tofnav_cli.text import printable
 
 Wrap = Callable[[Iterator[tuple[str, int, Any]]], Iterator[tuple[str, int, Any]]]
 
@@ -55,7 +58,7 @@ def plan_transforms(
     allow_defaults: bool,
     tf_children: set[str],
 ) -> TransformPlan:
-    """Camera -> base from the calibration, the recording or (captures only) the configured chain."""
+    """Camera -> base from the calibration, the recording or (captures, a static sensor) the configured chain."""
     tf: TransformBuffer = recording.transforms()
     base, odom = config.frames.base_frame, config.frames.odom_frame
     sources = {"camera_transform": "recording /tf_static", "odometry": "recording /tf"}
@@ -74,7 +77,8 @@ def plan_transforms(
         sources["camera_transform"] = "configuration frames.tf_chain"
     if not tf.can_lookup(odom, base) and allow_defaults:
         tf.add_static_matrix(odom, base, np.eye(4))
-        sources["odometry"] = f"none: {odom} = {base} (a capture has no odometry)"
+        why = "frames.static_sensor" if config.frames.static_sensor else "a capture has no odometry"
+        sources["odometry"] = f"none: {odom} = {base} ({why})"
     elif odom == base:
         sources["odometry"] = f"none: the odometry frame is {base}"
     elif base not in tf_children:
@@ -120,13 +124,15 @@ def process_recording(
     from tofnav_cli.io.writer import AtomicFile, RecordingWriter, provenance
 
     output = Path(output)
-    allow_defaults = recording.format == "camcube"
+    capture = recording.format == "camcube"
+    allow_defaults = capture or config.frames.static_sensor
     zdepth = recording.format != "camcube" and recording.frame_source() == "depth"
     # from the transforms' own pass: a separate pass over /tf would decompress every chunk once more
-    tf_children: set[str] = set() if allow_defaults else recording.tf_children()
+    tf_children: set[str] = set() if capture else recording.tf_children()
     chain: Chain | None = None
     plan: TransformPlan | None = None
     record: RunRecord | None = None
+    amplitude_setting: AmplitudeSetting | None = None
     every = max(1, int(config.costmap.publish_every_frames))
     base, odom = config.frames.base_frame, config.frames.odom_frame
     calib_text = calibration.describe() if calibration is not None else None
@@ -175,6 +181,14 @@ def process_recording(
                 elif camera is None:
                     camera = default_camera(config, frame)
                     camera_source = "configuration intrinsics (thesis)" if camera else "none (unorganized frames)"
+                amplitude_setting = resolve_amplitude(
+                    config,
+                    frame,
+                    recording.frames(max_frames=config.amplitude_filter.noise_frames),
+                    calibration=calibration,
+                    where=str(recording.path),
+                )
+                config = amplitude_setting.config
                 chain = Chain(config, camera)
                 record = RunRecord(chain.stage_names)
             assert chain is not None and record is not None
@@ -211,7 +225,9 @@ def process_recording(
             raise InputError(f"{recording.path}: no ToF frames to process")
         if pending is not None:
             outputs.write_costmap(out, pending[0], pending[1], odom, pending[2])
-        assert record is not None and plan is not None
+        assert record is not None and plan is not None and amplitude_setting is not None
+        for line in record.emptying_warnings():
+            warn(f"{printable(str(recording.path))}: {line}")
         elapsed = time.perf_counter() - started
         summary = run_summary(
             recording,
@@ -224,6 +240,7 @@ def process_recording(
             calibration=calib_text,
         )
         summary["topics"] = dict(out.counts)
+        summary["amplitude_filter"] = amplitude_setting.summary()
         _, _, summary_csv, report_path = run_output_paths(output, csv_path, report_dir)
         if csv_path is not None and summary_csv is not None:
             summary["csv"] = str(csv_path)

@@ -286,9 +286,25 @@ def frame_transforms(tf: TransformBuffer, frame: ToFFrame, config: Config) -> tu
     except InputError as error:
         raise InputError(
             f"frame {frame.index} (t={frame.stamp_ns / 1e9:.3f} s): "
-            f"no transform {odom} <- {base} <- {camera_frame}: {error}"
+            f"no transform {odom} <- {base} <- {camera_frame}: {error}; {_transform_hint(tf, frame, config)}"
         ) from None
     return base_from_camera, odom_from_base
+
+
+def _transform_hint(tf: TransformBuffer, frame: ToFFrame, config: Config) -> str:
+    """What to pass for the part of the transforms the recording lacks."""
+    base, odom = config.frames.base_frame, config.frames.odom_frame
+    camera_frame = frame.frame_id or config.camera.frame_id
+    hints = []
+    if not tf.can_lookup(base, camera_frame):
+        hints.append(
+            f"for the camera transform pass --calib DIR with an extrinsics file (parent_frame {base}, "
+            f"child_frame {camera_frame}), or set frames.static_sensor = true and a frames.tf_chain ending in "
+            f"{camera_frame}"
+        )
+    if not tf.can_lookup(odom, base):
+        hints.append(f"for a sensor that does not move set frames.static_sensor = true ({odom} = {base})")
+    return "; ".join(hints) if hints else "the transform is missing at this stamp"
 
 
 def run_chain(

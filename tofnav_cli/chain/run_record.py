@@ -13,6 +13,19 @@ from tofnav_cli.chain.pipeline import FrameResult
 from tofnav_cli.io.labels import Label
 from tofnav_cli.mapping.costmap import CostmapGrid
 
+# the stages whose count is the points they keep, and the likely cause when one keeps none
+EMPTYING_CAUSES = {
+    "amplitude": "no amplitude reaches amplitude_filter.threshold: an amplitude in other units than the "
+    'CamCube\'s (amplitude_filter.mode = "noise" derives the threshold, applies = "never" turns it off)',
+    "average": "no pixel agrees across the buffered frames: motion that odometry and TF do not give, or "
+    "range noise beyond the average_filter tolerance",
+    "jump_edge": "every pixel lies on a depth edge: ranges too noisy for jump_edge.min_jump_m",
+    "pass_through": "no point within pass_through.min_m .. max_m: ranges in other units or a scene out of reach",
+    "normals": "too few neighbours within normals.radius_m: a sparse cloud",
+    "voxel": "no point left to downsample",
+    "outliers": "too few voxels for outliers.neighbours",
+}
+
 
 @dataclass
 class Snapshot:
@@ -75,6 +88,26 @@ class RunRecord:
         if "first hole" not in self.snapshots and result.holes.cells_xy.shape[0] > 0:
             keep("first hole")
         keep("last")
+
+    def emptying_stages(self) -> list[tuple[str, int, int]]:
+        """(stage, frames it emptied, frames) for each stage that removed every point of most frames."""
+        found = []
+        before = self.column("points_input")
+        for name in self.stage_names:
+            after = self.column(f"points_{name}")
+            if name in EMPTYING_CAUSES and after.size:
+                emptied = int(((before > 0) & (after == 0)).sum())
+                if emptied * 2 > after.size:
+                    found.append((name, emptied, int(after.size)))
+                before = after
+        return found
+
+    def emptying_warnings(self) -> list[str]:
+        """One line per stage of :meth:`emptying_stages`, naming the stage and the likely cause."""
+        return [
+            f"stage {name} removed every point of {emptied} of {frames} frames: {EMPTYING_CAUSES[name]}"
+            for name, emptied, frames in self.emptying_stages()
+        ]
 
     def column(self, key: str) -> npt.NDArray[np.float64]:
         return np.frombuffer(self.series[key], dtype=np.float64) if key in self.series else np.zeros(0)

@@ -31,6 +31,9 @@ class ToFFrame:
     camera: CameraModel | None = None
     organized: bool = True
     index: int = 0
+    # where the amplitude came from: "amplitude" (a ToF amplitude channel), another channel's name
+    # (a cloud's "intensity" field), or "" (none: zeros)
+    amplitude_channel: str = "amplitude"
 
     @property
     def height(self) -> int:
@@ -62,6 +65,7 @@ class ToFFrame:
             camera=self.camera,
             organized=self.organized,
             index=self.index,
+            amplitude_channel=self.amplitude_channel,
         )
 
     @staticmethod
@@ -85,7 +89,8 @@ class ToFFrame:
         valid: BoolImage = np.asarray(np.isfinite(pts).all(axis=2), dtype=np.bool_)
         pts = pts.copy()
         pts[~valid] = np.nan
-        return ToFFrame(stamp_ns, frame_id, pts, amp, inten, valid, camera, organized)
+        channel = "" if amplitude is None else "amplitude"
+        return ToFFrame(stamp_ns, frame_id, pts, amp, inten, valid, camera, organized, 0, channel)
 
 
 @dataclass

@@ -103,6 +103,11 @@ def decode_pointcloud2(msg: Any, where: str) -> DecodedCloud:
     return DecodedCloud(height, width, records)
 
 
+def amplitude_field(cloud: DecodedCloud) -> str:
+    """The field read as amplitude: the first of amplitude / intensity / confidence present ("" for none)."""
+    return next((n for n in AMPLITUDE_FIELDS if n in cloud.names), "")
+
+
 def xyz_and_channels(
     cloud: DecodedCloud, where: str
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.bool_]]:
@@ -134,7 +139,7 @@ def xyz_and_channels(
     invalid = np.flatnonzero(~valid)  # few pixels: integer indexing beats a full boolean mask write
     if invalid.size:
         flat[invalid] = np.nan
-    amp_name = next((n for n in AMPLITUDE_FIELDS if n in cloud.names), None)
+    amp_name = amplitude_field(cloud)
     amplitude = cloud.field(amp_name) if amp_name else np.zeros(shape, np.float32)
     intensity = cloud.field("intensity") if "intensity" in cloud.names else np.zeros(shape, np.float32)
     return points, amplitude, intensity, valid

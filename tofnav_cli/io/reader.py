@@ -30,7 +30,7 @@ from tofnav_cli.io.bags import BagSource
 from tofnav_cli.io.camcube import CamCubeCapture, is_capture
 from tofnav_cli.io.damage import Damage, refuse_or_warn
 from tofnav_cli.io.plausibility import ImplausibleMessage, Plausibility
-from tofnav_cli.io.pointcloud2 import decode_pointcloud2, xyz_and_channels
+from tofnav_cli.io.pointcloud2 import amplitude_field, decode_pointcloud2, xyz_and_channels
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
 PAIR_BUFFER = 64  # messages kept per image role while waiting for a partner
@@ -392,6 +392,7 @@ class _DepthStream:
             valid=valid,
             camera=camera,
             organized=True,
+            amplitude_channel="amplitude" if "amplitude" in found else "",
         )
 
 
@@ -675,6 +676,7 @@ class RosRecording(Recording):
             valid=valid,
             camera=camera if matches else None,
             organized=organized,
+            amplitude_channel=amplitude_field(cloud),
         )
 
     def _depth_stream(self, camera_in_pass: str | None) -> _DepthStream:
