@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -75,3 +76,24 @@ def test_threshold_derived_from_a_recording_scales_with_its_amplitude(tmp_path: 
         thresholds.append(setting.config.amplitude_filter.threshold)
     assert thresholds[1] / thresholds[0] == pytest.approx(0.1, rel=0.1)
     assert 100.0 < thresholds[0] < 400.0  # the CamCube's scale: near the thesis's 200
+
+
+def test_run_reports_the_derived_threshold(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from tofnav_cli.cli.app import app
+
+    recording = tmp_path / "r.mcap"
+    synthesize("random", recording, frames=3, seed=4, config=tiny_config(), artifacts={"amplitude_scale": 0.1})
+    cfg = tmp_path / "noise.toml"
+    cfg.write_text('[amplitude_filter]\nmode = "noise"\n')
+    out, report = tmp_path / "run.mcap", tmp_path / "report"
+    args = ["process", "bag", str(recording), "-o", str(out), "--config", str(cfg), "--report", str(report), "--json"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    amplitude = json.loads(r.stdout)["amplitude_filter"]
+    assert amplitude["applied"] and amplitude["mode"] == "noise" and 10.0 < amplitude["threshold"] < 40.0
+    assert amplitude["noise_model"]["frames"] == 3
+    lines = [line for line in r.stderr.splitlines() if "amplitude threshold" in line]
+    assert len(lines) == 1 and f"{amplitude['threshold']:.4g} derived from the range noise of 3 frames" in lines[0]
+    assert f"threshold {amplitude['threshold']:g} (mode noise" in (report / "run.html").read_text()

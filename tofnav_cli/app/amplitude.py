@@ -3,7 +3,8 @@
 The thesis's threshold (200, section 3.2.1) is in CamCube units. A lidar's intensity (0..2) or a frame
 without any amplitude is on no such scale: the filter would remove every point, so by default it runs
 only on an amplitude that is a ToF amplitude. In mode ``noise`` the threshold is derived from the range
-noise of the recording's first frames (``chain/amplitude_noise.py``).
+noise of the recording's first frames (``chain/amplitude_noise.py``), and the fitted noise model replaces
+the configured one (``average_filter.noise_scale``, ``noise_floor_m``) for the rest of the chain.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from tofnav_cli.text import printable
 class AmplitudeSetting:
     """The amplitude filter as the run applies it, and why."""
 
-    config: Config  # the run's configuration with the filter's enabled flag and threshold resolved
+    config: Config  # the run's configuration: the filter's enabled flag, threshold and noise model resolved
     applied: bool
     reason: str
     fit: NoiseFit | None = None
@@ -112,4 +113,10 @@ def resolve_amplitude(
         f"{len(used)} frames (noise = hypot({fit.scale:.4g} / amplitude, {fit.floor_m:.4f} m), "
         f"{a.noise_limit_m:g} m at the threshold)\n"
     )
-    return AmplitudeSetting(_with_filter(config, threshold=threshold), True, reason, fit, len(used))
+    resolved = _with_filter(config, threshold=threshold)
+    if config.average_filter.noise_scale > 0.0:
+        # the chain's other readers of the noise model (average tolerance, far holes) take the fitted one:
+        # in the CamCube's constants an amplitude in other units would mean another noise
+        noise = dataclasses.replace(config.average_filter, noise_scale=fit.scale, noise_floor_m=fit.floor_m)
+        resolved = dataclasses.replace(resolved, average_filter=noise)
+    return AmplitudeSetting(resolved, True, reason, fit, len(used))

@@ -161,11 +161,27 @@ def _hole_figure(record: RunRecord) -> Figure:
     )
 
 
+def _amplitude_line(amplitude: dict[str, Any]) -> str:
+    """The amplitude filter as the run applied it: skipped and why, or its threshold and where it came from."""
+    if not amplitude["applied"]:
+        return f"skipped: {amplitude['reason']}"
+    line = f"threshold {amplitude['threshold']:g} (mode {amplitude['mode']}; {amplitude['reason']})"
+    model = amplitude.get("noise_model")
+    if model is not None:
+        line += (
+            f"; range noise of the first {model['frames']} frames: hypot({model['scale']:g} / amplitude, "
+            f"{model['floor_m']:g} m), {model['limit_m']:g} m at the threshold"
+        )
+    return line
+
+
 def render_run_report(
     summary: dict[str, Any], record: RunRecord, provenance: dict[str, str], config: Config
 ) -> str:
     """The whole report as one self-contained HTML string."""
     header = dict(provenance)
+    if "amplitude_filter" in summary:
+        header["amplitude filter"] = _amplitude_line(summary["amplitude_filter"])
     sections = [
         Section("Summary", tables=[_summary_table(summary), _stage_table(summary)]),
         Section(
