@@ -98,7 +98,7 @@ def resolve_amplitude(
     fit = fit_noise(used, a.noise_limit_m)
     if fit is None or fit.threshold is None:
         why = (
-            "too few pixels with both row neighbours"
+            ("the frames are not organized" if not first.organized else "too few pixels with both row neighbours")
             if fit is None
             else f"the noise floor {fit.floor_m:.4f} m exceeds amplitude_filter.noise_limit_m {a.noise_limit_m:g} m"
         )

@@ -181,10 +181,11 @@ def process_recording(
                 elif camera is None:
                     camera = default_camera(config, frame)
                     camera_source = "configuration intrinsics (thesis)" if camera else "none (unorganized frames)"
+                fit_frames = config.amplitude_filter.noise_frames
                 amplitude_setting = resolve_amplitude(
                     config,
                     frame,
-                    recording.frames(max_frames=config.amplitude_filter.noise_frames),
+                    recording.frames(max_frames=fit_frames if max_frames is None else min(fit_frames, max_frames)),
                     calibration=calibration,
                     where=str(recording.path),
                 )
