@@ -33,8 +33,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # this tree's tofnav_cli
 
-from tofnav_cli.chain.run import process_recording
-
+from tofnav_cli.app.process import process_recording
 from tofnav_cli.config import Config, TransformConfig, load_config
 from tofnav_cli.evaluation.run_file import evaluate_run
 from tofnav_cli.io.reader import open_recording
