@@ -325,6 +325,13 @@ class HoleConfig:
     min_hole_cells: int = param(
         3, "cells", "beyond 3.3.1", "smaller connected groups of hole cells are dropped", whole(1)
     )
+    return_cell_points: int = param(
+        3,
+        "points",
+        "beyond 3.3.1",
+        "a cell holding this many returns from below the ground (a hole's wall or floor) is a hole cell (0 = off)",
+        whole(0),
+    )
     gap_range_margin_m: float = param(
         0.1,
         "m",

@@ -190,3 +190,17 @@ __all__ = [
     "transforms",
     "truth_cells",
 ]
+
+
+def drive(
+    scene: Scene, frames: int, step_m: float
+) -> tuple[list[ToFFrame], TransformBuffer, list[tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64]]]]:
+    """Noisy frames of a straight drive along x (``step_m`` per frame at 10 Hz), its transforms, labels and hits."""
+    out, poses, hits = [], [], []
+    for i in range(frames):
+        p = pose(step_m * i, 0.0, 0.0)
+        f, labels, hit = make_frame(scene, p, stamp_ns=i * 100_000_000, index=i, noise_seed=i)
+        out.append(f)
+        poses.append((f.stamp_ns, p))
+        hits.append((labels, hit))
+    return out, transforms(poses), hits

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from tests.chain.scenes import Box, Pit, Scene, make_frame, pose, transforms, truth_cells
+from tests.chain.scenes import Box, Pit, Scene, drive, make_frame, pose, truth_cells
 from tofnav_cli.chain import stages
 from tofnav_cli.chain.pipeline import Chain, RunState, chain_stages, grid_stages, knn_stages, open3d_stages, run_chain
 from tofnav_cli.config import Config
@@ -22,14 +22,8 @@ SCENE = Scene(
 
 
 def _drive(scene: Scene, n: int, config: Config):
-    frames, poses, hits = [], [], []
-    for i in range(n):
-        p = pose(0.03 * i, 0.0, 0.0)
-        f, labels, hit = make_frame(scene, p, stamp_ns=i * 100_000_000, index=i, noise_seed=i)
-        frames.append(f)
-        poses.append((f.stamp_ns, p))
-        hits.append((labels, hit))
-    return list(run_chain(frames, transforms(poses), config)), hits
+    frames, tf, hits = drive(scene, n, 0.03)
+    return list(run_chain(frames, tf, config)), hits
 
 
 def test_chain_end_to_end_scores_obstacles_and_finds_the_hole() -> None:

@@ -519,12 +519,33 @@ def hole_cells(
     hits = np.bincount(flat[flat >= 0], minlength=table.total.size).reshape(table.shape).astype(np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         hole = (hits >= min_cell_pixels) & (hits >= min_cell_fraction * table.total)
-    if min_hole_cells > 1 and hole.any():
-        lab, n = ndimage.label(hole, structure=np.ones((3, 3), bool))
-        sizes = np.bincount(lab.reshape(-1), minlength=n + 1)
-        hole = hole & (sizes[lab] >= min_hole_cells)
-    ij = np.argwhere(hole)
+    ij = np.argwhere(keep_groups(hole, min_hole_cells))
     out: npt.NDArray[np.float64] = ((ij + table.low + 0.5) * cell_m).astype(np.float64)
+    return out
+
+
+def return_cells(
+    points_xy: npt.NDArray[np.floating], cell_m: float, min_points: int, min_hole_cells: int
+) -> npt.NDArray[np.float64]:
+    """Centres (K x 2, base frame) of the cells holding at least ``min_points`` returns from below the ground.
+
+    A return below the ground plane lies over the hole that it sees into: its own cell is a hole cell.
+    The cells where such rays cross the ground stop short of the far wall, which the last centimetres of
+    ground in front of it hide from rays that graze the rim; the wall's returns mark it.
+    """
+    xy = np.asarray(points_xy, np.float64).reshape(-1, 2)
+    xy = xy[np.isfinite(xy).all(axis=1)]
+    if xy.shape[0] == 0:
+        return np.zeros((0, 2))
+    keys = np.floor(xy / cell_m).astype(np.int64)
+    low = keys.min(axis=0)
+    shape = keys.max(axis=0) - low + 1
+    if int(shape[0]) * int(shape[1]) > MAX_ZONE_TABLE:  # scattered returns far apart: no wall, no floor
+        return np.zeros((0, 2))
+    counts = np.zeros((int(shape[0]), int(shape[1])), np.int64)
+    np.add.at(counts, (keys[:, 0] - low[0], keys[:, 1] - low[1]), 1)
+    ij = np.argwhere(keep_groups(counts >= max(min_points, 1), min_hole_cells))
+    out: npt.NDArray[np.float64] = ((ij + low + 0.5) * cell_m).astype(np.float64)
     return out
 
 

@@ -466,10 +466,14 @@ def find_holes(
                 min_hole_cells=h.min_hole_cells,
             )
         )
+        below = labels == Label.HOLE
         if far_model is not None:
             far = holes.keep_groups(raw.far, h.far_min_pixels)
             evidence |= far
             cells.append(holes.evidence_cells(far, far_model, h.cell_m))
+        if h.return_cell_points > 0 and below.any():
+            below_xy = pixels.base[below][:, :2]
+            cells.append(holes.return_cells(below_xy, h.cell_m, h.return_cell_points, h.min_hole_cells))
     all_cells = (
         np.unique(np.round(np.concatenate(cells) / h.cell_m - 0.5).astype(np.int64), axis=0)
         if cells
