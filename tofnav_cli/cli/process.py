@@ -1,14 +1,15 @@
 """``tofnav process bag|capture``: recordings through the filter and traversability chain.
 
 One input: ``-o OUT.mcap``. Several inputs (or ``-o DIR/``): one ``DIR/<name>.mcap`` and per-frame
-``DIR/<name>.csv`` per input, run in parallel by a local process pool (``--jobs``) or on a Dask cluster
-(``--scheduler``, only when dask.distributed is installed), and ``DIR/summary.csv`` with one row per run.
+``DIR/<name>.csv`` per input, run by app/batch.py on an in-process Dask cluster (``--jobs``) or on a
+running one (``--scheduler``), and ``DIR/summary.csv`` with one row per run.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -28,8 +29,6 @@ from tofnav_cli.cli.topic_options import (
     StrictFlag,
     selection_of,
 )
-from tofnav_cli.io.damage import strict as reading_strict
-from tofnav_cli.io.damage import strict_reading
 
 Output = Annotated[
     str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
@@ -43,9 +42,16 @@ CalibDir = Annotated[
 ]
 ConfigFile = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
 MaxFrames = Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")]
-Jobs = Annotated[int | None, typer.Option("--jobs", min=1, help="Parallel processes for several inputs.")]
+Jobs = Annotated[
+    int | None, typer.Option("--jobs", min=1, help="Workers of the in-process Dask cluster (default: one per core).")
+]
 Scheduler = Annotated[
-    str | None, typer.Option("--scheduler", help="Dask scheduler address (needs dask.distributed installed).")
+    str | None,
+    typer.Option("--scheduler", help="Address of a running Dask scheduler (inputs on a filesystem all workers share)."),
+]
+Resume = Annotated[
+    bool,
+    typer.Option("--resume", help="Skip inputs whose output holds the same input, configuration and tofnav version."),
 ]
 
 
@@ -68,6 +74,7 @@ def register(app: typer.Typer) -> None:
         max_frames: MaxFrames = None,
         jobs: Jobs = None,
         scheduler: Scheduler = None,
+        resume: Resume = False,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
         strict: StrictFlag = False,
@@ -95,6 +102,7 @@ def register(app: typer.Typer) -> None:
             json_out,
             topics,
             force,
+            resume,
         )
 
     @group.command("capture")
@@ -110,6 +118,7 @@ def register(app: typer.Typer) -> None:
         max_frames: MaxFrames = None,
         jobs: Jobs = None,
         scheduler: Scheduler = None,
+        resume: Resume = False,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
         strict: StrictFlag = False,
@@ -129,6 +138,7 @@ def register(app: typer.Typer) -> None:
             json_out,
             None,
             force,
+            resume,
         )
 
 
@@ -146,19 +156,14 @@ def run(
     json_out: bool,
     topics: Any,
     force: bool = False,
+    resume: bool = False,
 ) -> None:
+    from tofnav_cli.app.batch import Task
     from tofnav_cli.config import load_config
-    from tofnav_cli.errors import InputError, WorkFailed
+    from tofnav_cli.errors import InputError
     from tofnav_cli.io import output_guard
     from tofnav_cli.io.output_guard import check_outputs
 
-    if scheduler is not None:
-        try:
-            import dask.distributed  # noqa: F401
-        except ImportError:
-            raise InputError(
-                f"--scheduler {scheduler}: dask.distributed is not installed; run locally with --jobs N"
-            ) from None
     config = load_config(config_file)
     for path in inputs:
         if not path.exists():
@@ -168,7 +173,7 @@ def run(
     if not batch:
         task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
         check_outputs(task.outputs(), given, force)
-        summary = task.run(show_progress=True)
+        summary = task.run(lambda items: progress(items, f"process {task.path.name}"))
         if json_out:
             print_json(summary)
         else:
@@ -185,14 +190,31 @@ def run(
     summary_csv = csv_path or outdir / "summary.csv"
     planned = [output_guard.output(outdir, "-o", "into"), output_guard.output(summary_csv, "--csv")]
     check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
-    summaries = _run_batch(tasks, jobs, scheduler)
+    run_many(tasks, summary_csv, jobs, scheduler, json_out, resume)
+
+
+def run_many(
+    tasks: list[Any], summary_csv: Path, jobs: int | None, scheduler: str | None, json_out: bool, resume: bool
+) -> None:
+    """A batch through app/batch.py: the summary CSV, one line per run, the exit code of the worst run."""
+    from tofnav_cli.app.batch import run_batch, up_to_date
+    from tofnav_cli.errors import WorkFailed
     from tofnav_cli.io.run_tables import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
 
+    skipped = [task for task in tasks if resume and up_to_date(task)]
+    todo = [task for task in tasks if task not in skipped]
+    with batch_progress(len(todo)) as on_done:
+        summaries = run_batch(todo, jobs, scheduler, on_done=on_done)
     with AtomicFile(summary_csv) as handle:
         write_summary_csv(handle, summaries)
     failed = [s for s in summaries if s.get("error")]
-    batch_summary = {"runs": summaries, "summary_csv": str(summary_csv), "failed": len(failed)}
+    batch_summary = {
+        "runs": summaries,
+        "summary_csv": str(summary_csv),
+        "failed": len(failed),
+        "skipped": [str(task.path) for task in skipped],
+    }
     if json_out:
         print_json(batch_summary)
     else:
@@ -201,7 +223,7 @@ def run(
                 print_error(s["error"])
             else:
                 _print_summary(s)
-        echo(f"{summary_csv}: {len(summaries)} runs, {len(failed)} failed")
+        echo(f"{summary_csv}: {len(summaries)} runs, {len(failed)} failed, {len(skipped)} skipped (up to date)")
     if failed:
         code = max(int(s.get("exit_code", 1)) for s in failed)
         if code == 2:
@@ -209,149 +231,38 @@ def run(
         raise WorkFailed(f"{len(failed)} of {len(summaries)} runs failed")
 
 
-@dataclass
-class Task:
-    """One input's run; picklable so that it can go to a worker process."""
-
-    path: Path
-    output: Path
-    kind: str
-    report: Path | None
-    csv_path: Path | None
-    calib: Path | None
-    config: Any
-    max_frames: int | None
-    topics: Any
-    strict: bool = field(default_factory=reading_strict)
-
-    def outputs(self) -> list[Any]:
-        """Every path the run writes (io/output_guard.py checks them before any work)."""
-        from tofnav_cli.app.process import run_output_paths
-        from tofnav_cli.io.output_guard import output, report_outputs
-
-        mcap, csv_file, summary_csv, page = run_output_paths(self.output, self.csv_path, self.report)
-        items = [output(mcap, "-o")]
-        if csv_file is not None and summary_csv is not None:
-            items += [output(csv_file, "--csv"), output(summary_csv, "--csv summary")]
-        if self.report is not None and page is not None:
-            items += report_outputs(self.report, page.name)
-        return items
-
-    def run(self, show_progress: bool = False) -> dict[str, Any]:
-        from tofnav_cli.app.process import process_recording
-        from tofnav_cli.errors import InputError
-        from tofnav_cli.io.calibration_files import load_calibration
-        from tofnav_cli.io.camcube import is_capture
-        from tofnav_cli.io.reader import open_recording
-
-        if self.kind == "capture" and not is_capture(self.path):
-            raise InputError(
-                f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)"
-            )
-        calibration = load_calibration(self.calib) if self.calib is not None else None
-        topics = None if self.kind == "capture" else self.topics
-        # a worker process does not share the parent's policy: the task carries it
-        with strict_reading(self.strict), open_recording(self.path, topics) as recording:
-            return process_recording(
-                recording,
-                self.output,
-                self.config,
-                report_dir=self.report,
-                csv_path=self.csv_path,
-                max_frames=self.max_frames,
-                calibration=calibration,
-                wrap=(lambda items: progress(items, f"process {self.path.name}")) if show_progress else None,
-            )
-
-    def __call__(self) -> dict[str, Any]:
-        from tofnav_cli.errors import TofnavError
-
-        try:
-            return self.run()
-        except TofnavError as error:
-            return {
-                "input": str(self.path),
-                "output": str(self.output),
-                "error": str(error),
-                "exit_code": error.exit_code,
-            }
-
-
-def _call(task: Task) -> dict[str, Any]:
-    return task()
-
-
-_stopped: Any = None  # in a worker: the parent's event, set when the batch was interrupted
-
-
-def _worker_init(stopped: Any) -> None:
-    """Workers ignore Ctrl-C while idle; the parent passes it on to those that run a task."""
-    import signal
-
-    global _stopped  # noqa: PLW0603 (one per worker process)
-    _stopped = stopped
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _call_in_worker(task: Task) -> dict[str, Any]:
-    import signal
-
-    if _stopped is not None and _stopped.is_set():
-        raise KeyboardInterrupt  # queued before the interruption: not started
-
-    def interrupt_once(signum: int, frame: Any) -> None:
-        # the terminal's Ctrl-C and the parent's both arrive: the second must not interrupt the clean-up
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGINT, interrupt_once)
-    try:
-        return task()
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def _stop_workers(pool: Any, stopped: Any, grace_s: float = 10.0) -> None:
-    """Interrupt the workers' tasks (they remove their temporaries), then end those still running."""
-    import signal
+@contextmanager
+def batch_progress(total: int) -> Iterator[Callable[[dict[str, Any]], None]]:
+    """Recordings done and frames/s over the batch, on stderr when it is a terminal."""
+    import sys
     import time
 
-    stopped.set()
-    processes = list(pool._processes.values())
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        if process.is_alive() and process.pid is not None:
-            os.kill(process.pid, signal.SIGINT)
-    deadline = time.monotonic() + grace_s
-    for process in processes:
-        process.join(max(0.0, deadline - time.monotonic()))
-        if process.is_alive():
-            process.terminate()
-            process.join(1.0)
+    if not sys.stderr.isatty():
+        yield lambda summary: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    started = time.monotonic()
+    frames = 0
+    with Progress(
+        TextColumn("[bold]batch"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]}"),
+        TimeElapsedColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as bar:
+        task = bar.add_task("batch", total=total, rate="")
 
-def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> list[dict[str, Any]]:
-    if scheduler is not None:
-        from dask.distributed import Client
+        def done(summary: dict[str, Any]) -> None:
+            nonlocal frames
+            frames += int(summary.get("frames") or 0)
+            rate = frames / max(time.monotonic() - started, 1e-9)
+            bar.update(task, advance=1, rate=f"{rate:.1f} frames/s")
 
-        with Client(scheduler) as client:
-            futures = client.map(_call, tasks, pure=False)
-            return list(client.gather(futures))
-    workers = min(len(tasks), jobs or os.cpu_count() or 1)
-    if workers <= 1:
-        return [task() for task in tasks]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    # spawned: a forked child of a process that already ran the OpenMP kernels may hang
-    context = multiprocessing.get_context("spawn")
-    stopped = context.Event()
-    with ProcessPoolExecutor(workers, context, initializer=_worker_init, initargs=(stopped,)) as pool:
-        try:
-            return list(pool.map(_call_in_worker, tasks))
-        except KeyboardInterrupt:
-            _stop_workers(pool, stopped)
-            raise
+        yield done
 
 
 def _print_summary(summary: dict[str, Any]) -> None:

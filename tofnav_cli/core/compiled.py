@@ -5,7 +5,7 @@ print a warning on every run. OpenMP comes first (libgomp1, installed by ``make`
 queue (always present) when OpenMP is missing, TBB never in practice; a user's own
 ``NUMBA_THREADING_LAYER`` or ``NUMBA_THREADING_LAYER_PRIORITY`` wins. The work queue must not be entered
 by two threads at once: tofnav calls the kernels from one thread per process.
-Worker processes are spawned, not forked (``cli/process.py``), as a forked OpenMP runtime is unsafe.
+Batch workers are spawned, not forked (dask.distributed's default), as a forked OpenMP runtime is unsafe.
 """
 
 from __future__ import annotations

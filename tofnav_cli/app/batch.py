@@ -1,0 +1,304 @@
+"""Many recordings through the chain: one execution layer on ``dask.distributed``.
+
+``run_batch`` runs every task serially (one job, the reference), on an in-process ``LocalCluster``
+(``jobs`` workers) or on a running cluster (``scheduler``); the last two share one code path. Inputs
+and outputs are paths on a filesystem every worker sees; that is checked before any work. A task's
+failure becomes its summary's ``error``; a worker that dies costs a retry elsewhere (dask reschedules
+its task), and the atomic writers keep a half-written output from ever looking finished.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+import uuid
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tofnav_cli import __version__
+from tofnav_cli.app.process import Wrap, process_recording, run_output_paths
+from tofnav_cli.config import Config
+from tofnav_cli.errors import InputError, TofnavError
+from tofnav_cli.io.damage import strict as reading_strict
+from tofnav_cli.io.damage import strict_reading
+from tofnav_cli.io.output_guard import Output, output, remove_stale_temporaries, report_outputs
+
+Summary = dict[str, Any]
+OnDone = Callable[[Summary], None]
+
+# how often a running task asks whether the batch was cancelled (a round trip to the scheduler)
+CANCEL_POLL_S = 0.5
+
+
+class BatchCancelled(Exception):
+    """Raised inside a running task when the batch was cancelled: the writers discard their temporaries."""
+
+
+@dataclass
+class Task:
+    """One input's run; picklable so that it can go to a worker."""
+
+    path: Path
+    output: Path
+    kind: str
+    report: Path | None
+    csv_path: Path | None
+    calib: Path | None
+    config: Config
+    max_frames: int | None
+    topics: Any
+    strict: bool = field(default_factory=reading_strict)
+    # the command line the outputs' metadata records: a worker's own is that of the worker
+    argv: list[str] = field(default_factory=lambda: sys.argv[1:])
+
+    def outputs(self) -> list[Output]:
+        """Every path the run writes (io/output_guard.py checks them before any work)."""
+        mcap, csv_file, summary_csv, page = run_output_paths(self.output, self.csv_path, self.report)
+        items = [output(mcap, "-o")]
+        if csv_file is not None and summary_csv is not None:
+            items += [output(csv_file, "--csv"), output(summary_csv, "--csv summary")]
+        if self.report is not None and page is not None:
+            items += report_outputs(self.report, page.name)
+        return items
+
+    def run(self, wrap: Wrap | None = None) -> Summary:
+        from tofnav_cli.io.calibration_files import load_calibration
+        from tofnav_cli.io.camcube import is_capture
+        from tofnav_cli.io.reader import open_recording
+
+        if self.kind == "capture" and not is_capture(self.path):
+            raise InputError(f"{self.path}: not a CamCube capture directory (expected capture.toml and frames/)")
+        calibration = load_calibration(self.calib) if self.calib is not None else None
+        topics = None if self.kind == "capture" else self.topics
+        # a worker does not share the parent's policy: the task carries it
+        with strict_reading(self.strict), _argv(self.argv), open_recording(self.path, topics) as recording:
+            return process_recording(
+                recording,
+                self.output,
+                self.config,
+                report_dir=self.report,
+                csv_path=self.csv_path,
+                max_frames=self.max_frames,
+                calibration=calibration,
+                wrap=wrap,
+            )
+
+    def __call__(self, wrap: Wrap | None = None) -> Summary:
+        """The run's summary, or a summary holding its one-line ``error`` and exit code."""
+        try:
+            return self.run(wrap)
+        except TofnavError as error:
+            return self.failed(str(error), error.exit_code)
+        except BatchCancelled:
+            return self.failed("cancelled", 130)
+        except OSError as error:
+            from tofnav_cli.io.output_guard import describe_os_error
+
+            return self.failed(describe_os_error(error), 1)
+
+    def failed(self, message: str, code: int) -> Summary:
+        named = message if str(self.path) in message else f"{self.path}: {message}"
+        return {"input": str(self.path), "output": str(self.output), "error": named, "exit_code": code}
+
+
+@contextlib.contextmanager
+def _argv(args: list[str]) -> Iterator[None]:
+    saved = sys.argv[1:]
+    sys.argv[1:] = args
+    try:
+        yield
+    finally:
+        sys.argv[1:] = saved
+
+
+# --- resuming ----------------------------------------------------------------------------------------
+
+
+def configuration_digest(config: dict[str, Any]) -> str:
+    return "sha256:" + hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
+
+
+def _metadata(path: Path) -> dict[str, str] | None:
+    from mcap.reader import make_reader
+
+    try:
+        with path.open("rb") as handle:
+            for record in make_reader(handle).iter_metadata():
+                if record.name == "tofnav":
+                    return dict(record.metadata)
+    except Exception:
+        return None
+    return None
+
+
+def up_to_date(task: Task) -> bool:
+    """The output exists, and its ``tofnav`` record holds this input, this configuration and this version."""
+    from tofnav_cli.io.writer import input_digest
+
+    if not task.output.is_file() or (task.csv_path is not None and not task.csv_path.is_file()):
+        return False
+    meta = _metadata(task.output)
+    if meta is None or "configuration" not in meta:
+        return False
+    return (
+        meta.get("tofnav_version") == __version__
+        and meta.get("input_digest") == input_digest(task.path)
+        and configuration_digest(json.loads(meta["configuration"])) == configuration_digest(task.config.to_dict())
+    )
+
+
+# --- running -----------------------------------------------------------------------------------------
+
+
+def _cancel_checker(event_name: str) -> Wrap:
+    """A wrap for a task's stream that raises ``BatchCancelled`` soon after the batch's event is set."""
+
+    def wrap(items: Iterator[tuple[str, int, Any]]) -> Iterator[tuple[str, int, Any]]:
+        event = _distributed().Event(event_name)
+        checked = 0.0  # the first item checks: a task queued before the cancel ends at once
+        for item in items:
+            if time.monotonic() - checked > CANCEL_POLL_S:
+                checked = time.monotonic()
+                if event.is_set():
+                    raise BatchCancelled
+            yield item
+
+    return wrap
+
+
+def _run_on_worker(task: Task, event_name: str) -> Summary:
+    return task(_cancel_checker(event_name))
+
+
+def _missing_inputs(paths: list[str]) -> list[str]:
+    return [p for p in paths if not os.path.exists(p)]  # noqa: PTH110 (runs on the worker, on plain strings)
+
+
+def check_visible(client: Any, tasks: list[Task]) -> None:
+    """Every worker sees every input: the shared-filesystem requirement, checked before any work."""
+    paths = [str(task.path.resolve()) for task in tasks]
+    for worker, missing in sorted(client.run(_missing_inputs, paths).items()):
+        if missing:
+            raise InputError(f"{missing[0]}: not visible on worker {worker} (inputs must be on a shared filesystem)")
+
+
+def _quiet_dask() -> None:
+    # the cluster's own log lines (workers starting, closing, restarting) are not the command's output
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def _distributed() -> Any:
+    """dask.distributed, imported when a batch needs it (its calls are untyped)."""
+    import distributed
+
+    return distributed
+
+
+def _local_cluster(jobs: int, processes: bool) -> Any:
+    return _distributed().LocalCluster(
+        n_workers=jobs,
+        threads_per_worker=1,
+        processes=processes,
+        dashboard_address=None,
+        silence_logs=logging.CRITICAL,
+    )
+
+
+def run_batch(
+    tasks: list[Task],
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    *,
+    processes: bool = True,
+    on_done: OnDone | None = None,
+    serial_wrap: Callable[[Task], Wrap | None] | None = None,
+) -> list[Summary]:
+    """Every task's summary, in the order of ``tasks``; ``on_done`` is called as each one ends.
+
+    ``processes`` is for the in-process cluster only: False runs its workers as threads (same results).
+    """
+    if not tasks:
+        return []
+    workers = min(len(tasks), jobs or os.cpu_count() or 1)
+    try:
+        if scheduler is None and workers <= 1:
+            return _run_serially(tasks, on_done, serial_wrap)
+        _quiet_dask()
+        Client = _distributed().Client
+
+        if scheduler is not None:
+            try:
+                client = Client(scheduler, timeout=10)
+            except (OSError, TimeoutError) as error:
+                raise InputError(f"--scheduler {scheduler}: cannot connect ({error})") from None
+            with client:
+                return _run_on(client, tasks, on_done)
+        with _local_cluster(workers, processes) as cluster, Client(cluster) as client:
+            return _run_on(client, tasks, on_done)
+    finally:
+        # a worker killed during a run leaves its temporaries; its retry wrote the output elsewhere
+        for task in tasks:
+            for item in task.outputs():
+                remove_stale_temporaries(Path(item.path))
+
+
+def _run_serially(
+    tasks: list[Task], on_done: OnDone | None, serial_wrap: Callable[[Task], Wrap | None] | None
+) -> list[Summary]:
+    summaries = []
+    for task in tasks:
+        summary = task(serial_wrap(task) if serial_wrap is not None else None)
+        summaries.append(summary)
+        if on_done is not None:
+            on_done(summary)
+    return summaries
+
+
+def _run_on(client: Any, tasks: list[Task], on_done: OnDone | None) -> list[Summary]:
+    dask = _distributed()
+    check_visible(client, tasks)
+    event_name = f"tofnav-batch-{uuid.uuid4().hex}"
+    event = dask.Event(event_name, client=client)
+    futures = [
+        client.submit(_run_on_worker, task, event_name, pure=False, key=f"tofnav-{i}-{uuid.uuid4().hex}")
+        for i, task in enumerate(tasks)
+    ]
+    index = {future.key: i for i, future in enumerate(futures)}
+    summaries: list[Summary | None] = [None] * len(tasks)
+    try:
+        for future in dask.as_completed(futures):
+            i = index[future.key]
+            if future.status == "finished":
+                summary: Summary = future.result()
+            else:
+                summary = tasks[i].failed(f"failed on the cluster: {_one_line(future.exception())}", 1)
+            summaries[i] = summary
+            if on_done is not None:
+                on_done(summary)
+    except BaseException:
+        _cancel(client, event, futures)
+        raise
+    return [s for s in summaries if s is not None]
+
+
+def _cancel(client: Any, event: Any, futures: list[Any], grace_s: float = 10.0) -> None:
+    """Running tasks stop at their next check and discard their outputs; queued ones stop as they start."""
+    dask = _distributed()
+    event.set()
+    # a task still running after the grace period ends with its worker
+    with contextlib.suppress(Exception):
+        dask.wait(futures, timeout=grace_s)
+    client.cancel(futures)
+
+
+def _one_line(error: BaseException | None) -> str:
+    text = f"{type(error).__name__}: {error}" if error is not None else "unknown error"
+    return text.splitlines()[0] if text else text
