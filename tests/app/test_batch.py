@@ -150,3 +150,32 @@ def test_resume_knows_an_output_of_the_same_input_and_configuration(inputs: list
     copy = tmp_path / "copy.mcap"
     shutil.copyfile(inputs[1], copy)
     assert not up_to_date(Task(**{**tasks[0].__dict__, "path": copy}))
+
+
+def test_a_worker_killed_during_a_run_costs_a_retry(inputs: list[Path], tmp_path: Path) -> None:
+    """kill -9 of the worker writing an output: the run is retried elsewhere, the output as the serial one."""
+    import signal
+
+    outdir, serial = tmp_path / "runs", tmp_path / "serial"
+    outdir.mkdir()
+    serial.mkdir()
+    process = subprocess.Popen(
+        [sys.executable, "-m", "tofnav_cli", "process", "bag", *map(str, inputs), "-o", f"{outdir}/", "--jobs", "2"],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 600
+    while not (partial := sorted(outdir.glob(".a.mcap.partial-*"))) and process.poll() is None:
+        assert time.monotonic() < deadline, "the output was never started"
+        time.sleep(0.02)
+    assert partial, process.communicate()
+    os.kill(int(partial[0].name.rpartition("-")[2]), signal.SIGKILL)
+    _, err = process.communicate(timeout=600)
+    assert process.returncode == 0, err
+    run_batch(tasks_for(inputs, serial), jobs=1)
+    names = [p.stem for p in inputs]
+    assert results(outdir, names) == results(serial, names)
+    assert not [p.name for p in outdir.iterdir() if ".partial-" in p.name]
