@@ -340,14 +340,14 @@ def test_batch_runs_in_parallel_with_a_summary(recording: Path, tmp_path: Path) 
     assert (outdir / "scene.csv").is_file()
 
 
-def test_scheduler_without_dask_is_refused(recording: Path, tmp_path: Path) -> None:
-    try:
-        import dask.distributed  # noqa: F401
-    except ImportError:
-        r = runner.invoke(
-            app, ["process", "bag", str(recording), "-o", str(tmp_path / "x.mcap"), "--scheduler", "tcp://h:8786"]
-        )
-        assert r.exit_code == 2 and "dask.distributed is not installed" in r.stderr
-        assert not (tmp_path / "x.mcap").exists()
-    else:
-        pytest.skip("dask.distributed is installed here")
+def test_an_unreachable_scheduler_is_one_line(recording: Path, tmp_path: Path) -> None:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    outdir = tmp_path / "runs"
+    r = runner.invoke(app, ["process", "bag", str(recording), "-o", f"{outdir}/", "--scheduler", f"tcp://127.0.0.1:{port}"])
+    assert r.exit_code == 2, r.output
+    assert r.stderr.startswith(f"tofnav: error: --scheduler tcp://127.0.0.1:{port}: cannot connect")
+    assert len(r.stderr.splitlines()) == 1 and not list(outdir.glob("*.mcap"))

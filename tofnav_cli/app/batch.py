@@ -238,7 +238,7 @@ def run_batch(
             try:
                 client = Client(scheduler, timeout=10)
             except (OSError, TimeoutError) as error:
-                raise InputError(f"--scheduler {scheduler}: cannot connect ({error})") from None
+                raise InputError(f"--scheduler {scheduler}: cannot connect ({_one_line(error)})") from None
             with client:
                 return _run_on(client, tasks, on_done)
         with _local_cluster(workers, processes) as cluster, Client(cluster) as client:

@@ -188,19 +188,31 @@ def run(
         for p, n in zip(inputs, names, strict=True)
     ]
     summary_csv = csv_path or outdir / "summary.csv"
-    planned = [output_guard.output(outdir, "-o", "into"), output_guard.output(summary_csv, "--csv")]
+    index = outdir / "index.html"
+    planned = [
+        output_guard.output(outdir, "-o", "into"),
+        output_guard.output(summary_csv, "--csv"),
+        output_guard.output(index, "-o index"),
+    ]
     check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
-    run_many(tasks, summary_csv, jobs, scheduler, json_out, resume)
+    run_many(tasks, summary_csv, index, jobs, scheduler, json_out, resume)
 
 
 def run_many(
-    tasks: list[Any], summary_csv: Path, jobs: int | None, scheduler: str | None, json_out: bool, resume: bool
+    tasks: list[Any],
+    summary_csv: Path,
+    index: Path,
+    jobs: int | None,
+    scheduler: str | None,
+    json_out: bool,
+    resume: bool,
 ) -> None:
-    """A batch through app/batch.py: the summary CSV, one line per run, the exit code of the worst run."""
+    """A batch through app/batch.py: the summary CSV, the index page, one line per run, the worst exit code."""
     from tofnav_cli.app.batch import run_batch, up_to_date
     from tofnav_cli.errors import WorkFailed
     from tofnav_cli.io.run_tables import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
+    from tofnav_cli.report.batch_index import render_batch_index
 
     skipped = [task for task in tasks if resume and up_to_date(task)]
     todo = [task for task in tasks if task not in skipped]
@@ -208,12 +220,16 @@ def run_many(
         summaries = run_batch(todo, jobs, scheduler, on_done=on_done)
     with AtomicFile(summary_csv) as handle:
         write_summary_csv(handle, summaries)
+    skipped_inputs = [str(task.path) for task in skipped]
+    with AtomicFile(index) as handle:
+        handle.write(render_batch_index(summaries, index.parent, skipped_inputs))
     failed = [s for s in summaries if s.get("error")]
     batch_summary = {
         "runs": summaries,
         "summary_csv": str(summary_csv),
+        "index": str(index),
         "failed": len(failed),
-        "skipped": [str(task.path) for task in skipped],
+        "skipped": skipped_inputs,
     }
     if json_out:
         print_json(batch_summary)
