@@ -179,3 +179,24 @@ def test_a_worker_killed_during_a_run_costs_a_retry(inputs: list[Path], tmp_path
     names = [p.stem for p in inputs]
     assert results(outdir, names) == results(serial, names)
     assert not [p.name for p in outdir.iterdir() if ".partial-" in p.name]
+
+
+def test_a_manifest_gives_each_recording_its_configuration(inputs: list[Path], tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from tofnav_cli.cli.app import app
+
+    manifest = inputs[0].parent / "runs.csv"
+    manifest.write_text(f"path,set,depth_topic\n{inputs[0].name},,\n{inputs[1]},amplitude_filter.threshold=300,\n")
+    outdir = tmp_path / "runs"
+    r = CliRunner().invoke(app, ["process", "manifest", str(manifest), "-o", f"{outdir}/", "--jobs", "1", "--json"])
+    assert r.exit_code == 0, r.output
+    assert (outdir / "a.mcap").is_file() and (outdir / "b.mcap").is_file() and (outdir / "index.html").is_file()
+    assert up_to_date(tasks_for(inputs[:1], outdir)[0]) and not up_to_date(tasks_for(inputs[1:], outdir)[0])
+    again = CliRunner().invoke(app, ["process", "manifest", str(manifest), "-o", f"{outdir}/", "--resume", "--json"])
+    assert again.exit_code == 0, again.output
+    assert '"skipped": [' in again.stdout and str(inputs[0]) in again.stdout
+    bad = inputs[0].parent / "bad.csv"
+    bad.write_text("recording\na.mcap\n")
+    refused = CliRunner().invoke(app, ["process", "manifest", str(bad), "-o", f"{tmp_path / 'x'}/"])
+    assert refused.exit_code == 2 and "no 'path' column" in refused.stderr

@@ -10,6 +10,7 @@ its task), and the atomic writers keep a half-written output from ever looking f
 from __future__ import annotations
 
 import contextlib
+import csv
 import hashlib
 import json
 import logging
@@ -116,6 +117,88 @@ def _argv(args: list[str]) -> Iterator[None]:
         yield
     finally:
         sys.argv[1:] = saved
+
+
+def output_name(path: Path) -> str:
+    """``DIR/<name>.mcap``: the input's name without its recording suffix."""
+    return path.name.removesuffix(".bag").removesuffix(".mcap").removesuffix(".db3") or path.name
+
+
+def batch_tasks(
+    runs: list[tuple[Path, Path | None, Config, Any]],
+    outdir: Path,
+    kind: str,
+    report: Path | None,
+    max_frames: int | None,
+) -> list[Task]:
+    """One task per (input, calibration directory, configuration, topics), writing into ``outdir``."""
+    names = [output_name(run[0]) for run in runs]
+    if len(set(names)) != len(names):
+        raise InputError("several inputs have the same name; the outputs DIR/<name>.mcap would collide")
+    return [
+        Task(path, outdir / f"{n}.mcap", kind, report, outdir / f"{n}.csv", calib, config, max_frames, topics)
+        for (path, calib, config, topics), n in zip(runs, names, strict=True)
+    ]
+
+
+# --- the manifest ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ManifestRow:
+    """One recording of a manifest: paths resolved against the manifest's directory."""
+
+    path: Path
+    calib: Path | None
+    config: Path | None
+    overrides: dict[str, Any]
+    topics: dict[str, str | None]
+
+
+def _value(text: str) -> Any:
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word: a string
+
+
+def read_manifest(manifest: Path, roles: tuple[str, ...]) -> list[ManifestRow]:
+    """CSV with a header: ``path`` (required), ``calib``, ``config`` (a TOML file), ``set``
+    (``section.key=value`` separated by spaces) and ``<role>_topic`` columns; empty cells are unset."""
+    columns = {"path", "calib", "config", "set", *(f"{role}_topic" for role in roles)}
+    try:
+        text = manifest.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise InputError(f"{manifest}: cannot read the manifest ({error})") from None
+    reader = csv.DictReader(text.splitlines())
+    header = reader.fieldnames or []
+    unknown = sorted(set(header) - columns)
+    if "path" not in header or unknown:
+        problem = f"unknown columns {', '.join(unknown)}" if unknown else "no 'path' column"
+        raise InputError(f"{manifest}: {problem} (columns: {', '.join(sorted(columns))})")
+    base = manifest.parent
+
+    def resolved(cell: str | None) -> Path | None:
+        return base / cell.strip() if cell and cell.strip() else None
+
+    rows = []
+    for line, row in enumerate(reader, start=2):
+        path = resolved(row.get("path"))
+        if path is None:
+            raise InputError(f"{manifest}: line {line}: empty path")
+        overrides = {}
+        for item in (row.get("set") or "").split():
+            key, sep, value = item.partition("=")
+            if not sep or not key:
+                raise InputError(f"{manifest}: line {line}: {item!r}: expected section.key=value")
+            overrides[key] = _value(value)
+        topics = {role: (row.get(f"{role}_topic") or "").strip() or None for role in roles}
+        rows.append(ManifestRow(path, resolved(row.get("calib")), resolved(row.get("config")), overrides, topics))
+    if not rows:
+        raise InputError(f"{manifest}: no recordings")
+    return rows
 
 
 # --- resuming ----------------------------------------------------------------------------------------

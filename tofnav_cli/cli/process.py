@@ -142,6 +142,45 @@ def register(app: typer.Typer) -> None:
         )
 
 
+    @group.command("manifest")
+    @guarded
+    def manifest(
+        manifest_file: Annotated[
+            Path,
+            typer.Argument(
+                help="CSV, one row per recording: path, optional calib, config, set (key=value ...), <role>_topic."
+            ),
+        ],
+        *,
+        output: Annotated[str, typer.Option("-o", "--output", help="The output directory DIR/.")],
+        report: ReportDir = None,
+        max_frames: MaxFrames = None,
+        jobs: Jobs = None,
+        scheduler: Scheduler = None,
+        resume: Resume = False,
+        json_out: JsonFlag = False,
+        force: ForceFlag = False,
+        strict: StrictFlag = False,
+    ) -> None:
+        """The chain over every recording of a manifest, each with its calibration, topics and configuration."""
+        from tofnav_cli.app.batch import batch_tasks, read_manifest
+        from tofnav_cli.cli.topic_options import ROLES, selection
+        from tofnav_cli.config import load_config
+        from tofnav_cli.errors import InputError
+
+        rows = read_manifest(manifest_file, ROLES)
+        for row in rows:
+            for path in (row.path, row.calib, row.config):
+                if path is not None and not path.exists():
+                    raise InputError(f"{manifest_file}: {path}: no such file or directory")
+        runs = [(r.path, r.calib, load_config(r.config, r.overrides), selection(**r.topics)) for r in rows]
+        outdir = Path(output)
+        tasks = batch_tasks(runs, outdir, "bag", report, max_frames)
+        given = [manifest_file, *(p for r in rows for p in (r.path, r.calib, r.config) if p is not None)]
+        check_batch_outputs(tasks, outdir, None, given, force)
+        run_many(tasks, outdir / "summary.csv", outdir / "index.html", jobs, scheduler, json_out, resume)
+
+
 def run(
     inputs: list[Path],
     output: str,
@@ -158,10 +197,9 @@ def run(
     force: bool = False,
     resume: bool = False,
 ) -> None:
-    from tofnav_cli.app.batch import Task
+    from tofnav_cli.app.batch import Task, batch_tasks
     from tofnav_cli.config import load_config
     from tofnav_cli.errors import InputError
-    from tofnav_cli.io import output_guard
     from tofnav_cli.io.output_guard import check_outputs
 
     config = load_config(config_file)
@@ -180,13 +218,15 @@ def run(
             _print_summary(summary)
         return
     outdir = Path(output)
-    names = [p.name.removesuffix(".bag").removesuffix(".mcap").removesuffix(".db3") or p.name for p in inputs]
-    if len(set(names)) != len(names):
-        raise InputError("several inputs have the same name; the outputs DIR/<name>.mcap would collide")
-    tasks = [
-        Task(p, outdir / f"{n}.mcap", kind, report, outdir / f"{n}.csv", calib, config, max_frames, topics)
-        for p, n in zip(inputs, names, strict=True)
-    ]
+    tasks = batch_tasks([(p, calib, config, topics) for p in inputs], outdir, kind, report, max_frames)
+    check_batch_outputs(tasks, outdir, csv_path, given, force)
+    run_many(tasks, csv_path or outdir / "summary.csv", outdir / "index.html", jobs, scheduler, json_out, resume)
+
+
+def check_batch_outputs(tasks: list[Any], outdir: Path, csv_path: Path | None, given: list[Path], force: bool) -> None:
+    from tofnav_cli.io import output_guard
+    from tofnav_cli.io.output_guard import check_outputs
+
     summary_csv = csv_path or outdir / "summary.csv"
     index = outdir / "index.html"
     planned = [
@@ -195,7 +235,6 @@ def run(
         output_guard.output(index, "-o index"),
     ]
     check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
-    run_many(tasks, summary_csv, index, jobs, scheduler, json_out, resume)
 
 
 def run_many(
