@@ -132,7 +132,7 @@ def test_an_input_a_worker_cannot_see_is_named(inputs: list[Path], tmp_path: Pat
     from distributed import Client, LocalCluster
 
     gone = tasks_for([tmp_path / "elsewhere.mcap"], tmp_path)
-    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster, Client(cluster) as client:
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=":0") as cluster, Client(cluster) as client:
         with pytest.raises(InputError, match=r"elsewhere.mcap: not visible on worker (tcp|inproc)://"):
             check_visible(client, gone)
         check_visible(client, tasks_for(inputs, tmp_path))
@@ -196,6 +196,8 @@ def test_a_manifest_gives_each_recording_its_configuration(inputs: list[Path], t
     again = CliRunner().invoke(app, ["process", "manifest", str(manifest), "-o", f"{outdir}/", "--resume", "--json"])
     assert again.exit_code == 0, again.output
     assert '"skipped": [' in again.stdout and str(inputs[0]) in again.stdout
+    with (outdir / "summary.csv").open() as handle:
+        assert [row["frames"] for row in csv.DictReader(handle)] == ["3", "3"]  # the skipped runs keep their rows
     bad = inputs[0].parent / "bad.csv"
     bad.write_text("recording\na.mcap\n")
     refused = CliRunner().invoke(app, ["process", "manifest", str(bad), "-o", f"{tmp_path / 'x'}/"])

@@ -237,6 +237,25 @@ def up_to_date(task: Task) -> bool:
     )
 
 
+def skipped_summary(task: Task) -> Summary:
+    """The summary of an up-to-date run, from its own summary CSV: the batch's table keeps its row."""
+    _, _, summary_csv, _ = run_output_paths(task.output, task.csv_path, task.report)
+    row: dict[str, str] = {}
+    if summary_csv is not None and summary_csv.is_file():
+        with summary_csv.open(newline="") as handle:
+            row = next(csv.DictReader(handle), {})
+    calibration = {key: row.pop(key, "") for key in ("intrinsics", "camera_transform")}
+    skipped_stages = row.pop("skipped_stages", "").split()
+    return {
+        **row,
+        "input": str(task.path),
+        "output": str(task.output),
+        "calibration": calibration,
+        "skipped_stages": skipped_stages,
+        "skipped": True,
+    }
+
+
 # --- running -----------------------------------------------------------------------------------------
 
 
@@ -290,7 +309,7 @@ def _local_cluster(jobs: int, processes: bool) -> Any:
         n_workers=jobs,
         threads_per_worker=1,
         processes=processes,
-        dashboard_address=None,
+        dashboard_address=":0",
         silence_logs=logging.CRITICAL,
     )
 

@@ -247,7 +247,7 @@ def run_many(
     resume: bool,
 ) -> None:
     """A batch through app/batch.py: the summary CSV, the index page, one line per run, the worst exit code."""
-    from tofnav_cli.app.batch import run_batch, up_to_date
+    from tofnav_cli.app.batch import run_batch, skipped_summary, up_to_date
     from tofnav_cli.errors import WorkFailed
     from tofnav_cli.io.run_tables import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
@@ -258,7 +258,7 @@ def run_many(
     with batch_progress(len(todo)) as on_done:
         summaries = run_batch(todo, jobs, scheduler, on_done=on_done)
     with AtomicFile(summary_csv) as handle:
-        write_summary_csv(handle, summaries)
+        write_summary_csv(handle, [*map(skipped_summary, skipped), *summaries])
     skipped_inputs = [str(task.path) for task in skipped]
     with AtomicFile(index) as handle:
         handle.write(render_batch_index(summaries, index.parent, skipped_inputs))
