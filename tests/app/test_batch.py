@@ -201,4 +201,4 @@ def test_a_manifest_gives_each_recording_its_configuration(inputs: list[Path], t
     bad = inputs[0].parent / "bad.csv"
     bad.write_text("recording\na.mcap\n")
     refused = CliRunner().invoke(app, ["process", "manifest", str(bad), "-o", f"{tmp_path / 'x'}/"])
-    assert refused.exit_code == 2 and "no 'path' column" in refused.stderr
+    assert refused.exit_code == 2 and "unknown columns recording" in refused.stderr
