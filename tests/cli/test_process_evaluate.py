@@ -326,7 +326,14 @@ def test_calibration_directory_overrides_intrinsics(recording: Path, tmp_path: P
     assert bad.exit_code == 2 and "camera.yaml" in bad.stderr and not (tmp_path / "d.mcap").exists()
 
 
-def test_batch_runs_in_parallel_with_a_summary(recording: Path, tmp_path: Path) -> None:
+def test_batch_runs_in_parallel_with_a_summary(
+    recording: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from tofnav_cli.app import batch
+
+    # worker processes belong in subprocess tests (tests/app/test_batch.py); threads give the same outputs
+    local_cluster = batch._local_cluster
+    monkeypatch.setattr(batch, "_local_cluster", lambda jobs, processes: local_cluster(jobs, False))
     second = tmp_path / "second.mcap"
     write_recording(second, SCENE, 2)
     outdir = tmp_path / "batch"
@@ -337,7 +344,7 @@ def test_batch_runs_in_parallel_with_a_summary(recording: Path, tmp_path: Path) 
     assert (outdir / "scene.mcap").is_file() and (outdir / "second.mcap").is_file()
     runs = _rows(outdir / "summary.csv")
     assert [row["frames"] for row in runs] == ["2", "2"]
-    assert (outdir / "scene.csv").is_file()
+    assert (outdir / "scene.csv").is_file() and (outdir / "index.html").is_file()
 
 
 def test_an_unreachable_scheduler_is_one_line(recording: Path, tmp_path: Path) -> None:
