@@ -104,8 +104,8 @@ def test_open3d_method_through_process_recording_is_scored(tmp_path: Path) -> No
         run = tmp_path / f"run{neighbours}.mcap"
         with open_recording(rec) as recording:
             summary = process_recording(recording, run, cfg)
-        assert summary["frames"] == 4
-        assert summary["stages"][4:8] == ["voxel", "outliers", "normals", "classify"]
+        assert summary.frames == 4
+        assert summary.stages[4:8] == ["voxel", "outliers", "normals", "classify"]
         scores[neighbours] = evaluate_run(run, truth)
         assert scores[neighbours]["false_hole_frames"] == 0
     thesis, small = scores[100]["obstacle_cells"], scores[10]["obstacle_cells"]

@@ -1,6 +1,7 @@
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -231,3 +232,23 @@ def test_malformed_map_and_missing_source(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "bad.yaml: not valid YAML" in result.output
     none = runner.invoke(app, ["plan", "--start", START, "--goal", GOAL, "-o", str(tmp_path / "p.mcap")])
     assert none.exit_code == 2 and "expected exactly one of --map" in none.output
+
+
+def test_planners_come_from_the_configuration_unless_a_flag_names_one(tmp_path: Path, map_yaml: Path) -> None:
+    config = tmp_path / "c.toml"
+    config.write_text('[global_planner]\nplanner = "astar"\n[local_planner]\nplanner = "rollout"\n')
+
+    def planned(*flags: str) -> dict[str, Any]:
+        out = tmp_path / "plan.mcap"
+        args = ["plan", "--map", str(map_yaml), "--start", START, "--goal", GOAL, "-o", str(out)]
+        result = runner.invoke(app, [*args, "--config", str(config), "--json", "--force", *flags])
+        assert result.exit_code == 0, result.output
+        summary: dict[str, Any] = json.loads(result.stdout)
+        return summary
+
+    configured = planned()
+    assert configured["global"]["planner"].startswith("astar")
+    assert "metrics" in configured
+    flagged = planned("--planner", "dijkstra", "--local", "none")
+    assert flagged["global"]["planner"].startswith("dijkstra")
+    assert "metrics" not in flagged

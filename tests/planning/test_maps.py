@@ -79,9 +79,9 @@ def test_replans_when_an_obstacle_appears_across_the_plan(tmp_path: Path) -> Non
     blocked[25:55, 95:105] = LETHAL  # appears across the straight plan
     run = write_run(tmp_path / "run.mcap", [open_costs, open_costs, blocked, blocked], origin=(0.0, 0.0))
     start, goal = (1.0, 2.0, 0.0), (9.0, 2.0, 0.0)
-    result = replan_along(read_costmaps(run), start, goal, CONFIG, PlanOptions(local=None))
+    result = replan_along(read_costmaps(run), start, goal, CONFIG, PlanOptions(local="none"))
     assert [stamp for stamp, _ in result.plans] == [T0, T0 + 1_000_000_000]
-    assert [e["reason"] for e in result.events] == ["first costmap", "plan blocked"]
+    assert [e.reason for e in result.events] == ["first costmap", "plan blocked"]
     first, second = (plan for _, plan in result.plans)
     assert plan_blocked(first, result.grids[2], False)
     assert not plan_blocked(second, result.grids[3], False)
@@ -108,5 +108,5 @@ def test_replanning_starts_from_the_robot_pose_of_each_costmap(tmp_path: Path) -
     assert result.final.start == poses[grids[-1].stamp_ns]
     first_pose = result.plans[-1][1].poses[0]
     assert math.hypot(first_pose[0] - 2.5, first_pose[1] - 2.0) < 0.1
-    assert result.events[-1]["reason"] == "robot pose at the last costmap"
+    assert result.events[-1].reason == "robot pose at the last costmap"
     assert result.final.local is not None and result.final.local.reached

@@ -139,23 +139,23 @@ def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say 
     grids = read_costmaps(paths.run)
     grid = select_costmap(grids, grids[len(grids) // 2].stamp_ns, str(paths.run))
     start, goal = choose_plan_poses(odometry, grid.stamp_ns, 0.4 * config.costmap.width_m)
-    options = PlanOptions(planner=config.global_planner.planner, local=config.local_planner.planner, allow_unknown=True)
+    options = PlanOptions(allow_unknown=True)
     outcome = plan_on_grid(grid, start, goal, config, options, inflated=False)
     metadata = provenance(config.to_dict(), paths.run)
     write_plan_recording(paths.plan, [(grid.stamp_ns, outcome.plan)], [grid], outcome, config, metadata=metadata)
     plan_html = write_plan_report(paths.plan_report, outcome, metadata)
-    plan_summary = outcome.summary()
+    plan_summary = outcome.summary().to_json()
 
     summary: dict[str, Any] = {
         "recording": str(paths.recording),
         "truth": str(truth_dir),
         "run": str(paths.run),
         "csv": str(paths.csv),
-        "run_report": str(run_summary.get("report", paths.run_report)),
+        "run_report": run_summary.report or str(paths.run_report),
         "evaluation": str(paths.evaluation),
         "plan": str(paths.plan),
         "plan_report": str(plan_html),
-        "frames": run_summary.get("frames"),
+        "frames": run_summary.frames,
         "scores": scores,
         "plan_summary": plan_summary,
         "index": str(paths.index),

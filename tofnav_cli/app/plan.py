@@ -20,7 +20,7 @@ from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.lattice import plan_lattice
 from tofnav_cli.planning.local_planner import follow_plan
 from tofnav_cli.planning.maps import inflate_grid
-from tofnav_cli.planning.outcome import PlanOptions, PlanOutcome, Replanning
+from tofnav_cli.planning.outcome import PlanOptions, PlanOutcome, ReplanEvent, Replanning
 
 
 def parse_pose(text: str, what: str) -> Pose:
@@ -39,7 +39,8 @@ def global_plan(
     grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions
 ) -> GlobalPlan:
     """The global plan of the chosen planner on an inflated grid."""
-    if options.planner == "lattice":
+    method = options.global_method(config.global_planner)
+    if method == "lattice":
         return plan_lattice(
             grid, start, goal, config.global_planner, config.robot, allow_unknown=options.allow_unknown
         )
@@ -48,7 +49,7 @@ def global_plan(
         start,
         goal,
         config.global_planner,
-        options.planner,
+        method,
         use_bspline=options.use_bspline,
         allow_unknown=options.allow_unknown,
         tolerance=options.tolerance,
@@ -65,17 +66,18 @@ def plan_on_grid(
     inflated: bool = True,
 ) -> PlanOutcome:
     """Plan on one costmap (inflated unless ``inflated`` is False) and follow the plan in simulation."""
-    options.check()
+    options.check(config.global_planner, config.local_planner)
     if not inflated:
         grid = inflate_grid(grid, config)
     plan = global_plan(grid, start, goal, config, options)
     reference = None
-    if options.planner == "lattice":
+    if options.global_method(config.global_planner) == "lattice":
         reference = plan_global(
             grid, start, goal, config.global_planner, "dijkstra", allow_unknown=options.allow_unknown
         )
     local = None
-    if options.local is not None:
+    mode = options.local_method(config.local_planner)
+    if mode is not None:
         unknown_ok = (
             config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
         )
@@ -86,7 +88,7 @@ def plan_on_grid(
             end_goal,
             config.robot,
             config.local_planner,
-            mode=options.local,
+            mode=mode,
             allow_unknown=unknown_ok,
             start=start,
         )
@@ -117,7 +119,7 @@ def replan_along(
     costmap was published, and the local planner starts from the robot's pose at the last costmap; the
     given ``start`` is then used only where the odometry has no answer.
     """
-    options.check()
+    options.check(config.global_planner, config.local_planner)
     unknown_ok = (
         config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
     )
@@ -135,18 +137,14 @@ def replan_along(
         try:
             current = global_plan(grid, here, goal, config, options)
         except TofnavError as error:
-            result.events.append(
-                {"stamp_ns": grid.stamp_ns, "reason": reason, "planned": False, "error": str(error)}
-            )
+            result.events.append(ReplanEvent(grid.stamp_ns, reason, planned=False, error=str(error)))
             current = None
             continue
         last_grid = grid
         result.plans.append((grid.stamp_ns, current))
-        result.events.append(
-            {"stamp_ns": grid.stamp_ns, "reason": reason, "planned": True, "length_m": current.length_m}
-        )
+        result.events.append(ReplanEvent(grid.stamp_ns, reason, planned=True, length_m=current.length_m))
     if current is None or last_grid is None:
-        detail = result.events[-1].get("error", "no costmap") if result.events else "no costmap"
+        detail = (result.events[-1].error if result.events else None) or "no costmap"
         raise WorkFailed(f"no path on the last costmap of the run (stamp {inflated[-1].stamp_ns}): {detail}")
     final_grid = inflated[-1]
     final_start = robot_pose(final_grid.stamp_ns) if robot_pose is not None else start
@@ -155,18 +153,18 @@ def replan_along(
         current = global_plan(final_grid, final_start, goal, config, options)
         result.plans.append((final_grid.stamp_ns, current))
         result.events.append(
-            {"stamp_ns": final_grid.stamp_ns, "reason": "robot pose at the last costmap", "planned": True,
-             "length_m": current.length_m}
+            ReplanEvent(final_grid.stamp_ns, "robot pose at the last costmap", planned=True, length_m=current.length_m)
         )
     local = None
-    if options.local is not None:
+    mode = options.local_method(config.local_planner)
+    if mode is not None:
         local = follow_plan(
             final_grid,
             current.poses,
             (current.goal_used[0], current.goal_used[1], goal[2]),
             config.robot,
             config.local_planner,
-            mode=options.local,
+            mode=mode,
             allow_unknown=unknown_ok,
             start=final_start,
         )

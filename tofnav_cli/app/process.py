@@ -24,6 +24,7 @@ from tofnav_cli.app.calib_inputs import correct_depth, reproject
 from tofnav_cli.chain import outputs
 from tofnav_cli.chain.pipeline import Chain, frame_transforms
 from tofnav_cli.chain.run_record import RunRecord
+from tofnav_cli.chain.run_summary import CalibrationSources, RunSummary
 from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import StampedTransform, ToFFrame
@@ -111,7 +112,7 @@ def process_recording(
     max_frames: int | None = None,
     calibration: Calibration | None = None,
     wrap: Wrap | None = None,
-) -> dict[str, Any]:
+) -> RunSummary:
     """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
 
     Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
@@ -223,16 +224,16 @@ def process_recording(
             plan=plan,
             calibration=calib_text,
         )
-        summary["topics"] = dict(out.counts)
+        summary.topics = dict(out.counts)
         _, _, summary_csv, report_path = run_output_paths(output, csv_path, report_dir)
         if csv_path is not None and summary_csv is not None:
-            summary["csv"] = str(csv_path)
-            write_summary_csv(stack.enter_context(AtomicFile(summary_csv)), [summary])
-            summary["summary_csv"] = str(summary_csv)
+            summary.csv = str(csv_path)
+            write_summary_csv(stack.enter_context(AtomicFile(summary_csv)), [summary.to_csv_row()])
+            summary.summary_csv = str(summary_csv)
         if report_path is not None:
             from tofnav_cli.report.run_report import render_run_report
 
-            summary["report"] = str(report_path)
+            summary.report = str(report_path)
             html = render_run_report(summary, record, meta, config)
             stack.enter_context(AtomicFile(report_path)).write(html)
     return summary
@@ -258,34 +259,32 @@ def run_summary(
     camera_source: str,
     plan: TransformPlan,
     calibration: dict[str, Any] | None,
-) -> dict[str, Any]:
+) -> RunSummary:
     """The run summary (what ``--json`` prints and the summary CSV holds)."""
     ms = {name: float(record.column(f"ms_{name}").mean()) for name in record.stage_names}
     hole_frames = int((record.column("points_hole_cells") > 0).sum())
-    return {
-        "input": str(recording.path),
-        "format": recording.format,
-        "output": str(output),
-        "frames": frames,
-        "seconds": round(elapsed_s, 3),
-        "frames_per_s": round(frames / elapsed_s, 2) if elapsed_s > 0 else None,
-        "stages": record.stage_names,
-        "skipped_stages": sorted(record.skipped),
-        "mean_points": {name: float(record.column(f"points_{name}").mean()) for name in ["input", *record.stage_names]},
-        "mean_ms": ms,
-        "mean_ms_total": float(sum(ms.values())),
-        "obstacle_points": int(record.column("points_obstacle_points").sum()),
-        "hole_frames": hole_frames,
-        "hole_zone_frames": {
+    return RunSummary(
+        input=str(recording.path),
+        format=recording.format,
+        output=str(output),
+        frames=frames,
+        seconds=round(elapsed_s, 3),
+        frames_per_s=round(frames / elapsed_s, 2) if elapsed_s > 0 else None,
+        stages=record.stage_names,
+        skipped_stages=sorted(record.skipped),
+        mean_points={name: float(record.column(f"points_{name}").mean()) for name in ["input", *record.stage_names]},
+        mean_ms=ms,
+        mean_ms_total=float(sum(ms.values())),
+        obstacle_points=int(record.column("points_obstacle_points").sum()),
+        hole_frames=hole_frames,
+        hole_zone_frames={
             zone: int(record.column(f"points_hole_{zone}").sum()) for zone in ("left", "centre", "right")
         },
-        "lethal_cells_seen": len(record.lethal_cells),
-        "calibration": {
-            "intrinsics": camera_source,
-            "camera_transform": plan.sources["camera_transform"],
-            "odometry": plan.sources["odometry"],
-            "directory": calibration,
-        },
-    }
-
-
+        lethal_cells_seen=len(record.lethal_cells),
+        calibration=CalibrationSources(
+            intrinsics=camera_source,
+            camera_transform=plan.sources["camera_transform"],
+            odometry=plan.sources["odometry"],
+            directory=calibration,
+        ),
+    )

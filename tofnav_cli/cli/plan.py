@@ -27,8 +27,12 @@ def register(app: typer.Typer) -> None:
         replan: bool = typer.Option(
             False, "--replan", help="Plan again at every costmap that blocks the plan, from the run's odometry pose."
         ),
-        planner: str = typer.Option("dijkstra", "--planner", help="dijkstra | astar | lattice."),
-        local: str = typer.Option("dwa", "--local", help="dwa | rollout | none."),
+        planner: str | None = typer.Option(
+            None, "--planner", help="dijkstra | astar | lattice (default: global_planner.planner)."
+        ),
+        local: str | None = typer.Option(
+            None, "--local", help="dwa | rollout | none (default: local_planner.planner)."
+        ),
         bspline_dt: float | None = typer.Option(
             None, "--bspline-dt", help="B-spline control-point time [s]."
         ),
@@ -71,10 +75,8 @@ def register(app: typer.Typer) -> None:
         if tolerance is not None and not tolerance >= 0:
             raise InputError(f"--tolerance {tolerance}: expected a distance >= 0 in metres")
         resolved = load_config(config, overrides)
-        options = PlanOptions(
-            planner, None if local == "none" else local, not no_bspline, allow_unknown, tolerance
-        )
-        options.check()
+        options = PlanOptions(planner, local, not no_bspline, allow_unknown, tolerance)
+        options.check(resolved.global_planner, resolved.local_planner)
         if replan and run is None:
             raise InputError("--replan needs --from RUN.mcap (a processed run with costmaps over time)")
         at_ns = parse_stamp(at) if at is not None else None
@@ -105,25 +107,24 @@ def register(app: typer.Typer) -> None:
         metadata = provenance(resolved.to_dict(), sources[0])
         write_plan_recording(output, plans, used, outcome, resolved, metadata=metadata)
         summary = outcome.summary()
-        summary["output"] = str(output)
+        summary.output = str(output)
         if replanning is not None:
-            summary["replans"] = replanning.events
+            summary.replans = replanning.events
         if report is not None:
             from tofnav_cli.report.plan_report import write_plan_report
 
-            summary["report"] = str(write_plan_report(report, outcome, metadata, replanning))
+            summary.report = str(write_plan_report(report, outcome, metadata, replanning))
         if json_out:
-            print_json(summary)
+            print_json(summary.to_json())
         else:
-            g = summary["global"]
             echo(
-                f"{output}: {g['planner']} plan {summary['length_m']:.2f} m, cost {summary['cost']:.1f}, "
-                f"{summary['planning_ms']:.1f} ms"
+                f"{output}: {summary.global_plan['planner']} plan {summary.length_m:.2f} m, "
+                f"cost {summary.cost:.1f}, {summary.planning_ms:.1f} ms"
             )
             if outcome.local is not None:
                 m = outcome.local.metrics
                 echo(
-                    f"local planner ({options.local}): {m['outcome']}, "
+                    f"local planner ({options.local_method(resolved.local_planner)}): {m['outcome']}, "
                     f"{m['length_m']:.2f} m in {m['simulated_s']:.1f} s"
                 )
         if outcome.local is not None and not outcome.local.reached:

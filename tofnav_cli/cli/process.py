@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -30,6 +30,9 @@ from tofnav_cli.cli.topic_options import (
 )
 from tofnav_cli.io.damage import strict as reading_strict
 from tofnav_cli.io.damage import strict_reading
+
+if TYPE_CHECKING:
+    from tofnav_cli.chain.run_summary import RunFailure, RunSummary
 
 Output = Annotated[
     str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
@@ -170,7 +173,7 @@ def run(
         check_outputs(task.outputs(), given, force)
         summary = task.run(show_progress=True)
         if json_out:
-            print_json(summary)
+            print_json(summary.to_json())
         else:
             _print_summary(summary)
         return
@@ -186,24 +189,25 @@ def run(
     planned = [output_guard.output(outdir, "-o", "into"), output_guard.output(summary_csv, "--csv")]
     check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
     summaries = _run_batch(tasks, jobs, scheduler)
+    from tofnav_cli.chain.run_summary import RunFailure
     from tofnav_cli.io.run_tables import write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
 
     with AtomicFile(summary_csv) as handle:
-        write_summary_csv(handle, summaries)
-    failed = [s for s in summaries if s.get("error")]
-    batch_summary = {"runs": summaries, "summary_csv": str(summary_csv), "failed": len(failed)}
+        write_summary_csv(handle, [s.to_csv_row() for s in summaries])
+    failed = [s for s in summaries if isinstance(s, RunFailure)]
+    batch_summary = {"runs": [s.to_json() for s in summaries], "summary_csv": str(summary_csv), "failed": len(failed)}
     if json_out:
         print_json(batch_summary)
     else:
         for s in summaries:
-            if s.get("error"):
-                print_error(s["error"])
+            if isinstance(s, RunFailure):
+                print_error(s.error)
             else:
                 _print_summary(s)
         echo(f"{summary_csv}: {len(summaries)} runs, {len(failed)} failed")
     if failed:
-        code = max(int(s.get("exit_code", 1)) for s in failed)
+        code = max(s.exit_code for s in failed)
         if code == 2:
             raise typer.Exit(2)
         raise WorkFailed(f"{len(failed)} of {len(summaries)} runs failed")
@@ -237,7 +241,7 @@ class Task:
             items += report_outputs(self.report, page.name)
         return items
 
-    def run(self, show_progress: bool = False) -> dict[str, Any]:
+    def run(self, show_progress: bool = False) -> RunSummary:
         from tofnav_cli.app.process import process_recording
         from tofnav_cli.errors import InputError
         from tofnav_cli.io.calibration_files import load_calibration
@@ -263,21 +267,17 @@ class Task:
                 wrap=(lambda items: progress(items, f"process {self.path.name}")) if show_progress else None,
             )
 
-    def __call__(self) -> dict[str, Any]:
+    def __call__(self) -> RunSummary | RunFailure:
+        from tofnav_cli.chain.run_summary import RunFailure
         from tofnav_cli.errors import TofnavError
 
         try:
             return self.run()
         except TofnavError as error:
-            return {
-                "input": str(self.path),
-                "output": str(self.output),
-                "error": str(error),
-                "exit_code": error.exit_code,
-            }
+            return RunFailure(str(self.path), str(self.output), str(error), error.exit_code)
 
 
-def _call(task: Task) -> dict[str, Any]:
+def _call(task: Task) -> RunSummary | RunFailure:
     return task()
 
 
@@ -293,7 +293,7 @@ def _worker_init(stopped: Any) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _call_in_worker(task: Task) -> dict[str, Any]:
+def _call_in_worker(task: Task) -> RunSummary | RunFailure:
     import signal
 
     if _stopped is not None and _stopped.is_set():
@@ -330,7 +330,7 @@ def _stop_workers(pool: Any, stopped: Any, grace_s: float = 10.0) -> None:
             process.join(1.0)
 
 
-def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> list[dict[str, Any]]:
+def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> list[RunSummary | RunFailure]:
     if scheduler is not None:
         from dask.distributed import Client
 
@@ -354,20 +354,20 @@ def _run_batch(tasks: list[Task], jobs: int | None, scheduler: str | None) -> li
             raise
 
 
-def _print_summary(summary: dict[str, Any]) -> None:
-    calib = summary["calibration"]
-    skipped = ", ".join(summary["skipped_stages"])
+def _print_summary(summary: RunSummary) -> None:
+    calib = summary.calibration
+    skipped = ", ".join(summary.skipped_stages)
     echo(
-        f"{summary['output']}: {summary['frames']} frames, {summary['frames_per_s']} frames/s, "
-        f"{summary['obstacle_points']} obstacle points, {summary['hole_frames']} frames with holes, "
-        f"{summary['lethal_cells_seen']} lethal cells"
+        f"{summary.output}: {summary.frames} frames, {summary.frames_per_s} frames/s, "
+        f"{summary.obstacle_points} obstacle points, {summary.hole_frames} frames with holes, "
+        f"{summary.lethal_cells_seen} lethal cells"
     )
     echo(
-        f"  intrinsics: {calib['intrinsics']}; camera transform: {calib['camera_transform']}; "
-        f"odometry: {calib['odometry']}"
+        f"  intrinsics: {calib.intrinsics}; camera transform: {calib.camera_transform}; "
+        f"odometry: {calib.odometry}"
     )
     if skipped:
         echo(f"  skipped (unorganized frames): {skipped}")
-    for key in ("csv", "summary_csv", "report"):
-        if key in summary:
-            echo(f"  {key.replace('_', ' ')}: {summary[key]}")
+    for label, path in (("csv", summary.csv), ("summary csv", summary.summary_csv), ("report", summary.report)):
+        if path is not None:
+            echo(f"  {label}: {path}")

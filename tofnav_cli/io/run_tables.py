@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import csv
-from typing import Any
+from collections.abc import Iterable, Sequence
+from typing import TextIO
 
 SUMMARY_COLUMNS = (
     "input",
@@ -23,18 +24,8 @@ SUMMARY_COLUMNS = (
 )
 
 
-def write_summary_csv(handle: Any, summaries: list[dict[str, Any]]) -> None:
-    """One row per run."""
-    rows = csv.writer(handle)
-    rows.writerow(SUMMARY_COLUMNS)
-    for s in summaries:
-        calib = s.get("calibration", {})
-        values = {
-            **s,
-            "intrinsics": calib.get("intrinsics", ""),
-            "camera_transform": calib.get("camera_transform", ""),
-        }
-        values["skipped_stages"] = " ".join(s.get("skipped_stages", []))
-        if isinstance(values.get("mean_ms_total"), float):
-            values["mean_ms_total"] = f"{values['mean_ms_total']:.3f}"
-        rows.writerow([values.get(c, "") for c in SUMMARY_COLUMNS])
+def write_summary_csv(handle: TextIO, rows: Iterable[Sequence[str]]) -> None:
+    """The header, then one row per run (each in the order of SUMMARY_COLUMNS)."""
+    table = csv.writer(handle)
+    table.writerow(SUMMARY_COLUMNS)
+    table.writerows(rows)

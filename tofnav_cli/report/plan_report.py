@@ -194,7 +194,7 @@ def write_plan_report(
         )
     if replanning is not None and replanning.plans:
         events = [
-            [e["stamp_ns"], e["reason"], e["planned"], e.get("length_m", e.get("error", ""))]
+            [e.stamp_ns, e.reason, e.planned, e.length_m if e.length_m is not None else (e.error or "")]
             for e in replanning.events
         ]
         sections.append(

@@ -13,6 +13,7 @@ from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figur
 
 if TYPE_CHECKING:
     from tofnav_cli.chain.run_record import RunRecord
+    from tofnav_cli.chain.run_summary import RunSummary
     from tofnav_cli.config import Config
 
 LABEL_COLOURS = np.array(
@@ -20,30 +21,29 @@ LABEL_COLOURS = np.array(
 )
 
 
-def _summary_table(summary: dict[str, Any]) -> Table:
-    calib = summary["calibration"]
+def _summary_table(summary: RunSummary) -> Table:
+    calib = summary.calibration
     rows: list[list[Any]] = [
-        ["input", summary["input"]],
-        ["format", summary["format"]],
-        ["output", summary["output"]],
-        ["frames", summary["frames"]],
-        ["frames per second (whole run)", summary["frames_per_s"]],
-        ["mean ms per frame (stages)", summary["mean_ms_total"]],
-        ["obstacle points (all frames)", summary["obstacle_points"]],
-        ["frames with hole cells", summary["hole_frames"]],
-        ["lethal cells seen (odometry frame)", summary["lethal_cells_seen"]],
-        ["intrinsics", calib["intrinsics"]],
-        ["camera transform", calib["camera_transform"]],
-        ["odometry", calib["odometry"]],
-        ["skipped stages", ", ".join(summary["skipped_stages"]) or "none"],
+        ["input", summary.input],
+        ["format", summary.format],
+        ["output", summary.output],
+        ["frames", summary.frames],
+        ["frames per second (whole run)", summary.frames_per_s],
+        ["mean ms per frame (stages)", summary.mean_ms_total],
+        ["obstacle points (all frames)", summary.obstacle_points],
+        ["frames with hole cells", summary.hole_frames],
+        ["lethal cells seen (odometry frame)", summary.lethal_cells_seen],
+        ["intrinsics", calib.intrinsics],
+        ["camera transform", calib.camera_transform],
+        ["odometry", calib.odometry],
+        ["skipped stages", ", ".join(summary.skipped_stages) or "none"],
     ]
     return Table("Run", ["item", "value"], rows)
 
 
-def _stage_table(summary: dict[str, Any]) -> Table:
+def _stage_table(summary: RunSummary) -> Table:
     rows = [
-        [name, summary["mean_points"].get(name, 0.0), summary["mean_ms"].get(name, 0.0)]
-        for name in summary["stages"]
+        [name, summary.mean_points.get(name, 0.0), summary.mean_ms.get(name, 0.0)] for name in summary.stages
     ]
     return Table("Stages (means per frame)", ["stage", "points left", "ms"], rows)
 
@@ -161,9 +161,7 @@ def _hole_figure(record: RunRecord) -> Figure:
     )
 
 
-def render_run_report(
-    summary: dict[str, Any], record: RunRecord, provenance: dict[str, str], config: Config
-) -> str:
+def render_run_report(summary: RunSummary, record: RunRecord, provenance: dict[str, str], config: Config) -> str:
     """The whole report as one self-contained HTML string."""
     header = dict(provenance)
     sections = [
@@ -180,4 +178,4 @@ def render_run_report(
         Section("Holes", figures=[_hole_figure(record)]),
         Section("Parameters", tables=[_parameter_table(config)]),
     ]
-    return render_report(f"tofnav process: {summary['input']}", header, sections)
+    return render_report(f"tofnav process: {summary.input}", header, sections)
