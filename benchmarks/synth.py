@@ -28,7 +28,7 @@ def child(case: str, frames: int) -> dict[str, float]:
     from tofnav_cli.synth.generate import Synthesizer, synthesize
     from tofnav_cli.synth.scenes import load_scene
 
-    scene = load_scene("courtyard")
+    scene = load_scene("courtyard", Config())
     if case.startswith("render"):
         synth = Synthesizer(scene, Config(), frames, scene.rate_hz, 0, supersample_all=case == "render-all")
         next(synth.frames_iter())  # compile and warm up outside the clock
@@ -39,7 +39,7 @@ def child(case: str, frames: int) -> dict[str, float]:
     else:
         with tempfile.TemporaryDirectory() as tmp:
             start = time.perf_counter()
-            synthesize(scene, str(Path(tmp) / "courtyard.mcap"), frames=frames)
+            synthesize(scene, str(Path(tmp) / "courtyard.mcap"), frames=frames, config=Config())
             seconds = time.perf_counter() - start
             size = (Path(tmp) / "courtyard.mcap").stat().st_size
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

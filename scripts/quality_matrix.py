@@ -169,7 +169,7 @@ def synth_cell(
     cell: Cell, seed: int, directory: Path, frames: int, flat: bool
 ) -> tuple[Path, Path, list[TransformConfig]]:
     """The recording of one cell and seed (the flat-ground twin when ``flat``), its truth, its TF chain."""
-    scene = random_scene(seed)
+    scene = random_scene(seed, Config())
     if flat:
         scene = dataclasses.replace(scene, objects=[], name=f"{scene.name}-flat")
     if cell.kind == "raw":
@@ -187,6 +187,7 @@ def synth_cell(
         frames=frames,
         rate_hz=cell.level.rate_hz,
         seed=seed,
+        config=Config(),
     )
     return result.path, result.truth_dir, scene.tf_chain
 

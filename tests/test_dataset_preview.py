@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from tofnav_cli.config import Config
 from tofnav_cli.report.dataset_preview import preview_figures, write_preview_pngs
 from tofnav_cli.synth.generate import synthesize, synthesize_courtyard
 from tofnav_cli.synth.truth import GroundTruth
@@ -12,7 +13,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 
 def test_courtyard_to_a_path_returns_its_truth(tmp_path: Path) -> None:
-    truth_dir = synthesize_courtyard(tmp_path / "demo.mcap", frames=3)
+    truth_dir = synthesize_courtyard(tmp_path / "demo.mcap", frames=3, config=Config())
     assert truth_dir == tmp_path / "demo.mcap.truth"
     truth = GroundTruth.load(truth_dir)
     assert truth.scene == "courtyard" and truth.frames == 3
@@ -23,7 +24,7 @@ def test_courtyard_to_a_path_returns_its_truth(tmp_path: Path) -> None:
 
 
 def test_preview_of_a_capture(tmp_path: Path) -> None:
-    synthesize("hole", str(tmp_path / "cap"), fmt="camcube", frames=2)
+    synthesize("hole", str(tmp_path / "cap"), fmt="camcube", frames=2, config=Config())
     paths = write_preview_pngs(tmp_path / "cap", tmp_path / "png", count=5)
     assert [p.name for p in paths] == ["frame_0.png", "frame_1.png"]
     assert all(p.read_bytes().startswith(PNG) for p in paths)

@@ -11,9 +11,12 @@ import copy
 import dataclasses
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import tomli_w
 
 from tofnav_cli.errors import InputError
 
@@ -53,6 +56,8 @@ POSITIVE = Range(0.0, low_open=True)
 NON_NEGATIVE = Range(0.0)
 FRACTION = Range(0.0, 1.0)
 MAX_COSTMAP_VOXELS = 2**27
+# the thesis's one amplitude limit of a ToF pixel (3.2.1), kept by the chain and by the target-free calibration
+AMPLITUDE_THRESHOLD = 200.0
 
 
 def whole(low: int, high: float = math.inf) -> Range:
@@ -140,7 +145,9 @@ class FramesConfig:
 @dataclass
 class AmplitudeFilterConfig:
     enabled: bool = param(True, "", "3.2.1", "drop pixels of low amplitude")
-    threshold: float = param(200.0, "camera units", "3.2.1, 4.2", "minimum amplitude kept", NON_NEGATIVE)
+    threshold: float = param(
+        AMPLITUDE_THRESHOLD, "camera units", "3.2.1, 4.2", "minimum amplitude kept", NON_NEGATIVE
+    )
 
 
 @dataclass
@@ -484,7 +491,9 @@ class LocalPlannerConfig:
 
 @dataclass
 class TargetFreeConfig:
-    amplitude_min: float = param(200.0, "camera units", "3.2.1", "minimum amplitude of a ToF pixel", NON_NEGATIVE)
+    amplitude_min: float = param(
+        AMPLITUDE_THRESHOLD, "camera units", "3.2.1", "minimum amplitude of a ToF pixel", NON_NEGATIVE
+    )
     max_range_m: float = param(5.0, "m", "3.2.3", "farthest ToF pixel and laser return used", POSITIVE)
     normal_step_px: int = param(4, "px", "4.1", "pixel step of the grid normals", whole(1, 64))
     max_jump_m: float = param(0.15, "m", "4.1", "largest step between grid neighbours of a normal", POSITIVE)
@@ -704,54 +713,41 @@ def load_config(path: Path | None = None, overrides: dict[str, Any] | None = Non
     return config
 
 
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return '"' + "".join(_toml_char(c) for c in value) + '"'
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return str(value)
+def _printable_toml(text: str) -> str:
+    """TOML from tomli-w with what does not print (separators, bidi marks) escaped as well.
+
+    tomli-w escapes only the control characters; every other character outside its strings prints, so
+    what is left can only stand inside a basic string, where ``\\uXXXX`` is the same character.
+    """
+    return "".join(
+        c if c == "\n" or c.isprintable() else (f"\\u{ord(c):04x}" if ord(c) < 0x10000 else f"\\U{ord(c):08x}")
+        for c in text
+    )
 
 
-def _toml_char(char: str) -> str:
-    """One character of a TOML basic string: what does not print (controls, separators, bidi) escaped."""
-    if char in '"\\':
-        return "\\" + char
-    if char.isprintable():
-        return char
-    return f"\\u{ord(char):04x}" if ord(char) < 0x10000 else f"\\U{ord(char):08x}"
+def _comment(meta: Mapping[str, Any]) -> str:
+    unit = f" [{meta['unit']}]" if meta.get("unit") else ""
+    accepts = f"; {meta['range']}" if meta.get("range") else ""
+    return f"# {meta['doc']}{unit} (section {meta['section']}{accepts})\n"
 
 
 def dump_config(config: Config) -> str:
-    """The configuration as TOML, each parameter with its unit and thesis section as a comment."""
-    lines = [
-        "# tofnav configuration. Defaults are the values of the thesis",
-        "# 'Outdoor Mobile Robot Navigation using a ToF camera' (UPC 2012); sections in brackets.",
-        "",
+    """The configuration as TOML, each parameter under a comment with its unit and thesis section."""
+    parts = [
+        "# tofnav configuration. Defaults are the values of the thesis\n"
+        "# 'Outdoor Mobile Robot Navigation using a ToF camera' (UPC 2012); sections in brackets.\n"
     ]
     for section in dataclasses.fields(config):
         group = getattr(config, section.name)
-        lines.append(f"[{section.name}]")
+        parts.append(f"\n[{section.name}]\n")
         tables: list[str] = []
         for f in dataclasses.fields(group):
             value = getattr(group, f.name)
-            meta = f.metadata
-            comment = ""
-            if meta:
-                unit = f" [{meta['unit']}]" if meta.get("unit") else ""
-                accepts = f"; {meta['range']}" if meta.get("range") else ""
-                comment = f"  # {meta['doc']}{unit} (section {meta['section']}{accepts})"
+            comment = _comment(f.metadata) if f.metadata else ""
             if f.name == "tf_chain":
-                tables.append(f"# {meta['doc']} [{meta['unit']}] (section {meta['section']})")
-                for tf in value:
-                    tables.append(f"[[{section.name}.tf_chain]]")
-                    for key, item in dataclasses.asdict(tf).items():
-                        tables.append(f"{key} = {_toml_value(item)}")
-                continue
-            lines.append(f"{f.name} = {_toml_value(value)}{comment}")
-        lines.extend(tables)
-        lines.append("")
-    return "\n".join(lines)
+                rows = [dataclasses.asdict(tf) for tf in value]
+                tables.append("\n" + comment + tomli_w.dumps({section.name: {f.name: rows}}))
+            else:
+                parts.append(comment + tomli_w.dumps({f.name: value}))
+        parts.extend(tables)
+    return _printable_toml("".join(parts))

@@ -27,7 +27,7 @@ OFFSET = np.array([0.0, 0.0, np.radians(1.0), 0.02, 0.02, 0.0])
 @pytest.fixture(scope="module")
 def corner(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("corner") / "corner.mcap"
-    synthesize(SCENES / "corner.toml", out, frames=4, seed=3)
+    synthesize(SCENES / "corner.toml", out, frames=4, seed=3, config=Config())
     return out
 
 
@@ -108,7 +108,7 @@ def test_cli_target_free(corner: Path, tmp_path: Path) -> None:
 def test_too_few_correspondences(tmp_path: Path) -> None:
     """A flat floor: nothing upright that the laser cuts; one line naming the recording, exit 2."""
     flat = tmp_path / "flat.mcap"
-    synthesize("flat", flat, frames=2, seed=1)
+    synthesize("flat", flat, frames=2, seed=1, config=Config())
     out = tmp_path / "extrinsics.yaml"
     result = CliRunner().invoke(app, ["calibrate", "extrinsic", str(flat), "--target-free", "-o", str(out)])
     assert result.exit_code == 2

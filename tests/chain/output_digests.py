@@ -54,7 +54,7 @@ def csv_digest(path: Path) -> str:
 
 def synthesize_scene(scene: str, directory: Path) -> Path:
     path = directory / f"{scene}.mcap"
-    synthesize(scene, path, frames=FRAMES, seed=SEED)
+    synthesize(scene, path, frames=FRAMES, seed=SEED, config=Config())
     return path
 
 

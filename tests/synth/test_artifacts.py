@@ -8,6 +8,7 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
+from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.camcube import demodulate
 from tofnav_cli.synth import raycast
@@ -190,7 +191,7 @@ def test_flag_assignments() -> None:
 def test_scene_file_artifacts_table() -> None:
     from tofnav_cli.synth.scenes import load_scene
 
-    scene = load_scene("other_tof")
+    scene = load_scene("other_tof", Config())
     assert scene.artifacts.noise_law == "inverse" and scene.artifacts.amplitude_scale == 0.2
     assert scene.artifacts.active and scene.driven
 
@@ -201,4 +202,4 @@ def test_scene_file_bad_artifact_names_file_and_key(tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
     path.write_text("[artifacts]\nwiggle_period_m = 0\n")
     with pytest.raises(InputError, match=r"bad.toml: \[artifacts\] wiggle_period_m"):
-        load_scene(path)
+        load_scene(path, Config())

@@ -19,7 +19,7 @@ from tofnav_cli.synth.truth import footprint_grids, grid_for
 
 
 def _synth(name: str, frames: int = 1, seed: int = 0) -> Synthesizer:
-    return Synthesizer(load_scene(name), Config(), frames, 20.0, seed)
+    return Synthesizer(load_scene(name, Config()), Config(), frames, 20.0, seed)
 
 
 def test_static_flat_scene_noise_grows_with_distance_and_follows_the_model() -> None:
@@ -67,7 +67,7 @@ def test_hole_gives_no_ground_return_where_the_ground_should_be() -> None:
     origin = world_cam[:3, 3]
     t_plane = -origin[2] / dirs[..., 2]
     xy = origin[:2] + dirs[..., :2] * t_plane[..., None]
-    hole = load_scene("hole").objects[0]
+    hole = load_scene("hole", Config()).objects[0]
     (cx, cy), (sx, sy) = hole["centre"], hole["size"]
     inside = (
         (np.abs(xy[..., 0] - cx) < sx / 2 - 0.03) & (np.abs(xy[..., 1] - cy) < sy / 2 - 0.03) & (t_plane > 0)
@@ -152,7 +152,7 @@ def test_other_mounting_sees_further() -> None:
 
 
 def test_odometry_drifts_from_the_true_start() -> None:
-    scene = load_scene("courtyard")
+    scene = load_scene("courtyard", Config())
     synth = Synthesizer(scene, Config(), 400, scene.rate_hz, 0)
     assert np.allclose(synth.odom[0], synth.poses[0])
     error = np.hypot(*(synth.odom[-1, :2] - synth.poses[-1, :2]))

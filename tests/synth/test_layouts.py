@@ -19,8 +19,8 @@ def _within(value: float, key: str) -> bool:
 
 
 def test_same_seed_same_layout_other_seed_other() -> None:
-    assert random_layout(7) == random_layout(7)
-    assert random_layout(7) != random_layout(8)
+    assert random_layout(7, Config()) == random_layout(7, Config())
+    assert random_layout(7, Config()) != random_layout(8, Config())
 
 
 @pytest.mark.parametrize("seed", SEEDS)
@@ -71,16 +71,17 @@ def test_layout_respects_its_ranges(seed: int) -> None:
 
 def test_most_layouts_have_a_pit_in_view_early() -> None:
     low, high = RANGES["near_pit_x_m"]
-    early = [any(low <= o["centre"][0] <= high for o in random_scene(s).objects if o["kind"] == "hole") for s in SEEDS]
+    scenes = [random_scene(s, Config()) for s in SEEDS]
+    early = [any(low <= o["centre"][0] <= high for o in scene.objects if o["kind"] == "hole") for scene in scenes]
     assert sum(early) >= 0.8 * len(early)
 
 
 def test_layouts_hold_every_kind_over_the_seeds() -> None:
-    names = [obj["name"] for seed in SEEDS for obj in random_scene(seed).objects]
+    names = [obj["name"] for seed in SEEDS for obj in random_scene(seed, Config()).objects]
     for prefix in ("trunk", "box", "pit", "kerb above", "kerb below", "drivable slope", "steep slope", "grass"):
         assert any(n.startswith(prefix) for n in names), prefix
 
 
 def test_layout_builds_its_geometry() -> None:
-    geometry = scene_geometry(random_scene(3))
+    geometry = scene_geometry(random_scene(3, Config()), Config())
     assert len(geometry.surfaces) > 10

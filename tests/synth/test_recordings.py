@@ -11,6 +11,7 @@ from rosbags.highlevel import AnyReader
 from typer.testing import CliRunner
 
 from tofnav_cli.cli.app import app
+from tofnav_cli.config import Config
 from tofnav_cli.io.camcube import CamCubeCapture
 from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.synth.generate import SYNTH_EPOCH_NS, TOPICS, synthesize
@@ -32,7 +33,7 @@ EXPECTED_TYPES = {
 def _tree(tmp_path: Path, name: str, **kwargs: object) -> Path:
     target = tmp_path / name
     text = str(target) + ("/" if name.endswith("/") else "")
-    synthesize("tree", text, frames=3, seed=7, **kwargs)  # type: ignore[arg-type]
+    synthesize("tree", text, frames=3, seed=7, **kwargs, config=Config())  # type: ignore[arg-type]
     return Path(str(target).rstrip("/"))
 
 
@@ -102,7 +103,7 @@ def test_same_seed_gives_byte_identical_output(tmp_path: Path, fmt: str) -> None
     assert _files(first) == _files(second)
     assert _files(truth_dir_for(first)) == _files(truth_dir_for(second))
     other = tmp_path / "c" / name
-    synthesize("tree", str(other), frames=3, seed=8, **extra)  # type: ignore[arg-type]
+    synthesize("tree", str(other), frames=3, seed=8, **extra, config=Config())  # type: ignore[arg-type]
     assert _files(Path(str(other).rstrip("/"))) != _files(first)
 
 
@@ -131,7 +132,7 @@ def test_mcap_metadata_has_no_wall_clock(tmp_path: Path) -> None:
 
 def test_truth_directory_format(tmp_path: Path) -> None:
     path = tmp_path / "wall.mcap"
-    synthesize("wall", str(path), frames=4, seed=1)
+    synthesize("wall", str(path), frames=4, seed=1, config=Config())
     truth_dir = truth_dir_for(path)
     assert truth_dir == tmp_path / "wall.mcap.truth"
     meta = json.loads((truth_dir / "truth.json").read_text())
@@ -163,7 +164,7 @@ def test_truth_directory_format(tmp_path: Path) -> None:
 
 def test_hole_footprint_in_the_grid(tmp_path: Path) -> None:
     path = tmp_path / "hole.bag"
-    synthesize("hole", str(path), frames=1)
+    synthesize("hole", str(path), frames=1, config=Config())
     truth = GroundTruth.load(truth_dir_for(path))
     assert truth.holes.sum() * 0.05**2 == pytest.approx(0.8 * 1.0, rel=0.15)
     assert not truth.obstacles.any()
@@ -223,7 +224,7 @@ def test_failed_run_leaves_nothing(tmp_path: Path) -> None:
             yield item
 
     with pytest.raises(RuntimeError):
-        synthesize("flat", str(tmp_path / "x.mcap"), frames=3, progress=explode)  # type: ignore[arg-type]
+        synthesize("flat", str(tmp_path / "x.mcap"), frames=3, progress=explode, config=Config())  # type: ignore[arg-type]
     assert list(tmp_path.iterdir()) == []
 
 
@@ -233,7 +234,7 @@ def test_depth_and_tf_static_put_the_ground_at_z_zero(tmp_path: Path) -> None:
     from tofnav_cli.core.transforms import TransformBuffer, apply
 
     path = tmp_path / "flat.mcap"
-    synthesize("flat", str(path), frames=1)
+    synthesize("flat", str(path), frames=1, config=Config())
     truth = GroundTruth.load(truth_dir_for(path))
     tf = TransformBuffer()
     with AnyReader([path]) as reader:

@@ -19,15 +19,15 @@ def test_the_required_scenes_ship_and_load() -> None:
     names = {p.stem for p in list_scenes()}
     assert names >= REQUIRED
     for path in list_scenes():
-        scene = load_scene(path)
-        geometry = scene_geometry(scene)
+        scene = load_scene(path, Config())
+        geometry = scene_geometry(scene, Config())
         assert geometry.surfaces[0].name == "ground"
         assert scene.name == path.stem
 
 
 def test_labels_of_the_objects() -> None:
     config = Config()
-    courtyard = scene_geometry(load_scene("courtyard"), config)
+    courtyard = scene_geometry(load_scene("courtyard", config), config)
     labels = {s.name: s.label for s in courtyard.surfaces}
     assert labels["ramp1 top"] == LABEL_GROUND  # 0.15 m over 1.5 m: within the slope limit
     assert labels["ramp1 sides"] == LABEL_OBSTACLE  # its high end is a 0.15 m step
@@ -37,8 +37,8 @@ def test_labels_of_the_objects() -> None:
 
 
 def test_mounting_override(tmp_path: Path) -> None:
-    high = load_scene("flat_high")
-    thesis = load_scene("flat")
+    high = load_scene("flat_high", Config())
+    thesis = load_scene("flat", Config())
     cam_high = next(tf for tf in high.tf_chain if tf.child == "camera")
     cam = next(tf for tf in thesis.tf_chain if tf.child == "camera")
     assert cam_high.translation[2] == pytest.approx(0.5) and cam.translation[2] == 0.0
@@ -70,13 +70,13 @@ def _write(tmp_path: Path, text: str) -> Path:
 def test_bad_scene_names_file_and_key(tmp_path: Path, text: str, needle: str) -> None:
     path = _write(tmp_path, text)
     with pytest.raises(InputError) as info:
-        load_scene(path)
+        load_scene(path, Config())
     assert str(path) in str(info.value) and needle in str(info.value)
 
 
 def test_unknown_scene_lists_the_known_ones() -> None:
     with pytest.raises(InputError, match=r"known scenes: .*courtyard"):
-        load_scene("no_such_scene")
+        load_scene("no_such_scene", Config())
 
 
 def test_datasets_dir_env_override(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -84,4 +84,4 @@ def test_datasets_dir_env_override(tmp_path: Path, monkeypatch: pytest.MonkeyPat
     (tmp_path / "mine.toml").write_text("[[tree]]\ncentre = [1, 0]\n", encoding="utf-8")
     monkeypatch.setenv("TOFNAV_DATASETS", str(tmp_path))
     assert [p.stem for p in list_scenes()] == ["mine"]
-    assert load_scene("mine").objects[0]["kind"] == "tree"
+    assert load_scene("mine", Config()).objects[0]["kind"] == "tree"

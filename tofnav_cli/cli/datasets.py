@@ -51,9 +51,11 @@ def register(app: typer.Typer) -> None:
     @guarded
     def list_cmd(json_out: JsonOpt = False) -> None:
         """The scenes in datasets/ (or $TOFNAV_DATASETS)."""
+        from tofnav_cli.config import load_config
         from tofnav_cli.synth.scenes import datasets_dir, list_scenes, load_scene
 
-        scenes = [load_scene(path).summary() for path in list_scenes()]
+        config = load_config(None)
+        scenes = [load_scene(path, config).summary() for path in list_scenes()]
         if json_out:
             print_json({"datasets_dir": str(datasets_dir()), "scenes": scenes})
             return

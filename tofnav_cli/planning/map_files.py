@@ -16,6 +16,9 @@ placement into the PGM header as comments (``# tofnav resolution R``, ``# tofnav
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -29,58 +32,44 @@ from tofnav_cli.planning.grid import PlanningGrid
 MAP_MODES = ("trinary", "scale", "raw")
 
 
+@contextmanager
+def _opencv_quiet() -> Iterator[None]:
+    """OpenCV logs a decoder's failure on stderr; the InputError says it in one line instead."""
+    from cv2.utils import logging
+
+    level = logging.getLogLevel()
+    logging.setLogLevel(logging.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        logging.setLogLevel(level)
+
+
 def read_pgm(path: Path) -> tuple[npt.NDArray[np.uint16], int, list[str]]:
     """A binary (P5) or ASCII (P2) PGM: pixels, maxval and the header comments."""
+    import cv2
+
     try:
         data = path.read_bytes()
     except OSError as exc:
         raise InputError(f"{path}: cannot read the image ({exc.strerror})") from exc
-    magic = data[:2]
-    if magic not in (b"P5", b"P2"):
+    if data[:2] not in (b"P5", b"P2"):
         raise InputError(f"{path}: not a PGM image (expected the magic number P5 or P2)")
-    fields: list[int] = []
+    with _opencv_quiet():
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if image is None or image.ndim != 2:
+        raise InputError(f"{path}: not a readable PGM image (a bad header or truncated pixel data)")
+    # OpenCV neither scales by the maxval nor returns the comments, which carry tofnav's placement
     comments: list[str] = []
-    pos = 2
-    while len(fields) < 3:
-        while pos < len(data) and data[pos : pos + 1].isspace():
-            pos += 1
-        if pos >= len(data):
-            raise InputError(f"{path}: truncated PGM header (expected width, height and maxval)")
-        if data[pos : pos + 1] == b"#":
-            end = data.find(b"\n", pos)
-            end = len(data) if end < 0 else end
-            comments.append(data[pos + 1 : end].decode("utf-8", "replace").strip())
-            pos = end + 1
+    numbers: list[int] = []
+    for token in re.finditer(rb"#([^\r\n]*)|(\S+)", data[2:]):
+        if token.group(1) is not None:
+            comments.append(token.group(1).decode("utf-8", "replace").strip())
             continue
-        start = pos
-        while pos < len(data) and not data[pos : pos + 1].isspace():
-            pos += 1
-        try:
-            fields.append(int(data[start:pos]))
-        except ValueError as exc:
-            raise InputError(
-                f"{path}: bad PGM header value {data[start:pos]!r} (expected an integer)"
-            ) from exc
-    width, height, maxval = fields
-    if width <= 0 or height <= 0 or not 0 < maxval < 65536:
-        raise InputError(f"{path}: bad PGM size {width}x{height} or maxval {maxval}")
-    count = width * height
-    if magic == b"P5":
-        pos += 1
-        dtype = np.dtype(">u2") if maxval > 255 else np.dtype(np.uint8)
-        raw = data[pos : pos + count * dtype.itemsize]
-        if len(raw) < count * dtype.itemsize:
-            raise InputError(f"{path}: truncated PGM data (expected {width}x{height} pixels)")
-        pixels = np.frombuffer(raw, dtype=dtype).astype(np.uint16)
-    else:
-        try:
-            values = [int(v) for v in data[pos:].split()]
-        except ValueError as exc:
-            raise InputError(f"{path}: bad ASCII PGM data (expected integers)") from exc
-        if len(values) < count:
-            raise InputError(f"{path}: truncated PGM data (expected {width}x{height} pixels)")
-        pixels = np.asarray(values[:count], dtype=np.uint16)
-    return pixels.reshape(height, width), maxval, comments
+        numbers.append(int(token.group(2)))
+        if len(numbers) == 3:
+            break
+    return image.astype(np.uint16), numbers[2], comments
 
 
 def read_image_8bit(path: Path) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64] | None, list[str]]:
@@ -92,7 +81,8 @@ def read_image_8bit(path: Path) -> tuple[npt.NDArray[np.float64], npt.NDArray[np
 
     if not path.exists():
         raise InputError(f"{path}: image not found")
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    with _opencv_quiet():
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise InputError(f"{path}: not a readable image (expected PGM or PNG)")
     scale = 255.0 / 65535.0 if image.dtype == np.uint16 else 1.0

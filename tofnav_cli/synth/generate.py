@@ -273,7 +273,7 @@ def synthesize(
     rate_hz: float | None = None,
     seed: int = 0,
     raw_phase: bool = False,
-    config: Config | None = None,
+    config: Config,
     progress: Callable[[Iterable[SynthFrame], int], Iterable[SynthFrame]] | None = None,
     artifacts: dict[str, Any] | None = None,
     mounting: str | None = None,
@@ -290,7 +290,7 @@ def synthesize(
         rate_hz: frame rate (default: the scene's).
         seed: seed of every random draw.
         raw_phase: write the four phase samples m0..m3 (camcube only).
-        config: parameters (thesis defaults).
+        config: the resolved configuration (the scene, sensor and truth take their parameters from it).
         progress: wraps the frame iterator (a progress bar).
         artifacts: artifact levels over the scene's ``[artifacts]`` (ArtifactParams fields).
         mounting: a camera mounting of ``artifacts.MOUNTINGS`` instead of the scene's.
@@ -298,7 +298,6 @@ def synthesize(
         kind: ``depth`` (depth + amplitude + intensity images) or ``cloud`` (an organized
             PointCloud2 with amplitude and intensity) in ROS formats.
     """
-    config = config or Config()
     if not isinstance(scene, Scene):
         scene = random_scene(seed, config) if str(scene) == RANDOM_SCENE else load_scene(scene, config)
     scene = vary_scene(scene, artifacts, mounting, speed_mps)
@@ -506,8 +505,6 @@ def _quat(m: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     return quaternion_from_matrix(m)
 
 
-def synthesize_courtyard(
-    out: Path | str, frames: int | None = None, seed: int = 0, config: Config | None = None
-) -> Path:
+def synthesize_courtyard(out: Path | str, *, config: Config, frames: int | None = None, seed: int = 0) -> Path:
     """Synthesize the ``courtyard`` scene to ``out`` (format by name) and return its truth directory."""
     return synthesize("courtyard", out, frames=frames, seed=seed, config=config).truth_dir

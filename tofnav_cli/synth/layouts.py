@@ -95,9 +95,8 @@ def _f(value: float) -> str:
     return f"{value:.4f}"
 
 
-def random_layout(seed: int, config: Config | None = None) -> str:
+def random_layout(seed: int, config: Config) -> str:
     """The scene file (TOML text) of the random layout of ``seed``."""
-    config = config or Config()
     rng = np.random.default_rng([seed, LAYOUT_SEED])
     length = _u(rng, "path_length_m")
     step = config.traversability.max_step_m
@@ -192,6 +191,6 @@ def random_layout(seed: int, config: Config | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def random_scene(seed: int, config: Config | None = None) -> Scene:
+def random_scene(seed: int, config: Config) -> Scene:
     """The random layout of ``seed`` as a scene."""
     return parse_scene(Path(f"random-{seed}.toml"), random_layout(seed, config), config, in_memory=True)

@@ -243,7 +243,7 @@ def _object(path: Path, kind: str, index: int, table: Any) -> dict[str, Any]:
     return obj
 
 
-def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
+def load_scene(name_or_path: str | Path, config: Config) -> Scene:
     """Read and validate a scene file (InputError naming the file and the key on bad content)."""
     path = resolve_scene(str(name_or_path))
     try:
@@ -253,9 +253,8 @@ def load_scene(name_or_path: str | Path, config: Config | None = None) -> Scene:
     return parse_scene(path, text, config)
 
 
-def parse_scene(path: Path, text: str, config: Config | None = None, in_memory: bool = False) -> Scene:
+def parse_scene(path: Path, text: str, config: Config, in_memory: bool = False) -> Scene:
     """A scene from the text of a scene file; ``path`` names it in errors (``in_memory``: no file)."""
-    config = config or Config()
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -400,9 +399,8 @@ def max_slope_rad(config: Config) -> float:
     return max(0.0, math.acos(limit) - pitch)
 
 
-def scene_geometry(scene: Scene, config: Config | None = None) -> SceneGeometry:
+def scene_geometry(scene: Scene, config: Config) -> SceneGeometry:
     """The scene's surfaces with their truth labels (see docs/synthetic.md for the rules)."""
-    config = config or Config()
     max_step = config.traversability.max_step_m
     slope = max_slope_rad(config)
 
