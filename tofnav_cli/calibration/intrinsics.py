@@ -140,8 +140,7 @@ def normalise_contrast(image: Image) -> npt.NDArray[np.uint8]:
     """Percentile stretch, then CLAHE so that the dim borders of a ToF amplitude image get contrast."""
     eight = stretch_contrast(image)
     tiles = max(2, min(8, min(eight.shape) // 32))
-    out: npt.NDArray[np.uint8] = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(tiles, tiles)).apply(eight)
-    return out
+    return np.asarray(cv2.createCLAHE(clipLimit=2.0, tileGridSize=(tiles, tiles)).apply(eight), dtype=np.uint8)
 
 
 def upsample_factor(shape: tuple[int, ...]) -> int:
@@ -157,7 +156,7 @@ def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[
     for prepare in (normalise_contrast, stretch_contrast):
         gray = prepare(image)
         big = (
-            cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC)
+            np.asarray(cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC), dtype=np.uint8)
             if factor > 1
             else gray
         )
@@ -332,8 +331,9 @@ def _run(
         objp,
         [c.reshape(-1, 1, 2) for c in corners],
         size,
-        None,
-        None,
+        # without CALIB_USE_INTRINSIC_GUESS the initial values are not used and fixed terms are 0
+        np.eye(3),
+        np.zeros(5),
         flags=flags,
         criteria=criteria,
     )
@@ -452,5 +452,4 @@ def _reject_corners(views: list[ViewResult], count: int) -> bool:
 
 def undistorted_example(image: Image, camera: CameraModel) -> npt.NDArray[np.uint8]:
     gray = normalise_contrast(image)
-    out: npt.NDArray[np.uint8] = cv2.undistort(gray, camera.k, camera.d)
-    return out
+    return np.asarray(cv2.undistort(gray, camera.k, camera.d), dtype=np.uint8)

@@ -16,6 +16,7 @@ from typing import Any
 import typer
 
 # typer carries its own copy of click: its exceptions are these, not the click package's
+from typer._click.core import Context
 from typer._click.exceptions import ClickException, NoArgsIsHelpError
 from typer.core import TyperGroup
 
@@ -56,7 +57,7 @@ class _Root(TyperGroup):
         except KeyboardInterrupt:
             raise _interrupted() from None
 
-    def invoke(self, ctx: typer.Context) -> Any:
+    def invoke(self, ctx: Context) -> Any:
         try:
             return super().invoke(ctx)
         except BaseException as exc:

@@ -78,7 +78,7 @@ def register(app: typer.Typer) -> None:
         elif input_path.exists():
             from tofnav_cli.calibration.recording import read_amplitude_images
 
-            images = read_amplitude_images(input_path, amplitude_topic)  # type: ignore[assignment]
+            images = read_amplitude_images(input_path, amplitude_topic)
         else:
             raise InputError(f"{input_path}: not found (expected a folder of images or a recording)")
         result = calibrate_intrinsics(images, pattern, square, str(input_path))
