@@ -25,6 +25,7 @@ from typing import Any
 
 from tofnav_cli import __version__
 from tofnav_cli.app.process import Wrap, process_recording, run_output_paths
+from tofnav_cli.chain.run_summary import RunSummary
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError, TofnavError
 from tofnav_cli.io.damage import strict as reading_strict
@@ -69,7 +70,7 @@ class Task:
             items += report_outputs(self.report, page.name)
         return items
 
-    def run(self, wrap: Wrap | None = None) -> Summary:
+    def run(self, wrap: Wrap | None = None) -> RunSummary:
         from tofnav_cli.io.calibration_files import load_calibration
         from tofnav_cli.io.camcube import is_capture
         from tofnav_cli.io.reader import open_recording
@@ -94,7 +95,7 @@ class Task:
     def __call__(self, wrap: Wrap | None = None) -> Summary:
         """The run's summary, or a summary holding its one-line ``error`` and exit code."""
         try:
-            return self.run(wrap)
+            return self.run(wrap).to_json()
         except TofnavError as error:
             return self.failed(str(error), error.exit_code)
         except BatchCancelled:

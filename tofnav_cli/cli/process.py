@@ -11,7 +11,7 @@ import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -29,6 +29,9 @@ from tofnav_cli.cli.topic_options import (
     StrictFlag,
     selection_of,
 )
+
+if TYPE_CHECKING:
+    pass
 
 Output = Annotated[
     str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
@@ -213,9 +216,9 @@ def run(
         check_outputs(task.outputs(), given, force)
         summary = task.run(lambda items: progress(items, f"process {task.path.name}"))
         if json_out:
-            print_json(summary)
+            print_json(summary.to_json())
         else:
-            _print_summary(summary)
+            _print_summary(summary.to_json())
         return
     outdir = Path(output)
     tasks = batch_tasks([(p, calib, config, topics) for p in inputs], outdir, kind, report, max_frames)
@@ -249,7 +252,7 @@ def run_many(
     """A batch through app/batch.py: the summary CSV, the index page, one line per run, the worst exit code."""
     from tofnav_cli.app.batch import run_batch, skipped_summary, up_to_date
     from tofnav_cli.errors import WorkFailed
-    from tofnav_cli.io.run_tables import write_summary_csv
+    from tofnav_cli.io.run_tables import summary_row, write_summary_csv
     from tofnav_cli.io.writer import AtomicFile
     from tofnav_cli.report.batch_index import render_batch_index
 
@@ -258,7 +261,7 @@ def run_many(
     with batch_progress(len(todo)) as on_done:
         summaries = run_batch(todo, jobs, scheduler, on_done=on_done)
     with AtomicFile(summary_csv) as handle:
-        write_summary_csv(handle, [*map(skipped_summary, skipped), *summaries])
+        write_summary_csv(handle, [summary_row(s) for s in [*map(skipped_summary, skipped), *summaries]])
     skipped_inputs = [str(task.path) for task in skipped]
     with AtomicFile(index) as handle:
         handle.write(render_batch_index(summaries, index.parent, skipped_inputs))
@@ -321,6 +324,7 @@ def batch_progress(total: int) -> Iterator[Callable[[dict[str, Any]], None]]:
 
 
 def _print_summary(summary: dict[str, Any]) -> None:
+    """A run's JSON object as the lines a terminal shows."""
     calib = summary["calibration"]
     skipped = ", ".join(summary["skipped_stages"])
     echo(
@@ -334,6 +338,7 @@ def _print_summary(summary: dict[str, Any]) -> None:
     )
     if skipped:
         echo(f"  skipped (unorganized frames): {skipped}")
-    for key in ("csv", "summary_csv", "report"):
-        if key in summary:
-            echo(f"  {key.replace('_', ' ')}: {summary[key]}")
+    for label, key in (("csv", "csv"), ("summary csv", "summary_csv"), ("report", "report")):
+        path = summary.get(key)
+        if path is not None:
+            echo(f"  {label}: {path}")
