@@ -65,18 +65,8 @@ class IntrinsicsResult:
     view_normals_spread_deg: float = 0.0
 
     def summary(self) -> dict[str, Any]:
-        cam = self.camera
         return {
-            "camera": {
-                "width": cam.width,
-                "height": cam.height,
-                "fx": cam.fx,
-                "fy": cam.fy,
-                "cx": cam.cx,
-                "cy": cam.cy,
-                "distortion_model": cam.distortion_model,
-                "distortion": list(cam.distortion),
-            },
+            "camera": self.camera.to_dict(),
             "rms_reprojection_px": self.rms_px,
             "distortion_terms": self.model,
             "std_devs": self.std_devs,
@@ -140,8 +130,7 @@ def normalise_contrast(image: Image) -> npt.NDArray[np.uint8]:
     """Percentile stretch, then CLAHE so that the dim borders of a ToF amplitude image get contrast."""
     eight = stretch_contrast(image)
     tiles = max(2, min(8, min(eight.shape) // 32))
-    out: npt.NDArray[np.uint8] = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(tiles, tiles)).apply(eight)
-    return out
+    return np.asarray(cv2.createCLAHE(clipLimit=2.0, tileGridSize=(tiles, tiles)).apply(eight), np.uint8)
 
 
 def upsample_factor(shape: tuple[int, ...]) -> int:
@@ -153,11 +142,12 @@ def upsample_factor(shape: tuple[int, ...]) -> int:
 def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[np.float32] | None, str]:
     """Inner corners in original pixel coordinates (N x 2), or None and why."""
     factor = upsample_factor(np.shape(image))
-    found, corners, big = False, None, None
+    found, corners = False, None
+    big: npt.NDArray[np.uint8] | None = None
     for prepare in (normalise_contrast, stretch_contrast):
         gray = prepare(image)
         big = (
-            cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC)
+            np.asarray(cv2.resize(gray, None, fx=factor, fy=factor, interpolation=cv2.INTER_CUBIC), np.uint8)
             if factor > 1
             else gray
         )
@@ -328,7 +318,7 @@ def _run(
     flags: int,
 ) -> tuple[float, Image, Image, list[Image], list[Image], Image]:
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
-    rms, k, d, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(
+    rms, k, d, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(  # type: ignore[call-overload]
         objp,
         [c.reshape(-1, 1, 2) for c in corners],
         size,
@@ -452,5 +442,4 @@ def _reject_corners(views: list[ViewResult], count: int) -> bool:
 
 def undistorted_example(image: Image, camera: CameraModel) -> npt.NDArray[np.uint8]:
     gray = normalise_contrast(image)
-    out: npt.NDArray[np.uint8] = cv2.undistort(gray, camera.k, camera.d)
-    return out
+    return np.asarray(cv2.undistort(gray, camera.k, camera.d), np.uint8)

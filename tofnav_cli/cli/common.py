@@ -41,6 +41,12 @@ def register_all(app: typer.Typer) -> None:
 
 
 ConfigOption = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
+ReportDir = Annotated[Path | None, typer.Option("--report", help="Directory for the HTML report (self-contained).")]
+
+
+def output_option(help_text: str) -> Any:
+    """``-o/--output``, with what the command writes there as its help."""
+    return typer.Option("-o", "--output", help=help_text)
 
 
 def load_config_option(path: Path | None) -> Config:

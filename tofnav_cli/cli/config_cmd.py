@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import echo, guarded, print_json
+from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json
+from tofnav_cli.cli.topic_options import JsonFlag
 
 
 def register(app: typer.Typer) -> None:
@@ -15,11 +17,12 @@ def register(app: typer.Typer) -> None:
     @group.command("init")
     @guarded
     def init(
-        output: Path = typer.Option(Path("tofnav.toml"), "-o", "--output", help="Where to write the configuration."),
-        force: bool = typer.Option(False, "--force", help="Replace an existing file."),
+        output: Annotated[Path, output_option("Where to write the configuration.")] = Path("tofnav.toml"),
+        config_file: ConfigOption = None,
+        force: Annotated[bool, typer.Option("--force", help="Replace an existing file.")] = False,
     ) -> None:
-        """Write the full configuration with the thesis defaults, units and sections as comments."""
-        from tofnav_cli.config import Config, dump_config
+        """Write the full configuration (the thesis defaults, or --config over them), units and sections as comments."""
+        from tofnav_cli.config import dump_config
         from tofnav_cli.errors import InputError
         from tofnav_cli.io.output_guard import check_outputs
         from tofnav_cli.io.output_guard import output as planned
@@ -30,19 +33,19 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"{output}: exists already (use --force to replace it)")
         check_outputs([planned(output, "-o")], [], force)
         with AtomicFile(output) as handle:
-            handle.write(dump_config(Config()))
+            handle.write(dump_config(load_config_option(config_file)))
         echo(str(output))
 
     @group.command("show")
     @guarded
     def show(
-        config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
-        json_out: bool = typer.Option(False, "--json", help="One JSON object on stdout."),
+        config_file: ConfigOption = None,
+        json_out: JsonFlag = False,
     ) -> None:
         """Print the resolved configuration."""
-        from tofnav_cli.config import dump_config, load_config
+        from tofnav_cli.config import dump_config
 
-        resolved = load_config(config)
+        resolved = load_config_option(config_file)
         if json_out:
             print_json(resolved.to_dict())
         else:

@@ -7,8 +7,8 @@ from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import echo, guarded, print_json, progress
-from tofnav_cli.cli.topic_options import ForceFlag
+from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, print_json, progress
+from tofnav_cli.cli.topic_options import ForceFlag, JsonFlag
 
 SceneArg = Annotated[
     str,
@@ -26,8 +26,6 @@ FramesOpt = Annotated[int | None, typer.Option("--frames", help="Frame count (de
 RateOpt = Annotated[float | None, typer.Option("--rate", help="Frame rate in Hz (default: the scene's).")]
 SeedOpt = Annotated[int, typer.Option("--seed", min=0, help="Seed of every random draw (same seed, same bytes).")]
 RawOpt = Annotated[bool, typer.Option("--raw-phase", help="Write the four phase samples m0..m3 (camcube).")]
-ConfigOpt = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
-JsonOpt = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
 ArtifactOpt = Annotated[
     list[str] | None,
     typer.Option(
@@ -49,8 +47,9 @@ def register(app: typer.Typer) -> None:
 
     @group.command("list")
     @guarded
-    def list_cmd(json_out: JsonOpt = False) -> None:
+    def list_cmd(json_out: JsonFlag = False, config: ConfigOption = None) -> None:
         """The scenes in datasets/ (or $TOFNAV_DATASETS)."""
+        load_config_option(config)
         from tofnav_cli.synth.scenes import datasets_dir, list_scenes, load_scene
 
         scenes = [load_scene(path).summary() for path in list_scenes()]
@@ -72,8 +71,8 @@ def register(app: typer.Typer) -> None:
         rate: RateOpt = None,
         seed: SeedOpt = 0,
         raw_phase: RawOpt = False,
-        config: ConfigOpt = None,
-        json_out: JsonOpt = False,
+        config: ConfigOption = None,
+        json_out: JsonFlag = False,
         artifact: ArtifactOpt = None,
         mounting: MountingOpt = None,
         speed: SpeedOpt = None,
@@ -81,12 +80,11 @@ def register(app: typer.Typer) -> None:
         force: ForceFlag = False,
     ) -> None:
         """Render a scene into a recording and write its ground truth beside it (OUT.truth/)."""
-        from tofnav_cli.config import load_config
         from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.synth.artifacts import parse_assignments
         from tofnav_cli.synth.generate import synthesize
 
-        resolved = load_config(config)
+        resolved = load_config_option(config)
         scene_file = [Path(scene)] if Path(scene).suffix == ".toml" else []
         inputs = scene_file + ([config] if config is not None else [])
         check_outputs(recording_outputs(output, fmt, truth=True), inputs, force)

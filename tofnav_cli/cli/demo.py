@@ -3,29 +3,30 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import echo, guarded, print_json
+from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json
+from tofnav_cli.cli.topic_options import ForceFlag, JsonFlag
 
 
 def register(app: typer.Typer) -> None:
     @app.command("demo")
     @guarded
     def demo(
-        output: Path = typer.Option(Path("reports/demo"), "-o", "--output", help="Directory for every output."),
-        frames: int | None = typer.Option(
-            None, "--frames", min=20, help="Frames to synthesize (default: the scene's)."
-        ),
-        config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
-        json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
-        force: bool = typer.Option(False, "--force", help="Replace outputs tofnav did not write."),
+        output: Annotated[Path, output_option("Directory for every output.")] = Path("reports/demo"),
+        frames: Annotated[
+            int | None, typer.Option("--frames", min=20, help="Frames to synthesize (default: the scene's).")
+        ] = None,
+        config: ConfigOption = None,
+        json_out: JsonFlag = False,
+        force: ForceFlag = False,
     ) -> None:
         """Synthesize the courtyard, process it, evaluate it, plan through it, and report."""
         import sys
 
         from tofnav_cli.app.demo import demo_outputs, run_demo
-        from tofnav_cli.config import load_config
         from tofnav_cli.io.output_guard import check_outputs
 
         def say(text: str) -> None:
@@ -33,7 +34,7 @@ def register(app: typer.Typer) -> None:
                 echo(f"tofnav demo: {text}", err=True)
 
         check_outputs(demo_outputs(output), [config] if config else [], force)
-        summary = run_demo(output, load_config(config), frames=frames, say=say)
+        summary = run_demo(output, load_config_option(config), frames=frames, say=say)
         if json_out:
             print_json(summary)
             return

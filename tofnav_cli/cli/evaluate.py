@@ -12,7 +12,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
 from tofnav_cli.cli.topic_options import JsonFlag
 
 
@@ -31,11 +31,13 @@ def register(app: typer.Typer) -> None:
             int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")
         ] = 1,
         json_out: JsonFlag = False,
+        config: ConfigOption = None,
     ) -> None:
         """Precision, recall and F1 of obstacle and hole cells; holes found; false-hole frames."""
         from tofnav_cli.errors import WorkFailed
         from tofnav_cli.evaluation.run_file import evaluate_run
 
+        load_config_option(config)
         result = evaluate_run(run, truth, tolerance_cells=tolerance)
         f1 = float(result["obstacle_cells"]["f1"])
         result["min_f1"] = min_f1

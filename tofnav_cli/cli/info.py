@@ -7,7 +7,7 @@ from typing import Any
 
 import typer
 
-from tofnav_cli.cli.common import guarded, print_json
+from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
 from tofnav_cli.cli.topic_options import (
     AmplitudeTopic,
     CameraInfoTopic,
@@ -30,6 +30,7 @@ def register(app: typer.Typer) -> None:
         path: InputPath,
         *,
         json_out: JsonFlag = False,
+        config: ConfigOption = None,
         strict: StrictFlag = False,
         cloud_topic: CloudTopic = None,
         depth_topic: DepthTopic = None,
@@ -43,6 +44,7 @@ def register(app: typer.Typer) -> None:
         from tofnav_cli.io.reader import open_recording
 
         topics = selection_of(locals())
+        load_config_option(config)
         with open_recording(path, topics) as recording:
             summary = recording.info()
         if json_out:

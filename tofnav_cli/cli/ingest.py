@@ -7,7 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import echo, guarded, print_json, progress
+from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json, progress
 from tofnav_cli.cli.topic_options import (
     AmplitudeTopic,
     CameraInfoTopic,
@@ -30,9 +30,7 @@ def register(app: typer.Typer) -> None:
     def ingest(
         path: InputPath,
         *,
-        output: Annotated[
-            str, typer.Option("-o", "--output", help="The normalized recording (.mcap; '/' rosbag2).")
-        ],
+        output: Annotated[str, output_option("The normalized recording (.mcap; '/' rosbag2).")],
         start: Annotated[
             float | None, typer.Option("--start", min=0.0, help="Seconds after the first message.")
         ] = None,
@@ -40,9 +38,7 @@ def register(app: typer.Typer) -> None:
         max_frames: Annotated[
             int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")
         ] = None,
-        config: Annotated[
-            Path | None, typer.Option("--config", help="A TOML file over the defaults.")
-        ] = None,
+        config: ConfigOption = None,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
         strict: StrictFlag = False,
@@ -55,7 +51,6 @@ def register(app: typer.Typer) -> None:
         odom_topic: OdomTopic = None,
     ) -> None:
         """Write /tof/points (x y z amplitude intensity), /tof/camera_info, laser, odometry and TF."""
-        from tofnav_cli.config import load_config
         from tofnav_cli.errors import InputError
         from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.io.reader import open_recording
@@ -65,7 +60,7 @@ def register(app: typer.Typer) -> None:
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
         check_outputs(recording_outputs(output), [path, *([config] if config else [])], force)
-        resolved = load_config(config)
+        resolved = load_config_option(config)
         topics = selection_of(locals())
         with open_recording(path, topics) as recording:
             summary = ingest_recording(

@@ -3,48 +3,54 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import echo, guarded, print_json
+from tofnav_cli.cli.common import ConfigOption, ReportDir, echo, guarded, output_option, print_json
+from tofnav_cli.cli.topic_options import ForceFlag, JsonFlag
 
 
 def register(app: typer.Typer) -> None:
     @app.command("plan")
     @guarded
     def plan(
-        start: str = typer.Option(
-            ..., "--start", help="Start pose x,y,yaw (m, m, rad) in the costmap frame."
-        ),
-        goal: str = typer.Option(..., "--goal", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame."),
-        output: Path = typer.Option(..., "-o", "--output", help="PLAN.mcap to write."),
-        map_yaml: Path | None = typer.Option(None, "--map", help="A ROS map_server map (YAML)."),
-        costmap: Path | None = typer.Option(None, "--costmap", help="An image of costmap_2d values 0..255."),
-        run: Path | None = typer.Option(None, "--from", help="A processed run with /tofnav/costmap."),
-        at: str | None = typer.Option(
-            None, "--at", help="Use the last costmap at or before this stamp (ns or s)."
-        ),
-        replan: bool = typer.Option(
-            False, "--replan", help="Plan again at every costmap that blocks the plan, from the run's odometry pose."
-        ),
-        planner: str = typer.Option("dijkstra", "--planner", help="dijkstra | astar | lattice."),
-        local: str = typer.Option("dwa", "--local", help="dwa | rollout | none."),
-        bspline_dt: float | None = typer.Option(
-            None, "--bspline-dt", help="B-spline control-point time [s]."
-        ),
-        no_bspline: bool = typer.Option(
-            False, "--no-bspline", help="Plain navfn cost, without the B-spline."
-        ),
-        allow_unknown: bool | None = typer.Option(
-            None, "--allow-unknown/--no-unknown", help="Plan through unknown."
-        ),
-        tolerance: float | None = typer.Option(
-            None, "--tolerance", help="Goal tolerance [m] for a blocked goal."
-        ),
-        config: Path | None = typer.Option(None, "--config", help="A TOML file over the thesis defaults."),
-        report: Path | None = typer.Option(None, "--report", help="Directory for the HTML report."),
-        json_out: bool = typer.Option(False, "--json", help="One JSON summary on stdout."),
-        force: bool = typer.Option(False, "--force", help="Replace outputs tofnav did not write."),
+        *,
+        start: Annotated[str, typer.Option("--start", help="Start pose x,y,yaw (m, m, rad) in the costmap frame.")],
+        goal: Annotated[str, typer.Option("--goal", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame.")],
+        output: Annotated[Path, output_option("PLAN.mcap to write.")],
+        map_yaml: Annotated[Path | None, typer.Option("--map", help="A ROS map_server map (YAML).")] = None,
+        costmap: Annotated[
+            Path | None, typer.Option("--costmap", help="An image of costmap_2d values 0..255.")
+        ] = None,
+        run: Annotated[Path | None, typer.Option("--from", help="A processed run with /tofnav/costmap.")] = None,
+        at: Annotated[
+            str | None, typer.Option("--at", help="Use the last costmap at or before this stamp (ns or s).")
+        ] = None,
+        replan: Annotated[
+            bool,
+            typer.Option(
+                "--replan", help="Plan again at every costmap that blocks the plan, from the run's odometry pose."
+            ),
+        ] = False,
+        planner: Annotated[str, typer.Option("--planner", help="dijkstra | astar | lattice.")] = "dijkstra",
+        local: Annotated[str, typer.Option("--local", help="dwa | rollout | none.")] = "dwa",
+        bspline_dt: Annotated[
+            float | None, typer.Option("--bspline-dt", help="B-spline control-point time [s].")
+        ] = None,
+        no_bspline: Annotated[
+            bool, typer.Option("--no-bspline", help="Plain navfn cost, without the B-spline.")
+        ] = False,
+        allow_unknown: Annotated[
+            bool | None, typer.Option("--allow-unknown/--no-unknown", help="Plan through unknown.")
+        ] = None,
+        tolerance: Annotated[
+            float | None, typer.Option("--tolerance", help="Goal tolerance [m] for a blocked goal.")
+        ] = None,
+        config: ConfigOption = None,
+        report: ReportDir = None,
+        json_out: JsonFlag = False,
+        force: ForceFlag = False,
     ) -> None:
         """Plan from a start to a goal pose and follow the plan with a local planner in simulation."""
         from tofnav_cli.app.plan import (

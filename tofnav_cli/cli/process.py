@@ -14,7 +14,16 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import echo, guarded, print_error, print_json, progress
+from tofnav_cli.cli.common import (
+    ConfigOption,
+    ReportDir,
+    echo,
+    guarded,
+    output_option,
+    print_error,
+    print_json,
+    progress,
+)
 from tofnav_cli.cli.topic_options import (
     AmplitudeTopic,
     CameraInfoTopic,
@@ -31,17 +40,13 @@ from tofnav_cli.cli.topic_options import (
 from tofnav_cli.io.damage import strict as reading_strict
 from tofnav_cli.io.damage import strict_reading
 
-Output = Annotated[
-    str, typer.Option("-o", "--output", help="OUT.mcap, or a directory (ending in '/') for several inputs.")
-]
-ReportDir = Annotated[Path | None, typer.Option("--report", help="Write DIR/<name>.html (self-contained).")]
+Output = Annotated[str, output_option("OUT.mcap, or a directory (ending in '/') for several inputs.")]
 CsvFile = Annotated[
     Path | None, typer.Option("--csv", help="Per-frame CSV (one input) or the batch summary CSV (several).")
 ]
 CalibDir = Annotated[
     Path | None, typer.Option("--calib", help="Calibration directory (intrinsics / extrinsics YAML).")
 ]
-ConfigFile = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
 MaxFrames = Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")]
 Jobs = Annotated[int | None, typer.Option("--jobs", min=1, help="Parallel processes for several inputs.")]
 Scheduler = Annotated[
@@ -64,7 +69,7 @@ def register(app: typer.Typer) -> None:
         report: ReportDir = None,
         csv_path: CsvFile = None,
         calib: CalibDir = None,
-        config: ConfigFile = None,
+        config: ConfigOption = None,
         max_frames: MaxFrames = None,
         jobs: Jobs = None,
         scheduler: Scheduler = None,
@@ -106,7 +111,7 @@ def register(app: typer.Typer) -> None:
         report: ReportDir = None,
         csv_path: CsvFile = None,
         calib: CalibDir = None,
-        config: ConfigFile = None,
+        config: ConfigOption = None,
         max_frames: MaxFrames = None,
         jobs: Jobs = None,
         scheduler: Scheduler = None,

@@ -73,7 +73,7 @@ InputPath = Annotated[
     Path,
     typer.Argument(help="A CamCube capture, a ROS 1 .bag, a rosbag2 directory, a .db3 or an .mcap file."),
 ]
-JsonFlag = Annotated[bool, typer.Option("--json", help="One JSON object on stdout.")]
+JsonFlag = Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")]
 ForceFlag = Annotated[
     bool, typer.Option("--force", help="Replace outputs tofnav did not write (files) or directories it wrote.")
 ]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -20,6 +21,19 @@ class CameraModel:
     cy: float
     distortion: tuple[float, ...] = field(default=(0.0, 0.0, 0.0, 0.0, 0.0))
     distortion_model: str = "plumb_bob"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The size, matrix and distortion as JSON values (summaries and truth files)."""
+        return {
+            "width": self.width,
+            "height": self.height,
+            "fx": self.fx,
+            "fy": self.fy,
+            "cx": self.cx,
+            "cy": self.cy,
+            "distortion_model": self.distortion_model,
+            "distortion": [float(d) for d in self.distortion],
+        }
 
     @property
     def k(self) -> Array:

@@ -70,18 +70,7 @@ def header_stamp_ns(msg: Any, fallback_ns: int) -> int:
 
 
 def camera_summary(camera: CameraModel | None) -> dict[str, Any] | None:
-    if camera is None:
-        return None
-    return {
-        "width": camera.width,
-        "height": camera.height,
-        "fx": camera.fx,
-        "fy": camera.fy,
-        "cx": camera.cx,
-        "cy": camera.cy,
-        "distortion_model": camera.distortion_model,
-        "distortion": list(camera.distortion),
-    }
+    return None if camera is None else camera.to_dict()
 
 
 class Recording(ABC):

@@ -247,19 +247,6 @@ def write_json(path: Path, obj: dict[str, Any]) -> None:
         handle.write("\n")
 
 
-def camera_truth(camera: CameraModel) -> dict[str, Any]:
-    return {
-        "width": camera.width,
-        "height": camera.height,
-        "fx": camera.fx,
-        "fy": camera.fy,
-        "cx": camera.cx,
-        "cy": camera.cy,
-        "distortion_model": camera.distortion_model,
-        "distortion": [float(d) for d in camera.distortion],
-    }
-
-
 def transform_truth(parent: str, child: str, m: Array) -> dict[str, Any]:
     return {
         "parent": parent,
@@ -308,7 +295,7 @@ def write_board_images(
         {
             "kind": "board",
             "seed": seed,
-            "camera": camera_truth(camera),
+            "camera": camera.to_dict(),
             "board": {
                 "cols": board.cols,
                 "rows": board.rows,
@@ -575,7 +562,7 @@ def write_board_laser_recording(
             "kind": "board-laser",
             "seed": seed,
             "camera_seed": camera_seed,
-            "camera": camera_truth(camera),
+            "camera": camera.to_dict(),
             "board": {"width_m": size[0], "height_m": size[1], "albedo": 0.7},
             "extrinsic_true": transform_truth(config.frames.laser_frame, config.camera.frame_id, true_lc),
             "extrinsic_recorded": transform_truth(config.frames.laser_frame, config.camera.frame_id, thesis),
@@ -661,7 +648,7 @@ def write_wall_capture(
             "kind": "wall",
             "seed": seed,
             "camera_seed": camera_seed,
-            "camera": camera_truth(camera),
+            "camera": camera.to_dict(),
             "wall": {"albedos": list(albedos), "normal_camera": [0.0, 0.0, 1.0], "noise_free": noise_free},
             "wall_distance_m": per_frame,
             "stamps_ns": stamps,
@@ -749,7 +736,7 @@ def write_wall_laser_recording(
             "kind": "wall-laser",
             "seed": seed,
             "camera_seed": camera_seed,
-            "camera": camera_truth(camera),
+            "camera": camera.to_dict(),
             "extrinsic_true": transform_truth(
                 config.frames.laser_frame, config.camera.frame_id, laser_from_camera
             ),
