@@ -65,18 +65,8 @@ class IntrinsicsResult:
     view_normals_spread_deg: float = 0.0
 
     def summary(self) -> dict[str, Any]:
-        cam = self.camera
         return {
-            "camera": {
-                "width": cam.width,
-                "height": cam.height,
-                "fx": cam.fx,
-                "fy": cam.fy,
-                "cx": cam.cx,
-                "cy": cam.cy,
-                "distortion_model": cam.distortion_model,
-                "distortion": list(cam.distortion),
-            },
+            "camera": self.camera.to_dict(),
             "rms_reprojection_px": self.rms_px,
             "distortion_terms": self.model,
             "std_devs": self.std_devs,
@@ -152,7 +142,8 @@ def upsample_factor(shape: tuple[int, ...]) -> int:
 def detect_corners(image: Image, pattern: tuple[int, int]) -> tuple[npt.NDArray[np.float32] | None, str]:
     """Inner corners in original pixel coordinates (N x 2), or None and why."""
     factor = upsample_factor(np.shape(image))
-    found, corners, big = False, None, None
+    found, corners = False, None
+    big: npt.NDArray[np.uint8] | None = None
     for prepare in (normalise_contrast, stretch_contrast):
         gray = prepare(image)
         big = (
