@@ -16,7 +16,10 @@ def test_demo_runs_the_whole_job(tmp_path: Path) -> None:
     summary = json.loads(result.stdout)
     for key in ("recording", "run", "csv", "evaluation", "plan", "plan_report", "index"):
         assert Path(summary[key]).exists(), key
-    assert 0.0 <= summary["scores"]["obstacle_cells"]["f1"] <= 1.0
+    written = json.loads(Path(summary["evaluation"]).read_text())
+    assert written["obstacle_cells"] == summary["scores"]["obstacle_cells"]
+    # the courtyard's first 40 frames see boxes: a run that finds none has lost its obstacle branch
+    assert summary["scores"]["obstacle_cells"]["f1"] > 0.5
     with Path(summary["plan"]).open("rb") as handle:
         reader = make_reader(handle, decoder_factories=[DecoderFactory()])
         topics = {ch.topic for _, ch, _, _ in reader.iter_decoded_messages()}

@@ -63,6 +63,7 @@ BAD: dict[str, list[str]] = {
         "{rec} -o {out} --config {dir}",
     ],
     "process capture": ["{missing} -o {out}", "{rec} -o {out}", "{dir} -o {out} --config {bad}"],
+    "process manifest": ["{missing} -o {outdir}/", "{bad} -o {outdir}/", "{rec} -o {outdir}/ --jobs 0"],
     "config init": [],
     "config show": ["--config {bad}", "--config {dir}", "--config {missing}"],
 }
