@@ -57,7 +57,7 @@ def tofnav_run(path: Path, out: Path, frames: int) -> float:
     start = time.perf_counter()
     with open_recording(path) as rec:
         summary = process_recording(rec, out, Config(), max_frames=frames)
-    assert summary["frames"] == frames
+    assert summary.frames == frames
     return time.perf_counter() - start
 
 

@@ -767,7 +767,8 @@ def _printable_toml(text: str) -> str:
     """TOML from tomli-w with what does not print (separators, bidi marks) escaped as well.
 
     tomli-w escapes only the control characters; every other character outside its strings prints, so
-    what is left can only stand inside a basic string, where ``\\uXXXX`` is the same character.
+    what is left can only stand inside a basic string, where its escaped code point reads back as the
+    same character.
     """
     return "".join(
         c if c == "\n" or c.isprintable() else (f"\\u{ord(c):04x}" if ord(c) < 0x10000 else f"\\U{ord(c):08x}")
