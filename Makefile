@@ -34,6 +34,7 @@ test: system-deps $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check tofnav_cli tests benchmarks scripts
+	$(BIN)/ruff format --check tofnav_cli tests benchmarks scripts
 	$(BIN)/mypy
 
 bench: system-deps $(STAMP)

@@ -30,9 +30,7 @@ from tofnav_cli.io.reader import open_recording
 from tofnav_cli.io.writer import RecordingWriter
 
 SIZE = 204
-CAMERA = CameraModel(
-    SIZE, SIZE, 280.359, 282.251, 94.8891, 115.451, (-0.428663, 0.221012, -0.000661, 0.000732, 0.0)
-)
+CAMERA = CameraModel(SIZE, SIZE, 280.359, 282.251, 94.8891, 115.451, (-0.428663, 0.221012, -0.000661, 0.000732, 0.0))
 T0 = 1_700_000_000_000_000_000
 PERIOD = 50_000_000  # 20 Hz
 
@@ -81,9 +79,7 @@ def build_depth(path: Path, frames: int) -> None:
         for i in range(frames):
             depth, amplitude = scene(i, rng)
             t = T0 + i * PERIOD
-            out.write(
-                "/camcube/depth", "sensor_msgs/msg/Image", out.msgs.image(t, "camera", depth, "32FC1"), t
-            )
+            out.write("/camcube/depth", "sensor_msgs/msg/Image", out.msgs.image(t, "camera", depth, "32FC1"), t)
             out.write(
                 "/camcube/amplitude",
                 "sensor_msgs/msg/Image",

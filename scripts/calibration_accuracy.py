@@ -32,9 +32,7 @@ CORNER = Path(__file__).resolve().parents[1] / "tests" / "calibration" / "data" 
 
 
 def tofnav(*args: str) -> str:
-    done = subprocess.run(
-        [sys.executable, "-m", "tofnav_cli", *args], check=True, capture_output=True, text=True
-    )
+    done = subprocess.run([sys.executable, "-m", "tofnav_cli", *args], check=True, capture_output=True, text=True)
     return done.stdout
 
 
@@ -74,9 +72,7 @@ def intrinsics(out: Path, seeds: list[int], board_views: list[int]) -> None:
     for views in board_views:
         for seed in seeds:
             folder = out / f"board_{views}_{seed}"
-            tofnav(
-                "calibrate", "synth", "board", "-o", str(folder), "--seed", str(seed), "--poses", str(views)
-            )
+            tofnav("calibrate", "synth", "board", "-o", str(folder), "--seed", str(seed), "--poses", str(views))
             summary = json.loads(
                 tofnav(
                     "calibrate",
@@ -101,7 +97,6 @@ def intrinsics(out: Path, seeds: list[int], board_views: list[int]) -> None:
             )
 
 
-
 def depth(out: Path, seeds: list[int], show: bool, reuse: bool = False) -> dict[int, Path]:
     if show:
         print("\ndepth (wall 0.5 .. 7 m; systematic error = noise-free check capture of the same camera)")
@@ -118,14 +113,11 @@ def depth(out: Path, seeds: list[int], show: bool, reuse: bool = False) -> dict[
         tofnav("calibrate", "synth", "wall", "-o", str(clean), "--seed", str(seed + 100), "--noise-free")
         depth_files[seed] = out / f"depth_{seed}.yaml"
         summary = json.loads(
-            tofnav(
-                "calibrate", "depth", str(wall), "--check", str(clean), "-o", str(depth_files[seed]), "--json"
-            )
+            tofnav("calibrate", "depth", str(wall), "--check", str(clean), "-o", str(depth_files[seed]), "--json")
         )
         if show:
             print(
-                f"{seed:4d} | {1000 * summary['check_rms_before_m']:9.2f} | "
-                f"{1000 * summary['check_rms_after_m']:8.2f}"
+                f"{seed:4d} | {1000 * summary['check_rms_before_m']:9.2f} | {1000 * summary['check_rms_after_m']:8.2f}"
             )
     return depth_files
 
@@ -169,9 +161,7 @@ def extrinsic(
         for corrected in (True,) if corrected_only else (False, True):
             extra = ["--depth-correction", str(depth_files[seed])] if corrected else []
             target = out / f"extrinsics_{design}_{poses}_{seed}_{int(corrected)}.yaml"
-            summary = json.loads(
-                tofnav("calibrate", "extrinsic", str(rec), *extra, "-o", str(target), "--json")
-            )
+            summary = json.loads(tofnav("calibrate", "extrinsic", str(rec), *extra, "-o", str(target), "--json"))
             m = load_extrinsics_yaml(target).matrix
             unc = summary["uncertainty"]
             about, _ = _laser_errors(m, true)
@@ -209,9 +199,7 @@ def target_free(out: Path, seeds: list[int]) -> None:
             rec = out / f"{name}_{seed}.mcap"
             tofnav("datasets", "synth", scene, "-o", str(rec), "--frames", "12", "--seed", str(seed))
             (tf,) = [
-                t
-                for t in truth(rec)["static_transforms"]
-                if (t["parent"], t["child"]) == ("front_laser", "camera")
+                t for t in truth(rec)["static_transforms"] if (t["parent"], t["child"]) == ("front_laser", "camera")
             ]
             true = matrix_from_rpy(tf["translation"], tf["rpy"])
             start = out / f"{name}_{seed}_start.yaml"
@@ -219,8 +207,15 @@ def target_free(out: Path, seeds: list[int]) -> None:
             target = out / f"{name}_{seed}_target_free.yaml"
             summary = json.loads(
                 tofnav(
-                    "calibrate", "extrinsic", str(rec), "--target-free", "--initial", str(start),
-                    "-o", str(target), "--json",
+                    "calibrate",
+                    "extrinsic",
+                    str(rec),
+                    "--target-free",
+                    "--initial",
+                    str(start),
+                    "-o",
+                    str(target),
+                    "--json",
                 )
             )
             rot, trans = _laser_errors(load_extrinsics_yaml(target).matrix, true)

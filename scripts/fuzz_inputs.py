@@ -71,7 +71,12 @@ def tofnav(*args: str, cwd: Path | None = None, timeout: float = 600) -> subproc
     env = {**os.environ, "PYTHONPATH": str(ROOT), "NO_COLOR": "1"}
     return subprocess.run(
         [sys.executable, "-m", "tofnav_cli", *args],
-        cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout, check=False,
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
     )
 
 
@@ -336,11 +341,31 @@ def arguments(case: Case, recording: Path, work: Path, inputs: dict[str, Path], 
         out = work / "notes" / "keep.mcap"  # a user's file: must be refused, left as it was
     strict = ["--strict"] if case.strict else []
     if case.fmt == "calib-yaml":
-        return ["process", "bag", str(inputs["mcap"]), "-o", str(out), "--calib", str(recording.parent),
-                "--max-frames", "1", *strict]
+        return [
+            "process",
+            "bag",
+            str(inputs["mcap"]),
+            "-o",
+            str(out),
+            "--calib",
+            str(recording.parent),
+            "--max-frames",
+            "1",
+            *strict,
+        ]
     if case.fmt == "config-toml":
-        return ["process", "bag", str(inputs["mcap"]), "-o", str(out), "--config", str(recording),
-                "--max-frames", "1", *strict]
+        return [
+            "process",
+            "bag",
+            str(inputs["mcap"]),
+            "-o",
+            str(out),
+            "--config",
+            str(recording),
+            "--max-frames",
+            "1",
+            *strict,
+        ]
     if case.command == ["info"]:
         return ["info", str(recording), "--json", *strict]
     if case.command == ["ingest"]:
@@ -374,8 +399,12 @@ def run_case(
     started = time.monotonic()
     proc = subprocess.Popen(
         [sys.executable, "-m", "tofnav_cli", *case.command],
-        cwd=work, env={**os.environ, "PYTHONPATH": str(ROOT), "NO_COLOR": "1"},
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        cwd=work,
+        env={**os.environ, "PYTHONPATH": str(ROOT), "NO_COLOR": "1"},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
     )
     try:
         stdout, stderr = proc.communicate(timeout=timeout)
@@ -392,9 +421,7 @@ def run_case(
     judge(case, recording, stdout, stderr, before, after)
 
 
-def judge(
-    case: Case, recording: Path, stdout: str, stderr: str, before: dict[str, str], after: dict[str, str]
-) -> None:
+def judge(case: Case, recording: Path, stdout: str, stderr: str, before: dict[str, str], after: dict[str, str]) -> None:
     if "Traceback" in stderr or case.exit_code not in (0, 1, 2):
         case.verdict, case.detail = "traceback", (case.stderr[-1] if case.stderr else f"exit {case.exit_code}")
         return
@@ -472,8 +499,10 @@ def summarize(cases: list[Case], args: argparse.Namespace, elapsed: float) -> di
 
 
 def table(cases: list[Case]) -> str:
-    rows = ["| format | mutation | cases | read | refused | ok | tracebacks | hangs | changed | mismatches |",
-            "|---|---|---|---|---|---|---|---|---|---|"]
+    rows = [
+        "| format | mutation | cases | read | refused | ok | tracebacks | hangs | changed | mismatches |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for fmt in FORMATS:
         for mutation in ("cut", "flip"):
             group = Counter(c.verdict for c in cases if c.fmt == fmt and c.mutation == mutation)
@@ -511,9 +540,12 @@ def main(argv: list[str] | None = None) -> int:
             run_case(case, helpers, oracle, Path(scratch), args.timeout, rng)
             shutil.rmtree(Path(scratch) / f"case{case.number}", ignore_errors=True)
             cases.append(case)
-            print(f"{case.number:4d} {case.fmt:13s} {case.mutation} {case.target}@{case.at} "
-                  f"{' '.join(case.command[:2])}{' --strict' if case.strict else ''}: {case.verdict} "
-                  f"(exit {case.exit_code}, {case.seconds:.1f} s) {case.detail[:160]}", file=sys.stderr)
+            print(
+                f"{case.number:4d} {case.fmt:13s} {case.mutation} {case.target}@{case.at} "
+                f"{' '.join(case.command[:2])}{' --strict' if case.strict else ''}: {case.verdict} "
+                f"(exit {case.exit_code}, {case.seconds:.1f} s) {case.detail[:160]}",
+                file=sys.stderr,
+            )
     summary = summarize(cases, args, time.monotonic() - started)
     print(table(cases))
     text = json.dumps(summary, indent=2)

@@ -181,8 +181,7 @@ class AmplitudeFilterConfig:
         "auto",
         "",
         "3.2.1",
-        "auto: only on a ToF amplitude (a channel named amplitude, or a --calib depth correction) | "
-        "always | never",
+        "auto: only on a ToF amplitude (a channel named amplitude, or a --calib depth correction) | always | never",
     )
 
     def joint_problem(self) -> str | None:

@@ -20,9 +20,7 @@ def fitted(depth_yaml: Path) -> tuple[DepthCorrection, float]:
     return corr, corr.unambiguous_range_m
 
 
-def test_systematic_error_after_correction_is_under_5_mm(
-    fitted: tuple[DepthCorrection, float], wall_captures
-) -> None:
+def test_systematic_error_after_correction_is_under_5_mm(fitted: tuple[DepthCorrection, float], wall_captures) -> None:
     clean, _ = read_wall_capture(wall_captures[1])
     stats = evaluate_correction(clean, fitted[0])
     assert truth(wall_captures[1])["wall"]["noise_free"]
@@ -50,9 +48,7 @@ def test_yaml_round_trip(fitted: tuple[DepthCorrection, float], tmp_path: Path) 
 
 
 def test_apply_is_pure_and_keeps_nan() -> None:
-    corr = DepthCorrection(
-        7.5, 0.01, 0.0, [0.0], [0.02], 0.0, np.full((2, 3), 0.001, np.float32), harmonics=[4]
-    )
+    corr = DepthCorrection(7.5, 0.01, 0.0, [0.0], [0.02], 0.0, np.full((2, 3), 0.001, np.float32), harmonics=[4])
     d = np.array([[1.0, np.nan, 2.0], [3.0, 4.0, 5.0]])
     before = d.copy()
     out = apply_depth_correction(d, np.ones_like(d), corr)
@@ -66,9 +62,7 @@ def test_apply_is_pure_and_keeps_nan() -> None:
 
 def test_correct_frame_moves_points_along_rays() -> None:
     cam = CameraModel(3, 2, 2.0, 2.0, 1.0, 0.5)
-    frame = ToFFrame.from_points(
-        0, "camera", cam.radial_to_points(np.full((2, 3), 2.0)), np.ones((2, 3)), camera=cam
-    )
+    frame = ToFFrame.from_points(0, "camera", cam.radial_to_points(np.full((2, 3), 2.0)), np.ones((2, 3)), camera=cam)
     corr = DepthCorrection(7.5, 0.1, 0.0, [0.0], [0.0], 0.0, None, harmonics=[4])
     out = correct_frame(frame, corr)
     assert np.allclose(out.range_m, 1.9, atol=1e-5)

@@ -25,9 +25,7 @@ from .conftest import truth
 @pytest.fixture(scope="module")
 def observations(board_laser: Path, depth_yaml: Path) -> list:
     corr = load_depth_correction(depth_yaml)
-    return [
-        observe_board(correct_frame(f, corr), s, 200.0, 5.0) for f, s in read_frame_scan_pairs(board_laser)
-    ]
+    return [observe_board(correct_frame(f, corr), s, 200.0, 5.0) for f, s in read_frame_scan_pairs(board_laser)]
 
 
 def _true(board_laser: Path) -> np.ndarray:

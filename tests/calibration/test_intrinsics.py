@@ -113,8 +113,10 @@ def test_detects_on_16_bit_dim_images(board_views: Path) -> None:
 def _true_corners(board_views: Path, count: int) -> list[tuple[np.ndarray, np.ndarray]]:
     """(image, true corner pixels in detection order) of the first ``count`` views."""
     t = truth(board_views)
-    cam = CameraModel(**{k: t["camera"][k] for k in ("width", "height", "fx", "fy", "cx", "cy")},
-                      distortion=tuple(t["camera"]["distortion"]))
+    cam = CameraModel(
+        **{k: t["camera"][k] for k in ("width", "height", "fx", "fy", "cx", "cy")},
+        distortion=tuple(t["camera"]["distortion"]),
+    )
     board = cc.Board()
     out = []
     for (name, image), pose in zip(load_image_folder(board_views)[:count], t["board_poses"][:count], strict=True):

@@ -63,7 +63,12 @@ def test_converges_to_the_truth(corner: Path) -> None:
     unc = summary["uncertainty"]
     assert unc["refined"] == ["yaw", "x", "y"] and unc["held_at_initial"] == ["roll", "pitch", "z"]
     assert unc["determined_by_the_data"] == {
-        "roll": False, "pitch": False, "yaw": True, "x": True, "y": True, "z": False
+        "roll": False,
+        "pitch": False,
+        "yaw": True,
+        "x": True,
+        "y": True,
+        "z": False,
     }
     # the truth lies within three standard deviations of the estimate
     assert abs(rot[2]) < 3 * unc["rotation_std_deg"][2]
@@ -87,8 +92,17 @@ def test_cli_target_free(corner: Path, tmp_path: Path) -> None:
     result = CliRunner().invoke(
         app,
         [
-            "calibrate", "extrinsic", str(corner), "--target-free", "--initial", str(start),
-            "-o", str(out), "--report", str(tmp_path / "rep"), "--json",
+            "calibrate",
+            "extrinsic",
+            str(corner),
+            "--target-free",
+            "--initial",
+            str(start),
+            "-o",
+            str(out),
+            "--report",
+            str(tmp_path / "rep"),
+            "--json",
         ],
     )
     assert result.exit_code == 0, result.output

@@ -59,9 +59,7 @@ def write_recording(
             p = pose(x, 0.0, 0.0)
             frame, label, hit = make_frame(scene, p, stamp_ns=stamp, index=i, noise_seed=i)
             depth = np.where(frame.valid, frame.points[..., 2], np.nan).astype(np.float32)
-            w.write(
-                "/camcube/depth", "sensor_msgs/msg/Image", m.image(stamp, "camera", depth, "32FC1"), stamp
-            )
+            w.write("/camcube/depth", "sensor_msgs/msg/Image", m.image(stamp, "camera", depth, "32FC1"), stamp)
             w.write(
                 "/camcube/amplitude",
                 "sensor_msgs/msg/Image",
@@ -80,17 +78,13 @@ def write_recording(
                 m.camera_info(stamp, "camera", camera),
                 stamp,
             )
-            scan = LaserScan(
-                stamp, "front_laser", -2.356, 0.0043633, 0.1, 30.0, np.full(1081, 4.0, np.float32)
-            )
+            scan = LaserScan(stamp, "front_laser", -2.356, 0.0043633, 0.1, 30.0, np.full(1081, 4.0, np.float32))
             normalized.write_scan(w, scan, log_ns=stamp)
             q = quaternion_from_yaw(0.0)
             if with_odom:
                 normalized.write_odometry(
                     w,
-                    Odometry(
-                        stamp, "odom", "base_footprint", np.array([x, 0.0, 0.0]), q, np.zeros(3), np.zeros(3)
-                    ),
+                    Odometry(stamp, "odom", "base_footprint", np.array([x, 0.0, 0.0]), q, np.zeros(3), np.zeros(3)),
                     log_ns=stamp,
                 )
                 normalized.write_transforms(

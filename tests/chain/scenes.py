@@ -117,9 +117,7 @@ def make_frame(
     noisy = t + rng.normal(0.0, 1.0, t.shape) * std + fixed_pattern(t.shape[0], t.shape[1], params, 1)
     noisy = np.where(np.isfinite(meas.distance), noisy, np.nan)
     distance = noisy.astype(np.float32) if noise_seed is not None else t.astype(np.float32)
-    amplitude = (
-        meas.amplitude if noise_seed is not None else np.where(np.isfinite(t), 1000.0, 0.0).astype(np.float32)
-    )
+    amplitude = meas.amplitude if noise_seed is not None else np.where(np.isfinite(t), 1000.0, 0.0).astype(np.float32)
     pts = cam.radial_to_points(distance)
     frame = ToFFrame.from_points(stamp_ns, "camera", pts, amplitude, meas.intensity, camera=cam)
     frame.index = index
@@ -135,9 +133,7 @@ def pose(x: float, y: float, yaw: float) -> npt.NDArray[np.float64]:
     return matrix_from_rpy([x, y, 0.0], [0.0, 0.0, yaw])
 
 
-def transforms(
-    poses: list[tuple[int, npt.NDArray[np.float64]]], config: Config | None = None
-) -> TransformBuffer:
+def transforms(poses: list[tuple[int, npt.NDArray[np.float64]]], config: Config | None = None) -> TransformBuffer:
     """odom -> base_footprint at each stamp plus the static Teo chain."""
     tf = TransformBuffer()
     for t in (config or Config()).frames.tf_chain:

@@ -169,7 +169,6 @@ def test_thesis_zone_in_robot_frame_for_default_mounting() -> None:
     assert x1 == pytest.approx(0.51, abs=0.01)
 
 
-
 def _drive_over_ground(f: TemporalAverage) -> tuple[int, int]:
     """10 frames of flat ground (cyclic error, noise), camera 0.32 m high, pitched 30 deg, 0.08 m per frame."""
     cam = thesis_camera(0.2)

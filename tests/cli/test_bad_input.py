@@ -81,9 +81,7 @@ def test_flag_naming_a_topic_of_the_wrong_type(tmp_path: Path) -> None:
 
 def test_no_frames_in_a_bag_without_clouds(tmp_path: Path) -> None:
     path = DATA / "ros_numpy_test.bag"
-    result = runner.invoke(
-        app, ["ingest", str(path), "--depth-topic", "/image", "-o", str(tmp_path / "o.mcap")]
-    )
+    result = runner.invoke(app, ["ingest", str(path), "--depth-topic", "/image", "-o", str(tmp_path / "o.mcap")])
     assert result.exit_code == 2 and "camera info" in result.stderr.lower()
     assert list(tmp_path.iterdir()) == []
 

@@ -69,9 +69,7 @@ def test_ingest_depth_recording_read_back_by_mcap_and_rosbags(tmp_path: Path) ->
     )
     values = np.frombuffer(bytes(cloud.data), "<f4").reshape(CAMERA.height, CAMERA.width, 5)
     assert np.allclose(values[..., :3], CAMERA.zdepth_to_points(depth_metres(1)), atol=1e-6, equal_nan=True)
-    assert np.array_equal(
-        values[..., 3], np.arange(CAMERA.height * CAMERA.width).reshape(CAMERA.height, -1) * 10.0 + 1
-    )
+    assert np.array_equal(values[..., 3], np.arange(CAMERA.height * CAMERA.width).reshape(CAMERA.height, -1) * 10.0 + 1)
     info = topics["/tof/camera_info"][0][1]
     assert list(info.d) == pytest.approx(list(CAMERA.distortion)) and info.k[0] == CAMERA.fx
 

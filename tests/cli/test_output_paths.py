@@ -43,8 +43,7 @@ COMMANDS = {
 def snapshot(root: Path) -> dict[str, str]:
     """Every path under root with its contents (files) or '/' (directories)."""
     return {
-        str(p.relative_to(root)): "/" if p.is_dir() else p.read_text(errors="replace")
-        for p in sorted(root.rglob("*"))
+        str(p.relative_to(root)): "/" if p.is_dir() else p.read_text(errors="replace") for p in sorted(root.rglob("*"))
     }
 
 
@@ -104,8 +103,19 @@ def test_a_file_tofnav_did_not_write_is_kept(workspace: Path, name: str) -> None
     [
         ["process", "bag", "{in}", "-o", "{dir}/run.mcap", "--report", "{out}"],
         ["plan", "--costmap", "{in}", "--start", "0,0,0", "--goal", "1,0,0", "-o", "{dir}/p.mcap", "--report", "{out}"],
-        ["calibrate", "intrinsics", "{in}", "--board", "8x6", "--square", "0.05", "-o", "{dir}/i.yaml",
-         "--report", "{out}"],
+        [
+            "calibrate",
+            "intrinsics",
+            "{in}",
+            "--board",
+            "8x6",
+            "--square",
+            "0.05",
+            "-o",
+            "{dir}/i.yaml",
+            "--report",
+            "{out}",
+        ],
         ["demo", "-o", "{out}"],
         ["calibrate", "defaults", "-o", "{out}"],
     ],
@@ -183,9 +193,12 @@ def tiny_fs(tmp_path: Path) -> Iterator[Path]:
     """A 64 KiB tmpfs (only where this process may mount one)."""
     point = tmp_path / "tiny"
     point.mkdir()
-    if shutil.which("mount") is None or subprocess.run(
-        ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(point)], check=False, capture_output=True
-    ).returncode:
+    if (
+        shutil.which("mount") is None
+        or subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(point)], check=False, capture_output=True
+        ).returncode
+    ):
         pytest.skip("cannot mount a tmpfs here")
     try:
         yield point

@@ -49,9 +49,7 @@ def test_plan_on_a_map_server_map(tmp_path: Path, map_yaml: Path) -> None:
     summary = json.loads(result.stdout)
     assert summary["success"] is True
     assert summary["length_m"] > 5.0 and summary["cost"] > 0 and summary["planning_ms"] > 0
-    assert (
-        summary["global"]["start_heading_error_deg"] <= 5 and summary["global"]["goal_heading_error_deg"] <= 5
-    )
+    assert summary["global"]["start_heading_error_deg"] <= 5 and summary["global"]["goal_heading_error_deg"] <= 5
     assert summary["metrics"]["collisions"] == 0 and summary["metrics"]["reached"] is True
     html = (tmp_path / "report" / "plan.html").read_text()
     assert "figure 25" in html and "data:image/png;base64" in html

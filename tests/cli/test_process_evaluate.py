@@ -354,7 +354,9 @@ def test_an_unreachable_scheduler_is_one_line(recording: Path, tmp_path: Path) -
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     outdir = tmp_path / "runs"
-    r = runner.invoke(app, ["process", "bag", str(recording), "-o", f"{outdir}/", "--scheduler", f"tcp://127.0.0.1:{port}"])
+    r = runner.invoke(
+        app, ["process", "bag", str(recording), "-o", f"{outdir}/", "--scheduler", f"tcp://127.0.0.1:{port}"]
+    )
     assert r.exit_code == 2, r.output
     assert r.stderr.startswith(f"tofnav: error: --scheduler tcp://127.0.0.1:{port}: cannot connect")
     assert len(r.stderr.splitlines()) == 1 and not list(outdir.glob("*.mcap"))

@@ -92,7 +92,5 @@ def pointcloud(
     )
 
 
-def image(
-    msgs: MessageFactory, stamp_ns: int, array: np.ndarray, encoding: str, frame_id: str = "camera"
-) -> Any:
+def image(msgs: MessageFactory, stamp_ns: int, array: np.ndarray, encoding: str, frame_id: str = "camera") -> Any:
     return msgs.image(stamp_ns, frame_id, array, encoding)

@@ -25,9 +25,7 @@ def reference(data: bytes, point_step: int, row_step: int, shape: tuple[int, int
     return out
 
 
-def pack(
-    points: list[list[float]], layout: list[tuple[str, int, int, int]], step: int, big: bool = False
-) -> bytes:
+def pack(points: list[list[float]], layout: list[tuple[str, int, int, int]], step: int, big: bool = False) -> bytes:
     order = ">" if big else "<"
     buf = bytearray(step * len(points))
     for i, values in enumerate(points):
@@ -70,10 +68,7 @@ def test_every_pointfield_datatype_and_byte_order(big: bool) -> None:
         ("u32", 18, 6, 1),
         ("intensity", 22, 7, 1),
     ]
-    pts = [
-        [1.5 + i, -70000 - i, -300 + i, -5 - i, 200 + i, 60000 + i, 4_000_000_000 + i, 0.25 * i]
-        for i in range(6)
-    ]
+    pts = [[1.5 + i, -70000 - i, -300 + i, -5 - i, 200 + i, 60000 + i, 4_000_000_000 + i, 0.25 * i] for i in range(6)]
     data = pack(pts, layout, 26, big)
     msg = pointcloud(MSGS, 1, layout, data, 2, 3, 26, big_endian=big)
     cloud = decode_pointcloud2(msg, "t")

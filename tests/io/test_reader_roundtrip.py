@@ -64,9 +64,7 @@ def side_messages(msgs, i: int) -> list:
 
 def build_cloud(msgs) -> list:
     out = []
-    static = StampedTransform(
-        T0, "base_link", "camera", np.array([0.1, 0, 0.3]), np.array([0, 0, 0, 1.0]), True
-    )
+    static = StampedTransform(T0, "base_link", "camera", np.array([0.1, 0, 0.3]), np.array([0, 0, 0, 1.0]), True)
     out.append(("/tf_static", "tf2_msgs/msg/TFMessage", msgs.tf_message([static]), T0))
     for i in range(3):
         t = T0 + i * STEP
@@ -128,15 +126,11 @@ def test_tf_children_come_from_the_dynamic_tf_messages(tmp_path: Path) -> None:
 
 def build_depth(encoding: str):
     def build(msgs) -> list:
-        out = [
-            ("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(T0, "camera", CAMERA), T0)
-        ]
+        out = [("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", msgs.camera_info(T0, "camera", CAMERA), T0)]
         for i in range(4):
             t = T0 + i * STEP
             depth = depth_metres(i)
-            raw = (
-                np.nan_to_num(depth * 1000, nan=0).round().astype(np.uint16) if encoding == "16UC1" else depth
-            )
+            raw = np.nan_to_num(depth * 1000, nan=0).round().astype(np.uint16) if encoding == "16UC1" else depth
             out.append(("/camcube/depth", "sensor_msgs/msg/Image", image(msgs, t, raw, encoding), t))
             if i != 2:  # frame 2 has no amplitude image: it is dropped
                 amp = np.arange(H * W, dtype=np.uint16).reshape(H, W) * 10 + i

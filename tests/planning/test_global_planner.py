@@ -63,9 +63,7 @@ def test_plan_cost_is_the_exact_optimum_with_the_spline(courtyard: PlanningGrid)
     assert plan.spline is not None
     discount = np.where(spline_mask(courtyard, plan.spline), params.bspline_discount, 1.0)
     s_cell, g_cell = courtyard.cell_of(*start[:2]), courtyard.cell_of(*goal[:2])
-    optimum = reference_costs(courtyard.costs, params.neutral_cost, params.cost_factor, s_cell, discount)[
-        g_cell
-    ]
+    optimum = reference_costs(courtyard.costs, params.neutral_cost, params.cost_factor, s_cell, discount)[g_cell]
     assert plan.cost == pytest.approx(optimum, rel=1e-9)
     assert plan.smoothed_cost <= 1.01 * optimum
 
@@ -103,9 +101,7 @@ def test_plans_are_optimal_and_never_blocked(case: tuple, planner: str, bspline:
         plan = plan_global(grid, start, goal, params, planner, use_bspline=bspline)
     except WorkFailed as error:
         assert "no path" in str(error)
-        assert not np.isfinite(
-            reference_costs(grid.costs, params.neutral_cost, params.cost_factor, s_cell)[g_cell]
-        )
+        assert not np.isfinite(reference_costs(grid.costs, params.neutral_cost, params.cost_factor, s_cell)[g_cell])
         return
     discount = None
     if bspline:
@@ -132,17 +128,13 @@ def test_goal_off_the_map(courtyard: PlanningGrid) -> None:
 
 
 def test_start_inside_an_obstacle(courtyard: PlanningGrid) -> None:
-    with pytest.raises(
-        InputError, match=r"start \(3, 2\) is in a lethal cell .*--tolerance moves only the goal"
-    ):
+    with pytest.raises(InputError, match=r"start \(3, 2\) is in a lethal cell .*--tolerance moves only the goal"):
         plan_global(courtyard, (3.0, 2.0, 0.0), (0.0, 0.0, 0.0), CONFIG.global_planner)
 
 
 def test_goal_inside_an_obstacle_and_tolerance(courtyard: PlanningGrid) -> None:
     goal = (3.0, 2.0, 0.0)
-    with pytest.raises(
-        InputError, match=r"goal \(3, 2\) is in a lethal cell .*--tolerance 0\.\d+ would plan"
-    ):
+    with pytest.raises(InputError, match=r"goal \(3, 2\) is in a lethal cell .*--tolerance 0\.\d+ would plan"):
         plan_global(courtyard, (0.0, 0.0, 0.0), goal, CONFIG.global_planner)
     plan = plan_global(courtyard, (0.0, 0.0, 0.0), goal, CONFIG.global_planner, tolerance=1.2)
     assert math.dist(plan.goal_used, goal[:2]) <= 1.2

@@ -22,9 +22,7 @@ def _curvature(poses: np.ndarray) -> np.ndarray:
 
 def test_default_radius_when_the_robot_turns_in_place() -> None:
     assert CONFIG.robot.min_turning_radius_m == 0
-    assert (
-        turning_radius(CONFIG.robot, CONFIG.global_planner) == CONFIG.global_planner.lattice_turning_radius_m
-    )
+    assert turning_radius(CONFIG.robot, CONFIG.global_planner) == CONFIG.global_planner.lattice_turning_radius_m
     robot = Config().robot
     robot.min_turning_radius_m = 1.5
     assert turning_radius(robot, CONFIG.global_planner) == 1.5

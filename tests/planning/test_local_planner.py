@@ -54,9 +54,7 @@ def test_stops_before_a_wall() -> None:
 
 
 def test_simulation_is_the_unicycle_model() -> None:
-    poses, _, _ = simulate(
-        (0.0, 0.0, 0.0), 0.0, 0.0, np.array([1.0]), np.array([0.5]), sim_time=2.0, steps=2000
-    )
+    poses, _, _ = simulate((0.0, 0.0, 0.0), 0.0, 0.0, np.array([1.0]), np.array([0.5]), sim_time=2.0, steps=2000)
     end = poses[0, -1]
     r = 1.0 / 0.5
     assert end[2] == pytest.approx(1.0)

@@ -55,10 +55,7 @@ def test_scale_mode_follows_map_server() -> None:
     occ = occupancy_from_pixels(grey, "scale", negate=False, occupied_thresh=0.65, free_thresh=0.196)
     ratio = ((255 - 128) / 255 - 0.196) / (0.65 - 0.196)
     assert occ[0].tolist() == [100, 0, int(1 + 98 * ratio)]
-    assert (
-        occupancy_from_pixels(grey, "trinary", negate=False, occupied_thresh=0.65, free_thresh=0.196)[0, 2]
-        == -1
-    )
+    assert occupancy_from_pixels(grey, "trinary", negate=False, occupied_thresh=0.65, free_thresh=0.196)[0, 2] == -1
 
 
 def test_scale_mode_map_gives_intermediate_costs(tmp_path: Path) -> None:
@@ -143,9 +140,7 @@ def test_malformed_map_yaml(tmp_path: Path, text: str, message: str) -> None:
     assert message in str(info.value)
 
 
-@pytest.mark.parametrize(
-    "data", [b"P6\n1 1\n255\n\x00\x00\x00", b"P5\n4 4\n255\n\x00", b"P5\nx 1\n255\n", b""]
-)
+@pytest.mark.parametrize("data", [b"P6\n1 1\n255\n\x00\x00\x00", b"P5\n4 4\n255\n\x00", b"P5\nx 1\n255\n", b""])
 def test_malformed_images(tmp_path: Path, data: bytes) -> None:
     image = tmp_path / "m.pgm"
     image.write_bytes(data)

@@ -58,12 +58,8 @@ def test_parse_stamp() -> None:
 def test_run_without_costmaps(tmp_path: Path) -> None:
     path = tmp_path / "other.mcap"
     with RecordingWriter(path) as writer:
-        writer.write(
-            "/tofnav/cmd_vel", "geometry_msgs/msg/TwistStamped", writer.msgs.twist_stamped(T0, "b", 0, 0), T0
-        )
-    with pytest.raises(
-        InputError, match=r"no nav_msgs/OccupancyGrid on /tofnav/costmap \(topics: /tofnav/cmd_vel\)"
-    ):
+        writer.write("/tofnav/cmd_vel", "geometry_msgs/msg/TwistStamped", writer.msgs.twist_stamped(T0, "b", 0, 0), T0)
+    with pytest.raises(InputError, match=r"no nav_msgs/OccupancyGrid on /tofnav/costmap \(topics: /tofnav/cmd_vel\)"):
         read_costmaps(path)
     with pytest.raises(InputError, match="recording not found"):
         read_costmaps(tmp_path / "none.mcap")

@@ -66,9 +66,7 @@ def random_maps(draw: st.DrawFn) -> tuple[np.ndarray, tuple[int, int], tuple[int
 
 @settings(max_examples=60, deadline=None)
 @given(random_maps(), st.booleans())
-def test_optimum_matches_scipy(
-    case: tuple[np.ndarray, tuple[int, int], tuple[int, int]], astar: bool
-) -> None:
+def test_optimum_matches_scipy(case: tuple[np.ndarray, tuple[int, int], tuple[int, int]], astar: bool) -> None:
     costs, start, goal = case
     params = GlobalPlannerConfig()
     weights = cell_weights(costs, params, allow_unknown=False)

@@ -14,7 +14,10 @@ def test_fuzz_inputs_on_a_tiny_budget(tmp_path: Path) -> None:
     args += ["--commands", "info", "--seed", "3", "--cache", str(tmp_path / "cache"), "--json", str(summary_path)]
     result = subprocess.run(
         [sys.executable, str(ROOT / "scripts" / "fuzz_inputs.py"), *args],
-        capture_output=True, text=True, timeout=300, check=False,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     summary = json.loads(summary_path.read_text())
     assert summary["cases"] == 2, result.stderr

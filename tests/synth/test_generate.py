@@ -69,9 +69,7 @@ def test_hole_gives_no_ground_return_where_the_ground_should_be() -> None:
     xy = origin[:2] + dirs[..., :2] * t_plane[..., None]
     hole = load_scene("hole", Config()).objects[0]
     (cx, cy), (sx, sy) = hole["centre"], hole["size"]
-    inside = (
-        (np.abs(xy[..., 0] - cx) < sx / 2 - 0.03) & (np.abs(xy[..., 1] - cy) < sy / 2 - 0.03) & (t_plane > 0)
-    )
+    inside = (np.abs(xy[..., 0] - cx) < sx / 2 - 0.03) & (np.abs(xy[..., 1] - cy) < sy / 2 - 0.03) & (t_plane > 0)
     assert inside.sum() > 1000
     assert (frame.labels[inside] == LABEL_HOLE).all()
     assert not (frame.labels[inside] == LABEL_GROUND).any()

@@ -76,9 +76,7 @@ def test_texture_albedo_of_a_board() -> None:
     def checker(s: np.ndarray, t: np.ndarray) -> np.ndarray:
         return np.where((np.floor(s / 0.1) + np.floor(t / 0.1)) % 2 == 0, 0.9, 0.1)
 
-    board = raycast.rectangle(
-        "board", [2.0, -0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], 5, texture_uv=checker
-    )
+    board = raycast.rectangle("board", [2.0, -0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], 5, texture_uv=checker)
     geometry = SceneGeometry([board])
     dirs = np.array([[1.0, 0.0, 0.0]] * 2)
     hits = cast(geometry, np.array([[0.0, -0.45, 0.05], [0.0, -0.35, 0.05]]), dirs)
@@ -87,9 +85,7 @@ def test_texture_albedo_of_a_board() -> None:
 
 
 def test_max_range_drops_far_hits() -> None:
-    geometry = SceneGeometry(
-        [raycast.box("b", (10.0, 0.0), (1.0, 1.0, 1.0), 0.0, LABEL_OBSTACLE, albedo=0.5)]
-    )
+    geometry = SceneGeometry([raycast.box("b", (10.0, 0.0), (1.0, 1.0, 1.0), 0.0, LABEL_OBSTACLE, albedo=0.5)])
     assert not cast(geometry, [0, 0, 0.5], [[1.0, 0, 0]], max_range=5.0).hit[0]
 
 

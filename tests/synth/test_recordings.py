@@ -51,9 +51,7 @@ def test_ros_formats_read_back_with_rosbags(tmp_path: Path, name: str) -> None:
         types = {c.topic: c.msgtype for c in reader.connections}
         assert types == EXPECTED_TYPES
         counts = {c.topic: c.msgcount for c in reader.connections}
-        assert (
-            counts[TOPICS["tf_static"]] == 1 and counts[TOPICS["depth"]] == 3 and counts[TOPICS["scan"]] == 3
-        )
+        assert counts[TOPICS["tf_static"]] == 1 and counts[TOPICS["depth"]] == 3 and counts[TOPICS["scan"]] == 3
         depth, frames, stamps = [], set(), []
         for connection, stamp, raw in reader.messages():
             msg = reader.deserialize(raw, connection.msgtype)
@@ -89,9 +87,7 @@ def test_camcube_raw_phase_demodulates_to_the_distance_frames(tmp_path: Path) ->
         assert np.allclose(a.amplitude, b.amplitude, rtol=1e-5, atol=1e-2)
         ok = a.valid & b.valid
         assert ok.mean() > 0.9
-        assert np.allclose(
-            np.linalg.norm(a.points[ok], axis=1), np.linalg.norm(b.points[ok], axis=1), atol=1e-4
-        )
+        assert np.allclose(np.linalg.norm(a.points[ok], axis=1), np.linalg.norm(b.points[ok], axis=1), atol=1e-4)
 
 
 @pytest.mark.parametrize("fmt", ["mcap", "ros1", "ros2", "camcube"])
@@ -114,11 +110,7 @@ def test_mcap_metadata_has_no_wall_clock(tmp_path: Path) -> None:
     with path.open("rb") as handle:
         records = list(make_reader(handle).iter_metadata())
     meta = records[0].metadata
-    assert (
-        meta["scene"] == "tree"
-        and "--seed 7" in meta["command_line"]
-        and str(tmp_path) not in meta["command_line"]
-    )
+    assert meta["scene"] == "tree" and "--seed 7" in meta["command_line"] and str(tmp_path) not in meta["command_line"]
     assert set(meta) == {
         "tofnav_version",
         "command_line",
@@ -183,9 +175,7 @@ def test_cli_list_and_synth(tmp_path: Path) -> None:
     summary = json.loads(result.stdout)
     assert summary["frames"] == 2 and summary["rate_hz"] == 5.0 and summary["format"] == "mcap"
     assert GroundTruth.load(summary["truth"]).stamps_ns[1] - SYNTH_EPOCH_NS == 200_000_000
-    result = runner.invoke(
-        app, ["datasets", "synth", "flat", "-o", str(tmp_path / "bag2") + "/", "--frames", "1"]
-    )
+    result = runner.invoke(app, ["datasets", "synth", "flat", "-o", str(tmp_path / "bag2") + "/", "--frames", "1"])
     assert result.exit_code == 0 and (tmp_path / "bag2" / "metadata.yaml").is_file()
 
 
@@ -254,9 +244,7 @@ def test_depth_and_tf_static_put_the_ground_at_z_zero(tmp_path: Path) -> None:
                         )
                     )
             elif connection.topic == TOPICS["camera_info"]:
-                camera = CameraModel(
-                    msg.width, msg.height, msg.k[0], msg.k[4], msg.k[2], msg.k[5], tuple(msg.d)
-                )
+                camera = CameraModel(msg.width, msg.height, msg.k[0], msg.k[4], msg.k[2], msg.k[5], tuple(msg.d))
             elif connection.topic == TOPICS["depth"]:
                 depth = np.frombuffer(msg.data, "<f4").reshape(msg.height, msg.width)
             elif connection.topic == TOPICS["amplitude"]:

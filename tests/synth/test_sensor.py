@@ -14,9 +14,7 @@ PARAMS = SensorParams()
 NOISELESS = dataclasses.replace(PARAMS, shot_gain=0.0, read_noise=0.0)
 
 
-def _wall(
-    distance: float, shape: tuple[int, int] = (16, 16), albedo: float = 0.5
-) -> tuple[np.ndarray, np.ndarray]:
+def _wall(distance: float, shape: tuple[int, int] = (16, 16), albedo: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
     return np.full(shape, distance), np.full(shape, albedo)
 
 
@@ -48,9 +46,7 @@ def test_depth_noise_grows_as_amplitude_falls_and_with_background_light() -> Non
     dark = np.std(
         np.stack([measure(r, refl, np.ones(r.shape), PARAMS, rng).distance for _ in range(60)]), axis=0
     ).mean()
-    sun = np.std(
-        np.stack([measure(r, refl, np.ones(r.shape), sunny, rng).distance for _ in range(60)]), axis=0
-    ).mean()
+    sun = np.std(np.stack([measure(r, refl, np.ones(r.shape), sunny, rng).distance for _ in range(60)]), axis=0).mean()
     assert sun > 1.5 * dark
 
 
@@ -70,8 +66,7 @@ def test_wall_sweep_shows_the_configured_wiggling_period_and_amplitude() -> None
     assert 0.5 * (error.max() - error.min()) == pytest.approx(NOISELESS.wiggling_amplitude_m, rel=0.10)
     bigger = dataclasses.replace(NOISELESS, wiggling_amplitude_m=0.06)
     error2 = (
-        measure(r, np.full(r.shape, 0.3), np.ones(r.shape), bigger, np.random.default_rng(0)).distance[0]
-        - distances
+        measure(r, np.full(r.shape, 0.3), np.ones(r.shape), bigger, np.random.default_rng(0)).distance[0] - distances
     )
     assert 0.5 * (error2.max() - error2.min()) == pytest.approx(0.06, rel=0.10)
 
@@ -99,9 +94,7 @@ def test_mixed_pixel_lies_between_the_two_surfaces() -> None:
 def test_ten_frame_average_reduces_white_noise_by_sqrt_ten() -> None:
     rng = np.random.default_rng(3)
     r, refl = _wall(2.5, (32, 32))
-    depth = np.stack([measure(r, refl, np.ones(r.shape), PARAMS, rng).distance for _ in range(200)]).astype(
-        np.float64
-    )
+    depth = np.stack([measure(r, refl, np.ones(r.shape), PARAMS, rng).distance for _ in range(200)]).astype(np.float64)
     single = np.sqrt(np.mean(np.var(depth, axis=0)))
     averaged = depth.reshape(20, 10, *r.shape).mean(axis=1)
     ten = np.sqrt(np.mean(np.var(averaged, axis=0, ddof=1)))
@@ -123,12 +116,8 @@ def test_integration_time_scales_amplitude_and_noise() -> None:
     amp_long = np.mean([measure(r, refl, np.ones(r.shape), PARAMS, rng).amplitude for _ in range(20)])
     amp_short = np.mean([measure(r, refl, np.ones(r.shape), short, rng).amplitude for _ in range(20)])
     assert amp_short == pytest.approx(amp_long / 2.0, rel=0.03)
-    std_long = np.std(
-        [measure(r, refl, np.ones(r.shape), PARAMS, rng).distance for _ in range(60)], axis=0
-    ).mean()
-    std_short = np.std(
-        [measure(r, refl, np.ones(r.shape), short, rng).distance for _ in range(60)], axis=0
-    ).mean()
+    std_long = np.std([measure(r, refl, np.ones(r.shape), PARAMS, rng).distance for _ in range(60)], axis=0).mean()
+    std_short = np.std([measure(r, refl, np.ones(r.shape), short, rng).distance for _ in range(60)], axis=0).mean()
     assert std_short > 1.2 * std_long
 
 

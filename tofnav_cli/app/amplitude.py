@@ -86,10 +86,7 @@ def resolve_amplitude(
         channel = first.amplitude_channel
         what = f"its field '{printable(channel)}'" if channel else "no amplitude channel"
         reason = f"the amplitude is {what}, not a ToF amplitude"
-        warn(
-            f"{where}: amplitude filter skipped: {reason} "
-            '(amplitude_filter.applies = "always" runs it)'
-        )
+        warn(f'{where}: amplitude filter skipped: {reason} (amplitude_filter.applies = "always" runs it)')
         return AmplitudeSetting(_with_filter(config, enabled=False), False, reason)
     reason = scale or 'amplitude_filter.applies = "always"'
     if a.mode != "noise":

@@ -2,6 +2,7 @@
 
 The files are read by :func:`tofnav_cli.io.calibration_files.load_calibration` (docs/calibration.md).
 """
+
 from __future__ import annotations
 
 from dataclasses import replace

@@ -270,9 +270,7 @@ class ExtrinsicRun:
         return out
 
 
-def _pairs(
-    options: ExtrinsicOptions, correction: DepthCorrection | None
-) -> Iterator[tuple[ToFFrame, LaserScan]]:
+def _pairs(options: ExtrinsicOptions, correction: DepthCorrection | None) -> Iterator[tuple[ToFFrame, LaserScan]]:
     from tofnav_cli.calibration.recording import read_frame_scan_pairs
     from tofnav_cli.core.depth_correction import correct_frame
 
@@ -439,14 +437,25 @@ def synthesize_capture(options: SynthOptions, config: Config) -> SynthRun:
             raise InputError(f"--step {o.step_m} --frames {o.frames}: expected 0.01 .. 3.25 m and 1 or more")
         if o.kind == "wall":
             path = cc.write_wall_capture(
-                o.output, config, o.seed, frames_per_distance=o.frames, step_m=o.step_m,
-                noise_free=o.noise_free, camera_seed=o.camera_seed,
+                o.output,
+                config,
+                o.seed,
+                frames_per_distance=o.frames,
+                step_m=o.step_m,
+                noise_free=o.noise_free,
+                camera_seed=o.camera_seed,
             )
         else:
             _check_format(o.fmt)
             path = cc.write_wall_laser_recording(
-                o.output, config, o.seed, frames_per_distance=o.frames, step_m=o.step_m,
-                noise_free=o.noise_free, camera_seed=o.camera_seed, fmt=o.fmt,
+                o.output,
+                config,
+                o.seed,
+                frames_per_distance=o.frames,
+                step_m=o.step_m,
+                noise_free=o.noise_free,
+                camera_seed=o.camera_seed,
+                fmt=o.fmt,
             )
     else:
         raise InputError(f"calibration capture {o.kind!r}: expected one of {', '.join(cc.KINDS)}")

@@ -121,9 +121,7 @@ def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say 
 
     tell("processing: filter chain, obstacles, holes, rolling costmap")
     with open_recording(paths.recording) as recording:
-        run_summary = process_recording(
-            recording, paths.run, config, report_dir=paths.run_report, csv_path=paths.csv
-        )
+        run_summary = process_recording(recording, paths.run, config, report_dir=paths.run_report, csv_path=paths.csv)
         odometry = [
             (o.stamp_ns, float(o.position[0]), float(o.position[1]), yaw_from_quaternion(o.orientation))
             for o in recording.odometry()
@@ -177,8 +175,12 @@ def _write_index(paths: DemoPaths, summary: dict[str, Any], figures: list[Any]) 
         ["recording (MCAP)", rel(summary["recording"])],
         ["processed run (MCAP)", rel(summary["run"])],
         ["per-frame CSV", rel(summary["csv"])],
-        ["run report", rel(str(Path(summary["run_report"]) / "index.html"))
-         if Path(summary["run_report"]).is_dir() else rel(summary["run_report"])],
+        [
+            "run report",
+            rel(str(Path(summary["run_report"]) / "index.html"))
+            if Path(summary["run_report"]).is_dir()
+            else rel(summary["run_report"]),
+        ],
         ["evaluation (JSON)", rel(summary["evaluation"])],
         ["plan (MCAP)", rel(summary["plan"])],
         ["plan report", rel(summary["plan_report"])],

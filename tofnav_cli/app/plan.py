@@ -35,15 +35,11 @@ def parse_pose(text: str, what: str) -> Pose:
     return values[0], values[1], values[2]
 
 
-def global_plan(
-    grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions
-) -> GlobalPlan:
+def global_plan(grid: PlanningGrid, start: Pose, goal: Pose, config: Config, options: PlanOptions) -> GlobalPlan:
     """The global plan of the chosen planner on an inflated grid."""
     method = options.global_method(config.global_planner)
     if method == "lattice":
-        return plan_lattice(
-            grid, start, goal, config.global_planner, config.robot, allow_unknown=options.allow_unknown
-        )
+        return plan_lattice(grid, start, goal, config.global_planner, config.robot, allow_unknown=options.allow_unknown)
     return plan_global(
         grid,
         start,
@@ -78,9 +74,7 @@ def plan_on_grid(
     local = None
     mode = options.local_method(config.local_planner)
     if mode is not None:
-        unknown_ok = (
-            config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
-        )
+        unknown_ok = config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
         end_goal = (plan.goal_used[0], plan.goal_used[1], goal[2])
         local = follow_plan(
             grid,
@@ -120,9 +114,7 @@ def replan_along(
     given ``start`` is then used only where the odometry has no answer.
     """
     options.check(config.global_planner, config.local_planner)
-    unknown_ok = (
-        config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
-    )
+    unknown_ok = config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
     inflated = [inflate_grid(g, config) for g in grids]
     result = Replanning(inflated)
     current: GlobalPlan | None = None
@@ -221,9 +213,7 @@ def write_plan_recording(
                 )
             for t, x, y, yaw in traj:
                 stamp = t0 + round(float(t) * 1e9)
-                tf = StampedTransform(
-                    stamp, frame, base, np.array([x, y, 0.0]), quaternion_from_yaw(float(yaw))
-                )
+                tf = StampedTransform(stamp, frame, base, np.array([x, y, 0.0]), quaternion_from_yaw(float(yaw)))
                 writer.write("/tf", "tf2_msgs/msg/TFMessage", msgs.tf_message([tf]), stamp)
         counts = writer.counts
     return counts

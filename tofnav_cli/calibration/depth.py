@@ -74,9 +74,7 @@ def accumulate_wall(
         acc[2] += ok
     walls = {k[0] for k in sums}
     if len(walls) < MIN_DISTANCES:
-        raise InputError(
-            f"depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {len(walls)}"
-        )
+        raise InputError(f"depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {len(walls)}")
     keys = sorted(sums)
     count = np.stack([sums[k][2] for k in keys])
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -147,9 +145,7 @@ def fit_depth_correction(
     return corr
 
 
-def _from_coef(
-    coef: Array, unambiguous_range_m: float, offset: npt.NDArray[np.float32] | None
-) -> DepthCorrection:
+def _from_coef(coef: Array, unambiguous_range_m: float, offset: npt.NDArray[np.float32] | None) -> DepthCorrection:
     nh = len(HARMONICS)
     return DepthCorrection(
         unambiguous_range_m=float(unambiguous_range_m),
@@ -167,9 +163,7 @@ def evaluate_correction(data: WallData, correction: DepthCorrection) -> dict[str
     the capture is noise-free), and RMS over distances of the image-median error (noise averaged out)."""
     ok = (data.count > 0) & np.isfinite(data.distance)
     before = data.distance - data.true_range
-    after = (
-        apply_depth_correction(data.distance, data.amplitude, correction).astype(np.float64) - data.true_range
-    )
+    after = apply_depth_correction(data.distance, data.amplitude, correction).astype(np.float64) - data.true_range
     ok &= np.abs(before) < OUTLIER_M + 0.2
 
     def rms(values: Array) -> float:
@@ -202,15 +196,11 @@ def read_wall_capture(
     if distances is None:
         truth = truth_dir_for(Path(path)) / "truth.json"
         if not truth.is_file():
-            raise InputError(
-                f"{path}: no wall distances (give --distances or put truth.json in {truth.parent})"
-            )
+            raise InputError(f"{path}: no wall distances (give --distances or put truth.json in {truth.parent})")
         try:
             distances = [float(v) for v in json.loads(truth.read_text(encoding="utf-8"))["wall_distance_m"]]
         except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(
-                f"{truth}: expected a 'wall_distance_m' list with one distance per frame"
-            ) from exc
+            raise InputError(f"{truth}: expected a 'wall_distance_m' list with one distance per frame") from exc
     if len(distances) != len(capture):
         raise InputError(f"{path}: {len(capture)} frames but {len(distances)} wall distances")
     cam = camera or capture.info.camera
@@ -278,9 +268,7 @@ def camera_sector(camera: CameraModel, laser_from_camera: Array) -> tuple[float,
     return float(bearing.min() - SECTOR_MARGIN_RAD), float(bearing.max() + SECTOR_MARGIN_RAD)
 
 
-def fit_wall_line(
-    scan: LaserScan, sector: tuple[float, float], min_points: int = MIN_LINE_POINTS
-) -> WallLine | None:
+def fit_wall_line(scan: LaserScan, sector: tuple[float, float], min_points: int = MIN_LINE_POINTS) -> WallLine | None:
     """The dominant line of the scan points in a bearing sector (RANSAC, then total least squares)."""
     ranges = np.asarray(scan.ranges, np.float64)
     angles = scan.angle_min + scan.angle_increment * np.arange(ranges.size)
@@ -381,8 +369,7 @@ def accumulate_plane_wall(
         d = np.asarray(distance, np.float64)
         if d.shape != rays.shape[:2]:
             raise InputError(
-                f"{source}: depth frame is {d.shape[1]}x{d.shape[0]}, "
-                f"the camera model {camera.width}x{camera.height}"
+                f"{source}: depth frame is {d.shape[1]}x{d.shape[0]}, the camera model {camera.width}x{camera.height}"
             )
         if plane is None:
             stats.frames_without_wall += 1
@@ -392,8 +379,7 @@ def accumulate_plane_wall(
             (
                 i
                 for i, stop in enumerate(stops)
-                if abs(stop.plane[1] - offset) < SAME_STOP_M
-                and float(stop.plane[0] @ normal) > np.cos(SAME_STOP_RAD)
+                if abs(stop.plane[1] - offset) < SAME_STOP_M and float(stop.plane[0] @ normal) > np.cos(SAME_STOP_RAD)
             ),
             None,
         )
@@ -447,8 +433,7 @@ def accumulate_plane_wall(
     stats.stops = len({k[0] for k in keys})
     if stats.stops < MIN_DISTANCES:
         raise InputError(
-            f"{source}: depth calibration needs the wall at {MIN_DISTANCES} or more distances, "
-            f"got {stats.stops}"
+            f"{source}: depth calibration needs the wall at {MIN_DISTANCES} or more distances, got {stats.stops}"
         )
     count = np.stack([sums[k][2] for k in keys])
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -502,9 +487,7 @@ def _range_image(frame: ToFFrame, camera: CameraModel | None) -> npt.NDArray[np.
         return frame.range_m
     z = frame.points[..., 2].astype(np.float64)
     if z.shape != (camera.height, camera.width):
-        raise InputError(
-            f"depth frame is {z.shape[1]}x{z.shape[0]}, --intrinsics is {camera.width}x{camera.height}"
-        )
+        raise InputError(f"depth frame is {z.shape[1]}x{z.shape[0]}, --intrinsics is {camera.width}x{camera.height}")
     out: npt.NDArray[np.floating] = z / camera.pixel_rays()[..., 2]
     return out
 
@@ -559,9 +542,7 @@ def read_laser_wall_recording(
     unambiguous = config.camera.unambiguous_range_m
     stats = PlaneWallStats()
 
-    def frames() -> Iterator[
-        tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]
-    ]:
+    def frames() -> Iterator[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]]:
         for frame, scan in _chain_first(first, pairs):
             frame.camera = cam
             for _, amp, plane in laser_wall_planes([(frame, scan)], matrix):
@@ -617,9 +598,7 @@ def read_truth_wall_recording(
     if cam is None:
         raise InputError(f"{path}: no camera_info for the depth frames (give --intrinsics)")
 
-    def frames() -> Iterator[
-        tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]
-    ]:
+    def frames() -> Iterator[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]]:
         for frame, _ in _chain_first(first, pairs):
             yield _range_image(frame, camera), frame.amplitude, planes.get(frame.stamp_ns)
 

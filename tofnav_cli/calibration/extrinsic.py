@@ -296,8 +296,7 @@ def calibrate_extrinsic(
     with_plane = [o for o in obs if o.used]
     if len(with_plane) < MIN_POSES:
         raise InputError(
-            f"{source}: board plane found in {len(with_plane)} of {len(obs)} frames, "
-            f"at least {MIN_POSES} needed"
+            f"{source}: board plane found in {len(with_plane)} of {len(obs)} frames, at least {MIN_POSES} needed"
         )
     _check_conditioning(with_plane, source)
     estimate = initial.copy()
@@ -396,8 +395,7 @@ def observability_report(cov: Array, poses: int, source: str) -> tuple[dict[str,
     limits = np.array([np.radians(WEAK_ROTATION_STD_DEG)] * 3 + [WEAK_TRANSLATION_STD_M] * 3)
     std = np.sqrt(np.abs(np.diag(cov)))
     axes = {
-        name: (float(np.degrees(v)) if i < 3 else float(v))
-        for i, (name, v) in enumerate(zip(AXES, std, strict=True))
+        name: (float(np.degrees(v)) if i < 3 else float(v)) for i, (name, v) in enumerate(zip(AXES, std, strict=True))
     }
     if not np.isfinite(cov).all():
         return {"axis_std": axes, "weak_axes": list(AXES), "weakest_directions": []}, [

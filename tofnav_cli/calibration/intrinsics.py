@@ -355,8 +355,7 @@ def calibrate_intrinsics(
         raise InputError(f"{source}: no {pattern[0]}x{pattern[1]} board found in any of {len(images)} images")
     if len(found) < MIN_VIEWS:
         raise InputError(
-            f"{source}: board found in {len(found)} of {len(images)} images, "
-            f"the model needs at least {MIN_VIEWS} views"
+            f"{source}: board found in {len(found)} of {len(images)} images, the model needs at least {MIN_VIEWS} views"
         )
     objp = object_points(pattern, square_m)
     active = list(found)
@@ -398,9 +397,7 @@ def calibrate_intrinsics(
                 f"the model needs at least {MIN_VIEWS}"
             )
     normals = np.array([cv2.Rodrigues(r)[0][:, 2] for r in rvecs])
-    spread = max(
-        float(np.degrees(np.arccos(np.clip(abs(a @ b), -1.0, 1.0)))) for a in normals for b in normals
-    )
+    spread = max(float(np.degrees(np.arccos(np.clip(abs(a @ b), -1.0, 1.0)))) for a in normals for b in normals)
     if spread < PARALLEL_DEG:
         raise InputError(
             f"{source}: all {len(active)} views are nearly parallel (board normals within {spread:.1f} deg); "
@@ -427,8 +424,10 @@ def _reject_corners(views: list[ViewResult], count: int) -> bool:
     masks = [v.keep for v in views if v.keep is not None]
     if not norms:
         return False
-    limit = max(CORNER_OUTLIER * float(np.median(np.concatenate([n[m] for n, m in zip(norms, masks, strict=True)]))),
-                CORNER_FLOOR_PX)
+    limit = max(
+        CORNER_OUTLIER * float(np.median(np.concatenate([n[m] for n, m in zip(norms, masks, strict=True)]))),
+        CORNER_FLOOR_PX,
+    )
     changed = False
     for view, norm in zip(views, norms, strict=True):
         assert view.keep is not None

@@ -64,17 +64,13 @@ def _pick(reader: Any, msgtype: str, explicit: str | None, *, hint: str, path: P
     if len(candidates) == 1:
         return candidates[0]
     what = f"a {msgtype} topic" + (f" named like '{hint}'" if hint else "")
-    raise InputError(
-        f"{path}: no {what} (give it with {flag}; topics: {', '.join(sorted(topics)) or 'none'})"
-    )
+    raise InputError(f"{path}: no {what} (give it with {flag}; topics: {', '.join(sorted(topics)) or 'none'})")
 
 
 def _image_array(msg: Any, topic: str) -> npt.NDArray[np.float32]:
     encodings = {"32FC1": "<f4", "16UC1": "<u2", "mono16": "<u2", "mono8": "u1", "8UC1": "u1", "64FC1": "<f8"}
     if msg.encoding not in encodings:
-        raise InputError(
-            f"topic {topic}: image encoding {msg.encoding}, expected one of {', '.join(encodings)}"
-        )
+        raise InputError(f"topic {topic}: image encoding {msg.encoding}, expected one of {', '.join(encodings)}")
     dtype = np.dtype(encodings[msg.encoding])
     if msg.is_bigendian:
         dtype = dtype.newbyteorder(">")
@@ -110,9 +106,7 @@ def read_amplitude_images(path: Path, topic: str | None = None) -> list[tuple[st
         reader.close()
 
 
-def read_frame_scan_pairs(
-    path: Path, topics: CalibrationTopics | None = None
-) -> Iterator[tuple[ToFFrame, LaserScan]]:
+def read_frame_scan_pairs(path: Path, topics: CalibrationTopics | None = None) -> Iterator[tuple[ToFFrame, LaserScan]]:
     """ToF frames (z-depth + amplitude + camera_info, through :func:`tofnav_cli.io.reader.open_recording`)
     each with the laser scan nearest in time (within ``PAIR_TOLERANCE_NS``)."""
     from tofnav_cli.io.reader import TopicSelection, open_recording

@@ -137,9 +137,7 @@ def _jump_edges(
     return keep
 
 
-def jump_edge_filter(
-    valid: BoolImage, points: Points, max_angle_deg: float, min_jump_m: float = 0.0
-) -> BoolImage:
+def jump_edge_filter(valid: BoolImage, points: Points, max_angle_deg: float, min_jump_m: float = 0.0) -> BoolImage:
     """Drop flying pixels: a pixel goes when, towards any valid 4-neighbour, the vector to that neighbour
     lies within ``max_angle_deg`` of the pixel's line of sight and is longer than ``min_jump_m`` (shorter
     steps are range noise on a surface facing the camera; section 3.1.2, jump edges).

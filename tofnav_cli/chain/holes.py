@@ -109,9 +109,7 @@ def _cell_table(model: GroundModel, cell_m: float) -> CellTable:
     return CellTable(keys, flat, low, (int(shape[0]), int(shape[1])), total)
 
 
-def ground_model(
-    rays_camera: npt.NDArray[np.float64], base_from_camera: Matrix, max_range_m: float
-) -> GroundModel:
+def ground_model(rays_camera: npt.NDArray[np.float64], base_from_camera: Matrix, max_range_m: float) -> GroundModel:
     """Intersect unit camera rays (H x W x 3) with the ground plane, within ``max_range_m`` of the camera."""
     rot = base_from_camera[:3, :3]
     origin = base_from_camera[:3, 3]
@@ -150,10 +148,7 @@ def make_zones(zone_x: tuple[float, float], width: float) -> list[Zone]:
 def _in_zone(xy: npt.NDArray[np.float64], zone: Zone) -> npt.NDArray[np.bool_]:
     with np.errstate(invalid="ignore"):
         inside: npt.NDArray[np.bool_] = (
-            (xy[..., 0] >= zone.x[0])
-            & (xy[..., 0] < zone.x[1])
-            & (xy[..., 1] >= zone.y[0])
-            & (xy[..., 1] < zone.y[1])
+            (xy[..., 0] >= zone.x[0]) & (xy[..., 0] < zone.x[1]) & (xy[..., 1] >= zone.y[0]) & (xy[..., 1] < zone.y[1])
         )
     return inside
 
@@ -490,9 +485,7 @@ def keep_groups(mask: npt.NDArray[np.bool_], min_pixels: int) -> npt.NDArray[np.
     return mask
 
 
-def evidence_cells(
-    evidence: npt.NDArray[np.bool_], model: GroundModel, cell_m: float
-) -> npt.NDArray[np.float64]:
+def evidence_cells(evidence: npt.NDArray[np.bool_], model: GroundModel, cell_m: float) -> npt.NDArray[np.float64]:
     """Centres (K x 2, base frame) of the ground cells where evidence rays crossed the ground plane."""
     table = model.cells(cell_m)
     sel = evidence & (table.flat >= 0)
@@ -556,9 +549,9 @@ def zone_cells(
     xs = np.arange(np.floor(zone.x[0] / cell_m), np.ceil(zone.x[1] / cell_m))
     ys = np.arange(np.floor(zone.y[0] / cell_m), np.ceil(zone.y[1] / cell_m))
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
-    centres: npt.NDArray[np.float64] = (
-        (np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1) + 0.5) * cell_m
-    ).astype(np.float64)
+    centres: npt.NDArray[np.float64] = ((np.stack([gx.reshape(-1), gy.reshape(-1)], axis=1) + 0.5) * cell_m).astype(
+        np.float64
+    )
     if model is None:
         return centres
     expected = np.isfinite(model.expected_range) & _in_zone(model.expected_xy, zone)

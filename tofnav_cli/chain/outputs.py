@@ -45,9 +45,7 @@ def _cloud(writer: MessageWriter, stamp_ns: int, frame_id: str, xyz: npt.NDArray
     return writer.msgs.pointcloud2(stamp_ns, frame_id, fields, 1, xyz.shape[0], dense=True)
 
 
-def write_filtered(
-    writer: MessageWriter, result: FrameResult, amplitude: npt.NDArray[Any], log_ns: int
-) -> None:
+def write_filtered(writer: MessageWriter, result: FrameResult, amplitude: npt.NDArray[Any], log_ns: int) -> None:
     """The filtered frame with its per-pixel label, organized as the input (height 1 when unorganized)."""
     pts = result.filtered
     shape = pts.shape[:-1]
@@ -68,9 +66,7 @@ def write_filtered(
 def write_clouds(writer: MessageWriter, result: FrameResult, base_frame: str, log_ns: int) -> None:
     """Obstacle and traversable voxels in the robot frame."""
     for topic, cloud in ((OBSTACLES_TOPIC, result.obstacles), (TRAVERSABLE_TOPIC, result.traversable)):
-        writer.write(
-            topic, "sensor_msgs/msg/PointCloud2", _cloud(writer, result.stamp_ns, base_frame, cloud), log_ns
-        )
+        writer.write(topic, "sensor_msgs/msg/PointCloud2", _cloud(writer, result.stamp_ns, base_frame, cloud), log_ns)
 
 
 def hole_cells_odom(result: FrameResult) -> npt.NDArray[np.float64]:
@@ -88,9 +84,7 @@ def write_holes(writer: MessageWriter, result: FrameResult, odom_frame: str, log
     msgs = writer.msgs
     cell = float(result.holes.cell_m)
     markers = [
-        msgs.cube_marker(
-            result.stamp_ns, odom_frame, "holes", 0, [0, 0, 0], [0, 0, 0], HOLE_RGBA, MARKER_DELETEALL
-        )
+        msgs.cube_marker(result.stamp_ns, odom_frame, "holes", 0, [0, 0, 0], [0, 0, 0], HOLE_RGBA, MARKER_DELETEALL)
     ]
     for i, (x, y) in enumerate(hole_cells_odom(result), start=1):
         markers.append(
@@ -108,13 +102,9 @@ def write_holes(writer: MessageWriter, result: FrameResult, odom_frame: str, log
     writer.write(HOLES_TOPIC, "visualization_msgs/msg/MarkerArray", msgs.marker_array(markers), log_ns)
 
 
-def write_costmap(
-    writer: MessageWriter, grid: CostmapGrid, stamp_ns: int, odom_frame: str, log_ns: int
-) -> None:
+def write_costmap(writer: MessageWriter, grid: CostmapGrid, stamp_ns: int, odom_frame: str, log_ns: int) -> None:
     """The inflated costmap as an OccupancyGrid (254 -> 100, 253 -> 99, 255 -> -1)."""
-    msg = writer.msgs.occupancy_grid(
-        stamp_ns, odom_frame, to_occupancy(grid.costs), grid.resolution, grid.origin_xy
-    )
+    msg = writer.msgs.occupancy_grid(stamp_ns, odom_frame, to_occupancy(grid.costs), grid.resolution, grid.origin_xy)
     writer.write(COSTMAP_TOPIC, "nav_msgs/msg/OccupancyGrid", msg, log_ns)
 
 

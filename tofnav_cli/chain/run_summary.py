@@ -90,4 +90,3 @@ class RunFailure:
 
 def _row(values: dict[str, object]) -> list[str]:
     return ["" if values.get(c) is None else str(values[c]) for c in SUMMARY_COLUMNS]
-

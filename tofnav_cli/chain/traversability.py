@@ -19,9 +19,7 @@ import numpy.typing as npt
 from tofnav_cli.io.labels import Label
 
 
-def camera_limit_accepts(
-    normal_camera: npt.NDArray[np.float64], limits: list[float]
-) -> npt.NDArray[np.bool_]:
+def camera_limit_accepts(normal_camera: npt.NDArray[np.float64], limits: list[float]) -> npt.NDArray[np.bool_]:
     """The thesis test on camera-frame normals: |n_x| <= lx, n_y <= ly, |n_z| <= lz."""
     n = np.asarray(normal_camera, np.float64).reshape(-1, 3)
     lx, ly, lz = (float(v) for v in limits)
@@ -29,9 +27,7 @@ def camera_limit_accepts(
     return ok
 
 
-def derived_slope_limit_deg(
-    limits: list[float], base_from_camera: npt.NDArray[np.float64], steps: int = 3601
-) -> float:
+def derived_slope_limit_deg(limits: list[float], base_from_camera: npt.NDArray[np.float64], steps: int = 3601) -> float:
     """The steepest slope the camera-frame limits accept in every tilt direction (degrees)."""
     camera_from_base = base_from_camera[:3, :3].T
     azimuth = np.linspace(0.0, 2.0 * np.pi, 72, endpoint=False)
@@ -45,9 +41,7 @@ def derived_slope_limit_deg(
     return float(np.degrees(worst))
 
 
-def slope_limit_deg(
-    max_slope_deg: float, limits: list[float], base_from_camera: npt.NDArray[np.float64]
-) -> float:
+def slope_limit_deg(max_slope_deg: float, limits: list[float], base_from_camera: npt.NDArray[np.float64]) -> float:
     """The configured slope limit, or the one derived from the camera-frame limits when negative."""
     if max_slope_deg >= 0.0:
         return float(max_slope_deg)

@@ -58,9 +58,7 @@ def packed_keys(cells: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
     return key if fits else None
 
 
-def _group(
-    pts: Cloud, cells: npt.NDArray[np.int64]
-) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+def _group(pts: Cloud, cells: npt.NDArray[np.int64]) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
     key = packed_keys(cells)
     if key is None:
         _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)

@@ -47,9 +47,7 @@ def show(result: _Result, json_out: bool, lines: Callable[[], Iterable[str]]) ->
         echo_lines(line)
 
 
-def _topics(
-    depth: str | None, amplitude: str | None, camera_info: str | None, laser: str | None
-) -> CalibrationTopics:
+def _topics(depth: str | None, amplitude: str | None, camera_info: str | None, laser: str | None) -> CalibrationTopics:
     from tofnav_cli.calibration.recording import CalibrationTopics
 
     return CalibrationTopics(depth, amplitude, camera_info, laser)
@@ -167,9 +165,7 @@ def register(app: typer.Typer) -> None:
         ],
         reference: Annotated[
             str,
-            typer.Option(
-                "--reference", help="known: wall distances of the capture's truth; laser: the laser's wall."
-            ),
+            typer.Option("--reference", help="known: wall distances of the capture's truth; laser: the laser's wall."),
         ] = "known",
         distances: Annotated[
             Path | None,
@@ -215,8 +211,17 @@ def register(app: typer.Typer) -> None:
         config = load_config_option(config_file)
         topics = _topics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
         options = DepthOptions(
-            input_path, topics, reference, distances, intrinsics_file, extrinsic, check, not no_amplitude_term,
-            output=output, report=report, force=force,
+            input_path,
+            topics,
+            reference,
+            distances,
+            intrinsics_file,
+            extrinsic,
+            check,
+            not no_amplitude_term,
+            output=output,
+            report=report,
+            force=force,
         )
         run = calibrate_depth(options, config)
         show(run, json_out, lambda: _depth_lines(run))
@@ -281,9 +286,7 @@ def register(app: typer.Typer) -> None:
     def synth(
         *,
         kind: Annotated[str, typer.Argument(help="board | board-laser | wall | wall-laser")],
-        output: Annotated[
-            Path, output_option("Output folder (board, wall) or recording (board-laser, wall-laser).")
-        ],
+        output: Annotated[Path, output_option("Output folder (board, wall) or recording (board-laser, wall-laser).")],
         seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the poses and the noise.")] = 0,
         poses: Annotated[
             int, typer.Option("--poses", min=0, max=10_000, help="Board poses (default 40 board, 30 board-laser).")
@@ -303,9 +306,7 @@ def register(app: typer.Typer) -> None:
             float,
             typer.Option("--step", help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m)."),
         ] = 0.1,
-        frames: Annotated[
-            int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")
-        ] = 2,
+        frames: Annotated[int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")] = 2,
         laser_noise: Annotated[
             float | None,
             typer.Option("--laser-noise", help="board-laser: the laser's range noise in metres (default 0.01)."),

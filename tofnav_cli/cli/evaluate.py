@@ -27,9 +27,7 @@ def register(app: typer.Typer) -> None:
             float | None,
             typer.Option("--min-f1", min=0.0, max=1.0, help="Exit 1 below this obstacle-cell F1."),
         ] = None,
-        tolerance: Annotated[
-            int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")
-        ] = 1,
+        tolerance: Annotated[int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")] = 1,
         json_out: JsonFlag = False,
         config: ConfigOption = None,
     ) -> None:
@@ -71,9 +69,7 @@ def _print_table(result: dict[str, Any]) -> None:
         )
     if "pixel_obstacle" in result:
         p = result["pixel_obstacle"]
-        table.add_row(
-            "obstacle pixels", f"{p['precision']:.3f}", f"{p['recall']:.3f}", f"{p['f1']:.3f}", "", ""
-        )
+        table.add_row("obstacle pixels", f"{p['precision']:.3f}", f"{p['recall']:.3f}", f"{p['f1']:.3f}", "", "")
     console = Console(emoji=False)
     console.print(table)
     holes = result["holes"]

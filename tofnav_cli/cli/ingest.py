@@ -35,9 +35,7 @@ def register(app: typer.Typer) -> None:
             float | None, typer.Option("--start", min=0.0, help="Seconds after the first message.")
         ] = None,
         end: Annotated[float | None, typer.Option("--end", min=0.0, help="Seconds after the first message.")] = None,
-        max_frames: Annotated[
-            int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")
-        ] = None,
+        max_frames: Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")] = None,
         config: ConfigOption = None,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
@@ -101,9 +99,7 @@ def ingest_recording(
                 normalized.write_frame(out, item, log_ns=logged)
                 frame_camera = item.camera or (camera if item.organized else None)
                 if frame_camera is not None:
-                    normalized.write_camera_info(
-                        out, frame_camera, item.stamp_ns, item.frame_id, log_ns=logged
-                    )
+                    normalized.write_camera_info(out, frame_camera, item.stamp_ns, item.frame_id, log_ns=logged)
                 frames += 1
             elif kind == "scan":
                 normalized.write_scan(out, item, log_ns=logged)

@@ -20,9 +20,7 @@ def register(app: typer.Typer) -> None:
         goal: Annotated[str, typer.Option("--goal", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame.")],
         output: Annotated[Path, output_option("PLAN.mcap to write.")],
         map_yaml: Annotated[Path | None, typer.Option("--map", help="A ROS map_server map (YAML).")] = None,
-        costmap: Annotated[
-            Path | None, typer.Option("--costmap", help="An image of costmap_2d values 0..255.")
-        ] = None,
+        costmap: Annotated[Path | None, typer.Option("--costmap", help="An image of costmap_2d values 0..255.")] = None,
         run: Annotated[Path | None, typer.Option("--from", help="A processed run with /tofnav/costmap.")] = None,
         at: Annotated[
             str | None, typer.Option("--at", help="Use the last costmap at or before this stamp (ns or s).")
@@ -134,6 +132,4 @@ def register(app: typer.Typer) -> None:
                     f"{m['length_m']:.2f} m in {m['simulated_s']:.1f} s"
                 )
         if outcome.local is not None and not outcome.local.reached:
-            raise WorkFailed(
-                f"the local planner did not reach the goal: {outcome.local.outcome} (outputs written)"
-            )
+            raise WorkFailed(f"the local planner did not reach the goal: {outcome.local.outcome} (outputs written)")

@@ -46,9 +46,7 @@ Output = Annotated[str, output_option("OUT.mcap, or a directory (ending in '/') 
 CsvFile = Annotated[
     Path | None, typer.Option("--csv", help="Per-frame CSV (one input) or the batch summary CSV (several).")
 ]
-CalibDir = Annotated[
-    Path | None, typer.Option("--calib", help="Calibration directory (intrinsics / extrinsics YAML).")
-]
+CalibDir = Annotated[Path | None, typer.Option("--calib", help="Calibration directory (intrinsics / extrinsics YAML).")]
 MaxFrames = Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")]
 Jobs = Annotated[
     int | None, typer.Option("--jobs", min=1, help="Workers of the in-process Dask cluster (default: one per core).")
@@ -70,9 +68,7 @@ def register(app: typer.Typer) -> None:
     @group.command("bag")
     @guarded
     def bag(
-        inputs: Annotated[
-            list[Path], typer.Argument(help="ROS 1 .bag, rosbag2 directory, .db3 or .mcap files.")
-        ],
+        inputs: Annotated[list[Path], typer.Argument(help="ROS 1 .bag, rosbag2 directory, .db3 or .mcap files.")],
         *,
         output: Output,
         report: ReportDir = None,
@@ -148,7 +144,6 @@ def register(app: typer.Typer) -> None:
             force,
             resume,
         )
-
 
     @group.command("manifest")
     @guarded

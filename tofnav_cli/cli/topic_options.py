@@ -37,12 +37,8 @@ IntensityTopic = Annotated[
 CameraInfoTopic = Annotated[
     str | None, typer.Option("--camera-info-topic", help="CameraInfo topic.", rich_help_panel=_PANEL)
 ]
-LaserTopic = Annotated[
-    str | None, typer.Option("--laser-topic", help="LaserScan topic.", rich_help_panel=_PANEL)
-]
-OdomTopic = Annotated[
-    str | None, typer.Option("--odom-topic", help="Odometry topic.", rich_help_panel=_PANEL)
-]
+LaserTopic = Annotated[str | None, typer.Option("--laser-topic", help="LaserScan topic.", rich_help_panel=_PANEL)]
+OdomTopic = Annotated[str | None, typer.Option("--odom-topic", help="Odometry topic.", rich_help_panel=_PANEL)]
 
 
 def selection(

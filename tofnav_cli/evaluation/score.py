@@ -134,9 +134,7 @@ class RunAccumulator:
         g = self.grid
         holes_out = _grow(self.holes, self.hole_margin_cells)
         obstacle_seen = None if self.obstacle_seen is None else self.obstacle_seen & g.seen
-        obstacle = score_cells(
-            self.obstacles & ~holes_out, g.obstacles, g.seen, self.tolerance_cells, obstacle_seen
-        )
+        obstacle = score_cells(self.obstacles & ~holes_out, g.obstacles, g.seen, self.tolerance_cells, obstacle_seen)
         hole = score_cells(self.holes, g.holes, g.seen, self.tolerance_cells)
         ids, n = ndimage.label(g.holes, structure=np.ones((3, 3), bool))
         in_view = {int(i) for i in np.unique(ids[g.seen & g.holes]) if i > 0}

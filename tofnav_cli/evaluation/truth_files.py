@@ -47,9 +47,7 @@ class Truth:
 
     @property
     def label_codes(self) -> dict[str, int]:
-        codes: dict[str, int] = self.meta.get(
-            "label_codes", {"none": 0, "ground": 1, "obstacle": 2, "hole": 3}
-        )
+        codes: dict[str, int] = self.meta.get("label_codes", {"none": 0, "ground": 1, "obstacle": 2, "hole": 3})
         return codes
 
 

@@ -94,7 +94,6 @@ def obstacle_cells_seen(
     return out
 
 
-
 def hole_closest_ranges(
     meta: dict[str, Any],
     labels: npt.NDArray[np.uint8],

@@ -83,9 +83,7 @@ class BagSource:
         except TofnavError:
             raise
         except Exception as error:  # rosbags raises anything from UnicodeDecodeError to sqlite errors
-            raise InputError(
-                f"{path}: cannot be read as a {self.format} recording ({_reason(error)})"
-            ) from None
+            raise InputError(f"{path}: cannot be read as a {self.format} recording ({_reason(error)})") from None
         return reader
 
     def _open_repaired(self, path: Path, humble: Any, error: InputError) -> AnyReader:

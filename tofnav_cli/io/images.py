@@ -37,9 +37,7 @@ def image_array(msg: Any, where: str) -> npt.NDArray[Any]:
     encoding = str(msg.encoding)
     if encoding not in IMAGE_ENCODINGS:
         known = ", ".join(IMAGE_ENCODINGS)
-        raise InputError(
-            f"{where}: image encoding '{encoding}' is not a single-channel numeric one ({known})"
-        )
+        raise InputError(f"{where}: image encoding '{encoding}' is not a single-channel numeric one ({known})")
     kind, _ = IMAGE_ENCODINGS[encoding]
     dtype = np.dtype((">" if msg.is_bigendian else "<") + kind)
     height, width, step = int(msg.height), int(msg.width), int(msg.step)
@@ -93,9 +91,7 @@ def camera_from_info(msg: Any, where: str) -> CameraModel:
     if model not in PLUMB_BOB_MODELS:
         raise InputError(f"{where}: distortion model '{model}', expected plumb_bob")
     if len(d) > 5 and any(abs(v) > 0 for v in d[5:]):
-        raise InputError(
-            f"{where}: {model} with {len(d)} non-zero coefficients, only k1 k2 p1 p2 k3 are supported"
-        )
+        raise InputError(f"{where}: {model} with {len(d)} non-zero coefficients, only k1 k2 p1 p2 k3 are supported")
     if k.size != 9 or k[0] <= 0 or k[4] <= 0:
         raise InputError(f"{where}: camera matrix K is not a calibrated 3x3 matrix ({k.tolist()})")
     width, height = int(msg.width), int(msg.height)
@@ -103,9 +99,7 @@ def camera_from_info(msg: Any, where: str) -> CameraModel:
         raise InputError(f"{where}: image size {width}x{height} in CameraInfo")
     check_frame_size(width, height, f"{where} CameraInfo")
     coeffs = (d + [0.0] * 5)[:5]
-    return CameraModel(
-        width, height, float(k[0]), float(k[4]), float(k[2]), float(k[5]), tuple(coeffs), "plumb_bob"
-    )
+    return CameraModel(width, height, float(k[0]), float(k[4]), float(k[2]), float(k[5]), tuple(coeffs), "plumb_bob")
 
 
 class RayCache:

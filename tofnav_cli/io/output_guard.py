@@ -125,7 +125,7 @@ def remove_stale_temporaries(final: Path) -> list[Path]:
     base = temporary_base(final) + PARTIAL
     removed = []
     for entry in parent.glob(glob.escape(base) + "*"):
-        pid = entry.name[len(base):]
+        pid = entry.name[len(base) :]
         if not pid.isdigit() or _running(int(pid)):
             continue
         if entry.is_dir() and not entry.is_symlink():
@@ -269,9 +269,7 @@ def _check_parent(item: Output, resolved: Path) -> None:
     if not os.access(ancestor, os.W_OK | os.X_OK):
         raise WorkFailed(f"{item.path}: cannot be written: permission denied in {ancestor} (or read-only)")
     if len(resolved.name.encode()) > NAME_MAX:
-        raise WorkFailed(
-            f"{item.path}: file name too long ({len(resolved.name.encode())} bytes; at most {NAME_MAX})"
-        )
+        raise WorkFailed(f"{item.path}: file name too long ({len(resolved.name.encode())} bytes; at most {NAME_MAX})")
 
 
 def _same(a: Path, b: Path) -> bool:

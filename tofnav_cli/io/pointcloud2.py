@@ -57,8 +57,7 @@ def cloud_dtype(fields: list[Any], point_step: int, big_endian: bool, where: str
         size = int(kind[1]) * count
         if int(f.offset) + size > point_step:
             raise InputError(
-                f"{where}: field '{f.name}' (offset {f.offset}, {size} bytes) "
-                f"lies outside point_step {point_step}"
+                f"{where}: field '{f.name}' (offset {f.offset}, {size} bytes) lies outside point_step {point_step}"
             )
         if not f.name or f.name in names:
             continue  # unnamed or repeated fields cannot be addressed; the first one wins
@@ -75,11 +74,7 @@ def decode_pointcloud2(msg: Any, where: str) -> DecodedCloud:
     if point_step <= 0:
         raise ImplausibleMessage(f"{where}: point_step is {point_step}, expected a positive size", "sizes")
     dtype = cloud_dtype(list(msg.fields), point_step, bool(msg.is_bigendian), where)
-    data = (
-        np.frombuffer(msg.data, dtype=np.uint8)
-        if not isinstance(msg.data, np.ndarray)
-        else msg.data.view(np.uint8)
-    )
+    data = np.frombuffer(msg.data, dtype=np.uint8) if not isinstance(msg.data, np.ndarray) else msg.data.view(np.uint8)
     row_bytes = width * point_step
     row_step = max(row_step, row_bytes) if height <= 1 else row_step
     if row_step < row_bytes:

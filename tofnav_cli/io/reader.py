@@ -535,9 +535,7 @@ class RosRecording(Recording):
         for odom in odometry:
             if odom.child_frame_id in children or not odom.frame_id or not odom.child_frame_id:
                 continue
-            edge = StampedTransform(
-                odom.stamp_ns, odom.frame_id, odom.child_frame_id, odom.position, odom.orientation
-            )
+            edge = StampedTransform(odom.stamp_ns, odom.frame_id, odom.child_frame_id, odom.position, odom.orientation)
             buffer.add(edge)
         self._transforms = buffer
         self._tf_children = tf_children
@@ -601,6 +599,7 @@ class RosRecording(Recording):
         logged = 0
         limit_ns: int | None = None  # after the last frame: side messages up to its time, then stop
         first_only = () if camera_in_pass is None else (camera_in_pass,)
+
         def undecodable(topic: str, reason: str) -> None:
             checks.flag(topic, "bytes that do not decode", reason)
 
@@ -663,9 +662,7 @@ class RosRecording(Recording):
         points, amplitude, intensity, valid = xyz_and_channels(cloud, where)
         organized = cloud.height > 1
         camera = self.camera
-        matches = (
-            camera is not None and organized and (camera.height, camera.width) == (cloud.height, cloud.width)
-        )
+        matches = camera is not None and organized and (camera.height, camera.width) == (cloud.height, cloud.width)
         return ToFFrame(
             stamp_ns=header_stamp_ns(msg, logged),
             frame_id=frame_name(msg.header.frame_id),
@@ -758,8 +755,7 @@ class RosRecording(Recording):
         camera = self.camera
         if source == "depth" and camera is not None and (camera.width, camera.height) != (width, height):
             raise InputError(
-                f"{self.path} {topic}: image is {width}x{height}, "
-                f"CameraInfo says {camera.width}x{camera.height}"
+                f"{self.path} {topic}: image is {width}x{height}, CameraInfo says {camera.width}x{camera.height}"
             )
         return {
             "frame_size": {"width": width, "height": height, "organized": source == "depth" or height > 1},

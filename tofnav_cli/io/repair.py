@@ -337,7 +337,7 @@ def repair_sqlite3(src: Path, dst: Path) -> Damage:
         if "messages" in {name for name, _ in tables}:
             columns = [c[1] for c in source.execute('PRAGMA table_info("messages")')]
             stamp_at = columns.index("timestamp") if "timestamp" in columns else None
-            insert = f'INSERT INTO messages VALUES ({",".join("?" * len(columns))})'
+            insert = f"INSERT INTO messages VALUES ({','.join('?' * len(columns))})"
             try:
                 for row in source.execute("SELECT * FROM messages ORDER BY id"):
                     target.execute(insert, row)

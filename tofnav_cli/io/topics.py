@@ -58,9 +58,7 @@ class RoleMap:
                 f"{path}: several {ROLE_TYPES[role]} topics could be the {role.replace('_', ' ')} "
                 f"({', '.join(self.ambiguous[role])}); choose one with {ROLE_FLAGS[role]}"
             )
-        raise InputError(
-            f"{path}: no {ROLE_TYPES[role]} topic for the {role.replace('_', ' ')} ({ROLE_FLAGS[role]})"
-        )
+        raise InputError(f"{path}: no {ROLE_TYPES[role]} topic for the {role.replace('_', ' ')} ({ROLE_FLAGS[role]})")
 
 
 def _words(topic: str) -> set[str]:
@@ -90,8 +88,7 @@ def resolve_roles(topic_types: dict[str, str], flags: dict[str, str | None], pat
             raise InputError(f"{path}: {ROLE_FLAGS[role]} {topic}: no such topic (topics: {known})")
         if topic_types[topic] != ROLE_TYPES[role]:
             raise InputError(
-                f"{path}: {ROLE_FLAGS[role]} {topic}: the topic is {topic_types[topic]}, "
-                f"expected {ROLE_TYPES[role]}"
+                f"{path}: {ROLE_FLAGS[role]} {topic}: the topic is {topic_types[topic]}, expected {ROLE_TYPES[role]}"
             )
         roles.topics[role] = topic
     for role in ROLES:
@@ -103,9 +100,7 @@ def resolve_roles(topic_types: dict[str, str], flags: dict[str, str | None], pat
             candidates = [t for t, ty in topic_types.items() if ty == ROLE_TYPES[role]]
         if role == "camera_info" and len(candidates) > 1:
             image_topic = roles.topics["depth"]
-            near = [
-                c for c in candidates if image_topic is not None and _namespace(c) == _namespace(image_topic)
-            ]
+            near = [c for c in candidates if image_topic is not None and _namespace(c) == _namespace(image_topic)]
             candidates = near if len(near) == 1 else candidates
         if len(candidates) == 1:
             roles.topics[role] = candidates[0]

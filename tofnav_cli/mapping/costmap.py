@@ -177,14 +177,7 @@ class RollingCostmap:
         col = np.floor(pts[:, 0] / self.resolution).astype(np.intp) - ix
         row = np.floor(pts[:, 1] / self.resolution).astype(np.intp) - iy
         lev = np.floor(pts[:, 2] / self.z_resolution).astype(np.intp)
-        inside = (
-            (col >= 0)
-            & (col < self.cells)
-            & (row >= 0)
-            & (row < self.cells)
-            & (lev >= 0)
-            & (lev < self.levels)
-        )
+        inside = (col >= 0) & (col < self.cells) & (row >= 0) & (row < self.cells) & (lev >= 0) & (lev < self.levels)
         return row, col, lev, inside
 
     def clear(self, origin: npt.ArrayLike, endpoints: npt.NDArray[np.floating]) -> None:
@@ -228,9 +221,7 @@ class RollingCostmap:
         if pts.shape[0] == 0:
             return
         o = np.asarray(origin, np.float64)[:3]
-        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (
-            pts[:, 2] <= self.max_obstacle_height
-        )
+        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
         pts = pts[near].copy()
         pts[:, 2] = np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9)
         row, col, lev, inside = self._index(pts)
@@ -255,9 +246,7 @@ class RollingCostmap:
     def grid(self) -> CostmapGrid:
         """Project the columns to 2D and inflate."""
         costs, obstacle, hole = _project(self.voxels)
-        costs = inflate(
-            costs, self.resolution, self.inscribed, self.inflation_radius, self.cost_scaling_factor
-        )
+        costs = inflate(costs, self.resolution, self.inscribed, self.inflation_radius, self.cost_scaling_factor)
         return CostmapGrid(costs, self.origin_xy, self.resolution, obstacle, hole)
 
     def update(

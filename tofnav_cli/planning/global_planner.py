@@ -184,9 +184,7 @@ def _subdivide(
     return out, segment, counts
 
 
-def polyline_cost(
-    grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]
-) -> float:
+def polyline_cost(grid: PlanningGrid, weights: npt.NDArray[np.float64], points: npt.NDArray[np.float64]) -> float:
     """The line integral of the cell weights along a polyline (length in cells times weight)."""
     if len(points) < 2:
         return 0.0
@@ -298,9 +296,7 @@ def extract_path(
                         if sample_ok[k_end : k_last + 1].all() and arc[k_last] - arc[k_end] <= max_jump:
                             k_end = k_last
                     piece = spline[k0 : k_end + 1]
-                    section = (
-                        run.potential[cells[j, 0], cells[j, 1]] - run.potential[cells[i, 0], cells[i, 1]]
-                    )
+                    section = run.potential[cells[j, 0], cells[j, 1]] - run.potential[cells[i, 0], cells[i, 1]]
                     ends = 0.75 * (weights[cells[i, 0], cells[i, 1]] + weights[cells[j, 0], cells[j, 1]])
                     if polyline_cost(grid, weights, piece) <= section + ends:
                         pieces.append(piece)
@@ -308,9 +304,7 @@ def extract_path(
                         i = j + 1
                         continue
         j = i
-        while j + 1 < n and (
-            spline is None or first_index.get((int(cells[j + 1, 0]), int(cells[j + 1, 1]))) is None
-        ):
+        while j + 1 < n and (spline is None or first_index.get((int(cells[j + 1, 0]), int(cells[j + 1, 1]))) is None):
             j += 1
         stretch = cells[i : j + 1]
         keep = _shortcut(grid, weights, run.potential, stretch)
@@ -368,9 +362,7 @@ def path_length(poses: npt.NDArray[np.float64]) -> float:
     return float(np.sum(np.hypot(*np.diff(poses[:, :2], axis=0).T))) if len(poses) > 1 else 0.0
 
 
-def tolerance_goal(
-    grid: PlanningGrid, run: Propagation, goal: Pose, tolerance: float
-) -> tuple[int, int] | None:
+def tolerance_goal(grid: PlanningGrid, run: Propagation, goal: Pose, tolerance: float) -> tuple[int, int] | None:
     """The reachable cell nearest the goal within the tolerance (lowest cost among equals)."""
     rows, cols = grid.shape
     gr, gc = grid.cell_of(goal[0], goal[1])
@@ -442,9 +434,7 @@ def plan_global(
     spline = None
     mask = None
     if use_bspline:
-        spline = sample(
-            control_points(start, goal, params.bspline_speed_mps, params.bspline_dt_s), grid.resolution / 4
-        )
+        spline = sample(control_points(start, goal, params.bspline_speed_mps, params.bspline_dt_s), grid.resolution / 4)
         mask = spline_mask(grid, spline)
     weights = cell_weights(grid.costs, params, unknown_ok, mask)
     start_cell = grid.cell_of(start[0], start[1])

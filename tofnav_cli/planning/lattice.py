@@ -168,9 +168,7 @@ def plan_lattice(
     h0 = round(_mod2pi(start[2]) / dtheta) % headings
     start_state = (start[0], start[1], start[2])
     if not math.isfinite(heuristic(start[0], start[1])):
-        raise WorkFailed(
-            f"no path to the goal ({goal[0]:g}, {goal[1]:g}): the goal cannot be reached from the start"
-        )
+        raise WorkFailed(f"no path to the goal ({goal[0]:g}, {goal[1]:g}): the goal cannot be reached from the start")
     nodes: list[tuple[Pose, int, int, Array | None, float]] = [(start_state, h0, -1, None, 0.0)]
     open_heap: list[tuple[float, int]] = [(heuristic(start[0], start[1]), 0)]
     closed: set[tuple[int, int, int]] = set()

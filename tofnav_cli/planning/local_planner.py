@@ -99,9 +99,7 @@ class CollisionChecker:
 
     def clearance(self, poses: Array) -> Array:
         """Distance from each pose's footprint outline to the nearest lethal cell centre, metres."""
-        return np.asarray(
-            self._footprint_values(poses, self.distance, np.float64(0.0)).min(axis=-1), dtype=np.float64
-        )
+        return np.asarray(self._footprint_values(poses, self.distance, np.float64(0.0)).min(axis=-1), dtype=np.float64)
 
     def _footprint_values(self, poses: Array, table: npt.NDArray[Any], outside: Any) -> npt.NDArray[Any]:
         c = np.cos(poses[..., 2])[..., None]
@@ -113,9 +111,7 @@ class CollisionChecker:
     def collides(self, poses: Array) -> npt.NDArray[np.bool_]:
         """Per pose: True where the robot would be in collision (poses (..., 3))."""
         hit = self.lookup(poses[..., :2], self.blocked, True).astype(bool)
-        near = ~hit & (
-            self.lookup(poses[..., :2], self.distance, 0.0) <= self.circumscribed + self.grid.resolution
-        )
+        near = ~hit & (self.lookup(poses[..., :2], self.distance, 0.0) <= self.circumscribed + self.grid.resolution)
         if near.any():
             touched = self._footprint_values(poses[near], self.lethal, True).any(axis=-1)
             hit[near] = touched
@@ -228,14 +224,10 @@ def follow_plan(
             w_cmd = float(np.clip(want, w0 - robot.acc_lim_theta * period, w0 + robot.acc_lim_theta * period))
             if abs(err) <= params.yaw_goal_tolerance_rad:
                 w_cmd = 0.0 if abs(w0) <= robot.acc_lim_theta * period else w_cmd
-            poses, _, _ = simulate(
-                state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), sim_time=period, steps=4
-            )
+            poses, _, _ = simulate(state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), sim_time=period, steps=4)
             if checker.collides(poses).any():
                 v_cmd, w_cmd = 0.0, 0.0
-                poses, _, _ = simulate(
-                    state, v0, w0, np.array([0.0]), np.array([0.0]), sim_time=period, steps=4
-                )
+                poses, _, _ = simulate(state, v0, w0, np.array([0.0]), np.array([0.0]), sim_time=period, steps=4)
         else:
             ahead = plan_xy[progress:]
             d_ahead = np.hypot(ahead[:, 0] - x, ahead[:, 1] - y)
@@ -271,11 +263,7 @@ def follow_plan(
             pdist = checker.lookup(end, path_distance, np.inf)
             gdist = np.hypot(end[:, 0] - local_goal[0], end[:, 1] - local_goal[1])
             occ = checker.lookup(poses[..., :2], costs, float(INSCRIBED - 1)).max(axis=1)
-            score = (
-                params.path_distance_bias * pdist
-                + params.goal_distance_bias * gdist
-                + params.occdist_scale * occ
-            )
+            score = params.path_distance_bias * pdist + params.goal_distance_bias * gdist + params.occdist_scale * occ
             score[collide] = np.inf
             moving = (np.abs(vv) > 1e-6) | (np.abs(ww) > 1e-6)
             score[~moving & np.isfinite(score)] += 1e-6
@@ -296,9 +284,7 @@ def follow_plan(
             else:
                 blocked_steps = 0
                 v_cmd, w_cmd = float(first_v[best]), float(first_w[best])
-            poses, _, _ = simulate(
-                state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), sim_time=period, steps=4
-            )
+            poses, _, _ = simulate(state, v0, w0, np.array([v_cmd]), np.array([w_cmd]), sim_time=period, steps=4)
         commands.append((t, v_cmd, w_cmd))
         state = (
             float(poses[0, -1, 0]),

@@ -123,9 +123,7 @@ def occupancy_from_pixels(
 def _number(meta: dict[str, Any], key: str, path: Path, default: float | None = None) -> float:
     if key not in meta:
         if default is None:
-            raise InputError(
-                f"{path}: missing '{key}' (a map_server YAML needs image, resolution and origin)"
-            )
+            raise InputError(f"{path}: missing '{key}' (a map_server YAML needs image, resolution and origin)")
         return default
     value = meta[key]
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
@@ -159,9 +157,7 @@ def load_map_yaml(path: Path) -> PlanningGrid:
     occupied = _number(meta, "occupied_thresh", path, 0.65)
     free = _number(meta, "free_thresh", path, 0.196)
     if not 0.0 <= free < occupied <= 1.0:
-        raise InputError(
-            f"{path}: expected 0 <= free_thresh < occupied_thresh <= 1, got {free} and {occupied}"
-        )
+        raise InputError(f"{path}: expected 0 <= free_thresh < occupied_thresh <= 1, got {free} and {occupied}")
     mode = meta.get("mode", "trinary")
     if mode not in MAP_MODES:
         raise InputError(f"{path}: 'mode' must be trinary, scale or raw, got {mode!r}")

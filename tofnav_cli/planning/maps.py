@@ -132,9 +132,7 @@ def parse_stamp(text: str) -> int:
             return round(float(value) * 1e9)
         return int(value)
     except ValueError as exc:
-        raise InputError(
-            f"--at {text!r}: expected a stamp in nanoseconds or seconds (e.g. 1700000000.5)"
-        ) from exc
+        raise InputError(f"--at {text!r}: expected a stamp in nanoseconds or seconds (e.g. 1700000000.5)") from exc
 
 
 def load_grid(

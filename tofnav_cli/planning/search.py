@@ -132,9 +132,7 @@ def dijkstra_buckets(
 
 
 @njit(cache=True)
-def _sift_up(
-    heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: npt.NDArray[np.int32], i: int
-) -> None:
+def _sift_up(heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: npt.NDArray[np.int32], i: int) -> None:
     node = heap[i]
     key = keys[i]
     while i > 0:

@@ -53,8 +53,7 @@ def intrinsics_report(
     axes[2].set_title("undistorted example")
     figure = Figure("Residuals, coverage, undistortion", figure_png(fig))
     rows = [
-        [v.name, "yes" if v.used else "no", v.rms_px if v.rms_px is not None else "", v.reason]
-        for v in result.views
+        [v.name, "yes" if v.used else "no", v.rms_px if v.rms_px is not None else "", v.reason] for v in result.views
     ]
     summary = Table(
         "Result",
@@ -107,9 +106,7 @@ def depth_report(
             ["check: RMS after (mm)", 1000 * check["rms_after_m"]],
         ]
     sections = [
-        Section(
-            "Depth correction", tables=[Table("Systematic error", ["quantity", "value"], rows)], figures=figs
-        )
+        Section("Depth correction", tables=[Table("Systematic error", ["quantity", "value"], rows)], figures=figs)
     ]
     return _write(directory, "depth.html", render_report("Depth calibration", header, sections))
 
@@ -128,9 +125,7 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
             ax.plot(board[:, 0], board[:, 1], ",", color="0.6")
             near = np.abs(board[:, 2]) < 0.02
             ax.plot(board[near, 0], board[near, 1], ".", ms=1, color="tab:green")
-            ax.plot(
-                obs.laser_points[obs.on_board, 0], obs.laser_points[obs.on_board, 1], ".", ms=2, color="black"
-            )
+            ax.plot(obs.laser_points[obs.on_board, 0], obs.laser_points[obs.on_board, 1], ".", ms=2, color="black")
         ax.set_title(title)
         ax.set_xlabel("x laser (m)")
         ax.set_aspect("equal")
@@ -165,13 +160,9 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
     )
     sections = [
         Section("Extrinsic", tables=[table], figures=[figure]),
-        Section(
-            "Poses", tables=[Table("Poses", ["pose", "used", "laser points", "RMS (mm)", "why not"], rows)]
-        ),
+        Section("Poses", tables=[Table("Poses", ["pose", "used", "laser points", "RMS (mm)", "why not"], rows)]),
     ]
-    return _write(
-        directory, "extrinsic.html", render_report("Laser to ToF camera calibration", header, sections)
-    )
+    return _write(directory, "extrinsic.html", render_report("Laser to ToF camera calibration", header, sections))
 
 
 def _gap_histogram(result: TargetFreeResult, reach_m: float = 0.1) -> Figure:

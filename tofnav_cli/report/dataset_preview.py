@@ -87,9 +87,7 @@ def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
         shown = axes[0].imshow(amplitude, cmap="gray", vmin=0, vmax=float(np.nanpercentile(amplitude, 99)))
         fig.colorbar(shown, ax=axes[0], fraction=0.046)
         axes[0].set_title("amplitude")
-        shown = axes[1].imshow(
-            depth, cmap="viridis", vmin=0, vmax=max(1.0, float(np.nanpercentile(depth, 99)))
-        )
+        shown = axes[1].imshow(depth, cmap="viridis", vmin=0, vmax=max(1.0, float(np.nanpercentile(depth, 99))))
         fig.colorbar(shown, ax=axes[1], fraction=0.046, label="m")
         axes[1].set_title("depth (z)")
         axes[2].imshow(LABEL_COLOURS[np.clip(labels, 0, 3)])

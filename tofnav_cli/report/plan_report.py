@@ -50,9 +50,7 @@ def _zoom(ax: Any, outcome: PlanOutcome, margin: float = 1.5) -> None:
     ax.set_ylim(xy[:, 1].min() - margin, xy[:, 1].max() + margin)
 
 
-def paths_figure(
-    outcome: PlanOutcome, title: str = "Costmap, global plan, B-spline and executed trajectory"
-) -> Figure:
+def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spline and executed trajectory") -> Figure:
     fig = new_figure(7.0, 6.0)
     ax = fig.add_subplot(1, 1, 1)
     _costmap_axes(ax, outcome.grid)
@@ -77,9 +75,7 @@ def paths_figure(
         )
     if outcome.reference is not None:
         ref = outcome.reference
-        ax.plot(
-            ref.poses[:, 0], ref.poses[:, 1], "-", color="tab:purple", lw=1.2, label=f"{ref.planner} plan"
-        )
+        ax.plot(ref.poses[:, 0], ref.poses[:, 1], "-", color="tab:purple", lw=1.2, label=f"{ref.planner} plan")
     if outcome.local is not None:
         traj = outcome.local.trajectory
         ax.plot(traj[:, 1], traj[:, 2], "-", color="tab:green", lw=1.5, label="executed trajectory")
@@ -94,9 +90,7 @@ def local_figure(outcome: PlanOutcome, count: int = 4) -> Figure | None:
     local = outcome.local
     if local is None or not local.snapshots:
         return None
-    picks = np.unique(
-        np.linspace(0, len(local.snapshots) - 1, min(count, len(local.snapshots))).round().astype(int)
-    )
+    picks = np.unique(np.linspace(0, len(local.snapshots) - 1, min(count, len(local.snapshots))).round().astype(int))
     fig = new_figure(4.0 * len(picks), 4.2)
     for k, index in enumerate(picks, start=1):
         snap = local.snapshots[int(index)]
@@ -121,8 +115,7 @@ def local_figure(outcome: PlanOutcome, count: int = 4) -> Figure | None:
     return Figure(
         "Local planner: sampled trajectories (figure 25)",
         figure_png(fig),
-        "Pseudo-colour from the best (yellow) to the worst (purple) score; red: colliding; "
-        "black: chosen; blue: plan.",
+        "Pseudo-colour from the best (yellow) to the worst (purple) score; red: colliding; black: chosen; blue: plan.",
     )
 
 
@@ -152,9 +145,7 @@ def replan_figure(replanning: Replanning) -> Figure:
             ax.plot(plan.spline[:, 0], plan.spline[:, 1], "--", color="tab:orange", lw=1)
         ax.plot(plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2)
         ax.set_title(f"plan at {stamp / 1e9:.2f} s", fontsize=9)
-    return Figure(
-        "Replanning along the run (figure 26)", figure_png(fig), "Each plan on the costmap that caused it."
-    )
+    return Figure("Replanning along the run (figure 26)", figure_png(fig), "Each plan on the costmap that caused it.")
 
 
 def _plan_rows(plan: GlobalPlan, outcome: PlanOutcome) -> list[list[Any]]:
@@ -173,9 +164,7 @@ def write_plan_report(
             figures.append(extra)
     tables = [Table("Global plan", ["quantity", "value"], _plan_rows(outcome.plan, outcome))]
     if outcome.local is not None:
-        tables.append(
-            Table("Local planner", ["metric", "value"], [[k, v] for k, v in outcome.local.metrics.items()])
-        )
+        tables.append(Table("Local planner", ["metric", "value"], [[k, v] for k, v in outcome.local.metrics.items()]))
     sections = [Section("Plan", "", tables, figures)]
     if outcome.reference is not None:
         ref = outcome.reference

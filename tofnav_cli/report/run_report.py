@@ -42,9 +42,7 @@ def _summary_table(summary: RunSummary) -> Table:
 
 
 def _stage_table(summary: RunSummary) -> Table:
-    rows = [
-        [name, summary.mean_points.get(name, 0.0), summary.mean_ms.get(name, 0.0)] for name in summary.stages
-    ]
+    rows = [[name, summary.mean_points.get(name, 0.0), summary.mean_ms.get(name, 0.0)] for name in summary.stages]
     return Table("Stages (means per frame)", ["stage", "points left", "ms"], rows)
 
 
@@ -89,9 +87,7 @@ def _costmap_figure(record: RunRecord) -> Figure:
             grid.origin_xy[1],
             grid.origin_xy[1] + h * grid.resolution,
         )
-        ax.imshow(
-            shown, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=254, interpolation="nearest"
-        )
+        ax.imshow(shown, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=254, interpolation="nearest")
     lethal = record.lethal_xy()
     if lethal.size:
         ax.scatter(lethal[:, 0], lethal[:, 1], s=2, c="red", marker="s", label="lethal cells over the run")
@@ -106,8 +102,7 @@ def _costmap_figure(record: RunRecord) -> Figure:
     return Figure(
         "Costmap",
         figure_png(fig),
-        "The last costmap (colour: cost 0..254, unknown blank), every lethal cell of the run (red) "
-        "and the trajectory.",
+        "The last costmap (colour: cost 0..254, unknown blank), every lethal cell of the run (red) and the trajectory.",
     )
 
 
@@ -125,8 +120,7 @@ def _frame_figures(record: RunRecord) -> list[Figure]:
             ax.set_xticks([])
             ax.set_yticks([])
         handles = [
-            right.scatter([], [], c=[LABEL_COLOURS[i]], marker="s", label=name)
-            for i, name in enumerate(LABEL_NAMES)
+            right.scatter([], [], c=[LABEL_COLOURS[i]], marker="s", label=name) for i, name in enumerate(LABEL_NAMES)
         ]
         right.legend(handles=handles, fontsize=6, loc="lower right")
         holes = ", ".join(zone for zone, on in snap.holes.items() if on) or "none"

@@ -158,9 +158,7 @@ def nearest(*layers: tuple[Array, Array]) -> tuple[Array, Array]:
     return r, np.where(np.isfinite(r), a, 0.0)
 
 
-def look_at_pose(
-    rng: np.random.Generator, board: Board, camera: CameraModel, distance: tuple[float, float]
-) -> Array:
+def look_at_pose(rng: np.random.Generator, board: Board, camera: CameraModel, distance: tuple[float, float]) -> Array:
     """A random well-spread board pose (board -> camera) whose whole board projects inside the image."""
     x0, x1, y0, y1 = board.extent
     outline = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], dtype=np.float64)
@@ -182,12 +180,7 @@ def look_at_pose(
         if (corners[:, 2] < 0.2).any():
             continue
         pu, pv = camera.project(corners)
-        if (
-            (pu.min() > 2)
-            and (pv.min() > 2)
-            and (pu.max() < camera.width - 3)
-            and (pv.max() < camera.height - 3)
-        ):
+        if (pu.min() > 2) and (pv.min() > 2) and (pu.max() < camera.width - 3) and (pv.max() < camera.height - 3):
             return pose
     raise InputError("board: no pose keeps the whole board inside the image (board too large for the camera)")
 
@@ -447,9 +440,7 @@ def spread_board_slots(rng: np.random.Generator, count: int) -> list[PoseSlot]:
     signs = np.where(np.arange(count) % 2 == 0, 1.0, -1.0) * rng.choice([-1.0, 1.0])
     cells = [rng.permutation(count) for _ in range(4)]
     distance, yaw, pitch, roll = (c.tolist() for c in cells)
-    slots = [
-        PoseSlot(count, distance[i], i, yaw[i], pitch[i], roll[i], float(signs[i])) for i in range(count)
-    ]
+    slots = [PoseSlot(count, distance[i], i, yaw[i], pitch[i], roll[i], float(signs[i])) for i in range(count)]
     order = rng.permutation(count)
     return [slots[i] for i in order]
 
@@ -737,9 +728,7 @@ def write_wall_laser_recording(
             "seed": seed,
             "camera_seed": camera_seed,
             "camera": camera.to_dict(),
-            "extrinsic_true": transform_truth(
-                config.frames.laser_frame, config.camera.frame_id, laser_from_camera
-            ),
+            "extrinsic_true": transform_truth(config.frames.laser_frame, config.camera.frame_id, laser_from_camera),
             "wall": {"albedos": list(albedos), "noise_free": noise_free, "max_turn_deg": max_turn_deg},
             "laser": {"noise_m": laser.noise_std_m, "beams": laser.count},
             "frames": truth_frames,

@@ -69,9 +69,7 @@ def chain_matrices(scene: Scene) -> list[tuple[str, str, npt.NDArray[np.float64]
     return [(tf.parent, tf.child, matrix_from_rpy(tf.translation, tf.rpy)) for tf in scene.tf_chain]
 
 
-def base_from(
-    frame: str, chain: list[tuple[str, str, npt.NDArray[np.float64]]], base: str
-) -> npt.NDArray[np.float64]:
+def base_from(frame: str, chain: list[tuple[str, str, npt.NDArray[np.float64]]], base: str) -> npt.NDArray[np.float64]:
     """Matrix mapping points of ``frame`` into ``base`` through the static chain."""
     parents = {child: (parent, m) for parent, child, m in chain}
     m = np.eye(4)
@@ -128,9 +126,7 @@ class Synthesizer:
         base = config.frames.base_frame
         self.base_from_camera = base_from(config.camera.frame_id, self.chain, base)
         self.base_from_laser = base_from(config.frames.laser_frame, self.chain, base)
-        self.rig = ToFRig(
-            self.camera, self.params, seed, subpixels=subpixels, supersample_all=supersample_all
-        )
+        self.rig = ToFRig(self.camera, self.params, seed, subpixels=subpixels, supersample_all=supersample_all)
         period = round(1e9 / rate_hz)
         self.stamps = [SYNTH_EPOCH_NS + k * period for k in range(frames)]
         self.poses = true_poses(scene, np.arange(frames) * (period / 1e9))
@@ -358,9 +354,7 @@ def synthesize(
             sink.close()
         discard_path(truth_tmp)
         raise
-    return SynthResult(
-        out_path, truth_final, kind, scene.name, count, rate, seed, raw_phase, topics, camera_kind
-    )
+    return SynthResult(out_path, truth_final, kind, scene.name, count, rate, seed, raw_phase, topics, camera_kind)
 
 
 def vary_scene(
@@ -477,9 +471,7 @@ def _write_ros(
             odom = Odometry(stamp, odom_frame, base_frame, np.array([x, y, 0.0]), q, linear, angular)
             writer.write(TOPICS["odom"], "nav_msgs/msg/Odometry", msgs.odometry(odom), stamp)
             writer.write(TOPICS["scan"], "sensor_msgs/msg/LaserScan", msgs.laser_scan(frame.scan), stamp)
-            writer.write(
-                TOPICS["camera_info"], info_msg, msgs.camera_info(stamp, cam_frame, synth.camera), stamp
-            )
+            writer.write(TOPICS["camera_info"], info_msg, msgs.camera_info(stamp, cam_frame, synth.camera), stamp)
             m = frame.measurement
             if cloud:
                 xyz = m.distance[..., np.newaxis] * rays

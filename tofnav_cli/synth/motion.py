@@ -24,9 +24,7 @@ def true_poses(scene: Scene, times_s: npt.ArrayLike) -> Array:
     s = np.clip(t * scene.speed_mps, 0.0, total)
 
     def at(arc: Array) -> Array:
-        return np.stack(
-            [np.interp(arc, cumulative, points[:, 0]), np.interp(arc, cumulative, points[:, 1])], axis=1
-        )
+        return np.stack([np.interp(arc, cumulative, points[:, 0]), np.interp(arc, cumulative, points[:, 1])], axis=1)
 
     position = at(s)
     ahead = at(np.clip(s + YAW_LOOKAHEAD_M, 0.0, total))

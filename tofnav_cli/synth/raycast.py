@@ -94,9 +94,7 @@ class SceneGeometry:
         return {key: answer[key].numpy() for key in ("t_hit", "primitive_ids", "primitive_normals")}
 
 
-def cast(
-    geometry: SceneGeometry, origins: npt.ArrayLike, dirs: npt.ArrayLike, max_range: float = np.inf
-) -> Hits:
+def cast(geometry: SceneGeometry, origins: npt.ArrayLike, dirs: npt.ArrayLike, max_range: float = np.inf) -> Hits:
     """Cast rays (N x 3 origins or one 3-vector, N x 3 unit directions); hits past ``max_range`` dropped.
 
     Args:
@@ -185,9 +183,7 @@ def box(
 ) -> Surface:
     """A box standing on z0, ``size`` (x, y, z) in its own frame rotated by ``yaw`` about z."""
     sx, sy, sz = (float(s) for s in size)
-    corners = np.array(
-        [[x, y, z] for z in (0.0, sz) for y in (-sy / 2, sy / 2) for x in (-sx / 2, sx / 2)], np.float64
-    )
+    corners = np.array([[x, y, z] for z in (0.0, sz) for y in (-sy / 2, sy / 2) for x in (-sx / 2, sx / 2)], np.float64)
     vertices = corners @ _yaw_matrix(yaw).T + np.array([centre_xy[0], centre_xy[1], z0])
     # vertex index = 4 z + 2 y + x
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
@@ -218,9 +214,7 @@ def cylinder(
     return Surface(name, vertices, np.concatenate([side, cap]).astype(np.int64), label, albedo)
 
 
-def ground_with_holes(
-    extent: Sequence[float], holes: Sequence[Sequence[float]], label: int, albedo: float
-) -> Surface:
+def ground_with_holes(extent: Sequence[float], holes: Sequence[Sequence[float]], label: int, albedo: float) -> Surface:
     """The plane z = 0 over ``extent`` (x0, x1, y0, y1) minus axis-aligned rectangles (x0, x1, y0, y1)."""
     xs = sorted({float(extent[0]), float(extent[1]), *(float(h[k]) for h in holes for k in (0, 1))})
     ys = sorted({float(extent[2]), float(extent[3]), *(float(h[k]) for h in holes for k in (2, 3))})

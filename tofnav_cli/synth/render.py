@@ -28,9 +28,7 @@ def subpixel_rays(camera: CameraModel, n: int) -> npt.NDArray[np.float64]:
     k = 0
     for dv in offsets:
         for du in offsets:
-            x, y = camera.undistort_normalized(
-                (u + du - camera.cx) / camera.fx, (v + dv - camera.cy) / camera.fy
-            )
+            x, y = camera.undistort_normalized((u + du - camera.cx) / camera.fx, (v + dv - camera.cy) / camera.fy)
             ray = np.stack([x, y, np.ones_like(x)], axis=2)
             rays[:, :, k] = ray / np.linalg.norm(ray, axis=2, keepdims=True)
             k += 1

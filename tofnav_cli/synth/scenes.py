@@ -120,9 +120,7 @@ def resolve_scene(name_or_path: str) -> Path:
     if named.is_file():
         return named
     known = ", ".join(p.stem for p in list_scenes()) or "none"
-    raise InputError(
-        f"scene '{name_or_path}': not a file and not in {datasets_dir()} (known scenes: {known})"
-    )
+    raise InputError(f"scene '{name_or_path}': not a file and not in {datasets_dir()} (known scenes: {known})")
 
 
 class _Reader:
@@ -163,9 +161,7 @@ class _Reader:
         if (
             not isinstance(value, list)
             or len(value) != length
-            or any(
-                isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in value
-            )
+            or any(isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) for v in value)
         ):
             raise self._fail(key, f"a list of {length} numbers")
         return [float(v) for v in value]
@@ -181,8 +177,7 @@ class _Reader:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
             raise InputError(
-                f"{self.path}: {self.where}{unknown[0]}: unknown key "
-                f"(expected one of: {', '.join(sorted(self.used))})"
+                f"{self.path}: {self.where}{unknown[0]}: unknown key (expected one of: {', '.join(sorted(self.used))})"
             )
 
 
@@ -200,16 +195,12 @@ def _object(path: Path, kind: str, index: int, table: Any) -> dict[str, Any]:
     r = _Reader(path, table, where)
     obj: dict[str, Any] = {"kind": kind, "name": r.text("name", f"{kind}{index + 1}")}
     if kind == "box":
-        obj.update(
-            centre=r.vector("centre", 2), size=r.vector("size", 3), yaw=math.radians(r.number("yaw_deg", 0.0))
-        )
+        obj.update(centre=r.vector("centre", 2), size=r.vector("size", 3), yaw=math.radians(r.number("yaw_deg", 0.0)))
         if min(obj["size"]) <= 0:
             raise r._fail("size", "three sizes > 0")
         obj["albedo"] = _albedo(r, 0.5)
     elif kind == "wall":
-        obj.update(
-            start=r.vector("start", 2), end=r.vector("end", 2), height=r.number("height", 1.5, positive=True)
-        )
+        obj.update(start=r.vector("start", 2), end=r.vector("end", 2), height=r.number("height", 1.5, positive=True))
         obj.update(thickness=r.number("thickness", 0.1, positive=True), albedo=_albedo(r, 0.6))
         if obj["start"] == obj["end"]:
             raise r._fail("end", "a point different from start")
@@ -218,9 +209,7 @@ def _object(path: Path, kind: str, index: int, table: Any) -> dict[str, Any]:
         obj.update(height=r.number("height", 3.0, positive=True), albedo=_albedo(r, 0.3))
     elif kind == "stairs":
         obj.update(start=r.vector("start", 2), yaw=math.radians(r.number("yaw_deg", 0.0)))
-        obj.update(
-            width=r.number("width", 1.2, positive=True), steps=int(r.number("steps", 4, positive=True))
-        )
+        obj.update(width=r.number("width", 1.2, positive=True), steps=int(r.number("steps", 4, positive=True)))
         obj.update(
             rise=r.number("rise", 0.15, positive=True),
             run=r.number("run", 0.3, positive=True),
@@ -288,9 +277,7 @@ def parse_scene(path: Path, text: str, config: Config, in_memory: bool = False) 
     robot.used.add("waypoints")
     raw_wp = robot.table.get("waypoints", [])
     if not isinstance(raw_wp, list) or any(
-        not isinstance(p, list)
-        or len(p) != 2
-        or any(isinstance(v, bool) or not isinstance(v, int | float) for v in p)
+        not isinstance(p, list) or len(p) != 2 or any(isinstance(v, bool) or not isinstance(v, int | float) for v in p)
         for p in raw_wp
     ):
         raise robot._fail("waypoints", "a list of [x, y] pairs")
@@ -306,8 +293,7 @@ def parse_scene(path: Path, text: str, config: Config, in_memory: bool = False) 
         ]
 
     tf_chain = [
-        dataclasses.replace(tf, translation=list(tf.translation), rpy=list(tf.rpy))
-        for tf in config.frames.tf_chain
+        dataclasses.replace(tf, translation=list(tf.translation), rpy=list(tf.rpy)) for tf in config.frames.tf_chain
     ]
     mounting = data.get("mounting", [])
     if not isinstance(mounting, list):
@@ -321,9 +307,7 @@ def parse_scene(path: Path, text: str, config: Config, in_memory: bool = False) 
         match = next((tf for tf in tf_chain if tf.parent == parent and tf.child == child), None)
         if match is None:
             known = ", ".join(f"{tf.parent}->{tf.child}" for tf in tf_chain)
-            raise InputError(
-                f"{path}: {where}parent/child: {parent}->{child} is not in the TF chain ({known})"
-            )
+            raise InputError(f"{path}: {where}parent/child: {parent}->{child} is not in the TF chain ({known})")
         match.translation = m.vector("translation", 3, match.translation)
         match.rpy = m.vector("rpy", 3, match.rpy)
         m.done()
@@ -413,18 +397,14 @@ def scene_geometry(scene: Scene, config: Config) -> SceneGeometry:
         kind, name = obj["kind"], obj["name"]
         if kind == "box":
             surfaces.append(
-                raycast.box(
-                    name, obj["centre"], obj["size"], obj["yaw"], tall(obj["size"][2]), albedo=obj["albedo"]
-                )
+                raycast.box(name, obj["centre"], obj["size"], obj["yaw"], tall(obj["size"][2]), albedo=obj["albedo"])
             )
         elif kind == "wall":
             a, b = np.asarray(obj["start"]), np.asarray(obj["end"])
             length = float(np.linalg.norm(b - a))
             yaw = math.atan2(b[1] - a[1], b[0] - a[0])
             size = [length, obj["thickness"], obj["height"]]
-            surfaces.append(
-                raycast.box(name, (a + b) / 2, size, yaw, tall(obj["height"]), albedo=obj["albedo"])
-            )
+            surfaces.append(raycast.box(name, (a + b) / 2, size, yaw, tall(obj["height"]), albedo=obj["albedo"]))
         elif kind == "tree":
             surfaces.append(
                 raycast.cylinder(
@@ -473,7 +453,5 @@ def scene_geometry(scene: Scene, config: Config) -> SceneGeometry:
             rect = [cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2]
             holes.append(rect)
             surfaces.append(raycast.hole_pit(name, rect, obj["depth"], LABEL_HOLE, obj["albedo"]))
-    surfaces.insert(
-        0, raycast.ground_with_holes(scene.ground_extent, holes, LABEL_GROUND, scene.ground_albedo)
-    )
+    surfaces.insert(0, raycast.ground_with_holes(scene.ground_extent, holes, LABEL_GROUND, scene.ground_albedo))
     return SceneGeometry(surfaces)

@@ -73,19 +73,14 @@ class SensorParams:
 
     def sample_std(self, level: npt.ArrayLike) -> Array:
         """Noise std of one raw sample at a mean level (camera units)."""
-        out: Array = np.sqrt(
-            self.shot_gain * np.maximum(np.asarray(level, np.float64), 0.0) + self.read_noise**2
-        )
+        out: Array = np.sqrt(self.shot_gain * np.maximum(np.asarray(level, np.float64), 0.0) + self.read_noise**2)
         return out
 
     def expected_depth_std(self, amplitude: npt.ArrayLike, offset: npt.ArrayLike) -> Array:
         """Depth noise std of the four-bucket estimate: L / (2 pi) * sigma / (sqrt(2) M)."""
         sigma = self.sample_std(offset)
         out: Array = (
-            self.unambiguous_range_m
-            / (2.0 * np.pi)
-            * sigma
-            / (np.sqrt(2.0) * np.asarray(amplitude, np.float64))
+            self.unambiguous_range_m / (2.0 * np.pi) * sigma / (np.sqrt(2.0) * np.asarray(amplitude, np.float64))
         )
         return out
 

@@ -61,9 +61,7 @@ class GridSpec:
         }
 
 
-def grid_for(
-    geometry: SceneGeometry, poses: npt.NDArray[np.float64], resolution: float, margin: float
-) -> GridSpec:
+def grid_for(geometry: SceneGeometry, poses: npt.NDArray[np.float64], resolution: float, margin: float) -> GridSpec:
     """A grid covering every object and the robot's path, ``margin`` metres around them."""
     boxes = [s.vertices[:, :2] for s in geometry.surfaces if s.name != "ground"]
     points = np.vstack([*boxes, poses[:, :2]])
@@ -73,16 +71,12 @@ def grid_for(
     return GridSpec(resolution, (float(low[0]), float(low[1])), (int(rows), int(cols)))
 
 
-def footprint_grids(
-    geometry: SceneGeometry, grid: GridSpec
-) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+def footprint_grids(geometry: SceneGeometry, grid: GridSpec) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
     """Cells under any obstacle surface and under any hole surface (surfaces sampled at half a cell)."""
     obstacles = np.zeros(grid.shape, bool)
     holes = np.zeros(grid.shape, bool)
     for surface in geometry.surfaces:
-        target = (
-            obstacles if surface.label == LABEL_OBSTACLE else holes if surface.label == LABEL_HOLE else None
-        )
+        target = obstacles if surface.label == LABEL_OBSTACLE else holes if surface.label == LABEL_HOLE else None
         if target is None:
             continue
         rows, cols = grid.cells(sample_surface(surface, grid.resolution / 2.0)[:, :2])
@@ -154,9 +148,7 @@ class GroundTruth:
         try:
             meta = json.loads(meta_path.read_text(encoding="utf-8"))
         except FileNotFoundError as exc:
-            raise InputError(
-                f"{meta_path}: missing (expected a synthetic recording's truth directory)"
-            ) from exc
+            raise InputError(f"{meta_path}: missing (expected a synthetic recording's truth directory)") from exc
         except json.JSONDecodeError as exc:
             raise InputError(f"{meta_path}: not valid JSON ({exc})") from exc
         try:
