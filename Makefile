@@ -9,11 +9,13 @@ DEMO_DIR ?= reports/demo
 
 .PHONY: demo test lint typecheck bench clean system-deps
 
-# libusb-1.0-0: open3d; libgomp1: numba's OpenMP threading layer for the parallel kernels
+# libusb-1.0-0: open3d; libgomp1: numba's OpenMP threading layer for the parallel kernels;
+# chromium: the tests render every HTML report headless and check what a reader sees
 system-deps:
 	@missing=""; \
 	ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0' || missing="$$missing libusb-1.0-0"; \
 	ldconfig -p 2>/dev/null | grep -q 'libgomp.so.1' || missing="$$missing libgomp1"; \
+	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
 	if [ -n "$$missing" ]; then \
 		echo "installing$$missing"; \
 		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
