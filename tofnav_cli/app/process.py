@@ -192,7 +192,7 @@ def process_recording(
                 )
                 config = amplitude_setting.config
                 chain = Chain(config, camera)
-                record = RunRecord(chain.stage_names)
+                record = RunRecord(chain.stage_names, start_ns=recording.start_ns)
             assert chain is not None and record is not None
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
             normalized.write_frame(out, frame, log_ns=logged)
@@ -281,6 +281,7 @@ def run_summary(
     """The run summary (what ``--json`` prints and the summary CSV holds)."""
     ms = {name: float(record.column(f"ms_{name}").mean()) for name in record.stage_names}
     hole_frames = int((record.column("points_hole_cells") > 0).sum())
+    obstacle_cells, hole_cells = record.lethal_counts()
     return RunSummary(
         input=str(recording.path),
         format=recording.format,
@@ -298,7 +299,8 @@ def run_summary(
         hole_zone_frames={
             zone: int(record.column(f"points_hole_{zone}").sum()) for zone in ("left", "centre", "right")
         },
-        lethal_cells_seen=len(record.lethal_cells),
+        lethal_cells_seen=obstacle_cells + hole_cells,
+        lethal_cells_from_holes=hole_cells,
         calibration=CalibrationSources(
             intrinsics=camera_source,
             camera_transform=plan.sources["camera_transform"],

@@ -1,5 +1,5 @@
-"""What a run keeps across frames for its summary and report: a few numbers per frame, the lethal cells,
-the trajectory and at most four frames."""
+"""What a run keeps across frames for its summary and report: a few numbers per frame, the lethal cells
+(those marked by obstacles and those marked by holes), the trajectory and at most four frames."""
 
 from __future__ import annotations
 
@@ -38,6 +38,8 @@ class Snapshot:
     labels: npt.NDArray[np.uint8]
     obstacles: int
     holes: dict[str, int]
+    hole_pixels: npt.NDArray[np.bool_]  # H x W: the pixels that saw into a hole or missed the ground
+    hole_cells: int
 
 
 @dataclass
@@ -45,8 +47,10 @@ class RunRecord:
     """What a run keeps for its summary and report (bounded, apart from a few numbers per frame)."""
 
     stage_names: list[str]
+    start_ns: int | None = None  # the recording's first message; report times count from it
     series: dict[str, array[float]] = field(default_factory=dict)
-    lethal_cells: set[tuple[int, int]] = field(default_factory=set)
+    lethal_cells: set[tuple[int, int]] = field(default_factory=set)  # marked by obstacle points
+    hole_cells: set[tuple[int, int]] = field(default_factory=set)  # lethal, marked by hole points only
     resolution: float = 0.05
     trajectory: array[float] = field(default_factory=lambda: array("d"))
     snapshots: dict[str, Snapshot] = field(default_factory=dict)
@@ -58,13 +62,15 @@ class RunRecord:
         values.update({f"points_{k}": float(v) for k, v in result.counts.items()})
         values.update({f"ms_{k}": float(v) for k, v in result.ms.items()})
         values["lethal_cells"] = float(result.costmap.lethal.sum())
+        values["lethal_hole_cells"] = float(result.costmap.holes.sum())
         for key, value in values.items():
             self.series.setdefault(key, array("d")).append(value)
         grid = result.costmap
-        rows, cols = np.nonzero(grid.lethal)
         ox, oy = round(grid.origin_xy[0] / grid.resolution), round(grid.origin_xy[1] / grid.resolution)
         self.resolution = grid.resolution
-        self.lethal_cells.update(zip((cols + ox).tolist(), (rows + oy).tolist(), strict=True))
+        for cells, mask in ((self.lethal_cells, grid.lethal), (self.hole_cells, grid.holes)):
+            rows, cols = np.nonzero(mask)
+            cells.update(zip((cols + ox).tolist(), (rows + oy).tolist(), strict=True))
         self.trajectory.extend(result.odom_from_base[:2, 3].tolist())
         self.skipped.update(result.skipped)
         self._snapshot(result, amplitude)
@@ -74,10 +80,22 @@ class RunRecord:
             return
         holes = result.holes.counts
         obstacles = int((result.labels == Label.OBSTACLE).sum())
+        hole_pixels = result.labels == Label.HOLE
+        if result.holes.evidence.shape == hole_pixels.shape:
+            hole_pixels |= result.holes.evidence
+        cells = int(result.holes.cells_xy.shape[0])
 
         def keep(why: str) -> None:
             self.snapshots[why] = Snapshot(
-                why, result.index, result.stamp_ns, amplitude.copy(), result.labels.copy(), obstacles, holes
+                why,
+                result.index,
+                result.stamp_ns,
+                amplitude.copy(),
+                result.labels.copy(),
+                obstacles,
+                holes,
+                hole_pixels,
+                cells,
             )
 
         if "first" not in self.snapshots:
@@ -85,8 +103,10 @@ class RunRecord:
         best = self.snapshots.get("most obstacles")
         if obstacles > 0 and (best is None or obstacles > best.obstacles):
             keep("most obstacles")
-        if "first hole" not in self.snapshots and result.holes.cells_xy.shape[0] > 0:
-            keep("first hole")
+        # the frame whose detection shows most: hole cells found, and the most pixels that saw the hole
+        shown = self.snapshots.get("most hole pixels")
+        if cells > 0 and hole_pixels.any() and (shown is None or hole_pixels.sum() > shown.hole_pixels.sum()):
+            keep("most hole pixels")
         keep("last")
 
     def emptying_stages(self) -> list[tuple[str, int, int]]:
@@ -115,9 +135,24 @@ class RunRecord:
     def trajectory_xy(self) -> npt.NDArray[np.float64]:
         return np.frombuffer(self.trajectory, dtype=np.float64).reshape(-1, 2)
 
-    def lethal_xy(self) -> npt.NDArray[np.float64]:
-        if not self.lethal_cells:
+    def lethal_counts(self) -> tuple[int, int]:
+        """Cells lethal at some time of the run: (marked by obstacles, marked by holes and never by an obstacle)."""
+        return len(self.lethal_cells), len(self.hole_cells - self.lethal_cells)
+
+    def lethal_xy(self, holes: bool = False) -> npt.NDArray[np.float64]:
+        """Centres (odometry frame) of the cells of :meth:`lethal_counts`: obstacle cells, or hole cells."""
+        chosen = self.hole_cells - self.lethal_cells if holes else self.lethal_cells
+        if not chosen:
             return np.zeros((0, 2))
-        cells = np.array(sorted(self.lethal_cells), dtype=np.float64)
+        cells = np.array(sorted(chosen), dtype=np.float64)
         out: npt.NDArray[np.float64] = (cells + 0.5) * self.resolution
+        return out
+
+    def seconds(self) -> npt.NDArray[np.float64]:
+        """Each frame's time since the start of the recording (its first frame's when that is unknown)."""
+        stamps = self.column("stamp_s")
+        if not stamps.size:
+            return stamps
+        start = self.start_ns / 1e9 if self.start_ns is not None else stamps[0]
+        out: npt.NDArray[np.float64] = stamps - start
         return out

@@ -37,7 +37,8 @@ class RunSummary:
     obstacle_points: int
     hole_frames: int
     hole_zone_frames: dict[str, int]
-    lethal_cells_seen: int
+    lethal_cells_seen: int  # cells lethal at some time of the run (odometry frame), obstacles and holes
+    lethal_cells_from_holes: int  # of those, the cells marked by holes only
     calibration: CalibrationSources
     topics: dict[str, int] = field(default_factory=dict)
     amplitude_filter: dict[str, Any] | None = None  # how the amplitude filter applied (mode, threshold, reason)
@@ -64,6 +65,7 @@ class RunSummary:
             "obstacle_points": self.obstacle_points,
             "hole_frames": self.hole_frames,
             "lethal_cells_seen": self.lethal_cells_seen,
+            "lethal_cells_from_holes": self.lethal_cells_from_holes,
             "mean_ms_total": f"{self.mean_ms_total:.3f}",
             "intrinsics": self.calibration.intrinsics,
             "camera_transform": self.calibration.camera_transform,

@@ -330,7 +330,7 @@ def _print_summary(summary: dict[str, Any]) -> None:
     echo(
         f"{summary['output']}: {summary['frames']} frames, {summary['frames_per_s']} frames/s, "
         f"{summary['obstacle_points']} obstacle points, {summary['hole_frames']} frames with holes, "
-        f"{summary['lethal_cells_seen']} lethal cells"
+        f"{summary['lethal_cells_seen']} lethal cells ({summary['lethal_cells_from_holes']} of them from holes)"
     )
     echo(
         f"  intrinsics: {calib['intrinsics']}; camera transform: {calib['camera_transform']}; "

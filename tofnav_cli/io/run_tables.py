@@ -16,6 +16,7 @@ SUMMARY_COLUMNS = (
     "obstacle_points",
     "hole_frames",
     "lethal_cells_seen",
+    "lethal_cells_from_holes",
     "mean_ms_total",
     "intrinsics",
     "camera_transform",

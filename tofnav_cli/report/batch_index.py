@@ -9,7 +9,17 @@ from typing import Any
 from tofnav_cli import __version__
 from tofnav_cli.report.html import Link, Section, Table, render_report
 
-COLUMNS = ["input", "output", "frames", "frames/s", "obstacle points", "frames with holes", "lethal cells", "error"]
+COLUMNS = [
+    "input",
+    "output",
+    "frames",
+    "frames per second",
+    "obstacle points",
+    "frames with holes",
+    "lethal cells",
+    "of them from holes",
+    "error",
+]
 
 
 def render_batch_index(summaries: list[dict[str, Any]], directory: Path, skipped: list[str]) -> str:
@@ -28,6 +38,7 @@ def render_batch_index(summaries: list[dict[str, Any]], directory: Path, skipped
                 s.get("obstacle_points", ""),
                 s.get("hole_frames", ""),
                 s.get("lethal_cells_seen", ""),
+                s.get("lethal_cells_from_holes", ""),
                 s.get("error", ""),
             ]
         )
@@ -36,4 +47,4 @@ def render_batch_index(summaries: list[dict[str, Any]], directory: Path, skipped
     sections = [Section("Runs", text=text, tables=[Table("Runs", COLUMNS, rows)])]
     if skipped:
         sections.append(Section("Skipped", tables=[Table("Up to date", ["input"], [[p] for p in skipped])]))
-    return render_report("tofnav process: batch", {"tofnav_version": __version__}, sections)
+    return render_report("tofnav process: batch", {"tofnav version": __version__}, sections)

@@ -1,0 +1,55 @@
+"""The run report of a small run over a pit and a box, rendered in Chromium and read as a user would."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from tests.chain.recordings import write_recording
+from tests.chain.scenes import Box, Pit, Scene
+from tests.report.readers import check_page, colour_bars, figure, legend
+from tofnav_cli.app.process import process_recording
+from tofnav_cli.config import Config
+from tofnav_cli.io.reader import open_recording
+
+SCENE = Scene(boxes=[Box((1.6, 0.4, 0.0), (1.8, 0.6, 0.6))], pits=[Pit((0.9, -0.3), (1.4, 0.3), 0.4)])
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, object]:
+    folder = tmp_path_factory.mktemp("run_report")
+    recording = folder / "pit.mcap"
+    write_recording(recording, SCENE, 4)
+    with open_recording(recording) as opened:
+        summary = process_recording(opened, folder / "run.mcap", Config(), report_dir=folder / "report")
+    assert summary.report is not None
+    return Path(summary.report), summary
+
+
+def test_lethal_cells_count_those_that_holes_make(run: tuple[Path, object]) -> None:
+    _, summary = run
+    assert summary.lethal_cells_from_holes > 0  # the pit
+    assert summary.lethal_cells_seen > summary.lethal_cells_from_holes  # and the box
+
+
+def test_the_run_report_as_a_reader_sees_it(run: tuple[Path, object], tmp_path: Path) -> None:
+    page, summary = run
+    rendered = check_page(page, tmp_path, keys_allowed=("Parameters (as written in a --config TOML file)",))
+    text = rendered.text
+    assert f"of them marked by holes {summary.lethal_cells_from_holes}" in text
+    assert "time since the start of the recording [s]" not in text  # an axis label, not a sentence
+    assert "the first frame left out: their time includes compiling" in text
+    costmap = figure(rendered, "Costmap")
+    assert colour_bars(costmap) == ["cost of the last costmap (0 free, 254 lethal)"]
+    assert {"robot path (odometry)", "lethal (hole) over the run", "lethal (obstacle) over the run"} <= set(
+        legend(costmap)
+    )
+    assert "input" in legend(figure(rendered, "Points left after each stage"))
+    assert "jump edge" in legend(figure(rendered, "Time per stage"))
+    holes = figure(rendered, "most hole pixels")
+    assert "hole seen (outline)" in legend(holes) and colour_bars(holes) == ["amplitude"]
+    # frame captions count time from the start of the recording, as the plots do
+    assert re.search(r"Frame 0 \(first\) ?: t = 0\.00 s", text)
+    assert re.search(r"Frame 3 \(most obstacles, most hole pixels, last\) ?: t = 0\.30 s", text)
