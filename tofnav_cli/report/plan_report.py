@@ -3,16 +3,76 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
+from tofnav_cli.mapping.inflation import INSCRIBED, UNKNOWN
 from tofnav_cli.planning.global_planner import GlobalPlan
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.outcome import PlanOutcome, Replanning
-from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
+from tofnav_cli.report.html import Figure, Section, Table, make_figure, new_figure, render_report
 from tofnav_cli.text import for_figure
+
+
+def _fixed(digits: int) -> Callable[[Any], Any]:
+    def show(value: Any) -> Any:
+        if isinstance(value, bool) or not isinstance(value, float | int):
+            return value
+        return f"{round(float(value), digits) + 0.0:.{digits}f}"  # + 0.0: no "-0.0"
+
+    return show
+
+
+def _percent(value: Any) -> Any:
+    return f"{100.0 * float(value):.0f} %" if isinstance(value, float | int) else value
+
+
+# the plan's and the drive's quantities (their JSON keys) as a reader reads them: words, unit, rounding
+QUANTITIES: dict[str, tuple[str, Callable[[Any], Any]]] = {
+    "planner": ("planner", str),
+    "cost": ("cost of the cell path (navfn units)", _fixed(0)),
+    "smoothed_cost": ("cost of the smoothed path (navfn units)", _fixed(0)),
+    "length_m": ("length [m]", _fixed(2)),
+    "planning_ms": ("planning time [ms]", _fixed(1)),
+    "settled_cells": ("cells settled by the search", _fixed(0)),
+    "poses": ("poses", _fixed(0)),
+    "start_heading_error_deg": ("heading error at the start [deg]", _fixed(1)),
+    "goal_heading_error_deg": ("heading error at the goal [deg]", _fixed(1)),
+    "bspline_fraction": ("share of the path on the kinematic B-spline", _percent),
+    "max_curvature": ("largest curvature [1/m]", _fixed(2)),
+    "reached": ("goal reached", lambda v: "yes" if v else "no"),
+    "outcome": ("outcome", str),
+    "time_to_goal_s": ("time to the goal [s]", _fixed(1)),
+    "simulated_s": ("simulated time [s]", _fixed(1)),
+    "min_clearance_m": ("smallest clearance to a lethal cell [m]", _fixed(2)),
+    "mean_curvature_1pm": ("mean curvature [1/m]", _fixed(2)),
+    "max_curvature_1pm": ("largest curvature [1/m]", _fixed(2)),
+    "goal_distance_m": ("distance left to the goal [m]", _fixed(2)),
+    "in_place_rotations": ("rotations in place", _fixed(0)),
+    "collisions": ("poses in collision", _fixed(0)),
+}
+
+
+def quantity_rows(values: Mapping[str, Any], keys: list[str] | None = None) -> list[list[Any]]:
+    """``[words with unit, rounded value]`` for each key of ``values`` (or of ``keys``, in that order)."""
+    rows = []
+    for key in keys if keys is not None else list(values):
+        label, show = QUANTITIES.get(key, (key.replace("_", " "), lambda v: v))
+        value = values.get(key)
+        rows.append([label, "\u2014" if value is None else show(value)])
+    return rows
+
+
+def quantity_label(key: str) -> str:
+    return QUANTITIES.get(key, (key.replace("_", " "), str))[0]
+
+
+def quantity_value(key: str, value: Any) -> Any:
+    return "\u2014" if value is None else QUANTITIES.get(key, ("", lambda v: v))[1](value)
 
 
 def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
@@ -63,16 +123,7 @@ def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spl
         lw=2.5,
         label=f"global plan ({plan.planner})",
     )
-    if plan.spline is not None:
-        ax.plot(
-            plan.spline[:, 0],
-            plan.spline[:, 1],
-            "--",
-            color="tab:orange",
-            lw=1.2,
-            label="kinematic B-spline",
-            zorder=5,
-        )
+    spline_lines(ax, outcome.grid, plan, lw=1.2)
     if outcome.reference is not None:
         ref = outcome.reference
         ax.plot(ref.poses[:, 0], ref.poses[:, 1], "-", color="tab:purple", lw=1.2, label=f"{ref.planner} plan")
@@ -82,8 +133,55 @@ def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spl
     _pose_arrow(ax, outcome.start, "tab:red", "start")
     _pose_arrow(ax, outcome.goal, "tab:cyan", "goal")
     _zoom(ax, outcome)
-    ax.legend(loc="best", fontsize=8)
-    return Figure(title, figure_png(fig), "Grey levels: costmap_2d cost (black lethal); blue-grey: unknown.")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+    return make_figure(
+        fig,
+        title,
+        "Grey levels: costmap_2d cost (black lethal); blue-grey: unknown. The kinematic B-spline from the start to "
+        "the goal pose only discounts the cells it crosses: where it runs through an inscribed or lethal cell it is "
+        "drawn red and the plan goes around.",
+    )
+
+
+def blocked_points(grid: PlanningGrid, points: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+    """Which of ``points`` (N x 2) lie in an inscribed or lethal cell of ``grid``."""
+    costs = grid.cost_at(points[:, :2]).astype(np.int64)
+    out: npt.NDArray[np.bool_] = (costs >= INSCRIBED) & (costs != UNKNOWN)
+    return out
+
+
+def spline_lines(ax: Any, grid: PlanningGrid, plan: GlobalPlan, lw: float, labels: bool = True) -> None:
+    """The plan's kinematic B-spline: dashed orange where free, red dotted where it runs through an
+    obstacle (the planner rejects those stretches), labelled with the share of the plan that follows it."""
+    if plan.spline is None:
+        return
+    spline = plan.spline
+    blocked = blocked_points(grid, spline)
+    share = f"{100.0 * plan.spline_fraction:.0f} %"
+    free_label = (
+        f"kinematic B-spline (the plan follows {share})"
+        if plan.spline_fraction > 0
+        else ("kinematic B-spline: rejected (the plan follows none of it)")
+    )
+    ax.plot(
+        *np.where(blocked[:, None], np.nan, spline).T,
+        "--",
+        color="tab:orange",
+        lw=lw,
+        label=free_label if labels else None,
+        zorder=5,
+    )
+    if blocked.any():
+        # each blocked stretch with the free points next to it, so that the two lines meet
+        grown = blocked | np.roll(blocked, 1) | np.roll(blocked, -1)
+        ax.plot(
+            *np.where(grown[:, None], spline, np.nan).T,
+            ":",
+            color="tab:red",
+            lw=lw + 0.6,
+            label="B-spline through obstacles: rejected" if labels else None,
+            zorder=5,
+        )
 
 
 def local_figure(outcome: PlanOutcome, count: int = 4) -> Figure | None:
@@ -112,9 +210,9 @@ def local_figure(outcome: PlanOutcome, count: int = 4) -> Figure | None:
         ax.set_xlim(x - 2.2, x + 2.2)
         ax.set_ylim(y - 2.2, y + 2.2)
         ax.set_title(f"t = {snap.time_s:.1f} s", fontsize=9)
-    return Figure(
+    return make_figure(
+        fig,
         "Local planner: sampled trajectories (figure 25)",
-        figure_png(fig),
         "Pseudo-colour from the best (yellow) to the worst (purple) score; red: colliding; black: chosen; blue: plan.",
     )
 
@@ -125,12 +223,12 @@ def commands_figure(outcome: PlanOutcome) -> Figure | None:
     cmds = outcome.local.commands
     fig = new_figure(7.0, 3.0)
     ax = fig.add_subplot(1, 1, 1)
-    ax.plot(cmds[:, 0], cmds[:, 1], label="v [m/s]")
-    ax.plot(cmds[:, 0], cmds[:, 2], label="w [rad/s]")
-    ax.set_xlabel("t [s]")
+    ax.plot(cmds[:, 0], cmds[:, 1], label="linear v [m/s]")
+    ax.plot(cmds[:, 0], cmds[:, 2], label="angular w [rad/s]")
+    ax.set_xlabel("time since the start of the drive [s]")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    return Figure("Velocity commands", figure_png(fig))
+    return make_figure(fig, "Velocity commands")
 
 
 def replan_figure(replanning: Replanning) -> Figure:
@@ -138,18 +236,24 @@ def replan_figure(replanning: Replanning) -> Figure:
     fig = new_figure(4.2 * count, 4.2)
     chosen = replanning.plans[-count:]
     by_stamp = {g.stamp_ns: g for g in replanning.grids}
+    first = _first_stamp(replanning)
     for k, (stamp, plan) in enumerate(chosen, start=1):
         ax = fig.add_subplot(1, count, k)
-        _costmap_axes(ax, by_stamp.get(stamp, replanning.grids[-1]))
-        if plan.spline is not None:
-            ax.plot(plan.spline[:, 0], plan.spline[:, 1], "--", color="tab:orange", lw=1)
-        ax.plot(plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2)
-        ax.set_title(f"plan at {stamp / 1e9:.2f} s", fontsize=9)
-    return Figure("Replanning along the run (figure 26)", figure_png(fig), "Each plan on the costmap that caused it.")
+        grid = by_stamp.get(stamp, replanning.grids[-1])
+        _costmap_axes(ax, grid)
+        spline_lines(ax, grid, plan, lw=1.0, labels=k == 1)
+        ax.plot(plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2, label="plan" if k == 1 else None)
+        ax.set_title(f"plan at {(stamp - first) / 1e9:.2f} s", fontsize=9)
+    fig.legend(loc="lower center", ncol=3, fontsize=8)
+    return make_figure(
+        fig,
+        "Replanning along the run (figure 26)",
+        "Each plan on the costmap that caused it; times since the run's first costmap.",
+    )
 
 
-def _plan_rows(plan: GlobalPlan, outcome: PlanOutcome) -> list[list[Any]]:
-    return [[k, v] for k, v in plan.summary(outcome.start, outcome.goal).items()]
+def _first_stamp(replanning: Replanning) -> int:
+    return min(g.stamp_ns for g in replanning.grids) if replanning.grids else 0
 
 
 def write_plan_report(
@@ -162,17 +266,20 @@ def write_plan_report(
     for extra in (local_figure(outcome), commands_figure(outcome)):
         if extra is not None:
             figures.append(extra)
-    tables = [Table("Global plan", ["quantity", "value"], _plan_rows(outcome.plan, outcome))]
+    tables = [
+        Table("Global plan", ["quantity", "value"], quantity_rows(outcome.plan.summary(outcome.start, outcome.goal)))
+    ]
     if outcome.local is not None:
-        tables.append(Table("Local planner", ["metric", "value"], [[k, v] for k, v in outcome.local.metrics.items()]))
+        tables.append(Table("Local planner", ["metric", "value"], quantity_rows(outcome.local.metrics)))
     sections = [Section("Plan", "", tables, figures)]
     if outcome.reference is not None:
         ref = outcome.reference
         keys = ["length_m", "cost", "planning_ms", "start_heading_error_deg", "goal_heading_error_deg"]
         lattice = outcome.plan.summary(outcome.start, outcome.goal)
         spline = ref.summary(outcome.start, outcome.goal)
-        rows = [[k, lattice[k], spline[k]] for k in keys]
-        rows.append(["max curvature [1/m]", _max_curvature(outcome.plan), _max_curvature(ref)])
+        rows = [[quantity_label(k), quantity_value(k, lattice[k]), quantity_value(k, spline[k])] for k in keys]
+        curvatures = (_max_curvature(outcome.plan), _max_curvature(ref))
+        rows.append([quantity_label("max_curvature"), *(quantity_value("max_curvature", c) for c in curvatures)])
         sections.append(
             Section(
                 "Lattice vs B-spline planner",
@@ -182,15 +289,27 @@ def write_plan_report(
             )
         )
     if replanning is not None and replanning.plans:
+        first = _first_stamp(replanning)
         events = [
-            [e.stamp_ns, e.reason, e.planned, e.length_m if e.length_m is not None else (e.error or "")]
+            [
+                f"{(e.stamp_ns - first) / 1e9:.2f}",
+                e.reason,
+                e.planned,
+                quantity_value("length_m", e.length_m) if e.length_m is not None else (e.error or ""),
+            ]
             for e in replanning.events
         ]
         sections.append(
             Section(
                 "Replanning",
                 "",
-                [Table("Plans", ["stamp_ns", "reason", "planned", "length / error"], events)],
+                [
+                    Table(
+                        "Plans",
+                        ["time since the first costmap [s]", "reason", "planned", "length [m] or error"],
+                        events,
+                    )
+                ],
                 [replan_figure(replanning)],
             )
         )
