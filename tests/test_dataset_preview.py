@@ -4,8 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from tests.report.readers import check_page, colour_bars, legend
 from tofnav_cli.config import Config
 from tofnav_cli.report.dataset_preview import preview_figures, write_preview_pngs
+from tofnav_cli.report.html import Section, render_report
 from tofnav_cli.synth.generate import synthesize, synthesize_courtyard
 from tofnav_cli.synth.truth import GroundTruth
 
@@ -21,6 +23,12 @@ def test_courtyard_to_a_path_returns_its_truth(tmp_path: Path) -> None:
     figures = preview_figures(tmp_path / "demo.mcap", count=2)
     assert len(figures) == 2 and all(f.png.startswith(PNG) for f in figures)
     assert figures[0].title == "courtyard: frame 0" and "pose x" in figures[0].caption
+    page = tmp_path / "preview.html"
+    page.write_text(render_report("preview", {}, [Section("frames", figures=figures)]))
+    rendered = check_page(page, tmp_path / "browser")
+    for image in rendered.images:
+        assert colour_bars(image) == ["amplitude", "depth z [m]"]
+        assert legend(image) == ["no surface", "ground", "obstacle", "hole"]
 
 
 def test_preview_of_a_capture(tmp_path: Path) -> None:

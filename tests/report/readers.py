@@ -50,12 +50,13 @@ def table_cells(rendered: Rendered) -> list[tuple[str, list[str]]]:
     return parser.tables
 
 
-def check_page(page: Path, work: Path, *, keys_allowed: tuple[str, ...] = ()) -> Rendered:
-    """Render ``page`` and assert what every report owes its reader: each image decodes, no legend entry
-    is drawn in its legend's background colour, and neither the visible text nor any table holds a
-    NaN or an infinity; no table but those titled in ``keys_allowed`` shows a raw snake_case key."""
+def check_page(page: Path, work: Path, *, keys_allowed: tuple[str, ...] = (), figures: bool = True) -> Rendered:
+    """Render ``page`` and assert what every report owes its reader: each image decodes (and there is
+    one, unless ``figures`` is False), no legend entry is drawn in its legend's background colour,
+    neither the visible text nor any table holds a NaN or an infinity, and no table but those titled
+    in ``keys_allowed`` shows a raw snake_case key."""
     rendered = render(page, work)
-    assert rendered.images, f"{page}: no figure"
+    assert rendered.images or not figures, f"{page}: no figure"
     for image in rendered.images:
         assert image.decoded and image.width > 50 and image.height > 50, f"{page}: {image.alt!r} did not decode"
         assert "data-legend-unseen" not in image.attrs, f"{image.alt!r}: {image.attrs['data-legend-unseen']} unseen"

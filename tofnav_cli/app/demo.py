@@ -158,39 +158,33 @@ def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say 
         "plan_summary": plan_summary,
         "index": str(paths.index),
     }
-    _write_index(paths, summary, preview_figures(paths.recording, count=4))
+    _write_index(paths, summary, outcome, preview_figures(paths.recording, count=4))
     return summary
 
 
-def _write_index(paths: DemoPaths, summary: dict[str, Any], figures: list[Any]) -> None:
+def _write_index(paths: DemoPaths, summary: dict[str, Any], outcome: Any, figures: list[Any]) -> None:
     from tofnav_cli.io.writer import AtomicFile
-    from tofnav_cli.report.html import Link, Section, Table, render_report
+    from tofnav_cli.report.demo_index import render_demo_index
+    from tofnav_cli.report.plan_report import paths_figure
 
-    def rel(target: str) -> Link:
-        relative = str(Path(target).resolve().relative_to(paths.root.resolve()))
-        return Link(relative, relative)
-
-    obstacles = summary["scores"].get("obstacle_cells", {})
-    rows = [
-        ["recording (MCAP)", rel(summary["recording"])],
-        ["processed run (MCAP)", rel(summary["run"])],
-        ["per-frame CSV", rel(summary["csv"])],
-        [
-            "run report",
-            rel(str(Path(summary["run_report"]) / "index.html"))
-            if Path(summary["run_report"]).is_dir()
-            else rel(summary["run_report"]),
-        ],
-        ["evaluation (JSON)", rel(summary["evaluation"])],
-        ["plan (MCAP)", rel(summary["plan"])],
-        ["plan report", rel(summary["plan_report"])],
+    run_report = Path(summary["run_report"])
+    files = [
+        ("recording (MCAP)", Path(summary["recording"])),
+        ("processed run (MCAP)", Path(summary["run"])),
+        ("per-frame CSV", Path(summary["csv"])),
+        ("run report", run_report / "index.html" if run_report.is_dir() else run_report),
+        ("evaluation (JSON)", Path(summary["evaluation"])),
+        ("plan (MCAP)", Path(summary["plan"])),
+        ("plan report", Path(summary["plan_report"])),
     ]
-    scores = [[key, value] for key, value in sorted(obstacles.items()) if isinstance(value, int | float)]
-    sections = [
-        Section("Outputs", "Files of this demo, relative to this page.", [Table("Files", ["what", "path"], rows)]),
-        Section("Obstacle cells against the ground truth", "", [Table("Scores", ["metric", "value"], scores)]),
-        Section("The synthetic recording", "Amplitude, depth and true labels of a few frames.", figures=figures),
-    ]
-    page = render_report("tofnav demo: the synthetic courtyard", {"frames": str(summary["frames"])}, sections)
+    page = render_demo_index(
+        paths.root,
+        files,
+        summary["frames"],
+        summary["scores"],
+        outcome.plan.summary(outcome.start, outcome.goal),
+        paths_figure(outcome, "Costmap, global plan and the simulated drive"),
+        figures,
+    )
     with AtomicFile(paths.index) as handle:
         handle.write(page)

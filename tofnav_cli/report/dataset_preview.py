@@ -9,11 +9,12 @@ from typing import Any
 import numpy as np
 
 from tofnav_cli.io.truth_layout import truth_dir_for
-from tofnav_cli.report.html import Figure, figure_png, new_figure
+from tofnav_cli.report.html import Figure, make_figure, new_figure
 from tofnav_cli.synth.raycast import LABEL_HOLE, LABEL_OBSTACLE
 from tofnav_cli.synth.truth import GroundTruth
 
 LABEL_COLOURS = np.array([[0.1, 0.1, 0.1], [0.35, 0.7, 0.35], [0.85, 0.25, 0.2], [0.25, 0.35, 0.9]])
+LABEL_WORDS = ("no surface", "ground", "obstacle", "hole")
 
 
 def _frames_of(path: Path, indices: list[int]) -> dict[int, tuple[np.ndarray, np.ndarray]]:
@@ -71,6 +72,8 @@ def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
         recording: a recording written by ``tofnav datasets synth`` (its truth directory beside it).
         count: how many frames to show.
     """
+    from matplotlib.patches import Patch
+
     path = Path(str(recording).rstrip("/"))
     truth = GroundTruth.load(truth_dir_for(path))
     indices = _interesting_frames(truth, count)
@@ -82,23 +85,26 @@ def preview_figures(recording: Path | str, count: int = 4) -> list[Figure]:
         amplitude, depth = frames[index]
         assert truth.labels is not None
         labels = np.asarray(truth.labels[index])
-        fig = new_figure(10.0, 3.4)
+        fig = new_figure(11.0, 3.4)
+        fig.set_layout_engine("constrained")  # keeps each colour bar and its label clear of the next panel
         axes = fig.subplots(1, 3)
         shown = axes[0].imshow(amplitude, cmap="gray", vmin=0, vmax=float(np.nanpercentile(amplitude, 99)))
-        fig.colorbar(shown, ax=axes[0], fraction=0.046)
+        fig.colorbar(shown, ax=axes[0], fraction=0.046, label="amplitude")
         axes[0].set_title("amplitude")
         shown = axes[1].imshow(depth, cmap="viridis", vmin=0, vmax=max(1.0, float(np.nanpercentile(depth, 99))))
-        fig.colorbar(shown, ax=axes[1], fraction=0.046, label="m")
+        fig.colorbar(shown, ax=axes[1], fraction=0.046, label="depth z [m]")
         axes[1].set_title("depth (z)")
-        axes[2].imshow(LABEL_COLOURS[np.clip(labels, 0, 3)])
-        axes[2].set_title("truth: ground / obstacle / hole")
+        axes[2].imshow(LABEL_COLOURS[np.clip(labels, 0, 3)], interpolation="nearest")
+        axes[2].set_title("true labels")
+        handles = [Patch(facecolor=colour, label=word) for colour, word in zip(LABEL_COLOURS, LABEL_WORDS, strict=True)]
+        axes[2].legend(handles=handles, fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
         for ax in axes:
             ax.set_xticks([])
             ax.set_yticks([])
         x, y, yaw = truth.poses[index]
         t = (truth.stamps_ns[index] - truth.stamps_ns[0]) / 1e9
         caption = f"frame {index}, t = {t:.2f} s, pose x {x:.2f} y {y:.2f} yaw {np.degrees(yaw):.0f} deg"
-        figures.append(Figure(f"{truth.scene}: frame {index}", figure_png(fig), caption))
+        figures.append(make_figure(fig, f"{truth.scene}: frame {index}", caption))
     return figures
 
 

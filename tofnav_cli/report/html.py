@@ -10,6 +10,8 @@ from typing import Any
 
 from jinja2 import Environment, PackageLoader, select_autoescape
 
+UNKNOWN_COLOUR = "#c8c8e0"  # unknown costmap cells in every report's figures
+
 
 @dataclass
 class Figure:

@@ -14,7 +14,15 @@ from tofnav_cli.mapping.inflation import INSCRIBED, UNKNOWN
 from tofnav_cli.planning.global_planner import GlobalPlan
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.outcome import PlanOutcome, Replanning
-from tofnav_cli.report.html import Figure, Section, Table, make_figure, new_figure, render_report
+from tofnav_cli.report.html import (
+    UNKNOWN_COLOUR,
+    Figure,
+    Section,
+    Table,
+    make_figure,
+    new_figure,
+    render_report,
+)
 from tofnav_cli.text import for_figure
 
 
@@ -75,7 +83,7 @@ def quantity_value(key: str, value: Any) -> Any:
     return "\u2014" if value is None else QUANTITIES.get(key, ("", lambda v: v))[1](value)
 
 
-def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
+def _costmap_axes(ax: Any, grid: PlanningGrid) -> Any:
     rows, cols = grid.shape
     extent = (
         grid.origin[0],
@@ -84,11 +92,12 @@ def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
         grid.origin[1] + rows * grid.resolution,
     )
     shown = np.ma.masked_equal(grid.costs.astype(np.float64), 255)
-    ax.set_facecolor("#c8c8e0")
-    ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")
+    ax.set_facecolor(UNKNOWN_COLOUR)
+    image = ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")
     ax.set_xlabel(f"x [m] ({for_figure(grid.frame_id)})")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal")
+    return image
 
 
 def _pose_arrow(ax: Any, pose: tuple[float, float, float], color: str, label: str) -> None:
@@ -113,7 +122,9 @@ def _zoom(ax: Any, outcome: PlanOutcome, margin: float = 1.5) -> None:
 def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spline and executed trajectory") -> Figure:
     fig = new_figure(7.0, 6.0)
     ax = fig.add_subplot(1, 1, 1)
-    _costmap_axes(ax, outcome.grid)
+    image = _costmap_axes(ax, outcome.grid)
+    fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="costmap_2d cost (0 free, 254 lethal)")
+    ax.fill([], [], color=UNKNOWN_COLOUR, label="unknown")
     plan = outcome.plan
     ax.plot(
         plan.poses[:, 0],

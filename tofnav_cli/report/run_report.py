@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.io.labels import LABEL_NAMES, Label
-from tofnav_cli.report.html import Figure, Section, Table, make_figure, new_figure, render_report
+from tofnav_cli.report.html import UNKNOWN_COLOUR, Figure, Section, Table, make_figure, new_figure, render_report
 
 if TYPE_CHECKING:
     from tofnav_cli.chain.run_record import RunRecord
@@ -23,7 +23,6 @@ LABEL_COLOURS = np.array(
     [[0.15, 0.15, 0.15], [0.30, 0.75, 0.30], [0.85, 0.20, 0.15], [0.85, 0.25, 0.75], [0.95, 0.65, 0.10]]
 )
 TIME_AXIS = "time since the start of the recording [s]"
-UNKNOWN_COLOUR = "#c8c8e0"
 HOLE_OUTLINE = "cyan"
 # a leading frame this many times slower than the run's median frame is still compiling kernels
 WARM_UP_FACTOR = 5.0
