@@ -6,16 +6,19 @@ import re
 from pathlib import Path
 
 import pytest
+from typer.testing import CliRunner
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Pit, Scene
 from tests.report.readers import check_page, colour_bars, figure, legend, table_cells
 from tofnav_cli.app.process import process_recording
 from tofnav_cli.chain.run_summary import RunFailure, RunSummary
+from tofnav_cli.cli.app import app
 from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 from tofnav_cli.report.batch_index import render_batch_index
 
+REAL_LIDAR = Path(__file__).parents[1] / "data" / "embag_test.bag"
 SCENE = Scene(boxes=[Box((1.6, 0.4, 0.0), (1.8, 0.6, 0.6))], pits=[Pit((0.9, -0.3), (1.4, 0.3), 0.4)])
 
 
@@ -42,7 +45,7 @@ def test_the_run_report_as_a_reader_sees_it(run: tuple[Path, RunSummary], tmp_pa
     text = rendered.text
     assert f"of them marked by holes {summary.lethal_cells_from_holes}" in text
     assert "time since the start of the recording [s]" not in text  # an axis label, not a sentence
-    assert "the first frame left out: their time includes compiling" in text
+    assert "the first frame left out: its time includes compiling" in text
     costmap = figure(rendered, "Costmap")
     assert colour_bars(costmap) == ["cost of the last costmap (0 free, 254 lethal)"]
     assert {"robot path (odometry)", "lethal (hole) over the run", "lethal (obstacle) over the run"} <= set(
@@ -68,3 +71,25 @@ def test_the_batch_index_as_a_reader_sees_it(run: tuple[Path, RunSummary], tmp_p
     at = runs.index(page.with_suffix(".mcap").name.replace("run", "pit"))
     assert runs[at + 6 : at + 8] == [str(summary.lethal_cells_seen), str(summary.lethal_cells_from_holes)]
     assert '<a href="run.html">' in rendered.dom and "1 failed, 1 skipped" in rendered.text
+
+
+def test_a_run_of_unorganized_clouds_says_why_it_shows_no_frame(tmp_path: Path) -> None:
+    calib = tmp_path / "calib"
+    calib.mkdir()
+    (calib / "extrinsics.yaml").write_text(
+        "parent_frame: base_footprint\nchild_frame: luminar_lidar\ntranslation: [0, 0, 1.5]\n"
+        "rotation_quaternion: [0, 0, 0, 1]\n"
+    )
+    config = tmp_path / "lidar.toml"
+    config.write_text('[frames]\nodom_frame = "base_footprint"\n')
+    args = ["process", "bag", str(REAL_LIDAR), "-o", str(tmp_path / "lidar.mcap"), "--max-frames", "2"]
+    result = CliRunner().invoke(
+        app, [*args, "--calib", str(calib), "--config", str(config), "--report", str(tmp_path / "report")]
+    )
+    assert result.exit_code == 0, result.output
+    rendered = check_page(
+        tmp_path / "report" / "lidar.html",
+        tmp_path / "browser",
+        keys_allowed=("Parameters (as written in a --config TOML file)",),
+    )
+    assert "No frame is shown: the recording's frames are unorganized clouds" in rendered.text

@@ -62,7 +62,6 @@ class RunRecord:
         values.update({f"points_{k}": float(v) for k, v in result.counts.items()})
         values.update({f"ms_{k}": float(v) for k, v in result.ms.items()})
         values["lethal_cells"] = float(result.costmap.lethal.sum())
-        values["lethal_hole_cells"] = float(result.costmap.holes.sum())
         for key, value in values.items():
             self.series.setdefault(key, array("d")).append(value)
         grid = result.costmap

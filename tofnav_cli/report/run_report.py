@@ -53,8 +53,9 @@ def warm_up_frames(record: RunRecord) -> int:
 def _warm_up_note(skipped: int) -> str:
     if skipped == 0:
         return "every frame is counted"
-    frames = "the first frame" if skipped == 1 else f"the first {skipped} frames"
-    return f"{frames} left out: their time includes compiling the chain's kernels"
+    if skipped == 1:
+        return "the first frame left out: its time includes compiling the chain's kernels"
+    return f"the first {skipped} frames left out: their time includes compiling the chain's kernels"
 
 
 def _median_ms(record: RunRecord, name: str, skipped: int) -> float:
