@@ -93,3 +93,5 @@ def test_a_run_of_unorganized_clouds_says_why_it_shows_no_frame(tmp_path: Path) 
         keys_allowed=("Parameters (as written in a --config TOML file)",),
     )
     assert "No frame is shown: the recording's frames are unorganized clouds" in rendered.text
+    # this bag's header stamps are months before its first message: times count from the first frame
+    assert "Times are seconds since the first frame" in rendered.text

@@ -147,11 +147,16 @@ class RunRecord:
         out: npt.NDArray[np.float64] = (cells + 0.5) * self.resolution
         return out
 
-    def seconds(self) -> npt.NDArray[np.float64]:
-        """Each frame's time since the start of the recording (its first frame's when that is unknown)."""
+    def time_origin(self) -> tuple[float, str]:
+        """Where the report's times count from (s) and its words: the start of the recording, or the first
+        frame when there is none or the frames' stamps come before it (a header clock that is not the
+        recording's)."""
         stamps = self.column("stamp_s")
-        if not stamps.size:
-            return stamps
-        start = self.start_ns / 1e9 if self.start_ns is not None else stamps[0]
-        out: npt.NDArray[np.float64] = stamps - start
+        if self.start_ns is not None and (not stamps.size or stamps[0] >= self.start_ns / 1e9 - 1.0):
+            return self.start_ns / 1e9, "the start of the recording"
+        return (float(stamps[0]) if stamps.size else 0.0), "the first frame"
+
+    def seconds(self) -> npt.NDArray[np.float64]:
+        """Each frame's time since :meth:`time_origin`."""
+        out: npt.NDArray[np.float64] = self.column("stamp_s") - self.time_origin()[0]
         return out

@@ -22,7 +22,6 @@ if TYPE_CHECKING:
 LABEL_COLOURS = np.array(
     [[0.15, 0.15, 0.15], [0.30, 0.75, 0.30], [0.85, 0.20, 0.15], [0.85, 0.25, 0.75], [0.95, 0.65, 0.10]]
 )
-TIME_AXIS = "time since the start of the recording [s]"
 HOLE_OUTLINE = "cyan"
 # a leading frame this many times slower than the run's median frame is still compiling kernels
 WARM_UP_FACTOR = 5.0
@@ -126,7 +125,7 @@ def _points_figure(record: RunRecord) -> Figure:
     # symmetric log: a stage that keeps a hundred points stays apart from one that keeps none
     ax.set_yscale("symlog", linthresh=1.0)
     ax.set_ylim(bottom=0)
-    ax.set_xlabel(TIME_AXIS)
+    ax.set_xlabel(time_axis(record))
     ax.set_ylabel("points left (log scale)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
@@ -148,7 +147,7 @@ def _time_figure(record: RunRecord) -> Figure:
         if values.size:
             ax.plot(t, np.where(values > 0, values, np.nan), label=stage_words(name), linewidth=1.0, **_line_style(i))
     ax.set_yscale("log")
-    ax.set_xlabel(TIME_AXIS)
+    ax.set_xlabel(time_axis(record))
     ax.set_ylabel("ms per frame (log scale)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
@@ -214,9 +213,12 @@ def _zoom_to_seen(ax: Any, record: RunRecord, margin_m: float = 1.0) -> None:
 
 
 def seconds_of(record: RunRecord, stamp_ns: int) -> float:
-    """A frame stamp in the report's convention: seconds since the start of the recording."""
-    start = record.start_ns if record.start_ns is not None else int(record.column("stamp_s")[0] * 1e9)
-    return (stamp_ns - start) / 1e9
+    """A frame stamp in the report's convention: seconds since the record's time origin."""
+    return stamp_ns / 1e9 - record.time_origin()[0]
+
+
+def time_axis(record: RunRecord) -> str:
+    return f"time since {record.time_origin()[1]} [s]"
 
 
 def _outline(ax: Any, mask: npt.NDArray[np.bool_]) -> None:
@@ -290,7 +292,7 @@ def _hole_figure(record: RunRecord) -> Figure:
     cells = record.column("points_hole_cells") > 0
     ax.scatter(t[cells], np.full(int(cells.sum()), 3), s=10, marker="|", c="purple")
     ax.set_yticks(range(4), ["left zone", "centre zone", "right zone", "hole cells"])
-    ax.set_xlabel(TIME_AXIS)
+    ax.set_xlabel(time_axis(record))
     ax.set_ylim(-0.5, 3.5)
     ax.grid(alpha=0.3)
     return make_figure(
@@ -314,6 +316,13 @@ def _amplitude_line(amplitude: dict[str, Any]) -> str:
     return line
 
 
+def _time_note(record: RunRecord) -> str:
+    origin = record.time_origin()[1]
+    if origin == "the first frame" and record.start_ns is not None:
+        return "Times are seconds since the first frame: the frames' stamps come before the recording's first message."
+    return f"Times are seconds since {origin}."
+
+
 def render_run_report(summary: RunSummary, record: RunRecord, provenance: dict[str, str], config: Config) -> str:
     """The whole report as one self-contained HTML string."""
     header = dict(provenance)
@@ -322,7 +331,7 @@ def render_run_report(summary: RunSummary, record: RunRecord, provenance: dict[s
     sections = [
         Section(
             "Summary",
-            "Times are seconds since the start of the recording.",
+            _time_note(record),
             tables=[_summary_table(summary, record), _stage_table(summary, record)],
         ),
         Section("Points and time per stage", figures=[_points_figure(record), _time_figure(record)]),
