@@ -108,6 +108,14 @@ def figure_evidence(fig: Any) -> tuple[tuple[str, ...], tuple[str, ...], tuple[s
     return tuple(legend), tuple(colorbars), tuple(unseen)
 
 
+def colour_bar_beside(fig: Any, ax: Any, mappable: Any, label: str) -> Any:
+    """A colour bar exactly as tall as ``ax`` (an image axes of any aspect), to its right."""
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
+
+    bar_axes = make_axes_locatable(ax).append_axes("right", size="4%", pad=0.12)
+    return fig.colorbar(mappable, cax=bar_axes, label=label)
+
+
 def make_figure(fig: Any, title: str, caption: str = "", dpi: int = 110) -> Figure:
     """A report figure from a matplotlib figure (closed afterwards), with its legend and colour bars."""
     legend, colorbars, unseen = figure_evidence(fig)

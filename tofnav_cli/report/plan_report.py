@@ -19,6 +19,7 @@ from tofnav_cli.report.html import (
     Figure,
     Section,
     Table,
+    colour_bar_beside,
     make_figure,
     new_figure,
     render_report,
@@ -123,7 +124,7 @@ def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spl
     fig = new_figure(7.0, 6.0)
     ax = fig.add_subplot(1, 1, 1)
     image = _costmap_axes(ax, outcome.grid)
-    fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="costmap_2d cost (0 free, 254 lethal)")
+    colour_bar_beside(fig, ax, image, "costmap_2d cost (0 free, 254 lethal)")
     ax.fill([], [], color=UNKNOWN_COLOUR, label="unknown")
     plan = outcome.plan
     ax.plot(
@@ -144,7 +145,7 @@ def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spl
     _pose_arrow(ax, outcome.start, "tab:red", "start")
     _pose_arrow(ax, outcome.goal, "tab:cyan", "goal")
     _zoom(ax, outcome)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=2, fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=8)
     return make_figure(
         fig,
         title,
@@ -161,25 +162,26 @@ def blocked_points(grid: PlanningGrid, points: npt.NDArray[np.float64]) -> npt.N
     return out
 
 
-def spline_lines(ax: Any, grid: PlanningGrid, plan: GlobalPlan, lw: float, labels: bool = True) -> None:
+def spline_lines(ax: Any, grid: PlanningGrid, plan: GlobalPlan, lw: float, share: bool = True) -> None:
     """The plan's kinematic B-spline: dashed orange where free, red dotted where it runs through an
-    obstacle (the planner rejects those stretches), labelled with the share of the plan that follows it."""
+    obstacle (the planner rejects those stretches); with ``share`` its label gives the share of the plan
+    that follows it."""
     if plan.spline is None:
         return
     spline = plan.spline
     blocked = blocked_points(grid, spline)
-    share = f"{100.0 * plan.spline_fraction:.0f} %"
-    free_label = (
-        f"kinematic B-spline (the plan follows {share})"
-        if plan.spline_fraction > 0
-        else ("kinematic B-spline: rejected (the plan follows none of it)")
-    )
+    if not share:
+        free_label = "kinematic B-spline"
+    elif plan.spline_fraction > 0:
+        free_label = f"kinematic B-spline (the plan follows {100.0 * plan.spline_fraction:.0f} %)"
+    else:
+        free_label = "kinematic B-spline: rejected (the plan follows none of it)"
     ax.plot(
         *np.where(blocked[:, None], np.nan, spline).T,
         "--",
         color="tab:orange",
         lw=lw,
-        label=free_label if labels else None,
+        label=free_label,
         zorder=5,
     )
     if blocked.any():
@@ -190,7 +192,7 @@ def spline_lines(ax: Any, grid: PlanningGrid, plan: GlobalPlan, lw: float, label
             ":",
             color="tab:red",
             lw=lw + 0.6,
-            label="B-spline through obstacles: rejected" if labels else None,
+            label="B-spline through obstacles: rejected",
             zorder=5,
         )
 
@@ -244,7 +246,8 @@ def commands_figure(outcome: PlanOutcome) -> Figure | None:
 
 def replan_figure(replanning: Replanning) -> Figure:
     count = min(len(replanning.plans), 4)
-    fig = new_figure(4.2 * count, 4.2)
+    fig = new_figure(4.2 * count, 3.6)
+    fig.set_layout_engine("constrained")  # room for the legend below the panels
     chosen = replanning.plans[-count:]
     by_stamp = {g.stamp_ns: g for g in replanning.grids}
     first = _first_stamp(replanning)
@@ -252,10 +255,11 @@ def replan_figure(replanning: Replanning) -> Figure:
         ax = fig.add_subplot(1, count, k)
         grid = by_stamp.get(stamp, replanning.grids[-1])
         _costmap_axes(ax, grid)
-        spline_lines(ax, grid, plan, lw=1.0, labels=k == 1)
-        ax.plot(plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2, label="plan" if k == 1 else None)
+        spline_lines(ax, grid, plan, lw=1.0, share=False)
+        ax.plot(plan.poses[:, 0], plan.poses[:, 1], "-", color="tab:blue", lw=2, label="plan")
         ax.set_title(f"plan at {(stamp - first) / 1e9:.2f} s", fontsize=9)
-    fig.legend(loc="lower center", ncol=3, fontsize=8)
+    entries = {label: handle for ax in fig.axes for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}
+    fig.legend(list(entries.values()), list(entries), loc="outside lower center", ncol=3, fontsize=8)
     return make_figure(
         fig,
         "Replanning along the run (figure 26)",

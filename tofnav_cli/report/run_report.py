@@ -12,7 +12,16 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.io.labels import LABEL_NAMES, Label
-from tofnav_cli.report.html import UNKNOWN_COLOUR, Figure, Section, Table, make_figure, new_figure, render_report
+from tofnav_cli.report.html import (
+    UNKNOWN_COLOUR,
+    Figure,
+    Section,
+    Table,
+    colour_bar_beside,
+    make_figure,
+    new_figure,
+    render_report,
+)
 
 if TYPE_CHECKING:
     from tofnav_cli.chain.run_record import RunRecord
@@ -172,7 +181,7 @@ def _costmap_figure(record: RunRecord) -> Figure:
             grid.origin_xy[1] + h * grid.resolution,
         )
         image = ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")
-        fig.colorbar(image, ax=ax, fraction=0.046, pad=0.04, label="cost of the last costmap (0 free, 254 lethal)")
+        colour_bar_beside(fig, ax, image, "cost of the last costmap (0 free, 254 lethal)")
         handles.append(Patch(facecolor=UNKNOWN_COLOUR, edgecolor="grey", label="unknown"))
     for holes, colour, label in ((False, "tab:red", "obstacle"), (True, "magenta", "hole")):
         cells = record.lethal_xy(holes=holes)
