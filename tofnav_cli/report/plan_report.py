@@ -145,7 +145,7 @@ def paths_figure(outcome: PlanOutcome, title: str = "Costmap, global plan, B-spl
     _pose_arrow(ax, outcome.start, "tab:red", "start")
     _pose_arrow(ax, outcome.goal, "tab:cyan", "goal")
     _zoom(ax, outcome)
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=8)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2, fontsize=8)
     return make_figure(
         fig,
         title,
