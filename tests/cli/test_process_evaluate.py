@@ -237,18 +237,25 @@ def test_degenerate_frames_pass_through_counted(tmp_path: Path) -> None:
     assert int(rows[2]["points_amplitude"]) > 0 and int(rows[2]["points_average"]) == 0
 
 
-def test_real_unorganized_lidar_bag(tmp_path: Path) -> None:
-    out = tmp_path / "lidar.mcap"
-    refused = runner.invoke(app, ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2"])
-    assert refused.exit_code == 2 and "luminar_lidar" in refused.stderr and not out.exists()
-    calib = tmp_path / "calib"
+def lidar_calibration(folder: Path) -> tuple[Path, Path]:
+    """A --calib directory placing the real lidar bag's sensor on the robot, and a configuration without
+    odometry (the bag has none)."""
+    calib = folder / "calib"
     calib.mkdir()
     (calib / "extrinsics.yaml").write_text(
         "parent_frame: base_footprint\nchild_frame: luminar_lidar\ntranslation: [0, 0, 1.5]\n"
         "rotation_quaternion: [0, 0, 0, 1]\n"
     )
-    cfg = tmp_path / "lidar.toml"
-    cfg.write_text('[frames]\nodom_frame = "base_footprint"\n')
+    config = folder / "lidar.toml"
+    config.write_text('[frames]\nodom_frame = "base_footprint"\n')
+    return calib, config
+
+
+def test_real_unorganized_lidar_bag(tmp_path: Path) -> None:
+    out = tmp_path / "lidar.mcap"
+    refused = runner.invoke(app, ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2"])
+    assert refused.exit_code == 2 and "luminar_lidar" in refused.stderr and not out.exists()
+    calib, cfg = lidar_calibration(tmp_path)
     r = runner.invoke(
         app,
         [

@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Pit, Scene
+from tests.cli.test_process_evaluate import REAL_LIDAR, lidar_calibration
 from tests.report.readers import check_page, colour_bars, figure, legend, table_cells
 from tofnav_cli.app.process import process_recording
 from tofnav_cli.chain.run_summary import RunFailure, RunSummary
@@ -18,7 +19,6 @@ from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 from tofnav_cli.report.batch_index import render_batch_index
 
-REAL_LIDAR = Path(__file__).parents[1] / "data" / "embag_test.bag"
 SCENE = Scene(boxes=[Box((1.6, 0.4, 0.0), (1.8, 0.6, 0.6))], pits=[Pit((0.9, -0.3), (1.4, 0.3), 0.4)])
 
 
@@ -74,14 +74,7 @@ def test_the_batch_index_as_a_reader_sees_it(run: tuple[Path, RunSummary], tmp_p
 
 
 def test_a_run_of_unorganized_clouds_says_why_it_shows_no_frame(tmp_path: Path) -> None:
-    calib = tmp_path / "calib"
-    calib.mkdir()
-    (calib / "extrinsics.yaml").write_text(
-        "parent_frame: base_footprint\nchild_frame: luminar_lidar\ntranslation: [0, 0, 1.5]\n"
-        "rotation_quaternion: [0, 0, 0, 1]\n"
-    )
-    config = tmp_path / "lidar.toml"
-    config.write_text('[frames]\nodom_frame = "base_footprint"\n')
+    calib, config = lidar_calibration(tmp_path)
     args = ["process", "bag", str(REAL_LIDAR), "-o", str(tmp_path / "lidar.mcap"), "--max-frames", "2"]
     result = CliRunner().invoke(
         app, [*args, "--calib", str(calib), "--config", str(config), "--report", str(tmp_path / "report")]
