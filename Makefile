@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEMO_DIR ?= reports/demo
 
-.PHONY: demo test lint typecheck bench clean system-deps
+.PHONY: demo test lint typecheck bench clean system-deps bench-deps
 
 # libusb-1.0-0: open3d; libgomp1: numba's OpenMP threading layer for the parallel kernels;
 # chromium: the tests render every HTML report headless and check what a reader sees
@@ -16,6 +16,19 @@ system-deps:
 	ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0' || missing="$$missing libusb-1.0-0"; \
 	ldconfig -p 2>/dev/null | grep -q 'libgomp.so.1' || missing="$$missing libgomp1"; \
 	command -v chromium >/dev/null 2>&1 || missing="$$missing chromium"; \
+	if [ -n "$$missing" ]; then \
+		echo "installing$$missing"; \
+		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+		$$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+# only for `make bench`: the C++ peer of benchmarks/chain.py (PCL's development files, CMake, a compiler)
+bench-deps:
+	@missing=""; \
+	pkg-config --exists pcl_common pcl_filters pcl_features 2>/dev/null || missing="$$missing libpcl-dev"; \
+	command -v pkg-config >/dev/null 2>&1 || missing="$$missing pkg-config"; \
+	command -v cmake >/dev/null 2>&1 || missing="$$missing cmake"; \
+	command -v c++ >/dev/null 2>&1 || missing="$$missing g++"; \
 	if [ -n "$$missing" ]; then \
 		echo "installing$$missing"; \
 		SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
@@ -39,7 +52,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check tofnav_cli tests benchmarks scripts
 	$(BIN)/mypy
 
-bench: system-deps $(STAMP)
+bench: system-deps bench-deps $(STAMP)
 	$(BIN)/python benchmarks/read_throughput.py
 	$(BIN)/python benchmarks/synth.py
 	$(BIN)/python benchmarks/chain.py

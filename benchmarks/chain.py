@@ -22,16 +22,23 @@ Open3D, on the same 204x204 frames in the same run; and peak memory of a short a
    distortion, 32FC1 images assumed, and on the driven courtyard the static average keeps only pixels
    valid in all 10 frames and averages different surfaces, so its later stages see other points than
    tofnav's: the same job, not the same work.
-5. Memory: ``tofnav process bag --max-frames K`` in a fresh process for each K of ``--memory-frames``,
+5. The PCL peer (``benchmarks/peers/pcl_stages.cpp``, C++17, built with CMake into ``--peer-build`` or a
+   temporary directory; skipped with one line when PCL's development files are missing): the frames
+   of 3. dumped to a file (not timed), then per frame the thesis stages written directly against PCL:
+   amplitude threshold, PassThrough on z, VoxelGrid, StatisticalOutlierRemoval, NormalEstimation with
+   k nearest neighbours and the n_y limit, and the hole branch (a finer VoxelGrid, three CropBox zones).
+   Its stages alone, no reading, no writing, one thread; tofnav end to end is printed as a ratio to it.
+6. Memory: ``tofnav process bag --max-frames K`` in a fresh process for each K of ``--memory-frames``,
    peak resident set (ru_maxrss of the child).
 
     python benchmarks/chain.py [--frames 60] [--repeat 2] [--memory-frames 50,250] [--recording REC.mcap]
-        [--no-speed]
+        [--no-speed] [--no-peer] [--peer-build DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import tempfile
@@ -40,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 import open3d as o3d
+import pcl_peer
 
 from tofnav_cli.app.process import process_recording
 from tofnav_cli.config import Config
@@ -53,12 +61,13 @@ def synthesize(path: Path, frames: int) -> None:
     subprocess.run([*cmd, "--frames", str(frames)], check=True, stdout=subprocess.DEVNULL)
 
 
-def tofnav_run(path: Path, out: Path, frames: int) -> float:
-    start = time.perf_counter()
+def tofnav_run(path: Path, out: Path, frames: int) -> tuple[float, float]:
+    """Wall and CPU seconds (all threads of the process) of one ``process_recording``."""
+    start, cpu = time.perf_counter(), time.process_time()
     with open_recording(path) as rec:
         summary = process_recording(rec, out, Config(), max_frames=frames)
     assert summary.frames == frames
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 def naive_stages(clouds: list[np.ndarray], amplitudes: list[np.ndarray], threshold: float) -> float:
@@ -202,6 +211,8 @@ def main() -> None:
     parser.add_argument("--memory-frames", default="50,250")
     parser.add_argument("--recording", type=Path, help="an existing courtyard recording (default: synthesize)")
     parser.add_argument("--no-speed", action="store_true", help="only the memory runs")
+    parser.add_argument("--no-peer", action="store_true", help="leave out the PCL peer")
+    parser.add_argument("--peer-build", type=Path, help="build directory of the PCL peer (default: temporary)")
     args = parser.parse_args()
     memory_frames = [int(v) for v in args.memory_frames.split(",") if v]
     total = max([args.frames, *memory_frames])
@@ -210,7 +221,8 @@ def main() -> None:
         if args.recording is None:
             synthesize(rec, total)
         if not args.no_speed:
-            speed(rec, Path(tmp), args.frames, args.repeat)
+            peer = None if args.no_peer else peer_binary(args.peer_build or Path(tmp) / "peer-build")
+            speed(rec, Path(tmp), args.frames, args.repeat, peer)
         print()
         print("| frames | peak MB |")
         print("|---|---|")
@@ -218,24 +230,42 @@ def main() -> None:
             print(f"| {k} | {peak_memory_mb(rec, Path(tmp) / f'mem{k}.mcap', k):.0f} |")
 
 
-def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
-    """Both chains on the same frames, alternating, best of ``repeat`` (and the slowest, for the spread)."""
+def peer_binary(build_dir: Path) -> Path | None:
+    """The PCL peer built in ``build_dir``, or None (and one line saying why) when it cannot be built here."""
+    why = pcl_peer.missing()
+    if why is not None:
+        print(f"PCL peer skipped: {why}")
+        return None
+    return pcl_peer.build(build_dir)
+
+
+def speed(rec: Path, tmp: Path, frame_count: int, repeat: int, peer: Path | None) -> None:
+    """Every case on the same frames, alternating, best of ``repeat`` (and the slowest, for the spread)."""
     with open_recording(rec) as r:
         frames = list(r.frames(max_frames=frame_count))
     clouds = [f.points for f in frames]
     amps = [f.amplitude for f in frames]
     n = len(frames)
+    frames_file = tmp / "frames.bin"
+    if peer is not None:
+        pcl_peer.dump(frames, frames_file)
     tofnav_run(rec, tmp / "warm.mcap", 3)  # compiled kernels loaded before timing
     naive_stages(clouds[:3], amps[:3], 200.0)
     naive_chain_stages(clouds[:3], amps[:3], 200.0, holes=True)
-    tofnav_s, naive_s, avg_s, chain_s, script_s = [], [], [], [], []
+    tofnav_s, tofnav_cpu, naive_s, avg_s, chain_s, script_s = [], [], [], [], [], []
+    peer_runs: list[dict[str, float]] = []
     for i in range(repeat):
-        tofnav_s.append(tofnav_run(rec, tmp / "run.mcap", n))
+        wall, cpu = tofnav_run(rec, tmp / "run.mcap", n)
+        tofnav_s.append(wall)
+        tofnav_cpu.append(cpu)
+        if peer is not None:
+            peer_runs.append(pcl_peer.run(peer, frames_file, Config()))
         naive_s.append(naive_stages(clouds, amps, 200.0))
         avg_s.append(naive_chain_stages(clouds, amps, 200.0, holes=False))
         chain_s.append(naive_chain_stages(clouds, amps, 200.0, holes=True))
         script_s.append(naive_script(rec, tmp / f"naive{i}", n, 200.0))
     t, b, a, c, e = min(tofnav_s), min(naive_s), min(avg_s), min(chain_s), min(script_s)
+    print(f"load average (1 min) at the end: {os.getloadavg()[0]:.2f}")
     print(f"{n} frames of 204x204, best (slowest) of {repeat} alternating runs")
     print("| case | seconds | frames/s |")
     print("|---|---|---|")
@@ -263,6 +293,28 @@ def speed(rec: Path, tmp: Path, frame_count: int, repeat: int) -> None:
     print(f"tofnav / naive chain with the average filter frames per second: {a / t:.2f}x")
     print(f"tofnav / naive every thesis stage frames per second: {c / t:.2f}x")
     print(f"tofnav / naive script end to end frames per second: {e / t:.2f}x")
+    print(f"tofnav CPU time, all threads: {1000 * min(tofnav_cpu) / n:.1f} ms per frame (best of {repeat})")
+    if peer_runs:
+        print_peer(peer_runs, n / t)
+
+
+def print_peer(runs: list[dict[str, float]], tofnav_fps: float) -> None:
+    """The PCL peer's stages (the run with the best total) and tofnav end to end as a ratio to them."""
+    best = min(runs, key=lambda r: r["total"])
+    print()
+    print(f"PCL peer, thesis stages alone (one thread), ms per frame, best (slowest) total of {len(runs)}")
+    print("| stage | ms per frame |")
+    print("|---|---|")
+    for name, value in best.items():
+        if name != "total" and not name.startswith("count:"):
+            print(f"| {name} | {value:.3f} |")
+    slowest = max(r["total"] for r in runs)
+    print(f"| total | {best['total']:.3f} ({slowest:.3f}) |")
+    counts = ", ".join(f"{k[6:]} {v:g}" for k, v in best.items() if k.startswith("count:"))
+    print(f"PCL peer counts: {counts}")
+    peer_fps = 1000.0 / best["total"]
+    print(f"PCL peer stages: {peer_fps:.1f} frames/s")
+    print(f"tofnav end to end / PCL peer stages frames per second: {tofnav_fps / peer_fps:.3f}x")
 
 
 if __name__ == "__main__":

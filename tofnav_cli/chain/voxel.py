@@ -5,7 +5,7 @@ floor(p / leaf)); Open3D's ``voxel_down_sample`` anchors the grid at the cloud's
 two can group points differently near cell borders. The centroid is the mean of the points (both).
 
 The cell coordinates are packed into one integer key per point (x major, z minor: the cells'
-lexicographic order), so that one sort of a 1-D array groups the points.
+lexicographic order); a hash table of the keys groups the points, and only the distinct keys are sorted.
 """
 
 from __future__ import annotations
@@ -58,13 +58,61 @@ def packed_keys(cells: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
     return key if fits else None
 
 
-def _group(pts: Cloud, cells: npt.NDArray[np.int64]) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+@njit(cache=True, nogil=True)
+def _unique_inverse(key: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+    """``np.unique(key, return_inverse=True, return_counts=True)`` without its sort of every key: the
+    distinct keys gathered in a hash table (open addressing), only those sorted. The same inverse (the
+    rank of each key among the sorted distinct keys) and counts."""
+    n = key.size
+    size, bits = 16, 4
+    while size < 2 * n:
+        size *= 2
+        bits += 1
+    shift = np.uint64(64 - bits)
+    table = np.full(size, -1, np.int64)  # the first-seen number of the key in this slot
+    first_seen = np.empty(n, np.int64)  # per point: the number of its key in order of appearance
+    distinct = np.empty(n, np.int64)
+    m = 0
+    for i in range(n):
+        k = key[i]
+        h = np.intp((np.uint64(k) * np.uint64(0x9E3779B97F4A7C15)) >> shift)
+        while True:
+            s = table[h]
+            if s < 0:
+                table[h] = m
+                distinct[m] = k
+                first_seen[i] = m
+                m += 1
+                break
+            if distinct[s] == k:
+                first_seen[i] = s
+                break
+            h = (h + 1) & (size - 1)
+    order = np.argsort(distinct[:m])
+    rank = np.empty(m, np.intp)
+    for r in range(m):
+        rank[order[r]] = r
+    inverse = np.empty(n, np.intp)
+    counts = np.zeros(m, np.int64)
+    for i in range(n):
+        v = rank[first_seen[i]]
+        inverse[i] = v
+        counts[v] += 1
+    return inverse, counts
+
+
+def group_cells(cells: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+    """The voxel of every row of N x D integer cells (the rank of its cell in lexicographic order) and
+    the rows per voxel, as ``np.unique(cells, axis=0, return_inverse=True, return_counts=True)``."""
     key = packed_keys(cells)
     if key is None:
         _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    else:
-        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1).astype(np.intp)
+        return inverse.reshape(-1).astype(np.intp), counts.astype(np.int64)
+    return _unique_inverse(key)
+
+
+def _group(pts: Cloud, cells: npt.NDArray[np.int64]) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+    inverse, counts = group_cells(cells)
     sums = np.empty((counts.size, 3))
     for axis in range(3):
         sums[:, axis] = np.bincount(inverse, weights=pts[:, axis], minlength=counts.size)
@@ -138,14 +186,8 @@ def voxel_downsample_classes(
     pixel_voxel = np.full(lab.shape, -1, np.intp)
     if chosen.size == 0:
         return np.zeros((0, 3)), np.zeros(0, np.uint8), pixel_voxel.reshape(np.shape(labels))
-    cells = _class_cells(pts, point_rank, chosen, float(leaf))
-    key = packed_keys(cells)
-    if key is None:
-        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    else:
-        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1).astype(np.intp)
-    cents, first = _centroids(pts, chosen, inverse, counts.astype(np.int64))
+    inverse, counts = group_cells(_class_cells(pts, point_rank, chosen, float(leaf)))
+    cents, first = _centroids(pts, chosen, inverse, counts)
     voxel_labels = np.asarray(classes, np.uint8)[point_rank[chosen][first]]
     pixel_voxel[chosen] = inverse
     return cents, voxel_labels, pixel_voxel.reshape(np.shape(labels))
