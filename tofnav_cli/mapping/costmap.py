@@ -10,7 +10,7 @@ window (``width_m`` square) follows the robot in whole cells; memory is fixed by
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -26,13 +26,27 @@ V_HOLE = 3
 
 @dataclass
 class CostmapGrid:
-    """A 2D costmap: ``costs`` uint8, rows = y, cols = x; cell (r, c) spans origin + (c, r) * resolution."""
+    """A 2D costmap: ``costs`` uint8, rows = y, cols = x; cell (r, c) spans origin + (c, r) * resolution.
 
-    costs: npt.NDArray[np.uint8]
+    ``projected`` holds the columns' values; with ``inflation`` (inscribed radius, inflation radius, cost
+    scaling factor) ``costs`` is them inflated, computed when first asked for: a run publishes its
+    costmap every few frames, and the chain needs only ``lethal`` and ``holes`` in between."""
+
+    projected: npt.NDArray[np.uint8]
     origin_xy: tuple[float, float]
     resolution: float
     lethal: npt.NDArray[np.bool_]  # cells marked by obstacle points (before inflation)
     holes: npt.NDArray[np.bool_]  # cells marked by hole points only
+    inflation: tuple[float, float, float] | None = None
+    _costs: npt.NDArray[np.uint8] | None = field(default=None, init=False, repr=False, compare=False)
+
+    @property
+    def costs(self) -> npt.NDArray[np.uint8]:
+        if self._costs is None:
+            self._costs = (
+                self.projected if self.inflation is None else inflate(self.projected, self.resolution, *self.inflation)
+            )
+        return self._costs
 
     def cell_centres(self, mask: npt.NDArray[np.bool_]) -> npt.NDArray[np.float64]:
         rows, cols = np.nonzero(mask)
@@ -244,10 +258,10 @@ class RollingCostmap:
         self.voxels[row[keep], col[keep], lev[keep]] = V_FREE
 
     def grid(self) -> CostmapGrid:
-        """Project the columns to 2D and inflate."""
+        """Project the columns to 2D (inflated when its ``costs`` are first read)."""
         costs, obstacle, hole = _project(self.voxels)
-        costs = inflate(costs, self.resolution, self.inscribed, self.inflation_radius, self.cost_scaling_factor)
-        return CostmapGrid(costs, self.origin_xy, self.resolution, obstacle, hole)
+        inflation = (self.inscribed, self.inflation_radius, self.cost_scaling_factor)
+        return CostmapGrid(costs, self.origin_xy, self.resolution, obstacle, hole, inflation)
 
     def update(
         self,
