@@ -13,7 +13,7 @@ from tests.io.test_reader_roundtrip import STEP, T0, build_cloud, build_depth
 from tofnav_cli.core.frames import Odometry, StampedTransform
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.damage import strict_reading
-from tofnav_cli.io.reader import open_recording
+from tofnav_cli.io.reader import FrameEvent, OdomEvent, open_recording
 
 
 def altered(build: Any, change: Any) -> Any:
@@ -98,8 +98,8 @@ def test_stamps_backwards_and_clocks_apart(tmp_path: Path, capsys: Any) -> None:
 
     path = write_bag(tmp_path, "mcap", altered(build_cloud, change))
     with open_recording(path) as recording:
-        kinds = [kind for kind, _, _ in recording.stream()]
-    assert kinds.count("frame") == 3 and kinds.count("odom") == 3
+        kinds = [type(event) for event in recording.stream()]
+    assert kinds.count(FrameEvent) == 3 and kinds.count(OdomEvent) == 3
     lines = warnings_of(capsys)
     assert any("/odom: 3 messages with clock" in line and "sim time" in line for line in lines), lines
     assert any("/scan: 1 message with backwards" in line for line in lines), lines

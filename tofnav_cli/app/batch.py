@@ -31,6 +31,7 @@ from tofnav_cli.errors import InputError, TofnavError
 from tofnav_cli.io.damage import strict as reading_strict
 from tofnav_cli.io.damage import strict_reading
 from tofnav_cli.io.output_guard import Output, output, remove_stale_temporaries, report_outputs
+from tofnav_cli.io.reader import Event
 
 Summary = dict[str, Any]
 OnDone = Callable[[Summary], None]
@@ -263,7 +264,7 @@ def skipped_summary(task: Task) -> Summary:
 def _cancel_checker(event_name: str) -> Wrap:
     """A wrap for a task's stream that raises ``BatchCancelled`` soon after the batch's event is set."""
 
-    def wrap(items: Iterator[tuple[str, int, Any]]) -> Iterator[tuple[str, int, Any]]:
+    def wrap(items: Iterator[Event]) -> Iterator[Event]:
         event = _distributed().Event(event_name)
         checked = 0.0  # the first item checks: a task queued before the cancel ends at once
         for item in items:

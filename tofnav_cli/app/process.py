@@ -33,11 +33,12 @@ from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quatern
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.calibration_files import Calibration
 from tofnav_cli.io.damage import warn
+from tofnav_cli.io.reader import Event, FrameEvent, OdomEvent, Recording, ScanEvent, TransformEvent
 from tofnav_cli.io.run_tables import write_summary_csv
 from tofnav_cli.mapping.costmap import CostmapGrid
 from tofnav_cli.text import printable
 
-Wrap = Callable[[Iterator[tuple[str, int, Any]]], Iterator[tuple[str, int, Any]]]
+Wrap = Callable[[Iterator[Event]], Iterator[Event]]
 
 
 @dataclass
@@ -51,7 +52,7 @@ class TransformPlan:
 
 
 def plan_transforms(
-    recording: Any,
+    recording: Recording,
     config: Config,
     *,
     camera_frame: str,
@@ -60,7 +61,7 @@ def plan_transforms(
     tf_children: set[str],
 ) -> TransformPlan:
     """Camera -> base from the calibration, the recording or (captures, a static sensor) the configured chain."""
-    tf: TransformBuffer = recording.transforms()
+    tf = recording.transforms()
     base, odom = config.frames.base_frame, config.frames.odom_frame
     sources = {"camera_transform": "recording /tf_static", "odometry": "recording /tf"}
     added: list[tuple[str, str, npt.NDArray[np.float64]]] = []
@@ -107,7 +108,7 @@ def default_camera(config: Config, frame: ToFFrame) -> CameraModel | None:
 
 
 def process_recording(
-    recording: Any,
+    recording: Recording,
     output: Path | str,
     config: Config,
     *,
@@ -127,7 +128,7 @@ def process_recording(
     output = Path(output)
     capture = recording.format == "camcube"
     allow_defaults = capture or config.frames.static_sensor
-    zdepth = recording.format != "camcube" and recording.frame_source() == "depth"
+    zdepth = recording.frame_source() == "depth"
     # from the transforms' own pass: a separate pass over /tf would decompress every chunk once more
     tf_children: set[str] = set() if capture else recording.tf_children()
     chain: Chain | None = None
@@ -148,17 +149,19 @@ def process_recording(
             rows = csv.writer(stack.enter_context(AtomicFile(csv_path)))
         pending: tuple[CostmapGrid, int, int] | None = None
         items = recording.stream(("frame", "scan", "odom", "tf"), max_frames=max_frames)
-        for kind, logged, item in wrap(items) if wrap is not None else items:
-            if kind == "scan":
-                normalized.write_scan(out, item, log_ns=logged)
-                continue
-            if kind == "odom":
-                normalized.write_odometry(out, item, log_ns=logged)
-                continue
-            if kind == "tf":
-                normalized.write_tf_message(out, item.transforms, logged, static=False)
-                continue
-            frame: ToFFrame = item
+        for event in wrap(items) if wrap is not None else items:
+            match event:
+                case ScanEvent(logged, scan):
+                    normalized.write_scan(out, scan, log_ns=logged)
+                    continue
+                case OdomEvent(logged, odometry):
+                    normalized.write_odometry(out, odometry, log_ns=logged)
+                    continue
+                case TransformEvent(logged, transforms=edges):
+                    normalized.write_tf_message(out, edges, logged, static=False)
+                    continue
+                case FrameEvent(logged, frame):
+                    pass
             if not frame.frame_id:
                 frame = replace(frame, frame_id=config.camera.frame_id)
             if calibration is not None and calibration.camera is not None and frame.points.size:
@@ -268,7 +271,7 @@ def run_output_paths(
 
 
 def run_summary(
-    recording: Any,
+    recording: Recording,
     output: Path,
     *,
     record: RunRecord,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
@@ -22,6 +22,9 @@ from tofnav_cli.cli.topic_options import (
     StrictFlag,
     selection_of,
 )
+
+if TYPE_CHECKING:
+    from tofnav_cli.io.reader import Recording
 
 
 def register(app: typer.Typer) -> None:
@@ -72,7 +75,7 @@ def register(app: typer.Typer) -> None:
 
 
 def ingest_recording(
-    recording: Any,
+    recording: Recording,
     output: Path | str,
     config: dict[str, Any],
     *,
@@ -83,6 +86,7 @@ def ingest_recording(
     """Copy a recording's frames, camera, laser, odometry and TF into a normalized output; atomic."""
     from tofnav_cli.errors import InputError
     from tofnav_cli.io import normalized
+    from tofnav_cli.io.reader import FrameEvent, OdomEvent, ScanEvent, TransformEvent
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
     first = recording.start_ns
@@ -91,22 +95,24 @@ def ingest_recording(
     camera = recording.camera
     frames = 0
     with RecordingWriter(output, metadata=provenance(config, recording.path)) as out:
-        for _, logged, group in recording.stream(("tf_static",)):
-            normalized.write_tf_message(out, group.transforms, logged, static=True)
+        for static in recording.stream(("tf_static",)):
+            if isinstance(static, TransformEvent):
+                normalized.write_tf_message(out, static.transforms, static.log_ns, static=True)
         items = recording.stream(("frame", "scan", "odom", "tf"), start_ns, end_ns, max_frames)
-        for kind, logged, item in progress(items, "ingest"):
-            if kind == "frame":
-                normalized.write_frame(out, item, log_ns=logged)
-                frame_camera = item.camera or (camera if item.organized else None)
-                if frame_camera is not None:
-                    normalized.write_camera_info(out, frame_camera, item.stamp_ns, item.frame_id, log_ns=logged)
-                frames += 1
-            elif kind == "scan":
-                normalized.write_scan(out, item, log_ns=logged)
-            elif kind == "odom":
-                normalized.write_odometry(out, item, log_ns=logged)
-            else:
-                normalized.write_tf_message(out, item.transforms, logged, static=False)
+        for event in progress(items, "ingest"):
+            match event:
+                case FrameEvent(logged, frame):
+                    normalized.write_frame(out, frame, log_ns=logged)
+                    frame_camera = frame.camera or (camera if frame.organized else None)
+                    if frame_camera is not None:
+                        normalized.write_camera_info(out, frame_camera, frame.stamp_ns, frame.frame_id, log_ns=logged)
+                    frames += 1
+                case ScanEvent(logged, scan):
+                    normalized.write_scan(out, scan, log_ns=logged)
+                case OdomEvent(logged, odometry):
+                    normalized.write_odometry(out, odometry, log_ns=logged)
+                case TransformEvent(logged, transforms=edges):
+                    normalized.write_tf_message(out, edges, logged, static=False)
         if frames == 0:
             raise InputError(f"{recording.path}: no frames between --start and --end")
         counts = out.counts

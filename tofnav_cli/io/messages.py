@@ -5,6 +5,7 @@ Only standard message types: sensor_msgs, nav_msgs, geometry_msgs, visualization
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -158,7 +159,7 @@ class MessageFactory:
             ),
         )
 
-    def tf_message(self, transforms: list[StampedTransform]) -> Any:
+    def tf_message(self, transforms: Sequence[StampedTransform]) -> Any:
         stamped = []
         for tf in transforms:
             t, q = tf.translation, tf.rotation

@@ -6,6 +6,8 @@ where invalid), ``/tof/camera_info`` the camera model, ``/tf_static`` and ``/tf`
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, quaternion_from_matrix
@@ -77,7 +79,9 @@ def write_transforms(writer: RecordingWriter, transforms: list[StampedTransform]
         i = j
 
 
-def write_tf_message(writer: RecordingWriter, transforms: list[StampedTransform], stamp_ns: int, static: bool) -> None:
+def write_tf_message(
+    writer: RecordingWriter, transforms: Sequence[StampedTransform], stamp_ns: int, static: bool
+) -> None:
     """One TFMessage as it was recorded (on /tf_static when static, else /tf)."""
     topic = TF_STATIC_TOPIC if static else TF_TOPIC
     writer.write(topic, "tf2_msgs/msg/TFMessage", writer.msgs.tf_message(transforms), stamp_ns)

@@ -2,10 +2,13 @@
 
 ``open_recording(path, topics)`` returns a :class:`Recording`; its ``frames()`` stream ToF frames one
 message at a time (memory flat with the recording's length) and ``scans()``, ``odometry()`` and
-``transforms()`` give the side streams. Frames of a ROS recording come from an organized or
-unorganized PointCloud2, or from a depth Image paired with amplitude (and intensity) Images by stamp
-and projected through CameraInfo. Explicit topic flags win; without them a depth Image with its
-CameraInfo is preferred over a PointCloud2, because it carries the camera model.
+``transforms()`` give the side streams. ``stream()`` is one time-ordered pass over all of them as typed
+events (:data:`Event`: a :class:`FrameEvent`, :class:`ScanEvent`, :class:`OdomEvent` or
+:class:`TransformEvent`, each with its log time), for callers to ``match`` on. Frames of a ROS
+recording come from an organized or unorganized PointCloud2, or from a depth Image paired with
+amplitude (and intensity) Images by stamp and projected through CameraInfo. Explicit topic flags win;
+without them a depth Image with its CameraInfo is preferred over a PointCloud2, because it carries the
+camera model.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -35,8 +38,43 @@ from tofnav_cli.io.pointcloud2 import amplitude_field, decode_pointcloud2, xyz_a
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
 PAIR_BUFFER = 64  # messages kept per image role while waiting for a partner
-STREAM_KINDS = ("frame", "scan", "odom", "tf", "tf_static")
+StreamKind = Literal["frame", "scan", "odom", "tf", "tf_static"]
+STREAM_KINDS: tuple[StreamKind, ...] = ("frame", "scan", "odom", "tf", "tf_static")
+FrameSource = Literal["cloud", "depth", "capture"]
 FRAME_ROLES = ("cloud", "depth", "amplitude", "intensity")
+
+
+@dataclass(frozen=True)
+class FrameEvent:
+    """A ToF frame; a frame of paired images carries the log time of the message that completed it."""
+
+    log_ns: int
+    frame: ToFFrame
+
+
+@dataclass(frozen=True)
+class ScanEvent:
+    log_ns: int
+    scan: LaserScan
+
+
+@dataclass(frozen=True)
+class OdomEvent:
+    log_ns: int
+    odometry: Odometry
+
+
+@dataclass(frozen=True)
+class TransformEvent:
+    """The transforms of one TFMessage on /tf (``static`` False) or /tf_static."""
+
+    log_ns: int
+    topic: str
+    static: bool
+    transforms: tuple[StampedTransform, ...]
+
+
+Event = FrameEvent | ScanEvent | OdomEvent | TransformEvent
 
 
 @dataclass
@@ -100,6 +138,10 @@ class Recording(ABC):
         """A JSON-able summary: what ``tofnav info --json`` prints."""
 
     @abstractmethod
+    def frame_source(self) -> FrameSource:
+        """Where frames come from: "cloud" (PointCloud2), "depth" (z-depth Images) or "capture" (CamCube)."""
+
+    @abstractmethod
     def frames(
         self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
     ) -> Iterator[ToFFrame]:
@@ -116,14 +158,14 @@ class Recording(ABC):
     @abstractmethod
     def stream(
         self,
-        kinds: Iterable[str] = STREAM_KINDS,
+        kinds: Iterable[StreamKind] = STREAM_KINDS,
         start_ns: int | None = None,
         end_ns: int | None = None,
         max_frames: int | None = None,
-    ) -> Iterator[tuple[str, int, Any]]:
-        """One time-ordered pass of (kind, log time ns, item): ("frame", ToFFrame), ("scan", LaserScan),
-        ("odom", Odometry), ("tf" | "tf_static", TfGroup) for the kinds asked; stops after ``max_frames``
-        frames. A frame of paired images carries the log time of the message that completed it."""
+    ) -> Iterator[Event]:
+        """One time-ordered pass of the events of the kinds asked: "frame" (:class:`FrameEvent`), "scan",
+        "odom", "tf" and "tf_static" (:class:`TransformEvent`, ``static`` set); stops after
+        ``max_frames`` frames."""
 
     @abstractmethod
     def transforms(self) -> TransformBuffer:
@@ -201,16 +243,19 @@ class CamCubeRecording(Recording):
     ) -> Iterator[ToFFrame]:
         yield from self.capture.frames(start_ns, end_ns, max_frames)
 
+    def frame_source(self) -> FrameSource:
+        return "capture"
+
     def stream(
         self,
-        kinds: Iterable[str] = STREAM_KINDS,
+        kinds: Iterable[StreamKind] = STREAM_KINDS,
         start_ns: int | None = None,
         end_ns: int | None = None,
         max_frames: int | None = None,
-    ) -> Iterator[tuple[str, int, Any]]:
+    ) -> Iterator[Event]:
         if "frame" in set(kinds):
             for frame in self.capture.frames(start_ns, end_ns, max_frames):
-                yield "frame", frame.stamp_ns, frame
+                yield FrameEvent(frame.stamp_ns, frame)
 
     def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
         yield from ()
@@ -281,16 +326,6 @@ class _Pairing:
                 recent.popleft()
 
 
-@dataclass
-class TfGroup:
-    """The transforms of one TFMessage."""
-
-    topic: str
-    stamp_ns: int
-    static: bool
-    transforms: list[StampedTransform]
-
-
 def scan_from_message(msg: Any, logged: int) -> LaserScan:
     return LaserScan(
         stamp_ns=header_stamp_ns(msg, logged),
@@ -318,8 +353,7 @@ def odometry_from_message(msg: Any, logged: int) -> Odometry:
     )
 
 
-def tf_group_from_message(topic: str, msg: Any, logged: int) -> TfGroup:
-    static = topics.is_static_tf(topic)
+def transforms_from_message(msg: Any, logged: int, static: bool) -> list[StampedTransform]:
     out = []
     for tf in msg.transforms:
         t, q = tf.transform.translation, tf.transform.rotation
@@ -333,7 +367,7 @@ def tf_group_from_message(topic: str, msg: Any, logged: int) -> TfGroup:
                 static=static,
             )
         )
-    return TfGroup(topic, logged, static, out)
+    return out
 
 
 class _DepthStream:
@@ -477,7 +511,7 @@ class RosRecording(Recording):
             return None
         return topic
 
-    def frame_source(self) -> str:
+    def frame_source(self) -> FrameSource:
         """ "cloud" or "depth": where frames come from; InputError when neither can be decided."""
         flags = self.selection
         if flags.cloud is not None:
@@ -505,32 +539,38 @@ class RosRecording(Recording):
     def frames(
         self, start_ns: int | None = None, end_ns: int | None = None, max_frames: int | None = None
     ) -> Iterator[ToFFrame]:
-        for _, _, frame in self.stream(("frame",), start_ns, end_ns, max_frames):
-            yield frame
+        for event in self.stream(("frame",), start_ns, end_ns, max_frames):
+            if isinstance(event, FrameEvent):
+                yield event.frame
 
     def scans(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[LaserScan]:
-        for _, _, scan in self.stream(("scan",), start_ns, end_ns):
-            yield scan
+        for event in self.stream(("scan",), start_ns, end_ns):
+            if isinstance(event, ScanEvent):
+                yield event.scan
 
     def odometry(self, start_ns: int | None = None, end_ns: int | None = None) -> Iterator[Odometry]:
-        for _, _, odom in self.stream(("odom",), start_ns, end_ns):
-            yield odom
+        for event in self.stream(("odom",), start_ns, end_ns):
+            if isinstance(event, OdomEvent):
+                yield event.odometry
 
     def transforms(self) -> TransformBuffer:
         if self._transforms is not None:
             return self._transforms
         buffer = TransformBuffer()
         odometry: list[Odometry] = []
-        kinds = ("tf", "tf_static", "odom") if self.roles.get("odom") is not None else ("tf", "tf_static")
+        kinds: tuple[StreamKind, ...] = ("tf", "tf_static")
+        if self.roles.get("odom") is not None:
+            kinds += ("odom",)
         tf_children: set[str] = set()
-        for kind, _, item in self.stream(kinds):
-            if kind == "odom":
-                odometry.append(item)
-            else:
-                for tf in item.transforms:
-                    buffer.add(tf)
-                if kind == "tf":
-                    tf_children.update(t.child for t in item.transforms)
+        for event in self.stream(kinds):
+            match event:
+                case OdomEvent(odometry=odom):
+                    odometry.append(odom)
+                case TransformEvent(static=static, transforms=group):
+                    for tf in group:
+                        buffer.add(tf)
+                    if not static:
+                        tf_children.update(t.child for t in group)
         children = {child for _, child, _ in buffer.edges()}
         for odom in odometry:
             if odom.child_frame_id in children or not odom.frame_id or not odom.child_frame_id:
@@ -548,12 +588,12 @@ class RosRecording(Recording):
 
     def stream(
         self,
-        kinds: Iterable[str] = STREAM_KINDS,
+        kinds: Iterable[StreamKind] = STREAM_KINDS,
         start_ns: int | None = None,
         end_ns: int | None = None,
         max_frames: int | None = None,
-    ) -> Iterator[tuple[str, int, Any]]:
-        wanted = set(kinds)
+    ) -> Iterator[Event]:
+        wanted: set[str] = set(kinds)
         unknown = wanted - set(STREAM_KINDS)
         if unknown:
             raise ValueError(f"unknown stream kinds {sorted(unknown)}")
@@ -592,7 +632,7 @@ class RosRecording(Recording):
         end_ns: int | None,
         max_frames: int | None,
         camera_in_pass: str | None,
-    ) -> Iterator[tuple[str, int, Any]]:
+    ) -> Iterator[Event]:
         checks = self.checks
         frame_topic = self.frame_topic() if "frame" in wanted else ""
         count = 0
@@ -628,7 +668,7 @@ class RosRecording(Recording):
                 for frame in frames:
                     checks.stamp(frame_topic, frame.stamp_ns)
                     frame.index = count
-                    yield "frame", logged, frame
+                    yield FrameEvent(logged, frame)
                     count += 1
                     if max_frames is not None and count >= max_frames:
                         if wanted == {"frame"}:
@@ -638,20 +678,20 @@ class RosRecording(Recording):
             elif role == "laser":
                 scan = scan_from_message(msg, logged)
                 checks.stamp(topic, scan.stamp_ns)
-                yield "scan", logged, scan
+                yield ScanEvent(logged, scan)
             elif role == "odom":
                 odom = odometry_from_message(msg, logged)
                 if checks.odometry(topic, odom):
-                    yield "odom", logged, odom
+                    yield OdomEvent(logged, odom)
             else:
-                group = tf_group_from_message(topic, msg, logged)
-                group.transforms = checks.transforms(topic, group.transforms)
-                yield ("tf_static" if group.static else "tf"), logged, group
+                static = topics.is_static_tf(topic)
+                edges = checks.transforms(topic, transforms_from_message(msg, logged, static))
+                yield TransformEvent(logged, topic, static, tuple(edges))
         if depth is not None and limit_ns is None:
             for frame in depth.flush():
                 checks.stamp(frame_topic, frame.stamp_ns)
                 frame.index = count
-                yield "frame", logged, frame
+                yield FrameEvent(logged, frame)
                 count += 1
                 if max_frames is not None and count >= max_frames:
                     return
