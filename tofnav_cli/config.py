@@ -14,11 +14,14 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, TypeGuard, TypeVar, cast
 
 import tomli_w
 
-from tofnav_cli.errors import InputError
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
+from tofnav_cli.errors import InputError, read_input
 
 
 @dataclass(frozen=True)
@@ -56,8 +59,6 @@ POSITIVE = Range(0.0, low_open=True)
 NON_NEGATIVE = Range(0.0)
 FRACTION = Range(0.0, 1.0)
 MAX_COSTMAP_VOXELS = 2**27
-# the thesis's one amplitude limit of a ToF pixel (3.2.1), kept by the chain and by the target-free calibration
-AMPLITUDE_THRESHOLD = 200.0
 
 
 def whole(low: int, high: float = math.inf) -> Range:
@@ -72,12 +73,17 @@ def above(low: float, high: float) -> Range:
     return Range(low, high, low_open=True)
 
 
-def param(default: Any, unit: str, section: str, doc: str, accepts: Range | None = None) -> Any:
-    """A configuration field with its unit, its thesis section, a one-line meaning and its range."""
+T = TypeVar("T")
+
+
+def param(default: T, unit: str, section: str, doc: str, accepts: Range | None = None) -> T:
+    """A configuration field with its unit, its thesis section, a one-line meaning and its range.
+
+    It returns the dataclass field, typed as its value, as ``dataclasses.field`` itself is typed."""
     metadata = {"unit": unit, "section": section, "doc": doc, "range": accepts}
     if isinstance(default, list | tuple):
         value = copy.deepcopy(list(default))
-        return field(default_factory=lambda: copy.deepcopy(value), metadata=metadata)
+        return cast(T, field(default_factory=lambda: copy.deepcopy(value), metadata=metadata))
     return field(default=default, metadata=metadata)
 
 
@@ -157,7 +163,11 @@ AMPLITUDE_APPLIES = ("auto", "always", "never")
 class AmplitudeFilterConfig:
     enabled: bool = param(True, "", "3.2.1", "drop pixels of low amplitude")
     threshold: float = param(
-        AMPLITUDE_THRESHOLD, "camera units", "3.2.1, 4.2", "minimum amplitude kept (mode threshold)", NON_NEGATIVE
+        200.0,
+        "camera units",
+        "3.2.1, 4.2",
+        "minimum amplitude kept (mode threshold); also the calibrations' limit of a ToF pixel",
+        NON_NEGATIVE,
     )
     mode: str = param(
         "threshold",
@@ -540,9 +550,7 @@ class LocalPlannerConfig:
 
 @dataclass
 class TargetFreeConfig:
-    amplitude_min: float = param(
-        AMPLITUDE_THRESHOLD, "camera units", "3.2.1", "minimum amplitude of a ToF pixel", NON_NEGATIVE
-    )
+    # ToF pixels below amplitude_filter.threshold (3.2.1) are left out, as in the chain
     max_range_m: float = param(5.0, "m", "3.2.3", "farthest ToF pixel and laser return used", POSITIVE)
     normal_step_px: int = param(4, "px", "4.1", "pixel step of the grid normals", whole(1, 64))
     max_jump_m: float = param(0.15, "m", "4.1", "largest step between grid neighbours of a normal", POSITIVE)
@@ -628,18 +636,19 @@ class Config:
     local_planner: LocalPlannerConfig = field(default_factory=LocalPlannerConfig)
     target_free: TargetFreeConfig = field(default_factory=TargetFreeConfig)
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, dict[str, object]]:
+        """Section -> parameter -> value, as JSON and TOML take them."""
         return dataclasses.asdict(self)
 
 
-def _merge(target: Any, values: dict[str, Any], where: str) -> None:
+def _merge(target: DataclassInstance, values: Mapping[str, object], where: str) -> None:
     known = {f.name: f for f in dataclasses.fields(target)}
     for key, value in values.items():
         if key not in known:
             msg = f"{where}: unknown parameter '{key}' (expected one of: {', '.join(sorted(known))})"
             raise InputError(msg)
         current = getattr(target, key)
-        if dataclasses.is_dataclass(current) and isinstance(value, dict):
+        if dataclasses.is_dataclass(current) and not isinstance(current, type) and isinstance(value, dict):
             _merge(current, value, f"{where} [{key}]" if "[" not in where else f"{where[:-1]}.{key}]")
         elif key == "tf_chain":
             setattr(target, key, _transforms(value, f"{where} tf_chain"))
@@ -647,7 +656,7 @@ def _merge(target: Any, values: dict[str, Any], where: str) -> None:
             setattr(target, key, _coerce(current, value, f"{where} {key}"))
 
 
-def _transforms(value: Any, where: str) -> list[TransformConfig]:
+def _transforms(value: object, where: str) -> list[TransformConfig]:
     keys = [f.name for f in dataclasses.fields(TransformConfig)]
     if not isinstance(value, list):
         raise InputError(f"{where}: expected a list of tables with {', '.join(keys)}, got {_shown(value)}")
@@ -672,16 +681,16 @@ def _transforms(value: Any, where: str) -> list[TransformConfig]:
     return chain
 
 
-def _is_number(value: Any) -> bool:
+def _is_number(value: object) -> TypeGuard[int | float]:
     return isinstance(value, int | float) and not isinstance(value, bool)
 
 
-def _shown(value: Any, limit: int = 60) -> str:
+def _shown(value: object, limit: int = 60) -> str:
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _coerce(current: Any, value: Any, where: str) -> Any:
+def _coerce(current: object, value: object, where: str) -> object:
     if isinstance(current, bool):
         if not isinstance(value, bool):
             raise InputError(f"{where}: expected true or false, got {_shown(value)}")
@@ -698,7 +707,7 @@ def _coerce(current: Any, value: Any, where: str) -> Any:
     raise InputError(f"{where}: expected {type(current).__name__}, got {_shown(value)}")
 
 
-def _check_value(value: Any, accepts: Range, where: str, unit: str) -> None:
+def _check_value(value: object, accepts: Range, where: str, unit: str) -> None:
     expected = f"{accepts}{f' ({unit})' if unit else ''}"
     if isinstance(value, list):
         if accepts.items is not None and not accepts.items[0] <= len(value) <= accepts.items[1]:
@@ -712,7 +721,7 @@ def _check_value(value: Any, accepts: Range, where: str, unit: str) -> None:
         raise InputError(f"{where} = {_shown(value)}: expected {expected}")
 
 
-def check_parameter(section: type, name: str, value: Any, where: str) -> None:
+def check_parameter(section: type[DataclassInstance], name: str, value: object, where: str) -> None:
     """Refuse ``value`` read from elsewhere (a calibration file) when it is outside the range of ``section.name``."""
     f = next(f for f in dataclasses.fields(section) if f.name == name)
     _check_value(value, f.metadata["range"], where, f.metadata["unit"])
@@ -732,21 +741,16 @@ def check_config(config: Config, where: str) -> None:
             raise InputError(f"{where} [{section.name}] {problem}")
 
 
-def load_config(path: Path | None = None, overrides: dict[str, Any] | None = None) -> Config:
+def load_config(path: Path | None = None, overrides: Mapping[str, object] | None = None) -> Config:
     """Thesis defaults, then the TOML file, then flag overrides (dotted keys: ``voxel.obstacle_leaf_m``).
 
     Every value is checked against its range before anything uses it.
     """
     config = Config()
     if path is not None:
+        raw = read_input(path, "configuration file", "TOML")
         try:
-            values = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except FileNotFoundError as exc:
-            raise InputError(f"{path}: configuration file not found") from exc
-        except IsADirectoryError as exc:
-            raise InputError(f"{path}: is a directory, expected a configuration file (TOML)") from exc
-        except OSError as exc:
-            raise InputError(f"{path}: cannot read the configuration file ({exc.strerror or exc})") from exc
+            values = tomllib.loads(raw.decode("utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
             raise InputError(f"{path}: not a valid TOML file ({exc})") from exc
         _merge(config, values, f"{path}:")
@@ -754,7 +758,7 @@ def load_config(path: Path | None = None, overrides: dict[str, Any] | None = Non
     if overrides:
         for dotted, value in overrides.items():
             *parents, leaf = dotted.split(".")
-            nested: dict[str, Any] = {leaf: value}
+            nested: dict[str, object] = {leaf: value}
             for parent in reversed(parents):
                 nested = {parent: nested}
             _merge(config, nested, "option:")
@@ -775,7 +779,7 @@ def _printable_toml(text: str) -> str:
     )
 
 
-def _comment(meta: Mapping[str, Any]) -> str:
+def _comment(meta: Mapping[str, object]) -> str:
     unit = f" [{meta['unit']}]" if meta.get("unit") else ""
     accepts = f"; {meta['range']}" if meta.get("range") else ""
     return f"# {meta['doc']}{unit} (section {meta['section']}{accepts})\n"

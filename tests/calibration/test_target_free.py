@@ -46,8 +46,10 @@ def _errors(m: np.ndarray, true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def test_converges_to_the_truth(corner: Path) -> None:
     true = _true(corner)
     initial = _compose(OFFSET, true)
-    cfg = Config().target_free
-    result = refine_target_free(collect_frames(read_frame_scan_pairs(corner), initial, cfg), initial, cfg)
+    config = Config()
+    cfg = config.target_free
+    frames = collect_frames(read_frame_scan_pairs(corner), initial, cfg, config.amplitude_filter.threshold)
+    result = refine_target_free(frames, initial, cfg)
     rot, trans = _errors(result.laser_to_camera, true)
     # measured: 1.0 deg, 28 mm -> 0.09 deg, 3.8 mm (seed 3, 4 frames)
     assert abs(rot[2]) < 0.3
@@ -79,7 +81,7 @@ def test_collect_frames_keeps_at_most_max_frames(corner: Path) -> None:
     import dataclasses
 
     cfg = dataclasses.replace(Config().target_free, max_frames=2)
-    frames = collect_frames(read_frame_scan_pairs(corner), _true(corner), cfg)
+    frames = collect_frames(read_frame_scan_pairs(corner), _true(corner), cfg, Config().amplitude_filter.threshold)
     assert [f.stamp_ns for f in frames] == sorted(f.stamp_ns for f in frames)
     assert len(frames) == 2
 

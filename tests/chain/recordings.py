@@ -120,6 +120,7 @@ def write_recording(
         "poses": poses,
         "grid": {"frame": "odom", "resolution": RES, "origin": list(GRID_ORIGIN), "shape": list(GRID_SHAPE)},
         "max_step_m": cfg.traversability.max_step_m,
+        "view_range_m": cfg.pass_through.max_m,
     }
     (truth / "truth.json").write_text(json.dumps(meta), encoding="utf-8")
     np.save(truth / "labels.npy", np.stack(labels).astype(np.uint8))

@@ -126,7 +126,7 @@ def make_frame(
 
 def sensor_params() -> SensorParams:
     """The CamCube model's noise parameters."""
-    return SensorParams()
+    return SensorParams.of(Config().camera)
 
 
 def pose(x: float, y: float, yaw: float) -> npt.NDArray[np.float64]:

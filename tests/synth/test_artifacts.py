@@ -17,7 +17,7 @@ from tofnav_cli.synth.raycast import LABEL_GROUND, LABEL_OBSTACLE, SceneGeometry
 from tofnav_cli.synth.sensor import Measurement, SensorParams
 
 H, W = 40, 60
-SENSOR = SensorParams()
+SENSOR = SensorParams.of(Config().camera)
 
 
 def _rays() -> npt.NDArray[np.float32]:

@@ -18,7 +18,7 @@ def test_checkerboard_amplitude_follows_the_texture() -> None:
     # a 1 x 1 m board 1.5 m in front of the camera (optical frame: x right, y down, z forward)
     board = rectangle("board", [-0.5, -0.5, 1.5], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], 9, texture_uv=halves)
     camera = camera_model(Config())
-    rig = ToFRig(camera, SensorParams(), seed=0)
+    rig = ToFRig(camera, SensorParams.of(Config().camera), seed=0)
     frame = rig.render(SceneGeometry([board]), np.eye(4), np.random.default_rng(0))
     labels = frame.centre.label.reshape(camera.height, camera.width)
     row = int(camera.cy)

@@ -8,9 +8,10 @@ import itertools
 import numpy as np
 import pytest
 
+from tofnav_cli.config import CameraConfig
 from tofnav_cli.synth.sensor import SensorParams, fixed_pattern, measure, vignetting
 
-PARAMS = SensorParams()
+PARAMS = SensorParams.of(CameraConfig())
 NOISELESS = dataclasses.replace(PARAMS, shot_gain=0.0, read_noise=0.0)
 
 

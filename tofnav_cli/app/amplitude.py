@@ -33,9 +33,9 @@ class AmplitudeSetting:
     fit: NoiseFit | None = None
     fit_frames: int = 0
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> dict[str, object]:
         a = self.config.amplitude_filter
-        out: dict[str, Any] = {
+        out: dict[str, object] = {
             "applied": self.applied,
             "mode": a.mode,
             "threshold": round(a.threshold, 3) if self.applied else None,

@@ -306,7 +306,8 @@ def calibrate_extrinsic(options: ExtrinsicOptions, config: Config) -> ExtrinsicR
         from tofnav_cli.calibration.target_free import collect_frames, refine_target_free
 
         cfg = config.target_free
-        tf_result = refine_target_free(collect_frames(pairs, start.matrix, cfg), start.matrix, cfg, str(o.recording))
+        frames = collect_frames(pairs, start.matrix, cfg, config.amplitude_filter.threshold)
+        tf_result = refine_target_free(frames, start.matrix, cfg, str(o.recording))
         summary = tf_result.summary()
         laser_to_camera = tf_result.laser_to_camera
         recorded: dict[str, Any] = {

@@ -15,7 +15,6 @@ from collections.abc import Callable, Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -279,7 +278,7 @@ def run_summary(
     elapsed_s: float,
     camera_source: str,
     plan: TransformPlan,
-    calibration: dict[str, Any] | None,
+    calibration: dict[str, object] | None,
 ) -> RunSummary:
     """The run summary (what ``--json`` prints and the summary CSV holds)."""
     ms = {name: float(record.column(f"ms_{name}").mean()) for name in record.stage_names}

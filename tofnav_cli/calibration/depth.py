@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.config import Config
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.depth_correction import AMPLITUDE_REF, HARMONICS, DepthCorrection, apply_depth_correction
 from tofnav_cli.core.frames import LaserScan, ToFFrame
@@ -47,7 +48,7 @@ class WallData:
 
 
 def accumulate_wall(
-    frames: Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], float]],
+    frames: Iterable[tuple[FloatArray, FloatArray, float]],
     camera: CameraModel,
     unambiguous_range_m: float,
 ) -> WallData:
@@ -205,7 +206,7 @@ def read_wall_capture(
         raise InputError(f"{path}: {len(capture)} frames but {len(distances)} wall distances")
     cam = camera or capture.info.camera
 
-    def frames() -> Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], float]]:
+    def frames() -> Iterable[tuple[FloatArray, FloatArray, float]]:
         read = 0
         for index, wall in enumerate(distances):
             try:
@@ -346,7 +347,7 @@ class PlaneWallStats:
 
 
 def accumulate_plane_wall(
-    frames: Iterable[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]],
+    frames: Iterable[tuple[FloatArray, FloatArray, tuple[Array, float] | None]],
     camera: CameraModel,
     unambiguous_range_m: float,
     source: str,
@@ -447,7 +448,7 @@ def laser_wall_planes(
     pairs: Iterable[tuple[ToFFrame, LaserScan]],
     laser_from_camera: Array,
     min_points: int = MIN_LINE_POINTS,
-) -> Iterator[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]]:
+) -> Iterator[tuple[FloatArray, FloatArray, tuple[Array, float] | None]]:
     """(ToF frame, laser scan) pairs -> (radial distance, amplitude, the laser's wall plane in the camera
     frame or None when the laser sees no wall in the camera's view)."""
     sector: tuple[float, float] | None = None
@@ -482,13 +483,13 @@ class LaserWallResult:
     laser_from_camera: Array
 
 
-def _range_image(frame: ToFFrame, camera: CameraModel | None) -> npt.NDArray[np.floating]:
+def _range_image(frame: ToFFrame, camera: CameraModel | None) -> FloatArray:
     if camera is None:
         return frame.range_m
     z = frame.points[..., 2].astype(np.float64)
     if z.shape != (camera.height, camera.width):
         raise InputError(f"depth frame is {z.shape[1]}x{z.shape[0]}, --intrinsics is {camera.width}x{camera.height}")
-    out: npt.NDArray[np.floating] = z / camera.pixel_rays()[..., 2]
+    out: FloatArray = z / camera.pixel_rays()[..., 2]
     return out
 
 
@@ -542,7 +543,7 @@ def read_laser_wall_recording(
     unambiguous = config.camera.unambiguous_range_m
     stats = PlaneWallStats()
 
-    def frames() -> Iterator[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]]:
+    def frames() -> Iterator[tuple[FloatArray, FloatArray, tuple[Array, float] | None]]:
         for frame, scan in _chain_first(first, pairs):
             frame.camera = cam
             for _, amp, plane in laser_wall_planes([(frame, scan)], matrix):
@@ -598,7 +599,7 @@ def read_truth_wall_recording(
     if cam is None:
         raise InputError(f"{path}: no camera_info for the depth frames (give --intrinsics)")
 
-    def frames() -> Iterator[tuple[npt.NDArray[np.floating], npt.NDArray[np.floating], tuple[Array, float] | None]]:
+    def frames() -> Iterator[tuple[FloatArray, FloatArray, tuple[Array, float] | None]]:
         for frame, _ in _chain_first(first, pairs):
             yield _range_image(frame, camera), frame.amplitude, planes.get(frame.stamp_ns)
 

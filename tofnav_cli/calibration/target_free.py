@@ -102,8 +102,9 @@ class TargetFreeResult:
         }
 
 
-def steep_points(frame: ToFFrame, laser_from_camera: Array, cfg: TargetFreeConfig) -> Array:
-    """Valid pixels on steep surfaces (normal within ``cfg.max_normal_z`` of the scan plane), camera frame.
+def steep_points(frame: ToFFrame, laser_from_camera: Array, cfg: TargetFreeConfig, amplitude_min: float) -> Array:
+    """Valid pixels of at least ``amplitude_min`` on steep surfaces (normal within ``cfg.max_normal_z``
+    of the scan plane), camera frame.
 
     Normals come from the organized grid (differences over a few pixels), so that the ground, which
     the laser never sees, drops out before any neighbourhood is formed.
@@ -118,7 +119,7 @@ def steep_points(frame: ToFFrame, laser_from_camera: Array, cfg: TargetFreeConfi
         normals = normals / norm[..., None]
     centre = pts[k:-k, k:-k]
     ok = frame.valid[k:-k, k:-k] & np.isfinite(norm) & (norm > 0)
-    ok &= frame.amplitude[k:-k, k:-k] >= cfg.amplitude_min
+    ok &= frame.amplitude[k:-k, k:-k] >= amplitude_min
     ok &= np.linalg.norm(np.nan_to_num(centre), axis=-1) <= cfg.max_range_m
     # a normal across a depth jump is not a surface's
     span = np.maximum(np.linalg.norm(du, axis=-1), np.linalg.norm(dv, axis=-1))
@@ -133,11 +134,13 @@ def steep_points(frame: ToFFrame, laser_from_camera: Array, cfg: TargetFreeConfi
     return out[::step]
 
 
-def surface_frame(frame: ToFFrame, scan: LaserScan, laser_from_camera: Array, cfg: TargetFreeConfig) -> SurfaceFrame:
+def surface_frame(
+    frame: ToFFrame, scan: LaserScan, laser_from_camera: Array, cfg: TargetFreeConfig, amplitude_min: float
+) -> SurfaceFrame:
     xy = scan.points_xy()
     keep = np.hypot(xy[:, 0], xy[:, 1]) <= cfg.max_range_m
     laser = np.column_stack([xy[keep], np.zeros(int(keep.sum()))])
-    return SurfaceFrame(frame.stamp_ns, steep_points(frame, laser_from_camera, cfg), laser)
+    return SurfaceFrame(frame.stamp_ns, steep_points(frame, laser_from_camera, cfg, amplitude_min), laser)
 
 
 def match(
@@ -346,9 +349,10 @@ def _basis(
 
 
 def collect_frames(
-    pairs: Iterable[tuple[ToFFrame, LaserScan]], initial: Array, cfg: TargetFreeConfig
+    pairs: Iterable[tuple[ToFFrame, LaserScan]], initial: Array, cfg: TargetFreeConfig, amplitude_min: float
 ) -> list[SurfaceFrame]:
-    """At most ``cfg.max_frames`` frames spread evenly over the recording, streamed.
+    """At most ``cfg.max_frames`` frames spread evenly over the recording, streamed; ToF pixels below
+    ``amplitude_min`` (the chain's amplitude threshold, 3.2.1) are left out.
 
     When the list is full every other frame is dropped and the stride doubles, so memory stays bounded
     whatever the recording's length.
@@ -358,7 +362,7 @@ def collect_frames(
     for i, (frame, scan) in enumerate(pairs):
         if i % stride:
             continue
-        kept.append(surface_frame(frame, scan, initial, cfg))
+        kept.append(surface_frame(frame, scan, initial, cfg, amplitude_min))
         if len(kept) > cfg.max_frames:
             kept = kept[::2]
             stride *= 2

@@ -13,10 +13,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from tofnav_cli.core.arrays import FloatArray
 
-def statistical_outliers(
-    points: npt.NDArray[np.floating], neighbours: int, std_multiplier: float
-) -> npt.NDArray[np.bool_]:
+
+def statistical_outliers(points: FloatArray, neighbours: int, std_multiplier: float) -> npt.NDArray[np.bool_]:
     """Keep-mask of the points that are not statistical outliers."""
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     n = pts.shape[0]

@@ -3,6 +3,7 @@ the trajectory and at most four frames."""
 
 from __future__ import annotations
 
+import math
 from array import array
 from dataclasses import dataclass, field
 
@@ -47,7 +48,7 @@ class RunRecord:
     stage_names: list[str]
     series: dict[str, array[float]] = field(default_factory=dict)
     lethal_cells: set[tuple[int, int]] = field(default_factory=set)
-    resolution: float = 0.05
+    resolution: float = math.nan  # the costmap's cell size, from the first frame added
     trajectory: array[float] = field(default_factory=lambda: array("d"))
     snapshots: dict[str, Snapshot] = field(default_factory=dict)
     final_costmap: CostmapGrid | None = None

@@ -4,7 +4,6 @@ and the entry of a batch run that failed. Both turn into JSON and CSV rows only 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
 
 from tofnav_cli.io.run_tables import SUMMARY_COLUMNS
 
@@ -16,7 +15,7 @@ class CalibrationSources:
     intrinsics: str
     camera_transform: str
     odometry: str
-    directory: dict[str, Any] | None = None
+    directory: dict[str, object] | None = None
 
 
 @dataclass
@@ -40,12 +39,12 @@ class RunSummary:
     lethal_cells_seen: int
     calibration: CalibrationSources
     topics: dict[str, int] = field(default_factory=dict)
-    amplitude_filter: dict[str, Any] | None = None  # how the amplitude filter applied (mode, threshold, reason)
+    amplitude_filter: dict[str, object] | None = None  # how the amplitude filter applied (mode, threshold, reason)
     csv: str | None = None
     summary_csv: str | None = None
     report: str | None = None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         """The JSON object; the keys of files not written are left out."""
         out = asdict(self)
         for key in ("csv", "summary_csv", "report", "amplitude_filter"):
@@ -81,7 +80,7 @@ class RunFailure:
     error: str
     exit_code: int
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         return asdict(self)
 
     def to_csv_row(self) -> list[str]:

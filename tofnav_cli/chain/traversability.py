@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.io.labels import Label
 
 
@@ -49,10 +50,10 @@ def slope_limit_deg(max_slope_deg: float, limits: list[float], base_from_camera:
 
 
 def classify(
-    heights: npt.NDArray[np.floating],
-    normals_base: npt.NDArray[np.floating],
+    heights: FloatArray,
+    normals_base: FloatArray,
     has_normal: npt.NDArray[np.bool_],
-    span: npt.NDArray[np.floating] | None,
+    span: FloatArray | None,
     max_slope_deg: float,
     max_step_m: float,
     robot_height_m: float,

@@ -14,10 +14,12 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from tofnav_cli.core.arrays import FloatArray, IntArray
+
 Cloud = npt.NDArray[np.float64]
 
 
-def voxel_keys(points: npt.NDArray[np.floating], leaf: float) -> npt.NDArray[np.int64]:
+def voxel_keys(points: FloatArray, leaf: float) -> npt.NDArray[np.int64]:
     """Integer cell coordinates floor(p / leaf), N x 3."""
     keys: npt.NDArray[np.int64] = np.floor(np.asarray(points, np.float64) / leaf).astype(np.int64)
     return keys
@@ -58,13 +60,19 @@ def packed_keys(cells: npt.NDArray[np.int64]) -> npt.NDArray[np.int64] | None:
     return key if fits else None
 
 
-def _group(pts: Cloud, cells: npt.NDArray[np.int64]) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+def cell_groups(cells: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+    """For N x D integer cells: each row's group (groups in the rows' lexicographic order) and each
+    group's size."""
     key = packed_keys(cells)
     if key is None:
         _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
     else:
         _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1).astype(np.intp)
+    return inverse.reshape(-1).astype(np.intp), counts
+
+
+def _group(pts: Cloud, cells: npt.NDArray[np.int64]) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+    inverse, counts = cell_groups(cells)
     sums = np.empty((counts.size, 3))
     for axis in range(3):
         sums[:, axis] = np.bincount(inverse, weights=pts[:, axis], minlength=counts.size)
@@ -72,9 +80,7 @@ def _group(pts: Cloud, cells: npt.NDArray[np.int64]) -> tuple[Cloud, npt.NDArray
     return centroids, inverse, counts.astype(np.int64)
 
 
-def voxel_downsample(
-    points: npt.NDArray[np.floating], leaf: float
-) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+def voxel_downsample(points: FloatArray, leaf: float) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
     """Centroids of the occupied voxels, the voxel of every input point, and the points per voxel."""
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     if pts.shape[0] == 0:
@@ -115,8 +121,8 @@ def _centroids(
 
 
 def voxel_downsample_classes(
-    points: npt.NDArray[np.floating],
-    labels: npt.NDArray[np.integer],
+    points: FloatArray,
+    labels: IntArray,
     classes: tuple[int, ...],
     leaf: float,
 ) -> tuple[Cloud, npt.NDArray[np.uint8], npt.NDArray[np.intp]]:
@@ -139,12 +145,7 @@ def voxel_downsample_classes(
     if chosen.size == 0:
         return np.zeros((0, 3)), np.zeros(0, np.uint8), pixel_voxel.reshape(np.shape(labels))
     cells = _class_cells(pts, point_rank, chosen, float(leaf))
-    key = packed_keys(cells)
-    if key is None:
-        _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    else:
-        _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1).astype(np.intp)
+    inverse, counts = cell_groups(cells)
     cents, first = _centroids(pts, chosen, inverse, counts.astype(np.int64))
     voxel_labels = np.asarray(classes, np.uint8)[point_rank[chosen][first]]
     pixel_voxel[chosen] = inverse

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from tofnav_cli.core.arrays import FloatArray
 
 Array = npt.NDArray[np.float64]
 
@@ -22,7 +23,7 @@ class CameraModel:
     distortion: tuple[float, ...] = field(default=(0.0, 0.0, 0.0, 0.0, 0.0))
     distortion_model: str = "plumb_bob"
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, object]:
         """The size, matrix and distortion as JSON values (summaries and truth files)."""
         return {
             "width": self.width,
@@ -83,14 +84,14 @@ class CameraModel:
         out: Array = rays / np.linalg.norm(rays, axis=2, keepdims=True)
         return out
 
-    def radial_to_points(self, distance: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
+    def radial_to_points(self, distance: FloatArray) -> npt.NDArray[np.float32]:
         """Radial distance image (metres along the ray) -> H x W x 3 points; NaN where not finite or <= 0."""
         dist = np.asarray(distance, dtype=np.float64)
         ok = np.isfinite(dist) & (dist > 0)
         pts = self.pixel_rays() * np.where(ok, dist, np.nan)[..., np.newaxis]
         return pts.astype(np.float32)
 
-    def zdepth_to_points(self, depth: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]:
+    def zdepth_to_points(self, depth: FloatArray) -> npt.NDArray[np.float32]:
         """z-depth image (REP 118: metres along the optical axis) -> H x W x 3 points."""
         rays = self.pixel_rays()
         dz = np.asarray(depth, dtype=np.float64)

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.errors import InputError
 
@@ -62,7 +63,7 @@ class DepthCorrection:
 
 
 def apply_depth_correction(
-    distance: npt.NDArray[np.floating], amplitude: npt.NDArray[np.floating], correction: DepthCorrection
+    distance: FloatArray, amplitude: FloatArray, correction: DepthCorrection
 ) -> npt.NDArray[np.float32]:
     """Radial distance image (H x W, metres) -> corrected distance; NaN stays NaN."""
     d = np.asarray(distance, np.float64)

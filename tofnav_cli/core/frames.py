@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.core.camera import CameraModel
 
 FloatImage = npt.NDArray[np.float32]
@@ -72,9 +73,9 @@ class ToFFrame:
     def from_points(
         stamp_ns: int,
         frame_id: str,
-        points: npt.NDArray[np.floating],
-        amplitude: npt.NDArray[np.floating] | None = None,
-        intensity: npt.NDArray[np.floating] | None = None,
+        points: FloatArray,
+        amplitude: FloatArray | None = None,
+        intensity: FloatArray | None = None,
         camera: CameraModel | None = None,
         organized: bool = True,
     ) -> ToFFrame:

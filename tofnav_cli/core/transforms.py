@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation, Slerp
 
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.core.frames import StampedTransform
 from tofnav_cli.errors import InputError
 
@@ -59,7 +60,7 @@ def invert(m: Matrix) -> Matrix:
     return out
 
 
-def apply(m: Matrix, points: npt.NDArray[np.floating]) -> npt.NDArray[np.float64]:
+def apply(m: Matrix, points: FloatArray) -> npt.NDArray[np.float64]:
     """Transform ... x 3 points by a 4x4."""
     pts = np.asarray(points, dtype=np.float64)
     out: npt.NDArray[np.float64] = pts @ m[:3, :3].T + m[:3, 3]

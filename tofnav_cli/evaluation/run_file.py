@@ -183,7 +183,7 @@ def _obstacle_seen(truth: Any) -> npt.NDArray[np.bool_] | None:
     from tofnav_cli.evaluation.visibility import obstacle_cells_seen
 
     meta = truth.meta
-    needed = ("camera", "static_transforms", "poses", "max_step_m")
+    needed = ("camera", "static_transforms", "poses", "max_step_m", "view_range_m")
     if truth.labels is None or truth.ranges is None or any(k not in meta for k in needed):
         return None
     if len(meta["poses"]) != truth.labels.shape[0]:
@@ -194,7 +194,7 @@ def _obstacle_seen(truth: Any) -> npt.NDArray[np.bool_] | None:
         truth.ranges,
         truth.grid.cells_of,
         truth.grid.shape,
-        float(meta.get("view_range_m", 5.0)),
+        float(meta["view_range_m"]),
         float(meta["max_step_m"]),
         truth.label_codes.get("obstacle", 2),
     )
@@ -209,7 +209,7 @@ def _hole_closest(truth: Any) -> dict[int, float] | None:
     from tofnav_cli.evaluation.visibility import hole_closest_ranges
 
     meta = truth.meta
-    needed = ("camera", "static_transforms", "poses")
+    needed = ("camera", "static_transforms", "poses", "view_range_m")
     if truth.labels is None or truth.ranges is None or any(k not in meta for k in needed):
         return None
     if len(meta["poses"]) != truth.labels.shape[0]:
@@ -221,6 +221,6 @@ def _hole_closest(truth: Any) -> dict[int, float] | None:
         truth.ranges,
         truth.grid,
         _grow_labels(ids.astype(np.int32), 1),
-        float(meta.get("view_range_m", 5.0)),
+        float(meta["view_range_m"]),
         truth.label_codes.get("hole", 3),
     )

@@ -331,7 +331,7 @@ class Calibration:
     depth_file: Path | None = None
     not_applied: list[Path] = field(default_factory=list)
 
-    def describe(self) -> dict[str, Any]:
+    def describe(self) -> dict[str, object]:
         return {
             "directory": str(self.directory),
             "intrinsics": str(self.camera_file) if self.camera_file else None,

@@ -14,7 +14,6 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from tofnav_cli.errors import InputError
 
@@ -60,7 +59,7 @@ class Damage:
     last_ns: int | None = None  # log time of the last complete message
     skipped: list[str] = field(default_factory=list)  # frames or messages left out, named
 
-    def summary(self) -> dict[str, Any]:
+    def summary(self) -> dict[str, object]:
         return {
             "kind": self.kind,
             "detail": self.detail,

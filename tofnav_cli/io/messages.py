@@ -13,6 +13,7 @@ import numpy.typing as npt
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
 
@@ -57,7 +58,7 @@ class MessageFactory:
         self,
         stamp_ns: int,
         frame_id: str,
-        fields: dict[str, npt.NDArray[np.floating]],
+        fields: dict[str, FloatArray],
         height: int,
         width: int,
         dense: bool = False,

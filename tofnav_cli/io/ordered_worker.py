@@ -11,9 +11,10 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import Any, TypeVar
+from typing import TypeVar, TypeVarTuple
 
 T = TypeVar("T")
+Ts = TypeVarTuple("Ts")
 
 
 class OrderedWorker:
@@ -27,9 +28,9 @@ class OrderedWorker:
     def __init__(self, depth: int = 64, name: str = "tofnav-worker") -> None:
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix=name)
         self._slots = threading.BoundedSemaphore(depth)
-        self._pending: deque[Future[Any]] = deque()
+        self._pending: deque[Future[object]] = deque()
 
-    def _release(self, _: Future[Any]) -> None:
+    def _release(self, _: Future[object]) -> None:
         self._slots.release()
 
     def _raise_failures(self, wait: bool = False) -> None:
@@ -38,14 +39,14 @@ class OrderedWorker:
             if error is not None:
                 raise error
 
-    def submit(self, fn: Callable[..., Any], *args: Any) -> None:
+    def submit(self, fn: Callable[[*Ts], object], *args: *Ts) -> None:
         self._raise_failures()
         self._slots.acquire()
         future = self._pool.submit(fn, *args)
         future.add_done_callback(self._release)
         self._pending.append(future)
 
-    def call(self, fn: Callable[..., T], *args: Any) -> T:
+    def call(self, fn: Callable[[*Ts], T], *args: *Ts) -> T:
         self.drain()
         return self._pool.submit(fn, *args).result()
 

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 
 from tofnav_cli.core.frames import Odometry, StampedTransform
 from tofnav_cli.errors import InputError
@@ -125,7 +126,7 @@ class Plausibility:
         self._clock = None
 
 
-def _pose_problem(translation: np.ndarray, rotation: np.ndarray) -> str | None:
+def _pose_problem(translation: npt.NDArray[np.float64], rotation: npt.NDArray[np.float64]) -> str | None:
     x, y, z = (float(v) for v in translation)
     qx, qy, qz, qw = (float(v) for v in rotation)
     if not all(math.isfinite(v) for v in (x, y, z, qx, qy, qz, qw)):

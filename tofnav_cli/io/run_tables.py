@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterable, Sequence
-from typing import Any, TextIO
+from collections.abc import Iterable, Mapping, Sequence
+from typing import TextIO
 
 SUMMARY_COLUMNS = (
     "input",
@@ -31,14 +31,16 @@ def write_summary_csv(handle: TextIO, rows: Iterable[Sequence[str]]) -> None:
     table.writerows(rows)
 
 
-def summary_row(summary: dict[str, Any]) -> list[str]:
+def summary_row(summary: Mapping[str, object]) -> list[str]:
     """A run's JSON object (a summary, or a failure with its ``error``) as a row of SUMMARY_COLUMNS."""
-    calibration = summary.get("calibration") or {}
+    calibration = summary.get("calibration")
+    sources = calibration if isinstance(calibration, Mapping) else {}
+    skipped = summary.get("skipped_stages")
     values = {
         **summary,
-        "intrinsics": calibration.get("intrinsics"),
-        "camera_transform": calibration.get("camera_transform"),
-        "skipped_stages": " ".join(summary.get("skipped_stages") or []),
+        "intrinsics": sources.get("intrinsics"),
+        "camera_transform": sources.get("camera_transform"),
+        "skipped_stages": " ".join(str(s) for s in skipped) if isinstance(skipped, list) else "",
     }
     if isinstance(values.get("mean_ms_total"), float):
         values["mean_ms_total"] = f"{values['mean_ms_total']:.3f}"

@@ -12,16 +12,9 @@ def read_yaml_mapping(path: Path, what: str = "calibration file", expected: str 
     from ruamel.yaml import YAML
     from ruamel.yaml.error import YAMLError
 
-    from tofnav_cli.errors import InputError
+    from tofnav_cli.errors import InputError, read_input
 
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError as exc:
-        raise InputError(f"{path}: {what} not found") from exc
-    except IsADirectoryError as exc:
-        raise InputError(f"{path}: a directory, expected a {what} (YAML)") from exc
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the {what} ({exc.strerror or exc})") from exc
+    raw = read_input(path, what, "YAML")
     try:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

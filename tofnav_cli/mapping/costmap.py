@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.mapping.inflation import FREE, LETHAL, UNKNOWN, footprint_radii, inflate
 
 V_UNKNOWN = 0
@@ -180,7 +181,7 @@ class RollingCostmap:
         inside = (col >= 0) & (col < self.cells) & (row >= 0) & (row < self.cells) & (lev >= 0) & (lev < self.levels)
         return row, col, lev, inside
 
-    def clear(self, origin: npt.ArrayLike, endpoints: npt.NDArray[np.floating]) -> None:
+    def clear(self, origin: npt.ArrayLike, endpoints: FloatArray) -> None:
         """Free every voxel the rays origin -> endpoint cross (end voxel excluded), within raytrace range."""
         o = np.asarray(origin, np.float64)[:3]
         ends = np.asarray(endpoints, np.float64).reshape(-1, 3)
@@ -211,7 +212,7 @@ class RollingCostmap:
 
     def mark(
         self,
-        points: npt.NDArray[np.floating],
+        points: FloatArray,
         origin: npt.ArrayLike,
         value: int = V_OBSTACLE,
         min_points: int = 1,
@@ -232,7 +233,7 @@ class RollingCostmap:
             row, col, lev = np.unravel_index(uniq[counts >= min_points], self.voxels.shape)
         self.voxels[row, col, lev] = value
 
-    def set_free(self, points: npt.NDArray[np.floating]) -> None:
+    def set_free(self, points: FloatArray) -> None:
         """Free the voxels of seen ground points (heights clamped into the grid), unless occupied."""
         pts = np.asarray(points, np.float64).reshape(-1, 3).copy()
         if pts.shape[0] == 0:
@@ -253,10 +254,10 @@ class RollingCostmap:
         self,
         camera_origin: npt.ArrayLike,
         centre_xy: npt.ArrayLike,
-        obstacles: npt.NDArray[np.floating],
-        clearing: npt.NDArray[np.floating],
-        ground: npt.NDArray[np.floating] | None = None,
-        holes: npt.NDArray[np.floating] | None = None,
+        obstacles: FloatArray,
+        clearing: FloatArray,
+        ground: FloatArray | None = None,
+        holes: FloatArray | None = None,
     ) -> CostmapGrid:
         """One frame (all points in the odometry frame): recentre, clear, free the ground, mark, project."""
         self.recentre(centre_xy)

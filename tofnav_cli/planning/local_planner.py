@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -35,6 +35,8 @@ from tofnav_cli.planning.grid import PlanningGrid
 
 LOCAL_PLANNERS = ("dwa", "rollout")
 Array = npt.NDArray[np.float64]
+S = TypeVar("S", np.bool_, np.float64)  # a table of booleans (blocked) or of metres and costs
+Metric = float | int | str | bool | None  # a value of the trajectory metrics (JSON)
 
 
 @dataclass
@@ -58,7 +60,7 @@ class LocalResult:
     snapshots: list[Snapshot] = field(default_factory=list)
     reached: bool = False
     outcome: str = ""
-    metrics: dict[str, Any] = field(default_factory=dict)
+    metrics: dict[str, Metric] = field(default_factory=dict)
 
 
 def footprint_outline(footprint: list[list[float]], spacing: float) -> Array:
@@ -88,7 +90,7 @@ class CollisionChecker:
         else:
             self.distance = np.full(grid.shape, np.inf)
 
-    def lookup(self, xy: Array, table: npt.NDArray[Any], outside: Any) -> npt.NDArray[Any]:
+    def lookup(self, xy: Array, table: npt.NDArray[S], outside: object) -> npt.NDArray[S]:
         rows, cols = self.grid.shape
         c = np.floor((xy[..., 0] - self.grid.origin[0]) / self.grid.resolution).astype(np.int64)
         r = np.floor((xy[..., 1] - self.grid.origin[1]) / self.grid.resolution).astype(np.int64)
@@ -101,7 +103,7 @@ class CollisionChecker:
         """Distance from each pose's footprint outline to the nearest lethal cell centre, metres."""
         return np.asarray(self._footprint_values(poses, self.distance, np.float64(0.0)).min(axis=-1), dtype=np.float64)
 
-    def _footprint_values(self, poses: Array, table: npt.NDArray[Any], outside: Any) -> npt.NDArray[Any]:
+    def _footprint_values(self, poses: Array, table: npt.NDArray[S], outside: object) -> npt.NDArray[S]:
         c = np.cos(poses[..., 2])[..., None]
         s = np.sin(poses[..., 2])[..., None]
         ox, oy = self.outline[:, 0], self.outline[:, 1]
@@ -303,7 +305,7 @@ def follow_plan(
 
 def trajectory_metrics(
     result: LocalResult, goal: tuple[float, float, float], checker: CollisionChecker
-) -> dict[str, Any]:
+) -> dict[str, Metric]:
     """Time to goal, minimum clearance, length, curvature, goal heading error, in-place rotations."""
     traj = result.trajectory
     xy = traj[:, 1:3]

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
 
 from tofnav_cli.config import GlobalPlannerConfig, LocalPlannerConfig
 from tofnav_cli.errors import InputError
 from tofnav_cli.planning.global_planner import PLANNERS, GlobalPlan, Pose
 from tofnav_cli.planning.grid import PlanningGrid
-from tofnav_cli.planning.local_planner import LOCAL_PLANNERS, LocalResult
+from tofnav_cli.planning.local_planner import LOCAL_PLANNERS, LocalResult, Metric
 
 
 @dataclass(frozen=True)
@@ -78,7 +77,7 @@ class ReplanEvent:
     length_m: float | None = None
     error: str | None = None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         return {k: v for k, v in asdict(self).items() if v is not None}
 
 
@@ -93,15 +92,15 @@ class PlanSummary:
     global_plan: dict[str, float | int | str]
     frame_id: str
     costmap_stamp_ns: int
-    metrics: dict[str, Any] | None = None
+    metrics: dict[str, Metric] | None = None
     bspline_reference: dict[str, float | int | str] | None = None
     output: str | None = None
     replans: list[ReplanEvent] | None = None
     report: str | None = None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         """The JSON object: the global plan under ``global``; the keys of what is absent are left out."""
-        out: dict[str, Any] = {
+        out: dict[str, object] = {
             "success": self.success,
             "length_m": self.length_m,
             "cost": self.cost,

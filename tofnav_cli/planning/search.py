@@ -29,6 +29,7 @@ from numba import njit
 SQRT2 = 1.4142135623730951
 BLOCKED = np.uint8(1)
 CLOSED = np.uint8(2)
+Slots = npt.NDArray[np.int32]  # the heap's cells, or each cell's slot in it
 
 
 @njit(cache=True)
@@ -111,13 +112,7 @@ def dijkstra_buckets(
                 nxt = cur + offsets[k]
                 if state[nxt] & BLOCKED:
                     continue
-                if k < 4:
-                    cand = g + 0.5 * (wc + w[nxt])
-                else:
-                    dc = columns[k]
-                    if (state[cur + dc] | state[nxt - dc]) & BLOCKED:
-                        continue
-                    cand = g + (0.5 * SQRT2) * (wc + w[nxt])
+                cand = _step_cost(state, w, columns, cur, nxt, k, g, wc)
                 if cand < potential[nxt]:
                     potential[nxt] = cand
                     parent[nxt] = cur
@@ -131,6 +126,35 @@ def dijkstra_buckets(
     return potential, parent, last, settled
 
 
+@njit(cache=True, inline="always")
+def _step_cost(
+    state: npt.NDArray[np.uint8],
+    w: npt.NDArray[np.float64],
+    columns: npt.NDArray[np.int64],
+    cur: int,
+    nxt: int,
+    k: int,
+    g: float,
+    wc: float,
+) -> float:
+    """Potential of ``nxt`` reached from ``cur`` (potential ``g``, weight ``wc``) by neighbour ``k``
+    (0-3 straight, 4-7 diagonal); inf for a diagonal that cuts a blocked corner."""
+    if k < 4:
+        return g + 0.5 * (wc + w[nxt])
+    dc = columns[k]
+    if (state[cur + dc] | state[nxt - dc]) & BLOCKED:
+        return np.inf
+    return g + (0.5 * SQRT2) * (wc + w[nxt])
+
+
+@njit(cache=True)
+def _place(heap: Slots, keys: npt.NDArray[np.float64], pos: Slots, i: int, node: int, key: float) -> None:
+    """Put ``node`` with ``key`` at heap slot ``i``."""
+    heap[i] = node
+    keys[i] = key
+    pos[node] = i
+
+
 @njit(cache=True)
 def _sift_up(heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: npt.NDArray[np.int32], i: int) -> None:
     node = heap[i]
@@ -139,13 +163,9 @@ def _sift_up(heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: np
         up = (i - 1) >> 1
         if keys[up] <= key:
             break
-        heap[i] = heap[up]
-        keys[i] = keys[up]
-        pos[heap[i]] = i
+        _place(heap, keys, pos, i, heap[up], keys[up])
         i = up
-    heap[i] = node
-    keys[i] = key
-    pos[node] = i
+    _place(heap, keys, pos, i, node, key)
 
 
 @njit(cache=True)
@@ -162,13 +182,9 @@ def _sift_down(
             child += 1
         if keys[child] >= key:
             break
-        heap[i] = heap[child]
-        keys[i] = keys[child]
-        pos[heap[i]] = i
+        _place(heap, keys, pos, i, heap[child], keys[child])
         i = child
-    heap[i] = node
-    keys[i] = key
-    pos[node] = i
+    _place(heap, keys, pos, i, node, key)
 
 
 @njit(cache=True)
@@ -227,13 +243,7 @@ def astar_heap(
             nxt = cur + offsets[k]
             if state[nxt] != 0:
                 continue
-            if k < 4:
-                cand = g + 0.5 * (wc + w[nxt])
-            else:
-                dc = columns[k]
-                if (state[cur + dc] | state[nxt - dc]) & BLOCKED:
-                    continue
-                cand = g + (0.5 * SQRT2) * (wc + w[nxt])
+            cand = _step_cost(state, w, columns, cur, nxt, k, g, wc)
             if cand < potential[nxt]:
                 potential[nxt] = cand
                 parent[nxt] = cur

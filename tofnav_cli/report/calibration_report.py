@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -111,13 +112,26 @@ def depth_report(
     return _write(directory, "depth.html", render_report("Depth calibration", header, sections))
 
 
-def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str, str]) -> Path:
+def _top_views(
+    initial: npt.NDArray[np.float64],
+    refined: npt.NDArray[np.float64],
+    draw: Callable[[Any, npt.NDArray[np.float64]], None],
+) -> tuple[Any, Any]:
+    """Two top views of the laser frame side by side, sharing their axes: ``draw(ax, laser_from_camera)``
+    through the initial transform, then through the estimated one."""
     fig = new_figure(12.0, 5.0)
     axes = fig.subplots(1, 2, sharex=True, sharey=True)
-    for ax, m, title in (
-        (axes[0], result.initial, "before (initial transform)"),
-        (axes[1], result.laser_to_camera, "after"),
-    ):
+    for ax, m, title in ((axes[0], initial, "before (initial transform)"), (axes[1], refined, "after")):
+        draw(ax, m)
+        ax.set_title(title)
+        ax.set_xlabel("x laser (m)")
+        ax.set_aspect("equal")
+    axes[0].set_ylabel("y laser (m)")
+    return fig, axes
+
+
+def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str, str]) -> Path:
+    def draw(ax: Any, m: npt.NDArray[np.float64]) -> None:
         for obs in result.observations:
             if not obs.used:
                 continue
@@ -126,10 +140,8 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
             near = np.abs(board[:, 2]) < 0.02
             ax.plot(board[near, 0], board[near, 1], ".", ms=1, color="tab:green")
             ax.plot(obs.laser_points[obs.on_board, 0], obs.laser_points[obs.on_board, 1], ".", ms=2, color="black")
-        ax.set_title(title)
-        ax.set_xlabel("x laser (m)")
-        ax.set_aspect("equal")
-    axes[0].set_ylabel("y laser (m)")
+
+    fig, _ = _top_views(result.initial, result.laser_to_camera, draw)
     note = (
         "Grey: ToF board points in the laser frame; green: those within 2 cm of the scan plane; "
         "black: laser points on the board. After calibration black lies on green."
@@ -191,21 +203,15 @@ def _gap_histogram(result: TargetFreeResult, reach_m: float = 0.1) -> Figure:
 
 def target_free_report(directory: Path, result: TargetFreeResult, header: dict[str, str]) -> Path:
     """Top view of the laser returns over the steep ToF surfaces, through the initial and the refined transform."""
-    fig = new_figure(12.0, 5.0)
-    axes = fig.subplots(1, 2, sharex=True, sharey=True)
-    for ax, m, title in (
-        (axes[0], result.initial, "before (initial transform)"),
-        (axes[1], result.laser_to_camera, "after"),
-    ):
+
+    def draw(ax: Any, m: npt.NDArray[np.float64]) -> None:
         for frame in result.frames:
             if len(frame.tof_points):
                 tof = apply(m, frame.tof_points)
                 ax.plot(tof[:, 0], tof[:, 1], ",", color="tab:green")
             ax.plot(frame.laser_points[:, 0], frame.laser_points[:, 1], ".", ms=1.5, color="black")
-        ax.set_title(title)
-        ax.set_xlabel("x laser (m)")
-        ax.set_aspect("equal")
-    axes[0].set_ylabel("y laser (m)")
+
+    fig, axes = _top_views(result.initial, result.laser_to_camera, draw)
     tof_x = [apply(result.laser_to_camera, f.tof_points)[:, 0] for f in result.frames if len(f.tof_points)]
     if tof_x:
         reach = float(np.quantile(np.concatenate(tof_x), 0.99)) + 0.5

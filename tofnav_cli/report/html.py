@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import io
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -44,6 +45,13 @@ def figure_png(fig: Any, dpi: int = 110) -> bytes:
     fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return buffer.getvalue()
+
+
+def grid_extent(origin_xy: Sequence[float], shape: tuple[int, ...], resolution: float) -> tuple[float, ...]:
+    """imshow's extent (left, right, bottom, top) of a grid of ``shape`` (rows, cols) cells."""
+    rows, cols = shape[:2]
+    x, y = float(origin_xy[0]), float(origin_xy[1])
+    return (x, x + cols * resolution, y, y + rows * resolution)
 
 
 def new_figure(width: float = 6.0, height: float = 4.0) -> Any:

@@ -11,18 +11,12 @@ import numpy as np
 from tofnav_cli.planning.global_planner import GlobalPlan
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.outcome import PlanOutcome, Replanning
-from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
+from tofnav_cli.report.html import Figure, Section, Table, figure_png, grid_extent, new_figure, render_report
 from tofnav_cli.text import for_figure
 
 
 def _costmap_axes(ax: Any, grid: PlanningGrid) -> None:
-    rows, cols = grid.shape
-    extent = (
-        grid.origin[0],
-        grid.origin[0] + cols * grid.resolution,
-        grid.origin[1],
-        grid.origin[1] + rows * grid.resolution,
-    )
+    extent = grid_extent(grid.origin, grid.shape, grid.resolution)
     shown = np.ma.masked_equal(grid.costs.astype(np.float64), 255)
     ax.set_facecolor("#c8c8e0")
     ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tofnav_cli.io.labels import LABEL_NAMES, Label
-from tofnav_cli.report.html import Figure, Section, Table, figure_png, new_figure, render_report
+from tofnav_cli.report.html import Figure, Section, Table, figure_png, grid_extent, new_figure, render_report
 
 if TYPE_CHECKING:
     from tofnav_cli.chain.run_record import RunRecord
@@ -80,13 +80,7 @@ def _costmap_figure(record: RunRecord) -> Figure:
     if grid is not None:
         costs = grid.costs.astype(np.float64)
         shown = np.where(costs == 255, np.nan, costs)
-        h, w = costs.shape
-        extent = (
-            grid.origin_xy[0],
-            grid.origin_xy[0] + w * grid.resolution,
-            grid.origin_xy[1],
-            grid.origin_xy[1] + h * grid.resolution,
-        )
+        extent = grid_extent(grid.origin_xy, costs.shape, grid.resolution)
         ax.imshow(shown, origin="lower", extent=extent, cmap="viridis", vmin=0, vmax=254, interpolation="nearest")
     lethal = record.lethal_xy()
     if lethal.size:

@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.config import TransformConfig
+from tofnav_cli.core.transforms import matrix_from_rpy
 from tofnav_cli.errors import InputError
 from tofnav_cli.synth.raycast import LABEL_GROUND, LABEL_OBSTACLE, SceneGeometry
 from tofnav_cli.synth.sensor import Measurement, SensorParams
@@ -137,20 +138,27 @@ def parse_assignments(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def _camera_edge(height_m: float, pitch_deg: float, x_m: float = 0.13) -> TransformConfig:
-    """front_laser -> camera of a camera ``height_m`` above the ground, pitched down by ``pitch_deg``."""
-    laser_height = 0.2667 + 0.05  # base_footprint -> base_link -> front_laser of the thesis chain
+def _camera_edge(chain: list[TransformConfig], height_m: float, pitch_deg: float) -> TransformConfig:
+    """The chain's camera edge (its last, parent laser) for a camera ``height_m`` above the ground,
+    pitched down by ``pitch_deg``; its x offset from the laser and its yaw stay those of the chain."""
+    edge = next(tf for tf in chain if not any(other.parent == tf.child for other in chain))
+    base_from_parent = np.eye(4)
+    for tf in chain:
+        if tf is edge:
+            break
+        base_from_parent = base_from_parent @ matrix_from_rpy(tf.translation, tf.rpy)
+    laser_height = float(base_from_parent[2, 3])
     roll = -(math.pi / 2.0 + math.radians(pitch_deg))
-    return TransformConfig(
-        "front_laser", "camera", [x_m, 0.0, round(height_m - laser_height, 4)], [round(roll, 4), 0.0, -1.5707]
-    )
+    translation = [edge.translation[0], 0.0, round(height_m - laser_height, 4)]
+    return TransformConfig(edge.parent, edge.child, translation, [round(roll, 4), 0.0, edge.rpy[2]])
 
 
-# name -> the camera edge of the TF chain; None keeps the scene's (the thesis mounting by default)
-MOUNTINGS: dict[str, TransformConfig | None] = {
-    "thesis": None,  # 0.32 m high, pitched 30 deg down (section 4.1)
-    "high": _camera_edge(0.77, 15.0),  # a taller robot looking far ahead
-    "low": _camera_edge(0.22, 12.0),  # a small robot, the camera nearly level
+# name -> the camera's height above the ground (m) and its pitch down (deg); None keeps the scene's
+# mounting (the thesis one by default: 0.32 m high, pitched 30 deg down, section 4.1)
+MOUNTINGS: dict[str, tuple[float, float] | None] = {
+    "thesis": None,
+    "high": (0.77, 15.0),  # a taller robot looking far ahead
+    "low": (0.22, 12.0),  # a small robot, the camera nearly level
 }
 
 
@@ -158,10 +166,11 @@ def apply_mounting(chain: list[TransformConfig], name: str) -> list[TransformCon
     """The TF chain with the camera edge of mounting ``name``."""
     if name not in MOUNTINGS:
         raise InputError(f"--mounting {name}: expected one of {', '.join(MOUNTINGS)}")
-    edge = MOUNTINGS[name]
-    if edge is None:
+    mounting = MOUNTINGS[name]
+    if mounting is None:
         return chain
-    return [dataclasses.replace(edge) if (tf.parent, tf.child) == (edge.parent, edge.child) else tf for tf in chain]
+    edge = _camera_edge(chain, *mounting)
+    return [edge if (tf.parent, tf.child) == (edge.parent, edge.child) else tf for tf in chain]
 
 
 class ArtifactModel:

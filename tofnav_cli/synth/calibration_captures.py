@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
-from tofnav_cli.config import Config
+from tofnav_cli.config import CameraConfig, Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan
 from tofnav_cli.core.transforms import quaternion_from_matrix, rpy_from_matrix, static_chain
@@ -46,14 +46,14 @@ POSE_DESIGNS = ("spread", "random")
 START_NS = 1_700_000_000_000_000_000
 
 
-def calibration_sensor() -> SensorParams:
+def calibration_sensor(camera: CameraConfig) -> SensorParams:
     """The CamCube model with the offset B kept above the signal amplitude.
 
     Light is never negative, so every raw sample B + M c(x) is >= 0 and B >= M (1 + h3). With the
     model's default ``offset_per_amplitude`` below 1 the samples go negative and are clipped at 0,
     which adds a systematic distance error of about 9 cm that no real camera shows.
     """
-    base = SensorParams()
+    base = SensorParams.of(camera)
     return replace(base, offset_per_amplitude=max(base.offset_per_amplitude, 1.0 + 2.0 * base.third_harmonic))
 
 
@@ -191,13 +191,12 @@ def board_amplitude_views(
     poses: int,
     seed: int,
     *,
-    params: SensorParams | None = None,
+    sensor: SensorParams,
     supersample: int = 4,
     distance: tuple[float, float] = (0.5, 1.2),
     camera_seed: int = 0,
 ) -> Iterator[tuple[npt.NDArray[np.float32], Array]]:
     """ToF amplitude images of the board at ``poses`` random poses; yields (amplitude, board -> camera)."""
-    sensor = params or calibration_sensor()
     rng = np.random.default_rng([seed, 11])
     rays = subpixel_rays(camera, supersample)
     vig = vignetting(camera.pixel_rays(), sensor)
@@ -263,7 +262,9 @@ def write_board_images(
 
     board = board or Board()
     camera = thesis_camera(config)
-    views = board_amplitude_views(board, camera, poses, seed, camera_seed=camera_seed)
+    views = board_amplitude_views(
+        board, camera, poses, seed, sensor=calibration_sensor(config.camera), camera_seed=camera_seed
+    )
     final = Path(str(output).rstrip("/"))
     if final.suffix in (".mcap", ".bag"):
         truth_poses = _write_board_recording(final, camera, views)
@@ -485,7 +486,7 @@ def write_board_laser_recording(
 
     camera = thesis_camera(config)
     laser = LaserParams() if laser_noise_m is None else LaserParams(noise_std_m=laser_noise_m)
-    sensor = calibration_sensor()
+    sensor = calibration_sensor(config.camera)
     thesis = thesis_laser_to_camera(config)
     true_lc = perturbed_extrinsic(thesis, seed)
     size = (1.0, 1.2)
@@ -604,7 +605,7 @@ def write_wall_capture(
     from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 
     camera = thesis_camera(config)
-    sensor = calibration_sensor()
+    sensor = calibration_sensor(config.camera)
     if noise_free:
         sensor = replace(sensor, shot_gain=0.0, read_noise=0.0)
     rng = np.random.default_rng([seed, 41])
@@ -680,7 +681,7 @@ def write_wall_laser_recording(
 
     camera = thesis_camera(config)
     laser = LaserParams()
-    sensor = calibration_sensor()
+    sensor = calibration_sensor(config.camera)
     if noise_free:
         sensor = replace(sensor, shot_gain=0.0, read_noise=0.0)
     laser_from_camera = thesis_laser_to_camera(config)

@@ -171,6 +171,11 @@ def _yaw_matrix(yaw: float) -> Array:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _triangles(quads: Sequence[tuple[int, int, int, int]]) -> npt.NDArray[np.int64]:
+    """Two triangles (a b c, a c d) per quad a b c d of vertex indices."""
+    return np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], np.int64)
+
+
 def box(
     name: str,
     centre_xy: Sequence[float],
@@ -187,8 +192,7 @@ def box(
     vertices = corners @ _yaw_matrix(yaw).T + np.array([centre_xy[0], centre_xy[1], z0])
     # vertex index = 4 z + 2 y + x
     quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
-    triangles = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], np.int64)
-    return Surface(name, vertices, triangles, label, albedo)
+    return Surface(name, vertices, _triangles(quads), label, albedo)
 
 
 def cylinder(
@@ -239,8 +243,7 @@ def hole_pit(name: str, rect: Sequence[float], depth: float, label: int, albedo:
     low = [[x, y, z] for x, y, _ in top]
     vertices = np.array(top + low, np.float64)
     quads = [(4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
-    triangles = np.array([t for a, b, c, d in quads for t in ((a, b, c), (a, c, d))], np.int64)
-    return Surface(name, vertices, triangles, label, albedo)
+    return Surface(name, vertices, _triangles(quads), label, albedo)
 
 
 def ramp(

@@ -134,15 +134,20 @@ class _Reader:
         value = self.table.get(key)
         return InputError(f"{self.path}: {self.where}{key}: expected {expected}, got {value!r}")
 
+    def _required(self, key: str, expected: str) -> Any:
+        """The key's value (marked used); a missing key is an InputError."""
+        self.used.add(key)
+        if key not in self.table:
+            raise InputError(f"{self.path}: {self.where}{key}: missing (expected {expected})")
+        return self.table[key]
+
     def number(
         self, key: str, default: float | None = None, positive: bool = False, minimum: float | None = None
     ) -> float:
-        self.used.add(key)
-        if key not in self.table:
-            if default is None:
-                raise InputError(f"{self.path}: {self.where}{key}: missing (expected a number)")
+        if default is not None and key not in self.table:
+            self.used.add(key)
             return default
-        value = self.table[key]
+        value = self._required(key, "a number")
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
             raise self._fail(key, "a number")
         if positive and value <= 0:
@@ -152,12 +157,10 @@ class _Reader:
         return float(value)
 
     def vector(self, key: str, length: int, default: list[float] | None = None) -> list[float]:
-        self.used.add(key)
-        if key not in self.table:
-            if default is None:
-                raise InputError(f"{self.path}: {self.where}{key}: missing (expected {length} numbers)")
+        if default is not None and key not in self.table:
+            self.used.add(key)
             return default
-        value = self.table[key]
+        value = self._required(key, f"{length} numbers")
         if (
             not isinstance(value, list)
             or len(value) != length
@@ -314,10 +317,7 @@ def parse_scene(path: Path, text: str, config: Config, in_memory: bool = False) 
 
     sensor_table = _table(path, data, "sensor")
     known_params = {f.name: f for f in dataclasses.fields(SensorParams)}
-    defaults = SensorParams(
-        modulation_frequency_hz=config.camera.modulation_frequency_hz,
-        integration_time_us=config.camera.integration_time_us,
-    )
+    defaults = SensorParams.of(config.camera)
     values: dict[str, float] = {}
     sensor_reader = _Reader(path, sensor_table, "[sensor] ")
     for key in sensor_table:

@@ -33,17 +33,16 @@ import numpy.typing as npt
 from tofnav_cli.config import CameraConfig
 from tofnav_cli.core.tof import SPEED_OF_LIGHT_M_S, unambiguous_range_m
 
-_CAMERA = CameraConfig()
-
 Array = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)
 class SensorParams:
-    """Parameters of the CamCube measurement model, all in one place."""
+    """Parameters of the CamCube measurement model, all in one place; :meth:`of` takes the camera's
+    modulation and integration time from the configuration (thesis 4.2)."""
 
-    modulation_frequency_hz: float = _CAMERA.modulation_frequency_hz  # from the configuration (thesis 4.2)
-    integration_time_us: float = _CAMERA.integration_time_us  # from the configuration (thesis 4.2)
+    modulation_frequency_hz: float
+    integration_time_us: float
     reference_integration_us: float = 800.0  # integration time at which reference_amplitude holds
     reference_amplitude: float = 20000.0  # amplitude of albedo 1 at 1 m, normal incidence, image centre
     wiggling_amplitude_m: float = 0.03  # half peak-to-peak of the cyclic distance error
@@ -57,6 +56,13 @@ class SensorParams:
     vignetting_power: float = 4.0  # amplitude falls as cos(off-axis angle) ** power
     fixed_pattern_std_m: float = 0.004  # per-pixel distance offset
     fixed_pattern_tilt_m: float = 0.01  # distance offset across the image width (image-plane rotation)
+
+    @classmethod
+    def of(cls, camera: CameraConfig) -> SensorParams:
+        """The model of the configured camera, its other values at their defaults."""
+        return cls(
+            modulation_frequency_hz=camera.modulation_frequency_hz, integration_time_us=camera.integration_time_us
+        )
 
     @property
     def unambiguous_range_m(self) -> float:
