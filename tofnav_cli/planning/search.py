@@ -140,11 +140,11 @@ def _step_cost(
     """Potential of ``nxt`` reached from ``cur`` (potential ``g``, weight ``wc``) by neighbour ``k``
     (0-3 straight, 4-7 diagonal); inf for a diagonal that cuts a blocked corner."""
     if k < 4:
-        return g + 0.5 * (wc + w[nxt])
+        return float(g + 0.5 * (wc + w[nxt]))
     dc = columns[k]
     if (state[cur + dc] | state[nxt - dc]) & BLOCKED:
         return np.inf
-    return g + (0.5 * SQRT2) * (wc + w[nxt])
+    return float(g + (0.5 * SQRT2) * (wc + w[nxt]))
 
 
 @njit(cache=True)
