@@ -30,6 +30,9 @@ SQRT2 = 1.4142135623730951
 BLOCKED = np.uint8(1)
 CLOSED = np.uint8(2)
 Slots = npt.NDArray[np.int32]  # the heap's cells, or each cell's slot in it
+States = npt.NDArray[np.uint8]  # BLOCKED / CLOSED per padded cell
+Weights = npt.NDArray[np.float64]  # cost weight per padded cell
+Steps = npt.NDArray[np.int64]  # per neighbour: the flat offset, or the column step of a diagonal
 
 
 @njit(cache=True)
@@ -127,16 +130,7 @@ def dijkstra_buckets(
 
 
 @njit(cache=True, inline="always")
-def _step_cost(
-    state: npt.NDArray[np.uint8],
-    w: npt.NDArray[np.float64],
-    columns: npt.NDArray[np.int64],
-    cur: int,
-    nxt: int,
-    k: int,
-    g: float,
-    wc: float,
-) -> float:
+def _step_cost(state: States, w: Weights, columns: Steps, cur: int, nxt: int, k: int, g: float, wc: float) -> float:
     """Potential of ``nxt`` reached from ``cur`` (potential ``g``, weight ``wc``) by neighbour ``k``
     (0-3 straight, 4-7 diagonal); inf for a diagonal that cuts a blocked corner."""
     if k < 4:
