@@ -29,10 +29,6 @@ from numba import njit
 SQRT2 = 1.4142135623730951
 BLOCKED = np.uint8(1)
 CLOSED = np.uint8(2)
-Slots = npt.NDArray[np.int32]  # the heap's cells, or each cell's slot in it
-States = npt.NDArray[np.uint8]  # BLOCKED / CLOSED per padded cell
-Weights = npt.NDArray[np.float64]  # cost weight per padded cell
-Steps = npt.NDArray[np.int64]  # per neighbour: the flat offset, or the column step of a diagonal
 
 
 @njit(cache=True)
@@ -115,7 +111,13 @@ def dijkstra_buckets(
                 nxt = cur + offsets[k]
                 if state[nxt] & BLOCKED:
                     continue
-                cand = _step_cost(state, w, columns, cur, nxt, k, g, wc)
+                if k < 4:
+                    cand = g + 0.5 * (wc + w[nxt])
+                else:
+                    dc = columns[k]
+                    if (state[cur + dc] | state[nxt - dc]) & BLOCKED:
+                        continue
+                    cand = g + (0.5 * SQRT2) * (wc + w[nxt])
                 if cand < potential[nxt]:
                     potential[nxt] = cand
                     parent[nxt] = cur
@@ -129,26 +131,6 @@ def dijkstra_buckets(
     return potential, parent, last, settled
 
 
-@njit(cache=True, inline="always")
-def _step_cost(state: States, w: Weights, columns: Steps, cur: int, nxt: int, k: int, g: float, wc: float) -> float:
-    """Potential of ``nxt`` reached from ``cur`` (potential ``g``, weight ``wc``) by neighbour ``k``
-    (0-3 straight, 4-7 diagonal); inf for a diagonal that cuts a blocked corner."""
-    if k < 4:
-        return float(g + 0.5 * (wc + w[nxt]))
-    dc = columns[k]
-    if (state[cur + dc] | state[nxt - dc]) & BLOCKED:
-        return np.inf
-    return float(g + (0.5 * SQRT2) * (wc + w[nxt]))
-
-
-@njit(cache=True)
-def _place(heap: Slots, keys: npt.NDArray[np.float64], pos: Slots, i: int, node: int, key: float) -> None:
-    """Put ``node`` with ``key`` at heap slot ``i``."""
-    heap[i] = node
-    keys[i] = key
-    pos[node] = i
-
-
 @njit(cache=True)
 def _sift_up(heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: npt.NDArray[np.int32], i: int) -> None:
     node = heap[i]
@@ -157,9 +139,13 @@ def _sift_up(heap: npt.NDArray[np.int32], keys: npt.NDArray[np.float64], pos: np
         up = (i - 1) >> 1
         if keys[up] <= key:
             break
-        _place(heap, keys, pos, i, heap[up], keys[up])
+        heap[i] = heap[up]
+        keys[i] = keys[up]
+        pos[heap[i]] = i
         i = up
-    _place(heap, keys, pos, i, node, key)
+    heap[i] = node
+    keys[i] = key
+    pos[node] = i
 
 
 @njit(cache=True)
@@ -176,9 +162,13 @@ def _sift_down(
             child += 1
         if keys[child] >= key:
             break
-        _place(heap, keys, pos, i, heap[child], keys[child])
+        heap[i] = heap[child]
+        keys[i] = keys[child]
+        pos[heap[i]] = i
         i = child
-    _place(heap, keys, pos, i, node, key)
+    heap[i] = node
+    keys[i] = key
+    pos[node] = i
 
 
 @njit(cache=True)
@@ -237,7 +227,13 @@ def astar_heap(
             nxt = cur + offsets[k]
             if state[nxt] != 0:
                 continue
-            cand = _step_cost(state, w, columns, cur, nxt, k, g, wc)
+            if k < 4:
+                cand = g + 0.5 * (wc + w[nxt])
+            else:
+                dc = columns[k]
+                if (state[cur + dc] | state[nxt - dc]) & BLOCKED:
+                    continue
+                cand = g + (0.5 * SQRT2) * (wc + w[nxt])
             if cand < potential[nxt]:
                 potential[nxt] = cand
                 parent[nxt] = cur
