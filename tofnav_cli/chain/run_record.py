@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from array import array
 from dataclasses import dataclass, field
 
@@ -51,7 +52,7 @@ class RunRecord:
     series: dict[str, array[float]] = field(default_factory=dict)
     lethal_cells: set[tuple[int, int]] = field(default_factory=set)  # marked by obstacle points
     hole_cells: set[tuple[int, int]] = field(default_factory=set)  # lethal, marked by hole points only
-    resolution: float = 0.05
+    resolution: float = math.nan  # the costmap's cell size, from the first frame added
     trajectory: array[float] = field(default_factory=lambda: array("d"))
     snapshots: dict[str, Snapshot] = field(default_factory=dict)
     final_costmap: CostmapGrid | None = None

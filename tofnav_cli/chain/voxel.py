@@ -14,10 +14,12 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from tofnav_cli.core.arrays import FloatArray, IntArray
+
 Cloud = npt.NDArray[np.float64]
 
 
-def voxel_keys(points: npt.NDArray[np.floating], leaf: float) -> npt.NDArray[np.int64]:
+def voxel_keys(points: FloatArray, leaf: float) -> npt.NDArray[np.int64]:
     """Integer cell coordinates floor(p / leaf), N x 3."""
     keys: npt.NDArray[np.int64] = np.floor(np.asarray(points, np.float64) / leaf).astype(np.int64)
     return keys
@@ -120,9 +122,7 @@ def _group(pts: Cloud, cells: npt.NDArray[np.int64]) -> tuple[Cloud, npt.NDArray
     return centroids, inverse, counts.astype(np.int64)
 
 
-def voxel_downsample(
-    points: npt.NDArray[np.floating], leaf: float
-) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
+def voxel_downsample(points: FloatArray, leaf: float) -> tuple[Cloud, npt.NDArray[np.intp], npt.NDArray[np.int64]]:
     """Centroids of the occupied voxels, the voxel of every input point, and the points per voxel."""
     pts = np.asarray(points, np.float64).reshape(-1, 3)
     if pts.shape[0] == 0:
@@ -163,8 +163,8 @@ def _centroids(
 
 
 def voxel_downsample_classes(
-    points: npt.NDArray[np.floating],
-    labels: npt.NDArray[np.integer],
+    points: FloatArray,
+    labels: IntArray,
     classes: tuple[int, ...],
     leaf: float,
 ) -> tuple[Cloud, npt.NDArray[np.uint8], npt.NDArray[np.intp]]:

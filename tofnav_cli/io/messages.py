@@ -5,6 +5,7 @@ Only standard message types: sensor_msgs, nav_msgs, geometry_msgs, visualization
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ import numpy.typing as npt
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
+from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
 
@@ -56,7 +58,7 @@ class MessageFactory:
         self,
         stamp_ns: int,
         frame_id: str,
-        fields: dict[str, npt.NDArray[np.floating]],
+        fields: dict[str, FloatArray],
         height: int,
         width: int,
         dense: bool = False,
@@ -158,7 +160,7 @@ class MessageFactory:
             ),
         )
 
-    def tf_message(self, transforms: list[StampedTransform]) -> Any:
+    def tf_message(self, transforms: Sequence[StampedTransform]) -> Any:
         stamped = []
         for tf in transforms:
             t, q = tf.translation, tf.rotation

@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import io
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -120,6 +121,13 @@ def make_figure(fig: Any, title: str, caption: str = "", dpi: int = 110) -> Figu
     """A report figure from a matplotlib figure (closed afterwards), with its legend and colour bars."""
     legend, colorbars, unseen = figure_evidence(fig)
     return Figure(title, figure_png(fig, dpi), caption, legend, colorbars, unseen)
+
+
+def grid_extent(origin_xy: Sequence[float], shape: tuple[int, ...], resolution: float) -> tuple[float, ...]:
+    """imshow's extent (left, right, bottom, top) of a grid of ``shape`` (rows, cols) cells."""
+    rows, cols = shape[:2]
+    x, y = float(origin_xy[0]), float(origin_xy[1])
+    return (x, x + cols * resolution, y, y + rows * resolution)
 
 
 def new_figure(width: float = 6.0, height: float = 4.0) -> Any:

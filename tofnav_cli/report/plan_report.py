@@ -20,6 +20,7 @@ from tofnav_cli.report.html import (
     Section,
     Table,
     colour_bar_beside,
+    grid_extent,
     make_figure,
     new_figure,
     render_report,
@@ -85,13 +86,7 @@ def quantity_value(key: str, value: Any) -> Any:
 
 
 def _costmap_axes(ax: Any, grid: PlanningGrid) -> Any:
-    rows, cols = grid.shape
-    extent = (
-        grid.origin[0],
-        grid.origin[0] + cols * grid.resolution,
-        grid.origin[1],
-        grid.origin[1] + rows * grid.resolution,
-    )
+    extent = grid_extent(grid.origin, grid.shape, grid.resolution)
     shown = np.ma.masked_equal(grid.costs.astype(np.float64), 255)
     ax.set_facecolor(UNKNOWN_COLOUR)
     image = ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")

@@ -18,6 +18,7 @@ from tofnav_cli.report.html import (
     Section,
     Table,
     colour_bar_beside,
+    grid_extent,
     make_figure,
     new_figure,
     render_report,
@@ -173,13 +174,7 @@ def _costmap_figure(record: RunRecord) -> Figure:
     handles: list[Any] = []
     if grid is not None:
         shown = np.ma.masked_equal(grid.costs.astype(np.float64), 255)
-        h, w = shown.shape
-        extent = (
-            grid.origin_xy[0],
-            grid.origin_xy[0] + w * grid.resolution,
-            grid.origin_xy[1],
-            grid.origin_xy[1] + h * grid.resolution,
-        )
+        extent = grid_extent(grid.origin_xy, shown.shape, grid.resolution)
         image = ax.imshow(shown, origin="lower", extent=extent, cmap="Greys", vmin=0, vmax=254, interpolation="nearest")
         colour_bar_beside(fig, ax, image, "cost of the last costmap (0 free, 254 lethal)")
         handles.append(Patch(facecolor=UNKNOWN_COLOUR, edgecolor="grey", label="unknown"))
