@@ -86,11 +86,13 @@ def _frame_ids_resolve(path: Path) -> tuple[dict[str, int], set[str], TransformB
 def test_process_bag_writes_every_topic_with_resolvable_frames(processed) -> None:
     out, summary, _, _ = processed
     counts, frame_ids, tf = _frame_ids_resolve(out)
-    for topic in ("/tofnav/filtered", "/tofnav/obstacles", "/tofnav/traversable", "/tofnav/holes", "/tof/points"):
+    for topic in ("/tofnav/filtered", "/tofnav/obstacles", "/tofnav/traversable", "/tofnav/holes"):
         assert counts[topic] == 4
     assert counts["/tofnav/costmap"] == 2  # frame 0 and the last frame (every 5 frames by default)
-    for topic in ("/tof/camera_info", "/scan", "/odom", "/tf", "/tf_static"):
+    for topic in ("/scan", "/odom", "/tf", "/tf_static"):
         assert counts[topic] >= 1
+    # --inputs none by default: the camera's messages stay in the input
+    assert "/tof/points" not in counts and "/tof/camera_info" not in counts
     assert {"camera", "base_footprint", "odom"} <= frame_ids
     for frame_id in frame_ids:
         assert tf.can_lookup("odom", frame_id), frame_id
@@ -113,7 +115,7 @@ def test_outputs_decode_with_the_mcap_reader(processed) -> None:
     assert set(np.unique(data)) <= set(range(-1, 101))
     assert (data == 100).any()
     cloud = seen["/tofnav/filtered"]
-    assert [f.name for f in cloud.fields] == ["x", "y", "z", "amplitude", "label"]
+    assert [(f.name, f.datatype) for f in cloud.fields] == [("x", 7), ("y", 7), ("z", 7), ("label", 2)]
     assert (cloud.height, cloud.width) == (204, 204)
     assert any("configuration" in m and "input_digest" in m for m in meta.values())
 

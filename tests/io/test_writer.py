@@ -54,7 +54,7 @@ def test_mcap_readable_by_mcap_library(tmp_path: Path) -> None:
         assert meta["tofnav"]["tofnav_version"] == "test"
         summary = reader.get_summary()
         assert summary is not None
-        assert {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        assert {c.compression for c in summary.chunk_indexes} == {"lz4"}  # DEFAULT_COMPRESSION
 
 
 def test_failed_write_leaves_nothing(tmp_path: Path) -> None:

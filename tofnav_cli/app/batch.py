@@ -25,6 +25,7 @@ from typing import Any
 
 from tofnav_cli import __version__
 from tofnav_cli.app.process import Wrap, process_recording, run_output_paths
+from tofnav_cli.chain.outputs import RunFiles
 from tofnav_cli.chain.run_summary import RunSummary
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError, TofnavError
@@ -57,6 +58,7 @@ class Task:
     max_frames: int | None
     topics: Any
     strict: bool = field(default_factory=reading_strict)
+    written: RunFiles = RunFiles()
     # the command line the outputs' metadata records: a worker's own is that of the worker
     argv: list[str] = field(default_factory=lambda: sys.argv[1:])
 
@@ -90,6 +92,7 @@ class Task:
                 max_frames=self.max_frames,
                 calibration=calibration,
                 wrap=wrap,
+                written=self.written,
             )
 
     def __call__(self, wrap: Wrap | None = None) -> Summary:

@@ -23,6 +23,7 @@ import numpy.typing as npt
 from tofnav_cli.app.amplitude import AmplitudeSetting, resolve_amplitude
 from tofnav_cli.app.calib_inputs import correct_depth, reproject
 from tofnav_cli.chain import outputs
+from tofnav_cli.chain.outputs import RunFiles
 from tofnav_cli.chain.pipeline import Chain, frame_transforms
 from tofnav_cli.chain.run_record import RunRecord
 from tofnav_cli.chain.run_summary import CalibrationSources, RunSummary
@@ -116,8 +117,11 @@ def process_recording(
     max_frames: int | None = None,
     calibration: Calibration | None = None,
     wrap: Wrap | None = None,
+    written: RunFiles = RunFiles(),
 ) -> RunSummary:
     """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
+
+    ``written`` chooses the MCAP's compression and whether the camera's input messages are copied.
 
     Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
     """
@@ -142,13 +146,16 @@ def process_recording(
     frames = 0
     camera_source = "none"
     with ExitStack() as stack:
-        out = stack.enter_context(RecordingWriter(output, "mcap", meta))
+        out = stack.enter_context(RecordingWriter(output, "mcap", meta, written.compression))
         rows = None
         if csv_path is not None:
             rows = csv.writer(stack.enter_context(AtomicFile(csv_path)))
         pending: tuple[CostmapGrid, int, int] | None = None
-        items = recording.stream(("frame", "scan", "odom", "tf"), max_frames=max_frames)
+        items = recording.stream(written.stream_kinds(), max_frames=max_frames)
         for kind, logged, item in wrap(items) if wrap is not None else items:
+            if kind == "input":
+                out.write(item.topic, item.msgtype, item.message, logged)
+                continue
             if kind == "scan":
                 normalized.write_scan(out, item, log_ns=logged)
                 continue
@@ -195,11 +202,17 @@ def process_recording(
                 record = RunRecord(chain.stage_names)
             assert chain is not None and record is not None
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
-            normalized.write_frame(out, frame, log_ns=logged)
+            if written.copy_frames(capture):
+                normalized.write_frame(out, frame, log_ns=logged)
             frame_camera = frame.camera or (chain.camera if frame.organized else None)
-            if frame_camera is not None and (frame.height, frame.width) == (
-                frame_camera.height,
-                frame_camera.width,
+            if (
+                written.inputs == "copy"
+                and frame_camera is not None
+                and (frame.height, frame.width)
+                == (
+                    frame_camera.height,
+                    frame_camera.width,
+                )
             ):
                 normalized.write_camera_info(out, frame_camera, frame.stamp_ns, frame.frame_id, log_ns=logged)
             if plan.odom_from_frames:
@@ -208,7 +221,7 @@ def process_recording(
                 normalized.write_tf_message(out, [edge], logged, static=False)
             amplitude = frame.amplitude
             result = chain.process(frame, base_from_camera, odom_from_base)
-            outputs.write_filtered(out, result, amplitude, logged)
+            outputs.write_filtered(out, result, logged)
             outputs.write_clouds(out, result, base, logged)
             outputs.write_holes(out, result, odom, logged)
             if frames % every == 0:

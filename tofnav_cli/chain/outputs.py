@@ -1,7 +1,7 @@
 """The chain's results as ROS messages on the /tofnav topics and as per-frame CSV rows.
 
-``/tofnav/filtered``  PointCloud2 in the camera frame, organized like the input: x y z amplitude label
-                      (float32; label 0 none, 1 ground, 2 obstacle, 3 hole, 4 overhead; NaN where removed)
+``/tofnav/filtered``  PointCloud2 in the camera frame, organized like the input: x y z (float32, NaN where
+                      removed) and label (uint8: 0 none, 1 ground, 2 obstacle, 3 hole, 4 overhead)
 ``/tofnav/obstacles`` PointCloud2 in base_footprint, x y z of the obstacle voxels
 ``/tofnav/traversable`` PointCloud2 in base_footprint, x y z of the ground voxels
 ``/tofnav/holes``     MarkerArray in the odometry frame: a DELETEALL marker, then one cube per hole cell
@@ -11,13 +11,16 @@
 
 from __future__ import annotations
 
-from typing import Any, Protocol
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.chain.holes import ZONE_NAMES
 from tofnav_cli.chain.pipeline import FrameResult
+from tofnav_cli.errors import InputError
+from tofnav_cli.io.writer import DEFAULT_COMPRESSION, Compression
 from tofnav_cli.mapping.costmap import CostmapGrid
 from tofnav_cli.mapping.inflation import to_occupancy
 
@@ -29,6 +32,35 @@ COSTMAP_TOPIC = "/tofnav/costmap"
 HOLE_MARKER_HEIGHT_M = 0.05
 HOLE_RGBA = (0.9, 0.1, 0.6, 0.8)
 MARKER_ADD, MARKER_DELETEALL = 0, 3
+Inputs = Literal["copy", "none"]
+INPUT_CHOICES: tuple[Inputs, ...] = ("copy", "none")
+
+
+@dataclass(frozen=True)
+class RunFiles:
+    """How the run's MCAP is written: its chunk compression and whether the inputs are copied into it.
+
+    ``copy``: the messages the frames were made of, as recorded (clouds or images; a capture's frames as
+    /tof/points), and the camera model on /tof/camera_info. ``none``: they are left out and a viewer
+    opens the input beside the run. Laser, odometry and /tf are copied either way: they are small, and
+    ``tofnav plan --replan`` reads the robot's poses from the run.
+    """
+
+    compression: Compression = DEFAULT_COMPRESSION
+    inputs: Inputs = "none"
+
+    def __post_init__(self) -> None:
+        if self.inputs not in INPUT_CHOICES:
+            raise InputError(f"--inputs {self.inputs}: expected {' or '.join(INPUT_CHOICES)}")
+
+    def stream_kinds(self) -> tuple[str, ...]:
+        """What the run reads from the recording in its one pass."""
+        side = ("frame", "scan", "odom", "tf")
+        return (*side, "input") if self.inputs == "copy" else side
+
+    def copy_frames(self, capture: bool) -> bool:
+        """Whether the frames themselves go to /tof/points (a capture has no messages to copy)."""
+        return self.inputs == "copy" and capture
 
 
 class MessageWriter(Protocol):
@@ -45,20 +77,16 @@ def _cloud(writer: MessageWriter, stamp_ns: int, frame_id: str, xyz: npt.NDArray
     return writer.msgs.pointcloud2(stamp_ns, frame_id, fields, 1, xyz.shape[0], dense=True)
 
 
-def write_filtered(writer: MessageWriter, result: FrameResult, amplitude: npt.NDArray[Any], log_ns: int) -> None:
-    """The filtered frame with its per-pixel label, organized as the input (height 1 when unorganized)."""
+def write_filtered(writer: MessageWriter, result: FrameResult, log_ns: int) -> None:
+    """The filtered frame with its per-pixel label, organized as the input (height 1 when unorganized).
+
+    Only what a viewer draws and ``tofnav evaluate`` scores: the amplitude and intensity stay in the input.
+    """
     pts = result.filtered
     shape = pts.shape[:-1]
     height, width = (shape[0], shape[1]) if len(shape) == 2 else (1, int(np.prod(shape)))
     labels = result.labels if result.labels.shape == shape else np.zeros(shape, np.uint8)
-    amp = amplitude if amplitude.shape == shape else np.full(shape, np.nan, np.float32)
-    fields = {
-        "x": pts[..., 0],
-        "y": pts[..., 1],
-        "z": pts[..., 2],
-        "amplitude": amp,
-        "label": labels.astype(np.float32),
-    }
+    fields = {"x": pts[..., 0], "y": pts[..., 1], "z": pts[..., 2], "label": labels.astype(np.uint8)}
     msg = writer.msgs.pointcloud2(result.stamp_ns, result.frame_id, fields, height, width, dense=False)
     writer.write(FILTERED_TOPIC, "sensor_msgs/msg/PointCloud2", msg, log_ns)
 

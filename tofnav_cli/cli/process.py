@@ -40,7 +40,7 @@ from tofnav_cli.cli.topic_options import (
 )
 
 if TYPE_CHECKING:
-    pass
+    from tofnav_cli.chain.outputs import RunFiles
 
 Output = Annotated[str, output_option("OUT.mcap, or a directory (ending in '/') for several inputs.")]
 CsvFile = Annotated[
@@ -54,6 +54,13 @@ Jobs = Annotated[
 Scheduler = Annotated[
     str | None,
     typer.Option("--scheduler", help="Address of a running Dask scheduler (inputs on a filesystem all workers share)."),
+]
+Compression = Annotated[
+    str, typer.Option("--compression", help="MCAP chunk compression: lz4, zstd or none (docs/formats.md).")
+]
+Inputs = Annotated[
+    str,
+    typer.Option("--inputs", help="copy: the camera's input messages into the run; none: leave them out."),
 ]
 Resume = Annotated[
     bool,
@@ -79,6 +86,8 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         resume: Resume = False,
+        compression: Compression = "lz4",
+        inputs_copy: Inputs = "none",
         json_out: JsonFlag = False,
         force: ForceFlag = False,
         strict: StrictFlag = False,
@@ -107,6 +116,7 @@ def register(app: typer.Typer) -> None:
             topics,
             force,
             resume,
+            run_files(compression, inputs_copy),
         )
 
     @group.command("capture")
@@ -123,6 +133,8 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         resume: Resume = False,
+        compression: Compression = "lz4",
+        inputs_copy: Inputs = "none",
         json_out: JsonFlag = False,
         force: ForceFlag = False,
         strict: StrictFlag = False,
@@ -143,6 +155,7 @@ def register(app: typer.Typer) -> None:
             None,
             force,
             resume,
+            run_files(compression, inputs_copy),
         )
 
     @group.command("manifest")
@@ -199,6 +212,7 @@ def run(
     topics: Any,
     force: bool = False,
     resume: bool = False,
+    written: RunFiles | None = None,
 ) -> None:
     from tofnav_cli.app.batch import Task, batch_tasks
     from tofnav_cli.config import load_config
@@ -213,6 +227,7 @@ def run(
     given = [*inputs, *(p for p in (calib, config_file) if p is not None)]
     if not batch:
         task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
+        task.written = written or task.written
         check_outputs(task.outputs(), given, force)
         summary = task.run(lambda items: progress(items, f"process {task.path.name}"))
         if json_out:
@@ -222,8 +237,21 @@ def run(
         return
     outdir = Path(output)
     tasks = batch_tasks([(p, calib, config, topics) for p in inputs], outdir, kind, report, max_frames)
+    for batch_task in tasks:
+        batch_task.written = written or batch_task.written
     check_batch_outputs(tasks, outdir, csv_path, given, force)
     run_many(tasks, csv_path or outdir / "summary.csv", outdir / "index.html", jobs, scheduler, json_out, resume)
+
+
+def run_files(compression: str, inputs: str) -> RunFiles:
+    """The --compression and --inputs choices, checked (exit 2 with one line naming the flag)."""
+    from tofnav_cli.chain.outputs import RunFiles
+    from tofnav_cli.errors import InputError
+    from tofnav_cli.io.writer import COMPRESSIONS
+
+    if compression not in COMPRESSIONS:
+        raise InputError(f"--compression {compression}: expected {', '.join(COMPRESSIONS)}")
+    return RunFiles(compression, inputs)  # type: ignore[arg-type]
 
 
 def check_batch_outputs(tasks: list[Any], outdir: Path, csv_path: Path | None, given: list[Path], force: bool) -> None:

@@ -28,6 +28,7 @@ COSTMAP_TOPIC = "/tofnav/costmap"
 HOLES_TOPIC = "/tofnav/holes"
 FILTERED_TOPIC = "/tofnav/filtered"
 MARKER_ADD = 0
+POINTFIELD_UINT8 = 2
 
 
 def lethal_centres(msg: Any) -> npt.NDArray[np.float64]:
@@ -50,12 +51,15 @@ def marker_centres(msg: Any) -> npt.NDArray[np.float64]:
 
 
 def cloud_labels(msg: Any) -> npt.NDArray[np.uint8] | None:
-    """The float32 ``label`` field of a PointCloud2 as H x W uint8, None when it has no such field."""
-    offsets = {f.name: int(f.offset) for f in msg.fields}
-    if "label" not in offsets:
+    """The ``label`` field of a PointCloud2 (uint8, or float32 in runs of older versions) as H x W uint8,
+    None when it has no such field."""
+    fields = {f.name: f for f in msg.fields}
+    if "label" not in fields:
         return None
     raw = np.asarray(msg.data, np.uint8).reshape(msg.height, msg.width, msg.point_step)
-    start = offsets["label"]
+    start = int(fields["label"].offset)
+    if int(fields["label"].datatype) == POINTFIELD_UINT8:
+        return raw[..., start].copy()
     labels = raw[..., start : start + 4].copy().view("<f4")[..., 0]
     out: npt.NDArray[np.uint8] = np.nan_to_num(labels, nan=0.0).astype(np.uint8)
     return out

@@ -17,7 +17,7 @@ from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
 
 _STORES: dict[int, Typestore] = {}
 
-FLOAT32 = 7  # sensor_msgs/PointField datatype
+UINT8, FLOAT32 = 2, 7  # sensor_msgs/PointField datatypes
 
 
 def typestore(ros_version: int = 2) -> Typestore:
@@ -56,26 +56,37 @@ class MessageFactory:
         self,
         stamp_ns: int,
         frame_id: str,
-        fields: dict[str, npt.NDArray[np.floating]],
+        fields: dict[str, npt.NDArray[Any]],
         height: int,
         width: int,
         dense: bool = False,
     ) -> Any:
-        """Float32 fields, packed in the given order, one point per pixel (organized when height > 1)."""
-        names = list(fields)
-        packed = np.empty((height * width, len(names)), dtype="<f4")
-        for i, name in enumerate(names):
-            packed[:, i] = np.asarray(fields[name], dtype=np.float32).reshape(-1)
+        """Fields packed in the given order, one point per pixel (organized when height > 1): uint8 arrays
+        as UINT8, everything else as FLOAT32."""
+        kinds = [(n, "u1" if np.asarray(a).dtype == np.uint8 else "<f4") for n, a in fields.items()]
+        packed = np.empty(height * width, dtype=np.dtype(kinds))
+        for name, array in fields.items():
+            packed[name] = np.asarray(array).reshape(-1)
         point_field = self._t("sensor_msgs/msg/PointField")
+        offsets = {n: int(packed.dtype.fields[n][1]) for n in fields} if packed.dtype.fields else {}
+        step = packed.dtype.itemsize
         return self._t("sensor_msgs/msg/PointCloud2")(
             header=self.header(stamp_ns, frame_id),
             height=height,
             width=width,
-            fields=[point_field(name=n, offset=4 * i, datatype=FLOAT32, count=1) for i, n in enumerate(names)],
+            fields=[
+                point_field(
+                    name=n,
+                    offset=offsets[n],
+                    datatype=UINT8 if kind == "u1" else FLOAT32,
+                    count=1,
+                )
+                for n, kind in kinds
+            ],
             is_bigendian=False,
-            point_step=4 * len(names),
-            row_step=4 * len(names) * width,
-            data=packed.reshape(-1).view(np.uint8),
+            point_step=step,
+            row_step=step * width,
+            data=packed.view(np.uint8),
             is_dense=dense,
         )
 

@@ -36,6 +36,8 @@ from tofnav_cli.io.pointcloud2 import amplitude_field, decode_pointcloud2, xyz_a
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
 PAIR_BUFFER = 64  # messages kept per image role while waiting for a partner
 STREAM_KINDS = ("frame", "scan", "odom", "tf", "tf_static")
+# asked for by name only: the messages the frames are made of, as recorded (``tofnav process --inputs copy``)
+INPUT_KIND = "input"
 FRAME_ROLES = ("cloud", "depth", "amplitude", "intensity")
 
 
@@ -123,7 +125,9 @@ class Recording(ABC):
     ) -> Iterator[tuple[str, int, Any]]:
         """One time-ordered pass of (kind, log time ns, item): ("frame", ToFFrame), ("scan", LaserScan),
         ("odom", Odometry), ("tf" | "tf_static", TfGroup) for the kinds asked; stops after ``max_frames``
-        frames. A frame of paired images carries the log time of the message that completed it."""
+        frames. A frame of paired images carries the log time of the message that completed it. Asked
+        for, ("input", InputMessage) gives each message a frame is made of before the frames it completes
+        (a capture has none)."""
 
     @abstractmethod
     def transforms(self) -> TransformBuffer:
@@ -279,6 +283,15 @@ class _Pairing:
         for recent in self.recent.values():
             while recent and recent[0][0] < oldest_useful:
                 recent.popleft()
+
+
+@dataclass(frozen=True)
+class InputMessage:
+    """A recorded message a frame is made of (cloud, depth, amplitude or intensity), deserialized."""
+
+    topic: str
+    msgtype: str
+    message: Any
 
 
 @dataclass
@@ -554,7 +567,7 @@ class RosRecording(Recording):
         max_frames: int | None = None,
     ) -> Iterator[tuple[str, int, Any]]:
         wanted = set(kinds)
-        unknown = wanted - set(STREAM_KINDS)
+        unknown = wanted - {*STREAM_KINDS, INPUT_KIND}
         if unknown:
             raise ValueError(f"unknown stream kinds {sorted(unknown)}")
         if max_frames is not None and max_frames <= 0:
@@ -604,7 +617,7 @@ class RosRecording(Recording):
             checks.flag(topic, "bytes that do not decode", reason)
 
         messages = self.source.messages(list(role_of), start_ns, end_ns, first_only, undecodable)
-        for topic, _, stamp, msg in messages:
+        for topic, msgtype, stamp, msg in messages:
             role = role_of[topic]
             if role == "camera_info":
                 self._note_camera(topic, msg)
@@ -625,6 +638,8 @@ class RosRecording(Recording):
                 except ImplausibleMessage as error:
                     checks.flag(topic, error.problem, str(error).removeprefix(f"{self.path} {topic}: "))
                     continue
+                if INPUT_KIND in wanted:
+                    yield INPUT_KIND, logged, InputMessage(topic, msgtype, msg)
                 for frame in frames:
                     checks.stamp(frame_topic, frame.stamp_ns)
                     frame.index = count

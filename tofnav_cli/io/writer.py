@@ -1,4 +1,4 @@
-"""The one writer layer: MCAP (ROS 2 profile, zstd chunks), rosbag2 directories and ROS 1 bags.
+"""The one writer layer: MCAP (ROS 2 profile; lz4, zstd or uncompressed chunks), rosbag2 directories and ROS 1 bags.
 
 Every output is written under a temporary name beside its final path and renamed only when it is
 complete, so a failed or interrupted run never leaves a file that looks finished.
@@ -27,6 +27,12 @@ from tofnav_cli.io.output_guard import ROS1_CALLERID, is_tofnav_directory, namin
 __all__ = ["AtomicFile", "RecordingWriter", "commit_path", "discard_path", "provenance", "temporary_path"]
 
 OutputFormat = Literal["mcap", "ros2", "ros1"]
+Compression = Literal["lz4", "zstd", "none"]
+COMPRESSIONS: tuple[Compression, ...] = ("lz4", "zstd", "none")
+# lz4 by default: several times faster to write and to read than zstd, at a size close to it on the
+# chain's outputs (docs/benchmarks.md, "Output compression")
+DEFAULT_COMPRESSION: Compression = "lz4"
+_MCAP_COMPRESSION = {"lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
 
 
 def output_format_for(path: Path | str, explicit: str | None = None) -> OutputFormat:
@@ -116,7 +122,11 @@ class RecordingWriter:
         path: Path | str,
         fmt: OutputFormat | None = None,
         metadata: dict[str, str] | None = None,
+        compression: Compression = DEFAULT_COMPRESSION,
     ) -> None:
+        if compression not in COMPRESSIONS:
+            raise InputError(f"--compression {compression}: expected {', '.join(COMPRESSIONS)}")
+        self.compression = compression
         self.format: OutputFormat = fmt or output_format_for(path)
         self.final = Path(str(path).rstrip("/")) if self.format == "ros2" else Path(path)
         if self.final.parent and not self.final.parent.exists():
@@ -141,7 +151,9 @@ class RecordingWriter:
     def _open(self) -> None:
         if self.format == "mcap":
             self._stream = self.tmp.open("wb")
-            self._mcap = McapWriter(self._stream, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
+            self._mcap = McapWriter(
+                self._stream, compression=_MCAP_COMPRESSION[self.compression], chunk_size=4 * 1024 * 1024
+            )
             self._mcap.start(profile="ros2", library=f"tofnav {__version__}")
             # every call on the MCAP writer goes through this one thread, in order: chunks are compressed
             # there while the caller prepares the next messages

@@ -1,0 +1,104 @@
+"""``tofnav plan --map`` on a warehouse-sized map: global plan and local simulation against scipy's Dijkstra.
+
+The map has the size and resolution of Nav2's warehouse map (1674 x 1006 cells of 0.05 m): outer
+walls and rows of shelves with cross aisles, written as a map_server YAML + PGM. The plan runs from
+one corner of the floor to the opposite one. Each phase is timed after one warm-up run (numba's
+compiled code is cached on disk): the global plan, the local simulation (dwa, rollout) and the lattice
+planner; scipy.sparse.csgraph.dijkstra runs on the same 8-connected graph, graph build included, as
+the yardstick. The whole command is timed too (`tofnav plan --map ... --json`, start-up included),
+with its own planning_ms.
+
+    python benchmarks/plan_map.py [--map WAREHOUSE.yaml --start x,y,yaw --goal x,y,yaw]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from plan import graph
+from scipy.sparse.csgraph import dijkstra
+
+from tofnav_cli.app.plan import parse_pose, plan_on_grid
+from tofnav_cli.config import Config
+from tofnav_cli.mapping.inflation import LETHAL
+from tofnav_cli.planning.global_planner import cell_weights
+from tofnav_cli.planning.grid import PlanningGrid
+from tofnav_cli.planning.map_files import load_map_yaml, write_map_server
+from tofnav_cli.planning.maps import inflate_grid
+from tofnav_cli.planning.outcome import PlanOptions
+
+ROWS, COLS, RESOLUTION = 1006, 1674, 0.05
+
+
+def warehouse(rows: int = ROWS, cols: int = COLS) -> PlanningGrid:
+    """Walls round the floor, shelf rows 0.8 m deep with 3 m aisles, a cross aisle every 12 m."""
+    costs = np.zeros((rows, cols), np.uint8)
+    wall = 4
+    costs[:wall], costs[-wall:], costs[:, :wall], costs[:, -wall:] = LETHAL, LETHAL, LETHAL, LETHAL
+    shelf, aisle, cross, block = 16, 60, 70, 240
+    for r in range(120, rows - 120, shelf + aisle):
+        for c in range(160, cols - 160, block + cross):
+            costs[r : r + shelf, c : min(c + block, cols - 160)] = LETHAL
+    return PlanningGrid(costs, RESOLUTION, (0.0, 0.0))
+
+
+def best_of(runs: int, func: Callable[[], object]) -> tuple[float, object]:
+    times, out = [], None
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        out = func()
+        times.append(time.perf_counter() - t0)
+    return min(times) * 1000.0, out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", type=Path, help="a map_server YAML (default: the generated warehouse)")
+    parser.add_argument("--start", default="1.5,1.5,0.0")
+    parser.add_argument("--goal", default=f"{COLS * RESOLUTION - 1.5},{ROWS * RESOLUTION - 1.5},0.0")
+    args = parser.parse_args()
+    config = Config()
+    with tempfile.TemporaryDirectory() as tmp:
+        map_yaml = args.map
+        if map_yaml is None:
+            map_yaml = write_map_server(warehouse(), Path(tmp) / "warehouse.yaml")
+        grid = inflate_grid(load_map_yaml(map_yaml), config)
+        start, goal = parse_pose(args.start, "start"), parse_pose(args.goal, "goal")
+        print(f"map {map_yaml.name}: {grid.shape[1]} x {grid.shape[0]} cells; load average {os.getloadavg()}")
+        for planner, local in (("dijkstra", "none"), ("dijkstra", "dwa"), ("dijkstra", "rollout"), ("lattice", "dwa")):
+            options = PlanOptions(planner=planner, local=local)
+            plan_on_grid(grid, start, goal, config, options)
+            ms, outcome = best_of(3, lambda o=options: plan_on_grid(grid, start, goal, config, o))  # type: ignore[misc]
+            local_s = outcome.local.metrics.get("simulated_s") if outcome.local is not None else None  # type: ignore[attr-defined]
+            print(f"plan {planner:8} local {local:8} {ms:9.1f} ms (simulated {local_s} s)")
+        weights = cell_weights(grid.costs, config.global_planner, allow_unknown=False)
+        r0, c0 = grid.cells_of(np.array([start[:2]]))
+        flat = int(r0[0]) * grid.shape[1] + int(c0[0])
+        t0 = time.perf_counter()
+        dijkstra(graph(weights), indices=flat, min_only=True)
+        print(f"scipy dijkstra (graph build included) {(time.perf_counter() - t0) * 1000.0:9.1f} ms")
+        command = [sys.executable, "-m", "tofnav_cli", "plan", "--map", str(map_yaml), "--start", args.start]
+        command += ["--goal", args.goal, "-o", str(Path(tmp) / "plan.mcap"), "--json", "--force"]
+        t0 = time.perf_counter()
+        done = subprocess.run(command, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t0
+        summary = json.loads(done.stdout)
+        print(f"tofnav plan --map (start-up included) {wall * 1000.0:9.1f} ms; reported {summary.get('plan', {})}")
+        assert math.isfinite(wall)
+
+
+if __name__ == "__main__":
+    main()
