@@ -1,5 +1,6 @@
 # Two commands set up a fresh machine: `make demo` runs the whole job, `make test` the test suite.
-# Both create .venv when missing and install what is missing, system library included.
+# Both create .venv when missing and install what is missing, system library included, then compile
+# the kernels once (`tofnav compile`, a few minutes on a fresh clone).
 
 PYTHON ?= python3
 VENV := .venv
@@ -26,6 +27,8 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 	$(BIN)/python -m pip install -q -e '.[test]'
+	@# the compiled kernels into numba's cache (beside the sources) once, so that no run compiles them
+	$(BIN)/tofnav compile
 	@touch $(STAMP)
 
 demo: system-deps $(STAMP)

@@ -38,6 +38,7 @@ BAD: dict[str, list[str]] = {
     ],
     "demo": ["-o {outdir} --frames 0", "-o {outdir} --config {bad}", "-o {outdir} --config {dir}"],
     "datasets list": [],
+    "compile": ["--config {bad}", "--config {missing}"],
     "datasets synth": [
         "courtyard -o {out} --seed -1",
         "courtyard -o {out} --frames 0",

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tofnav_cli.app.warmup import warm_planning, warm_pose_pair
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError, TofnavError, WorkFailed
 from tofnav_cli.planning.global_planner import GlobalPlan, Pose, plan_global
@@ -60,11 +61,17 @@ def plan_on_grid(
     options: PlanOptions,
     *,
     inflated: bool = True,
+    warm: bool = True,
 ) -> PlanOutcome:
-    """Plan on one costmap (inflated unless ``inflated`` is False) and follow the plan in simulation."""
+    """Plan on one costmap (inflated unless ``inflated`` is False) and follow the plan in simulation.
+
+    With ``warm``, the same planners run on a small grid first, so that planning_ms holds no compilation.
+    """
     options.check(config.global_planner, config.local_planner)
     if not inflated:
         grid = inflate_grid(grid, config)
+    if warm:
+        warm_planners(config, options, grid.resolution)
     plan = global_plan(grid, start, goal, config, options)
     reference = None
     if options.global_method(config.global_planner) == "lattice":
@@ -87,6 +94,12 @@ def plan_on_grid(
             start=start,
         )
     return PlanOutcome(grid, start, goal, plan, local, reference)
+
+
+def warm_planners(config: Config, options: PlanOptions, resolution: float) -> None:
+    """The chosen planners once on a small free grid: their kernels loaded before any planning_ms."""
+    start, goal = warm_pose_pair(resolution)
+    warm_planning(config, lambda grid: plan_on_grid(grid, start, goal, config, options, warm=False), resolution)
 
 
 def plan_blocked(plan: GlobalPlan, grid: PlanningGrid, allow_unknown: bool) -> bool:
@@ -116,6 +129,8 @@ def replan_along(
     options.check(config.global_planner, config.local_planner)
     unknown_ok = config.global_planner.allow_unknown if options.allow_unknown is None else options.allow_unknown
     inflated = [inflate_grid(g, config) for g in grids]
+    if inflated:
+        warm_planners(config, options, inflated[0].resolution)
     result = Replanning(inflated)
     current: GlobalPlan | None = None
     last_grid: PlanningGrid | None = None

@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from tofnav_cli.app.amplitude import AmplitudeSetting, resolve_amplitude
 from tofnav_cli.app.calib_inputs import correct_depth, reproject
+from tofnav_cli.app.warmup import warm_chain
 from tofnav_cli.chain import outputs
 from tofnav_cli.chain.outputs import RunFiles
 from tofnav_cli.chain.pipeline import Chain, frame_transforms
@@ -143,6 +144,7 @@ def process_recording(
     calib_text = calibration.describe() if calibration is not None else None
     meta = provenance(config.to_dict(), recording.path)
     started = time.perf_counter()
+    warm_s = 0.0
     frames = 0
     camera_source = "none"
     with ExitStack() as stack:
@@ -202,6 +204,8 @@ def process_recording(
                 record = RunRecord(chain.stage_names)
             assert chain is not None and record is not None
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
+            if frames == 0:  # kernels loaded before the first frame counts (app/warmup.py)
+                warm_s = warm_chain(config, chain.camera, frame, base_from_camera, odom_from_base)
             if written.copy_frames(capture):
                 normalized.write_frame(out, frame, log_ns=logged)
             frame_camera = frame.camera or (chain.camera if frame.organized else None)
@@ -243,7 +247,7 @@ def process_recording(
         assert record is not None and plan is not None and amplitude_setting is not None
         for line in record.emptying_warnings():
             warn(f"{printable(str(recording.path))}: {line}")
-        elapsed = time.perf_counter() - started
+        elapsed = time.perf_counter() - started - warm_s
         summary = run_summary(
             recording,
             output,

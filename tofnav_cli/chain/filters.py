@@ -9,6 +9,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
+
 BoolImage = npt.NDArray[np.bool_]
 Points = npt.NDArray[np.float32]
 

@@ -32,6 +32,7 @@ import numpy.typing as npt
 from numba import njit
 from scipy import ndimage
 
+import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
 from tofnav_cli.chain.average import pixel_noise
 from tofnav_cli.chain.voxel import packed_keys, voxel_keys
 from tofnav_cli.io.labels import Label

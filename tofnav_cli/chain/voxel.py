@@ -14,6 +14,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
+
 Cloud = npt.NDArray[np.float64]
 
 

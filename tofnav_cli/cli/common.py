@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "plan",
     "demo",
     "config_cmd",
+    "compile",
 )
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
 from tofnav_cli.mapping.inflation import FREE, LETHAL, UNKNOWN, footprint_radii, inflate
 
 V_UNKNOWN = 0

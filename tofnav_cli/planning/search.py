@@ -26,6 +26,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
+
 SQRT2 = 1.4142135623730951
 BLOCKED = np.uint8(1)
 CLOSED = np.uint8(2)

@@ -30,6 +30,7 @@ import numba
 import numpy as np
 import numpy.typing as npt
 
+import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
 from tofnav_cli.config import CameraConfig
 from tofnav_cli.core.tof import SPEED_OF_LIGHT_M_S, unambiguous_range_m
 
