@@ -16,7 +16,7 @@ from tests.chain.scenes import Box, Scene
 from tofnav_cli.core.compiled import COMPILING_NOTICE
 
 ROOT = Path(__file__).resolve().parents[2]
-KERNELS = '''
+KERNELS = """
 from numba import njit
 
 import tofnav_cli.core.compiled
@@ -30,7 +30,7 @@ def twice(x):
 @njit(cache=True)
 def plus_one(x):
     return x + 1.0
-'''
+"""
 
 
 def _python(code: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -53,9 +53,9 @@ def test_frame_zero_is_timed_like_the_others(tmp_path: Path) -> None:
     recording = tmp_path / "scene.mcap"
     write_recording(recording, Scene(boxes=[Box((1.2, -0.5, 0.0), (1.5, -0.2, 0.3))]), 6)
     out, table = tmp_path / "run.mcap", tmp_path / "run.csv"
+    command = ["process", "bag", str(recording), "-o", str(out), "--csv", str(table), "--json"]
     done = subprocess.run(
-        [sys.executable, "-m", "tofnav_cli", "process", "bag", str(recording), "-o", str(out), "--csv", str(table)]
-        + ["--json"],
+        [sys.executable, "-m", "tofnav_cli", *command],
         cwd=ROOT,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
         capture_output=True,
