@@ -31,6 +31,7 @@ from scipy import ndimage
 from tofnav_cli.config import LocalPlannerConfig, RobotConfig
 from tofnav_cli.errors import InputError
 from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL, footprint_radii
+from tofnav_cli.planning import rollout
 from tofnav_cli.planning.grid import PlanningGrid
 
 LOCAL_PLANNERS = ("dwa", "rollout")
@@ -87,36 +88,47 @@ class CollisionChecker:
             self.distance: Array = ndimage.distance_transform_edt(~lethal) * grid.resolution
         else:
             self.distance = np.full(grid.shape, np.inf)
+        self._placement = (float(grid.origin[0]), float(grid.origin[1]), float(grid.resolution))
 
-    def lookup(self, xy: Array, table: npt.NDArray[Any], outside: Any) -> npt.NDArray[Any]:
-        rows, cols = self.grid.shape
-        c = np.floor((xy[..., 0] - self.grid.origin[0]) / self.grid.resolution).astype(np.int64)
-        r = np.floor((xy[..., 1] - self.grid.origin[1]) / self.grid.resolution).astype(np.int64)
-        inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
-        out = np.full(xy.shape[:-1], outside, dtype=table.dtype)
-        out[inside] = table[r[inside], c[inside]]
-        return out
+    def lookup(self, xy: Array, table: npt.NDArray[Any], outside: float) -> Array:
+        """``table`` at the cells of the points ``xy`` (..., 2), ``outside`` beyond the grid, as float64."""
+        flat = xy.reshape(-1, 2)
+        x, y = np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1])
+        values = np.asarray(table, np.float64)
+        out = rollout.lookup_cells(x, y, values, float(outside), *self._placement)
+        return out.reshape(xy.shape[:-1])
+
+    def highest_cost(self, poses: Array, table: Array, outside: float) -> Array:
+        """Per trajectory of ``poses`` (S, K, 3), the highest ``table`` value along it."""
+        x, y = np.ascontiguousarray(poses[..., 0]), np.ascontiguousarray(poses[..., 1])
+        return rollout.highest_along(x, y, table, float(outside), *self._placement)
 
     def clearance(self, poses: Array) -> Array:
         """Distance from each pose's footprint outline to the nearest lethal cell centre, metres."""
-        return np.asarray(self._footprint_values(poses, self.distance, np.float64(0.0)).min(axis=-1), dtype=np.float64)
-
-    def _footprint_values(self, poses: Array, table: npt.NDArray[Any], outside: Any) -> npt.NDArray[Any]:
         c = np.cos(poses[..., 2])[..., None]
         s = np.sin(poses[..., 2])[..., None]
         ox, oy = self.outline[:, 0], self.outline[:, 1]
         xy = np.stack([poses[..., 0, None] + c * ox - s * oy, poses[..., 1, None] + s * ox + c * oy], axis=-1)
-        return self.lookup(xy, table, outside)
+        return np.asarray(self.lookup(xy, self.distance, 0.0).min(axis=-1), dtype=np.float64)
 
     def collides(self, poses: Array) -> npt.NDArray[np.bool_]:
         """Per pose: True where the robot would be in collision (poses (..., 3))."""
-        hit = self.lookup(poses[..., :2], self.blocked, True).astype(bool)
-        near = ~hit & (self.lookup(poses[..., :2], self.distance, 0.0) <= self.circumscribed + self.grid.resolution)
-        if near.any():
-            touched = self._footprint_values(poses[near], self.lethal, True).any(axis=-1)
-            hit[near] = touched
-        out: npt.NDArray[np.bool_] = hit
-        return out
+        flat = poses.reshape(-1, 3)
+        x, y = np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1])
+        near_m = self.circumscribed + self.grid.resolution
+        out = rollout.footprint_collides(
+            x,
+            y,
+            np.cos(flat[:, 2]),
+            np.sin(flat[:, 2]),
+            self.outline,
+            self.blocked,
+            self.distance,
+            self.lethal,
+            near_m,
+            *self._placement,
+        )
+        return out.reshape(poses.shape[:-1])
 
 
 def simulate(
@@ -133,23 +145,15 @@ def simulate(
 ) -> tuple[Array, Array, Array]:
     """Poses (S, steps + 1, 3) for samples (v, w); with accelerations, ramps from (v0, w0) to them."""
     dt = sim_time / steps
-    count = v.size
-    out = np.empty((count, steps + 1, 3))
-    out[:, 0] = pose
-    vel = np.full(count, v0) if acc_v is not None else v.copy()
-    rot = np.full(count, w0) if acc_w is not None else w.copy()
-    first_v = vel.copy()
-    first_w = rot.copy()
-    for k in range(steps):
-        if acc_v is not None and acc_w is not None:
-            vel = vel + np.clip(v - vel, -acc_v * dt, acc_v * dt)
-            rot = rot + np.clip(w - rot, -acc_w * dt, acc_w * dt)
-            if k == 0:
-                first_v, first_w = vel.copy(), rot.copy()
-        yaw = out[:, k, 2]
-        out[:, k + 1, 0] = out[:, k, 0] + vel * np.cos(yaw) * dt
-        out[:, k + 1, 1] = out[:, k, 1] + vel * np.sin(yaw) * dt
-        out[:, k + 1, 2] = yaw + rot * dt
+    ramp = acc_v is not None and acc_w is not None
+    v_step = acc_v * dt if acc_v is not None else 0.0
+    w_step = acc_w * dt if acc_w is not None else 0.0
+    vel, first_v = rollout.ramp_velocities(float(v0), np.asarray(v, np.float64), v_step, steps, ramp)
+    rot, first_w = rollout.ramp_velocities(float(w0), np.asarray(w, np.float64), w_step, steps, ramp)
+    yaw = rollout.headings(float(pose[2]), rot, dt)
+    before = yaw[:, :-1]
+    xs, ys = rollout.positions(float(pose[0]), float(pose[1]), vel, np.cos(before), np.sin(before), dt)
+    out: Array = np.stack([xs, ys, yaw], axis=-1)
     return out, first_v, first_w
 
 
@@ -262,7 +266,7 @@ def follow_plan(
             end = poses[:, -1, :2]
             pdist = checker.lookup(end, path_distance, np.inf)
             gdist = np.hypot(end[:, 0] - local_goal[0], end[:, 1] - local_goal[1])
-            occ = checker.lookup(poses[..., :2], costs, float(INSCRIBED - 1)).max(axis=1)
+            occ = checker.highest_cost(poses, costs, float(INSCRIBED - 1))
             score = params.path_distance_bias * pdist + params.goal_distance_bias * gdist + params.occdist_scale * occ
             score[collide] = np.inf
             moving = (np.abs(vv) > 1e-6) | (np.abs(ww) > 1e-6)
