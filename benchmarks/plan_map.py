@@ -3,12 +3,12 @@
 The map has the size and resolution of Nav2's warehouse map (1674 x 1006 cells of 0.05 m): outer
 walls and rows of shelves with cross aisles, written as a map_server YAML + PGM. The plan runs from
 one corner of the floor to the opposite one. Each phase is timed after one warm-up run (numba's
-compiled code is cached on disk): the global plan, the local simulation (dwa, rollout) and the lattice
-planner; scipy.sparse.csgraph.dijkstra runs on the same 8-connected graph, graph build included, as
+compiled code is cached on disk): the global plan alone and with each local simulation (dwa, rollout);
+scipy.sparse.csgraph.dijkstra runs on the same 8-connected graph, graph build included, as
 the yardstick. The whole command is timed too (`tofnav plan --map ... --json`, start-up included),
 with its own planning_ms.
 
-    python benchmarks/plan_map.py [--map WAREHOUSE.yaml --start x,y,yaw --goal x,y,yaw]
+    python benchmarks/plan_map.py [--map WAREHOUSE.yaml --start x,y,yaw --goal x,y,yaw] [--local none dwa rollout]
 """
 
 from __future__ import annotations
@@ -69,6 +69,8 @@ def main() -> None:
     parser.add_argument("--map", type=Path, help="a map_server YAML (default: the generated warehouse)")
     parser.add_argument("--start", default="1.5,1.5,0.0")
     parser.add_argument("--goal", default=f"{COLS * RESOLUTION - 1.5},{ROWS * RESOLUTION - 1.5},0.0")
+    parser.add_argument("--repeat", type=int, default=1, help="timed runs of each, after the warm-up run")
+    parser.add_argument("--local", nargs="+", default=["none", "dwa", "rollout"])
     args = parser.parse_args()
     config = Config()
     with tempfile.TemporaryDirectory() as tmp:
@@ -78,10 +80,10 @@ def main() -> None:
         grid = inflate_grid(load_map_yaml(map_yaml), config)
         start, goal = parse_pose(args.start, "start"), parse_pose(args.goal, "goal")
         print(f"map {map_yaml.name}: {grid.shape[1]} x {grid.shape[0]} cells; load average {os.getloadavg()}")
-        for planner, local in (("dijkstra", "none"), ("dijkstra", "dwa"), ("dijkstra", "rollout"), ("lattice", "dwa")):
+        for planner, local in [("dijkstra", local) for local in args.local]:
             options = PlanOptions(planner=planner, local=local)
             plan_on_grid(grid, start, goal, config, options)
-            ms, outcome = best_of(3, lambda o=options: plan_on_grid(grid, start, goal, config, o))  # type: ignore[misc]
+            ms, outcome = best_of(args.repeat, lambda o=options: plan_on_grid(grid, start, goal, config, o, warm=False))  # type: ignore[misc]
             local_s = outcome.local.metrics.get("simulated_s") if outcome.local is not None else None  # type: ignore[attr-defined]
             print(f"plan {planner:8} local {local:8} {ms:9.1f} ms (simulated {local_s} s)")
         weights = cell_weights(grid.costs, config.global_planner, allow_unknown=False)
@@ -96,7 +98,7 @@ def main() -> None:
         done = subprocess.run(command, capture_output=True, text=True, check=True)
         wall = time.perf_counter() - t0
         summary = json.loads(done.stdout)
-        print(f"tofnav plan --map (start-up included) {wall * 1000.0:9.1f} ms; reported {summary.get('plan', {})}")
+        print(f"tofnav plan --map (start-up included) {wall * 1000.0:9.1f} ms; summary {json.dumps(summary)[:300]}")
         assert math.isfinite(wall)
 
 
