@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Pit, Scene, make_frame, pose
+from tests.cli.lidar_inputs import REAL_LIDAR, lidar_flags
 from tofnav_cli.cli.app import app
 from tofnav_cli.core.frames import StampedTransform
 from tofnav_cli.core.transforms import TransformBuffer
@@ -27,7 +28,6 @@ SCENE = Scene(
     pits=[Pit((0.9, 0.1), (1.3, 0.5), 0.3)],
 )
 runner = CliRunner()
-REAL_LIDAR = Path(__file__).parents[1] / "data" / "embag_test.bag"
 
 
 @pytest.fixture(scope="module")
@@ -243,31 +243,8 @@ def test_real_unorganized_lidar_bag(tmp_path: Path) -> None:
     out = tmp_path / "lidar.mcap"
     refused = runner.invoke(app, ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2"])
     assert refused.exit_code == 2 and "luminar_lidar" in refused.stderr and not out.exists()
-    calib = tmp_path / "calib"
-    calib.mkdir()
-    (calib / "extrinsics.yaml").write_text(
-        "parent_frame: base_footprint\nchild_frame: luminar_lidar\ntranslation: [0, 0, 1.5]\n"
-        "rotation_quaternion: [0, 0, 0, 1]\n"
-    )
-    cfg = tmp_path / "lidar.toml"
-    cfg.write_text('[frames]\nodom_frame = "base_footprint"\n')
-    r = runner.invoke(
-        app,
-        [
-            "process",
-            "bag",
-            str(REAL_LIDAR),
-            "-o",
-            str(out),
-            "--max-frames",
-            "2",
-            "--calib",
-            str(calib),
-            "--config",
-            str(cfg),
-            "--json",
-        ],
-    )
+    command = ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2", *lidar_flags(tmp_path)]
+    r = runner.invoke(app, [*command, "--json"])
     assert r.exit_code == 0, r.output
     summary = json.loads(r.stdout)
     assert {"average", "jump_edge", "normals(grid)", "missing_ground"} <= set(summary["skipped_stages"])

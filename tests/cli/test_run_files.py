@@ -14,12 +14,12 @@ from typer.testing import CliRunner
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Scene
+from tests.cli.lidar_inputs import REAL_LIDAR, lidar_flags
 from tofnav_cli.cli.app import app
 from tofnav_cli.evaluation.run_file import cloud_labels
 
 runner = CliRunner()
 SCENE = Scene(boxes=[Box((1.2, -0.5, 0.0), (1.5, -0.2, 0.3))])
-REAL_LIDAR = Path(__file__).parents[1] / "data" / "embag_test.bag"
 CAMERA_TOPICS = ("/camcube/depth", "/camcube/amplitude", "/camcube/intensity")
 
 
@@ -92,16 +92,8 @@ def test_inputs_copy_keeps_the_camera_messages_as_recorded(recording: Path, tmp_
 
 
 def test_inputs_copy_of_a_real_ros1_cloud(tmp_path: Path) -> None:
-    calib = tmp_path / "calib"
-    calib.mkdir()
-    (calib / "extrinsics.yaml").write_text(
-        "parent_frame: base_footprint\nchild_frame: luminar_lidar\ntranslation: [0, 0, 1.5]\n"
-        "rotation_quaternion: [0, 0, 0, 1]\n"
-    )
-    cfg = tmp_path / "lidar.toml"
-    cfg.write_text('[frames]\nodom_frame = "base_footprint"\n')
     out = tmp_path / "run.mcap"
-    flags = ("--max-frames", "2", "--calib", str(calib), "--config", str(cfg), "--inputs", "copy")
+    flags = ("--max-frames", "2", *lidar_flags(tmp_path), "--inputs", "copy")
     _process(REAL_LIDAR, out, *flags)
     copied = _by_topic(out)["/luminar_pointcloud"]
     original = _by_topic(REAL_LIDAR)["/luminar_pointcloud"][:2]
