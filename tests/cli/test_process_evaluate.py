@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Pit, Scene, make_frame, pose
+from tests.cli.lidar_inputs import REAL_LIDAR, lidar_flags
 from tofnav_cli.cli.app import app
 from tofnav_cli.core.frames import StampedTransform
 from tofnav_cli.core.transforms import TransformBuffer
@@ -27,7 +28,6 @@ SCENE = Scene(
     pits=[Pit((0.9, 0.1), (1.3, 0.5), 0.3)],
 )
 runner = CliRunner()
-REAL_LIDAR = Path(__file__).parents[1] / "data" / "embag_test.bag"
 
 
 @pytest.fixture(scope="module")
@@ -86,11 +86,13 @@ def _frame_ids_resolve(path: Path) -> tuple[dict[str, int], set[str], TransformB
 def test_process_bag_writes_every_topic_with_resolvable_frames(processed) -> None:
     out, summary, _, _ = processed
     counts, frame_ids, tf = _frame_ids_resolve(out)
-    for topic in ("/tofnav/filtered", "/tofnav/obstacles", "/tofnav/traversable", "/tofnav/holes", "/tof/points"):
+    for topic in ("/tofnav/filtered", "/tofnav/obstacles", "/tofnav/traversable", "/tofnav/holes"):
         assert counts[topic] == 4
     assert counts["/tofnav/costmap"] == 2  # frame 0 and the last frame (every 5 frames by default)
-    for topic in ("/tof/camera_info", "/scan", "/odom", "/tf", "/tf_static"):
+    for topic in ("/scan", "/odom", "/tf", "/tf_static"):
         assert counts[topic] >= 1
+    # --inputs none by default: the camera's messages stay in the input
+    assert "/tof/points" not in counts and "/tof/camera_info" not in counts
     assert {"camera", "base_footprint", "odom"} <= frame_ids
     for frame_id in frame_ids:
         assert tf.can_lookup("odom", frame_id), frame_id
@@ -113,7 +115,7 @@ def test_outputs_decode_with_the_mcap_reader(processed) -> None:
     assert set(np.unique(data)) <= set(range(-1, 101))
     assert (data == 100).any()
     cloud = seen["/tofnav/filtered"]
-    assert [f.name for f in cloud.fields] == ["x", "y", "z", "amplitude", "label"]
+    assert [(f.name, f.datatype) for f in cloud.fields] == [("x", 7), ("y", 7), ("z", 7), ("label", 2)]
     assert (cloud.height, cloud.width) == (204, 204)
     assert any("configuration" in m and "input_digest" in m for m in meta.values())
 
@@ -237,42 +239,12 @@ def test_degenerate_frames_pass_through_counted(tmp_path: Path) -> None:
     assert int(rows[2]["points_amplitude"]) > 0 and int(rows[2]["points_average"]) == 0
 
 
-def lidar_calibration(folder: Path) -> tuple[Path, Path]:
-    """A --calib directory placing the real lidar bag's sensor on the robot, and a configuration without
-    odometry (the bag has none)."""
-    calib = folder / "calib"
-    calib.mkdir()
-    (calib / "extrinsics.yaml").write_text(
-        "parent_frame: base_footprint\nchild_frame: luminar_lidar\ntranslation: [0, 0, 1.5]\n"
-        "rotation_quaternion: [0, 0, 0, 1]\n"
-    )
-    config = folder / "lidar.toml"
-    config.write_text('[frames]\nodom_frame = "base_footprint"\n')
-    return calib, config
-
-
 def test_real_unorganized_lidar_bag(tmp_path: Path) -> None:
     out = tmp_path / "lidar.mcap"
     refused = runner.invoke(app, ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2"])
     assert refused.exit_code == 2 and "luminar_lidar" in refused.stderr and not out.exists()
-    calib, cfg = lidar_calibration(tmp_path)
-    r = runner.invoke(
-        app,
-        [
-            "process",
-            "bag",
-            str(REAL_LIDAR),
-            "-o",
-            str(out),
-            "--max-frames",
-            "2",
-            "--calib",
-            str(calib),
-            "--config",
-            str(cfg),
-            "--json",
-        ],
-    )
+    command = ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2", *lidar_flags(tmp_path)]
+    r = runner.invoke(app, [*command, "--json"])
     assert r.exit_code == 0, r.output
     summary = json.loads(r.stdout)
     assert {"average", "jump_edge", "normals(grid)", "missing_ground"} <= set(summary["skipped_stages"])

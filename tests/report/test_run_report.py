@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 
 from tests.chain.recordings import write_recording
 from tests.chain.scenes import Box, Pit, Scene
-from tests.cli.test_process_evaluate import REAL_LIDAR, lidar_calibration
+from tests.cli.lidar_inputs import REAL_LIDAR, lidar_flags
 from tests.report.readers import check_page, colour_bars, figure, legend, table_cells
 from tofnav_cli.app.process import process_recording
 from tofnav_cli.chain.run_summary import RunFailure, RunSummary
@@ -74,11 +74,8 @@ def test_the_batch_index_as_a_reader_sees_it(run: tuple[Path, RunSummary], tmp_p
 
 
 def test_a_run_of_unorganized_clouds_says_why_it_shows_no_frame(tmp_path: Path) -> None:
-    calib, config = lidar_calibration(tmp_path)
     args = ["process", "bag", str(REAL_LIDAR), "-o", str(tmp_path / "lidar.mcap"), "--max-frames", "2"]
-    result = CliRunner().invoke(
-        app, [*args, "--calib", str(calib), "--config", str(config), "--report", str(tmp_path / "report")]
-    )
+    result = CliRunner().invoke(app, [*args, *lidar_flags(tmp_path), "--report", str(tmp_path / "report")])
     assert result.exit_code == 0, result.output
     rendered = check_page(
         tmp_path / "report" / "lidar.html",

@@ -21,7 +21,9 @@ import numpy.typing as npt
 
 from tofnav_cli.app.amplitude import AmplitudeSetting, resolve_amplitude
 from tofnav_cli.app.calib_inputs import correct_depth, reproject
+from tofnav_cli.app.warmup import warm_chain
 from tofnav_cli.chain import outputs
+from tofnav_cli.chain.outputs import RunFiles
 from tofnav_cli.chain.pipeline import Chain, frame_transforms
 from tofnav_cli.chain.run_record import RunRecord
 from tofnav_cli.chain.run_summary import CalibrationSources, RunSummary
@@ -32,7 +34,7 @@ from tofnav_cli.core.transforms import TransformBuffer, matrix_from_rpy, quatern
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.calibration_files import Calibration
 from tofnav_cli.io.damage import warn
-from tofnav_cli.io.reader import Event, FrameEvent, OdomEvent, Recording, ScanEvent, TransformEvent
+from tofnav_cli.io.reader import Event, FrameEvent, InputEvent, OdomEvent, Recording, ScanEvent, TransformEvent
 from tofnav_cli.io.run_tables import write_summary_csv
 from tofnav_cli.mapping.costmap import CostmapGrid
 from tofnav_cli.text import printable
@@ -116,8 +118,11 @@ def process_recording(
     max_frames: int | None = None,
     calibration: Calibration | None = None,
     wrap: Wrap | None = None,
+    written: RunFiles = RunFiles(),
 ) -> RunSummary:
     """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
+
+    ``written`` chooses the MCAP's compression and whether the camera's input messages are copied.
 
     Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
     """
@@ -139,17 +144,21 @@ def process_recording(
     calib_text = calibration.describe() if calibration is not None else None
     meta = provenance(config.to_dict(), recording.path)
     started = time.perf_counter()
+    warm_s = 0.0
     frames = 0
     camera_source = "none"
     with ExitStack() as stack:
-        out = stack.enter_context(RecordingWriter(output, "mcap", meta))
+        out = stack.enter_context(RecordingWriter(output, "mcap", meta, written.compression))
         rows = None
         if csv_path is not None:
             rows = csv.writer(stack.enter_context(AtomicFile(csv_path)))
         pending: tuple[CostmapGrid, int, int] | None = None
-        items = recording.stream(("frame", "scan", "odom", "tf"), max_frames=max_frames)
+        items = recording.stream(written.stream_kinds(), max_frames=max_frames)
         for event in wrap(items) if wrap is not None else items:
             match event:
+                case InputEvent(logged, topic, msgtype, message):
+                    out.write(topic, msgtype, message, logged)
+                    continue
                 case ScanEvent(logged, scan):
                     normalized.write_scan(out, scan, log_ns=logged)
                     continue
@@ -197,11 +206,19 @@ def process_recording(
                 record = RunRecord(chain.stage_names, start_ns=recording.start_ns)
             assert chain is not None and record is not None
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
-            normalized.write_frame(out, frame, log_ns=logged)
+            if frames == 0:  # kernels loaded before the first frame counts (app/warmup.py)
+                warm_s = warm_chain(config, chain.camera, frame, base_from_camera, odom_from_base)
+            if written.copy_frames(capture):
+                normalized.write_frame(out, frame, log_ns=logged)
             frame_camera = frame.camera or (chain.camera if frame.organized else None)
-            if frame_camera is not None and (frame.height, frame.width) == (
-                frame_camera.height,
-                frame_camera.width,
+            if (
+                written.inputs == "copy"
+                and frame_camera is not None
+                and (frame.height, frame.width)
+                == (
+                    frame_camera.height,
+                    frame_camera.width,
+                )
             ):
                 normalized.write_camera_info(out, frame_camera, frame.stamp_ns, frame.frame_id, log_ns=logged)
             if plan.odom_from_frames:
@@ -210,7 +227,7 @@ def process_recording(
                 normalized.write_tf_message(out, [edge], logged, static=False)
             amplitude = frame.amplitude
             result = chain.process(frame, base_from_camera, odom_from_base)
-            outputs.write_filtered(out, result, amplitude, logged)
+            outputs.write_filtered(out, result, logged)
             outputs.write_clouds(out, result, base, logged)
             outputs.write_holes(out, result, odom, logged)
             if frames % every == 0:
@@ -232,7 +249,7 @@ def process_recording(
         assert record is not None and plan is not None and amplitude_setting is not None
         for line in record.emptying_warnings():
             warn(f"{printable(str(recording.path))}: {line}")
-        elapsed = time.perf_counter() - started
+        elapsed = time.perf_counter() - started - warm_s
         summary = run_summary(
             recording,
             output,

@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
 from tofnav_cli.core.arrays import FloatArray, IntArray
 
 Cloud = npt.NDArray[np.float64]

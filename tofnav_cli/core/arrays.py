@@ -14,3 +14,4 @@ import numpy.typing as npt
 
 FloatArray: TypeAlias = npt.NDArray[np.floating[Any]]  # float16, float32 or float64
 IntArray: TypeAlias = npt.NDArray[np.integer[Any]]  # any signed or unsigned integer width
+Table: TypeAlias = npt.NDArray[np.bool_ | np.floating[Any] | np.integer[Any]]  # a grid of flags, metres or costs

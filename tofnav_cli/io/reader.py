@@ -38,8 +38,10 @@ from tofnav_cli.io.pointcloud2 import amplitude_field, decode_pointcloud2, xyz_a
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
 PAIR_BUFFER = 64  # messages kept per image role while waiting for a partner
-StreamKind = Literal["frame", "scan", "odom", "tf", "tf_static"]
+StreamKind = Literal["frame", "scan", "odom", "tf", "tf_static", "input"]
 STREAM_KINDS: tuple[StreamKind, ...] = ("frame", "scan", "odom", "tf", "tf_static")
+# asked for by name only: the messages the frames are made of, as recorded (``tofnav process --inputs copy``)
+INPUT_KIND: StreamKind = "input"
 FrameSource = Literal["cloud", "depth", "capture"]
 FRAME_ROLES = ("cloud", "depth", "amplitude", "intensity")
 
@@ -74,7 +76,17 @@ class TransformEvent:
     transforms: tuple[StampedTransform, ...]
 
 
-Event = FrameEvent | ScanEvent | OdomEvent | TransformEvent
+@dataclass(frozen=True)
+class InputEvent:
+    """A recorded message a frame is made of (cloud, depth, amplitude or intensity), deserialized."""
+
+    log_ns: int
+    topic: str
+    msgtype: str
+    message: Any
+
+
+Event = FrameEvent | ScanEvent | OdomEvent | TransformEvent | InputEvent
 
 
 @dataclass
@@ -165,7 +177,8 @@ class Recording(ABC):
     ) -> Iterator[Event]:
         """One time-ordered pass of the events of the kinds asked: "frame" (:class:`FrameEvent`), "scan",
         "odom", "tf" and "tf_static" (:class:`TransformEvent`, ``static`` set); stops after
-        ``max_frames`` frames."""
+        ``max_frames`` frames. Asked for, "input" (:class:`InputEvent`) gives each message a frame is made
+        of before the frames it completes (a capture has none)."""
 
     @abstractmethod
     def transforms(self) -> TransformBuffer:
@@ -594,7 +607,7 @@ class RosRecording(Recording):
         max_frames: int | None = None,
     ) -> Iterator[Event]:
         wanted: set[str] = set(kinds)
-        unknown = wanted - set(STREAM_KINDS)
+        unknown = wanted - {*STREAM_KINDS, INPUT_KIND}
         if unknown:
             raise ValueError(f"unknown stream kinds {sorted(unknown)}")
         if max_frames is not None and max_frames <= 0:
@@ -644,7 +657,7 @@ class RosRecording(Recording):
             checks.flag(topic, "bytes that do not decode", reason)
 
         messages = self.source.messages(list(role_of), start_ns, end_ns, first_only, undecodable)
-        for topic, _, stamp, msg in messages:
+        for topic, msgtype, stamp, msg in messages:
             role = role_of[topic]
             if role == "camera_info":
                 self._note_camera(topic, msg)
@@ -665,6 +678,8 @@ class RosRecording(Recording):
                 except ImplausibleMessage as error:
                     checks.flag(topic, error.problem, str(error).removeprefix(f"{self.path} {topic}: "))
                     continue
+                if INPUT_KIND in wanted:
+                    yield InputEvent(logged, topic, msgtype, msg)
                 for frame in frames:
                     checks.stamp(frame_topic, frame.stamp_ns)
                     frame.index = count
