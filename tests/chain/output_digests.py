@@ -1,7 +1,9 @@
 """Digests of the chain's outputs on small synthetic recordings, pinned in tests/data/chain_digests.json.
 
 The stored digests were computed from the chain as it was before its stages were re-sliced, so the test
-shows that the outputs are still byte-identical. Regenerate them only for an intended change of the
+shows that the outputs are still byte-identical. They were regenerated once since, when the run stopped
+copying the input frames by default and ``/tofnav/filtered`` kept only x y z and a uint8 label: every
+other topic and the CSV kept the digests of before the re-slicing. Regenerate them only for an intended change of the
 outputs, from the tree whose outputs are the reference:
 
     PYTHONPATH=$PWD python -m tests.chain.output_digests tests/data/chain_digests.json
