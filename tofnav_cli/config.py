@@ -90,6 +90,13 @@ class CameraConfig:
     )
     integration_time_us: float = param(800.0, "us", "4.2", "integration time", above(0.0, 1e7))
     frame_id: str = param("camera", "", "4.1", "frame of the ToF camera's optical axes")
+    uncorrected_depth_error_m: float = param(
+        0.022,
+        "m",
+        "3.1.2",
+        "RMS systematic range error without a depth correction (the uncertainty of an uncorrected calibration)",
+        Range(0.0, 1.0),
+    )
 
     @property
     def unambiguous_range_m(self) -> float:
@@ -593,6 +600,13 @@ class TargetFreeConfig:
         FRACTION,
     )
     max_frames: int = param(60, "frames", "4.1", "frames used (spread over the recording)", whole(1, 100_000))
+    std_inflation: float = param(
+        1.0,
+        "",
+        "4.1",
+        "factor on the model's standard deviations, measured by repeated trials (docs/calibration.md)",
+        Range(1.0, 100.0),
+    )
     min_normal_spread: float = param(
         0.2,
         "",

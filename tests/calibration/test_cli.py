@@ -107,7 +107,7 @@ def test_extrinsic_command(board_laser: Path, depth_yaml: Path, tmp_path: Path) 
         ],
     )
     assert result.exit_code == 0, result.output
-    assert "thesis defaults" in result.stdout and "<joint" in result.stdout
+    assert f"initial transform: {board_laser} /tf_static" in result.stdout and "<joint" in result.stdout
     ext = load_extrinsics_yaml(out)
     t = truth(board_laser)["extrinsic_true"]
     assert np.linalg.norm(ext.matrix[:3, 3] - np.array(t["translation"])) < 0.008
@@ -222,3 +222,51 @@ def test_extrinsic_prints_a_warning_line_for_a_weak_axis(tmp_path: Path) -> None
     assert lines and all("weakly observed by the 8 board poses" in line for line in lines)
     assert json.loads(result.stdout)["warnings"] == [line.removeprefix("tofnav: warning: ") for line in lines]
     assert out.exists()
+
+
+def _renamed_frames_recording(path: Path) -> Path:
+    """A board-laser recording whose scans are in laser_front and depth images in tof_optical, with the
+    TF chain between them in /tf_static."""
+    import dataclasses
+
+    from tofnav_cli.config import Config
+    from tofnav_cli.synth.calibration_captures import write_board_laser_recording
+
+    config = Config()
+    names = {"front_laser": "laser_front", "camera": "tof_optical"}
+    chain = [
+        dataclasses.replace(t, parent=names.get(t.parent, t.parent), child=names.get(t.child, t.child))
+        for t in config.frames.tf_chain
+    ]
+    config.frames = dataclasses.replace(config.frames, laser_frame="laser_front", tf_chain=chain)
+    config.camera = dataclasses.replace(config.camera, frame_id="tof_optical")
+    return write_board_laser_recording(path, config, seed=2, poses=8)
+
+
+def test_extrinsic_frames_come_from_the_headers(tmp_path: Path) -> None:
+    rec = _renamed_frames_recording(tmp_path / "renamed.mcap")
+    out = tmp_path / "ext.yaml"
+    result = runner.invoke(app, ["calibrate", "extrinsic", str(rec), "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    ext = load_extrinsics_yaml(out)
+    assert (ext.parent_frame, ext.child_frame) == ("laser_front", "tof_optical")
+    assert "--frame-id laser_front --child-frame-id tof_optical" in ext.extra["static_transform_publisher_ros2"]
+    assert ext.extra["initial"]["source"] == f"{rec} /tf_static"
+    assert "laser_front -> tof_optical" in result.stdout
+    renamed = tmp_path / "named.yaml"
+    flags = ["--parent-frame", "base_laser", "--child-frame", "camcube_optical_frame"]
+    result = runner.invoke(app, ["calibrate", "extrinsic", str(rec), *flags, "-o", str(renamed), "--json"])
+    assert result.exit_code == 0, result.output
+    named = load_extrinsics_yaml(renamed)
+    assert (named.parent_frame, named.child_frame) == ("base_laser", "camcube_optical_frame")
+    assert '<child link="camcube_optical_frame"/>' in json.loads(result.stdout)["snippets"]["urdf"]
+    assert np.allclose(named.matrix, ext.matrix)
+    # a start between other frames than the data's is refused, naming both
+    start = tmp_path / "start.yaml"
+    start.write_text((Path(__file__).resolve().parents[2] / "calib" / "teo_extrinsics.yaml").read_text())
+    bad = runner.invoke(
+        app, ["calibrate", "extrinsic", str(rec), "--initial", str(start), "-o", str(tmp_path / "b.yaml")]
+    )
+    assert bad.exit_code == 2
+    assert "front_laser -> camera, expected laser_front -> tof_optical" in bad.stderr
+    assert not (tmp_path / "b.yaml").exists()

@@ -14,14 +14,13 @@ if TYPE_CHECKING:
     import numpy as np
     import numpy.typing as npt
 
-    from tofnav_cli.calibration.depth import LaserWallResult
+    from tofnav_cli.calibration.depth import ErrorFigure, LaserWallResult
     from tofnav_cli.calibration.intrinsics import IntrinsicsResult
     from tofnav_cli.calibration.recording import CalibrationTopics
     from tofnav_cli.config import Config
     from tofnav_cli.core.depth_correction import DepthCorrection
     from tofnav_cli.core.frames import LaserScan, ToFFrame
 
-THESIS_INITIAL = "thesis defaults (config frames.tf_chain)"
 RECORDING_FORMATS = ("mcap", "ros2", "ros1")
 
 
@@ -143,6 +142,11 @@ class DepthRun:
     laser: LaserWallResult | None = None
     check: DepthCheck | None = None
 
+    def error_figures(self) -> list[ErrorFigure]:
+        from tofnav_cli.calibration.depth import error_figures
+
+        return error_figures(self.correction.fit, self.check.stats if self.check else None)
+
     def to_json(self) -> dict[str, Any]:
         c = self.correction
         summary: dict[str, Any] = {
@@ -224,6 +228,8 @@ def calibrate_depth(options: DepthOptions, config: Config) -> DepthRun:
             "capture": str(o.check_capture),
             "rms_before_m": check.stats["rms_before_m"],
             "rms_after_m": check.stats["rms_after_m"],
+            "rms_of_means_before_m": check.stats["rms_of_means_before_m"],
+            "rms_of_means_after_m": check.stats["rms_of_means_after_m"],
         }
     _write_text(o.output, depth_correction_yaml(correction))
     report = None
@@ -241,6 +247,8 @@ class ExtrinsicOptions(CalibrationOutputs):
     initial: Path | None = None
     depth_correction: Path | None = None
     target_free: bool = False
+    parent_frame: str | None = None
+    child_frame: str | None = None
 
 
 @dataclass(frozen=True)
@@ -278,35 +286,47 @@ def _pairs(options: ExtrinsicOptions, correction: DepthCorrection | None) -> Ite
         yield (correct_frame(frame, correction) if correction is not None else frame), scan
 
 
+def _frame_source(o: ExtrinsicOptions) -> str:
+    given = [flag for flag, name in (("--parent-frame", o.parent_frame), ("--child-frame", o.child_frame)) if name]
+    return f"header frame_id, {' and '.join(given)} given" if given else "header frame_id of the scans and depth images"
+
+
 def calibrate_extrinsic(options: ExtrinsicOptions, config: Config) -> ExtrinsicRun:
     """Laser -> ToF camera from a board at many poses, or target-free; written as extrinsics YAML."""
+    import itertools
+
     from tofnav_cli.calibration import extrinsic
-    from tofnav_cli.io.calibration_files import (
-        Extrinsics,
-        extrinsics_yaml,
-        load_depth_correction,
-        load_extrinsics_yaml,
-        thesis_extrinsics,
-    )
+    from tofnav_cli.calibration.recording import data_frames, laser_from_camera
+    from tofnav_cli.calibration.uncertainty import depth_error_m
+    from tofnav_cli.io.calibration_files import Extrinsics, extrinsics_yaml, load_depth_correction
 
     o = options
     o.check("extrinsic.html", [o.recording, o.initial, o.depth_correction])
-    start = load_extrinsics_yaml(o.initial) if o.initial else thesis_extrinsics(config)
-    if (start.parent_frame, start.child_frame) != (config.frames.laser_frame, config.camera.frame_id):
-        raise InputError(
-            f"{o.initial}: transform {start.parent_frame} -> {start.child_frame}, expected "
-            f"{config.frames.laser_frame} -> {config.camera.frame_id}"
-        )
+    for flag, name in (("--parent-frame", o.parent_frame), ("--child-frame", o.child_frame)):
+        if name is not None and not name.strip():
+            raise InputError(f"{flag}: expected a frame name, got an empty one")
     correction = load_depth_correction(o.depth_correction) if o.depth_correction else None
+    depth_error = depth_error_m(correction, config.camera.uncorrected_depth_error_m)
     pairs = _pairs(o, correction)
-    initial_source = str(o.initial) if o.initial else THESIS_INITIAL
+    first = next(pairs, None)
+    if first is None:
+        raise InputError(f"{o.recording}: no depth frame has a laser scan within 50 ms")
+    laser_frame, camera_frame = data_frames(first[0], first[1], config)
+    start_matrix, initial_source = laser_from_camera(
+        o.recording, laser_frame, camera_frame, o.initial, config, flag="--initial", thesis_for_any_frames=True
+    )
+    parent = o.parent_frame or laser_frame
+    child = o.child_frame or camera_frame
+    pairs = itertools.chain([first], pairs)
     header = _header(o.recording)
     laser_to_camera: np.ndarray[Any, Any]
     if o.target_free:
         from tofnav_cli.calibration.target_free import collect_frames, refine_target_free
 
         cfg = config.target_free
-        tf_result = refine_target_free(collect_frames(pairs, start.matrix, cfg), start.matrix, cfg, str(o.recording))
+        tf_result = refine_target_free(
+            collect_frames(pairs, start_matrix, cfg), start_matrix, cfg, str(o.recording), depth_error
+        )
         summary = tf_result.summary()
         laser_to_camera = tf_result.laser_to_camera
         recorded: dict[str, Any] = {
@@ -329,7 +349,7 @@ def calibrate_extrinsic(options: ExtrinsicOptions, config: Config) -> ExtrinsicR
             extrinsic.observe_board(frame, scan, config.amplitude_filter.threshold, config.pass_through.max_m)
             for frame, scan in pairs
         ]
-        board_result = extrinsic.calibrate_extrinsic(observations, start.matrix, str(o.recording))
+        board_result = extrinsic.calibrate_extrinsic(observations, start_matrix, str(o.recording), depth_error)
         summary = board_result.summary()
         laser_to_camera = board_result.laser_to_camera
         recorded = {
@@ -347,7 +367,7 @@ def calibrate_extrinsic(options: ExtrinsicOptions, config: Config) -> ExtrinsicR
 
             return extrinsic_report(directory, board_result, header)
 
-    lines = extrinsic.snippets(start.parent_frame, start.child_frame, laser_to_camera)
+    lines = extrinsic.snippets(parent, child, laser_to_camera)
     recorded |= {
         "initial": {"source": initial_source, "change": summary["change_from_initial"]},
         "depth_correction": str(o.depth_correction) if o.depth_correction else "none",
@@ -355,12 +375,13 @@ def calibrate_extrinsic(options: ExtrinsicOptions, config: Config) -> ExtrinsicR
         "static_transform_publisher_ros2": lines["ros2"],
         "urdf": lines["urdf"],
     }
-    _write_text(o.output, extrinsics_yaml(Extrinsics(start.parent_frame, start.child_frame, laser_to_camera, recorded)))
+    recorded["frames"] = {"data": {"laser": laser_frame, "camera": camera_frame}, "named": _frame_source(o)}
+    _write_text(o.output, extrinsics_yaml(Extrinsics(parent, child, laser_to_camera, recorded)))
     return ExtrinsicRun(
         output=o.output,
         report=write_report(o.report) if o.report is not None else None,
-        parent_frame=start.parent_frame,
-        child_frame=start.child_frame,
+        parent_frame=parent,
+        child_frame=child,
         initial=initial_source,
         initial_given=o.initial is not None,
         target_free=o.target_free,

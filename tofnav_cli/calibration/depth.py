@@ -185,6 +185,42 @@ def evaluate_correction(data: WallData, correction: DepthCorrection) -> dict[str
     }
 
 
+@dataclass(frozen=True)
+class ErrorFigure:
+    """One before / after figure of a depth correction, with what it measures."""
+
+    data: str  # "fit" or "check"
+    label: str
+    before_m: float
+    after_m: float
+
+
+def error_figures(fit: dict[str, Any], check: dict[str, Any] | None = None) -> list[ErrorFigure]:
+    """The before / after figures that the command line and the report both give, under the same words.
+
+    The image-median error per distance averages the noise out and is the systematic error the
+    correction removes; the per-pixel RMS of the frame means keeps the noise of the few frames averaged
+    per pixel (dim far pixels: several cm) and hardly changes, except on a noise-free capture.
+    """
+    median = "image-median error per distance, RMS over distances (systematic error)"
+    pixel = "per-pixel error of the frame means, RMS (noise of the frames included)"
+    out = [
+        ErrorFigure("fit", median, fit["rms_of_means_before_m"], fit["rms_of_means_after_m"]),
+        ErrorFigure("fit", pixel, fit["rms_before_m"], fit["rms_after_m"]),
+    ]
+    if check:
+        out += [
+            ErrorFigure("check", median, check["rms_of_means_before_m"], check["rms_of_means_after_m"]),
+            ErrorFigure(
+                "check",
+                "per-pixel error of the frame means, RMS (the systematic error when the check is noise-free)",
+                check["rms_before_m"],
+                check["rms_after_m"],
+            ),
+        ]
+    return out
+
+
 def read_wall_capture(
     path: Path, distances: list[float] | None = None, camera: CameraModel | None = None
 ) -> tuple[WallData, float]:
@@ -492,34 +528,6 @@ def _range_image(frame: ToFFrame, camera: CameraModel | None) -> npt.NDArray[np.
     return out
 
 
-def _laser_from_camera(
-    path: Path, laser_frame: str, camera_frame: str, extrinsic: Path | None, config: Config
-) -> tuple[Array, str]:
-    from tofnav_cli.io.calibration_files import load_extrinsics_yaml, thesis_extrinsics
-    from tofnav_cli.io.reader import open_recording
-
-    if extrinsic is not None:
-        ext = load_extrinsics_yaml(extrinsic)
-        if (ext.parent_frame, ext.child_frame) != (laser_frame, camera_frame):
-            raise InputError(
-                f"{extrinsic}: transform {ext.parent_frame} -> {ext.child_frame}, expected "
-                f"{laser_frame} -> {camera_frame} (the frames of the scans and the depth images)"
-            )
-        return ext.matrix, str(extrinsic)
-    with open_recording(path) as recording:
-        buffer = recording.transforms()
-    try:
-        return buffer.lookup(laser_frame, camera_frame), f"{path} /tf_static"
-    except InputError:
-        ext = thesis_extrinsics(config)
-        if (ext.parent_frame, ext.child_frame) != (laser_frame, camera_frame):
-            raise InputError(
-                f"{path}: no {laser_frame} -> {camera_frame} transform in /tf_static or /tf "
-                "(give it with --extrinsic FILE)"
-            ) from None
-        return ext.matrix, "thesis defaults (calib/teo_extrinsics.yaml, config frames.tf_chain)"
-
-
 def read_laser_wall_recording(
     path: Path,
     config: Config,
@@ -528,14 +536,14 @@ def read_laser_wall_recording(
     camera: CameraModel | None = None,
 ) -> LaserWallResult:
     """A recording of a wall at many distances, referenced by the laser (``topics``: CalibrationTopics)."""
-    from tofnav_cli.calibration.recording import read_frame_scan_pairs
+    from tofnav_cli.calibration.recording import data_frames, laser_from_camera, read_frame_scan_pairs
 
     pairs = iter(read_frame_scan_pairs(path, topics))
     first = next(pairs, None)
     if first is None:
         raise InputError(f"{path}: no depth frame has a laser scan within 50 ms")
     frame0, scan0 = first
-    matrix, source = _laser_from_camera(path, scan0.frame_id, frame0.frame_id, extrinsic, config)
+    matrix, source = laser_from_camera(path, *data_frames(frame0, scan0, config), extrinsic, config, flag="--extrinsic")
     cam = camera or frame0.camera
     if cam is None:
         raise InputError(f"{path}: no camera_info for the depth frames (give --intrinsics)")

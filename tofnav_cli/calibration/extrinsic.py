@@ -22,6 +22,7 @@ from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from tofnav_cli.calibration.uncertainty import CORRECTED_DEPTH_ERROR_M, CovarianceTerms, covariance_terms
 from tofnav_cli.core.frames import LaserScan, ToFFrame
 from tofnav_cli.core.transforms import invert
 from tofnav_cli.errors import InputError
@@ -38,6 +39,10 @@ SIGMA_MIN_M = 0.002
 SIGMA_MAX_M = 0.05
 HUBER_SIGMAS = 2.5
 GAP_BEAMS = 3
+BIAS_STEP_M = 1e-4
+# what the model terms of calibration/uncertainty.py leave out, measured against repeated synthetic
+# trials (scripts/calibration_coverage.py, docs/calibration.md "Coverage of the reported uncertainty")
+STD_INFLATION = 1.0
 # an axis is weakly observed when its standard deviation exceeds these (half the 0.2 deg / 5 mm target)
 WEAK_ROTATION_STD_DEG = 0.1
 WEAK_TRANSLATION_STD_M = 0.0025
@@ -84,6 +89,7 @@ class ExtrinsicResult:
     rotation_std_deg: list[float]  # about the laser's x, y, z (through the camera origin)
     observability: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    terms: CovarianceTerms | None = None
 
     def summary(self) -> dict[str, Any]:
         from tofnav_cli.core.transforms import quaternion_from_matrix, rpy_from_matrix
@@ -105,6 +111,7 @@ class ExtrinsicResult:
             "uncertainty": {
                 "translation_std_m": self.translation_std_m,
                 "rotation_std_deg": self.rotation_std_deg,
+                **({"terms": self.terms.summary()} if self.terms is not None else {}),
             },
             "change_from_initial": {
                 "translation_m": float(np.linalg.norm(m[:3, 3] - self.initial[:3, 3])),
@@ -257,18 +264,19 @@ def _matrix(x: Array) -> Array:
     return m
 
 
-def _residuals(x: Array, observations: list[BoardObservation]) -> Array:
+def _residuals(x: Array, observations: list[BoardObservation], range_bias_m: float = 0.0) -> Array:
     """Laser range residuals: measured range minus the range along the beam to the board plane.
 
     The laser's noise lies along its beams; point-to-plane distances scale it by the cosine of the
     incidence and so weight the poses unevenly. The range residual is the maximum-likelihood form.
+    ``range_bias_m`` moves the board points along their rays, as a systematic ToF range error would.
     """
     laser_from_camera = _matrix(x)
     rot, t = laser_from_camera[:3, :3], laser_from_camera[:3, 3]
     out = []
     for obs in observations:
         normal = rot @ obs.normal
-        offset = obs.offset + float(normal @ t)
+        offset = obs.offset + float(normal @ t) + range_bias_m * _ray_cosine(obs)
         pts = obs.laser_points[obs.on_board]
         ranges = np.linalg.norm(pts, axis=1)
         cosines = (pts @ normal) / ranges
@@ -276,6 +284,19 @@ def _residuals(x: Array, observations: list[BoardObservation]) -> Array:
             predicted = offset / cosines
         out.append(np.where(cosines > 1e-3, ranges - predicted, 1.0))
     return np.concatenate(out)
+
+
+def range_residuals(laser_from_camera: Array, obs: BoardObservation) -> Array:
+    """The laser range residuals (m) of one pose's board returns through the transform ``laser_from_camera``."""
+    return _residuals(_vector(laser_from_camera), [obs])
+
+
+def _ray_cosine(obs: BoardObservation) -> float:
+    """Mean cosine between the board's normal and its pixel rays: how far a range bias moves the plane."""
+    if not len(obs.board_points):
+        return 0.0
+    rays = obs.board_points / np.linalg.norm(obs.board_points, axis=1, keepdims=True)
+    return float(np.mean(rays @ obs.normal))
 
 
 def _solve(observations: list[BoardObservation], start: Array) -> Array:
@@ -289,9 +310,15 @@ def _solve(observations: list[BoardObservation], start: Array) -> Array:
 
 
 def calibrate_extrinsic(
-    observations: Iterable[BoardObservation], initial: Array, source: str = "recording"
+    observations: Iterable[BoardObservation],
+    initial: Array,
+    source: str = "recording",
+    depth_error: float = CORRECTED_DEPTH_ERROR_M,
 ) -> ExtrinsicResult:
-    """Fit the laser -> camera transform (maps camera points into the laser frame) from board observations."""
+    """Fit the laser -> camera transform (maps camera points into the laser frame) from board observations.
+
+    ``depth_error`` is the systematic range error (m) left in the ToF points, for the uncertainty
+    (:func:`tofnav_cli.calibration.uncertainty.depth_error_m`)."""
     obs = list(observations)
     with_plane = [o for o in obs if o.used]
     if len(with_plane) < MIN_POSES:
@@ -337,8 +364,18 @@ def calibrate_extrinsic(
     singular = _check_conditioning(active, source)
     residuals = _residuals(_vector(estimate), active)
     dof = max(len(residuals) - 6, 1)
-    sigma2 = float(residuals @ residuals) / dof
-    cov = laser_axes_covariance(estimate, active, sigma2)
+    sigma = float(np.sqrt(float(residuals @ residuals) / dof))
+    terms = covariance_terms(
+        laser_axes_jacobian(estimate, active),
+        residuals,
+        np.ones(len(residuals)),
+        sigma,
+        np.concatenate([np.full(int(o.on_board.sum()), i, np.int64) for i, o in enumerate(active)]),
+        (_residuals(_vector(estimate), active, BIAS_STEP_M) - residuals) / BIAS_STEP_M,
+        depth_error,
+        STD_INFLATION,
+    )
+    cov = terms.total
     std = np.sqrt(np.abs(np.diag(cov)))
     observability, warnings = observability_report(cov, len(active), source)
     per_pose_all = []
@@ -358,12 +395,13 @@ def calibrate_extrinsic(
         rotation_std_deg=[float(np.degrees(v)) for v in std[:3]],
         observability=observability,
         warnings=warnings,
+        terms=terms,
     )
 
 
-def laser_axes_covariance(estimate: Array, observations: list[BoardObservation], sigma2: float) -> Array:
-    """Covariance sigma^2 (J^T J)^-1 of rotations about the laser's x, y, z (through the camera origin), in
-    radians, and translations along them, in metres; J by central differences of the range residuals."""
+def laser_axes_jacobian(estimate: Array, observations: list[BoardObservation]) -> Array:
+    """Jacobian of the range residuals for rotations about the laser's x, y, z (through the camera origin),
+    in radians, and translations along them, in metres, by central differences."""
     rot, t = estimate[:3, :3], estimate[:3, 3]
     step = 1e-6
     columns = []
@@ -377,12 +415,7 @@ def laser_axes_covariance(estimate: Array, observations: list[BoardObservation],
             m[:3, 3] = t + delta[3:]
             shifted.append(_residuals(_vector(m), observations))
         columns.append((shifted[0] - shifted[1]) / (2.0 * step))
-    jac = np.column_stack(columns)
-    try:
-        cov = np.asarray(np.linalg.inv(jac.T @ jac), np.float64) * sigma2
-    except np.linalg.LinAlgError:
-        cov = np.full((6, 6), np.inf)
-    return cov
+    return np.column_stack(columns)
 
 
 def observability_report(cov: Array, poses: int, source: str) -> tuple[dict[str, Any], list[str]]:

@@ -10,13 +10,18 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.core.frames import LaserScan, ToFFrame
 from tofnav_cli.errors import InputError
+
+if TYPE_CHECKING:
+    from tofnav_cli.config import Config
+
+THESIS_TRANSFORM = "thesis defaults (calib/teo_extrinsics.yaml, config frames.tf_chain)"
 
 IMAGE = "sensor_msgs/msg/Image"
 PAIR_TOLERANCE_NS = 50_000_000
@@ -127,3 +132,49 @@ def read_frame_scan_pairs(path: Path, topics: CalibrationTopics | None = None) -
                 yield frame, scans[nearest]
         if index == 0:
             raise InputError(f"{path}: no ToF frame (depth image with amplitude and camera_info) in it")
+
+
+def data_frames(frame: ToFFrame, scan: LaserScan, config: Config) -> tuple[str, str]:
+    """The frames of a recording's data: the laser scans' and the depth images' header frame_id (the
+    configuration's laser and camera frames where a header leaves it empty)."""
+    return scan.frame_id or config.frames.laser_frame, frame.frame_id or config.camera.frame_id
+
+
+def laser_from_camera(
+    path: Path,
+    laser_frame: str,
+    camera_frame: str,
+    given: Path | None,
+    config: Config,
+    *,
+    flag: str,
+    thesis_for_any_frames: bool = False,
+) -> tuple[npt.NDArray[np.float64], str]:
+    """The laser -> camera transform (maps camera points into the laser frame) and where it came from.
+
+    ``given`` (an extrinsics YAML, which must be between the two frames), else the recording's
+    /tf_static (/tf), else the thesis chain: when its frames are the two frames, or for any frames
+    with ``thesis_for_any_frames`` (a starting guess only).
+    """
+    from tofnav_cli.io.calibration_files import load_extrinsics_yaml, thesis_extrinsics
+    from tofnav_cli.io.reader import open_recording
+
+    if given is not None:
+        ext = load_extrinsics_yaml(given)
+        if (ext.parent_frame, ext.child_frame) != (laser_frame, camera_frame):
+            raise InputError(
+                f"{given}: transform {ext.parent_frame} -> {ext.child_frame}, expected "
+                f"{laser_frame} -> {camera_frame} (the frames of the scans and the depth images)"
+            )
+        return ext.matrix, str(given)
+    with open_recording(path) as recording:
+        buffer = recording.transforms()
+    try:
+        return buffer.lookup(laser_frame, camera_frame), f"{path} /tf_static"
+    except InputError:
+        ext = thesis_extrinsics(config)
+        if not thesis_for_any_frames and (ext.parent_frame, ext.child_frame) != (laser_frame, camera_frame):
+            raise InputError(
+                f"{path}: no {laser_frame} -> {camera_frame} transform in /tf_static or /tf (give it with {flag} FILE)"
+            ) from None
+        return ext.matrix, THESIS_TRANSFORM

@@ -24,6 +24,7 @@ import numpy.typing as npt
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from tofnav_cli.calibration.uncertainty import CORRECTED_DEPTH_ERROR_M, CovarianceTerms, covariance_terms
 from tofnav_cli.config import TargetFreeConfig
 from tofnav_cli.core.frames import LaserScan, ToFFrame
 from tofnav_cli.core.transforms import invert, quaternion_from_matrix, rpy_from_matrix
@@ -31,6 +32,7 @@ from tofnav_cli.errors import InputError
 
 Array = npt.NDArray[np.float64]
 AXES = ("roll", "pitch", "yaw", "x", "y", "z")
+BIAS_STEP_M = 1e-4
 
 
 @dataclass
@@ -70,6 +72,7 @@ class TargetFreeResult:
     refined: list[bool]
     undetermined_xy: list[float] | None
     iterations: list[dict[str, Any]] = field(default_factory=list)
+    terms: CovarianceTerms | None = None
 
     def summary(self) -> dict[str, Any]:
         from tofnav_cli.calibration.extrinsic import rotation_angle_deg
@@ -93,6 +96,7 @@ class TargetFreeResult:
                 "held_at_initial": [a for a, r in zip(AXES, self.refined, strict=True) if not r],
                 "determined_by_the_data": dict(zip(AXES, self.determined, strict=True)),
                 "undetermined_direction_xy": self.undetermined_xy,
+                **({"terms": self.terms.summary()} if self.terms is not None else {}),
             },
             "change_from_initial": {
                 "translation_m": float(np.linalg.norm(m[:3, 3] - self.initial[:3, 3])),
@@ -194,27 +198,36 @@ def _compose(delta: Array, base: Array) -> Array:
     return out
 
 
-def _data_residuals(delta: Array, base: Array, c: Correspondences) -> Array:
+def _data_residuals(delta: Array, base: Array, c: Correspondences, range_bias_m: float = 0.0) -> Array:
     """Distances of the laser returns to their surfaces, followed upright to the scan plane.
 
     The normals are made level in the laser frame: a patch a few centimetres tall below the plane
     cannot fix the tilt that the extrapolation would magnify, and a level normal keeps roll and pitch
-    from trading against the translation.
+    from trading against the translation. ``range_bias_m`` moves the ToF anchors along their rays, as a
+    systematic range error of the camera would.
     """
     laser_from_camera = _compose(delta, base)
     rot, t = laser_from_camera[:3, :3], laser_from_camera[:3, 3]
     normals = c.normals @ rot.T
     normals[:, 2] = 0.0
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    anchors = c.anchors @ rot.T + t
+    moved = c.anchors * (1.0 + range_bias_m / np.linalg.norm(c.anchors, axis=1, keepdims=True))
+    anchors = moved @ rot.T + t
     out: Array = np.einsum("ij,ij->i", c.laser_points - anchors, normals)
     return out
 
 
 def refine_target_free(
-    frames: Iterable[SurfaceFrame], initial: Array, cfg: TargetFreeConfig, source: str = "recording"
+    frames: Iterable[SurfaceFrame],
+    initial: Array,
+    cfg: TargetFreeConfig,
+    source: str = "recording",
+    depth_error: float = CORRECTED_DEPTH_ERROR_M,
 ) -> TargetFreeResult:
-    """Refine the laser -> camera transform (maps camera points into the laser frame) without a target."""
+    """Refine the laser -> camera transform (maps camera points into the laser frame) without a target.
+
+    ``depth_error`` is the systematic range error (m) left in the ToF points, for the uncertainty
+    (:func:`tofnav_cli.calibration.uncertainty.depth_error_m`)."""
     frames = list(frames)
     prior = np.array([np.radians(cfg.prior_rotation_deg)] * 3 + [cfg.prior_translation_m] * 3)
     unknown = sorted(set(cfg.axes) - set(AXES))
@@ -227,6 +240,7 @@ def refine_target_free(
     sigma = cfg.gates_m[0]
     cov = np.diag(prior**2)
     weak: Array | None = None
+    basis = np.eye(6)
     for gate in cfg.gates_m:
         for _ in range(cfg.iterations_per_gate):
             corr = match(frames, estimate, gate, cfg)
@@ -247,8 +261,13 @@ def refine_target_free(
             if moved < 1e-5 and np.linalg.norm(delta[:3]) < 1e-6:
                 break
     residuals = _data_residuals(np.zeros(6), estimate, corr)
-    std = np.sqrt(np.abs(np.diag(cov)))
-    determined = [bool(f and sd < cfg.determined_fraction * p) for f, sd, p in zip(free_axes, std, prior, strict=True)]
+    terms = uncertainty_terms(estimate, corr, basis, sigma, cfg, depth_error)
+    # whether the data determine an axis is the data's information against the prior's, noise alone
+    white_std = np.sqrt(np.abs(np.diag(cov)))
+    std = terms.std()
+    determined = [
+        bool(f and sd < cfg.determined_fraction * p) for f, sd, p in zip(free_axes, white_std, prior, strict=True)
+    ]
     if weak is not None:
         # along a single surface: the axis the undetermined direction mostly follows is not determined
         for k in (3, 4):
@@ -268,6 +287,7 @@ def refine_target_free(
         undetermined_xy=None if weak is None else [float(v) for v in weak],
         refined=[bool(f) for f in free_axes],
         iterations=iterations,
+        terms=terms,
     )
 
 
@@ -296,15 +316,10 @@ def _solve(
     delta = np.zeros(6)
     inv_prior = np.diag(1.0 / prior**2)
     reduced = basis.T @ inv_prior @ basis
-    eps = 1e-6
     for _ in range(8):
         r = _data_residuals(delta, base, c)
-        jac = np.empty((len(r), basis.shape[1]))
-        for k in range(basis.shape[1]):
-            h = eps * basis[:, k]
-            jac[:, k] = (_data_residuals(delta + h, base, c) - _data_residuals(delta - h, base, c)) / (2 * eps)
-        limit = huber_sigmas * sigma
-        w = np.where(np.abs(r) <= limit, 1.0, limit / np.maximum(np.abs(r), 1e-12))
+        jac = _jacobian(delta, base, c, basis)
+        w = _huber_weights(r, huber_sigmas * sigma)
         reduced = (jac.T * w) @ jac / sigma**2 + basis.T @ inv_prior @ basis
         grad = (jac.T * w) @ r / sigma**2 + basis.T @ ((offset + delta) / prior**2)
         step = basis @ np.linalg.solve(reduced, grad)
@@ -316,6 +331,53 @@ def _solve(
     except np.linalg.LinAlgError:
         cov = basis @ basis.T * np.diag(prior**2)
     return delta, cov
+
+
+def _jacobian(delta: Array, base: Array, c: Correspondences, basis: Array) -> Array:
+    """Jacobian of the residuals along the columns of ``basis``, by central differences."""
+    eps = 1e-6
+    jac = np.empty((len(c), basis.shape[1]))
+    for k in range(basis.shape[1]):
+        h = eps * basis[:, k]
+        jac[:, k] = (_data_residuals(delta + h, base, c) - _data_residuals(delta - h, base, c)) / (2 * eps)
+    return jac
+
+
+def _huber_weights(r: Array, limit: float) -> Array:
+    out: Array = np.where(np.abs(r) <= limit, 1.0, limit / np.maximum(np.abs(r), 1e-12))
+    return out
+
+
+def uncertainty_terms(
+    estimate: Array,
+    c: Correspondences,
+    basis: Array,
+    sigma: float,
+    cfg: TargetFreeConfig,
+    depth_error: float,
+) -> CovarianceTerms:
+    """The covariance terms at the solution (calibration/uncertainty.py), for the six axes.
+
+    Correspondences whose laser returns fall in the same cell of twice the plane radius share their ToF
+    patch, in every frame of a robot standing still: they form one group of the clustered term.
+    """
+    prior = np.array([np.radians(cfg.prior_rotation_deg)] * 3 + [cfg.prior_translation_m] * 3)
+    residuals = _data_residuals(np.zeros(6), estimate, c)
+    cell = np.floor(c.laser_points[:, :2] / (2.0 * cfg.radius_m)).astype(np.int64)
+    _, groups = np.unique(cell, axis=0, return_inverse=True)
+    bias = (_data_residuals(np.zeros(6), estimate, c, BIAS_STEP_M) - residuals) / BIAS_STEP_M
+    terms = covariance_terms(
+        _jacobian(np.zeros(6), estimate, c, basis),
+        residuals,
+        _huber_weights(residuals, cfg.huber_sigmas * sigma),
+        sigma,
+        groups.reshape(-1).astype(np.int64),
+        bias,
+        depth_error,
+        cfg.std_inflation,
+        basis.T @ np.diag(1.0 / prior**2) @ basis,
+    )
+    return terms.in_basis(basis)
 
 
 def _basis(

@@ -73,15 +73,10 @@ def _depth_lines(run: DepthRun) -> Iterable[str]:
             f"laser reference, extrinsic from {run.laser.extrinsic_source}; {run.laser.stats.frames} frames, "
             f"{run.laser.stats.frames_without_wall} without a wall"
         )
-    yield (
-        f"{fit['distances']} distances; image-median error RMS "
-        f"{1000 * fit['rms_of_means_before_m']:.1f} mm -> {1000 * fit['rms_of_means_after_m']:.1f} mm"
-    )
-    if run.check is not None:
-        yield (
-            f"check {run.check.capture}: systematic error RMS {1000 * run.check.rms_before_m:.1f} mm -> "
-            f"{1000 * run.check.rms_after_m:.1f} mm"
-        )
+    yield f"{fit['distances']} distances"
+    for figure in run.error_figures():
+        source = "fit data" if figure.data == "fit" else f"check {run.check.capture if run.check else ''}"
+        yield f"{source}: {figure.label}: {1000 * figure.before_m:.1f} mm -> {1000 * figure.after_m:.1f} mm"
     yield str(run.output)
 
 
@@ -114,9 +109,16 @@ def _extrinsic_lines(run: ExtrinsicRun) -> Iterable[str]:
     else:
         yield (
             f"RMS {1000 * summary['rms_m']:.1f} mm over {summary['poses_used']} poses "
-            f"({summary['poses_rejected']} rejected); std xyz "
-            f"{' '.join(f'{1000 * v:.1f}' for v in unc['translation_std_m'])} mm, rpy "
+            f"({summary['poses_rejected']} rejected); std along x y z "
+            f"{' '.join(f'{1000 * v:.1f}' for v in unc['translation_std_m'])} mm, about x y z "
             f"{' '.join(f'{v:.3f}' for v in unc['rotation_std_deg'])} deg"
+        )
+    if "terms" in unc:
+        terms = unc["terms"]
+        yield (
+            f"  std: noise, residuals sharing a ToF surface and a ToF range bias of "
+            f"{1000 * terms['depth_bias']['range_error_m']:.1f} mm"
+            + (f", times {terms['inflation']:g} (measured coverage)" if terms["inflation"] != 1.0 else "")
         )
     yield run.snippets["urdf"]
     yield run.snippets["ros2"]
@@ -252,6 +254,14 @@ def register(app: typer.Typer) -> None:
                 help="No board: refine x, y, yaw against upright ToF surfaces that the scan plane cuts.",
             ),
         ] = False,
+        parent_frame: Annotated[
+            str | None,
+            typer.Option("--parent-frame", help="Parent frame written (default: the laser scans' frame_id)."),
+        ] = None,
+        child_frame: Annotated[
+            str | None,
+            typer.Option("--child-frame", help="Child frame written (default: the depth images' frame_id)."),
+        ] = None,
         force: ForceFlag = False,
         strict: StrictFlag = False,
     ) -> None:
@@ -261,7 +271,16 @@ def register(app: typer.Typer) -> None:
         config = load_config_option(config_file)
         topics = _topics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
         options = ExtrinsicOptions(
-            recording, topics, initial, depth_correction, target_free, output=output, report=report, force=force
+            recording,
+            topics,
+            initial,
+            depth_correction,
+            target_free,
+            parent_frame,
+            child_frame,
+            output=output,
+            report=report,
+            force=force,
         )
         run = calibrate_extrinsic(options, config)
         for warning in run.warnings:

@@ -15,10 +15,42 @@ class Figure:
     title: str
     png: bytes
     caption: str = ""
+    legend: list[str] = field(default_factory=list)  # legend entries drawn in the figure
+    colorbars: list[str] = field(default_factory=list)  # labels of its colour bars
 
     @property
     def data_uri(self) -> str:
         return "data:image/png;base64," + base64.b64encode(self.png).decode("ascii")
+
+    @property
+    def alt(self) -> str:
+        """The image's alternative text: the title, and the legend and colour bars the image shows."""
+        parts = [self.title]
+        if self.legend:
+            parts.append("legend: " + ", ".join(self.legend))
+        if self.colorbars:
+            parts.append("colour bar: " + ", ".join(self.colorbars))
+        return "; ".join(parts)
+
+
+def legend_and_colorbars(fig: Any) -> tuple[list[str], list[str]]:
+    """The legend entries and colour-bar labels of a matplotlib figure, read from its artists, so that a
+    reader of the HTML (and a test) can check what the picture shows."""
+    legend: list[str] = []
+    colorbars: list[str] = []
+    for leg in [ax.get_legend() for ax in fig.axes] + list(fig.legends):
+        if leg is not None:
+            legend += [t.get_text() for t in leg.get_texts()]
+    for ax in fig.axes:
+        if getattr(ax, "_colorbar", None) is not None:
+            colorbars.append(ax.get_ylabel() or ax.get_xlabel() or "(no label)")
+    return legend, colorbars
+
+
+def matplotlib_figure(title: str, fig: Any, caption: str = "", dpi: int = 110) -> Figure:
+    """A report figure from a matplotlib figure (closed): its PNG, and its legend and colour bars."""
+    legend, colorbars = legend_and_colorbars(fig)
+    return Figure(title, figure_png(fig, dpi), caption, legend, colorbars)
 
 
 @dataclass

@@ -329,13 +329,18 @@ def perturbed_extrinsic(base: Array, seed: int) -> Array:
 
 
 def write_tof_frame(
-    out: Any, stamp_ns: int, depth: npt.NDArray[Any], amplitude: npt.NDArray[Any], camera: CameraModel
+    out: Any,
+    stamp_ns: int,
+    depth: npt.NDArray[Any],
+    amplitude: npt.NDArray[Any],
+    camera: CameraModel,
+    frame_id: str = "camera",
 ) -> None:
     """One ToF frame of a calibration recording: z-depth and amplitude images (32FC1) and the camera_info."""
     msgs = out.msgs
     for topic, image in (("/camcube/depth", depth), ("/camcube/amplitude", amplitude)):
-        out.write(topic, "sensor_msgs/msg/Image", msgs.image(stamp_ns, "camera", image, "32FC1"), stamp_ns)
-    info = msgs.camera_info(stamp_ns, "camera", camera)
+        out.write(topic, "sensor_msgs/msg/Image", msgs.image(stamp_ns, frame_id, image, "32FC1"), stamp_ns)
+    info = msgs.camera_info(stamp_ns, frame_id, camera)
     out.write("/camcube/camera_info", "sensor_msgs/msg/CameraInfo", info, stamp_ns)
 
 
@@ -528,7 +533,7 @@ def write_board_laser_recording(
             meas = measure(r, refl, vig, sensor, rng, pattern)
             stamp = START_NS + (accepted + 1) * 500_000_000
             depth = (meas.distance * centre_rays[..., 2]).astype(np.float32)
-            write_tof_frame(out, stamp, depth, meas.amplitude, camera)
+            write_tof_frame(out, stamp, depth, meas.amplitude, camera, config.camera.frame_id)
             wall_l = intersect_plane(np.zeros(3), beam_dirs, wall_normal, wall_offset)
             true_range = np.minimum(laser_hits, wall_l)
             scan = noisy_scan(true_range, laser, rng, stamp, config.frames.laser_frame)
