@@ -117,28 +117,41 @@ def target_free_trial(out: Path, seed: int, frames: int, scene: str, depth: Path
     return _record(run.summary, error, [a for a in refined if determined[a]], time.monotonic() - began)
 
 
+def _white(trial: dict[str, Any], k: int) -> float:
+    """The textbook standard deviation (independent residuals) of axis ``k``, as reported before."""
+    white = trial["terms"]["independent_residuals"]
+    return float([*white["rotation_std_deg"], *white["translation_std_m"]][k])
+
+
 def table(name: str, trials: list[dict[str, Any]]) -> None:
     print(f"\n{name}: {len(trials)} trials; |error| / std per axis")
-    print("axis  | trials | within 2 std | p95 |e|/std | model: within 2 std | p95 |e|/model std | inflation for 95 %")
-    pooled, pooled_model = [], []
+    print(
+        "axis  | trials | within 2 std | p95 |e|/std | model: within 2 std | p95 |e|/model std | "
+        "inflation for 95 % | textbook std: within 2 std"
+    )
+    pooled, pooled_model, pooled_white = [], [], []
     for k, axis in enumerate(AXES):
         z = np.array([abs(t["error"][k]) / t["std"][k] for t in trials if axis in t["axes"] and t["std"][k] > 0])
         zm = np.array(
             [abs(t["error"][k]) / t["model_std"][k] for t in trials if axis in t["axes"] and t["model_std"][k] > 0]
         )
+        zw = np.array([abs(t["error"][k]) / _white(t, k) for t in trials if axis in t["axes"] and _white(t, k) > 0])
         if not len(z):
             continue
         pooled += z.tolist()
         pooled_model += zm.tolist()
+        pooled_white += zw.tolist()
         print(
             f"{axis:5s} | {len(z):6d} | {np.mean(z <= 2):11.0%} | {np.quantile(z, 0.95):12.2f} | "
-            f"{np.mean(zm <= 2):18.0%} | {np.quantile(zm, 0.95):17.2f} | {np.quantile(zm, 0.95) / 2:.2f}"
+            f"{np.mean(zm <= 2):18.0%} | {np.quantile(zm, 0.95):17.2f} | {np.quantile(zm, 0.95) / 2:18.2f} | "
+            f"{np.mean(zw <= 2):.0%}"
         )
-    z, zm = np.array(pooled), np.array(pooled_model)
+    z, zm, zw = np.array(pooled), np.array(pooled_model), np.array(pooled_white)
     every = [all(abs(t["error"][AXES.index(a)]) <= 2 * t["std"][AXES.index(a)] for a in t["axes"]) for t in trials]
     print(
         f"all   | {len(z):6d} | {np.mean(z <= 2):11.0%} | {np.quantile(z, 0.95):12.2f} | "
-        f"{np.mean(zm <= 2):18.0%} | {np.quantile(zm, 0.95):17.2f} | {np.quantile(zm, 0.95) / 2:.2f}"
+        f"{np.mean(zm <= 2):18.0%} | {np.quantile(zm, 0.95):17.2f} | {np.quantile(zm, 0.95) / 2:18.2f} | "
+        f"{np.mean(zw <= 2):.0%}"
     )
     print(f"trials with every axis within 2 std: {np.mean(every):.0%}; inflation used {trials[-1]['inflation']:g}")
 

@@ -179,13 +179,13 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
         top.plot(
             board[near, 0],
             board[near, 1],
-            ".",
-            ms=3,
+            "o",
+            ms=4,
             color="tab:green",
             label="ToF board points within 2 cm of the scan plane" if first else None,
         )
         top.plot(
-            laser[:, 0], laser[:, 1], ".", ms=2, color="black", label="laser returns on the board" if first else None
+            laser[:, 0], laser[:, 1], ".", ms=1, color="black", label="laser returns on the board" if first else None
         )
     top.set_title("after: top view, laser frame")
     top.set_xlabel("x laser (m)")
@@ -207,13 +207,15 @@ def extrinsic_report(directory: Path, result: ExtrinsicResult, header: dict[str,
         ax.plot([], [], "o-", ms=3, color="black", lw=0.8, label="mean of the pose")
         ax.set_title(title)
         ax.set_xlabel("board pose")
-        ax.set_ylabel("laser range minus range to the ToF board plane (mm)")
+        ax.set_ylabel("range residual along the beam (mm)")
         ax.legend(loc="upper right", fontsize=7)
+    fig.subplots_adjust(wspace=0.3)
     note = (
         "Left: the ToF board points through the result, seen from above; those within 2 cm of the scan "
         "plane in green, the laser's returns on the board in black, on the green band. Middle and right: "
-        "the residual of every laser return along its beam, per pose, through the initial transform and "
-        "through the result (each on its own scale): after calibration every pose's mean lies at zero and "
+        "the residual of every laser return along its beam (laser range minus the range to the ToF board "
+        "plane), per pose, through the initial transform and through the result (each on its own scale): "
+        "after calibration every pose's mean lies at zero and "
         "what is left is the laser's noise."
     )
     figure = matplotlib_figure("Laser returns against the ToF board planes", fig, note)
@@ -277,7 +279,7 @@ def _gap_histogram(result: TargetFreeResult, reach_m: float = 0.1) -> Figure:
 
 def target_free_report(directory: Path, result: TargetFreeResult, header: dict[str, str]) -> Path:
     """Top view of the laser returns over the steep ToF surfaces, through the initial and the refined transform."""
-    fig = new_figure(12.0, 4.8)
+    fig = new_figure(11.0, 5.4)
     axes = fig.subplots(1, 2, sharex=True, sharey=True)
     for ax, m, title in (
         (axes[0], result.initial, "before (initial transform)"),
@@ -304,11 +306,12 @@ def target_free_report(directory: Path, result: TargetFreeResult, header: dict[s
     tof_xy = [apply(result.laser_to_camera, f.tof_points)[:, :2] for f in result.frames if len(f.tof_points)]
     if tof_xy:
         # the view is the ToF camera's: the laser's returns elsewhere have nothing to match
+        # a square around them, so that both panels fill their half at one scale
         xy = np.concatenate(tof_xy)
         low, high = np.quantile(xy, 0.005, axis=0), np.quantile(xy, 0.995, axis=0)
-        margin = 0.15 * float(np.max(high - low)) + 0.1
-        axes[0].set_xlim(low[0] - margin, high[0] + margin)
-        axes[0].set_ylim(low[1] - margin, high[1] + margin)
+        centre, half = (low + high) / 2.0, 0.6 * float(np.max(high - low)) + 0.1
+        axes[0].set_xlim(centre[0] - half, centre[0] + half)
+        axes[0].set_ylim(centre[1] - half, centre[1] + half)
     note = (
         "Green: ToF points on steep (upright) surfaces in the laser frame, seen from above; black: laser "
         "returns, shown where the ToF camera sees. After refinement the black lines lie on the green surfaces; "
