@@ -122,8 +122,9 @@ def test_report_draws_before_and_after(observations: list, tmp_path: Path) -> No
 
     result = calibrate_extrinsic(observations, thesis_extrinsics(Config()).matrix)
     html = extrinsic_report(tmp_path, result, {"input": "board.mcap"}).read_text()
-    assert "Laser points over the ToF cloud" in html and "After calibration black lies on green" in html
+    assert "Laser returns against the ToF board planes" in html and "on the green band" in html
     assert html.count("data:image/png;base64,") == 1
+    assert "ToF board points within 2 cm of the scan plane" in html and "mean of the pose" in html
     for o in observations:
         o.used = True
 
