@@ -9,29 +9,117 @@ from typing import TYPE_CHECKING, Annotated, Any, Protocol
 import typer
 
 from tofnav_cli.cli.common import (
-    ConfigOption,
-    ReportDir,
     echo,
     echo_lines,
+    group,
     guarded,
     load_config_option,
     output_option,
     print_json,
     print_warning,
 )
-from tofnav_cli.cli.topic_options import (
-    AmplitudeTopic,
-    CameraInfoTopic,
-    DepthTopic,
-    ForceFlag,
-    JsonFlag,
-    LaserTopic,
-    StrictFlag,
-)
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+from tofnav_cli.cli.topic_options import CALIBRATION_ROLES, with_topics
 
 if TYPE_CHECKING:
     from tofnav_cli.app.calibrate import DepthRun, ExtrinsicRun, IntrinsicsRun
     from tofnav_cli.calibration.recording import CalibrationTopics
+    from tofnav_cli.io.reader import TopicSelection
+
+ImagesOrRecording = Annotated[Path, typer.Argument(metavar="PATH", help="Folder of images or a recording.")]
+Board = Annotated[
+    str, typer.Option("--board", metavar="COLSxROWS", help="Inner corners COLSxROWS (OpenCV patternSize).")
+]
+Square = Annotated[float, typer.Option("--square", metavar="METRES", help="Square size in metres.")]
+IntrinsicsOutput = Annotated[Path, output_option("camera_info YAML to write.")]
+CameraName = Annotated[str, typer.Option("--camera-name", metavar="NAME", help="camera_name in the YAML.")]
+WallCapture = Annotated[
+    Path,
+    typer.Argument(
+        metavar="PATH", help="CamCube capture of a wall at known distances, or (--reference laser) a recording."
+    ),
+]
+Reference = Annotated[
+    str,
+    typer.Option("--reference", help="known: wall distances of the capture's truth; laser: the laser's wall."),
+]
+Distances = Annotated[
+    Path | None,
+    typer.Option("--distances", metavar="FILE", help="truth.json with wall_distance_m (default: INPUT.truth/)."),
+]
+IntrinsicsFile = Annotated[
+    Path | None, typer.Option("--intrinsics", metavar="FILE", help="camera_info YAML (default: the capture's).")
+]
+ExtrinsicFile = Annotated[
+    Path | None,
+    typer.Option(
+        "--extrinsic",
+        metavar="FILE",
+        help="laser: front_laser -> camera YAML (default: /tf_static, else the thesis chain).",
+    ),
+]
+CheckCapture = Annotated[
+    Path | None,
+    typer.Option(
+        "--check",
+        metavar="PATH",
+        help="Another capture (recording for laser) to measure the correction on, against its truth.",
+    ),
+]
+NoAmplitudeTerm = Annotated[bool, typer.Option("--no-amplitude-term", help="Leave the amplitude term out.")]
+DepthOutput = Annotated[Path, output_option("Depth correction YAML to write.")]
+BoardRecording = Annotated[Path, typer.Argument(metavar="PATH", help="Recording of a board cut by the laser plane.")]
+Initial = Annotated[
+    Path | None, typer.Option("--initial", metavar="FILE", help="Extrinsics YAML to start from (default: thesis).")
+]
+DepthCorrection = Annotated[
+    Path | None, typer.Option("--depth-correction", metavar="FILE", help="Depth correction YAML to apply first.")
+]
+ExtrinsicsOutput = Annotated[Path, output_option("Extrinsics YAML to write.")]
+TargetFree = Annotated[
+    bool,
+    typer.Option(
+        "--target-free", help="No board: refine x, y, yaw against upright ToF surfaces that the scan plane cuts."
+    ),
+]
+DefaultsOutput = Annotated[Path, output_option("Directory for the thesis default files.", "DIR")]
+SynthKind = Annotated[str, typer.Argument(metavar="KIND", help="board | board-laser | wall | wall-laser")]
+SynthOutput = Annotated[
+    Path, output_option("Output folder (board, wall) or recording (board-laser, wall-laser).", "PATH")
+]
+Seed = Annotated[int, typer.Option("--seed", metavar="N", min=0, help="Seed of the poses and the noise.")]
+Poses = Annotated[
+    int,
+    typer.Option("--poses", metavar="N", min=0, max=10_000, help="Board poses (default 40 board, 30 board-laser)."),
+]
+CameraSeed = Annotated[
+    int, typer.Option("--camera-seed", metavar="N", min=0, help="Seed of the camera's fixed pattern (one camera).")
+]
+NoiseFree = Annotated[
+    bool, typer.Option("--noise-free", help="wall, wall-laser: no ToF noise (systematic error only).")
+]
+SynthFormat = Annotated[
+    str | None, typer.Option("--format", help="board-laser, wall-laser: mcap | ros2 | ros1 (default by name).")
+]
+Step = Annotated[
+    float,
+    typer.Option(
+        "--step", metavar="METRES", help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m)."
+    ),
+]
+Frames = Annotated[int, typer.Option("--frames", metavar="N", help="wall, wall-laser: frames per distance and albedo.")]
+LaserNoise = Annotated[
+    float | None,
+    typer.Option(
+        "--laser-noise", metavar="METRES", help="board-laser: the laser's range noise in metres (default 0.01)."
+    ),
+]
+PoseDesign = Annotated[
+    str,
+    typer.Option(
+        "--pose-design", help="board-laser: spread (stratified: tilts, bearings and distances all covered) | random."
+    ),
+]
 
 
 class _Result(Protocol):
@@ -47,10 +135,10 @@ def show(result: _Result, json_out: bool, lines: Callable[[], Iterable[str]]) ->
         echo_lines(line)
 
 
-def _topics(depth: str | None, amplitude: str | None, camera_info: str | None, laser: str | None) -> CalibrationTopics:
+def _topics(topics: TopicSelection) -> CalibrationTopics:
     from tofnav_cli.calibration.recording import CalibrationTopics
 
-    return CalibrationTopics(depth, amplitude, camera_info, laser)
+    return CalibrationTopics(topics.depth, topics.amplitude, topics.camera_info, topics.laser)
 
 
 def _intrinsics_lines(run: IntrinsicsRun) -> Iterable[str]:
@@ -124,83 +212,55 @@ def _extrinsic_lines(run: ExtrinsicRun) -> Iterable[str]:
 
 
 def register(app: typer.Typer) -> None:
-    group = typer.Typer(help="Camera, depth-error and laser-vs-ToF calibration.", no_args_is_help=True)
+    calibrate = group("Camera, depth-error and laser-vs-ToF calibration.")
 
-    @group.command("intrinsics")
+    @calibrate.command("intrinsics")
     @guarded
+    @with_topics("amplitude")
+    @with_shared("report", "json", "config", "force", "strict")
     def intrinsics(
+        input_path: ImagesOrRecording,
         *,
-        input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="Folder of images or a recording.")],
-        board: Annotated[str, typer.Option("--board", help="Inner corners COLSxROWS (OpenCV patternSize).")],
-        square: Annotated[float, typer.Option("--square", help="Square size in metres.")],
-        output: Annotated[Path, output_option("camera_info YAML to write.")] = Path("calib/intrinsics.yaml"),
-        report: ReportDir = None,
-        amplitude_topic: AmplitudeTopic = None,
-        camera_name: Annotated[str, typer.Option("--camera-name", help="camera_name in the YAML.")] = "camcube",
-        json_out: JsonFlag = False,
-        config_file: ConfigOption = None,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
+        topics: TopicSelection,
+        shared: Shared,
+        board: Board,
+        square: Square,
+        output: IntrinsicsOutput = Path("calib/intrinsics.yaml"),
+        camera_name: CameraName = "camcube",
     ) -> None:
         """Camera matrix and distortion from checkerboard views."""
         from tofnav_cli.app.calibrate import IntrinsicsOptions, calibrate_intrinsics
 
-        load_config_option(config_file)
+        load_config_option(shared.config)
         options = IntrinsicsOptions(
-            input_path, board, square, amplitude_topic, camera_name, output=output, report=report, force=force
+            input_path,
+            board,
+            square,
+            topics.amplitude,
+            camera_name,
+            output=output,
+            report=shared.report,
+            force=shared.force,
         )
         run = calibrate_intrinsics(options)
-        show(run, json_out, lambda: _intrinsics_lines(run))
+        show(run, shared.json_out, lambda: _intrinsics_lines(run))
 
-    @group.command("depth")
+    @calibrate.command("depth")
     @guarded
+    @with_topics(*CALIBRATION_ROLES)
+    @with_shared("report", "json", "config", "force", "strict")
     def depth(
+        input_path: WallCapture,
         *,
-        input_path: Annotated[
-            Path,
-            typer.Argument(
-                metavar="INPUT",
-                help="CamCube capture of a wall at known distances, or (--reference laser) a recording.",
-            ),
-        ],
-        reference: Annotated[
-            str,
-            typer.Option("--reference", help="known: wall distances of the capture's truth; laser: the laser's wall."),
-        ] = "known",
-        distances: Annotated[
-            Path | None,
-            typer.Option("--distances", help="truth.json with wall_distance_m (default: INPUT.truth/)."),
-        ] = None,
-        intrinsics_file: Annotated[
-            Path | None, typer.Option("--intrinsics", help="camera_info YAML (default: the capture's).")
-        ] = None,
-        extrinsic: Annotated[
-            Path | None,
-            typer.Option(
-                "--extrinsic",
-                help="laser: front_laser -> camera YAML (default: /tf_static, else the thesis chain).",
-            ),
-        ] = None,
-        depth_topic: DepthTopic = None,
-        amplitude_topic: AmplitudeTopic = None,
-        camera_info_topic: CameraInfoTopic = None,
-        laser_topic: LaserTopic = None,
-        check: Annotated[
-            Path | None,
-            typer.Option(
-                "--check",
-                help="Another capture (recording for laser) to measure the correction on, against its truth.",
-            ),
-        ] = None,
-        no_amplitude_term: Annotated[
-            bool, typer.Option("--no-amplitude-term", help="Leave the amplitude term out.")
-        ] = False,
-        output: Annotated[Path, output_option("Depth correction YAML to write.")] = Path("calib/depth.yaml"),
-        report: ReportDir = None,
-        json_out: JsonFlag = False,
-        config_file: ConfigOption = None,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
+        topics: TopicSelection,
+        shared: Shared,
+        reference: Reference = "known",
+        distances: Distances = None,
+        intrinsics_file: IntrinsicsFile = None,
+        extrinsic: ExtrinsicFile = None,
+        check: CheckCapture = None,
+        no_amplitude_term: NoAmplitudeTerm = False,
+        output: DepthOutput = Path("calib/depth.yaml"),
     ) -> None:
         """Wiggling, per-pixel offset and amplitude term of the depth error, from a flat wall."""
         from tofnav_cli.app.calibrate import DepthOptions, calibrate_depth
@@ -208,11 +268,10 @@ def register(app: typer.Typer) -> None:
 
         if reference not in ("known", "laser"):
             raise InputError(f"--reference {reference}: expected known or laser")
-        config = load_config_option(config_file)
-        topics = _topics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
+        config = load_config_option(shared.config)
         options = DepthOptions(
             input_path,
-            topics,
+            _topics(topics),
             reference,
             distances,
             intrinsics_file,
@@ -220,116 +279,93 @@ def register(app: typer.Typer) -> None:
             check,
             not no_amplitude_term,
             output=output,
-            report=report,
-            force=force,
+            report=shared.report,
+            force=shared.force,
         )
         run = calibrate_depth(options, config)
-        show(run, json_out, lambda: _depth_lines(run))
+        show(run, shared.json_out, lambda: _depth_lines(run))
 
-    @group.command("extrinsic")
+    @calibrate.command("extrinsic")
     @guarded
+    @with_topics(*CALIBRATION_ROLES)
+    @with_shared("report", "json", "config", "force", "strict")
     def extrinsic(
+        recording: BoardRecording,
         *,
-        recording: Annotated[Path, typer.Argument(help="Recording of a board cut by the laser plane.")],
-        depth_topic: DepthTopic = None,
-        amplitude_topic: AmplitudeTopic = None,
-        camera_info_topic: CameraInfoTopic = None,
-        laser_topic: LaserTopic = None,
-        initial: Annotated[
-            Path | None, typer.Option("--initial", help="Extrinsics YAML to start from (default: thesis).")
-        ] = None,
-        depth_correction: Annotated[
-            Path | None, typer.Option("--depth-correction", help="Depth correction YAML to apply first.")
-        ] = None,
-        output: Annotated[Path, output_option("Extrinsics YAML to write.")] = Path("calib/extrinsics.yaml"),
-        report: ReportDir = None,
-        json_out: JsonFlag = False,
-        config_file: ConfigOption = None,
-        target_free: Annotated[
-            bool,
-            typer.Option(
-                "--target-free",
-                help="No board: refine x, y, yaw against upright ToF surfaces that the scan plane cuts.",
-            ),
-        ] = False,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
+        topics: TopicSelection,
+        shared: Shared,
+        initial: Initial = None,
+        depth_correction: DepthCorrection = None,
+        output: ExtrinsicsOutput = Path("calib/extrinsics.yaml"),
+        target_free: TargetFree = False,
     ) -> None:
         """Laser -> ToF camera transform from a planar board at many poses (point-to-plane), or target-free."""
         from tofnav_cli.app.calibrate import ExtrinsicOptions, calibrate_extrinsic
 
-        config = load_config_option(config_file)
-        topics = _topics(depth_topic, amplitude_topic, camera_info_topic, laser_topic)
+        config = load_config_option(shared.config)
         options = ExtrinsicOptions(
-            recording, topics, initial, depth_correction, target_free, output=output, report=report, force=force
+            recording,
+            _topics(topics),
+            initial,
+            depth_correction,
+            target_free,
+            output=output,
+            report=shared.report,
+            force=shared.force,
         )
         run = calibrate_extrinsic(options, config)
         for warning in run.warnings:
             print_warning(warning)
-        show(run, json_out, lambda: _extrinsic_lines(run))
+        show(run, shared.json_out, lambda: _extrinsic_lines(run))
 
-    @group.command("defaults")
+    @calibrate.command("defaults")
     @guarded
-    def defaults(
-        output: Annotated[Path, output_option("Directory for the thesis default files.")] = Path("calib"),
-        config_file: ConfigOption = None,
-        force: ForceFlag = False,
-    ) -> None:
+    @with_shared("config", "force")
+    def defaults(*, shared: Shared, output: DefaultsOutput = Path("calib")) -> None:
         """Write the thesis intrinsics and Teo's laser -> camera transform (from the configuration) as files."""
         from tofnav_cli.app.calibrate import write_defaults
 
-        for path in write_defaults(output, load_config_option(config_file), force):
+        for path in write_defaults(output, load_config_option(shared.config), shared.force):
             echo(str(path))
 
-    @group.command("synth")
+    @calibrate.command("synth")
     @guarded
+    @with_shared("config", "force")
     def synth(
+        kind: SynthKind,
         *,
-        kind: Annotated[str, typer.Argument(help="board | board-laser | wall | wall-laser")],
-        output: Annotated[Path, output_option("Output folder (board, wall) or recording (board-laser, wall-laser).")],
-        seed: Annotated[int, typer.Option("--seed", min=0, help="Seed of the poses and the noise.")] = 0,
-        poses: Annotated[
-            int, typer.Option("--poses", min=0, max=10_000, help="Board poses (default 40 board, 30 board-laser).")
-        ] = 0,
-        camera_seed: Annotated[
-            int, typer.Option("--camera-seed", min=0, help="Seed of the camera's fixed pattern (one camera).")
-        ] = 0,
-        noise_free: Annotated[
-            bool,
-            typer.Option("--noise-free", help="wall, wall-laser: no ToF noise (systematic error only)."),
-        ] = False,
-        fmt: Annotated[
-            str | None,
-            typer.Option("--format", help="board-laser, wall-laser: mcap | ros2 | ros1 (default by name)."),
-        ] = None,
-        step: Annotated[
-            float,
-            typer.Option("--step", help="wall, wall-laser: distance step in metres, 0.01 .. 3.25 (walls 0.5 .. 7 m)."),
-        ] = 0.1,
-        frames: Annotated[int, typer.Option("--frames", help="wall, wall-laser: frames per distance and albedo.")] = 2,
-        laser_noise: Annotated[
-            float | None,
-            typer.Option("--laser-noise", help="board-laser: the laser's range noise in metres (default 0.01)."),
-        ] = None,
-        pose_design: Annotated[
-            str,
-            typer.Option(
-                "--pose-design",
-                help="board-laser: spread (stratified: tilts, bearings and distances all covered) | random.",
-            ),
-        ] = "spread",
-        config_file: ConfigOption = None,
-        force: ForceFlag = False,
+        shared: Shared,
+        output: SynthOutput,
+        seed: Seed = 0,
+        poses: Poses = 0,
+        camera_seed: CameraSeed = 0,
+        noise_free: NoiseFree = False,
+        fmt: SynthFormat = None,
+        step: Step = 0.1,
+        frames: Frames = 2,
+        laser_noise: LaserNoise = None,
+        pose_design: PoseDesign = "spread",
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.app.calibrate import SynthOptions, synthesize_capture
 
-        config = load_config_option(config_file)
+        config = load_config_option(shared.config)
         options = SynthOptions(
-            kind, output, seed, poses, camera_seed, noise_free, fmt, step, frames, laser_noise, pose_design, force
+            kind,
+            output,
+            seed,
+            poses,
+            camera_seed,
+            noise_free,
+            fmt,
+            step,
+            frames,
+            laser_noise,
+            pose_design,
+            shared.force,
         )
         run = synthesize_capture(options, config)
         echo(str(run.path))
         echo(str(run.truth_dir))
 
-    app.add_typer(group, name="calibrate")
+    app.add_typer(calibrate, name="calibrate")

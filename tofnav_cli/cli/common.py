@@ -40,13 +40,28 @@ def register_all(app: typer.Typer) -> None:
         importlib.import_module(f"tofnav_cli.cli.{name}").register(app)
 
 
-ConfigOption = Annotated[Path | None, typer.Option("--config", help="A TOML file over the thesis defaults.")]
-ReportDir = Annotated[Path | None, typer.Option("--report", help="Directory for the HTML report (self-contained).")]
+# help is printed as plain text: rich markup would take units such as [s] and [m] for its tags
+MARKUP: Any = None
 
 
-def output_option(help_text: str) -> Any:
-    """``-o/--output``, with what the command writes there as its help."""
-    return typer.Option("-o", "--output", help=help_text)
+def group(help_text: str) -> typer.Typer:
+    """A command group (``tofnav GROUP COMMAND``): help without markup, the group's help when bare."""
+    return typer.Typer(help=help_text, no_args_is_help=True, rich_markup_mode=MARKUP)
+
+
+ConfigOption = Annotated[
+    Path | None, typer.Option("--config", metavar="FILE", help="A TOML file over the thesis defaults.")
+]
+ReportDir = Annotated[
+    Path | None, typer.Option("--report", metavar="DIR", help="Directory for the HTML report (self-contained).")
+]
+MaxFrames = Annotated[int | None, typer.Option("--max-frames", metavar="N", min=1, help="Stop after N frames.")]
+
+
+def output_option(help_text: str, metavar: str = "FILE") -> Any:
+    """``-o/--output``, with what the command writes there as its help; ``metavar`` FILE, DIR or PATH
+    (either)."""
+    return typer.Option("-o", "--output", metavar=metavar, help=help_text)
 
 
 def load_config_option(path: Path | None) -> Config:

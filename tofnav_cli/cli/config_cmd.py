@@ -7,20 +7,20 @@ from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json
-from tofnav_cli.cli.topic_options import JsonFlag
+from tofnav_cli.cli.common import echo, group, guarded, load_config_option, output_option, print_json
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+
+Output = Annotated[Path, output_option("Where to write the configuration.")]
+Force = Annotated[bool, typer.Option("--force", help="Replace an existing file.")]
 
 
 def register(app: typer.Typer) -> None:
-    group = typer.Typer(help="The parameters, with the thesis defaults.", no_args_is_help=True)
+    config = group("The parameters, with the thesis defaults.")
 
-    @group.command("init")
+    @config.command("init")
     @guarded
-    def init(
-        output: Annotated[Path, output_option("Where to write the configuration.")] = Path("tofnav.toml"),
-        config_file: ConfigOption = None,
-        force: Annotated[bool, typer.Option("--force", help="Replace an existing file.")] = False,
-    ) -> None:
+    @with_shared("config")
+    def init(*, shared: Shared, output: Output = Path("tofnav.toml"), force: Force = False) -> None:
         """Write the full configuration (the thesis defaults, or --config over them), units and sections as comments."""
         from tofnav_cli.config import dump_config
         from tofnav_cli.errors import InputError
@@ -33,22 +33,20 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"{output}: exists already (use --force to replace it)")
         check_outputs([planned(output, "-o")], [], force)
         with AtomicFile(output) as handle:
-            handle.write(dump_config(load_config_option(config_file)))
+            handle.write(dump_config(load_config_option(shared.config)))
         echo(str(output))
 
-    @group.command("show")
+    @config.command("show")
     @guarded
-    def show(
-        config_file: ConfigOption = None,
-        json_out: JsonFlag = False,
-    ) -> None:
+    @with_shared("config", "json")
+    def show(*, shared: Shared) -> None:
         """Print the resolved configuration."""
         from tofnav_cli.config import dump_config
 
-        resolved = load_config_option(config_file)
-        if json_out:
+        resolved = load_config_option(shared.config)
+        if shared.json_out:
             print_json(resolved.to_dict())
         else:
             typer.echo(dump_config(resolved))
 
-    app.add_typer(group, name="config")
+    app.add_typer(config, name="config")

@@ -7,24 +7,24 @@ from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json
-from tofnav_cli.cli.topic_options import ForceFlag, JsonFlag
+from tofnav_cli.cli.common import echo, guarded, load_config_option, output_option, print_json
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+
+Output = Annotated[Path, output_option("Directory for every output.", "DIR")]
+Frames = Annotated[
+    int | None, typer.Option("--frames", metavar="N", min=20, help="Frames to synthesize (default: the scene's).")
+]
 
 
 def register(app: typer.Typer) -> None:
     @app.command("demo")
     @guarded
-    def demo(
-        output: Annotated[Path, output_option("Directory for every output.")] = Path("reports/demo"),
-        frames: Annotated[
-            int | None, typer.Option("--frames", min=20, help="Frames to synthesize (default: the scene's).")
-        ] = None,
-        config: ConfigOption = None,
-        json_out: JsonFlag = False,
-        force: ForceFlag = False,
-    ) -> None:
+    @with_shared("config", "json", "force")
+    def demo(*, shared: Shared, output: Output = Path("reports/demo"), frames: Frames = None) -> None:
         """Synthesize the courtyard, process it, evaluate it, plan through it, and report."""
         import sys
+
+        config, json_out = shared.config, shared.json_out
 
         from tofnav_cli.app.demo import demo_outputs, run_demo
         from tofnav_cli.io.output_guard import check_outputs
@@ -33,7 +33,7 @@ def register(app: typer.Typer) -> None:
             if not json_out:
                 echo(f"tofnav demo: {text}", err=True)
 
-        check_outputs(demo_outputs(output), [config] if config else [], force)
+        check_outputs(demo_outputs(output), [config] if config else [], shared.force)
         summary = run_demo(output, load_config_option(config), frames=frames, say=say)
         if json_out:
             print_json(summary)

@@ -12,35 +12,40 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
-from tofnav_cli.cli.topic_options import JsonFlag
+from tofnav_cli.cli.common import guarded, load_config_option, print_json
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+
+RunFile = Annotated[Path, typer.Argument(metavar="FILE", help="An MCAP written by tofnav process.")]
+Truth = Annotated[Path, typer.Option("--truth", metavar="DIR", help="The ground-truth directory (OUT.truth/).")]
+MinF1 = Annotated[
+    float | None,
+    typer.Option("--min-f1", metavar="F1", min=0.0, max=1.0, help="Exit 1 below this obstacle-cell F1."),
+]
+ToleranceCells = Annotated[int, typer.Option("--tolerance-cells", metavar="N", min=0, help="Match tolerance in cells.")]
 
 
 def register(app: typer.Typer) -> None:
     @app.command("evaluate")
     @guarded
+    @with_shared("json", "config")
     def evaluate(
-        run: Annotated[Path, typer.Argument(help="An MCAP written by tofnav process.")],
+        run: RunFile,
         *,
-        truth: Annotated[Path, typer.Option("--truth", help="The ground-truth directory (OUT.truth/).")],
-        min_f1: Annotated[
-            float | None,
-            typer.Option("--min-f1", min=0.0, max=1.0, help="Exit 1 below this obstacle-cell F1."),
-        ] = None,
-        tolerance: Annotated[int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")] = 1,
-        json_out: JsonFlag = False,
-        config: ConfigOption = None,
+        shared: Shared,
+        truth: Truth,
+        min_f1: MinF1 = None,
+        tolerance: ToleranceCells = 1,
     ) -> None:
         """Precision, recall and F1 of obstacle and hole cells; holes found; false-hole frames."""
         from tofnav_cli.errors import WorkFailed
         from tofnav_cli.evaluation.run_file import evaluate_run
 
-        load_config_option(config)
+        load_config_option(shared.config)
         result = evaluate_run(run, truth, tolerance_cells=tolerance)
         f1 = float(result["obstacle_cells"]["f1"])
         result["min_f1"] = min_f1
         result["passed"] = min_f1 is None or f1 >= min_f1
-        if json_out:
+        if shared.json_out:
             print_json(result)
         else:
             _print_table(result)

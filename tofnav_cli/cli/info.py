@@ -3,51 +3,31 @@
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
-from tofnav_cli.cli.topic_options import (
-    AmplitudeTopic,
-    CameraInfoTopic,
-    CloudTopic,
-    DepthTopic,
-    InputPath,
-    IntensityTopic,
-    JsonFlag,
-    LaserTopic,
-    OdomTopic,
-    StrictFlag,
-    selection_of,
-)
+from tofnav_cli.cli.common import guarded, load_config_option, print_json
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+from tofnav_cli.cli.topic_options import ROLES, InputPath, with_topics
+
+if TYPE_CHECKING:
+    from tofnav_cli.io.reader import TopicSelection
 
 
 def register(app: typer.Typer) -> None:
     @app.command("info")
     @guarded
-    def info(
-        path: InputPath,
-        *,
-        json_out: JsonFlag = False,
-        config: ConfigOption = None,
-        strict: StrictFlag = False,
-        cloud_topic: CloudTopic = None,
-        depth_topic: DepthTopic = None,
-        amplitude_topic: AmplitudeTopic = None,
-        intensity_topic: IntensityTopic = None,
-        camera_info_topic: CameraInfoTopic = None,
-        laser_topic: LaserTopic = None,
-        odom_topic: OdomTopic = None,
-    ) -> None:
+    @with_topics(*ROLES)
+    @with_shared("json", "config", "strict")
+    def info(path: InputPath, *, topics: TopicSelection, shared: Shared) -> None:
         """Format, duration, topics (type, count, rate), frame size, topic roles and TF frames."""
         from tofnav_cli.io.reader import open_recording
 
-        topics = selection_of(locals())
-        load_config_option(config)
+        load_config_option(shared.config)
         with open_recording(path, topics) as recording:
             summary = recording.info()
-        if json_out:
+        if shared.json_out:
             print_json(summary)
         else:
             render(summary)

@@ -3,50 +3,48 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json, progress
-from tofnav_cli.cli.topic_options import (
-    AmplitudeTopic,
-    CameraInfoTopic,
-    CloudTopic,
-    DepthTopic,
-    ForceFlag,
-    InputPath,
-    IntensityTopic,
-    JsonFlag,
-    LaserTopic,
-    OdomTopic,
-    StrictFlag,
-    selection_of,
+from tofnav_cli.cli.common import (
+    MaxFrames,
+    echo,
+    guarded,
+    load_config_option,
+    output_option,
+    print_json,
+    progress,
 )
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+from tofnav_cli.cli.topic_options import ROLES, InputPath, with_topics
+
+if TYPE_CHECKING:
+    from tofnav_cli.io.reader import TopicSelection
+
+Output = Annotated[str, output_option("The normalized recording (.mcap; '/' rosbag2).", "PATH")]
+Start = Annotated[
+    float | None, typer.Option("--start", metavar="SECONDS", min=0.0, help="Seconds after the first message.")
+]
+End = Annotated[
+    float | None, typer.Option("--end", metavar="SECONDS", min=0.0, help="Seconds after the first message.")
+]
 
 
 def register(app: typer.Typer) -> None:
     @app.command("ingest")
     @guarded
+    @with_topics(*ROLES)
+    @with_shared("config", "json", "force", "strict")
     def ingest(
         path: InputPath,
         *,
-        output: Annotated[str, output_option("The normalized recording (.mcap; '/' rosbag2).")],
-        start: Annotated[
-            float | None, typer.Option("--start", min=0.0, help="Seconds after the first message.")
-        ] = None,
-        end: Annotated[float | None, typer.Option("--end", min=0.0, help="Seconds after the first message.")] = None,
-        max_frames: Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")] = None,
-        config: ConfigOption = None,
-        json_out: JsonFlag = False,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
-        cloud_topic: CloudTopic = None,
-        depth_topic: DepthTopic = None,
-        amplitude_topic: AmplitudeTopic = None,
-        intensity_topic: IntensityTopic = None,
-        camera_info_topic: CameraInfoTopic = None,
-        laser_topic: LaserTopic = None,
-        odom_topic: OdomTopic = None,
+        output: Output,
+        topics: TopicSelection,
+        shared: Shared,
+        start: Start = None,
+        end: End = None,
+        max_frames: MaxFrames = None,
     ) -> None:
         """Write /tof/points (x y z amplitude intensity), /tof/camera_info, laser, odometry and TF."""
         from tofnav_cli.errors import InputError
@@ -57,14 +55,14 @@ def register(app: typer.Typer) -> None:
             raise InputError(f"--end {end} is before --start {start}")
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
-        check_outputs(recording_outputs(output), [path, *([config] if config else [])], force)
+        config = shared.config
+        check_outputs(recording_outputs(output), [path, *([config] if config else [])], shared.force)
         resolved = load_config_option(config)
-        topics = selection_of(locals())
         with open_recording(path, topics) as recording:
             summary = ingest_recording(
                 recording, output, resolved.to_dict(), start_s=start, end_s=end, max_frames=max_frames
             )
-        if json_out:
+        if shared.json_out:
             print_json(summary)
         else:
             counts = ", ".join(f"{topic} {count}" for topic, count in sorted(summary["topics"].items()))

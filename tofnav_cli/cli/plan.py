@@ -7,52 +7,63 @@ from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, ReportDir, echo, guarded, output_option, print_json
-from tofnav_cli.cli.topic_options import ForceFlag, JsonFlag
+from tofnav_cli.cli.common import echo, guarded, output_option, print_json
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+
+Start = Annotated[
+    str, typer.Option("--start", metavar="X,Y,YAW", help="Start pose x,y,yaw (m, m, rad) in the costmap frame.")
+]
+Goal = Annotated[
+    str, typer.Option("--goal", metavar="X,Y,YAW", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame.")
+]
+Output = Annotated[Path, output_option("PLAN.mcap to write.")]
+MapYaml = Annotated[Path | None, typer.Option("--map", metavar="FILE", help="A ROS map_server map (YAML).")]
+Costmap = Annotated[
+    Path | None, typer.Option("--costmap", metavar="FILE", help="An image of costmap_2d values 0..255.")
+]
+Run = Annotated[Path | None, typer.Option("--from", metavar="FILE", help="A processed run with /tofnav/costmap.")]
+At = Annotated[
+    str | None, typer.Option("--at", metavar="TIME", help="Use the last costmap at or before this stamp (ns or s).")
+]
+Replan = Annotated[
+    bool,
+    typer.Option("--replan", help="Plan again at every costmap that blocks the plan, from the run's odometry pose."),
+]
+Planner = Annotated[
+    str | None, typer.Option("--planner", help="dijkstra | astar | lattice (default: global_planner.planner).")
+]
+Local = Annotated[str | None, typer.Option("--local", help="dwa | rollout | none (default: local_planner.planner).")]
+BsplineDt = Annotated[
+    float | None, typer.Option("--bspline-dt", metavar="SECONDS", help="B-spline control-point time [s].")
+]
+NoBspline = Annotated[bool, typer.Option("--no-bspline", help="Plain navfn cost, without the B-spline.")]
+AllowUnknown = Annotated[bool | None, typer.Option("--allow-unknown/--no-unknown", help="Plan through unknown.")]
+Tolerance = Annotated[
+    float | None, typer.Option("--tolerance", metavar="METRES", help="Goal tolerance [m] for a blocked goal.")
+]
 
 
 def register(app: typer.Typer) -> None:
     @app.command("plan")
     @guarded
+    @with_shared("config", "report", "json", "force")
     def plan(
         *,
-        start: Annotated[str, typer.Option("--start", help="Start pose x,y,yaw (m, m, rad) in the costmap frame.")],
-        goal: Annotated[str, typer.Option("--goal", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame.")],
-        output: Annotated[Path, output_option("PLAN.mcap to write.")],
-        map_yaml: Annotated[Path | None, typer.Option("--map", help="A ROS map_server map (YAML).")] = None,
-        costmap: Annotated[Path | None, typer.Option("--costmap", help="An image of costmap_2d values 0..255.")] = None,
-        run: Annotated[Path | None, typer.Option("--from", help="A processed run with /tofnav/costmap.")] = None,
-        at: Annotated[
-            str | None, typer.Option("--at", help="Use the last costmap at or before this stamp (ns or s).")
-        ] = None,
-        replan: Annotated[
-            bool,
-            typer.Option(
-                "--replan", help="Plan again at every costmap that blocks the plan, from the run's odometry pose."
-            ),
-        ] = False,
-        planner: Annotated[
-            str | None, typer.Option("--planner", help="dijkstra | astar | lattice (default: global_planner.planner).")
-        ] = None,
-        local: Annotated[
-            str | None, typer.Option("--local", help="dwa | rollout | none (default: local_planner.planner).")
-        ] = None,
-        bspline_dt: Annotated[
-            float | None, typer.Option("--bspline-dt", help="B-spline control-point time [s].")
-        ] = None,
-        no_bspline: Annotated[
-            bool, typer.Option("--no-bspline", help="Plain navfn cost, without the B-spline.")
-        ] = False,
-        allow_unknown: Annotated[
-            bool | None, typer.Option("--allow-unknown/--no-unknown", help="Plan through unknown.")
-        ] = None,
-        tolerance: Annotated[
-            float | None, typer.Option("--tolerance", help="Goal tolerance [m] for a blocked goal.")
-        ] = None,
-        config: ConfigOption = None,
-        report: ReportDir = None,
-        json_out: JsonFlag = False,
-        force: ForceFlag = False,
+        shared: Shared,
+        start: Start,
+        goal: Goal,
+        output: Output,
+        map_yaml: MapYaml = None,
+        costmap: Costmap = None,
+        run: Run = None,
+        at: At = None,
+        replan: Replan = False,
+        planner: Planner = None,
+        local: Local = None,
+        bspline_dt: BsplineDt = None,
+        no_bspline: NoBspline = False,
+        allow_unknown: AllowUnknown = None,
+        tolerance: Tolerance = None,
     ) -> None:
         """Plan from a start to a goal pose and follow the plan with a local planner in simulation."""
         from tofnav_cli.app.plan import (
@@ -69,6 +80,7 @@ def register(app: typer.Typer) -> None:
         from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, read_robot_poses, select_costmap
         from tofnav_cli.planning.outcome import PlanOptions
 
+        config, report, json_out = shared.config, shared.report, shared.json_out
         start_pose = parse_pose(start, "start")
         goal_pose = parse_pose(goal, "goal")
         overrides: dict[str, object] = {}
@@ -90,7 +102,7 @@ def register(app: typer.Typer) -> None:
         if at_ns is not None and run is None:
             raise InputError("--at needs --from RUN.mcap (it picks one costmap of a processed run)")
         planned = [planned_output(output, "-o"), *report_outputs(report, "plan.html")]
-        check_outputs(planned, [*sources, *([config] if config else [])], force)
+        check_outputs(planned, [*sources, *([config] if config else [])], shared.force)
         replanning = None
         if run is not None:
             grids = read_costmaps(run)

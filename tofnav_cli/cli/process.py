@@ -10,50 +10,60 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
 from tofnav_cli.cli.common import (
-    ConfigOption,
-    ReportDir,
+    MaxFrames,
     echo,
+    group,
     guarded,
     output_option,
     print_error,
     print_json,
     progress,
 )
-from tofnav_cli.cli.topic_options import (
-    AmplitudeTopic,
-    CameraInfoTopic,
-    CloudTopic,
-    DepthTopic,
-    ForceFlag,
-    IntensityTopic,
-    JsonFlag,
-    LaserTopic,
-    OdomTopic,
-    StrictFlag,
-    selection_of,
-)
+from tofnav_cli.cli.flag_groups import Shared, with_options, with_shared
+from tofnav_cli.cli.topic_options import ROLES, with_topics
 
 if TYPE_CHECKING:
-    pass
+    from tofnav_cli.io.reader import TopicSelection
 
-Output = Annotated[str, output_option("OUT.mcap, or a directory (ending in '/') for several inputs.")]
-CsvFile = Annotated[
-    Path | None, typer.Option("--csv", help="Per-frame CSV (one input) or the batch summary CSV (several).")
+Output = Annotated[str, output_option("OUT.mcap, or a directory (ending in '/') for several inputs.", "PATH")]
+BagInputs = Annotated[
+    list[Path], typer.Argument(metavar="PATH...", help="ROS 1 .bag, rosbag2 directory, .db3 or .mcap files.")
 ]
-CalibDir = Annotated[Path | None, typer.Option("--calib", help="Calibration directory (intrinsics / extrinsics YAML).")]
-MaxFrames = Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")]
+CaptureInputs = Annotated[list[Path], typer.Argument(metavar="DIR...", help="Raw CamCube capture directories.")]
+ManifestFile = Annotated[
+    Path,
+    typer.Argument(
+        metavar="FILE",
+        help="CSV, one row per recording: path, optional calib, config, set (key=value ...), <role>_topic.",
+    ),
+]
+OutputDir = Annotated[str, output_option("The output directory DIR/.", "DIR")]
+CsvFile = Annotated[
+    Path | None,
+    typer.Option("--csv", metavar="FILE", help="Per-frame CSV (one input) or the batch summary CSV (several)."),
+]
+CalibDir = Annotated[
+    Path | None,
+    typer.Option("--calib", metavar="DIR", help="Calibration directory (intrinsics / extrinsics YAML)."),
+]
 Jobs = Annotated[
-    int | None, typer.Option("--jobs", min=1, help="Workers of the in-process Dask cluster (default: one per core).")
+    int | None,
+    typer.Option("--jobs", metavar="N", min=1, help="Workers of the in-process Dask cluster (default: one per core)."),
 ]
 Scheduler = Annotated[
     str | None,
-    typer.Option("--scheduler", help="Address of a running Dask scheduler (inputs on a filesystem all workers share)."),
+    typer.Option(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="Address of a running Dask scheduler (inputs on a filesystem all workers share).",
+    ),
 ]
 Resume = Annotated[
     bool,
@@ -61,113 +71,69 @@ Resume = Annotated[
 ]
 
 
+@dataclass(frozen=True)
+class BatchFlags:
+    """Where a batch runs, and whether it skips the inputs that are up to date."""
+
+    jobs: int | None = None
+    scheduler: str | None = None
+    resume: bool = False
+
+
+with_batch = with_options(
+    "batch", {"jobs": (Jobs, None), "scheduler": (Scheduler, None), "resume": (Resume, False)}, BatchFlags
+)
+
+
+def _chain_command(kind: str, inputs_argument: Any, roles: tuple[str, ...], doc: str) -> Callable[..., None]:
+    """``process bag`` and ``process capture``: the same flags over other inputs (captures have no topics)."""
+
+    @with_topics(*roles)
+    @with_batch
+    @with_shared("report", "config", "json", "force", "strict")
+    def command(
+        inputs: list[Path],
+        *,
+        topics: TopicSelection,
+        shared: Shared,
+        output: Output,
+        csv_path: CsvFile = None,
+        calib: CalibDir = None,
+        max_frames: MaxFrames = None,
+        batch: BatchFlags,
+    ) -> None:
+        selected = topics if roles else None
+        run(inputs, output, kind, csv_path, calib, max_frames, batch, shared, selected)
+
+    command.__annotations__["inputs"] = inputs_argument
+    command.__doc__ = doc
+    chain_command: Callable[..., None] = guarded(command)
+    return chain_command
+
+
 def register(app: typer.Typer) -> None:
-    group = typer.Typer(help="Run the filter and traversability chain over recordings.", no_args_is_help=True)
-    app.add_typer(group, name="process")
+    process = group("Run the filter and traversability chain over recordings.")
+    app.add_typer(process, name="process")
+    bag_doc = "Filter, classify, detect holes and build the costmap, frame by frame; write the MCAP."
+    process.command("bag")(_chain_command("bag", BagInputs, ROLES, bag_doc))
+    capture_doc = "The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."
+    process.command("capture")(_chain_command("capture", CaptureInputs, (), capture_doc))
 
-    @group.command("bag")
+    @process.command("manifest")
     @guarded
-    def bag(
-        inputs: Annotated[list[Path], typer.Argument(help="ROS 1 .bag, rosbag2 directory, .db3 or .mcap files.")],
-        *,
-        output: Output,
-        report: ReportDir = None,
-        csv_path: CsvFile = None,
-        calib: CalibDir = None,
-        config: ConfigOption = None,
-        max_frames: MaxFrames = None,
-        jobs: Jobs = None,
-        scheduler: Scheduler = None,
-        resume: Resume = False,
-        json_out: JsonFlag = False,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
-        cloud_topic: CloudTopic = None,
-        depth_topic: DepthTopic = None,
-        amplitude_topic: AmplitudeTopic = None,
-        intensity_topic: IntensityTopic = None,
-        camera_info_topic: CameraInfoTopic = None,
-        laser_topic: LaserTopic = None,
-        odom_topic: OdomTopic = None,
-    ) -> None:
-        """Filter, classify, detect holes and build the costmap, frame by frame; write the MCAP."""
-        topics = selection_of(locals())
-        run(
-            inputs,
-            output,
-            "bag",
-            report,
-            csv_path,
-            calib,
-            config,
-            max_frames,
-            jobs,
-            scheduler,
-            json_out,
-            topics,
-            force,
-            resume,
-        )
-
-    @group.command("capture")
-    @guarded
-    def capture(
-        inputs: Annotated[list[Path], typer.Argument(help="Raw CamCube capture directories.")],
-        *,
-        output: Output,
-        report: ReportDir = None,
-        csv_path: CsvFile = None,
-        calib: CalibDir = None,
-        config: ConfigOption = None,
-        max_frames: MaxFrames = None,
-        jobs: Jobs = None,
-        scheduler: Scheduler = None,
-        resume: Resume = False,
-        json_out: JsonFlag = False,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
-    ) -> None:
-        """The chain over raw CamCube captures (camera transform from the configuration's tf_chain)."""
-        run(
-            inputs,
-            output,
-            "capture",
-            report,
-            csv_path,
-            calib,
-            config,
-            max_frames,
-            jobs,
-            scheduler,
-            json_out,
-            None,
-            force,
-            resume,
-        )
-
-    @group.command("manifest")
-    @guarded
+    @with_batch
+    @with_shared("report", "json", "force", "strict")
     def manifest(
-        manifest_file: Annotated[
-            Path,
-            typer.Argument(
-                help="CSV, one row per recording: path, optional calib, config, set (key=value ...), <role>_topic."
-            ),
-        ],
+        manifest_file: ManifestFile,
         *,
-        output: Annotated[str, typer.Option("-o", "--output", help="The output directory DIR/.")],
-        report: ReportDir = None,
+        output: OutputDir,
+        shared: Shared,
         max_frames: MaxFrames = None,
-        jobs: Jobs = None,
-        scheduler: Scheduler = None,
-        resume: Resume = False,
-        json_out: JsonFlag = False,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
+        batch: BatchFlags,
     ) -> None:
         """The chain over every recording of a manifest, each with its calibration, topics and configuration."""
         from tofnav_cli.app.batch import batch_tasks, read_manifest
-        from tofnav_cli.cli.topic_options import ROLES, selection
+        from tofnav_cli.cli.topic_options import selection
         from tofnav_cli.config import load_config
         from tofnav_cli.errors import InputError
 
@@ -178,33 +144,29 @@ def register(app: typer.Typer) -> None:
                     raise InputError(f"{manifest_file}: {path}: no such file or directory")
         runs = [(r.path, r.calib, load_config(r.config, r.overrides), selection(**r.topics)) for r in rows]
         outdir = Path(output)
-        tasks = batch_tasks(runs, outdir, "bag", report, max_frames)
+        tasks = batch_tasks(runs, outdir, "bag", shared.report, max_frames)
         given = [manifest_file, *(p for r in rows for p in (r.path, r.calib, r.config) if p is not None)]
-        check_batch_outputs(tasks, outdir, None, given, force)
-        run_many(tasks, outdir / "summary.csv", outdir / "index.html", jobs, scheduler, json_out, resume)
+        check_batch_outputs(tasks, outdir, None, given, shared.force)
+        run_many(tasks, outdir / "summary.csv", outdir / "index.html", batch, shared.json_out)
 
 
 def run(
     inputs: list[Path],
     output: str,
     kind: str,
-    report: Path | None,
     csv_path: Path | None,
     calib: Path | None,
-    config_file: Path | None,
     max_frames: int | None,
-    jobs: int | None,
-    scheduler: str | None,
-    json_out: bool,
+    batch_flags: BatchFlags,
+    shared: Shared,
     topics: Any,
-    force: bool = False,
-    resume: bool = False,
 ) -> None:
     from tofnav_cli.app.batch import Task, batch_tasks
     from tofnav_cli.config import load_config
     from tofnav_cli.errors import InputError
     from tofnav_cli.io.output_guard import check_outputs
 
+    config_file, report = shared.config, shared.report
     config = load_config(config_file)
     for path in inputs:
         if not path.exists():
@@ -213,17 +175,17 @@ def run(
     given = [*inputs, *(p for p in (calib, config_file) if p is not None)]
     if not batch:
         task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
-        check_outputs(task.outputs(), given, force)
+        check_outputs(task.outputs(), given, shared.force)
         summary = task.run(lambda items: progress(items, f"process {task.path.name}"))
-        if json_out:
+        if shared.json_out:
             print_json(summary.to_json())
         else:
             _print_summary(summary.to_json())
         return
     outdir = Path(output)
     tasks = batch_tasks([(p, calib, config, topics) for p in inputs], outdir, kind, report, max_frames)
-    check_batch_outputs(tasks, outdir, csv_path, given, force)
-    run_many(tasks, csv_path or outdir / "summary.csv", outdir / "index.html", jobs, scheduler, json_out, resume)
+    check_batch_outputs(tasks, outdir, csv_path, given, shared.force)
+    run_many(tasks, csv_path or outdir / "summary.csv", outdir / "index.html", batch_flags, shared.json_out)
 
 
 def check_batch_outputs(tasks: list[Any], outdir: Path, csv_path: Path | None, given: list[Path], force: bool) -> None:
@@ -240,15 +202,7 @@ def check_batch_outputs(tasks: list[Any], outdir: Path, csv_path: Path | None, g
     check_outputs(planned + [item for task in tasks for item in task.outputs()], given, force)
 
 
-def run_many(
-    tasks: list[Any],
-    summary_csv: Path,
-    index: Path,
-    jobs: int | None,
-    scheduler: str | None,
-    json_out: bool,
-    resume: bool,
-) -> None:
+def run_many(tasks: list[Any], summary_csv: Path, index: Path, batch: BatchFlags, json_out: bool) -> None:
     """A batch through app/batch.py: the summary CSV, the index page, one line per run, the worst exit code."""
     from tofnav_cli.app.batch import run_batch, skipped_summary, up_to_date
     from tofnav_cli.errors import WorkFailed
@@ -256,10 +210,10 @@ def run_many(
     from tofnav_cli.io.writer import AtomicFile
     from tofnav_cli.report.batch_index import render_batch_index
 
-    skipped = [task for task in tasks if resume and up_to_date(task)]
+    skipped = [task for task in tasks if batch.resume and up_to_date(task)]
     todo = [task for task in tasks if task not in skipped]
     with batch_progress(len(todo)) as on_done:
-        summaries = run_batch(todo, jobs, scheduler, on_done=on_done)
+        summaries = run_batch(todo, batch.jobs, batch.scheduler, on_done=on_done)
     with AtomicFile(summary_csv) as handle:
         write_summary_csv(handle, [summary_row(s) for s in [*map(skipped_summary, skipped), *summaries]])
     skipped_inputs = [str(task.path) for task in skipped]

@@ -1,44 +1,45 @@
-"""The topic flags every command that reads a ROS recording shares.
+"""The flags that commands share: topics, the input path, ``--json``, ``--force``, ``--strict``.
 
-Use the annotated types as parameters of a command, named ``<role>_topic``, and build the selection
-from the command's parameters with :func:`selection_of`::
+A command that reads a ROS recording takes its topic flags through :func:`with_topics`, which adds the
+``--<role>-topic`` options to its signature and hands the command one ``topics`` selection::
 
-    def command(..., cloud_topic: CloudTopic = None, depth_topic: DepthTopic = None, ...) -> None:
-        topics = selection_of(locals())
+    @with_topics(*ROLES)
+    def command(path: InputPath, *, topics: TopicSelection, json_out: JsonFlag = False) -> None: ...
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
 import typer
 
 if TYPE_CHECKING:
     from tofnav_cli.io.reader import TopicSelection
 
+F = TypeVar("F", bound=Callable[..., Any])
+
 _PANEL = "Topics (found by message type when not given)"
 
-CloudTopic = Annotated[
-    str | None,
-    typer.Option("--cloud-topic", help="PointCloud2 topic of the ToF frames.", rich_help_panel=_PANEL),
-]
-DepthTopic = Annotated[
-    str | None,
-    typer.Option("--depth-topic", help="Depth Image topic (32FC1 m or 16UC1 mm).", rich_help_panel=_PANEL),
-]
-AmplitudeTopic = Annotated[
-    str | None, typer.Option("--amplitude-topic", help="Amplitude Image topic.", rich_help_panel=_PANEL)
-]
-IntensityTopic = Annotated[
-    str | None, typer.Option("--intensity-topic", help="Intensity Image topic.", rich_help_panel=_PANEL)
-]
-CameraInfoTopic = Annotated[
-    str | None, typer.Option("--camera-info-topic", help="CameraInfo topic.", rich_help_panel=_PANEL)
-]
-LaserTopic = Annotated[str | None, typer.Option("--laser-topic", help="LaserScan topic.", rich_help_panel=_PANEL)]
-OdomTopic = Annotated[str | None, typer.Option("--odom-topic", help="Odometry topic.", rich_help_panel=_PANEL)]
+
+def _topic(role: str, help_text: str) -> Any:
+    flag = f"--{role.replace('_', '-')}-topic"
+    return Annotated[str | None, typer.Option(flag, metavar="TOPIC", help=help_text, rich_help_panel=_PANEL)]
+
+
+TOPIC_FLAGS: dict[str, Any] = {
+    "cloud": _topic("cloud", "PointCloud2 topic of the ToF frames."),
+    "depth": _topic("depth", "Depth Image topic (32FC1 m or 16UC1 mm)."),
+    "amplitude": _topic("amplitude", "Amplitude Image topic."),
+    "intensity": _topic("intensity", "Intensity Image topic."),
+    "camera_info": _topic("camera_info", "CameraInfo topic."),
+    "laser": _topic("laser", "LaserScan topic."),
+    "odom": _topic("odom", "Odometry topic."),
+}
+ROLES = tuple(TOPIC_FLAGS)
+CALIBRATION_ROLES = ("depth", "amplitude", "camera_info", "laser")
+AmplitudeTopic = TOPIC_FLAGS["amplitude"]
 
 
 def selection(
@@ -57,17 +58,21 @@ def selection(
     return TopicSelection(cloud, depth, amplitude, intensity, camera_info, laser, odom)
 
 
-ROLES = ("cloud", "depth", "amplitude", "intensity", "camera_info", "laser", "odom")
+def with_topics(*roles: str) -> Callable[[F], F]:
+    """Give a command the ``--<role>-topic`` flags of ``roles``; it receives them as ``topics``."""
+    from tofnav_cli.cli.flag_groups import with_options
 
-
-def selection_of(parameters: Mapping[str, Any]) -> TopicSelection:
-    """The selection from a command's ``<role>_topic`` parameters (roles it does not declare: None)."""
-    return selection(**{role: parameters.get(f"{role}_topic") for role in ROLES})
+    options = {f"{role}_topic": (TOPIC_FLAGS[role], None) for role in roles}
+    return with_options(
+        "topics", options, lambda **flags: selection(**{k[: -len("_topic")]: v for k, v in flags.items()})
+    )
 
 
 InputPath = Annotated[
     Path,
-    typer.Argument(help="A CamCube capture, a ROS 1 .bag, a rosbag2 directory, a .db3 or an .mcap file."),
+    typer.Argument(
+        metavar="PATH", help="A CamCube capture, a ROS 1 .bag, a rosbag2 directory, a .db3 or an .mcap file."
+    ),
 ]
 JsonFlag = Annotated[bool, typer.Option("--json", help="One JSON summary on stdout.")]
 ForceFlag = Annotated[
