@@ -11,9 +11,10 @@ from rosbags.highlevel import AnyReader
 from typer.testing import CliRunner
 
 from tests.planning.conftest import courtyard_costs, write_map_server
-from tests.planning.test_maps import write_run
+from tests.planning.test_maps import T0, write_run
 from tofnav_cli.cli.app import app
-from tofnav_cli.mapping.inflation import LETHAL
+from tofnav_cli.io.writer import RecordingWriter
+from tofnav_cli.mapping.inflation import LETHAL, to_occupancy
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.map_files import write_costmap_pgm
 
@@ -139,27 +140,57 @@ def test_replan_from_a_run(tmp_path: Path) -> None:
         plans = [c for c in reader.connections if c.topic == "/tofnav/plan"]
         assert sum(1 for _ in reader.messages(connections=plans)) == 2
         assert next(c for c in reader.connections if c.topic == "/tofnav/costmap").msgcount == 3
-    at = runner.invoke(
-        app,
-        [
-            "plan",
-            "--from",
-            str(run),
-            "--at",
-            "1700000000.1",
-            "--start",
-            "1,2,0",
-            "--goal",
-            "9,2,0",
-            "--local",
-            "none",
-            "-o",
-            str(tmp_path / "at.mcap"),
-            "--json",
-        ],
-    )
-    assert at.exit_code == 0, at.output
-    assert json.loads(at.stdout)["length_m"] == pytest.approx(8.0, abs=0.05)
+    # the first costmap (open) in both forms of a time, the second (blocked) by its time since the start
+    for k, at in enumerate(("0.1", "@1700000000.1", "0.6")):
+        args = ["plan", "--from", str(run), "--at", at, "--start", "1,2,0", "--goal", "9,2,0", "--local", "none"]
+        result = runner.invoke(app, [*args, "-o", str(tmp_path / f"at{k}.mcap"), "--json"])
+        assert result.exit_code == 0, result.output
+        length = json.loads(result.stdout)["length_m"]
+        assert (length == pytest.approx(8.0, abs=0.05)) == (at != "0.6"), (at, length)
+
+
+def test_at_before_the_first_costmap_speaks_in_seconds_since_the_start(tmp_path: Path) -> None:
+    run = write_run(tmp_path / "run.mcap", [np.zeros((80, 200), np.uint8)] * 2, origin=(0.0, 0.0))
+    args = ["plan", "--from", str(run), "--start", "1,2,0", "--goal", "9,2,0", "-o", str(tmp_path / "p.mcap")]
+    result = runner.invoke(app, [*args, "--at", "@1699999999"])
+    assert result.exit_code == 2
+    assert "no costmap at or before --at -1.000 s (the first is at 0.000 s" in result.stderr
+    result = runner.invoke(app, [*args, "--at", "soon"])
+    assert result.exit_code == 2 and "expected seconds since the start of the recording" in result.stderr
+    assert not (tmp_path / "p.mcap").exists()
+
+
+def test_readme_plan_example_runs_on_a_run_that_drove_away(tmp_path: Path) -> None:
+    """The README's example: a run whose last rolling costmap no longer holds the start plans on the
+    run's global costmap, the rolling costmaps fused."""
+    windows = []
+    for k, x0 in enumerate((-5.0, 0.0, 5.0, 10.6)):  # the 10 m window following the robot along x
+        costs = np.zeros((200, 200), np.uint8)
+        if k == 1:
+            costs[95:115, 85:90] = LETHAL  # a box at x 4.25..4.5, y -0.25..0.75 seen once
+        windows.append((costs, (x0, -5.0)))
+    run = tmp_path / "run.mcap"
+    with RecordingWriter(run) as writer:
+        for k, (costs, origin) in enumerate(windows):
+            stamp = T0 + k * 500_000_000
+            msg = writer.msgs.occupancy_grid(stamp, "odom", to_occupancy(costs), 0.05, origin)
+            writer.write("/tofnav/costmap", "nav_msgs/msg/OccupancyGrid", msg, stamp)
+    readme = "tofnav plan --from run.mcap --allow-unknown --start 2,0,0 --goal 6,1,0 -o plan.mcap --json"
+    args = readme.split()[1:]
+    args[args.index("run.mcap")] = str(run)
+    args[args.index("plan.mcap")] = str(tmp_path / "plan.mcap")
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["success"] is True and summary["metrics"]["collisions"] == 0
+    with AnyReader([tmp_path / "plan.mcap"]) as reader:
+        connection = next(c for c in reader.connections if c.topic == "/tofnav/plan")
+        _, _, raw = next(reader.messages(connections=[connection]))
+        path = reader.deserialize(raw, connection.msgtype)
+    xy = np.array([(p.pose.position.x, p.pose.position.y) for p in path.poses])
+    assert xy[:, 0].min() < 2.1 and xy[:, 0].max() > 5.9
+    box = (xy[:, 0] > 4.1) & (xy[:, 0] < 4.65) & (xy[:, 1] > -0.4) & (xy[:, 1] < 0.9)
+    assert not box.any()  # the box seen by an early window only is in the global costmap
 
 
 @pytest.mark.parametrize(

@@ -9,11 +9,12 @@ import pytest
 from tests.planning.conftest import courtyard_costs
 from tofnav_cli.app.plan import plan_blocked, replan_along
 from tofnav_cli.config import Config
+from tofnav_cli.core.recording_time import parse_time
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.writer import RecordingWriter
 from tofnav_cli.mapping.inflation import LETHAL, UNKNOWN, to_occupancy
 from tofnav_cli.planning.grid import PlanningGrid
-from tofnav_cli.planning.maps import inflate_grid, load_grid, parse_stamp, read_costmaps, select_costmap
+from tofnav_cli.planning.maps import fuse_costmaps, inflate_grid, load_grid, read_costmaps, select_costmap
 from tofnav_cli.planning.outcome import PlanOptions
 
 CONFIG = Config()
@@ -40,19 +41,47 @@ def test_reads_every_costmap_and_selects_by_stamp(tmp_path: Path) -> None:
     assert grids[0].frame_id == "odom" and grids[0].origin == (-1.0, -2.0)
     assert np.array_equal(grids[1].costs == LETHAL, second == LETHAL)
     assert np.array_equal(grids[1].costs == UNKNOWN, second == UNKNOWN)
-    assert select_costmap(grids, None, "run").stamp_ns == T0 + 500_000_000
-    assert select_costmap(grids, T0 + 499_999_999, "run").stamp_ns == T0
-    with pytest.raises(InputError, match="no costmap at or before --at"):
-        select_costmap(grids, T0 - 1, "run")
-    grid = load_grid(CONFIG, run=run, at_ns=T0)
+    start = T0
+    assert select_costmap(grids, parse_time("0.4999", "--at"), start, "run").stamp_ns == T0
+    assert select_costmap(grids, parse_time("0.5", "--at"), start, "run").stamp_ns == T0 + 500_000_000
+    assert select_costmap(grids, parse_time("@1700000000.5", "--at"), start, "run").stamp_ns == T0 + 500_000_000
+    with pytest.raises(InputError, match=r"no costmap at or before --at -0.001 s \(the first is at 0.000 s"):
+        select_costmap(grids, parse_time("@1699999999.999", "--at"), start, "run")
+    grid = load_grid(CONFIG, run=run, at=parse_time("0", "--at"))
     assert (grid.costs == 253).any()  # inflated from the footprint
 
 
-def test_parse_stamp() -> None:
-    assert parse_stamp("1700000000.5") == 1_700_000_000_500_000_000
-    assert parse_stamp("17") == 17
-    with pytest.raises(InputError, match="--at 'soon'"):
-        parse_stamp("soon")
+def test_fused_costmap_keeps_each_cell_as_last_seen(tmp_path: Path) -> None:
+    first = np.zeros((40, 40), np.uint8)
+    first[10, 10] = LETHAL  # at x 0.5, y 0.5; seen again, free, by the second window
+    first[30, 5] = LETHAL  # at x 0.25, y 1.5; outside the second window
+    first[20, 20] = 100  # an inflated cost: left out of the fused map
+    second = np.full((40, 40), UNKNOWN, np.uint8)
+    second[:, :30] = 0
+    grids = [
+        PlanningGrid(first, 0.05, (0.0, 0.0), "odom", T0),
+        PlanningGrid(second, 0.05, (0.5 - 1e-9, 0.0), "odom", T0 + 1),
+    ]
+    fused = fuse_costmaps(grids, "run")
+    assert fused.origin == (0.0, 0.0) and fused.shape == (40, 50) and fused.frame_id == "odom"
+    assert fused.costs[10, 10] == 0  # the second window starts at x 0.5: col 10 is its col 0, free
+    assert fused.costs[30, 5] == LETHAL and fused.costs[20, 20] == 0
+    assert fused.costs[0, 45] == UNKNOWN  # the second window's unknown columns
+    grids[1] = PlanningGrid(second, 0.05, (1.0, 0.0), "odom", T0 + 1)
+    assert fuse_costmaps(grids, "run").costs[10, 10] == LETHAL  # not seen again: kept
+    grids[1] = PlanningGrid(second, 0.1, (0.0, 0.0), "odom", T0 + 1)
+    with pytest.raises(InputError, match="costmaps differ in resolution or frame"):
+        fuse_costmaps(grids, "run")
+
+
+def test_parse_time() -> None:
+    assert parse_time("5", "--at").stamp_ns(T0) == T0 + 5_000_000_000
+    assert parse_time("1.5", "--start").stamp_ns(T0) == T0 + 1_500_000_000
+    assert parse_time("@1700000000.5", "--at").stamp_ns(T0) == 1_700_000_000_500_000_000
+    assert parse_time("@1700000002", "--at").describe(T0) == "--at 2.000 s"
+    for bad in ("soon", "-1", "nan", "@", "inf"):
+        with pytest.raises(InputError, match=f"--at '{bad}': expected seconds since the start"):
+            parse_time(bad, "--at")
 
 
 def test_run_without_costmaps(tmp_path: Path) -> None:

@@ -106,7 +106,7 @@ def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say 
     from tofnav_cli.evaluation.run_file import evaluate_run
     from tofnav_cli.io.reader import open_recording
     from tofnav_cli.io.writer import AtomicFile, provenance
-    from tofnav_cli.planning.maps import read_costmaps, select_costmap
+    from tofnav_cli.planning.maps import read_costmaps
     from tofnav_cli.planning.outcome import PlanOptions
     from tofnav_cli.report.dataset_preview import preview_figures
     from tofnav_cli.report.plan_report import write_plan_report
@@ -135,7 +135,8 @@ def run_demo(out_dir: Path, config: Config, frames: int | None = None, say: Say 
 
     tell("planning through the run's costmap")
     grids = read_costmaps(paths.run)
-    grid = select_costmap(grids, grids[len(grids) // 2].stamp_ns, str(paths.run))
+    middle = grids[len(grids) // 2].stamp_ns
+    grid = [g for g in grids if g.stamp_ns <= middle][-1]  # the robot's rolling costmap halfway
     start, goal = choose_plan_poses(odometry, grid.stamp_ns, 0.4 * config.costmap.width_m)
     options = PlanOptions(allow_unknown=True)
     outcome = plan_on_grid(grid, start, goal, config, options, inflated=False)

@@ -21,9 +21,22 @@ MapYaml = Annotated[Path | None, typer.Option("--map", metavar="FILE", help="A R
 Costmap = Annotated[
     Path | None, typer.Option("--costmap", metavar="FILE", help="An image of costmap_2d values 0..255.")
 ]
-Run = Annotated[Path | None, typer.Option("--from", metavar="FILE", help="A processed run with /tofnav/costmap.")]
+Run = Annotated[
+    Path | None,
+    typer.Option(
+        "--from",
+        metavar="FILE",
+        help="A processed run: its rolling costmaps (/tofnav/costmap) fused into one global costmap.",
+    ),
+]
 At = Annotated[
-    str | None, typer.Option("--at", metavar="TIME", help="Use the last costmap at or before this stamp (ns or s).")
+    str | None,
+    typer.Option(
+        "--at",
+        metavar="SECONDS",
+        help="Plan on the rolling costmap of this time (seconds since the start of the recording, or @SECONDS "
+        "since the epoch) instead of the run's global costmap.",
+    ),
 ]
 Replan = Annotated[
     bool,
@@ -73,11 +86,12 @@ def register(app: typer.Typer) -> None:
             write_plan_recording,
         )
         from tofnav_cli.config import load_config
+        from tofnav_cli.core.recording_time import parse_time
         from tofnav_cli.errors import InputError, WorkFailed
         from tofnav_cli.io.output_guard import check_outputs, report_outputs
         from tofnav_cli.io.output_guard import output as planned_output
         from tofnav_cli.io.writer import provenance
-        from tofnav_cli.planning.maps import load_grid, parse_stamp, read_costmaps, read_robot_poses, select_costmap
+        from tofnav_cli.planning.maps import load_grid, read_costmaps, read_robot_poses, run_costmap
         from tofnav_cli.planning.outcome import PlanOptions
 
         config, report, json_out = shared.config, shared.report, shared.json_out
@@ -95,25 +109,24 @@ def register(app: typer.Typer) -> None:
         options.check(resolved.global_planner, resolved.local_planner)
         if replan and run is None:
             raise InputError("--replan needs --from RUN.mcap (a processed run with costmaps over time)")
-        at_ns = parse_stamp(at) if at is not None else None
+        at_time = parse_time(at, "--at") if at is not None else None
         sources = [p for p in (map_yaml, costmap, run) if p is not None]
         if len(sources) != 1:
             raise InputError("expected exactly one of --map MAP.yaml, --costmap FILE.pgm, --from RUN.mcap")
-        if at_ns is not None and run is None:
+        if at_time is not None and run is None:
             raise InputError("--at needs --from RUN.mcap (it picks one costmap of a processed run)")
         planned = [planned_output(output, "-o"), *report_outputs(report, "plan.html")]
         check_outputs(planned, [*sources, *([config] if config else [])], shared.force)
         replanning = None
         if run is not None:
-            grids = read_costmaps(run)
             if replan:
                 replanning = replan_along(
-                    grids, start_pose, goal_pose, resolved, options, robot_pose=read_robot_poses(run)
+                    read_costmaps(run), start_pose, goal_pose, resolved, options, robot_pose=read_robot_poses(run)
                 )
                 assert replanning.final is not None
                 outcome, plans, used = replanning.final, replanning.plans, replanning.grids
             else:
-                grid = select_costmap(grids, at_ns, str(run))
+                grid = run_costmap(run, at_time)
                 outcome = plan_on_grid(grid, start_pose, goal_pose, resolved, options, inflated=False)
                 plans, used = [(outcome.grid.stamp_ns, outcome.plan)], [outcome.grid]
         else:
@@ -137,6 +150,15 @@ def register(app: typer.Typer) -> None:
                 f"{output}: {summary.global_plan['planner']} plan {summary.length_m:.2f} m, "
                 f"cost {summary.cost:.1f}, {summary.planning_ms:.1f} ms"
             )
+            if run is not None and not replan:
+                g = outcome.grid
+                (x0, y0), (x1, y1) = (
+                    g.origin,
+                    (g.origin[0] + g.shape[1] * g.resolution, g.origin[1] + g.shape[0] * g.resolution),
+                )
+                fused = "the run's global costmap (its rolling costmaps fused)"
+                which = fused if at is None else f"the last rolling costmap at or before --at {at}"
+                echo(f"  on {which}: x {x0:.1f}..{x1:.1f}, y {y0:.1f}..{y1:.1f} m in frame {g.frame_id}")
             if outcome.local is not None:
                 m = outcome.local.metrics
                 echo(

@@ -1,5 +1,9 @@
 """Where a plan's costmap comes from: a map_server map, a costmap image or a processed run.
 
+A processed run holds the rolling costmaps of its frames (the robot's local costmap as it drove).
+``plan --from RUN`` plans on the run's global costmap, all of them fused in their frame, as Nav2's
+global costmap holds what the robot has seen; ``--at SECONDS`` picks the rolling costmap of one time.
+
 Every grid is inflated from the robot footprint with the costmap_2d rule of
 :mod:`tofnav_cli.mapping.inflation`. Inflation takes the larger of a cell's cost and the cost its
 distance to the nearest lethal cell gives, so a costmap already inflated with the same parameters
@@ -8,6 +12,7 @@ comes out unchanged and a bare obstacle map gets its inscribed and decaying cost
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -15,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from tofnav_cli.config import Config
+from tofnav_cli.core.recording_time import TimeArg, since_start
 from tofnav_cli.errors import InputError
-from tofnav_cli.mapping.inflation import footprint_radii, from_occupancy, inflate
+from tofnav_cli.mapping.inflation import FREE, LETHAL, UNKNOWN, footprint_radii, from_occupancy, inflate
 from tofnav_cli.planning.grid import PlanningGrid
 
 COSTMAP_TOPIC = "/tofnav/costmap"
@@ -113,26 +119,64 @@ def read_robot_poses(path: Path, topic: str = "/odom") -> Callable[[int], tuple[
     return pose_at
 
 
-def select_costmap(grids: list[PlanningGrid], at_ns: int | None, source: str) -> PlanningGrid:
-    """The last costmap, or the last one stamped at or before ``at_ns``."""
-    if at_ns is None:
-        return grids[-1]
+def select_costmap(grids: list[PlanningGrid], at: TimeArg, start_ns: int, source: str) -> PlanningGrid:
+    """The last rolling costmap stamped at or before ``at`` (the robot's local costmap at that time)."""
+    at_ns = at.stamp_ns(start_ns)
     before = [g for g in grids if g.stamp_ns <= at_ns]
     if not before:
-        first = grids[0].stamp_ns
-        raise InputError(f"{source}: no costmap at or before --at {at_ns} (the first is stamped {first})")
+        first = since_start(grids[0].stamp_ns, start_ns)
+        raise InputError(
+            f"{source}: no costmap at or before {at.describe(start_ns)} (the first is at {first}; "
+            "times are seconds since the start of the recording, @SECONDS since the epoch)"
+        )
     return before[-1]
 
 
-def parse_stamp(text: str) -> int:
-    """``--at``: nanoseconds (an integer) or seconds with a decimal point."""
-    value = text.strip()
-    try:
-        if "." in value or "e" in value.lower():
-            return round(float(value) * 1e9)
-        return int(value)
-    except ValueError as exc:
-        raise InputError(f"--at {text!r}: expected a stamp in nanoseconds or seconds (e.g. 1700000000.5)") from exc
+def fuse_costmaps(grids: list[PlanningGrid], source: str) -> PlanningGrid:
+    """The global costmap of a whole run: every rolling costmap placed in its frame, each cell as it was
+    last seen (lethal or free; never seen: unknown).
+
+    The windows' inflation is left out (a cell inflated by an obstacle that later cleared would keep
+    its cost); inflating the fused grid gives every lethal cell its inflation again.
+    """
+    first = grids[0]
+    resolution, frame = first.resolution, first.frame_id
+    for grid in grids:
+        if not math.isclose(grid.resolution, resolution, rel_tol=1e-9) or grid.frame_id != frame:
+            raise InputError(
+                f"{source}: costmaps differ in resolution or frame ({grid.resolution} m in {grid.frame_id!r}, "
+                f"expected {resolution} m in {frame!r}); plan on one with --at SECONDS"
+            )
+    cells = [(round(g.origin[0] / resolution), round(g.origin[1] / resolution)) for g in grids]
+    col0 = min(c for c, _ in cells)
+    row0 = min(r for _, r in cells)
+    cols = max(c + g.shape[1] for (c, _), g in zip(cells, grids, strict=True)) - col0
+    rows = max(r + g.shape[0] for (_, r), g in zip(cells, grids, strict=True)) - row0
+    fused = np.full((rows, cols), UNKNOWN, np.uint8)
+    for (col, row), grid in zip(cells, grids, strict=True):
+        window = fused[row - row0 : row - row0 + grid.shape[0], col - col0 : col - col0 + grid.shape[1]]
+        seen = grid.costs != UNKNOWN
+        window[seen] = np.where(grid.costs[seen] == LETHAL, LETHAL, FREE)
+    return PlanningGrid(fused, resolution, (col0 * resolution, row0 * resolution), frame, grids[-1].stamp_ns, source)
+
+
+def run_start_ns(path: Path) -> int:
+    """The stamp of a recording's first message: where its times start."""
+    from rosbags.highlevel import AnyReader
+
+    from tofnav_cli.io.messages import typestore
+
+    with AnyReader([path], default_typestore=typestore(2)) as reader:
+        return int(reader.start_time)
+
+
+def run_costmap(path: Path, at: TimeArg | None) -> PlanningGrid:
+    """The costmap ``plan --from RUN`` plans on: the whole run's fused costmap, or with ``--at`` the
+    rolling costmap of that time."""
+    grids = read_costmaps(path)
+    if at is None:
+        return fuse_costmaps(grids, str(path))
+    return select_costmap(grids, at, run_start_ns(path), str(path))
 
 
 def load_grid(
@@ -140,7 +184,7 @@ def load_grid(
     map_yaml: Path | None = None,
     costmap_image: Path | None = None,
     run: Path | None = None,
-    at_ns: int | None = None,
+    at: TimeArg | None = None,
 ) -> PlanningGrid:
     """Exactly one source, loaded and inflated."""
     from tofnav_cli.planning.map_files import load_costmap_image, load_map_yaml
@@ -154,5 +198,5 @@ def load_grid(
         grid = load_costmap_image(costmap_image, config.costmap.resolution_m)
     else:
         assert run is not None
-        grid = select_costmap(read_costmaps(run), at_ns, str(run))
+        grid = run_costmap(run, at)
     return inflate_grid(grid, config)
