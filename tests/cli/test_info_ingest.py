@@ -121,3 +121,23 @@ def test_ingest_camcube_capture(tmp_path: Path) -> None:
     assert len(topics["/tof/points"]) == 2 and len(topics["/tof/camera_info"]) == 2
     values = np.frombuffer(bytes(topics["/tof/points"][0][1].data), "<f4").reshape(4, 5, 5)
     assert np.allclose(np.linalg.norm(values[..., :3], axis=2), truth[0], rtol=1e-4)
+
+
+def test_ingest_times_since_the_start_or_absolute(tmp_path: Path) -> None:
+    src = write_bag(tmp_path, "ros1-bz2", build_cloud)
+    stamps = []
+    for k, start in enumerate(("0.04", f"@{(T0 + STEP) / 1e9:.9f}")):
+        out = tmp_path / f"out{k}.mcap"
+        result = runner.invoke(app, ["ingest", str(src), "-o", str(out), "--start", start, "--max-frames", "1"])
+        assert result.exit_code == 0, result.output
+        topics, _ = read_mcap(out)
+        stamp = topics["/tof/points"][0][1].header.stamp
+        stamps.append(stamp.sec * 10**9 + stamp.nanosec)
+    assert stamps[0] == stamps[1] == T0 + STEP  # both forms name the same message
+    out = tmp_path / "none.mcap"
+    result = runner.invoke(app, ["ingest", str(src), "-o", str(out), "--start", "100", "--end", "200"])
+    assert result.exit_code == 2
+    assert "no frames in --start 100.000 s and --end 200.000 s (the recording spans 0.000 .. " in result.stderr
+    result = runner.invoke(app, ["ingest", str(src), "-o", str(out), "--start", "2", "--end", "1"])
+    assert result.exit_code == 2 and "--end 1.000 s is before --start 2.000 s" in result.stderr
+    assert not out.exists()

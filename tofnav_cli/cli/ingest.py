@@ -20,15 +20,13 @@ from tofnav_cli.cli.flag_groups import Shared, with_shared
 from tofnav_cli.cli.topic_options import ROLES, InputPath, with_topics
 
 if TYPE_CHECKING:
+    from tofnav_cli.core.recording_time import TimeArg
     from tofnav_cli.io.reader import TopicSelection
 
 Output = Annotated[str, output_option("The normalized recording (.mcap; '/' rosbag2).", "PATH")]
-Start = Annotated[
-    float | None, typer.Option("--start", metavar="SECONDS", min=0.0, help="Seconds after the first message.")
-]
-End = Annotated[
-    float | None, typer.Option("--end", metavar="SECONDS", min=0.0, help="Seconds after the first message.")
-]
+_TIME = "seconds since the start of the recording, or @SECONDS since the epoch"
+Start = Annotated[str | None, typer.Option("--start", metavar="SECONDS", help=f"First message to copy: {_TIME}.")]
+End = Annotated[str | None, typer.Option("--end", metavar="SECONDS", help=f"Last message to copy: {_TIME}.")]
 
 
 def register(app: typer.Typer) -> None:
@@ -47,12 +45,13 @@ def register(app: typer.Typer) -> None:
         max_frames: MaxFrames = None,
     ) -> None:
         """Write /tof/points (x y z amplitude intensity), /tof/camera_info, laser, odometry and TF."""
+        from tofnav_cli.core.recording_time import parse_time
         from tofnav_cli.errors import InputError
         from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.io.reader import open_recording
 
-        if start is not None and end is not None and end < start:
-            raise InputError(f"--end {end} is before --start {start}")
+        start_at = parse_time(start, "--start") if start is not None else None
+        end_at = parse_time(end, "--end") if end is not None else None
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
         config = shared.config
@@ -60,7 +59,7 @@ def register(app: typer.Typer) -> None:
         resolved = load_config_option(config)
         with open_recording(path, topics) as recording:
             summary = ingest_recording(
-                recording, output, resolved.to_dict(), start_s=start, end_s=end, max_frames=max_frames
+                recording, output, resolved.to_dict(), start=start_at, end=end_at, max_frames=max_frames
             )
         if shared.json_out:
             print_json(summary)
@@ -74,8 +73,8 @@ def ingest_recording(
     output: Path | str,
     config: dict[str, Any],
     *,
-    start_s: float | None = None,
-    end_s: float | None = None,
+    start: TimeArg | None = None,
+    end: TimeArg | None = None,
     max_frames: int | None = None,
 ) -> dict[str, Any]:
     """Copy a recording's frames, camera, laser, odometry and TF into a normalized output; atomic."""
@@ -84,8 +83,10 @@ def ingest_recording(
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
     first = recording.start_ns
-    start_ns = None if start_s is None else first + round(start_s * 1e9)
-    end_ns = None if end_s is None else first + round(end_s * 1e9)
+    start_ns = None if start is None else start.stamp_ns(first)
+    end_ns = None if end is None else end.stamp_ns(first)
+    if start is not None and end is not None and end_ns is not None and start_ns is not None and end_ns < start_ns:
+        raise InputError(f"{end.describe(first)} is before {start.describe(first)}")
     camera = recording.camera
     frames = 0
     with RecordingWriter(output, metadata=provenance(config, recording.path)) as out:
@@ -106,7 +107,11 @@ def ingest_recording(
             else:
                 normalized.write_tf_message(out, item.transforms, logged, static=False)
         if frames == 0:
-            raise InputError(f"{recording.path}: no frames between --start and --end")
+            between = " and ".join(t.describe(first) for t in (start, end) if t is not None) or "the whole recording"
+            duration = float(recording.info().get("duration_s") or 0.0)
+            raise InputError(
+                f"{recording.path}: no frames in {between} (the recording spans 0.000 .. {duration:.3f} s)"
+            )
         counts = out.counts
     return {
         "input": str(recording.path),

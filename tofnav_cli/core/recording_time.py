@@ -54,8 +54,3 @@ def parse_time(text: str, flag: str) -> TimeArg:
 def since_start(stamp_ns: int, start_ns: int) -> str:
     """A stamp as seconds since the start of the recording, for messages."""
     return f"{(stamp_ns - start_ns) / 1e9:.3f} s"
-
-
-def span(start_ns: int, end_ns: int) -> str:
-    """What a recording covers, in the same convention."""
-    return f"the recording spans 0.000 .. {since_start(end_ns, start_ns)}"
