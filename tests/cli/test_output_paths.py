@@ -143,7 +143,8 @@ def test_inputs_are_never_written_over(workspace: Path, monkeypatch: pytest.Monk
         (["process", "bag", "{in}", "-o", "{dir}/run.mcap", "--csv", "{out}"], source, "is the input"),
         (["ingest", "{in}", "-o", "{out}/"], d, "holds the input"),
         (["ingest", "{in}", "-o", "{out}"], d, "holds the input"),
-        (["datasets", "synth", "{out}", "-o", "{out}"], d / "scene.toml", "is the input"),
+        (["datasets", "synth", "{out}", "-o", "{out}"], d / "scene.toml", "unknown suffix '.toml'"),
+        (["datasets", "synth", "{out}", "-o", "{out}", "--format", "mcap"], d / "scene.toml", "is the input"),
     ]
     for args, out, needle in cases:
         assert_refused(invoke(args, workspace, out, source), needle)
@@ -219,3 +220,33 @@ def test_a_read_only_directory(tiny_fs: Path) -> None:
     subprocess.run(["mount", "-o", "remount,ro", str(tiny_fs)], check=True)
     outcome = invoke(["config", "init", "-o", "{out}"], tiny_fs, tiny_fs / "x.toml")
     assert_refused(outcome, "read-only", "1")
+
+
+def test_recording_output_suffixes(tmp_path: Path) -> None:
+    """Several inputs need DIR/, an unknown suffix is refused, no suffix gets .mcap and says so."""
+    from tests.planning.conftest import courtyard_costs
+    from tofnav_cli.planning.grid import PlanningGrid
+    from tofnav_cli.planning.map_files import write_costmap_pgm
+
+    bag = Path(__file__).resolve().parents[1] / "data" / "embag_test.bag"
+    result = runner.invoke(app, ["process", "bag", str(bag), str(bag), "-o", str(tmp_path / "x.mcap")])
+    assert result.exit_code == 2
+    assert f"several inputs write one recording each; give a directory ending in '/' (-o {tmp_path / 'x'}/)" in (
+        result.stderr
+    )
+    assert not (tmp_path / "x.mcap").exists() and not (tmp_path / "x").exists()
+    for args in (["ingest", str(bag)], ["datasets", "synth", "courtyard", "--frames", "2"]):
+        result = runner.invoke(app, [*args, "-o", str(tmp_path / "out.txt")])
+        assert result.exit_code == 2 and "unknown suffix '.txt'; expected .mcap (MCAP), .bag (ROS 1)" in result.stderr
+        assert not (tmp_path / "out.txt").exists()
+    costmap = tmp_path / "map.pgm"
+    write_costmap_pgm(PlanningGrid(courtyard_costs(), 0.05, (-1.0, -2.0), "map"), costmap)
+    plan = ["plan", "--costmap", str(costmap), "--start", "0,0,1.5708", "--goal", "5,-0.5,0", "--local", "none"]
+    result = runner.invoke(app, [*plan, "-o", str(tmp_path / "plan")])
+    assert result.exit_code == 0, result.output
+    assert f"-o {tmp_path / 'plan'} has no suffix: writing {tmp_path / 'plan'}.mcap" in result.stderr
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([tmp_path / "plan.mcap"]) as reader:  # the suffix is what rosbags recognises
+        assert any(c.topic == "/tofnav/plan" for c in reader.connections)
+    assert not (tmp_path / "plan").exists()

@@ -64,6 +64,17 @@ def output_option(help_text: str, metavar: str = "FILE") -> Any:
     return typer.Option("-o", "--output", metavar=metavar, help=help_text)
 
 
+def recording_output(text: str, several: bool = False, fmt: str | None = None) -> str:
+    """``-o`` of a command that writes a recording, checked by the output guard's suffix rule; the
+    path it chose is said on stderr."""
+    from tofnav_cli.io.output_guard import recording_path
+
+    chosen = recording_path(text, "-o", several, fmt)
+    if chosen.note is not None:
+        echo(f"tofnav: note: {chosen.note}", err=True)
+    return chosen.path
+
+
 def load_config_option(path: Path | None) -> Config:
     """The configuration of a command: the thesis defaults, then ``--config FILE.toml`` over them."""
     from tofnav_cli.config import load_config

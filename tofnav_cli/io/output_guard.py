@@ -78,6 +78,43 @@ def recording_outputs(path: Path | str, fmt: str | None = None, role: str = "-o"
     return items
 
 
+RECORDING_SUFFIXES = {".mcap": "MCAP", ".bag": "ROS 1 bag"}
+
+
+@dataclass(frozen=True)
+class RecordingPath:
+    """A recording output as it will be written, with the line that says what tofnav chose (or None)."""
+
+    path: str
+    note: str | None = None
+
+
+def recording_path(text: str, role: str = "-o", several: bool = False, fmt: str | None = None) -> RecordingPath:
+    """The path a recording output is written to: ``.mcap`` (MCAP), ``.bag`` (ROS 1), a directory ending
+    in '/' (rosbag2, or one recording per input of a batch). Without a suffix ``.mcap`` is appended, as
+    rosbags and ``ros2 bag`` recognise an MCAP by its suffix; any other suffix is refused, and so are
+    several inputs without a directory."""
+    is_dir = text.endswith(("/", os.sep))
+    if several and not is_dir:
+        folder = Path(text).with_suffix("") if Path(text).suffix in RECORDING_SUFFIXES else Path(text)
+        raise InputError(
+            f"{role} {text}: several inputs write one recording each; give a directory ending in '/' ({role} {folder}/)"
+        )
+    if is_dir or fmt is not None or Path(text).is_dir():  # an existing directory: the rules below decide
+        return RecordingPath(text)
+    suffix = Path(text).suffix
+    if suffix in RECORDING_SUFFIXES:
+        return RecordingPath(text)
+    if not suffix:
+        return RecordingPath(
+            f"{text}.mcap", f"{role} {text} has no suffix: writing {text}.mcap (end it in '/' for a rosbag2 directory)"
+        )
+    raise InputError(
+        f"{role} {text}: unknown suffix {suffix!r}; expected .mcap (MCAP), .bag (ROS 1) "
+        "or a directory ending in '/' (rosbag2)"
+    )
+
+
 # --- temporaries ------------------------------------------------------------------------------------
 
 
