@@ -208,7 +208,7 @@ def test_extrinsic_prints_a_warning_line_for_a_weak_axis(tmp_path: Path) -> None
     bad = runner.invoke(
         app, ["calibrate", "synth", "board-laser", "-o", str(tmp_path / "g.mcap"), "--pose-design", "grid"]
     )
-    assert bad.exit_code == 2 and "pose design 'grid', expected one of spread, random" in bad.stderr
+    assert bad.exit_code == 2 and "'grid' is not one of 'spread', 'random'" in bad.stderr
     assert not (tmp_path / "g.mcap").exists()
     rec = tmp_path / "few.mcap"
     made = runner.invoke(

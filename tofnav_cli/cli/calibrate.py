@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from enum import StrEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Protocol
 
@@ -39,8 +40,33 @@ WallCapture = Annotated[
         metavar="PATH", help="CamCube capture of a wall at known distances, or (--reference laser) a recording."
     ),
 ]
+
+
+class DepthReference(StrEnum):
+    known = "known"
+    laser = "laser"
+
+
+class CaptureKind(StrEnum):
+    board = "board"
+    board_laser = "board-laser"
+    wall = "wall"
+    wall_laser = "wall-laser"
+
+
+class RecordingFormat(StrEnum):
+    mcap = "mcap"
+    ros2 = "ros2"
+    ros1 = "ros1"
+
+
+class PoseDesignChoice(StrEnum):
+    spread = "spread"
+    random = "random"
+
+
 Reference = Annotated[
-    str,
+    DepthReference,
     typer.Option("--reference", help="known: wall distances of the capture's truth; laser: the laser's wall."),
 ]
 Distances = Annotated[
@@ -83,7 +109,7 @@ TargetFree = Annotated[
     ),
 ]
 DefaultsOutput = Annotated[Path, output_option("Directory for the thesis default files.", "DIR")]
-SynthKind = Annotated[str, typer.Argument(metavar="KIND", help="board | board-laser | wall | wall-laser")]
+SynthKind = Annotated[CaptureKind, typer.Argument(help="What to synthesize.")]
 SynthOutput = Annotated[
     Path, output_option("Output folder (board, wall) or recording (board-laser, wall-laser).", "PATH")
 ]
@@ -99,7 +125,7 @@ NoiseFree = Annotated[
     bool, typer.Option("--noise-free", help="wall, wall-laser: no ToF noise (systematic error only).")
 ]
 SynthFormat = Annotated[
-    str | None, typer.Option("--format", help="board-laser, wall-laser: mcap | ros2 | ros1 (default by name).")
+    RecordingFormat | None, typer.Option("--format", help="board-laser, wall-laser: the format (default by name).")
 ]
 Step = Annotated[
     float,
@@ -115,9 +141,9 @@ LaserNoise = Annotated[
     ),
 ]
 PoseDesign = Annotated[
-    str,
+    PoseDesignChoice,
     typer.Option(
-        "--pose-design", help="board-laser: spread (stratified: tilts, bearings and distances all covered) | random."
+        "--pose-design", help="board-laser: spread (stratified: tilts, bearings and distances all covered) or random."
     ),
 ]
 
@@ -254,7 +280,7 @@ def register(app: typer.Typer) -> None:
         *,
         topics: TopicSelection,
         shared: Shared,
-        reference: Reference = "known",
+        reference: Reference = DepthReference.known,
         distances: Distances = None,
         intrinsics_file: IntrinsicsFile = None,
         extrinsic: ExtrinsicFile = None,
@@ -264,15 +290,12 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Wiggling, per-pixel offset and amplitude term of the depth error, from a flat wall."""
         from tofnav_cli.app.calibrate import DepthOptions, calibrate_depth
-        from tofnav_cli.errors import InputError
 
-        if reference not in ("known", "laser"):
-            raise InputError(f"--reference {reference}: expected known or laser")
         config = load_config_option(shared.config)
         options = DepthOptions(
             input_path,
             _topics(topics),
-            reference,
+            reference.value,
             distances,
             intrinsics_file,
             extrinsic,
@@ -344,24 +367,24 @@ def register(app: typer.Typer) -> None:
         step: Step = 0.1,
         frames: Frames = 2,
         laser_noise: LaserNoise = None,
-        pose_design: PoseDesign = "spread",
+        pose_design: PoseDesign = PoseDesignChoice.spread,
     ) -> None:
         """Synthetic calibration captures with their truth in OUT.truth/."""
         from tofnav_cli.app.calibrate import SynthOptions, synthesize_capture
 
         config = load_config_option(shared.config)
         options = SynthOptions(
-            kind,
+            kind.value,
             output,
             seed,
             poses,
             camera_seed,
             noise_free,
-            fmt,
+            None if fmt is None else fmt.value,
             step,
             frames,
             laser_noise,
-            pose_design,
+            pose_design.value,
             shared.force,
         )
         run = synthesize_capture(options, config)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
@@ -15,6 +16,7 @@ from tofnav_cli.cli.common import (
     output_option,
     print_json,
     progress,
+    recording_output,
 )
 from tofnav_cli.cli.flag_groups import Shared, with_shared
 
@@ -26,9 +28,27 @@ SceneArg = Annotated[
     ),
 ]
 OutputOpt = Annotated[str, output_option("Recording path: .bag ROS 1, trailing / rosbag2, .mcap MCAP.", "PATH")]
-FormatOpt = Annotated[
-    str | None, typer.Option("--format", help="ros1, ros2, mcap or camcube (default: from the name).")
-]
+
+
+class DatasetFormat(StrEnum):
+    ros1 = "ros1"
+    ros2 = "ros2"
+    mcap = "mcap"
+    camcube = "camcube"
+
+
+class Mounting(StrEnum):
+    thesis = "thesis"
+    high = "high"
+    low = "low"
+
+
+class FrameKind(StrEnum):
+    depth = "depth"
+    cloud = "cloud"
+
+
+FormatOpt = Annotated[DatasetFormat | None, typer.Option("--format", help="The format (default: from the name).")]
 FramesOpt = Annotated[int | None, typer.Option("--frames", metavar="N", help="Frame count (default: the scene's).")]
 RateOpt = Annotated[float | None, typer.Option("--rate", metavar="HZ", help="Frame rate in Hz (default: the scene's).")]
 SeedOpt = Annotated[
@@ -43,14 +63,13 @@ ArtifactOpt = Annotated[
         help="KEY=VALUE over the scene's [artifacts], repeatable (e.g. wiggle_amplitude_m=0.02; docs/quality.md).",
     ),
 ]
-MountingOpt = Annotated[
-    str | None, typer.Option("--mounting", help="Camera mounting: thesis, high or low (default: the scene's).")
-]
+MountingOpt = Annotated[Mounting | None, typer.Option("--mounting", help="Camera mounting (default: the scene's).")]
 SpeedOpt = Annotated[
     float | None, typer.Option("--speed", metavar="M/S", help="Robot speed in m/s (default: the scene's).")
 ]
 KindOpt = Annotated[
-    str, typer.Option("--kind", help="ROS formats: depth (depth + amplitude images) or cloud (organized cloud).")
+    FrameKind,
+    typer.Option("--kind", help="ROS formats: depth (depth + amplitude images) or cloud (organized cloud)."),
 ]
 
 
@@ -82,7 +101,7 @@ def register(app: typer.Typer) -> None:
         *,
         shared: Shared,
         output: OutputOpt,
-        fmt: FormatOpt = None,
+        fmt_choice: FormatOpt = None,
         frames: FramesOpt = None,
         rate: RateOpt = None,
         seed: SeedOpt = 0,
@@ -90,7 +109,7 @@ def register(app: typer.Typer) -> None:
         artifact: ArtifactOpt = None,
         mounting: MountingOpt = None,
         speed: SpeedOpt = None,
-        kind: KindOpt = "depth",
+        kind: KindOpt = FrameKind.depth,
     ) -> None:
         """Render a scene into a recording and write its ground truth beside it (OUT.truth/)."""
         from tofnav_cli.io.output_guard import check_outputs, recording_outputs
@@ -101,6 +120,8 @@ def register(app: typer.Typer) -> None:
         resolved = load_config_option(config)
         scene_file = [Path(scene)] if Path(scene).suffix == ".toml" else []
         inputs = scene_file + ([config] if config is not None else [])
+        fmt = None if fmt_choice is None else fmt_choice.value
+        output = recording_output(output, fmt=fmt)
         check_outputs(recording_outputs(output, fmt, truth=True), inputs, shared.force)
         result = synthesize(
             scene,
@@ -113,9 +134,9 @@ def register(app: typer.Typer) -> None:
             config=resolved,
             progress=lambda items, total: progress(items, "synthesizing", total),
             artifacts=parse_assignments(artifact or []),
-            mounting=mounting,
+            mounting=None if mounting is None else mounting.value,
             speed_mps=speed,
-            kind=kind,
+            kind=kind.value,
         )
         if shared.json_out:
             print_json(result.to_json())

@@ -60,6 +60,8 @@ def render(summary: dict[str, Any]) -> None:
     head = Table.grid(padding=(0, 2))
     row(head, "path", summary["path"])
     row(head, "format", summary["format"])
+    if summary.get("written_by"):
+        row(head, "written by", summary["written_by"])
     row(head, "duration", f"{_number(summary['duration_s'], 3)} s")
     row(head, "messages", summary["message_count"])
     size = summary.get("frame_size")

@@ -15,6 +15,7 @@ from tofnav_cli.cli.common import (
     output_option,
     print_json,
     progress,
+    recording_output,
 )
 from tofnav_cli.cli.flag_groups import Shared, with_shared
 from tofnav_cli.cli.topic_options import ROLES, InputPath, with_topics
@@ -55,6 +56,7 @@ def register(app: typer.Typer) -> None:
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
         config = shared.config
+        output = recording_output(output)
         check_outputs(recording_outputs(output), [path, *([config] if config else [])], shared.force)
         resolved = load_config_option(config)
         with open_recording(path, topics) as recording:

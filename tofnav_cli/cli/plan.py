@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-from tofnav_cli.cli.common import echo, guarded, output_option, print_json
+from tofnav_cli.cli.common import echo, guarded, output_option, print_json, recording_output
 from tofnav_cli.cli.flag_groups import Shared, with_shared
 
 Start = Annotated[
@@ -16,7 +17,7 @@ Start = Annotated[
 Goal = Annotated[
     str, typer.Option("--goal", metavar="X,Y,YAW", help="Goal pose x,y,yaw (m, m, rad) in the costmap frame.")
 ]
-Output = Annotated[Path, output_option("PLAN.mcap to write.")]
+Output = Annotated[str, output_option("PLAN.mcap to write (.bag: ROS 1).")]
 MapYaml = Annotated[Path | None, typer.Option("--map", metavar="FILE", help="A ROS map_server map (YAML).")]
 Costmap = Annotated[
     Path | None, typer.Option("--costmap", metavar="FILE", help="An image of costmap_2d values 0..255.")
@@ -42,10 +43,27 @@ Replan = Annotated[
     bool,
     typer.Option("--replan", help="Plan again at every costmap that blocks the plan, from the run's odometry pose."),
 ]
+
+
+class GlobalMethod(StrEnum):
+    dijkstra = "dijkstra"
+    astar = "astar"
+    lattice = "lattice"
+
+
+class LocalMethod(StrEnum):
+    dwa = "dwa"
+    rollout = "rollout"
+    none = "none"
+
+
 Planner = Annotated[
-    str | None, typer.Option("--planner", help="dijkstra | astar | lattice (default: global_planner.planner).")
+    GlobalMethod | None, typer.Option("--planner", help="The global planner (default: global_planner.planner).")
 ]
-Local = Annotated[str | None, typer.Option("--local", help="dwa | rollout | none (default: local_planner.planner).")]
+Local = Annotated[
+    LocalMethod | None,
+    typer.Option("--local", help="The local planner following the plan (default: local_planner.planner)."),
+]
 BsplineDt = Annotated[
     float | None, typer.Option("--bspline-dt", metavar="SECONDS", help="B-spline control-point time [s].")
 ]
@@ -65,7 +83,7 @@ def register(app: typer.Typer) -> None:
         shared: Shared,
         start: Start,
         goal: Goal,
-        output: Output,
+        output_text: Output,
         map_yaml: MapYaml = None,
         costmap: Costmap = None,
         run: Run = None,
@@ -105,7 +123,8 @@ def register(app: typer.Typer) -> None:
         if tolerance is not None and not tolerance >= 0:
             raise InputError(f"--tolerance {tolerance}: expected a distance >= 0 in metres")
         resolved = load_config(config, overrides)
-        options = PlanOptions(planner, local, not no_bspline, allow_unknown, tolerance)
+        global_method, local_method = (None if m is None else m.value for m in (planner, local))
+        options = PlanOptions(global_method, local_method, not no_bspline, allow_unknown, tolerance)
         options.check(resolved.global_planner, resolved.local_planner)
         if replan and run is None:
             raise InputError("--replan needs --from RUN.mcap (a processed run with costmaps over time)")
@@ -115,6 +134,7 @@ def register(app: typer.Typer) -> None:
             raise InputError("expected exactly one of --map MAP.yaml, --costmap FILE.pgm, --from RUN.mcap")
         if at_time is not None and run is None:
             raise InputError("--at needs --from RUN.mcap (it picks one costmap of a processed run)")
+        output = Path(recording_output(output_text))
         planned = [planned_output(output, "-o"), *report_outputs(report, "plan.html")]
         check_outputs(planned, [*sources, *([config] if config else [])], shared.force)
         replanning = None

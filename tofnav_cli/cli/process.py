@@ -25,6 +25,7 @@ from tofnav_cli.cli.common import (
     print_error,
     print_json,
     progress,
+    recording_output,
 )
 from tofnav_cli.cli.flag_groups import Shared, with_options, with_shared
 from tofnav_cli.cli.topic_options import ROLES, with_topics
@@ -143,6 +144,8 @@ def register(app: typer.Typer) -> None:
                 if path is not None and not path.exists():
                     raise InputError(f"{manifest_file}: {path}: no such file or directory")
         runs = [(r.path, r.calib, load_config(r.config, r.overrides), selection(**r.topics)) for r in rows]
+        for method in sorted({config.normals.method for _, _, config, _ in runs}):
+            say_if_baseline(method)
         outdir = Path(output)
         tasks = batch_tasks(runs, outdir, "bag", shared.report, max_frames)
         given = [manifest_file, *(p for r in rows for p in (r.path, r.calib, r.config) if p is not None)]
@@ -159,7 +162,7 @@ def run(
     max_frames: int | None,
     batch_flags: BatchFlags,
     shared: Shared,
-    topics: Any,
+    topics: TopicSelection | None,
 ) -> None:
     from tofnav_cli.app.batch import Task, batch_tasks
     from tofnav_cli.config import load_config
@@ -168,10 +171,13 @@ def run(
 
     config_file, report = shared.config, shared.report
     config = load_config(config_file)
+    say_if_baseline(config.normals.method)
     for path in inputs:
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
-    batch = len(inputs) > 1 or output.endswith(("/", os.sep))
+        refuse_own_run(path, topics)
+    output = recording_output(output, several=len(inputs) > 1)
+    batch = output.endswith(("/", os.sep))
     given = [*inputs, *(p for p in (calib, config_file) if p is not None)]
     if not batch:
         task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
@@ -186,6 +192,29 @@ def run(
     tasks = batch_tasks([(p, calib, config, topics) for p in inputs], outdir, kind, report, max_frames)
     check_batch_outputs(tasks, outdir, csv_path, given, shared.force)
     run_many(tasks, csv_path or outdir / "summary.csv", outdir / "index.html", batch_flags, shared.json_out)
+
+
+def say_if_baseline(normals_method: str) -> None:
+    """The naive Open3D chain is a baseline: it finds (almost) no obstacles, which must not look like a result."""
+    if normals_method == "open3d":
+        echo(
+            'tofnav: note: normals.method = "open3d" is the thesis chain called naively through Open3D, kept as a '
+            "baseline; it finds almost no obstacles on this camera's mounting (docs/quality.md)",
+            err=True,
+        )
+
+
+def refuse_own_run(path: Path, topics: TopicSelection | None) -> None:
+    """A processed run given as input: said in one line, unless --cloud-topic names the frames to use."""
+    from tofnav_cli.errors import InputError
+    from tofnav_cli.io.tofnav_outputs import tofnav_output
+
+    written = tofnav_output(path)
+    if written is not None and written.kind == "run" and (topics is None or topics.cloud is None):
+        raise InputError(
+            f"{path}: {written.describe()}; process the input, or give --cloud-topic /tof/points to run the "
+            "chain again over the run's copy of the frames"
+        )
 
 
 def check_batch_outputs(tasks: list[Any], outdir: Path, csv_path: Path | None, given: list[Path], force: bool) -> None:
