@@ -360,3 +360,33 @@ def test_an_unreachable_scheduler_is_one_line(recording: Path, tmp_path: Path) -
     assert r.exit_code == 2, r.output
     assert r.stderr.startswith(f"tofnav: error: --scheduler tcp://127.0.0.1:{port}: cannot connect")
     assert len(r.stderr.splitlines()) == 1 and not list(outdir.glob("*.mcap"))
+
+
+def test_a_run_is_recognised_by_its_metadata_record(processed: tuple[Path, dict, Path, Path], tmp_path: Path) -> None:
+    run = processed[0]
+    info = runner.invoke(app, ["info", str(run), "--json"])
+    assert info.exit_code == 0, info.output
+    summary = json.loads(info.stdout)
+    assert summary["written_by"].startswith("a processed run written by tofnav ")
+    assert summary["roles"]["cloud"] == "/tof/points" and summary["ambiguous"] == {} and summary["problems"] == []
+    table = runner.invoke(app, ["info", str(run)])
+    assert "written by" in table.stdout and "ambiguous" not in table.stdout and "problem" not in table.stdout
+    again = runner.invoke(app, ["process", "bag", str(run), "-o", str(tmp_path / "again.mcap")])
+    assert again.exit_code == 2
+    assert again.stderr.strip().splitlines() == [
+        f"tofnav: error: {run}: {summary['written_by']}; process the input, or give --cloud-topic /tof/points "
+        "to run the chain again over the run's copy of the frames"
+    ]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_naive_open3d_chain_says_it_is_a_baseline(recording: Path, tmp_path: Path) -> None:
+    config = tmp_path / "o3d.toml"
+    config.write_text('[normals]\nmethod = "open3d"\n')
+    out = tmp_path / "o3d.mcap"
+    result = runner.invoke(app, ["process", "bag", str(recording), "-o", str(out), "--config", str(config)])
+    assert result.exit_code == 0, result.output
+    assert "the thesis chain called naively through Open3D, kept as a baseline" in result.stderr
+    assert "docs/quality.md" in result.stderr and out.is_file()
+    grid = runner.invoke(app, ["process", "bag", str(recording), "-o", str(tmp_path / "grid.mcap")])
+    assert grid.exit_code == 0 and "baseline" not in grid.stderr

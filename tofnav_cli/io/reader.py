@@ -32,6 +32,7 @@ from tofnav_cli.io.camcube import CamCubeCapture, is_capture
 from tofnav_cli.io.damage import Damage, refuse_or_warn
 from tofnav_cli.io.plausibility import ImplausibleMessage, Plausibility
 from tofnav_cli.io.pointcloud2 import amplitude_field, decode_pointcloud2, xyz_and_channels
+from tofnav_cli.io.tofnav_outputs import OUTPUT_PREFIX, tofnav_output
 
 PAIR_TOLERANCE_NS = 10_000_000  # depth and amplitude images of one frame: stamps within 10 ms
 PAIR_BUFFER = 64  # messages kept per image role while waiting for a partner
@@ -398,8 +399,13 @@ class RosRecording(Recording):
             raise InputError(f"{path}: the recording holds no messages")
         self.selection = selection or TopicSelection()
         self.topic_types = self.source.topic_types()
+        self.written_by = tofnav_output(path)
+        # a processed run: the chain's outputs are no sensor topics; its frames are the input's copy
+        candidates = self.topic_types
+        if self.written_by is not None and self.written_by.kind == "run":
+            candidates = {t: ty for t, ty in self.topic_types.items() if not t.startswith(OUTPUT_PREFIX)}
         try:
-            self.roles = topics.resolve_roles(self.topic_types, self.selection.flags(), str(path))
+            self.roles = topics.resolve_roles(candidates, self.selection.flags(), str(path), self.topic_types)
             self.complete_frames = self._complete_frames() if self.source.damage is not None else None
             if self.source.damage is not None:
                 refuse_or_warn(self.source.damage, self.complete_frames)
@@ -720,6 +726,7 @@ class RosRecording(Recording):
             ],
             "roles": dict(self.roles.topics),
             "ambiguous": dict(self.roles.ambiguous),
+            "written_by": None if self.written_by is None else self.written_by.describe(),
             "frame_source": None,
             "frame_topic": None,
             "frame_count": 0,

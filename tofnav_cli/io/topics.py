@@ -77,18 +77,22 @@ def _namespace(topic: str) -> str:
     return topic.rsplit("/", 1)[0]
 
 
-def resolve_roles(topic_types: dict[str, str], flags: dict[str, str | None], path: str) -> RoleMap:
-    """Assign topics to roles; ``flags`` maps a role to the topic a user named (or None)."""
+def resolve_roles(
+    topic_types: dict[str, str], flags: dict[str, str | None], path: str, named: dict[str, str] | None = None
+) -> RoleMap:
+    """Assign topics to roles; ``flags`` maps a role to the topic a user named (or None), which may be
+    any of ``named`` (default: the candidates ``topic_types``)."""
     roles = RoleMap()
+    every = topic_types if named is None else named
     for role, topic in flags.items():
         if topic is None:
             continue
-        if topic not in topic_types:
-            known = ", ".join(sorted(topic_types)) or "none"
+        if topic not in every:
+            known = ", ".join(sorted(every)) or "none"
             raise InputError(f"{path}: {ROLE_FLAGS[role]} {topic}: no such topic (topics: {known})")
-        if topic_types[topic] != ROLE_TYPES[role]:
+        if every[topic] != ROLE_TYPES[role]:
             raise InputError(
-                f"{path}: {ROLE_FLAGS[role]} {topic}: the topic is {topic_types[topic]}, expected {ROLE_TYPES[role]}"
+                f"{path}: {ROLE_FLAGS[role]} {topic}: the topic is {every[topic]}, expected {ROLE_TYPES[role]}"
             )
         roles.topics[role] = topic
     for role in ROLES:
