@@ -7,21 +7,27 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json, progress
-from tofnav_cli.cli.topic_options import (
-    AmplitudeTopic,
-    CameraInfoTopic,
-    CloudTopic,
-    DepthTopic,
-    ForceFlag,
-    InputPath,
-    IntensityTopic,
-    JsonFlag,
-    LaserTopic,
-    OdomTopic,
-    StrictFlag,
-    selection_of,
+from tofnav_cli.cli.common import (
+    MaxFrames,
+    echo,
+    guarded,
+    load_config_option,
+    output_option,
+    print_json,
+    progress,
+    recording_output,
 )
+from tofnav_cli.cli.flag_groups import Shared, with_shared
+from tofnav_cli.cli.topic_options import ROLES, InputPath, with_topics
+
+if TYPE_CHECKING:
+    from tofnav_cli.core.recording_time import TimeArg
+    from tofnav_cli.io.reader import TopicSelection
+
+Output = Annotated[str, output_option("The normalized recording (.mcap; '/' rosbag2).", "PATH")]
+_TIME = "seconds since the start of the recording, or @SECONDS since the epoch"
+Start = Annotated[str | None, typer.Option("--start", metavar="SECONDS", help=f"First message to copy: {_TIME}.")]
+End = Annotated[str | None, typer.Option("--end", metavar="SECONDS", help=f"Last message to copy: {_TIME}.")]
 
 if TYPE_CHECKING:
     from tofnav_cli.io.reader import Recording
@@ -30,44 +36,37 @@ if TYPE_CHECKING:
 def register(app: typer.Typer) -> None:
     @app.command("ingest")
     @guarded
+    @with_topics(*ROLES)
+    @with_shared("config", "json", "force", "strict")
     def ingest(
         path: InputPath,
         *,
-        output: Annotated[str, output_option("The normalized recording (.mcap; '/' rosbag2).")],
-        start: Annotated[
-            float | None, typer.Option("--start", min=0.0, help="Seconds after the first message.")
-        ] = None,
-        end: Annotated[float | None, typer.Option("--end", min=0.0, help="Seconds after the first message.")] = None,
-        max_frames: Annotated[int | None, typer.Option("--max-frames", min=1, help="Stop after N frames.")] = None,
-        config: ConfigOption = None,
-        json_out: JsonFlag = False,
-        force: ForceFlag = False,
-        strict: StrictFlag = False,
-        cloud_topic: CloudTopic = None,
-        depth_topic: DepthTopic = None,
-        amplitude_topic: AmplitudeTopic = None,
-        intensity_topic: IntensityTopic = None,
-        camera_info_topic: CameraInfoTopic = None,
-        laser_topic: LaserTopic = None,
-        odom_topic: OdomTopic = None,
+        output: Output,
+        topics: TopicSelection,
+        shared: Shared,
+        start: Start = None,
+        end: End = None,
+        max_frames: MaxFrames = None,
     ) -> None:
         """Write /tof/points (x y z amplitude intensity), /tof/camera_info, laser, odometry and TF."""
+        from tofnav_cli.core.recording_time import parse_time
         from tofnav_cli.errors import InputError
         from tofnav_cli.io.output_guard import check_outputs, recording_outputs
         from tofnav_cli.io.reader import open_recording
 
-        if start is not None and end is not None and end < start:
-            raise InputError(f"--end {end} is before --start {start}")
+        start_at = parse_time(start, "--start") if start is not None else None
+        end_at = parse_time(end, "--end") if end is not None else None
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
-        check_outputs(recording_outputs(output), [path, *([config] if config else [])], force)
+        config = shared.config
+        output = recording_output(output)
+        check_outputs(recording_outputs(output), [path, *([config] if config else [])], shared.force)
         resolved = load_config_option(config)
-        topics = selection_of(locals())
         with open_recording(path, topics) as recording:
             summary = ingest_recording(
-                recording, output, resolved.to_dict(), start_s=start, end_s=end, max_frames=max_frames
+                recording, output, resolved.to_dict(), start=start_at, end=end_at, max_frames=max_frames
             )
-        if json_out:
+        if shared.json_out:
             print_json(summary)
         else:
             counts = ", ".join(f"{topic} {count}" for topic, count in sorted(summary["topics"].items()))
@@ -79,8 +78,8 @@ def ingest_recording(
     output: Path | str,
     config: dict[str, Any],
     *,
-    start_s: float | None = None,
-    end_s: float | None = None,
+    start: TimeArg | None = None,
+    end: TimeArg | None = None,
     max_frames: int | None = None,
 ) -> dict[str, Any]:
     """Copy a recording's frames, camera, laser, odometry and TF into a normalized output; atomic."""
@@ -90,8 +89,10 @@ def ingest_recording(
     from tofnav_cli.io.writer import RecordingWriter, provenance
 
     first = recording.start_ns
-    start_ns = None if start_s is None else first + round(start_s * 1e9)
-    end_ns = None if end_s is None else first + round(end_s * 1e9)
+    start_ns = None if start is None else start.stamp_ns(first)
+    end_ns = None if end is None else end.stamp_ns(first)
+    if start is not None and end is not None and end_ns is not None and start_ns is not None and end_ns < start_ns:
+        raise InputError(f"{end.describe(first)} is before {start.describe(first)}")
     camera = recording.camera
     frames = 0
     with RecordingWriter(output, metadata=provenance(config, recording.path)) as out:
@@ -114,7 +115,11 @@ def ingest_recording(
                 case TransformEvent(logged, transforms=edges):
                     normalized.write_tf_message(out, edges, logged, static=False)
         if frames == 0:
-            raise InputError(f"{recording.path}: no frames between --start and --end")
+            between = " and ".join(t.describe(first) for t in (start, end) if t is not None) or "the whole recording"
+            duration = float(recording.info().get("duration_s") or 0.0)
+            raise InputError(
+                f"{recording.path}: no frames in {between} (the recording spans 0.000 .. {duration:.3f} s)"
+            )
         counts = out.counts
     return {
         "input": str(recording.path),
