@@ -347,7 +347,8 @@ def test_a_run_is_recognised_by_its_metadata_record(processed: tuple[Path, dict,
     assert info.exit_code == 0, info.output
     summary = json.loads(info.stdout)
     assert summary["written_by"].startswith("a processed run written by tofnav ")
-    assert summary["roles"]["cloud"] == "/tof/points" and summary["ambiguous"] == {} and summary["problems"] == []
+    assert summary["roles"]["cloud"] is None and summary["ambiguous"] == {} and summary["problems"] == []
+    assert summary["note"] == "its frames stay in its input (written with --inputs none)"
     table = runner.invoke(app, ["info", str(run)])
     assert "written by" in table.stdout and "ambiguous" not in table.stdout and "problem" not in table.stdout
     again = runner.invoke(app, ["process", "bag", str(run), "-o", str(tmp_path / "again.mcap")])

@@ -62,6 +62,8 @@ def render(summary: dict[str, Any]) -> None:
     row(head, "format", summary["format"])
     if summary.get("written_by"):
         row(head, "written by", summary["written_by"])
+    if summary.get("note"):
+        row(head, "note", summary["note"])
     row(head, "duration", f"{_number(summary['duration_s'], 3)} s")
     row(head, "messages", summary["message_count"])
     size = summary.get("frame_size")

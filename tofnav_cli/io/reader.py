@@ -789,6 +789,25 @@ class RosRecording(Recording):
             "frame_id": None,
             "camera": None,
         }
+        frames_elsewhere = (
+            self.written_by is not None
+            and self.written_by.kind == "run"
+            and self.roles.topics.get("cloud") is None
+            and self.roles.topics.get("depth") is None
+        )
+        if frames_elsewhere:
+            # a run written with --inputs none: its frames are in its input, which is no problem
+            summary["note"] = "its frames stay in its input (written with --inputs none)"
+        else:
+            self._frame_info(summary, counts, problems)
+        buffer = self.transforms()
+        summary["tf_frames"] = buffer.frames
+        summary["tf_edges"] = [{"parent": p, "child": c, "static": s} for p, c, s in buffer.edges()]
+        summary["problems"] = problems
+        summary["damage"] = None if self.damage is None else self.damage.summary()
+        return summary
+
+    def _frame_info(self, summary: dict[str, Any], counts: dict[str, int], problems: list[str]) -> None:
         try:
             summary["camera"] = camera_summary(self.camera)
         except InputError as error:
@@ -801,12 +820,6 @@ class RosRecording(Recording):
             summary.update(self._frame_size(source, topic))
         except InputError as error:
             problems.append(str(error))
-        buffer = self.transforms()
-        summary["tf_frames"] = buffer.frames
-        summary["tf_edges"] = [{"parent": p, "child": c, "static": s} for p, c, s in buffer.edges()]
-        summary["problems"] = problems
-        summary["damage"] = None if self.damage is None else self.damage.summary()
-        return summary
 
     def _frame_size(self, source: str, topic: str) -> dict[str, Any]:
         first = self._first(topic)
