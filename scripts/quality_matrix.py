@@ -2,15 +2,17 @@
 
 Usage: python scripts/quality_matrix.py OUT_DIR [--seeds report|tune|N ...] [--quick] [--full]
        [--artifacts NAME ...] [--mountings thesis high low] [--kinds depth cloud raw]
-       [--methods grid knn open3d] [--frames N] [--flat-frames N] [--markdown FILE]
+       [--methods grid grid-noise knn open3d] [--frames N] [--flat-frames N] [--markdown FILE]
 
 Every cell synthesizes, for each seed, the random layout of the seed (``tofnav datasets synth random``)
 and the same drive over flat ground with the cell's artifacts, mounting and input kind; runs
-``tofnav process`` with each chain (``normals.method``: grid, the default; knn, the thesis order;
+``tofnav process`` with each chain (``normals.method``: grid, the default; grid-noise, the same with
+the threshold derived from the range noise, ``amplitude_filter.mode = "noise"``; knn, the thesis order;
 open3d, the naive Open3D chain) and scores it with ``tofnav evaluate``, through the same functions
 as the commands. Counts are pooled over the seeds: obstacle-cell precision and recall, hole-cell
 recall, and the frames with a hole on flat ground. The table goes to stdout (and ``--markdown``); the
-per-run scores are kept in OUT_DIR/scores/ and reused when the script runs again.
+per-run scores are kept in OUT_DIR/scores/ and the recordings in OUT_DIR/recordings/, both reused when
+the script runs again.
 
 Seeds: the detectors are tuned on seeds 0-9 (``--seeds tune``) only; the figures are reported on seeds
 100-119 (``--seeds report``, the default), which nobody tunes on. Cells: by default one axis at a time
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 import time
 from collections.abc import Iterable
@@ -37,12 +40,13 @@ from tofnav_cli.app.process import process_recording
 from tofnav_cli.config import Config, TransformConfig, load_config
 from tofnav_cli.evaluation.run_file import evaluate_run
 from tofnav_cli.io.reader import open_recording
+from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.synth.generate import synthesize, vary_scene
 from tofnav_cli.synth.layouts import random_scene
 
 TUNE_SEEDS = list(range(0, 10))
 REPORT_SEEDS = list(range(100, 120))
-METHODS = ("grid", "knn", "open3d")
+METHODS = ("grid", "grid-noise", "knn", "open3d")  # grid-noise: the grid chain, amplitude_filter.mode "noise"
 MOUNTINGS = ("thesis", "high", "low")
 KINDS = ("depth", "cloud", "raw")  # depth images (MCAP), organized cloud (MCAP), raw phase capture
 TARGETS = {"f1": 0.95, "hole_recall": 0.9, "false_hole_rate": 0.01}
@@ -158,7 +162,10 @@ def cells(artifacts: list[str], mountings: list[str], kinds: list[str], full: bo
 def _config(method: str, tf_chain: list[TransformConfig] | None = None) -> Config:
     """The default chain with ``normals.method``; a raw capture's mounting (no /tf_static) from the cell."""
     config = load_config(None)
-    config.normals.method = method
+    chain, _, mode = method.partition("-")
+    config.normals.method = chain
+    if mode:
+        config.amplitude_filter.mode = mode
     if tf_chain is not None:
         config.frames.tf_chain = tf_chain
     return config
@@ -175,8 +182,10 @@ def synth_cell(
         # a raw capture carries no odometry: the robot stands at the start of the path
         scene = dataclasses.replace(scene, waypoints=[])
     scene = vary_scene(scene, cell.level.artifacts, cell.mounting, cell.level.speed_mps)
-    name = f"{cell.key}-{seed}{'-flat' if flat else ''}"
+    name = f"{cell.key}-{seed}-{frames}f{'-flat' if flat else ''}"
     out = directory / (name if cell.kind == "raw" else f"{name}.mcap")
+    if out.exists() and truth_dir_for(out).is_dir():  # rendered by an earlier run of the script: same bytes
+        return out, truth_dir_for(out), scene.tf_chain
     result = synthesize(
         scene,
         out,
@@ -194,7 +203,7 @@ def synth_cell(
 def score(
     recording: Path, truth: Path, method: str, directory: Path, tf_chain: list[TransformConfig] | None
 ) -> dict[str, Any]:
-    run = directory / f"{recording.name}.{method}.mcap"
+    run = directory / f"{recording.name}.{method}.{os.getpid()}.mcap"  # runs of the script side by side
     with open_recording(recording) as rec:
         process_recording(rec, run, _config(method, tf_chain))
     scores = evaluate_run(run, truth)

@@ -419,6 +419,28 @@ class HoleConfig:
         "far test: smaller image-connected groups of evidence are dropped",
         whole(1),
     )
+    far_window_px: int = param(
+        3,
+        "px",
+        "beyond 3.3.1",
+        "far test: side of the image window whose evidence share is tested (1 = each pixel alone)",
+        whole(1, 31),
+    )
+    far_min_share: float = param(
+        0.5,
+        "",
+        "beyond 3.3.1",
+        "far test: share of the window's pixels with far ground that must be evidence: a hole's mouth is "
+        "coherent, range noise and outliers beyond the ground are scattered",
+        FRACTION,
+    )
+    saturated_occludes: bool = param(
+        True,
+        "",
+        "3.1.2, beyond 3.3.1",
+        "a pixel without a range whose amplitude reaches the amplitude threshold is saturated (a near, bright "
+        "surface): it is neither missing ground nor a hole zone's evidence",
+    )
 
 
 @dataclass

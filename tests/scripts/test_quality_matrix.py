@@ -73,3 +73,10 @@ def test_markdown_table_has_the_extra_chains(qm: ModuleType) -> None:
     head, rule, row = text.splitlines()
     assert "knn: F1" in head and "open3d: F1" in head and head.count("|") == rule.count("|") == row.count("|")
     assert "| 1.000 / 1.000 / 1.000 | 0.900 | 0 / 10 |" in row and row.endswith("| none |")
+
+
+def test_grid_noise_is_the_grid_chain_with_the_derived_threshold(qm: ModuleType) -> None:
+    noise, grid = qm._config("grid-noise"), qm._config("grid")
+    assert (noise.normals.method, noise.amplitude_filter.mode) == ("grid", "noise")
+    assert (grid.normals.method, grid.amplitude_filter.mode) == ("grid", "threshold")
+    assert qm._config("knn").normals.method == "knn"

@@ -162,8 +162,13 @@ def check_zones(
     min_points: int,
     min_expected: int,
     max_occluded: float,
+    saturated: npt.NDArray[np.bool_] | None = None,
 ) -> None:
-    """The thesis test per zone: ground voxels (``leaf``) in the zone below ``min_points`` is a hole."""
+    """The thesis test per zone: ground voxels (``leaf``) in the zone below ``min_points`` is a hole.
+
+    ``saturated`` (H x W): pixels without a range because a near, bright surface saturated them; they
+    block the zone's view like an object above the ground (a hole returns less light, not more).
+    """
     if not zones:
         return
     bounds = np.array([(*z.x, *z.y) for z in zones], np.float64)
@@ -189,7 +194,10 @@ def check_zones(
             model.zone_cache[key] = (np.flatnonzero(inside), count)
         expected, zone.expected_voxels = model.zone_cache[key]
         seen = flat_labels[expected]
-        blocked = int(np.count_nonzero((seen == Label.OBSTACLE) | (seen == Label.OVERHEAD)))
+        over = (seen == Label.OBSTACLE) | (seen == Label.OVERHEAD)
+        if saturated is not None:
+            over |= saturated.reshape(-1)[expected]
+        blocked = int(np.count_nonzero(over))
         zone.occluded = bool(expected.size > 0 and blocked / max(expected.size, 1) > max_occluded)
         zone.checked = zone.expected_voxels >= min_expected and not zone.occluded
         zone.hole = zone.checked and zone.ground_points < min_points
@@ -472,6 +480,39 @@ def far_range_evidence(
         far = np.isfinite(model.expected_range) & (model.expected_range > near_m)
         out: npt.NDArray[np.bool_] = far & (excess > margin_m) & (excess > sigmas * sigma)
     return keep_groups(out, min_pixels)
+
+
+def coherent(
+    mask: npt.NDArray[np.bool_], counted: npt.NDArray[np.bool_], window_px: int, min_share: float
+) -> npt.NDArray[np.bool_]:
+    """``mask`` where at least ``min_share`` of the ``counted`` pixels of the ``window_px`` square around a
+    pixel are in ``mask``.
+
+    A hole's mouth is a compact region in which nearly every ray passes the ground plane; range noise
+    and outliers that land beyond the ground are scattered, each pixel on its own draw.
+    """
+    if window_px <= 1 or min_share <= 0.0 or not mask.any():
+        return mask
+    hits = ndimage.uniform_filter((mask & counted).astype(np.float32), window_px, mode="constant")
+    total = ndimage.uniform_filter(counted.astype(np.float32), window_px, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out: npt.NDArray[np.bool_] = mask & (hits >= min_share * total - 1e-6) & (total > 0)
+    return out
+
+
+def saturated_pixels(
+    valid: npt.NDArray[np.bool_], amplitude: npt.NDArray[np.floating] | None, threshold: float
+) -> npt.NDArray[np.bool_] | None:
+    """Pixels without a range whose amplitude reaches ``threshold`` (None: no amplitude to tell by).
+
+    A ToF pixel loses its range both when too little light returns (dark, far, or a hole) and when too
+    much does (a near bright surface saturates it, section 3.1.2); only the amplitude tells them apart.
+    """
+    if amplitude is None or threshold <= 0.0 or amplitude.shape != valid.shape:
+        return None
+    with np.errstate(invalid="ignore"):
+        out: npt.NDArray[np.bool_] = ~valid & (amplitude >= threshold)
+    return out
 
 
 def keep_groups(mask: npt.NDArray[np.bool_], min_pixels: int) -> npt.NDArray[np.bool_]:

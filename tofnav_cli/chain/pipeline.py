@@ -211,13 +211,15 @@ def chain_stages(config: Config, state: RunState) -> StageList[st.Mapped]:
         raise InputError(f"configuration normals.method = {method!r}: expected 'grid', 'knn' or 'open3d'")
     h, c = config.holes, config.costmap
     hole_leaf, reach, noise = config.voxel.hole_leaf_m, config.pass_through.max_m, config.average_filter
+    a = config.amplitude_filter
+    amplitude_threshold = float(a.threshold) if a.enabled else 0.0
     geometry, costmap, grid = state.geometry, state.costmap, method == "grid"
     return (
         VARIANTS[method](config, state)
         .then(
             Stage(
                 "holes",
-                lambda v, x: st.find_holes(v, x, geometry, h, hole_leaf, reach, noise),
+                lambda v, x: st.find_holes(v, x, geometry, h, hole_leaf, reach, noise, amplitude_threshold),
                 st.Holes.count,
                 "missing_ground" if h.missing_ground else None,
             )

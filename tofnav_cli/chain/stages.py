@@ -421,12 +421,18 @@ def find_holes(
     hole_leaf_m: float,
     reach_m: float,
     noise: AverageFilterConfig,
+    amplitude_threshold: float = 0.0,
 ) -> Holes:
-    """Zones and missing ground; ``reach_m`` is the pass-through's limit, ``noise`` the range noise model."""
+    """Zones and missing ground; ``reach_m`` is the pass-through's limit, ``noise`` the range noise model,
+    ``amplitude_threshold`` the amplitude filter's (0: not applied, saturation cannot be told)."""
     h = config
     pixels, labels = classified.pixels, classified.labels
     model = geometry.ground(view)
     zones = geometry.zones(view.base_from_camera)
+    saturated = None
+    if h.saturated_occludes:
+        ranged = view.frame.valid & np.isfinite(view.frame.points).all(axis=-1)
+        saturated = holes.saturated_pixels(ranged, view.frame.amplitude, amplitude_threshold)
     holes.check_zones(
         zones,
         pixels.base,
@@ -436,6 +442,7 @@ def find_holes(
         min_points=h.min_points,
         min_expected=h.zone_min_expected,
         max_occluded=h.zone_max_occluded,
+        saturated=saturated,
     )
     cells: list[Cloud] = [holes.zone_cells(z, model, labels, h.cell_m) for z in zones if z.hole]
     evidence = np.zeros(pixels.valid.shape, np.bool_)
@@ -455,7 +462,8 @@ def find_holes(
             noise_scale=noise.noise_scale,
             noise_floor_m=noise.noise_floor_m,
         )
-        evidence = holes.missing_ground_evidence(labels, model, h.edge_margin_px, raw.usable_gap)
+        usable = raw.usable_gap if saturated is None else raw.usable_gap & ~saturated
+        evidence = holes.missing_ground_evidence(labels, model, h.edge_margin_px, usable)
         cells.append(
             holes.hole_cells(
                 evidence,
@@ -468,7 +476,9 @@ def find_holes(
         )
         below = labels == Label.HOLE
         if far_model is not None:
-            far = holes.keep_groups(raw.far, h.far_min_pixels)
+            with_ground = np.isfinite(far_model.expected_range) & (far_model.expected_range > h.check_range_m)
+            far = holes.coherent(raw.far, with_ground, h.far_window_px, h.far_min_share)
+            far = holes.keep_groups(far, h.far_min_pixels)
             evidence |= far
             cells.append(holes.evidence_cells(far, far_model, h.cell_m))
         if h.return_cell_points > 0 and below.any():
