@@ -420,14 +420,14 @@ class HoleConfig:
         whole(1),
     )
     far_window_px: int = param(
-        3,
+        5,
         "px",
         "beyond 3.3.1",
-        "far test: side of the image window whose evidence share is tested (1 = each pixel alone)",
+        "far test: run of pixels along the image row whose evidence share is tested (1 = each pixel alone)",
         whole(1, 31),
     )
     far_min_share: float = param(
-        0.5,
+        0.8,
         "",
         "beyond 3.3.1",
         "far test: share of the window's pixels with far ground that must be evidence: a hole's mouth is "

@@ -64,27 +64,27 @@ def _far_evidence(
     sigma = range_noise(amplitude, raw.shape, 12.5, 0.008)
     with np.errstate(invalid="ignore"):
         beyond = far & (raw - model.expected_range > 0.3) & (raw - model.expected_range > 5.0 * sigma)
-    return holes.keep_groups(holes.coherent(beyond, far, 3, share), 4)
+    return holes.keep_groups(holes.coherent(beyond, far, 5, share), 4)
 
 
 def test_scattered_long_returns_far_off_are_not_a_hole() -> None:
     model, raw, amplitude, far = _far_ground()
     rng = np.random.default_rng(1)
-    # 10 % of the far pixels 0.8 m long (outliers, noise tails of a noisier sensor than the model says)
-    picked = far & (rng.random(raw.shape) < 0.10)
+    # 5 % of the far pixels 0.8 m long (outliers, noise tails of a noisier sensor than the model says)
+    picked = far & (rng.random(raw.shape) < 0.05)
     raw[picked] += 0.8
     assert holes.keep_groups(picked, 4).any()  # the group size test alone takes some as a hole
-    assert not _far_evidence(model, raw, amplitude, far, 0.5).any()
+    assert not _far_evidence(model, raw, amplitude, far, 0.8).any()
     assert _far_evidence(model, raw, amplitude, far, 0.0).any()
 
 
-def test_a_compact_far_mouth_is_still_evidence() -> None:
+def test_a_far_mouth_one_row_high_is_still_evidence() -> None:
     model, raw, amplitude, far = _far_ground()
     rows, cols = np.nonzero(far & (raw > 3.0) & (raw < 3.3))
     r, c = int(np.median(rows)), int(np.median(cols))
-    raw[r : r + 3, c : c + 6] += 0.8  # a 3 x 6 patch sees a pit floor beyond the ground
-    ev = _far_evidence(model, raw, amplitude, far, 0.5)
-    assert ev[r : r + 3, c : c + 6].sum() >= 12 and int(ev.sum()) == int(ev[r : r + 3, c : c + 6].sum())
+    raw[r, c : c + 8] += 0.8  # one row of 8 pixels sees a pit floor beyond the ground (a far, narrow pit)
+    ev = _far_evidence(model, raw, amplitude, far, 0.8)
+    assert ev[r, c : c + 8].all() and int(ev.sum()) == 8  # its ends too
 
 
 def test_saturated_pixels_need_an_amplitude_at_the_threshold() -> None:

@@ -485,18 +485,21 @@ def far_range_evidence(
 def coherent(
     mask: npt.NDArray[np.bool_], counted: npt.NDArray[np.bool_], window_px: int, min_share: float
 ) -> npt.NDArray[np.bool_]:
-    """``mask`` where at least ``min_share`` of the ``counted`` pixels of the ``window_px`` square around a
-    pixel are in ``mask``.
+    """``mask`` where at least ``min_share`` of the ``counted`` pixels of the ``window_px`` run along the
+    image row centred on a pixel are in ``mask``.
 
-    A hole's mouth is a compact region in which nearly every ray passes the ground plane; range noise
-    and outliers that land beyond the ground are scattered, each pixel on its own draw.
+    A hole's mouth far off is a band along the image rows (the rows of the ground plane are lines of
+    equal range), wide in columns and often one or two rows high, in which every ray passes the ground;
+    range noise and outliers that land beyond the ground are scattered, each pixel on its own draw.
+    The pixels of ``mask`` within the run of a pixel that passes are kept too: the ends of a band.
     """
     if window_px <= 1 or min_share <= 0.0 or not mask.any():
         return mask
-    hits = ndimage.uniform_filter((mask & counted).astype(np.float32), window_px, mode="constant")
-    total = ndimage.uniform_filter(counted.astype(np.float32), window_px, mode="constant")
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out: npt.NDArray[np.bool_] = mask & (hits >= min_share * total - 1e-6) & (total > 0)
+    hits = ndimage.uniform_filter1d((mask & counted).astype(np.float32), window_px, axis=1, mode="constant")
+    total = ndimage.uniform_filter1d(counted.astype(np.float32), window_px, axis=1, mode="constant")
+    core = mask & (hits >= min_share * total - 1e-6) & (total > 0)
+    near_core = ndimage.maximum_filter1d(core.astype(np.uint8), window_px, axis=1, mode="constant") > 0
+    out: npt.NDArray[np.bool_] = mask & near_core
     return out
 
 
