@@ -1,9 +1,11 @@
 """Digests of the chain's outputs on small synthetic recordings, pinned in tests/data/chain_digests.json.
 
 The stored digests were computed from the chain as it was before its stages were re-sliced, so the test
-shows that the outputs are still byte-identical. They were regenerated once since, when the run stopped
-copying the input frames by default and ``/tofnav/filtered`` kept only x y z and a uint8 label: every
-other topic and the CSV kept the digests of before the re-slicing. Regenerate them only for an intended change of the
+shows that the outputs are still byte-identical. Since then they were regenerated only for intended
+changes, each naming what changed: the run stopped copying the input frames by default and
+``/tofnav/filtered`` kept only x y z and a uint8 label; the hole detector learnt saturated pixels and
+far runs (the hole scene's costmap, holes and CSV). Every other digest is still that of before the
+re-slicing. Regenerate them only for an intended change of the
 outputs, from the tree whose outputs are the reference:
 
     PYTHONPATH=$PWD python -m tests.chain.output_digests tests/data/chain_digests.json
