@@ -152,6 +152,30 @@ def test_resume_knows_an_output_of_the_same_input_and_configuration(inputs: list
     assert not up_to_date(Task(**{**tasks[0].__dict__, "path": copy}))
 
 
+def test_resume_reruns_a_batch_given_another_max_frames(inputs: list[Path], tmp_path: Path) -> None:
+    import json
+
+    from typer.testing import CliRunner
+
+    from tofnav_cli.cli.app import app
+
+    outdir = tmp_path / "runs"
+
+    def batch(*flags: str) -> dict[str, object]:
+        args = ["process", "bag", str(inputs[0]), "-o", f"{outdir}/", "--jobs", "1", "--json", *flags]
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 0, result.output
+        out: dict[str, object] = json.loads(result.stdout)
+        return out
+
+    batch("--max-frames", "2")
+    assert batch("--resume", "--max-frames", "2")["skipped"] == [str(inputs[0])]
+    again = batch("--resume", "--max-frames", "3")
+    assert again["skipped"] == [] and [run["frames"] for run in again["runs"]] == [3]  # type: ignore[attr-defined]
+    assert batch("--resume")["skipped"] == []  # no --max-frames: every frame, another output
+    assert batch("--resume")["skipped"] == [str(inputs[0])]
+
+
 def test_a_worker_killed_during_a_run_costs_a_retry(inputs: list[Path], tmp_path: Path) -> None:
     """kill -9 of the worker writing an output: the run is retried elsewhere, the output as the serial one."""
     import signal

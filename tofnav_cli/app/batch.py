@@ -70,6 +70,18 @@ class Task:
             items += report_outputs(self.report, page.name)
         return items
 
+    def run_options(self) -> dict[str, Any]:
+        """Every setting besides the input and the configuration that changes the outputs (``--resume`` compares them)."""
+        from tofnav_cli.io.writer import input_digest
+
+        flags = getattr(self.topics, "flags", None)
+        return {
+            "kind": self.kind,
+            "max_frames": self.max_frames,
+            "calibration_digest": input_digest(self.calib) if self.calib is not None else None,
+            "topics": flags() if callable(flags) and self.kind != "capture" else None,
+        }
+
     def run(self, wrap: Wrap | None = None) -> RunSummary:
         from tofnav_cli.io.calibration_files import load_calibration
         from tofnav_cli.io.camcube import is_capture
@@ -90,6 +102,7 @@ class Task:
                 max_frames=self.max_frames,
                 calibration=calibration,
                 wrap=wrap,
+                run_options=self.run_options(),
             )
 
     def __call__(self, wrap: Wrap | None = None) -> Summary:
@@ -223,18 +236,22 @@ def _metadata(path: Path) -> dict[str, str] | None:
 
 
 def up_to_date(task: Task) -> bool:
-    """The output exists, and its ``tofnav`` record holds this input, this configuration and this version."""
+    """The output exists, and its ``tofnav`` record holds this input, this configuration, these run options
+    (``--max-frames``, the calibration directory's digest, the topic flags) and this version."""
     from tofnav_cli.io.writer import input_digest
 
-    if not task.output.is_file() or (task.csv_path is not None and not task.csv_path.is_file()):
+    _, _, _, page = run_output_paths(task.output, task.csv_path, task.report)
+    wanted = [task.output, *(p for p in (task.csv_path, page) if p is not None)]
+    if not all(path.is_file() for path in wanted):
         return False
     meta = _metadata(task.output)
-    if meta is None or "configuration" not in meta:
+    if meta is None or "configuration" not in meta or "run_options" not in meta:
         return False
     return (
         meta.get("tofnav_version") == __version__
         and meta.get("input_digest") == input_digest(task.path)
         and configuration_digest(json.loads(meta["configuration"])) == configuration_digest(task.config.to_dict())
+        and json.loads(meta["run_options"]) == json.loads(json.dumps(task.run_options()))
     )
 
 

@@ -10,6 +10,7 @@ the trajectory and at most four frames for the report. The costmap is written ev
 from __future__ import annotations
 
 import csv
+import json
 import time
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack
@@ -116,10 +117,12 @@ def process_recording(
     max_frames: int | None = None,
     calibration: Calibration | None = None,
     wrap: Wrap | None = None,
+    run_options: dict[str, Any] | None = None,
 ) -> RunSummary:
     """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
 
-    Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
+    ``run_options``: the settings besides the configuration that shape the outputs, kept in the
+    metadata record (``--resume`` compares them). Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
     """
     from tofnav_cli.io import normalized
     from tofnav_cli.io.writer import AtomicFile, RecordingWriter, provenance
@@ -138,6 +141,8 @@ def process_recording(
     base, odom = config.frames.base_frame, config.frames.odom_frame
     calib_text = calibration.describe() if calibration is not None else None
     meta = provenance(config.to_dict(), recording.path)
+    if run_options is not None:
+        meta["run_options"] = json.dumps(run_options, sort_keys=True)
     started = time.perf_counter()
     frames = 0
     camera_source = "none"
