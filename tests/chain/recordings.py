@@ -17,7 +17,7 @@ from tofnav_cli.config import Config
 from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
 from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_matrix, quaternion_from_yaw
 from tofnav_cli.io import normalized
-from tofnav_cli.io.writer import RecordingWriter
+from tofnav_cli.io.writer import RecordingWriter, input_digest
 
 GRID_ORIGIN = (-2.0, -3.0)
 GRID_SHAPE = (120, 140)
@@ -120,6 +120,8 @@ def write_recording(
         "poses": poses,
         "grid": {"frame": "odom", "resolution": RES, "origin": list(GRID_ORIGIN), "shape": list(GRID_SHAPE)},
         "max_step_m": cfg.traversability.max_step_m,
+        "recording": out.name,
+        "recording_digest": input_digest(out),
     }
     (truth / "truth.json").write_text(json.dumps(meta), encoding="utf-8")
     np.save(truth / "labels.npy", np.stack(labels).astype(np.uint8))

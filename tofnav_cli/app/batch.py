@@ -31,6 +31,7 @@ from tofnav_cli.errors import InputError, TofnavError
 from tofnav_cli.io.damage import strict as reading_strict
 from tofnav_cli.io.damage import strict_reading
 from tofnav_cli.io.output_guard import Output, output, remove_stale_temporaries, report_outputs
+from tofnav_cli.io.run_metadata import tofnav_metadata
 
 Summary = dict[str, Any]
 OnDone = Callable[[Summary], None]
@@ -71,7 +72,8 @@ class Task:
         return items
 
     def run_options(self) -> dict[str, Any]:
-        """Every setting besides the input and the configuration that changes the outputs (``--resume`` compares them)."""
+        """Every setting besides the input and the configuration that changes the outputs (``--resume``
+        compares them)."""
         from tofnav_cli.io.writer import input_digest
 
         flags = getattr(self.topics, "flags", None)
@@ -222,19 +224,6 @@ def configuration_digest(config: dict[str, Any]) -> str:
     return "sha256:" + hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
 
 
-def _metadata(path: Path) -> dict[str, str] | None:
-    from mcap.reader import make_reader
-
-    try:
-        with path.open("rb") as handle:
-            for record in make_reader(handle).iter_metadata():
-                if record.name == "tofnav":
-                    return dict(record.metadata)
-    except Exception:
-        return None
-    return None
-
-
 def up_to_date(task: Task) -> bool:
     """The output exists, and its ``tofnav`` record holds this input, this configuration, these run options
     (``--max-frames``, the calibration directory's digest, the topic flags) and this version."""
@@ -244,7 +233,7 @@ def up_to_date(task: Task) -> bool:
     wanted = [task.output, *(p for p in (task.csv_path, page) if p is not None)]
     if not all(path.is_file() for path in wanted):
         return False
-    meta = _metadata(task.output)
+    meta = tofnav_metadata(task.output)
     if meta is None or "configuration" not in meta or "run_options" not in meta:
         return False
     return (

@@ -122,7 +122,8 @@ def process_recording(
     """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
 
     ``run_options``: the settings besides the configuration that shape the outputs, kept in the
-    metadata record (``--resume`` compares them). Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
+    metadata record (``--resume`` compares them). Nothing is left at ``output``, ``csv_path`` or in
+    ``report_dir`` when it fails.
     """
     from tofnav_cli.io import normalized
     from tofnav_cli.io.writer import AtomicFile, RecordingWriter, provenance

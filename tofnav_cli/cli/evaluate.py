@@ -1,8 +1,10 @@
-"""``tofnav evaluate RUN --truth DIR``: detection quality of a processed run against ground truth.
+"""``tofnav evaluate RUN --truth DIR`` and ``tofnav evaluate DIR/ --truth-dir TRUTHS/``: detection quality.
 
 Obstacle and hole cells are scored on the truth grid (0.05 m, odometry frame) within the cells the
 camera saw; a detection within one cell (Chebyshev) of a true cell is correct, and a true cell with a
-detection within one cell is found. Exit 1 when ``--min-f1`` is given and the obstacle-cell F1 is below.
+detection within one cell is found. A batch directory gives one row per run and a pooled total, each
+run paired with its truth by its input's digest or its recording's name. Exit 1 when ``--min-f1`` is
+given and an obstacle-cell F1 is below; exit 2 for a truth of another recording unless ``--force``.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tofnav_cli.cli.common import ConfigOption, guarded, load_config_option, print_json
+from tofnav_cli.cli.common import ConfigOption, echo, guarded, load_config_option, output_option, print_json
 from tofnav_cli.cli.topic_options import JsonFlag
 
 
@@ -20,32 +22,128 @@ def register(app: typer.Typer) -> None:
     @app.command("evaluate")
     @guarded
     def evaluate(
-        run: Annotated[Path, typer.Argument(help="An MCAP written by tofnav process.")],
+        run: Annotated[Path, typer.Argument(help="An MCAP written by tofnav process, or a batch output DIR/.")],
         *,
-        truth: Annotated[Path, typer.Option("--truth", help="The ground-truth directory (OUT.truth/).")],
+        truth: Annotated[
+            Path | None, typer.Option("--truth", help="The ground-truth directory (OUT.truth/) of one run.")
+        ] = None,
+        truth_dir: Annotated[
+            Path | None,
+            typer.Option("--truth-dir", help="A folder of truth directories, matched to the runs of DIR/."),
+        ] = None,
         min_f1: Annotated[
             float | None,
-            typer.Option("--min-f1", min=0.0, max=1.0, help="Exit 1 below this obstacle-cell F1."),
+            typer.Option("--min-f1", min=0.0, max=1.0, help="Exit 1 when a run's obstacle-cell F1 is below."),
         ] = None,
         tolerance: Annotated[int, typer.Option("--tolerance-cells", min=0, help="Match tolerance in cells.")] = 1,
+        output: Annotated[Path | None, output_option("FILE.csv: one row per run (and the total).")] = None,
         json_out: JsonFlag = False,
+        force: Annotated[
+            bool,
+            typer.Option("--force", help="Score against the truth of another recording; replace -o in any case."),
+        ] = False,
         config: ConfigOption = None,
     ) -> None:
         """Precision, recall and F1 of obstacle and hole cells; holes found; false-hole frames."""
-        from tofnav_cli.errors import WorkFailed
-        from tofnav_cli.evaluation.run_file import evaluate_run
+        from tofnav_cli.errors import InputError
+        from tofnav_cli.io.output_guard import check_outputs
+        from tofnav_cli.io.output_guard import output as planned
 
         load_config_option(config)
-        result = evaluate_run(run, truth, tolerance_cells=tolerance)
-        f1 = float(result["obstacle_cells"]["f1"])
-        result["min_f1"] = min_f1
-        result["passed"] = min_f1 is None or f1 >= min_f1
-        if json_out:
-            print_json(result)
+        if (truth is None) == (truth_dir is None):
+            raise InputError("evaluate: give --truth DIR (one run) or --truth-dir TRUTHS/ (a batch), not both")
+        if truth is not None and run.is_dir():
+            raise InputError(f"{run}: a directory; score a batch with --truth-dir TRUTHS/")
+        if output is not None:
+            if output.suffix.lower() != ".csv":
+                raise InputError(f"-o {output}: expected FILE.csv")
+            # the runs of a batch, not its directory, are the inputs: the table may go into DIR/
+            runs = sorted(run.glob("*.mcap")) if run.is_dir() else [run]
+            check_outputs([planned(output, "-o")], [*runs, *(p for p in (truth, truth_dir) if p is not None)], force)
+        if truth is not None:
+            _one_run(run, truth, min_f1, tolerance, output, json_out, force)
         else:
-            _print_table(result)
-        if not result["passed"]:
-            raise WorkFailed(f"{run}: obstacle-cell F1 {f1:.3f} is below --min-f1 {min_f1}")
+            assert truth_dir is not None
+            _batch(run, truth_dir, min_f1, tolerance, output, json_out, force)
+
+
+def _one_run(
+    run: Path, truth: Path, min_f1: float | None, tolerance: int, output: Path | None, json_out: bool, force: bool
+) -> None:
+    from tofnav_cli.errors import WorkFailed
+    from tofnav_cli.evaluation.batch_scores import ScoredRun, score_row
+    from tofnav_cli.evaluation.matching import run_identity
+    from tofnav_cli.evaluation.run_file import evaluate_run
+
+    result = evaluate_run(run, truth, tolerance_cells=tolerance, force=force)
+    f1 = float(result["obstacle_cells"]["f1"])
+    result["min_f1"] = min_f1
+    result["passed"] = min_f1 is None or f1 >= min_f1
+    if output is not None:
+        _write_csv(output, [score_row(ScoredRun(run_identity(run), truth, "--truth", result), min_f1)])
+    if json_out:
+        print_json(result)
+    else:
+        _print_table(result)
+    if not result["passed"]:
+        raise WorkFailed(f"{run}: obstacle-cell F1 {f1:.3f} is below --min-f1 {min_f1}")
+
+
+def _batch(
+    run_dir: Path,
+    truth_dir: Path,
+    min_f1: float | None,
+    tolerance: int,
+    output: Path | None,
+    json_out: bool,
+    force: bool,
+) -> None:
+    from tofnav_cli.cli.common import print_warning
+    from tofnav_cli.errors import WorkFailed
+    from tofnav_cli.evaluation.batch_scores import below, evaluate_batch, score_row, total_row
+
+    scored = evaluate_batch(run_dir, truth_dir, tolerance_cells=tolerance, force=force)
+    rows = [score_row(s, min_f1) for s in scored]
+    total = total_row(scored, min_f1)
+    if output is not None:
+        _write_csv(output, [*rows, total])
+    if json_out:
+        runs = [{**row, "scores": s.result} for row, s in zip(rows, scored, strict=True)]
+        print_json({"runs": runs, "total": total, "min_f1": min_f1, "truth_dir": str(truth_dir)})
+    else:
+        _print_batch_table(run_dir, rows, total)
+    for row in rows:
+        if row["error"]:
+            print_warning(f"{row['error']}; not scored")
+    failing = below(scored, min_f1) if min_f1 is not None else []
+    if failing:
+        named = ", ".join(f"{path} ({f1:.3f})" for path, f1 in failing)
+        raise WorkFailed(
+            f"{len(failing)} of {len(scored)} runs have an obstacle-cell F1 below --min-f1 {min_f1}: {named}"
+        )
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    from tofnav_cli.io.run_tables import write_evaluation_csv
+    from tofnav_cli.io.writer import AtomicFile
+
+    with AtomicFile(path) as handle:
+        write_evaluation_csv(handle, rows)
+    echo(f"{path}: {len(rows)} rows", err=True)
+
+
+def _prf(score: dict[str, Any]) -> tuple[str, str, str]:
+    if score.get("nothing_to_find"):
+        return ("-", "-", "-")
+    return (f"{score['precision']:.3f}", f"{score['recall']:.3f}", f"{score['f1']:.3f}")
+
+
+def _nothing_to_find(name: str, score: dict[str, Any], what: str) -> str | None:
+    """The line for a measure whose truth holds nothing: its precision and recall would read as perfect."""
+    if not score.get("nothing_to_find"):
+        return None
+    detected = int(score["detected"])
+    return f"{name}: no {what} to find" + (f" ({detected} detected, all false)" if detected else "")
 
 
 def _print_table(result: dict[str, Any]) -> None:
@@ -55,26 +153,65 @@ def _print_table(result: dict[str, Any]) -> None:
     from tofnav_cli.text import for_rich
 
     table = Table(title=for_rich(f"{result['run']} against {result['truth']}"))
-    for column in ("measure", "precision", "recall", "F1", "detected", "true"):
+    for column in ("measure", "precision", "recall", "F1", "detected", "true", "true found"):
         table.add_column(column, justify="right" if column != "measure" else "left")
-    for key, name in (("obstacle_cells", "obstacle cells"), ("hole_cells", "hole cells")):
+    notes = []
+    for key, name, what in (
+        ("obstacle_cells", "obstacle cells", "obstacles"),
+        ("hole_cells", "hole cells", "holes"),
+        ("pixel_obstacle", "obstacle pixels", "obstacles"),
+    ):
+        if key not in result:
+            continue
         s = result[key]
-        table.add_row(
-            name,
-            f"{s['precision']:.3f}",
-            f"{s['recall']:.3f}",
-            f"{s['f1']:.3f}",
-            str(s["detected"]),
-            str(s["truth"]),
-        )
-    if "pixel_obstacle" in result:
-        p = result["pixel_obstacle"]
-        table.add_row("obstacle pixels", f"{p['precision']:.3f}", f"{p['recall']:.3f}", f"{p['f1']:.3f}", "", "")
+        found = str(s["found_truth"]) if "found_truth" in s else ""
+        table.add_row(name, *_prf(s), str(s["detected"]), str(s["truth"]), found)
+        notes.append(_nothing_to_find(name, s, what))
     console = Console(emoji=False)
     console.print(table)
+    for note in notes:
+        if note is not None:
+            console.print(note)
     holes = result["holes"]
     console.print(
         f"holes detected: {holes['detected']} of {holes['in_view']} in view; "
         f"false-hole frames: {result['false_hole_frames']} of {result['frames_without_hole']} "
         f"({100 * result['false_hole_rate']:.1f}%); tolerance {result['tolerance_m']:.2f} m"
     )
+
+
+def _print_batch_table(run_dir: Path, rows: list[dict[str, Any]], total: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    from tofnav_cli.text import for_rich
+
+    title = f"{run_dir}: {total['input']}; P, R, F1, detected, true: obstacle cells; holes found, false-hole frames"
+    table = Table(title=for_rich(title))
+    for column in ("run", "truth by", "P", "R", "F1", "detected", "true", "holes", "false holes"):
+        table.add_column(column, justify="left" if column in ("run", "truth by") else "right")
+    notes = []
+    for row in [*rows, total]:
+        name = Path(row["run"]).name if row["run"] != "total" else "total"
+        if row.get("error"):
+            table.add_row(for_rich(name), "no truth", *[""] * 7)
+            continue
+        if row["obstacle_true"] == 0:
+            detected = int(row["obstacle_detected"])
+            notes.append(f"{name}: no obstacles to find" + (f" ({detected} detected, all false)" if detected else ""))
+        table.add_row(
+            for_rich(name),
+            for_rich(row.get("matched_by") or ""),
+            *(
+                "-" if row[f"obstacle_{k}"] is None else f"{row[f'obstacle_{k}']:.3f}"
+                for k in ("precision", "recall", "f1")
+            ),
+            str(row["obstacle_detected"]),
+            str(row["obstacle_true"]),
+            f"{row['holes_detected']} of {row['holes_in_view']}",
+            f"{row['false_hole_frames']} of {row['frames_without_hole']}",
+        )
+    console = Console(emoji=False)
+    console.print(table)
+    for note in notes:
+        console.print(for_rich(note))

@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.errors import InputError
+from tofnav_cli.evaluation.matching import check_same_recording, run_identity, truth_identity
 from tofnav_cli.evaluation.score import RunAccumulator
 from tofnav_cli.evaluation.truth_files import load_truth
 
@@ -100,8 +101,12 @@ def evaluate_run(
     hole_margin_cells: int = 1,
     correct_drift: bool = True,
     new_cells_only: bool = True,
+    force: bool = False,
 ) -> dict[str, Any]:
     """Scores of a processed run (an MCAP written by ``tofnav process``) against a truth directory.
+
+    A truth written for another recording than the run's input is refused (InputError) unless ``force``
+    (:mod:`tofnav_cli.evaluation.matching`).
 
     ``new_cells_only``: a costmap contributes only the cells that were not lethal in the previous one,
     placed with the drift at its stamp (a cell keeps the place where it was first marked).
@@ -113,6 +118,9 @@ def evaluate_run(
     run = Path(run)
     if not run.exists():
         raise InputError(f"{run}: no such file")
+    run_id, truth_id = run_identity(run), truth_identity(Path(truth_dir))
+    if not force:
+        check_same_recording(run_id, truth_id)
     obstacle_seen = _obstacle_seen(truth)
     acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells, obstacle_seen, _hole_closest(truth))
     index_of = {stamp: i for i, stamp in enumerate(truth.stamps_ns)}
@@ -165,6 +173,9 @@ def evaluate_run(
     result["scene"] = truth.meta.get("scene")
     result["drift_corrected"] = drift is not None
     result["new_cells_only"] = new_cells_only
+    result["input_digest"] = run_id.digest
+    result["truth_recording_digest"] = truth_id.digest
+    result["same_recording"] = run_id.digest == truth_id.digest if run_id.digest and truth_id.digest else None
     return result
 
 

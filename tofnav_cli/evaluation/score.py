@@ -38,8 +38,38 @@ class CellScore:
     true_positive_detections: int
     found_truth: int
 
+    @classmethod
+    def of_counts(cls, true_positive_detections: int, found_truth: int, detected: int, truth: int) -> CellScore:
+        """Precision of the detections, recall of the true cells; with nothing to find, a detection is false."""
+        precision = true_positive_detections / detected if detected else (1.0 if truth == 0 else 0.0)
+        recall = found_truth / truth if truth else 1.0
+        f1 = 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
+        return cls(precision, recall, f1, detected, truth, true_positive_detections, found_truth)
+
+    @property
+    def nothing_to_find(self) -> bool:
+        """No true cell was asked for: precision and recall say nothing about finding."""
+        return self.truth == 0
+
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(self), "nothing_to_find": self.nothing_to_find}
+
+
+def pooled(scores: list[CellScore]) -> CellScore:
+    """The score of several runs' counts together (each run weighs by its cells)."""
+    return CellScore.of_counts(
+        sum(s.true_positive_detections for s in scores),
+        sum(s.found_truth for s in scores),
+        sum(s.detected for s in scores),
+        sum(s.truth for s in scores),
+    )
+
+
+def cell_score(entry: dict[str, Any]) -> CellScore:
+    """A CellScore back from its ``to_dict``."""
+    return CellScore.of_counts(
+        int(entry["true_positive_detections"]), int(entry["found_truth"]), int(entry["detected"]), int(entry["truth"])
+    )
 
 
 def _grow(mask: npt.NDArray[np.bool_], cells: int) -> npt.NDArray[np.bool_]:
@@ -65,11 +95,7 @@ def score_cells(
     tru = truth & (seen if truth_seen is None else truth_seen)
     tp_det = int((det & _grow(truth, tolerance_cells)).sum())
     found = int((tru & _grow(det, tolerance_cells)).sum())
-    n_det, n_tru = int(det.sum()), int(tru.sum())
-    precision = tp_det / n_det if n_det else (1.0 if n_tru == 0 else 0.0)
-    recall = found / n_tru if n_tru else 1.0
-    f1 = 2 * precision * recall / (precision + recall) if precision + recall > 0 else 0.0
-    return CellScore(precision, recall, f1, n_det, n_tru, tp_det, found)
+    return CellScore.of_counts(tp_det, found, int(det.sum()), int(tru.sum()))
 
 
 @dataclass
@@ -181,7 +207,14 @@ class RunAccumulator:
             pred_obs, true_obs = c[:, o].sum(), c[o].sum()
             p = float(c[o, o] / pred_obs) if pred_obs else 0.0
             r = float(c[o, o] / true_obs) if true_obs else 0.0
-            out["pixel_obstacle"] = {"precision": p, "recall": r, "f1": 2 * p * r / (p + r) if p + r else 0.0}
+            out["pixel_obstacle"] = {
+                "precision": p,
+                "recall": r,
+                "f1": 2 * p * r / (p + r) if p + r else 0.0,
+                "detected": int(pred_obs),
+                "truth": int(true_obs),
+                "nothing_to_find": int(true_obs) == 0,
+            }
         return out
 
 

@@ -158,17 +158,13 @@ def _leading_comment_marks(text: str) -> bool:
 
 
 def _mcap_is_tofnav(path: Path) -> bool:
-    from mcap.reader import make_reader
+    from tofnav_cli.io.run_metadata import tofnav_metadata
 
     head = _head(path, 256)
     # the header record names the writing library; files of other tools are refused without a full read
     if MARKER not in head:
         return False
-    try:
-        with path.open("rb") as handle:
-            return any(record.name == MARKER for record in make_reader(handle).iter_metadata())
-    except Exception:
-        return False
+    return tofnav_metadata(path) is not None
 
 
 def _ros1_is_tofnav(path: Path) -> bool:
@@ -182,10 +178,11 @@ def _ros1_is_tofnav(path: Path) -> bool:
 
 
 def _csv_is_tofnav(path: Path) -> bool:
-    from tofnav_cli.io.run_tables import SUMMARY_COLUMNS
+    from tofnav_cli.io.run_tables import EVALUATION_COLUMNS, SUMMARY_COLUMNS
 
     first = _head(path, 1024).split("\n", 1)[0].strip()
-    return first.startswith("frame,stamp_ns,points_input,") or first.startswith(",".join(SUMMARY_COLUMNS[:4]))
+    headers = ("frame,stamp_ns,points_input,", ",".join(SUMMARY_COLUMNS[:4]), ",".join(EVALUATION_COLUMNS[:4]))
+    return first.startswith(headers)
 
 
 def _json_is_tofnav(path: Path) -> bool:

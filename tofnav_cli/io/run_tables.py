@@ -43,3 +43,41 @@ def summary_row(summary: dict[str, Any]) -> list[str]:
     if isinstance(values.get("mean_ms_total"), float):
         values["mean_ms_total"] = f"{values['mean_ms_total']:.3f}"
     return ["" if values.get(c) is None else str(values[c]) for c in SUMMARY_COLUMNS]
+
+
+# ``tofnav evaluate -o FILE.csv``: one row per scored run, and a ``total`` row for a batch
+EVALUATION_COLUMNS = (
+    "run",
+    "input",
+    "truth",
+    "matched_by",
+    "obstacle_precision",
+    "obstacle_recall",
+    "obstacle_f1",
+    "obstacle_detected",
+    "obstacle_true",
+    "obstacle_found",
+    "hole_cell_precision",
+    "hole_cell_recall",
+    "hole_cell_f1",
+    "hole_cell_detected",
+    "hole_cell_true",
+    "holes_detected",
+    "holes_in_view",
+    "false_hole_frames",
+    "frames_without_hole",
+    "passed",
+    "error",
+)
+
+
+def write_evaluation_csv(handle: TextIO, rows: Iterable[dict[str, Any]]) -> None:
+    """The header, then each row's values in the order of EVALUATION_COLUMNS (missing ones empty)."""
+    table = csv.writer(handle)
+    table.writerow(EVALUATION_COLUMNS)
+    for row in rows:
+        table.writerow(["" if row.get(c) is None else _cell(row[c]) for c in EVALUATION_COLUMNS])
+
+
+def _cell(value: Any) -> str:
+    return f"{value:.4f}" if isinstance(value, float) else str(value)

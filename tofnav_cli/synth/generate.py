@@ -26,7 +26,14 @@ from tofnav_cli.core.transforms import matrix_from_rpy, quaternion_from_yaw
 from tofnav_cli.errors import InputError
 from tofnav_cli.io.camcube import CamCubeWriter, CaptureInfo
 from tofnav_cli.io.truth_layout import truth_dir_for
-from tofnav_cli.io.writer import RecordingWriter, commit_path, discard_path, output_format_for, temporary_path
+from tofnav_cli.io.writer import (
+    RecordingWriter,
+    commit_path,
+    discard_path,
+    input_digest,
+    output_format_for,
+    temporary_path,
+)
 from tofnav_cli.synth.artifacts import ArtifactModel, apply_mounting, artifact_params
 from tofnav_cli.synth.laser import LaserParams, simulate_scan
 from tofnav_cli.synth.layouts import RANDOM_SCENE, random_scene
@@ -345,7 +352,10 @@ def synthesize(
                 cloud=camera_kind == "cloud",
             )
         sink.close()
-        _truth(synth, sink, out_path.name, kind).save(truth_tmp)
+        truth = _truth(synth, sink, out_path.name, kind)
+        # evaluate compares it with the digest a run keeps of its input: the truth names its recording
+        truth.extra["recording_digest"] = input_digest(out_path)
+        truth.save(truth_tmp)
         if scene.text is not None:
             (truth_tmp / "scene.toml").write_text(scene.text, encoding="utf-8")
         commit_path(truth_tmp, truth_final)
