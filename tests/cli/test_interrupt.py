@@ -115,6 +115,50 @@ def test_ctrl_c_reaches_the_workers_of_a_batch(tmp_path: Path, recordings: list[
     assert len(workers) >= 2 and not alive, [_command_line(pid) for pid in alive]
 
 
+def _descendants(pid: int) -> list[int]:
+    found, todo = [], [pid]
+    while todo:
+        children = _children(todo.pop())
+        found += children
+        todo += children
+    return found
+
+
+def test_ctrl_c_to_the_process_group_during_a_local_cluster_batch(tmp_path: Path, recordings: list[Path]) -> None:
+    """SIGINT to the whole process group, as a terminal sends it: every worker process ends, nothing is left."""
+    outdir, scratch = tmp_path / "runs", tmp_path / "tmp"
+    outdir.mkdir()
+    scratch.mkdir()
+    inputs_before = sorted(p.name for p in recordings[0].parent.iterdir())
+    args = ["process", "bag", *map(str, recordings), "-o", f"{outdir}/", "--jobs", "2"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "tofnav_cli", *args],
+        cwd=ROOT,
+        env={**os.environ, "PYTHONPATH": str(ROOT), "TMPDIR": str(scratch)},  # the workers' scratch space too
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a shell gives a foreground job
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # noqa: PLW1509 (no threads of ours)
+    )
+    deadline = time.monotonic() + 240
+    while len([p for p in outdir.iterdir() if ".mcap" in p.name]) < 2 and process.poll() is None:
+        assert time.monotonic() < deadline, "the outputs were never started"
+        time.sleep(0.05)
+    family = _descendants(process.pid)
+    os.killpg(process.pid, signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err
+    assert err.splitlines()[-1] == "tofnav: interrupted", err
+    deadline = time.monotonic() + 10
+    while (alive := [pid for pid in family if _running(pid)]) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert len(family) >= 2 and not alive, [_command_line(pid) for pid in alive]
+    assert list(outdir.iterdir()) == []
+    assert [p for p in scratch.rglob("*") if p.is_file()] == []
+    assert sorted(p.name for p in recordings[0].parent.iterdir()) == inputs_before
+
+
 def _running(pid: int) -> bool:
     try:
         return (Path(f"/proc/{pid}") / "stat").read_text().rpartition(")")[2].split()[0] != "Z"

@@ -333,7 +333,7 @@ def test_batch_runs_in_parallel_with_a_summary(
 
     # worker processes belong in subprocess tests (tests/app/test_batch.py); threads give the same outputs
     local_cluster = batch._local_cluster
-    monkeypatch.setattr(batch, "_local_cluster", lambda jobs, processes: local_cluster(jobs, False))
+    monkeypatch.setattr(batch, "_local_cluster", lambda jobs, processes, **kw: local_cluster(jobs, False, **kw))
     second = tmp_path / "second.mcap"
     write_recording(second, SCENE, 2)
     outdir = tmp_path / "batch"

@@ -16,6 +16,7 @@ import json
 import logging
 import os
 import sys
+import tempfile
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -311,14 +312,20 @@ def _distributed() -> Any:
     return distributed
 
 
-def _local_cluster(jobs: int, processes: bool) -> Any:
-    return _distributed().LocalCluster(
-        n_workers=jobs,
-        threads_per_worker=1,
-        processes=processes,
-        dashboard_address=":0",
-        silence_logs=logging.CRITICAL,
-    )
+def _local_cluster(jobs: int, processes: bool, local_directory: str | None = None) -> Any:
+    import dask
+
+    # the scheduler's workspace follows the configuration, the workers' the argument
+    config = {"temporary-directory": local_directory} if local_directory is not None else {}
+    with dask.config.set(config):
+        return _distributed().LocalCluster(
+            n_workers=jobs,
+            threads_per_worker=1,
+            processes=processes,
+            dashboard_address=":0",
+            silence_logs=logging.CRITICAL,
+            local_directory=local_directory,
+        )
 
 
 def run_batch(
@@ -350,7 +357,13 @@ def run_batch(
                 raise InputError(f"--scheduler {scheduler}: cannot connect ({_one_line(error)})") from None
             with client:
                 return _run_on(client, tasks, on_done)
-        with _local_cluster(workers, processes) as cluster, Client(cluster) as client:
+        # the workers' scratch space (dask's lock files and spill directories) in a directory of the
+        # batch's own, removed with it, also after Ctrl-C
+        with (
+            tempfile.TemporaryDirectory(prefix="tofnav-dask-") as scratch,
+            _local_cluster(workers, processes, local_directory=scratch) as cluster,
+            Client(cluster) as client,
+        ):
             return _run_on(client, tasks, on_done)
     finally:
         # a worker killed during a run leaves its temporaries; its retry wrote the output elsewhere
