@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from tofnav_cli import __version__
-from tofnav_cli.app.process import Wrap, process_recording, run_output_paths
+from tofnav_cli.app.process import Window, Wrap, process_recording, run_output_paths
 from tofnav_cli.chain.run_summary import RunSummary
 from tofnav_cli.config import Config
 from tofnav_cli.errors import InputError, TofnavError
@@ -36,6 +36,7 @@ from tofnav_cli.io.run_metadata import tofnav_metadata
 
 Summary = dict[str, Any]
 OnDone = Callable[[Summary], None]
+IndexedDone = Callable[[int, Summary], None]  # a task's position in the batch and its summary
 
 # how often a running task asks whether the batch was cancelled (a round trip to the scheduler)
 CANCEL_POLL_S = 0.5
@@ -61,6 +62,9 @@ class Task:
     strict: bool = field(default_factory=reading_strict)
     # the command line the outputs' metadata records: a worker's own is that of the worker
     argv: list[str] = field(default_factory=lambda: sys.argv[1:])
+    split_s: float | None = None  # ``--split``: run in windows of this many seconds (app/split.py)
+    split_warmup_s: float = 10.0  # a window's stream starts this much before its first frame
+    window: Window | None = None  # one window of a split run
 
     def outputs(self) -> list[Output]:
         """Every path the run writes (io/output_guard.py checks them before any work)."""
@@ -83,6 +87,7 @@ class Task:
             "max_frames": self.max_frames,
             "calibration_digest": input_digest(self.calib) if self.calib is not None else None,
             "topics": flags() if callable(flags) and self.kind != "capture" else None,
+            "split_s": self.split_s,
         }
 
     def run(self, wrap: Wrap | None = None) -> RunSummary:
@@ -106,6 +111,7 @@ class Task:
                 calibration=calibration,
                 wrap=wrap,
                 run_options=self.run_options(),
+                window=self.window,
             )
 
     def __call__(self, wrap: Wrap | None = None) -> Summary:
@@ -339,52 +345,53 @@ def run_batch(
 ) -> list[Summary]:
     """Every task's summary, in the order of ``tasks``; ``on_done`` is called as each one ends.
 
+    A task with ``split_s`` runs as its windows (app/split.py), stitched when the last one ends.
     ``processes`` is for the in-process cluster only: False runs its workers as threads (same results).
     """
+    from tofnav_cli.app.split import Stitcher, split_task
+
     if not tasks:
         return []
-    workers = min(len(tasks), jobs or os.cpu_count() or 1)
+    splits = {i: split_task(t, t.split_s, t.split_warmup_s) for i, t in enumerate(tasks) if t.split_s is not None}
+    stitcher = Stitcher(len(tasks), splits, on_done)
+    flat = [window for i, task in enumerate(tasks) for window in (splits[i].windows if i in splits else [task])]
+    workers = min(len(flat), jobs or os.cpu_count() or 1)
     try:
         if scheduler is None and workers <= 1:
-            return _run_serially(tasks, on_done, serial_wrap)
-        _quiet_dask()
-        Client = _distributed().Client
-
-        if scheduler is not None:
+            _run_serially(flat, stitcher.finished, serial_wrap)
+        elif scheduler is not None:
+            _quiet_dask()
             try:
-                client = Client(scheduler, timeout=10)
+                client = _distributed().Client(scheduler, timeout=10)
             except (OSError, TimeoutError) as error:
                 raise InputError(f"--scheduler {scheduler}: cannot connect ({_one_line(error)})") from None
             with client:
-                return _run_on(client, tasks, on_done)
-        # the workers' scratch space (dask's lock files and spill directories) in a directory of the
-        # batch's own, removed with it, also after Ctrl-C
-        with (
-            tempfile.TemporaryDirectory(prefix="tofnav-dask-") as scratch,
-            _local_cluster(workers, processes, local_directory=scratch) as cluster,
-            Client(cluster) as client,
-        ):
-            return _run_on(client, tasks, on_done)
+                _run_on(client, flat, stitcher.finished)
+        else:
+            _quiet_dask()
+            # the workers' scratch space (dask's lock files and spill directories) in a directory of the
+            # batch's own, removed with it, also after Ctrl-C
+            with (
+                tempfile.TemporaryDirectory(prefix="tofnav-dask-") as scratch,
+                _local_cluster(workers, processes, local_directory=scratch) as cluster,
+                _distributed().Client(cluster) as client,
+            ):
+                _run_on(client, flat, stitcher.finished)
     finally:
+        stitcher.discard()
         # a worker killed during a run leaves its temporaries; its retry wrote the output elsewhere
         for task in tasks:
             for item in task.outputs():
                 remove_stale_temporaries(Path(item.path))
+    return stitcher.results()
 
 
-def _run_serially(
-    tasks: list[Task], on_done: OnDone | None, serial_wrap: Callable[[Task], Wrap | None] | None
-) -> list[Summary]:
-    summaries = []
-    for task in tasks:
-        summary = task(serial_wrap(task) if serial_wrap is not None else None)
-        summaries.append(summary)
-        if on_done is not None:
-            on_done(summary)
-    return summaries
+def _run_serially(tasks: list[Task], on_done: IndexedDone, serial_wrap: Callable[[Task], Wrap | None] | None) -> None:
+    for i, task in enumerate(tasks):
+        on_done(i, task(serial_wrap(task) if serial_wrap is not None else None))
 
 
-def _run_on(client: Any, tasks: list[Task], on_done: OnDone | None) -> list[Summary]:
+def _run_on(client: Any, tasks: list[Task], on_done: IndexedDone) -> None:
     dask = _distributed()
     check_visible(client, tasks)
     event_name = f"tofnav-batch-{uuid.uuid4().hex}"
@@ -394,7 +401,6 @@ def _run_on(client: Any, tasks: list[Task], on_done: OnDone | None) -> list[Summ
         for i, task in enumerate(tasks)
     ]
     index = {future.key: i for i, future in enumerate(futures)}
-    summaries: list[Summary | None] = [None] * len(tasks)
     try:
         for future in dask.as_completed(futures):
             i = index[future.key]
@@ -402,13 +408,10 @@ def _run_on(client: Any, tasks: list[Task], on_done: OnDone | None) -> list[Summ
                 summary: Summary = future.result()
             else:
                 summary = tasks[i].failed(f"failed on the cluster: {_one_line(future.exception())}", 1)
-            summaries[i] = summary
-            if on_done is not None:
-                on_done(summary)
+            on_done(i, summary)
     except BaseException:
         _cancel(client, event, futures)
         raise
-    return [s for s in summaries if s is not None]
 
 
 def _cancel(client: Any, event: Any, futures: list[Any], grace_s: float = 10.0) -> None:

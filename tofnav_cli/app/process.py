@@ -51,6 +51,27 @@ class TransformPlan:
     sources: dict[str, str]
 
 
+@dataclass(frozen=True)
+class Window:
+    """A time window of a recording run on its own (``--split``, app/split.py).
+
+    The stream runs from ``start_ns`` (the warm-up's first frame) to ``end_ns`` (inclusive). Frames are
+    known by their stamp: ``indices`` gives each one's index in the whole recording, and only frames
+    from ``keep_from`` on are written; the warm-up's frames fill the average filter and the rolling
+    costmap. Side messages (laser, odometry, /tf) logged from ``keep_ns`` on are the window's.
+    """
+
+    start_ns: int | None
+    end_ns: int | None
+    keep_ns: int | None
+    indices: dict[int, int]
+    keep_from: int
+    last: bool
+
+    def keeps(self, logged: int) -> bool:
+        return self.keep_ns is None or logged >= self.keep_ns
+
+
 def plan_transforms(
     recording: Any,
     config: Config,
@@ -118,11 +139,13 @@ def process_recording(
     calibration: Calibration | None = None,
     wrap: Wrap | None = None,
     run_options: dict[str, Any] | None = None,
+    window: Window | None = None,
 ) -> RunSummary:
     """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
 
     ``run_options``: the settings besides the configuration that shape the outputs, kept in the
-    metadata record (``--resume`` compares them). Nothing is left at ``output``, ``csv_path`` or in
+    metadata record (``--resume`` compares them). ``window``: only that part of the recording is
+    written (app/split.py stitches the windows). Nothing is left at ``output``, ``csv_path`` or in
     ``report_dir`` when it fails.
     """
     from tofnav_cli.io import normalized
@@ -153,8 +176,13 @@ def process_recording(
         if csv_path is not None:
             rows = csv.writer(stack.enter_context(AtomicFile(csv_path)))
         pending: tuple[CostmapGrid, int, int] | None = None
-        items = recording.stream(("frame", "scan", "odom", "tf"), max_frames=max_frames)
+        if window is None:
+            items = recording.stream(("frame", "scan", "odom", "tf"), max_frames=max_frames)
+        else:
+            items = recording.stream(("frame", "scan", "odom", "tf"), window.start_ns, window.end_ns)
         for kind, logged, item in wrap(items) if wrap is not None else items:
+            if kind != "frame" and window is not None and not window.keeps(logged):
+                continue
             if kind == "scan":
                 normalized.write_scan(out, item, log_ns=logged)
                 continue
@@ -165,6 +193,12 @@ def process_recording(
                 normalized.write_tf_message(out, item.transforms, logged, static=False)
                 continue
             frame: ToFFrame = item
+            position = frames
+            if window is not None:
+                if frame.stamp_ns not in window.indices:
+                    continue  # a frame cut at the warm-up's start
+                position = frame.index = window.indices[frame.stamp_ns]
+            warm_up = window is not None and position < window.keep_from
             if not frame.frame_id:
                 frame = replace(frame, frame_id=config.camera.frame_id)
             if calibration is not None and calibration.camera is not None and frame.points.size:
@@ -180,7 +214,8 @@ def process_recording(
                     allow_defaults=allow_defaults,
                     tf_children=tf_children,
                 )
-                normalized.write_transforms(out, plan.static, stamp_ns=min(logged, frame.stamp_ns))
+                if window is None or window.keep_ns is None:
+                    normalized.write_transforms(out, plan.static, stamp_ns=min(logged, frame.stamp_ns))
                 camera = recording.camera
                 camera_source = "recording camera info" if camera is not None else "none"
                 if calibration is not None and calibration.camera is not None:
@@ -201,6 +236,9 @@ def process_recording(
                 record = RunRecord(chain.stage_names)
             assert chain is not None and record is not None
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
+            if warm_up:
+                chain.process(frame, base_from_camera, odom_from_base)
+                continue
             normalized.write_frame(out, frame, log_ns=logged)
             frame_camera = frame.camera or (chain.camera if frame.organized else None)
             if frame_camera is not None and (frame.height, frame.width) == (
@@ -217,7 +255,7 @@ def process_recording(
             outputs.write_filtered(out, result, amplitude, logged)
             outputs.write_clouds(out, result, base, logged)
             outputs.write_holes(out, result, odom, logged)
-            if frames % every == 0:
+            if position % every == 0:
                 outputs.write_costmap(out, result.costmap, result.stamp_ns, odom, logged)
                 pending = None
             else:
@@ -231,7 +269,7 @@ def process_recording(
             frames += 1
         if frames == 0:
             raise InputError(f"{recording.path}: no ToF frames to process")
-        if pending is not None:
+        if pending is not None and (window is None or window.last):
             outputs.write_costmap(out, pending[0], pending[1], odom, pending[2])
         assert record is not None and plan is not None and amplitude_setting is not None
         for line in record.emptying_warnings():
@@ -248,6 +286,8 @@ def process_recording(
             calibration=calib_text,
         )
         summary.topics = dict(out.counts)
+        if window is not None:
+            summary.window_lethal_cells = sorted(record.lethal_cells)
         summary.amplitude_filter = amplitude_setting.summary()
         _, _, summary_csv, report_path = run_output_paths(output, csv_path, report_dir)
         if csv_path is not None and summary_csv is not None:

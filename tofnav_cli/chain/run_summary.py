@@ -44,11 +44,12 @@ class RunSummary:
     csv: str | None = None
     summary_csv: str | None = None
     report: str | None = None
+    window_lethal_cells: list[tuple[int, int]] | None = None  # a window's own (``--split``), for the stitched run
 
     def to_json(self) -> dict[str, Any]:
         """The JSON object; the keys of files not written are left out."""
         out = asdict(self)
-        for key in ("csv", "summary_csv", "report", "amplitude_filter"):
+        for key in ("csv", "summary_csv", "report", "amplitude_filter", "window_lethal_cells"):
             if out[key] is None:
                 del out[key]
         return out

@@ -59,6 +59,14 @@ Resume = Annotated[
     bool,
     typer.Option("--resume", help="Skip inputs whose output holds the same input, configuration and tofnav version."),
 ]
+Split = Annotated[
+    float | None,
+    typer.Option(
+        "--split",
+        min=1.0,
+        help="Run each recording in time windows of this many seconds on several workers (docs/batch.md).",
+    ),
+]
 
 
 def register(app: typer.Typer) -> None:
@@ -79,6 +87,7 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         resume: Resume = False,
+        split: Split = None,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
         strict: StrictFlag = False,
@@ -107,6 +116,7 @@ def register(app: typer.Typer) -> None:
             topics,
             force,
             resume,
+            split,
         )
 
     @group.command("capture")
@@ -123,6 +133,7 @@ def register(app: typer.Typer) -> None:
         jobs: Jobs = None,
         scheduler: Scheduler = None,
         resume: Resume = False,
+        split: Split = None,
         json_out: JsonFlag = False,
         force: ForceFlag = False,
         strict: StrictFlag = False,
@@ -143,6 +154,7 @@ def register(app: typer.Typer) -> None:
             None,
             force,
             resume,
+            split,
         )
 
     @group.command("manifest")
@@ -199,6 +211,7 @@ def run(
     topics: Any,
     force: bool = False,
     resume: bool = False,
+    split: float | None = None,
 ) -> None:
     from tofnav_cli.app.batch import Task, batch_tasks
     from tofnav_cli.config import load_config
@@ -212,18 +225,36 @@ def run(
     batch = len(inputs) > 1 or output.endswith(("/", os.sep))
     given = [*inputs, *(p for p in (calib, config_file) if p is not None)]
     if not batch:
-        task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
+        task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics, split_s=split)
         check_outputs(task.outputs(), given, force)
-        summary = task.run(lambda items: progress(items, f"process {task.path.name}"))
+        summary = (
+            task.run(lambda items: progress(items, f"process {task.path.name}")).to_json()
+            if split is None
+            else _split_run(task, jobs, scheduler)
+        )
         if json_out:
-            print_json(summary.to_json())
+            print_json(summary)
         else:
-            _print_summary(summary.to_json())
+            _print_summary(summary)
         return
     outdir = Path(output)
     tasks = batch_tasks([(p, calib, config, topics) for p in inputs], outdir, kind, report, max_frames)
+    for task in tasks:
+        task.split_s = split
     check_batch_outputs(tasks, outdir, csv_path, given, force)
     run_many(tasks, csv_path or outdir / "summary.csv", outdir / "index.html", jobs, scheduler, json_out, resume)
+
+
+def _split_run(task: Any, jobs: int | None, scheduler: str | None) -> dict[str, Any]:
+    """One recording in windows on the cluster; its failure as the command's error."""
+    from tofnav_cli.app.batch import run_batch
+    from tofnav_cli.errors import InputError, WorkFailed
+
+    summary = run_batch([task], jobs, scheduler)[0]
+    if summary.get("error"):
+        error = InputError if int(summary.get("exit_code", 1)) == 2 else WorkFailed
+        raise error(str(summary["error"]))
+    return summary
 
 
 def check_batch_outputs(tasks: list[Any], outdir: Path, csv_path: Path | None, given: list[Path], force: bool) -> None:
