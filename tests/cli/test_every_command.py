@@ -28,6 +28,9 @@ BAD: dict[str, list[str]] = {
         "{missing} --truth {missing}",
         "{rec} --truth {dir} --min-f1 1.5",
         "{rec} --truth {dir} --tolerance-cells -1",
+        "{rec} --truth {dir} --truth-dir {dir}",
+        "{dir} --truth-dir {missing}",
+        "{rec} --truth {dir} -o {out}",
     ],
     "plan": [
         "--start 0,0 --goal 1,1,0 -o {out} --map {missing}",
@@ -59,6 +62,7 @@ BAD: dict[str, list[str]] = {
         "{missing} -o {out}",
         "{rec} -o {out} --max-frames 0",
         "{rec} {rec} -o {outdir}/ --jobs 0",
+        "{rec} -o {out} --split 0",
         "{rec} -o {out} --config {bad}",
         "{rec} -o {out} --config {dir}",
     ],
