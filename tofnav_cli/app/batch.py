@@ -82,11 +82,14 @@ class Task:
         from tofnav_cli.io.writer import input_digest
 
         flags = getattr(self.topics, "flags", None)
+        given = (
+            {k: v for k, v in flags().items() if v is not None} if callable(flags) and self.kind != "capture" else {}
+        )
         return {
             "kind": self.kind,
             "max_frames": self.max_frames,
             "calibration_digest": input_digest(self.calib) if self.calib is not None else None,
-            "topics": flags() if callable(flags) and self.kind != "capture" else None,
+            "topics": given or None,  # the topic flags given; none given: found by type
             "split_s": self.split_s,
         }
 
