@@ -16,6 +16,7 @@ import json
 import logging
 import os
 import sys
+import tempfile
 import time
 import uuid
 from collections.abc import Callable, Iterator
@@ -24,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from tofnav_cli import __version__
-from tofnav_cli.app.process import Wrap, process_recording, run_output_paths
+from tofnav_cli.app.process import Window, Wrap, process_recording, run_output_paths
 from tofnav_cli.chain.outputs import RunFiles
 from tofnav_cli.chain.run_summary import RunSummary
 from tofnav_cli.config import Config
@@ -33,9 +34,11 @@ from tofnav_cli.io.damage import strict as reading_strict
 from tofnav_cli.io.damage import strict_reading
 from tofnav_cli.io.output_guard import Output, output, remove_stale_temporaries, report_outputs
 from tofnav_cli.io.reader import Event
+from tofnav_cli.io.run_metadata import tofnav_metadata
 
 Summary = dict[str, Any]
 OnDone = Callable[[Summary], None]
+IndexedDone = Callable[[int, Summary], None]  # a task's position in the batch and its summary
 
 # how often a running task asks whether the batch was cancelled (a round trip to the scheduler)
 CANCEL_POLL_S = 0.5
@@ -62,6 +65,9 @@ class Task:
     written: RunFiles = RunFiles()
     # the command line the outputs' metadata records: a worker's own is that of the worker
     argv: list[str] = field(default_factory=lambda: sys.argv[1:])
+    split_s: float | None = None  # ``--split``: run in windows of this many seconds (app/split.py)
+    split_warmup_s: float = 10.0  # a window's stream starts this much before its first frame
+    window: Window | None = None  # one window of a split run
 
     def outputs(self) -> list[Output]:
         """Every path the run writes (io/output_guard.py checks them before any work)."""
@@ -72,6 +78,25 @@ class Task:
         if self.report is not None and page is not None:
             items += report_outputs(self.report, page.name)
         return items
+
+    def run_options(self) -> dict[str, Any]:
+        """Every setting besides the input and the configuration that changes the outputs (``--resume``
+        compares them)."""
+        from tofnav_cli.io.writer import input_digest
+
+        flags = getattr(self.topics, "flags", None)
+        given = (
+            {k: v for k, v in flags().items() if v is not None} if callable(flags) and self.kind != "capture" else {}
+        )
+        return {
+            "kind": self.kind,
+            "max_frames": self.max_frames,
+            "calibration_digest": input_digest(self.calib) if self.calib is not None else None,
+            "topics": given or None,  # the topic flags given; none given: found by type
+            "split_s": self.split_s,
+            "compression": self.written.compression,
+            "inputs": self.written.inputs,
+        }
 
     def run(self, wrap: Wrap | None = None) -> RunSummary:
         from tofnav_cli.io.calibration_files import load_calibration
@@ -94,6 +119,8 @@ class Task:
                 calibration=calibration,
                 wrap=wrap,
                 written=self.written,
+                run_options=self.run_options(),
+                window=self.window,
             )
 
     def __call__(self, wrap: Wrap | None = None) -> Summary:
@@ -213,32 +240,23 @@ def configuration_digest(config: dict[str, Any]) -> str:
     return "sha256:" + hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()
 
 
-def _metadata(path: Path) -> dict[str, str] | None:
-    from mcap.reader import make_reader
-
-    try:
-        with path.open("rb") as handle:
-            for record in make_reader(handle).iter_metadata():
-                if record.name == "tofnav":
-                    return dict(record.metadata)
-    except Exception:
-        return None
-    return None
-
-
 def up_to_date(task: Task) -> bool:
-    """The output exists, and its ``tofnav`` record holds this input, this configuration and this version."""
+    """The output exists, and its ``tofnav`` record holds this input, this configuration, these run options
+    (``--max-frames``, the calibration directory's digest, the topic flags) and this version."""
     from tofnav_cli.io.writer import input_digest
 
-    if not task.output.is_file() or (task.csv_path is not None and not task.csv_path.is_file()):
+    _, _, _, page = run_output_paths(task.output, task.csv_path, task.report)
+    wanted = [task.output, *(p for p in (task.csv_path, page) if p is not None)]
+    if not all(path.is_file() for path in wanted):
         return False
-    meta = _metadata(task.output)
-    if meta is None or "configuration" not in meta:
+    meta = tofnav_metadata(task.output)
+    if meta is None or "configuration" not in meta or "run_options" not in meta:
         return False
     return (
         meta.get("tofnav_version") == __version__
         and meta.get("input_digest") == input_digest(task.path)
         and configuration_digest(json.loads(meta["configuration"])) == configuration_digest(task.config.to_dict())
+        and json.loads(meta["run_options"]) == json.loads(json.dumps(task.run_options()))
     )
 
 
@@ -309,14 +327,20 @@ def _distributed() -> Any:
     return distributed
 
 
-def _local_cluster(jobs: int, processes: bool) -> Any:
-    return _distributed().LocalCluster(
-        n_workers=jobs,
-        threads_per_worker=1,
-        processes=processes,
-        dashboard_address=":0",
-        silence_logs=logging.CRITICAL,
-    )
+def _local_cluster(jobs: int, processes: bool, local_directory: str | None = None) -> Any:
+    import dask
+
+    # the scheduler's workspace follows the configuration, the workers' the argument
+    config = {"temporary-directory": local_directory} if local_directory is not None else {}
+    with dask.config.set(config):
+        return _distributed().LocalCluster(
+            n_workers=jobs,
+            threads_per_worker=1,
+            processes=processes,
+            dashboard_address=":0",
+            silence_logs=logging.CRITICAL,
+            local_directory=local_directory,
+        )
 
 
 def run_batch(
@@ -330,46 +354,53 @@ def run_batch(
 ) -> list[Summary]:
     """Every task's summary, in the order of ``tasks``; ``on_done`` is called as each one ends.
 
+    A task with ``split_s`` runs as its windows (app/split.py), stitched when the last one ends.
     ``processes`` is for the in-process cluster only: False runs its workers as threads (same results).
     """
+    from tofnav_cli.app.split import Stitcher, split_task
+
     if not tasks:
         return []
-    workers = min(len(tasks), jobs or os.cpu_count() or 1)
+    splits = {i: split_task(t, t.split_s, t.split_warmup_s) for i, t in enumerate(tasks) if t.split_s is not None}
+    stitcher = Stitcher(len(tasks), splits, on_done)
+    flat = [window for i, task in enumerate(tasks) for window in (splits[i].windows if i in splits else [task])]
+    workers = min(len(flat), jobs or os.cpu_count() or 1)
     try:
         if scheduler is None and workers <= 1:
-            return _run_serially(tasks, on_done, serial_wrap)
-        _quiet_dask()
-        Client = _distributed().Client
-
-        if scheduler is not None:
+            _run_serially(flat, stitcher.finished, serial_wrap)
+        elif scheduler is not None:
+            _quiet_dask()
             try:
-                client = Client(scheduler, timeout=10)
+                client = _distributed().Client(scheduler, timeout=10)
             except (OSError, TimeoutError) as error:
                 raise InputError(f"--scheduler {scheduler}: cannot connect ({_one_line(error)})") from None
             with client:
-                return _run_on(client, tasks, on_done)
-        with _local_cluster(workers, processes) as cluster, Client(cluster) as client:
-            return _run_on(client, tasks, on_done)
+                _run_on(client, flat, stitcher.finished)
+        else:
+            _quiet_dask()
+            # the workers' scratch space (dask's lock files and spill directories) in a directory of the
+            # batch's own, removed with it, also after Ctrl-C
+            with (
+                tempfile.TemporaryDirectory(prefix="tofnav-dask-") as scratch,
+                _local_cluster(workers, processes, local_directory=scratch) as cluster,
+                _distributed().Client(cluster) as client,
+            ):
+                _run_on(client, flat, stitcher.finished)
     finally:
+        stitcher.discard()
         # a worker killed during a run leaves its temporaries; its retry wrote the output elsewhere
         for task in tasks:
             for item in task.outputs():
                 remove_stale_temporaries(Path(item.path))
+    return stitcher.results()
 
 
-def _run_serially(
-    tasks: list[Task], on_done: OnDone | None, serial_wrap: Callable[[Task], Wrap | None] | None
-) -> list[Summary]:
-    summaries = []
-    for task in tasks:
-        summary = task(serial_wrap(task) if serial_wrap is not None else None)
-        summaries.append(summary)
-        if on_done is not None:
-            on_done(summary)
-    return summaries
+def _run_serially(tasks: list[Task], on_done: IndexedDone, serial_wrap: Callable[[Task], Wrap | None] | None) -> None:
+    for i, task in enumerate(tasks):
+        on_done(i, task(serial_wrap(task) if serial_wrap is not None else None))
 
 
-def _run_on(client: Any, tasks: list[Task], on_done: OnDone | None) -> list[Summary]:
+def _run_on(client: Any, tasks: list[Task], on_done: IndexedDone) -> None:
     dask = _distributed()
     check_visible(client, tasks)
     event_name = f"tofnav-batch-{uuid.uuid4().hex}"
@@ -379,7 +410,6 @@ def _run_on(client: Any, tasks: list[Task], on_done: OnDone | None) -> list[Summ
         for i, task in enumerate(tasks)
     ]
     index = {future.key: i for i, future in enumerate(futures)}
-    summaries: list[Summary | None] = [None] * len(tasks)
     try:
         for future in dask.as_completed(futures):
             i = index[future.key]
@@ -387,13 +417,10 @@ def _run_on(client: Any, tasks: list[Task], on_done: OnDone | None) -> list[Summ
                 summary: Summary = future.result()
             else:
                 summary = tasks[i].failed(f"failed on the cluster: {_one_line(future.exception())}", 1)
-            summaries[i] = summary
-            if on_done is not None:
-                on_done(summary)
+            on_done(i, summary)
     except BaseException:
         _cancel(client, event, futures)
         raise
-    return [s for s in summaries if s is not None]
 
 
 def _cancel(client: Any, event: Any, futures: list[Any], grace_s: float = 10.0) -> None:

@@ -10,6 +10,7 @@ the trajectory and at most four frames for the report. The costmap is written ev
 from __future__ import annotations
 
 import csv
+import json
 import time
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack
@@ -50,6 +51,27 @@ class TransformPlan:
     static: list[StampedTransform]
     odom_from_frames: bool  # write odom -> base on /tf at every frame (the recording's /tf lacks it)
     sources: dict[str, str]
+
+
+@dataclass(frozen=True)
+class Window:
+    """A time window of a recording run on its own (``--split``, app/split.py).
+
+    The stream runs from ``start_ns`` (the warm-up's first frame) to ``end_ns`` (inclusive). Frames are
+    known by their stamp: ``indices`` gives each one's index in the whole recording, and only frames
+    from ``keep_from`` on are written; the warm-up's frames fill the average filter and the rolling
+    costmap. Side messages (laser, odometry, /tf) logged from ``keep_ns`` on are the window's.
+    """
+
+    start_ns: int | None
+    end_ns: int | None
+    keep_ns: int | None
+    indices: dict[int, int]
+    keep_from: int
+    last: bool
+
+    def keeps(self, logged: int) -> bool:
+        return self.keep_ns is None or logged >= self.keep_ns
 
 
 def plan_transforms(
@@ -119,12 +141,16 @@ def process_recording(
     calibration: Calibration | None = None,
     wrap: Wrap | None = None,
     written: RunFiles = RunFiles(),
+    run_options: dict[str, object] | None = None,
+    window: Window | None = None,
 ) -> RunSummary:
     """Run the chain over a recording; write the MCAP (and CSV, report); return the run summary.
 
     ``written`` chooses the MCAP's compression and whether the camera's input messages are copied.
-
-    Nothing is left at ``output``, ``csv_path`` or in ``report_dir`` when it fails.
+    ``run_options``: the settings besides the configuration that shape the outputs, kept in the
+    metadata record (``--resume`` compares them). ``window``: only that part of the recording is
+    written (app/split.py stitches the windows). Nothing is left at ``output``, ``csv_path`` or in
+    ``report_dir`` when it fails.
     """
     from tofnav_cli.io import normalized
     from tofnav_cli.io.writer import AtomicFile, RecordingWriter, provenance
@@ -143,8 +169,11 @@ def process_recording(
     base, odom = config.frames.base_frame, config.frames.odom_frame
     calib_text = calibration.describe() if calibration is not None else None
     meta = provenance(config.to_dict(), recording.path)
+    if run_options is not None:
+        meta["run_options"] = json.dumps(run_options, sort_keys=True)
     started = time.perf_counter()
     warm_s = 0.0
+    kernels_warm = False
     frames = 0
     camera_source = "none"
     with ExitStack() as stack:
@@ -153,8 +182,14 @@ def process_recording(
         if csv_path is not None:
             rows = csv.writer(stack.enter_context(AtomicFile(csv_path)))
         pending: tuple[CostmapGrid, int, int] | None = None
-        items = recording.stream(written.stream_kinds(), max_frames=max_frames)
+        kinds = written.stream_kinds()
+        if window is None:
+            items = recording.stream(kinds, max_frames=max_frames)
+        else:
+            items = recording.stream(kinds, window.start_ns, window.end_ns)
         for event in wrap(items) if wrap is not None else items:
+            if not isinstance(event, FrameEvent) and window is not None and not window.keeps(event.log_ns):
+                continue
             match event:
                 case InputEvent(logged, topic, msgtype, message):
                     out.write(topic, msgtype, message, logged)
@@ -170,6 +205,12 @@ def process_recording(
                     continue
                 case FrameEvent(logged, frame):
                     pass
+            position = frames
+            if window is not None:
+                if frame.stamp_ns not in window.indices:
+                    continue  # a frame cut at the warm-up's start
+                position = frame.index = window.indices[frame.stamp_ns]
+            warm_up = window is not None and position < window.keep_from
             if not frame.frame_id:
                 frame = replace(frame, frame_id=config.camera.frame_id)
             if calibration is not None and calibration.camera is not None and frame.points.size:
@@ -185,7 +226,8 @@ def process_recording(
                     allow_defaults=allow_defaults,
                     tf_children=tf_children,
                 )
-                normalized.write_transforms(out, plan.static, stamp_ns=min(logged, frame.stamp_ns))
+                if window is None or window.keep_ns is None:
+                    normalized.write_transforms(out, plan.static, stamp_ns=min(logged, frame.stamp_ns))
                 camera = recording.camera
                 camera_source = "recording camera info" if camera is not None else "none"
                 if calibration is not None and calibration.camera is not None:
@@ -206,8 +248,12 @@ def process_recording(
                 record = RunRecord(chain.stage_names, start_ns=recording.start_ns)
             assert chain is not None and record is not None
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
-            if frames == 0:  # kernels loaded before the first frame counts (app/warmup.py)
+            if not kernels_warm:  # kernels loaded before the first frame counts (app/warmup.py)
                 warm_s = warm_chain(config, chain.camera, frame, base_from_camera, odom_from_base)
+                kernels_warm = True
+            if warm_up:
+                chain.process(frame, base_from_camera, odom_from_base)
+                continue
             if written.copy_frames(capture):
                 normalized.write_frame(out, frame, log_ns=logged)
             frame_camera = frame.camera or (chain.camera if frame.organized else None)
@@ -230,7 +276,7 @@ def process_recording(
             outputs.write_filtered(out, result, logged)
             outputs.write_clouds(out, result, base, logged)
             outputs.write_holes(out, result, odom, logged)
-            if frames % every == 0:
+            if position % every == 0:
                 outputs.write_costmap(out, result.costmap, result.stamp_ns, odom, logged)
                 pending = None
             else:
@@ -244,7 +290,7 @@ def process_recording(
             frames += 1
         if frames == 0:
             raise InputError(f"{recording.path}: no ToF frames to process")
-        if pending is not None:
+        if pending is not None and (window is None or window.last):
             outputs.write_costmap(out, pending[0], pending[1], odom, pending[2])
         assert record is not None and plan is not None and amplitude_setting is not None
         for line in record.emptying_warnings():
@@ -261,6 +307,8 @@ def process_recording(
             calibration=calib_text,
         )
         summary.topics = dict(out.counts)
+        if window is not None:
+            summary.window_lethal_cells = sorted(record.lethal_cells)
         summary.amplitude_filter = amplitude_setting.summary()
         _, _, summary_csv, report_path = run_output_paths(output, csv_path, report_dir)
         if csv_path is not None and summary_csv is not None:

@@ -92,6 +92,14 @@ Resume = Annotated[
     bool,
     typer.Option("--resume", help="Skip inputs whose output holds the same input, configuration and tofnav version."),
 ]
+Split = Annotated[
+    float | None,
+    typer.Option(
+        "--split",
+        min=1.0,
+        help="Run each recording in time windows of this many seconds on several workers (docs/batch.md).",
+    ),
+]
 
 
 @dataclass(frozen=True)
@@ -125,11 +133,12 @@ def _chain_command(kind: str, inputs_argument: Any, roles: tuple[str, ...], doc:
         max_frames: MaxFrames = None,
         compression: Compression = CompressionChoice.lz4,
         inputs_copy: Inputs = InputsChoice.none,
+        split: Split = None,
         batch: BatchFlags,
     ) -> None:
         selected = topics if roles else None
         written = run_files(compression, inputs_copy)
-        run(inputs, output, kind, csv_path, calib, max_frames, batch, shared, selected, written)
+        run(inputs, output, kind, csv_path, calib, max_frames, batch, shared, selected, written, split)
 
     command.__annotations__["inputs"] = inputs_argument
     command.__doc__ = doc
@@ -193,6 +202,7 @@ def run(
     shared: Shared,
     topics: TopicSelection | None,
     written: RunFiles,
+    split: float | None = None,
 ) -> None:
     from tofnav_cli.app.batch import Task, batch_tasks
     from tofnav_cli.config import load_config
@@ -210,19 +220,24 @@ def run(
     batch = output.endswith(("/", os.sep))
     given = [*inputs, *(p for p in (calib, config_file) if p is not None)]
     if not batch:
-        task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics)
+        task = Task(inputs[0], Path(output), kind, report, csv_path, calib, config, max_frames, topics, split_s=split)
         task.written = written
         check_outputs(task.outputs(), given, shared.force)
-        summary = task.run(lambda items: progress(items, f"process {task.path.name}"))
+        summary = (
+            task.run(lambda items: progress(items, f"process {task.path.name}")).to_json()
+            if split is None
+            else _split_run(task, batch_flags.jobs, batch_flags.scheduler)
+        )
         if shared.json_out:
-            print_json(summary.to_json())
+            print_json(summary)
         else:
-            _print_summary(summary.to_json())
+            _print_summary(summary)
         return
     outdir = Path(output)
     tasks = batch_tasks([(p, calib, config, topics) for p in inputs], outdir, kind, report, max_frames)
     for batch_task in tasks:
         batch_task.written = written
+        batch_task.split_s = split
     check_batch_outputs(tasks, outdir, csv_path, given, shared.force)
     run_many(tasks, csv_path or outdir / "summary.csv", outdir / "index.html", batch_flags, shared.json_out)
 
@@ -255,6 +270,18 @@ def run_files(compression: CompressionChoice, inputs: InputsChoice) -> RunFiles:
     from tofnav_cli.chain.outputs import RunFiles
 
     return RunFiles(compression.value, inputs.value)
+
+
+def _split_run(task: Any, jobs: int | None, scheduler: str | None) -> dict[str, Any]:
+    """One recording in windows on the cluster; its failure as the command's error."""
+    from tofnav_cli.app.batch import run_batch
+    from tofnav_cli.errors import InputError, WorkFailed
+
+    summary = run_batch([task], jobs, scheduler)[0]
+    if summary.get("error"):
+        error = InputError if int(summary.get("exit_code", 1)) == 2 else WorkFailed
+        raise error(str(summary["error"]))
+    return summary
 
 
 def check_batch_outputs(tasks: list[Any], outdir: Path, csv_path: Path | None, given: list[Path], force: bool) -> None:
