@@ -110,4 +110,5 @@ def test_inputs_copy_of_a_real_ros1_cloud(tmp_path: Path) -> None:
 def test_a_bad_choice_is_one_line_and_exit_2(recording: Path, tmp_path: Path, flag: str, value: str) -> None:
     out = tmp_path / "run.mcap"
     result = runner.invoke(app, ["process", "bag", str(recording), "-o", str(out), flag, value])
-    assert result.exit_code == 2 and f"{flag} {value}" in result.stderr and not out.exists()
+    assert result.exit_code == 2 and f"Invalid value for '{flag}'" in result.stderr and not out.exists()
+    assert f"'{value}' is not one of" in result.stderr and len(result.stderr.strip().splitlines()) == 1

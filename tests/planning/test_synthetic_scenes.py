@@ -9,7 +9,7 @@ from tofnav_cli.app.process import process_recording
 from tofnav_cli.config import Config
 from tofnav_cli.io.reader import open_recording
 from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL
-from tofnav_cli.planning.maps import read_costmaps, select_costmap
+from tofnav_cli.planning.maps import load_grid
 from tofnav_cli.planning.outcome import PlanOptions
 from tofnav_cli.synth.generate import synthesize
 
@@ -20,9 +20,9 @@ def test_plan_around_what_the_chain_found(tmp_path: Path, scene: str, start: tup
     recording = synthesize(scene, tmp_path / f"{scene}.mcap", frames=12, config=config).path
     with open_recording(recording) as rec:
         process_recording(rec, tmp_path / "run.mcap", config)
-    grid = select_costmap(read_costmaps(tmp_path / "run.mcap"), None, "run")
+    grid = load_grid(config, run=tmp_path / "run.mcap")  # the run's fused costmap, inflated, as plan --from
     outcome = plan_on_grid(
-        grid, start, (3.5, 0.0, 0.0), config, PlanOptions(local="dwa", allow_unknown=True), inflated=False
+        grid, start, (3.5, 0.0, 0.0), config, PlanOptions(local="dwa", allow_unknown=True), inflated=True
     )
     assert outcome.local is not None
     assert outcome.local.reached, outcome.local.outcome

@@ -184,7 +184,7 @@ def test_cli_list_and_synth(tmp_path: Path) -> None:
     [
         (["no_such_scene"], "no_such_scene"),
         (["flat", "--raw-phase"], "--raw-phase"),
-        (["flat", "--format", "zip"], "--format zip"),
+        (["flat", "--format", "zip"], "Invalid value for '--format': Value error, 'zip' is not one of 'ros1'"),
         (["flat", "--frames", "0"], "--frames 0"),
         (["flat", "--rate", "0"], "--rate"),
     ],

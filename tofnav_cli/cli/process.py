@@ -96,6 +96,7 @@ Split = Annotated[
     float | None,
     typer.Option(
         "--split",
+        metavar="SECONDS",
         min=1.0,
         help="Run each recording in time windows of this many seconds on several workers (docs/batch.md).",
     ),
@@ -215,7 +216,8 @@ def run(
     for path in inputs:
         if not path.exists():
             raise InputError(f"{path}: no such file or directory")
-        refuse_own_run(path, topics)
+        if kind == "bag":
+            refuse_own_run(path, topics)
     output = recording_output(output, several=len(inputs) > 1)
     batch = output.endswith(("/", os.sep))
     given = [*inputs, *(p for p in (calib, config_file) if p is not None)]

@@ -157,7 +157,10 @@ def fuse_costmaps(grids: list[PlanningGrid], source: str) -> PlanningGrid:
         window = fused[row - row0 : row - row0 + grid.shape[0], col - col0 : col - col0 + grid.shape[1]]
         seen = grid.costs != UNKNOWN
         window[seen] = np.where(grid.costs[seen] == LETHAL, LETHAL, FREE)
-    return PlanningGrid(fused, resolution, (col0 * resolution, row0 * resolution), frame, grids[-1].stamp_ns, source)
+    # the origin of a grid at the fused corner, as written (col0 * resolution rounds a float32 cell size)
+    x0 = next(g.origin[0] for (c, _), g in zip(cells, grids, strict=True) if c == col0)
+    y0 = next(g.origin[1] for (_, r), g in zip(cells, grids, strict=True) if r == row0)
+    return PlanningGrid(fused, resolution, (x0, y0), frame, grids[-1].stamp_ns, source)
 
 
 def run_start_ns(path: Path) -> int:
