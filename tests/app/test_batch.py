@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 
 from tests.chain.recordings import write_recording
 from tests.cli.test_process_evaluate import SCENE
-from tofnav_cli.app.batch import Task, check_visible, run_batch, up_to_date
+from tofnav_cli.app.batch import Task, check_visible, run_batch, up_to_date, worker_threads
 from tofnav_cli.config import load_config
 from tofnav_cli.errors import InputError
 
@@ -226,3 +226,15 @@ def test_a_manifest_gives_each_recording_its_configuration(inputs: list[Path], t
     bad.write_text("recording\na.mcap\n")
     refused = CliRunner().invoke(app, ["process", "manifest", str(bad), "-o", f"{tmp_path / 'x'}/"])
     assert refused.exit_code == 2 and "unknown columns recording" in refused.stderr
+
+
+def test_local_workers_share_the_cores_out(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each worker's kernels get cores / jobs threads (the kill -9 test above shows their outputs equal
+    the serial run's, whose kernels use every core); a user's own thread setting is left alone."""
+    monkeypatch.delenv("NUMBA_NUM_THREADS", raising=False)
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    assert worker_threads(2, cores=2) == {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    assert worker_threads(2, cores=8)["NUMBA_NUM_THREADS"] == "4"
+    assert worker_threads(4, cores=2)["NUMBA_NUM_THREADS"] == "1"
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
+    assert worker_threads(2, cores=2) == {}

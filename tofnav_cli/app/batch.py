@@ -327,6 +327,15 @@ def _distributed() -> Any:
     return distributed
 
 
+def worker_threads(jobs: int, cores: int | None = None) -> dict[str, str]:
+    """The compiled kernels' threads of each local worker: the machine's cores shared out, so that
+    ``jobs`` workers do not each start a thread per core and take the cores from one another."""
+    if any(name in os.environ for name in ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS")):
+        return {}  # the user's choice
+    share = max(1, (cores or os.cpu_count() or 1) // jobs)
+    return {"NUMBA_NUM_THREADS": str(share), "OMP_NUM_THREADS": str(share)}
+
+
 def _local_cluster(jobs: int, processes: bool, local_directory: str | None = None) -> Any:
     import dask
 
@@ -337,6 +346,7 @@ def _local_cluster(jobs: int, processes: bool, local_directory: str | None = Non
             n_workers=jobs,
             threads_per_worker=1,
             processes=processes,
+            env=worker_threads(jobs) if processes else {},
             dashboard_address=":0",
             silence_logs=logging.CRITICAL,
             local_directory=local_directory,
