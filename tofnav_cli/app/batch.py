@@ -342,11 +342,13 @@ def _local_cluster(jobs: int, processes: bool, local_directory: str | None = Non
     # the scheduler's workspace follows the configuration, the workers' the argument
     config = {"temporary-directory": local_directory} if local_directory is not None else {}
     with dask.config.set(config):
+        # a worker process takes its own environment (an in-process worker has none of its own)
+        own_env = {"env": worker_threads(jobs)} if processes else {}
         return _distributed().LocalCluster(
             n_workers=jobs,
             threads_per_worker=1,
             processes=processes,
-            env=worker_threads(jobs) if processes else {},
+            **own_env,
             dashboard_address=":0",
             silence_logs=logging.CRITICAL,
             local_directory=local_directory,
