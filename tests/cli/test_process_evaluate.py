@@ -243,6 +243,7 @@ def test_real_unorganized_lidar_bag(tmp_path: Path) -> None:
     out = tmp_path / "lidar.mcap"
     refused = runner.invoke(app, ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2"])
     assert refused.exit_code == 2 and "luminar_lidar" in refused.stderr and not out.exists()
+    assert "frame 0 (" in refused.stderr and " s since the start, @" in refused.stderr  # one time convention
     command = ["process", "bag", str(REAL_LIDAR), "-o", str(out), "--max-frames", "2", *lidar_flags(tmp_path)]
     r = runner.invoke(app, [*command, "--json"])
     assert r.exit_code == 0, r.output

@@ -247,7 +247,7 @@ def process_recording(
                 chain = Chain(config, camera)
                 record = RunRecord(chain.stage_names, start_ns=recording.start_ns)
             assert chain is not None and record is not None
-            base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config)
+            base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config, recording.start_ns)
             if not kernels_warm:  # kernels loaded before the first frame counts (app/warmup.py)
                 warm_s = warm_chain(config, chain.camera, frame, base_from_camera, odom_from_base)
                 kernels_warm = True

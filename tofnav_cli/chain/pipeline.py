@@ -29,6 +29,7 @@ from tofnav_cli.chain.average import TemporalAverage
 from tofnav_cli.config import Config, OutlierConfig
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import ToFFrame
+from tofnav_cli.core.recording_time import since_start
 from tofnav_cli.core.transforms import TransformBuffer
 from tofnav_cli.errors import InputError
 from tofnav_cli.mapping.costmap import CostmapGrid, RollingCostmap
@@ -278,8 +279,11 @@ class Chain:
         )
 
 
-def frame_transforms(tf: TransformBuffer, frame: ToFFrame, config: Config) -> tuple[Matrix, Matrix]:
-    """(base <- camera, odom <- base) at the frame's stamp; one InputError naming the frames if missing."""
+def frame_transforms(
+    tf: TransformBuffer, frame: ToFFrame, config: Config, start_ns: int | None = None
+) -> tuple[Matrix, Matrix]:
+    """(base <- camera, odom <- base) at the frame's stamp; one InputError naming the frames if missing,
+    its time in seconds since the recording's start ``start_ns`` (as every time flag counts)."""
     base, odom = config.frames.base_frame, config.frames.odom_frame
     camera_frame = frame.frame_id or config.camera.frame_id
     try:
@@ -287,10 +291,15 @@ def frame_transforms(tf: TransformBuffer, frame: ToFFrame, config: Config) -> tu
         odom_from_base = tf.lookup(odom, base, frame.stamp_ns)
     except InputError as error:
         raise InputError(
-            f"frame {frame.index} (t={frame.stamp_ns / 1e9:.3f} s): "
+            f"frame {frame.index} ({_frame_time(frame.stamp_ns, start_ns)}): "
             f"no transform {odom} <- {base} <- {camera_frame}: {error}; {_transform_hint(tf, frame, config)}"
         ) from None
     return base_from_camera, odom_from_base
+
+
+def _frame_time(stamp_ns: int, start_ns: int | None) -> str:
+    absolute = f"@{stamp_ns / 1e9:.3f}"
+    return absolute if start_ns is None else f"{since_start(stamp_ns, start_ns)} since the start, {absolute}"
 
 
 def _transform_hint(tf: TransformBuffer, frame: ToFFrame, config: Config) -> str:
