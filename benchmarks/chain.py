@@ -11,7 +11,7 @@ Open3D, on the same 204x204 frames in the same run; and peak memory of a short a
    oriented to the camera), best of ``--repeat``. No average filter, no holes, no costmap, no writing:
    the naive figure is the stages alone. Two more naive rows add the rest of the thesis chain's stages:
    its average filter (static camera: a pixel valid in all of the last 10 frames, their mean) before
-   them (the naive chain as the chain issue defines it), and then also its hole branch
+   them (the naive chain as the thesis runs it), and then also its hole branch
    (``voxel_down_sample(0.02)``, the three zones' point counts) after them.
 4. Naive script end to end: what one would script with rosbags and Open3D for the whole job: read the
    depth and amplitude images with rosbags' AnyReader, points from the camera_info rays, the thesis
