@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from tests.browser import Image, Rendered, render
+from tests.browser import Rendered, render
+from tests.report.readers import figure, legend
 from tofnav_cli.cli.app import app
 
 runner = CliRunner()
@@ -28,21 +29,12 @@ def _rendered(page: Path, tmp_path: Path) -> Rendered:
     return shown
 
 
-def _image(shown: Rendered, title: str) -> Image:
-    (image,) = [i for i in shown.images if i.alt.startswith(title)]
-    return image
-
-
-def _legend(image: Image) -> list[str]:
-    return image.attrs.get("data-legend", "").split(" | ")
-
-
 def test_intrinsics_report(board_views: Path, tmp_path: Path) -> None:
     args = ["calibrate", "intrinsics", str(board_views), "--board", "8x6", "--square", "0.05"]
     result = runner.invoke(app, [*args, "-o", str(tmp_path / "i.yaml"), "--report", str(tmp_path / "rep")])
     assert result.exit_code == 0, result.output
     shown = _rendered(tmp_path / "rep" / "intrinsics.html", tmp_path)
-    assert _image(shown, "Residuals, coverage, undistortion")
+    assert figure(shown, "Residuals, coverage, undistortion")
     assert "RMS reprojection (px)" in shown.text
 
 
@@ -51,13 +43,13 @@ def test_depth_report_gives_the_command_line_figures(wall_captures: tuple[Path, 
     result = runner.invoke(app, [*args, "-o", str(tmp_path / "d.yaml"), "--report", str(tmp_path / "rep")])
     assert result.exit_code == 0, result.output
     shown = _rendered(tmp_path / "rep" / "depth.html", tmp_path)
-    assert _legend(_image(shown, "Distance error before and after correction")) == [
+    assert legend(figure(shown, "Distance error before and after correction")) == [
         "fit data: before",
         "fit data: after",
         "check capture: before",
         "check capture: after",
     ]
-    assert _image(shown, "Per-pixel offset").attrs["data-colorbar"] == "per-pixel offset (mm)"
+    assert figure(shown, "Per-pixel offset").attrs["data-colorbar"] == "per-pixel offset (mm)"
     # every before -> after figure of the command line is in the report, under the same words
     figures = re.findall(r"^(fit data|check \S+): (.+): ([\d.]+) mm -> ([\d.]+) mm$", result.stdout, re.MULTILINE)
     assert len(figures) == 4, result.stdout
@@ -70,10 +62,10 @@ def test_extrinsic_report(board_laser: Path, depth_yaml: Path, tmp_path: Path) -
     result = runner.invoke(app, [*args, "-o", str(tmp_path / "e.yaml"), "--report", str(tmp_path / "rep")])
     assert result.exit_code == 0, result.output
     shown = _rendered(tmp_path / "rep" / "extrinsic.html", tmp_path)
-    legend = _legend(_image(shown, "Laser returns against the ToF board planes"))
+    entries = legend(figure(shown, "Laser returns against the ToF board planes"))
     # the caption's green band and black returns are in the legend, and so are the residual panels'
-    assert {"ToF board points within 2 cm of the scan plane", "laser returns on the board"} <= set(legend)
-    assert legend.count("mean of the pose") == 2
+    assert {"ToF board points within 2 cm of the scan plane", "laser returns on the board"} <= set(entries)
+    assert entries.count("mean of the pose") == 2
     assert "Standard deviation and its terms" in shown.text
     assert "residuals sharing a ToF surface" in shown.text
 
@@ -93,8 +85,8 @@ def test_target_free_report(corner: Path, tmp_path: Path) -> None:
     result = runner.invoke(app, [*args, "--report", str(tmp_path / "rep"), "--json"])
     assert result.exit_code == 0, result.output
     shown = _rendered(tmp_path / "rep" / "extrinsic.html", tmp_path)
-    assert _legend(_image(shown, "Laser points over the ToF cloud")) == ["steep ToF points", "laser returns"] * 2
-    gap = _legend(_image(shown, "Gap between the laser and the ToF surfaces"))
+    assert legend(figure(shown, "Laser points over the ToF cloud")) == ["steep ToF points", "laser returns"] * 2
+    gap = legend(figure(shown, "Gap between the laser and the ToF surfaces"))
     assert [entry.split(" (")[0] for entry in gap] == ["before", "after"]
     # no empty header cell in the tables
     assert not re.search(r"<th>\s*</th>", shown.dom)
