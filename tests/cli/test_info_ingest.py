@@ -138,6 +138,7 @@ def test_ingest_times_since_the_start_or_absolute(tmp_path: Path) -> None:
     result = runner.invoke(app, ["ingest", str(src), "-o", str(out), "--start", "100", "--end", "200"])
     assert result.exit_code == 2
     assert "no frames in --start 100.000 s and --end 200.000 s (the recording spans 0.000 .. " in result.stderr
+    assert f"its frames 0.000 .. {2 * STEP / 1e9:.3f} s)" in result.stderr  # three frames, STEP apart
     result = runner.invoke(app, ["ingest", str(src), "-o", str(out), "--start", "2", "--end", "1"])
     assert result.exit_code == 2 and "--end 1.000 s is before --start 2.000 s" in result.stderr
     assert not out.exists()

@@ -118,7 +118,8 @@ def ingest_recording(
             between = " and ".join(t.describe(first) for t in (start, end) if t is not None) or "the whole recording"
             duration = float(recording.info().get("duration_s") or 0.0)
             raise InputError(
-                f"{recording.path}: no frames in {between} (the recording spans 0.000 .. {duration:.3f} s)"
+                f"{recording.path}: no frames in {between} (the recording spans 0.000 .. {duration:.3f} s"
+                f"{_frame_span(recording)})"
             )
         counts = out.counts
     return {
@@ -128,3 +129,12 @@ def ingest_recording(
         "frames": frames,
         "topics": counts,
     }
+
+
+def _frame_span(recording: Recording) -> str:
+    """Where the frames lie, for a window that missed them: one pass over the frames, on the error path only."""
+    first = recording.start_ns
+    logged = [event.log_ns for event in recording.stream(("frame",))]
+    if not logged:
+        return ", no frames at all"
+    return f", its frames {(min(logged) - first) / 1e9:.3f} .. {(max(logged) - first) / 1e9:.3f} s"
