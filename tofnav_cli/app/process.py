@@ -244,6 +244,8 @@ def process_recording(
                     where=str(recording.path),
                 )
                 config = amplitude_setting.config
+                # the filter as applied (a derived threshold included): tofnav evaluate counts the returns it kept
+                out.metadata["amplitude_filter"] = json.dumps(amplitude_setting.summary(), sort_keys=True)
                 chain = Chain(config, camera)
                 record = RunRecord(chain.stage_names, start_ns=recording.start_ns)
             assert chain is not None and record is not None

@@ -176,16 +176,41 @@ def _print_table(result: dict[str, Any]) -> None:
         found = str(s["found_truth"]) if "found_truth" in s else ""
         table.add_row(name, *_prf(s), str(s["detected"]), str(s["truth"]), found)
         notes.append(_nothing_to_find(name, s, what))
+    well = result.get("obstacle_cells_well_seen")
+    if well is not None:
+        table.add_row(
+            "well-seen obstacles",
+            *_prf(well),
+            str(well["detected"]),
+            str(well["truth"]),
+            str(well["found_truth"]),
+        )
     console = Console(emoji=False)
     console.print(table)
     for note in notes:
         if note is not None:
             console.print(note)
+    if "obstacle_well_seen" in result:
+        console.print(for_rich(_well_seen_line(result["obstacle_well_seen"])))
+    if "seen_by" in result:
+        console.print(for_rich(f"seen cells from {result['seen_by']}"))
     holes = result["holes"]
     console.print(
         f"holes detected: {holes['detected']} of {holes['in_view']} in view; "
         f"false-hole frames: {result['false_hole_frames']} of {result['frames_without_hole']} "
         f"({100 * result['false_hole_rate']:.1f}%); tolerance {result['tolerance_m']:.2f} m"
+    )
+
+
+def _well_seen_line(info: dict[str, Any]) -> str:
+    """What the well-seen row asks for, or why it is missing."""
+    if "reason" in info:
+        return f"well-seen obstacles: not scored ({info['reason']})"
+    threshold = info["amplitude_threshold"]
+    kept = "any amplitude" if threshold is None else f"amplitude >= {threshold:g}"
+    return (
+        f"well-seen obstacles: true obstacle cells seen by >= {info['min_returns']} returns of {kept} "
+        f"({info['threshold_from']})"
     )
 
 

@@ -14,6 +14,7 @@ detection, not odometry. Cell scores, hole detection and false-hole frames are d
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,8 @@ from tofnav_cli.errors import InputError
 from tofnav_cli.evaluation.matching import check_same_recording, run_identity, truth_identity
 from tofnav_cli.evaluation.score import RunAccumulator
 from tofnav_cli.evaluation.truth_files import load_truth
+from tofnav_cli.evaluation.well_seen import WELL_SEEN_RETURNS, well_seen_cells
+from tofnav_cli.io.run_metadata import tofnav_metadata
 
 COSTMAP_TOPIC = "/tofnav/costmap"
 HOLES_TOPIC = "/tofnav/holes"
@@ -106,6 +109,7 @@ def evaluate_run(
     correct_drift: bool = True,
     new_cells_only: bool = True,
     force: bool = False,
+    well_seen_returns: int = WELL_SEEN_RETURNS,
 ) -> dict[str, Any]:
     """Scores of a processed run (an MCAP written by ``tofnav process``) against a truth directory.
 
@@ -114,6 +118,12 @@ def evaluate_run(
 
     ``new_cells_only``: a costmap contributes only the cells that were not lethal in the previous one,
     placed with the drift at its stamp (a cell keeps the place where it was first marked).
+
+    A run of part of the recording (``tofnav process --max-frames``) is scored against what its frames
+    could have seen: the truth's visibility (seen cells, obstacle cells seen above the step, hole
+    ranges) is computed again from the truth frames whose stamps the run's messages carry.
+    ``well_seen_returns``: the kept returns a true obstacle cell needs for the well-seen recall
+    (:mod:`tofnav_cli.evaluation.well_seen`).
     """
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
@@ -125,8 +135,7 @@ def evaluate_run(
     run_id, truth_id = run_identity(run), truth_identity(Path(truth_dir))
     if not force:
         check_same_recording(run_id, truth_id)
-    obstacle_seen = _obstacle_seen(truth)
-    acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells, obstacle_seen, _hole_closest(truth))
+    acc = RunAccumulator(truth.grid, tolerance_cells, hole_margin_cells)
     index_of = {stamp: i for i, stamp in enumerate(truth.stamps_ns)}
     has_hole = (
         [bool((truth.labels[i] == truth.label_codes.get("hole", 3)).any()) for i in range(truth.labels.shape[0])]
@@ -135,6 +144,7 @@ def evaluate_run(
     )
     drift = drift_corrections(truth.meta) if correct_drift else None
     costmaps = paired = unpaired = 0
+    covered: set[int] = set()  # truth frames the run's messages stand for
     previous: set[tuple[int, int]] = set()
     try:
         reader = AnyReader([run], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
@@ -152,6 +162,8 @@ def evaluate_run(
             stamp = _stamp(msg, connection.topic)
             i = index_of.get(stamp) if stamp is not None else None
             correction = drift[i] if drift is not None and i is not None else None
+            if i is not None:
+                covered.add(i)
             if connection.topic == COSTMAP_TOPIC:
                 lethal = lethal_centres(msg)
                 if new_cells_only:
@@ -171,7 +183,19 @@ def evaluate_run(
                 paired += 1
     finally:
         reader.close()
+    frames, seen_by = _scored_frames(truth, covered)
+    if frames is not None:
+        acc.grid = replace(truth.grid, seen=_cells_seen(truth, frames))
+    acc.obstacle_seen = _obstacle_seen(truth, frames)
+    acc.hole_closest_m = _hole_closest(truth, frames)
+    well_frames = frames if frames is not None else list(range(len(truth.stamps_ns)))
+    run_meta = tofnav_metadata(run) or {}
+    acc.well_seen, acc.well_seen_info = well_seen_cells(truth, run_meta, well_frames, well_seen_returns)
     result = acc.result()
+    result["truth_frames"] = len(truth.stamps_ns)
+    result["run_frames"] = len(covered)
+    result["seen_by"] = seen_by
+    result["seen_cells"] = int(acc.grid.seen.sum())
     result.update({"run": str(run), "truth": str(truth_dir), "costmaps": costmaps, "labelled_frames": paired})
     result["unpaired_frames"] = unpaired
     result["scene"] = truth.meta.get("scene")
@@ -193,8 +217,28 @@ def _newly_lethal(
     return lethal[mask], current
 
 
-def _obstacle_seen(truth: Any) -> npt.NDArray[np.bool_] | None:
-    """True obstacle cells seen above the step, when the truth holds what it takes (else None)."""
+def _scored_frames(truth: Any, covered: set[int]) -> tuple[list[int] | None, str]:
+    """The truth frames to score against (None: the truth's own grids, of every frame) and why."""
+    total = len(truth.stamps_ns)
+    if not covered or len(covered) == total:
+        return None, "every frame of the recording" if covered else "the whole recording (no run frame matched)"
+    meta = truth.meta
+    if truth.ranges is None or any(k not in meta for k in ("camera", "static_transforms", "poses", "view_range_m")):
+        return None, "the whole recording (the truth holds no per-frame ranges and poses)"
+    return sorted(covered), f"the run's {len(covered)} of {total} frames"
+
+
+def _cells_seen(truth: Any, frames: list[int]) -> npt.NDArray[np.bool_]:
+    from tofnav_cli.evaluation.visibility import cells_seen
+
+    return cells_seen(
+        truth.meta, truth.ranges, truth.grid.cells_of, truth.grid.shape, float(truth.meta["view_range_m"]), frames
+    )
+
+
+def _obstacle_seen(truth: Any, frames: list[int] | None = None) -> npt.NDArray[np.bool_] | None:
+    """True obstacle cells seen above the step (in ``frames``, default all), when the truth holds what it
+    takes (else None)."""
     from tofnav_cli.evaluation.visibility import obstacle_cells_seen
 
     meta = truth.meta
@@ -212,11 +256,12 @@ def _obstacle_seen(truth: Any) -> npt.NDArray[np.bool_] | None:
         float(meta["view_range_m"]),
         float(meta["max_step_m"]),
         truth.label_codes.get("obstacle", 2),
+        frames,
     )
     return seen
 
 
-def _hole_closest(truth: Any) -> dict[int, float] | None:
+def _hole_closest(truth: Any, frames: list[int] | None = None) -> dict[int, float] | None:
     """Per true hole (ids as the score labels them), the nearest true range of a ray seeing into it."""
     from scipy import ndimage
 
@@ -238,4 +283,5 @@ def _hole_closest(truth: Any) -> dict[int, float] | None:
         _grow_labels(ids.astype(np.int32), 1),
         float(meta["view_range_m"]),
         truth.label_codes.get("hole", 3),
+        frames,
     )

@@ -107,6 +107,8 @@ class RunAccumulator:
     hole_margin_cells: int = 0  # detected holes grown by this many cells are not obstacle detections
     obstacle_seen: npt.NDArray[np.bool_] | None = None  # true obstacle cells seen above the step
     hole_closest_m: dict[int, float] | None = None  # per true hole id, the nearest true range seeing into it
+    well_seen: npt.NDArray[np.bool_] | None = None  # true obstacle cells seen by enough kept returns
+    well_seen_info: dict[str, Any] = field(default_factory=dict)  # how they were counted, or why not
     obstacles: npt.NDArray[np.bool_] = field(init=False)
     holes: npt.NDArray[np.bool_] = field(init=False)
     frames: int = 0
@@ -162,6 +164,12 @@ class RunAccumulator:
         obstacle_seen = None if self.obstacle_seen is None else self.obstacle_seen & g.seen
         obstacle = score_cells(self.obstacles & ~holes_out, g.obstacles, g.seen, self.tolerance_cells, obstacle_seen)
         hole = score_cells(self.holes, g.holes, g.seen, self.tolerance_cells)
+        well_seen = None
+        if self.well_seen is not None:
+            asked = self.well_seen & g.seen if obstacle_seen is None else self.well_seen & obstacle_seen
+            detected = self.obstacles & ~holes_out
+            score = score_cells(detected, g.obstacles, g.seen, self.tolerance_cells, asked)
+            well_seen = {**score.to_dict(), **self.well_seen_info}
         ids, n = ndimage.label(g.holes, structure=np.ones((3, 3), bool))
         in_view = {int(i) for i in np.unique(ids[g.seen & g.holes]) if i > 0}
         found = sorted(in_view & self._hole_found)
@@ -172,6 +180,9 @@ class RunAccumulator:
             "hole_margin_cells": self.hole_margin_cells,
             "obstacle_cells": obstacle.to_dict(),
             "obstacle_truth_seen": "above max_step_m" if self.obstacle_seen is not None else "any hit",
+            # recall over the true obstacle cells seen by enough returns that the amplitude filter kept
+            "obstacle_cells_well_seen": well_seen,
+            "obstacle_well_seen": self.well_seen_info,
             "hole_cells": hole.to_dict(),
             "holes": {"in_view": len(in_view), "detected": len(found), "total": int(n)},
             "hole_list": [

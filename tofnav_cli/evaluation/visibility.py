@@ -11,6 +11,7 @@ range and labels, true poses, camera model and static transforms), never from a 
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,91 @@ def _pose(x: float, y: float, yaw: float) -> Matrix:
     return m
 
 
+def camera_hits(
+    meta: dict[str, Any],
+    ranges: npt.NDArray[np.float32],
+    view_range_m: float,
+    frames: Iterable[int] | None = None,
+    base_frame: str = "base_footprint",
+    renderer_arithmetic: bool = False,
+) -> Iterator[tuple[int, npt.NDArray[np.bool_], Matrix]]:
+    """Per truth frame ``k`` (``frames``, default all): the pixels whose true ray met a surface within the
+    view range (H x W) and their world points (K x 3, row-major order of those pixels).
+
+    ``renderer_arithmetic``: rays and rotation in float32 as the synthesizer casts them, so that points
+    on a cell boundary (a box face at a multiple of the resolution) fall in the cell it put them in.
+    """
+    camera = truth_camera(meta)
+    frame_id = str(meta["camera"].get("frame_id", "camera"))
+    base_from_camera = chain_matrix(meta["static_transforms"], base_frame, frame_id)
+    rays = camera.pixel_rays()
+    rays32 = rays.reshape(-1, 3).astype(np.float32)
+    poses = meta["poses"]
+    for k in range(len(poses)) if frames is None else frames:
+        x, y, yaw = poses[k]
+        world_from_camera = _pose(x, y, yaw) @ base_from_camera
+        if renderer_arithmetic:
+            r32 = np.asarray(ranges[k], np.float32)
+            with np.errstate(invalid="ignore"):
+                hit = r32 <= view_range_m
+            dirs = (rays32 @ world_from_camera[:3, :3].astype(np.float32).T)[hit.reshape(-1)]
+            world = world_from_camera[:3, 3] + dirs * r32[hit][:, None]
+        else:
+            r = np.asarray(ranges[k], np.float64)
+            with np.errstate(invalid="ignore"):
+                hit = r <= view_range_m
+            world = (rays[hit] * r[hit, None]) @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
+        yield k, hit, world
+
+
+def cells_seen(
+    meta: dict[str, Any],
+    ranges: npt.NDArray[np.float32],
+    cells_of: Any,
+    shape: tuple[int, int],
+    view_range_m: float,
+    frames: Iterable[int] | None = None,
+) -> npt.NDArray[np.bool_]:
+    """Cells where a true camera ray of ``frames`` met any surface within the view range: the truth's
+    ``seen`` grid (the same cells, over every frame), for part of the recording."""
+    out = np.zeros(shape, bool)
+    for _, _, world in camera_hits(meta, ranges, view_range_m, frames, renderer_arithmetic=True):
+        rows, cols = cells_of(world[:, :2])
+        out[rows, cols] = True
+    return out
+
+
+def obstacle_returns(
+    meta: dict[str, Any],
+    labels: npt.NDArray[np.uint8],
+    ranges: npt.NDArray[np.float32],
+    cells_of: Any,
+    shape: tuple[int, int],
+    view_range_m: float,
+    min_height_m: float,
+    obstacle_code: int = 2,
+    frames: Iterable[int] | None = None,
+    kept: Callable[[int], npt.NDArray[np.bool_] | None] | None = None,
+) -> npt.NDArray[np.int64]:
+    """Per cell, the true camera hits on an obstacle surface within the view and above the step.
+
+    ``kept(k)``: the pixels of truth frame ``k`` to count (H x W; None: that frame counts none), for
+    instance the returns whose amplitude passed a threshold; default every pixel.
+    """
+    out = np.zeros(shape, np.int64)
+    for k, hit, world in camera_hits(meta, ranges, view_range_m, frames):
+        wanted = np.asarray(labels[k]) == obstacle_code
+        if kept is not None:
+            mask = kept(k)
+            if mask is None:
+                continue
+            wanted &= mask
+        pick = wanted[hit] & (world[:, 2] > min_height_m)
+        rows, cols = cells_of(world[pick, :2])
+        np.add.at(out, (rows, cols), 1)
+    return out
+
+
 def obstacle_cells_seen(
     meta: dict[str, Any],
     labels: npt.NDArray[np.uint8],
@@ -67,30 +153,14 @@ def obstacle_cells_seen(
     view_range_m: float,
     min_height_m: float,
     obstacle_code: int = 2,
-    base_frame: str = "base_footprint",
+    frames: Iterable[int] | None = None,
 ) -> npt.NDArray[np.bool_]:
     """Cells where a true camera hit on an obstacle surface lies within the view and above the step.
 
     ``cells_of(xy)`` maps world points (K x 2) to (rows, cols) of the grid, dropping points outside.
     """
-    camera = truth_camera(meta)
-    frame_id = str(meta["camera"].get("frame_id", "camera"))
-    base_from_camera = chain_matrix(meta["static_transforms"], base_frame, frame_id)
-    rays = camera.pixel_rays()
-    out = np.zeros(shape, bool)
-    for k, (x, y, yaw) in enumerate(meta["poses"]):
-        label = np.asarray(labels[k])
-        r = np.asarray(ranges[k], np.float64)
-        with np.errstate(invalid="ignore"):
-            hit = (label == obstacle_code) & (r <= view_range_m)
-        if not hit.any():
-            continue
-        world_from_camera = _pose(x, y, yaw) @ base_from_camera
-        pts = rays[hit] * r[hit, None]
-        world = pts @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
-        high = world[world[:, 2] > min_height_m]
-        rows, cols = cells_of(high[:, :2])
-        out[rows, cols] = True
+    counts = obstacle_returns(meta, labels, ranges, cells_of, shape, view_range_m, min_height_m, obstacle_code, frames)
+    out: npt.NDArray[np.bool_] = counts > 0
     return out
 
 
@@ -102,33 +172,26 @@ def hole_closest_ranges(
     hole_ids: npt.NDArray[np.int32],
     view_range_m: float,
     hole_code: int = 3,
-    base_frame: str = "base_footprint",
+    frames: Iterable[int] | None = None,
 ) -> dict[int, float]:
     """Per true hole id, the shortest true range (m) of a camera ray within the view that saw into it.
 
     ``grid`` has ``origin_xy``, ``resolution`` and ``shape`` (the truth grid); ``hole_ids`` labels its
     holes (0: none), grown so that rays meeting a hole's rim count.
     """
-    camera = truth_camera(meta)
-    frame_id = str(meta["camera"].get("frame_id", "camera"))
-    base_from_camera = chain_matrix(meta["static_transforms"], base_frame, frame_id)
-    rays = camera.pixel_rays()
     out: dict[int, float] = {}
-    for k, (x, y, yaw) in enumerate(meta["poses"]):
-        label = np.asarray(labels[k])
-        r = np.asarray(ranges[k], np.float64)
-        with np.errstate(invalid="ignore"):
-            hit = (label == hole_code) & (r <= view_range_m)
-        if not hit.any():
+    for k, hit, world in camera_hits(meta, ranges, view_range_m, frames):
+        into = (np.asarray(labels[k]) == hole_code)[hit]
+        if not into.any():
             continue
-        world_from_camera = _pose(x, y, yaw) @ base_from_camera
-        world = (rays[hit] * r[hit, None]) @ world_from_camera[:3, :3].T + world_from_camera[:3, 3]
-        cols = np.floor((world[:, 0] - grid.origin_xy[0]) / grid.resolution).astype(np.intp)
-        rows = np.floor((world[:, 1] - grid.origin_xy[1]) / grid.resolution).astype(np.intp)
+        xy = world[into, :2]
+        r = np.asarray(ranges[k], np.float64)[hit][into]
+        cols = np.floor((xy[:, 0] - grid.origin_xy[0]) / grid.resolution).astype(np.intp)
+        rows = np.floor((xy[:, 1] - grid.origin_xy[1]) / grid.resolution).astype(np.intp)
         inside = (rows >= 0) & (rows < grid.shape[0]) & (cols >= 0) & (cols < grid.shape[1])
         ids = np.zeros(rows.shape, np.int32)
         ids[inside] = hole_ids[rows[inside], cols[inside]]
         for i in np.unique(ids[ids > 0]):
-            nearest = float(r[hit][ids == i].min())
+            nearest = float(r[ids == i].min())
             out[int(i)] = min(out.get(int(i), np.inf), nearest)
     return out
