@@ -355,6 +355,21 @@ def _local_cluster(jobs: int, processes: bool, local_directory: str | None = Non
         )
 
 
+@contextlib.contextmanager
+def local_client(jobs: int, processes: bool = True) -> Iterator[Any]:
+    """A client of an in-process ``LocalCluster``: ``jobs`` single-threaded workers, each with its share of
+    the cores for the compiled kernels (``worker_threads``), quiet."""
+    _quiet_dask()
+    # the workers' scratch space (dask's lock files and spill directories) in a directory of the
+    # cluster's own, removed with it, also after Ctrl-C
+    with (
+        tempfile.TemporaryDirectory(prefix="tofnav-dask-") as scratch,
+        _local_cluster(jobs, processes, local_directory=scratch) as cluster,
+        _distributed().Client(cluster) as client,
+    ):
+        yield client
+
+
 def run_batch(
     tasks: list[Task],
     jobs: int | None = None,
@@ -389,14 +404,7 @@ def run_batch(
             with client:
                 _run_on(client, flat, stitcher.finished)
         else:
-            _quiet_dask()
-            # the workers' scratch space (dask's lock files and spill directories) in a directory of the
-            # batch's own, removed with it, also after Ctrl-C
-            with (
-                tempfile.TemporaryDirectory(prefix="tofnav-dask-") as scratch,
-                _local_cluster(workers, processes, local_directory=scratch) as cluster,
-                _distributed().Client(cluster) as client,
-            ):
+            with local_client(workers, processes) as client:
                 _run_on(client, flat, stitcher.finished)
     finally:
         stitcher.discard()
