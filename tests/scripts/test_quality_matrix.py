@@ -68,11 +68,14 @@ def test_pooled_counts_over_seeds_and_failures(qm: ModuleType) -> None:
 
 def test_markdown_table_has_the_extra_chains(qm: ModuleType) -> None:
     cell = qm.Cell("wiggle", qm.ARTIFACTS["wiggle"][0], "thesis", "depth")
-    s = qm.pooled([_run(10, 10, 10, 10, (9, 10), (0, 10))], "grid")
-    text = qm.markdown([(cell, {"grid": s, "knn": s, "open3d": s})], ["grid", "knn", "open3d"])
-    head, rule, row = text.splitlines()
-    assert "knn: F1" in head and "open3d: F1" in head and head.count("|") == rule.count("|") == row.count("|")
-    assert "| 1.000 / 1.000 / 1.000 | 0.900 | 0 / 10 |" in row and row.endswith("| none |")
+    runs = [_run(10, 10, 10, 10, (9, 10), (0, 10))]
+    s = qm.pooled(runs, "grid")
+    row = qm.Row(cell, {"grid": s, "knn": s, "open3d": s}, qm.spreads(runs, "grid"), qm.convergence(runs, "grid"))
+    text = qm.markdown([row], ["grid", "knn", "open3d"])
+    head, rule, line = text.splitlines()
+    assert "knn: F1" in head and "open3d: F1" in head and head.count("|") == rule.count("|") == line.count("|")
+    assert "| 1.000 / 1.000 / 1.000 | 1.000 .. 1.000 [1.000, 1.000] | - / - | 0.900 |" in line
+    assert line.endswith("| 0 / 10 | 1.000 / 0.900 / 0 | 1.000 / 0.900 / 0 | none |")
 
 
 def test_grid_noise_is_the_grid_chain_with_the_derived_threshold(qm: ModuleType) -> None:
