@@ -2,25 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "quality_matrix.py"
+from tests.scripts.quality_matrix_module import load_quality_matrix
 
 
 @pytest.fixture(scope="module")
 def qm() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("quality_matrix", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["quality_matrix"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_quality_matrix()
 
 
 def _run(det: int, tp: int, found: int, truth: int, holes: tuple[int, int], flat: tuple[int, int]) -> dict[str, Any]:

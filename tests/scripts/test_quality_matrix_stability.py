@@ -7,30 +7,23 @@ seed 1 both), through the script's own synthesis, ``tofnav process`` and ``tofna
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import pytest
 
+from tests.scripts.quality_matrix_module import load_quality_matrix
 from tests.synth.small_camera import tiny_config
 from tofnav_cli.evaluation.score import cell_score, pooled
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "quality_matrix.py"
 SEEDS, FRAMES, FLAT_FRAMES = (0, 1), 6, 2
 
 
 @pytest.fixture(scope="module")
 def qm() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("quality_matrix", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["quality_matrix"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_quality_matrix()
 
 
 @pytest.fixture(scope="module")

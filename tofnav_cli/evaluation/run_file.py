@@ -239,26 +239,10 @@ def _cells_seen(truth: Any, frames: list[int]) -> npt.NDArray[np.bool_]:
 def _obstacle_seen(truth: Any, frames: list[int] | None = None) -> npt.NDArray[np.bool_] | None:
     """True obstacle cells seen above the step (in ``frames``, default all), when the truth holds what it
     takes (else None)."""
-    from tofnav_cli.evaluation.visibility import obstacle_cells_seen
+    from tofnav_cli.evaluation.visibility import truth_obstacle_returns
 
-    meta = truth.meta
-    needed = ("camera", "static_transforms", "poses", "max_step_m", "view_range_m")
-    if truth.labels is None or truth.ranges is None or any(k not in meta for k in needed):
-        return None
-    if len(meta["poses"]) != truth.labels.shape[0]:
-        return None
-    seen: npt.NDArray[np.bool_] = obstacle_cells_seen(
-        meta,
-        truth.labels,
-        truth.ranges,
-        truth.grid.cells_of,
-        truth.grid.shape,
-        float(meta["view_range_m"]),
-        float(meta["max_step_m"]),
-        truth.label_codes.get("obstacle", 2),
-        frames,
-    )
-    return seen
+    returns = truth_obstacle_returns(truth, frames)
+    return None if returns is None else returns > 0
 
 
 def _hole_closest(truth: Any, frames: list[int] | None = None) -> dict[int, float] | None:

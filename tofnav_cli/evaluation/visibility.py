@@ -144,24 +144,32 @@ def obstacle_returns(
     return out
 
 
-def obstacle_cells_seen(
-    meta: dict[str, Any],
-    labels: npt.NDArray[np.uint8],
-    ranges: npt.NDArray[np.float32],
-    cells_of: Any,
-    shape: tuple[int, int],
-    view_range_m: float,
-    min_height_m: float,
-    obstacle_code: int = 2,
+def truth_obstacle_returns(
+    truth: Any,
     frames: Iterable[int] | None = None,
-) -> npt.NDArray[np.bool_]:
-    """Cells where a true camera hit on an obstacle surface lies within the view and above the step.
-
-    ``cells_of(xy)`` maps world points (K x 2) to (rows, cols) of the grid, dropping points outside.
-    """
-    counts = obstacle_returns(meta, labels, ranges, cells_of, shape, view_range_m, min_height_m, obstacle_code, frames)
-    out: npt.NDArray[np.bool_] = counts > 0
-    return out
+    kept: Callable[[int], npt.NDArray[np.bool_] | None] | None = None,
+) -> npt.NDArray[np.int64] | None:
+    """``obstacle_returns`` of a truth directory's contents (``truth_files.Truth``) above its
+    ``max_step_m``, or None when the truth does not hold what it takes (per-frame labels and ranges,
+    camera, static transforms, a pose per frame, the step and the view range)."""
+    meta = truth.meta
+    needed = ("camera", "static_transforms", "poses", "max_step_m", "view_range_m")
+    if truth.labels is None or truth.ranges is None or any(k not in meta for k in needed):
+        return None
+    if len(meta["poses"]) != truth.labels.shape[0]:
+        return None
+    return obstacle_returns(
+        meta,
+        truth.labels,
+        truth.ranges,
+        truth.grid.cells_of,
+        truth.grid.shape,
+        float(meta["view_range_m"]),
+        float(meta["max_step_m"]),
+        truth.label_codes.get("obstacle", 2),
+        frames,
+        kept,
+    )
 
 
 def hole_closest_ranges(

@@ -102,12 +102,10 @@ def well_seen_cells(
 ) -> tuple[npt.NDArray[np.bool_] | None, dict[str, Any]]:
     """The true obstacle cells seen by ``min_returns`` kept returns in ``frames``, and how they were counted
     (or None and the reason)."""
-    from tofnav_cli.evaluation.visibility import obstacle_returns
+    from tofnav_cli.evaluation.visibility import truth_obstacle_returns
 
     info: dict[str, Any] = {"min_returns": min_returns}
-    meta = truth.meta
-    needed = ("camera", "static_transforms", "poses", "max_step_m", "view_range_m")
-    if truth.labels is None or truth.ranges is None or any(k not in meta for k in needed):
+    if truth_obstacle_returns(truth, frames=[]) is None:
         return None, {**info, "reason": "the truth holds no per-frame labels, ranges and poses"}
     applied = applied_threshold(run_meta)
     if isinstance(applied, str):
@@ -121,17 +119,7 @@ def well_seen_cells(
     kept = kept_returns(recording, run_meta, index_of, set(frames), applied.threshold, shape)
     if isinstance(kept, str):
         return None, {**info, "reason": kept}
-    counts = obstacle_returns(
-        meta,
-        truth.labels,
-        truth.ranges,
-        truth.grid.cells_of,
-        truth.grid.shape,
-        float(meta["view_range_m"]),
-        float(meta["max_step_m"]),
-        truth.label_codes.get("obstacle", 2),
-        frames=frames,
-        kept=kept.get,
-    )
+    counts = truth_obstacle_returns(truth, frames, kept.get)
+    assert counts is not None  # checked above
     cells: npt.NDArray[np.bool_] = counts >= min_returns
     return cells, info
