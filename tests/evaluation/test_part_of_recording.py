@@ -127,3 +127,15 @@ def test_well_seen_cells_follow_the_runs_threshold(runs: dict[str, Any]) -> None
     configuration["amplitude_filter"]["mode"] = "noise"
     cells, info = well_seen_cells(truth, {**older, "configuration": json.dumps(configuration)}, frames)
     assert cells is None and "no derived threshold" in info["reason"]
+
+
+def test_the_table_says_what_it_asked_for(runs: dict[str, Any]) -> None:
+    from typer.testing import CliRunner
+
+    from tofnav_cli.cli.app import app
+
+    r = CliRunner().invoke(app, ["evaluate", str(runs["run"]), "--truth", str(runs["whole"].truth_dir)])
+    assert r.exit_code == 0, r.output
+    text = " ".join(r.output.split())
+    assert "well-seen obstacles" in text and f"seen cells from the run's {FIRST} of {FRAMES} frames" in text
+    assert "true obstacle cells seen by >= 20 returns of amplitude >= 150 (run: mode threshold)" in text
