@@ -2,25 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "quality_matrix.py"
+from tests.scripts.quality_matrix_module import load_quality_matrix
 
 
 @pytest.fixture(scope="module")
 def qm() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("quality_matrix", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["quality_matrix"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_quality_matrix()
 
 
 def _run(det: int, tp: int, found: int, truth: int, holes: tuple[int, int], flat: tuple[int, int]) -> dict[str, Any]:
@@ -68,11 +60,14 @@ def test_pooled_counts_over_seeds_and_failures(qm: ModuleType) -> None:
 
 def test_markdown_table_has_the_extra_chains(qm: ModuleType) -> None:
     cell = qm.Cell("wiggle", qm.ARTIFACTS["wiggle"][0], "thesis", "depth")
-    s = qm.pooled([_run(10, 10, 10, 10, (9, 10), (0, 10))], "grid")
-    text = qm.markdown([(cell, {"grid": s, "knn": s, "open3d": s})], ["grid", "knn", "open3d"])
-    head, rule, row = text.splitlines()
-    assert "knn: F1" in head and "open3d: F1" in head and head.count("|") == rule.count("|") == row.count("|")
-    assert "| 1.000 / 1.000 / 1.000 | 0.900 | 0 / 10 |" in row and row.endswith("| none |")
+    runs = [_run(10, 10, 10, 10, (9, 10), (0, 10))]
+    s = qm.pooled(runs, "grid")
+    row = qm.Row(cell, {"grid": s, "knn": s, "open3d": s}, qm.spreads(runs, "grid"), qm.convergence(runs, "grid"))
+    text = qm.markdown([row], ["grid", "knn", "open3d"])
+    head, rule, line = text.splitlines()
+    assert "knn: F1" in head and "open3d: F1" in head and head.count("|") == rule.count("|") == line.count("|")
+    assert "| 1.000 / 1.000 / 1.000 | 1.000 .. 1.000 [1.000, 1.000] | - / - | 0.900 |" in line
+    assert line.endswith("| 0 / 10 | 1.000 / 0.900 / 0 | 1.000 / 0.900 / 0 | none |")
 
 
 def test_grid_noise_is_the_grid_chain_with_the_derived_threshold(qm: ModuleType) -> None:
