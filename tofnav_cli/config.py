@@ -451,6 +451,21 @@ class HoleConfig:
         "coherent, range noise and outliers beyond the ground are scattered",
         FRACTION,
     )
+    far_ray_cell_rays: int = param(
+        3,
+        "rays",
+        "beyond 3.3.1",
+        "far test: a cell that this many evidence rays passed over below the ground, from the ground plane to "
+        "their return, is a hole cell: the hole up to its far wall (0 = only the cells where they cross the plane)",
+        whole(0),
+    )
+    far_ray_end_sigmas: float = param(
+        1.0,
+        "",
+        "beyond 3.3.1",
+        "far test: such a ray's stretch below the ground ends this many std of its range noise before its return",
+        NON_NEGATIVE,
+    )
     saturated_occludes: bool = param(
         True,
         "",

@@ -4,9 +4,10 @@ The stored digests were computed from the chain as it was before its stages were
 shows that the outputs are still byte-identical. Since then they were regenerated only for intended
 changes, each naming what changed: the run stopped copying the input frames by default and
 ``/tofnav/filtered`` kept only x y z and a uint8 label; the hole detector learnt saturated pixels and
-far runs (the hole scene's costmap, holes and CSV). Every other digest is still that of before the
-re-slicing. Regenerate them only for an intended change of the
-outputs, from the tree whose outputs are the reference:
+far runs (the hole scene's costmap, holes and CSV); the far test's rays learnt to mark the cells they
+passed over below the ground (the hole scene's costmap, holes and CSV again). Every other digest is
+still that of before the re-slicing. Regenerate them only for an intended change of the outputs, from
+the tree whose outputs are the reference:
 
     PYTHONPATH=$PWD python -m tests.chain.output_digests tests/data/chain_digests.json
 """

@@ -1,4 +1,9 @@
-"""Hole cells of pits off the centre line: the far wall seen into is marked, not only where rays cross the ground."""
+"""Hole cells of pits off the centre line: the far wall seen into is marked, not only where rays cross the ground.
+
+Near (within the missing-ground test's range) the returns from below the ground mark their own cells; far
+off, where dark returns are not kept, the rays of the far test mark the cells they passed over below the
+ground, up to their return.
+"""
 
 import numpy as np
 
@@ -9,13 +14,14 @@ from tofnav_cli.evaluation.score import RunAccumulator
 from tofnav_cli.evaluation.truth_files import TruthGrid
 
 OFF_CENTRE = Scene(pits=[Pit((1.5, -1.4), (2.3, -0.45), 0.5)])
+FAR_OFF_CENTRE = Scene(pits=[Pit((3.0, -1.3), (3.9, -0.5), 0.5)])  # 3.0 .. 3.9 m ahead: only the far test sees it
 
 
-def _hole_recall(config: Config, frames: int = 6) -> tuple[float, float]:
+def _hole_recall(config: Config, frames: int = 6, scene: Scene = OFF_CENTRE) -> tuple[float, float]:
     """Hole-cell recall and precision of a short drive towards the pit, scored as ``tofnav evaluate``."""
-    chain_frames, tf, hits = drive(OFF_CENTRE, frames, 0.05)
-    origin, shape = (-1.0, -3.0), (120, 100)
-    obstacles, holes_, seen = truth_cells(OFF_CENTRE, hits, 0.05, origin, shape)
+    chain_frames, tf, hits = drive(scene, frames, 0.05)
+    origin, shape = (-1.0, -3.0), (120, 120)
+    obstacles, holes_, seen = truth_cells(scene, hits, 0.05, origin, shape)
     acc = RunAccumulator(TruthGrid(0.05, origin, obstacles, holes_, seen))
     for r in run_chain(chain_frames, tf, config):
         acc.add_frame(np.zeros((0, 2)), r.costmap.cell_centres(r.costmap.holes), True)
@@ -27,3 +33,12 @@ def test_the_far_wall_of_a_pit_off_the_centre_line_is_a_hole_cell() -> None:
     recall, precision = _hole_recall(Config())
     assert precision == 1.0
     assert recall >= 0.9
+
+
+def test_a_far_pit_off_the_centre_line_is_marked_up_to_its_far_wall() -> None:
+    recall, precision = _hole_recall(Config(), frames=4, scene=FAR_OFF_CENTRE)
+    assert precision == 1.0
+    assert recall >= 0.9
+    crossing_only = Config()
+    crossing_only.holes.far_ray_cell_rays = 0
+    assert _hole_recall(crossing_only, frames=4, scene=FAR_OFF_CENTRE)[0] < 0.7  # the cells where rays cross the plane

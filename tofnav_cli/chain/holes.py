@@ -587,6 +587,53 @@ def return_cells(
     return out
 
 
+def ray_cells(
+    evidence: npt.NDArray[np.bool_],
+    raw_range: npt.NDArray[np.floating],
+    sigma: npt.NDArray[np.floating],
+    model: GroundModel,
+    origin_xy: npt.NDArray[np.float64],
+    cell_m: float,
+    end_sigmas: float,
+    min_rays: int,
+    min_hole_cells: int,
+) -> npt.NDArray[np.float64]:
+    """Centres (K x 2, base frame) of the cells that at least ``min_rays`` evidence rays passed over below the ground.
+
+    An evidence ray crossed the ground plane at its expected range and returned from farther along:
+    between the two it ran below the ground, so every cell under that stretch lies over the hole, up to
+    its far wall. The stretch ends at the raw return less ``end_sigmas`` times its range noise ``sigma``
+    (std, m), so that noise does not carry it past the wall; a cell counts each ray once.
+    """
+    sel = evidence & np.isfinite(model.expected_range) & np.isfinite(raw_range)
+    if min_rays <= 0 or not sel.any():
+        return np.zeros((0, 2))
+    start = model.expected_range[sel]
+    end = raw_range[sel].astype(np.float64) - end_sigmas * np.nan_to_num(sigma[sel].astype(np.float64), posinf=np.inf)
+    keep = end > start
+    if not keep.any():
+        return np.zeros((0, 2))
+    start, end = start[keep], end[keep]
+    crossing = model.expected_xy[sel][keep] - origin_xy[:2]
+    step = cell_m / 2.0  # the horizontal run of a ray is shorter than its range: no cell is stepped over
+    n = np.ceil((end - start) / step).astype(np.int64) + 1
+    ray = np.repeat(np.arange(start.size), n)
+    offset = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    t = np.minimum(start[ray] + offset * step, end[ray])
+    xy = origin_xy[:2] + crossing[ray] * (t / start[ray])[:, None]
+    keys = np.floor(xy / cell_m).astype(np.int64)
+    low = keys.min(axis=0)
+    shape = keys.max(axis=0) - low + 1
+    if int(shape[0]) * int(shape[1]) > MAX_ZONE_TABLE:
+        return np.zeros((0, 2))
+    flat = (keys[:, 0] - low[0]) * shape[1] + (keys[:, 1] - low[1])
+    pairs = np.unique(ray * int(shape[0] * shape[1]) + flat)  # each ray once per cell
+    counts = np.bincount(pairs % int(shape[0] * shape[1]), minlength=int(shape[0] * shape[1]))
+    ij = np.argwhere(keep_groups(counts.reshape(int(shape[0]), int(shape[1])) >= min_rays, min_hole_cells))
+    out: npt.NDArray[np.float64] = ((ij + low + 0.5) * cell_m).astype(np.float64)
+    return out
+
+
 def zone_cells(
     zone: Zone, model: GroundModel | None, labels: npt.NDArray[np.uint8], cell_m: float
 ) -> npt.NDArray[np.float64]:

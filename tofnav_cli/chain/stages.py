@@ -14,7 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.chain import filters, holes, normals, open3d_naive, outliers, traversability, voxel
-from tofnav_cli.chain.average import TemporalAverage
+from tofnav_cli.chain.average import TemporalAverage, range_noise
 from tofnav_cli.config import (
     AmplitudeFilterConfig,
     AverageFilterConfig,
@@ -481,6 +481,23 @@ def find_holes(
             far = holes.keep_groups(far, h.far_min_pixels)
             evidence |= far
             cells.append(holes.evidence_cells(far, far_model, h.cell_m))
+            if h.far_ray_cell_rays > 0 and far.any():
+                raw_range = np.linalg.norm(view.frame.points, axis=-1)
+                sigma = range_noise(view.frame.amplitude, far.shape, noise.noise_scale, noise.noise_floor_m)
+                origin = view.base_from_camera[:3, 3]
+                cells.append(
+                    holes.ray_cells(
+                        far,
+                        raw_range,
+                        sigma,
+                        far_model,
+                        origin,
+                        h.cell_m,
+                        h.far_ray_end_sigmas,
+                        h.far_ray_cell_rays,
+                        h.min_hole_cells,
+                    )
+                )
         if h.return_cell_points > 0 and below.any():
             below_xy = pixels.base[below][:, :2]
             cells.append(holes.return_cells(below_xy, h.cell_m, h.return_cell_points, h.min_hole_cells))
