@@ -25,13 +25,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 
 from tofnav_cli.config import LocalPlannerConfig, RobotConfig
 from tofnav_cli.core.arrays import Table
 from tofnav_cli.errors import InputError
 from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL, footprint_radii
 from tofnav_cli.planning import rollout
+from tofnav_cli.planning.distance import distance_cells
 from tofnav_cli.planning.grid import PlanningGrid
 
 LOCAL_PLANNERS = ("dwa", "rollout")
@@ -82,27 +82,28 @@ class CollisionChecker:
         self.grid = grid
         self.blocked = grid.blocked(allow_unknown)
         self.outline = footprint_outline(footprint, grid.resolution / 2)
+        self.pieces = rollout.outline_pieces(self.outline, grid.resolution)
         _, self.circumscribed = footprint_radii(footprint)
         lethal = grid.costs == LETHAL
         self.lethal = lethal
         if lethal.any():
-            self.distance: Array = ndimage.distance_transform_edt(~lethal) * grid.resolution
+            self.distance: Array = distance_cells(~lethal) * grid.resolution
         else:
             self.distance = np.full(grid.shape, np.inf)
-        self._placement = (float(grid.origin[0]), float(grid.origin[1]), float(grid.resolution))
+        self.placement = (float(grid.origin[0]), float(grid.origin[1]), float(grid.resolution))
 
     def lookup(self, xy: Array, table: Table, outside: float) -> Array:
         """``table`` at the cells of the points ``xy`` (..., 2), ``outside`` beyond the grid, as float64."""
         flat = xy.reshape(-1, 2)
         x, y = np.ascontiguousarray(flat[:, 0]), np.ascontiguousarray(flat[:, 1])
         values = np.asarray(table, np.float64)
-        out = rollout.lookup_cells(x, y, values, float(outside), *self._placement)
+        out = rollout.lookup_cells(x, y, values, float(outside), *self.placement)
         return out.reshape(xy.shape[:-1])
 
     def highest_cost(self, poses: Array, table: Array, outside: float) -> Array:
         """Per trajectory of ``poses`` (S, K, 3), the highest ``table`` value along it."""
         x, y = np.ascontiguousarray(poses[..., 0]), np.ascontiguousarray(poses[..., 1])
-        return rollout.highest_along(x, y, table, float(outside), *self._placement)
+        return rollout.highest_along(x, y, table, float(outside), *self.placement)
 
     def clearance(self, poses: Array) -> Array:
         """Distance from each pose's footprint outline to the nearest lethal cell centre, metres."""
@@ -123,13 +124,69 @@ class CollisionChecker:
             np.cos(flat[:, 2]),
             np.sin(flat[:, 2]),
             self.outline,
+            self.pieces,
             self.blocked,
             self.distance,
             self.lethal,
             near_m,
-            *self._placement,
+            *self.placement,
         )
         return out.reshape(poses.shape[:-1])
+
+
+class Rollouts:
+    """One control step's samples simulated, checked and measured: two compiled calls around numpy's
+    cosines and sines of the headings (the same values the positions and the footprint checks use)."""
+
+    def __init__(
+        self,
+        checker: CollisionChecker,
+        path_distance: Array,
+        costs: Array,
+        *,
+        sim_time: float,
+        steps: int,
+        acc_v: float | None = None,
+        acc_w: float | None = None,
+    ) -> None:
+        self.checker = checker
+        self.path_distance = path_distance
+        self.costs = costs
+        self.steps = steps
+        self.dt = sim_time / steps
+        self.ramp = acc_v is not None and acc_w is not None
+        self.v_step = acc_v * self.dt if acc_v is not None else 0.0
+        self.w_step = acc_w * self.dt if acc_w is not None else 0.0
+        self.near_m = checker.circumscribed + checker.grid.resolution
+
+    def score(
+        self, pose: tuple[float, float, float], v0: float, w0: float, v: Array, w: Array
+    ) -> tuple[Array, Array, npt.NDArray[np.bool_], Array, Array, Array, Array]:
+        """Positions x, y (S, steps + 1); per sample: collides, path distance at the end, highest cost
+        along it, first-step speed and turn rate."""
+        vel, first_v, first_w, yaw = rollout.sample_rollouts(
+            float(v0), float(w0), float(pose[2]), v, w, self.v_step, self.w_step, self.steps, self.ramp, self.dt
+        )
+        check = self.checker
+        xs, ys, collide, end_distance, highest = rollout.score_rollouts(
+            float(pose[0]),
+            float(pose[1]),
+            vel,
+            np.cos(yaw),
+            np.sin(yaw),
+            self.dt,
+            check.outline,
+            check.pieces,
+            check.blocked,
+            check.distance,
+            check.lethal,
+            self.near_m,
+            self.path_distance,
+            self.costs,
+            float(INSCRIBED - 1),
+            *check.placement,
+        )
+        return xs, ys, collide, end_distance, highest, first_v, first_w
 
 
 def simulate(
@@ -186,7 +243,7 @@ def follow_plan(
     plan_mask = np.zeros(grid.shape, dtype=bool)
     rows, cols = grid.cells_of(plan_xy)
     plan_mask[rows, cols] = True
-    path_distance = ndimage.distance_transform_edt(~plan_mask) * grid.resolution
+    path_distance = distance_cells(~plan_mask) * grid.resolution
     costs = grid.costs.astype(np.float64)
     costs[costs > LETHAL - 2] = INSCRIBED - 1
     state = (float(plan[0, 0]), float(plan[0, 1]), float(plan[0, 2])) if start is None else start
@@ -207,6 +264,17 @@ def follow_plan(
         math.ceil(vmax_step * sim_time / params.sim_granularity_m),
         math.ceil(robot.max_vel_theta * sim_time / 0.05),
     )
+    rollouts = Rollouts(
+        checker,
+        path_distance,
+        costs,
+        sim_time=sim_time,
+        steps=steps,
+        acc_v=robot.acc_lim_x if mode == "rollout" else None,
+        acc_w=robot.acc_lim_theta if mode == "rollout" else None,
+    )
+    plan_x, plan_y = np.ascontiguousarray(plan_xy[:, 0]), np.ascontiguousarray(plan_xy[:, 1])
+    window = max(1, int(4 * half / grid.resolution))
     best_distance = math.inf
     best_time = 0.0
     while t < params.max_sim_time_s:
@@ -234,13 +302,9 @@ def follow_plan(
                 v_cmd, w_cmd = 0.0, 0.0
                 poses, _, _ = simulate(state, v0, w0, np.array([0.0]), np.array([0.0]), sim_time=period, steps=4)
         else:
-            ahead = plan_xy[progress:]
-            d_ahead = np.hypot(ahead[:, 0] - x, ahead[:, 1] - y)
-            near = int(np.argmin(d_ahead[: max(1, int(4 * half / grid.resolution))]))
+            near = int(np.argmin(np.hypot(plan_x[progress:][:window] - x, plan_y[progress:][:window] - y)))
             progress += near
-            inside = (np.abs(plan_xy[progress:, 0] - x) <= half) & (np.abs(plan_xy[progress:, 1] - y) <= half)
-            outside = np.nonzero(~inside)[0]
-            local_goal = plan_xy[progress + (int(outside[0]) - 1 if outside.size else len(inside) - 1)]
+            local_goal = plan_xy[progress + rollout.window_end(plan_x, plan_y, progress, x, y, half) - 1]
             horizon = sim_time if mode == "rollout" else period
             v_lo = max(robot.min_vel_x, v0 - robot.acc_lim_x * horizon)
             v_hi = min(robot.max_vel_x, v0 + robot.acc_lim_x * horizon)
@@ -248,26 +312,9 @@ def follow_plan(
             w_hi = min(robot.max_vel_theta, w0 + robot.acc_lim_theta * horizon)
             vs = _samples(v_lo, v_hi, params.vx_samples, [v0])
             ws = _samples(w_lo, w_hi, params.vtheta_samples, [0.0, w0])
-            vv, ww = (a.ravel() for a in np.meshgrid(vs, ws, indexing="ij"))
-            if mode == "rollout":
-                poses, first_v, first_w = simulate(
-                    state,
-                    v0,
-                    w0,
-                    vv,
-                    ww,
-                    sim_time=sim_time,
-                    steps=steps,
-                    acc_v=robot.acc_lim_x,
-                    acc_w=robot.acc_lim_theta,
-                )
-            else:
-                poses, first_v, first_w = simulate(state, v0, w0, vv, ww, sim_time=sim_time, steps=steps)
-            collide = checker.collides(poses).any(axis=1)
-            end = poses[:, -1, :2]
-            pdist = checker.lookup(end, path_distance, np.inf)
-            gdist = np.hypot(end[:, 0] - local_goal[0], end[:, 1] - local_goal[1])
-            occ = checker.highest_cost(poses, costs, float(INSCRIBED - 1))
+            vv, ww = np.repeat(vs, ws.size), np.tile(ws, vs.size)
+            xs, ys, collide, pdist, occ, first_v, first_w = rollouts.score(state, v0, w0, vv, ww)
+            gdist = np.hypot(xs[:, -1] - local_goal[0], ys[:, -1] - local_goal[1])
             score = params.path_distance_bias * pdist + params.goal_distance_bias * gdist + params.occdist_scale * occ
             score[collide] = np.inf
             moving = (np.abs(vv) > 1e-6) | (np.abs(ww) > 1e-6)
@@ -275,7 +322,7 @@ def follow_plan(
             best = int(np.argmin(score))
             if t >= next_snapshot:
                 snapshots.append(
-                    Snapshot(t, state, poses[:, :, :2].copy(), score.copy(), np.logical_not(collide), best)
+                    Snapshot(t, state, np.stack([xs, ys], axis=-1), score.copy(), np.logical_not(collide), best)
                 )
                 next_snapshot += snapshot_every_s
             if not np.isfinite(score[best]):

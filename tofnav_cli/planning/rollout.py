@@ -17,6 +17,25 @@ from numba import njit
 import tofnav_cli.core.compiled  # noqa: F401  (a compilation at run time says so)
 
 Array = npt.NDArray[np.float64]
+Pieces = tuple[npt.NDArray[np.int64], Array]  # see outline_pieces
+PIECE_POINTS = 8  # outline points checked together when the distance table clears them all
+CLEARED_MARGIN_M = 1e-6  # far above the rounding of the points and of the distance table
+
+
+def outline_pieces(outline: Array, resolution: float) -> Pieces:
+    """The outline cut into runs of consecutive points, each with a middle point: ((first, end, middle,
+    border) per run, reach per run). No point of a run can lie in a lethal cell when the distance of the
+    middle point's cell to the nearest lethal cell centre exceeds the reach (the run's farthest point from
+    the middle, plus a cell diagonal, which bounds both points' offsets from their cell centres), and
+    none can leave the grid when that cell is ``border`` cells inside it."""
+    index, reach = [], []
+    for first in range(0, len(outline), PIECE_POINTS):
+        end = min(first + PIECE_POINTS, len(outline))
+        middle = (first + end) // 2
+        spread = float(np.max(np.hypot(*(outline[first:end] - outline[middle]).T)))
+        index.append((first, end, middle, math.ceil(spread / resolution) + 2))
+        reach.append(spread + resolution * math.sqrt(2.0) + CLEARED_MARGIN_M)
+    return np.asarray(index, np.int64).reshape(-1, 4), np.asarray(reach, np.float64)
 
 
 @njit(cache=True, nogil=True)
@@ -58,12 +77,46 @@ def highest_along(
 
 
 @njit(cache=True, nogil=True)
+def _outline_touches(
+    x: float,
+    y: float,
+    cos_yaw: float,
+    sin_yaw: float,
+    outline: Array,
+    pieces: Pieces,
+    distance: Array,
+    lethal: npt.NDArray[np.bool_],
+    ox: float,
+    oy: float,
+    res: float,
+) -> bool:
+    """A point of the footprint outline at pose (x, y, yaw) is on a lethal cell or off the grid."""
+    rows, cols = lethal.shape
+    index, reach = pieces
+    for q in range(index.shape[0]):
+        a, border = index[q, 2], index[q, 3]
+        px = x + cos_yaw * outline[a, 0] - sin_yaw * outline[a, 1]
+        py = y + sin_yaw * outline[a, 0] + cos_yaw * outline[a, 1]
+        r, c, _ = _cell(px, py, ox, oy, res, rows, cols)
+        if border <= r < rows - border and border <= c < cols - border and distance[r, c] > reach[q]:
+            continue
+        for j in range(index[q, 0], index[q, 1]):
+            px = x + cos_yaw * outline[j, 0] - sin_yaw * outline[j, 1]
+            py = y + sin_yaw * outline[j, 0] + cos_yaw * outline[j, 1]
+            r, c, inside = _cell(px, py, ox, oy, res, rows, cols)
+            if not inside or lethal[r, c]:
+                return True
+    return False
+
+
+@njit(cache=True, nogil=True)
 def footprint_collides(
     x: Array,
     y: Array,
     cos_yaw: Array,
     sin_yaw: Array,
     outline: Array,
+    pieces: Pieces,
     blocked: npt.NDArray[np.bool_],
     distance: Array,
     lethal: npt.NDArray[np.bool_],
@@ -78,21 +131,14 @@ def footprint_collides(
     out = np.empty(x.size, np.bool_)
     for i in range(x.size):
         r, c, inside = _cell(x[i], y[i], ox, oy, res, rows, cols)
-        if not inside or blocked[r, c]:
-            out[i] = True
-            continue
-        if not distance[r, c] <= near_m:
-            out[i] = False
-            continue
-        touched = False
-        for j in range(outline.shape[0]):
-            px = x[i] + cos_yaw[i] * outline[j, 0] - sin_yaw[i] * outline[j, 1]
-            py = y[i] + sin_yaw[i] * outline[j, 0] + cos_yaw[i] * outline[j, 1]
-            r, c, inside = _cell(px, py, ox, oy, res, rows, cols)
-            if not inside or lethal[r, c]:
-                touched = True
-                break
-        out[i] = touched
+        out[i] = (
+            not inside
+            or blocked[r, c]
+            or (
+                distance[r, c] <= near_m
+                and _outline_touches(x[i], y[i], cos_yaw[i], sin_yaw[i], outline, pieces, distance, lethal, ox, oy, res)
+            )
+        )
     return out
 
 
@@ -147,3 +193,87 @@ def positions(x0: float, y0: float, vel: Array, cos_yaw: Array, sin_yaw: Array, 
             xs[i, k + 1] = xs[i, k] + vel[i, k] * cos_yaw[i, k] * dt
             ys[i, k + 1] = ys[i, k] + vel[i, k] * sin_yaw[i, k] * dt
     return xs, ys
+
+
+@njit(cache=True, nogil=True)
+def sample_rollouts(
+    v0: float,
+    w0: float,
+    yaw0: float,
+    v: Array,
+    w: Array,
+    v_step: float,
+    w_step: float,
+    steps: int,
+    ramp: bool,
+    dt: float,
+) -> tuple[Array, Array, Array, Array]:
+    """Speeds (S, steps), first-step speeds and turn rates (S,) and headings (S, steps + 1) of the samples."""
+    vel, first_v = ramp_velocities(v0, v, v_step, steps, ramp)
+    rot, first_w = ramp_velocities(w0, w, w_step, steps, ramp)
+    return vel, first_v, first_w, headings(yaw0, rot, dt)
+
+
+@njit(cache=True, nogil=True)
+def score_rollouts(
+    x0: float,
+    y0: float,
+    vel: Array,
+    cos_yaw: Array,
+    sin_yaw: Array,
+    dt: float,
+    outline: Array,
+    pieces: Pieces,
+    blocked: npt.NDArray[np.bool_],
+    distance: Array,
+    lethal: npt.NDArray[np.bool_],
+    near_m: float,
+    path_distance: Array,
+    costs: Array,
+    cost_outside: float,
+    ox: float,
+    oy: float,
+    res: float,
+) -> tuple[Array, Array, npt.NDArray[np.bool_], Array, Array]:
+    """Positions (S, steps + 1) along the headings, and per trajectory: collides, the path distance at its
+    end (inf off the grid), the highest cost along it. A trajectory's check stops at its first collision."""
+    xs, ys = positions(x0, y0, vel, cos_yaw, sin_yaw, dt)
+    count, poses = xs.shape
+    rows, cols = costs.shape
+    collide = np.zeros(count, np.bool_)
+    end_distance = np.empty(count)
+    highest = np.empty(count)
+    for i in range(count):
+        for k in range(poses):
+            r, c, inside = _cell(xs[i, k], ys[i, k], ox, oy, res, rows, cols)
+            if (
+                not inside
+                or blocked[r, c]
+                or (
+                    distance[r, c] <= near_m
+                    and _outline_touches(
+                        xs[i, k], ys[i, k], cos_yaw[i, k], sin_yaw[i, k], outline, pieces, distance, lethal, ox, oy, res
+                    )
+                )
+            ):
+                collide[i] = True
+                break
+        r, c, inside = _cell(xs[i, -1], ys[i, -1], ox, oy, res, rows, cols)
+        end_distance[i] = path_distance[r, c] if inside else np.inf
+        best = -np.inf
+        for k in range(poses):
+            r, c, inside = _cell(xs[i, k], ys[i, k], ox, oy, res, rows, cols)
+            value = costs[r, c] if inside else cost_outside
+            best = max(best, value)
+        highest[i] = best
+    return xs, ys, collide, end_distance, highest
+
+
+@njit(cache=True, nogil=True)
+def window_end(plan_x: Array, plan_y: Array, start: int, x: float, y: float, half: float) -> int:
+    """Offset from ``start`` of the first plan pose outside the square window of half side ``half`` around
+    (x, y); the number of poses from ``start`` when none is."""
+    for j in range(start, plan_x.size):
+        if not (abs(plan_x[j] - x) <= half and abs(plan_y[j] - y) <= half):
+            return j - start
+    return plan_x.size - start
