@@ -162,8 +162,9 @@ class Rollouts:
     def score(
         self, pose: tuple[float, float, float], v0: float, w0: float, v: Array, w: Array
     ) -> tuple[Array, Array, npt.NDArray[np.bool_], Array, Array, Array, Array]:
-        """Positions x, y (S, steps + 1); per sample: collides, path distance at the end, highest cost
-        along it, first-step speed and turn rate."""
+        """Every pair of the speed samples ``v`` and the turn-rate samples ``w`` (speed-major): positions
+        x, y (S, steps + 1); per pair: collides, path distance at the end, highest cost along it,
+        first-step speed and turn rate."""
         vel, first_v, first_w, yaw = rollout.sample_rollouts(
             float(v0), float(w0), float(pose[2]), v, w, self.v_step, self.w_step, self.steps, self.ramp, self.dt
         )
@@ -186,7 +187,7 @@ class Rollouts:
             float(INSCRIBED - 1),
             *check.placement,
         )
-        return xs, ys, collide, end_distance, highest, first_v, first_w
+        return xs, ys, collide, end_distance, highest, np.repeat(first_v, w.size), np.tile(first_w, v.size)
 
 
 def simulate(
@@ -313,7 +314,7 @@ def follow_plan(
             vs = _samples(v_lo, v_hi, params.vx_samples, [v0])
             ws = _samples(w_lo, w_hi, params.vtheta_samples, [0.0, w0])
             vv, ww = np.repeat(vs, ws.size), np.tile(ws, vs.size)
-            xs, ys, collide, pdist, occ, first_v, first_w = rollouts.score(state, v0, w0, vv, ww)
+            xs, ys, collide, pdist, occ, first_v, first_w = rollouts.score(state, v0, w0, vs, ws)
             gdist = np.hypot(xs[:, -1] - local_goal[0], ys[:, -1] - local_goal[1])
             score = params.path_distance_bias * pdist + params.goal_distance_bias * gdist + params.occdist_scale * occ
             score[collide] = np.inf

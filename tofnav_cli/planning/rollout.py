@@ -208,7 +208,9 @@ def sample_rollouts(
     ramp: bool,
     dt: float,
 ) -> tuple[Array, Array, Array, Array]:
-    """Speeds (S, steps), first-step speeds and turn rates (S,) and headings (S, steps + 1) of the samples."""
+    """For the speed samples ``v``: speeds (V, steps) and first-step speeds (V,); for the turn-rate samples
+    ``w``: first-step turn rates (W,) and headings (W, steps + 1). A trajectory's headings depend on its
+    turn rate alone, so the V x W trajectories share W rows of headings (and of their sines and cosines)."""
     vel, first_v = ramp_velocities(v0, v, v_step, steps, ramp)
     rot, first_w = ramp_velocities(w0, w, w_step, steps, ramp)
     return vel, first_v, first_w, headings(yaw0, rot, dt)
@@ -235,16 +237,26 @@ def score_rollouts(
     oy: float,
     res: float,
 ) -> tuple[Array, Array, npt.NDArray[np.bool_], Array, Array]:
-    """Positions (S, steps + 1) along the headings, and per trajectory: collides, the path distance at its
-    end (inf off the grid), the highest cost along it. A trajectory's check stops at its first collision."""
-    xs, ys = positions(x0, y0, vel, cos_yaw, sin_yaw, dt)
-    count, poses = xs.shape
+    """The V x W trajectories (speed row i // W, heading row i % W): positions (V W, steps + 1), and per
+    trajectory: collides, the path distance at its end (inf off the grid), the highest cost along it. A
+    trajectory's check stops at its first collision."""
+    speeds, steps = vel.shape
+    turns = cos_yaw.shape[0]
+    count = speeds * turns
     rows, cols = costs.shape
+    xs = np.empty((count, steps + 1))
+    ys = np.empty((count, steps + 1))
     collide = np.zeros(count, np.bool_)
     end_distance = np.empty(count)
     highest = np.empty(count)
     for i in range(count):
-        for k in range(poses):
+        a, b = i // turns, i % turns
+        xs[i, 0] = x0
+        ys[i, 0] = y0
+        for k in range(steps):
+            xs[i, k + 1] = xs[i, k] + vel[a, k] * cos_yaw[b, k] * dt
+            ys[i, k + 1] = ys[i, k] + vel[a, k] * sin_yaw[b, k] * dt
+        for k in range(steps + 1):
             r, c, inside = _cell(xs[i, k], ys[i, k], ox, oy, res, rows, cols)
             if (
                 not inside
@@ -252,16 +264,16 @@ def score_rollouts(
                 or (
                     distance[r, c] <= near_m
                     and _outline_touches(
-                        xs[i, k], ys[i, k], cos_yaw[i, k], sin_yaw[i, k], outline, pieces, distance, lethal, ox, oy, res
+                        xs[i, k], ys[i, k], cos_yaw[b, k], sin_yaw[b, k], outline, pieces, distance, lethal, ox, oy, res
                     )
                 )
             ):
                 collide[i] = True
                 break
-        r, c, inside = _cell(xs[i, -1], ys[i, -1], ox, oy, res, rows, cols)
+        r, c, inside = _cell(xs[i, steps], ys[i, steps], ox, oy, res, rows, cols)
         end_distance[i] = path_distance[r, c] if inside else np.inf
         best = -np.inf
-        for k in range(poses):
+        for k in range(steps + 1):
             r, c, inside = _cell(xs[i, k], ys[i, k], ox, oy, res, rows, cols)
             value = costs[r, c] if inside else cost_outside
             best = max(best, value)
