@@ -7,10 +7,12 @@ import math
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from tests.planning import local_planner_numpy as reference
 from tofnav_cli.config import Config
 from tofnav_cli.mapping.inflation import LETHAL
+from tofnav_cli.planning.distance import distance_cells
 from tofnav_cli.planning.global_planner import plan_global
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.local_planner import CollisionChecker, follow_plan, simulate
@@ -69,3 +71,30 @@ def test_rollouts_and_checks_on_random_poses(courtyard: PlanningGrid) -> None:
     np.testing.assert_array_equal(hits, theirs_checker.collides(poses.reshape(50, 100, 3)))
     assert 0 < hits.sum() < hits.size
     np.testing.assert_array_equal(ours_checker.clearance(poses), theirs_checker.clearance(poses))
+
+
+def test_a_rollout_drive_through_scattered_blocks_is_unchanged() -> None:
+    rng = np.random.default_rng(8)
+    costs = np.zeros((100, 120), np.uint8)
+    for _ in range(8):
+        r, c = rng.integers(10, 85), rng.integers(25, 95)
+        costs[r : r + rng.integers(3, 12), c : c + rng.integers(3, 12)] = LETHAL
+    grid = inflate_grid(PlanningGrid(costs, 0.05, (-0.5, 0.2)), CONFIG)
+    start, goal = (0.3, 1.0, 0.4), (4.6, 4.2, -0.5)
+    plan = plan_global(grid, start, goal, CONFIG.global_planner)
+    args = (grid, plan.poses, goal, CONFIG.robot, CONFIG.local_planner)
+    ours = follow_plan(*args, mode="rollout", start=start)
+    _same(ours, reference.follow_plan(*args, mode="rollout", start=start))
+    assert ours.reached
+
+
+def test_distance_transforms_equal_scipy() -> None:
+    rng = np.random.default_rng(2)
+    for shape, density in (((57, 91), 0.002), ((300, 240), 0.0005), ((64, 64), 0.3)):
+        mask = rng.random(shape) > density
+        np.testing.assert_array_equal(distance_cells(mask), ndimage.distance_transform_edt(mask))
+    wide = np.ones((10, 2100), bool)
+    wide[3, 5] = False
+    np.testing.assert_array_equal(distance_cells(wide), ndimage.distance_transform_edt(wide))
+    full = np.ones((5, 6), bool)
+    np.testing.assert_array_equal(distance_cells(full), ndimage.distance_transform_edt(full))
