@@ -5,10 +5,13 @@ walls and rows of shelves with cross aisles, written as a map_server YAML + PGM.
 one corner of the floor to the opposite one. Each phase is timed after one warm-up run (numba's
 compiled code is cached on disk): the global plan alone and with each local simulation (dwa, rollout);
 scipy.sparse.csgraph.dijkstra runs on the same 8-connected graph, graph build included, as
-the yardstick. The whole command is timed too (`tofnav plan --map ... --json`, start-up included),
-with its own planning_ms.
+the yardstick (best of the same number of runs), and every plan is given as a ratio to it. With
+``--lattice N`` the lattice planner searches from the start towards the goal for at most N expansions
+(its time per expansion; the corner-to-corner warehouse plan is beyond its reach). The whole command
+is timed too (`tofnav plan --map ... --json`, start-up included), with its own planning_ms.
 
     python benchmarks/plan_map.py [--map WAREHOUSE.yaml --start x,y,yaw --goal x,y,yaw] [--local none dwa rollout]
+        [--repeat R] [--lattice N]
 """
 
 from __future__ import annotations
@@ -33,9 +36,11 @@ from scipy.sparse.csgraph import dijkstra
 
 from tofnav_cli.app.plan import parse_pose, plan_on_grid
 from tofnav_cli.config import Config
+from tofnav_cli.errors import WorkFailed
 from tofnav_cli.mapping.inflation import LETHAL
-from tofnav_cli.planning.global_planner import cell_weights
+from tofnav_cli.planning.global_planner import Pose, cell_weights
 from tofnav_cli.planning.grid import PlanningGrid
+from tofnav_cli.planning.lattice import plan_lattice
 from tofnav_cli.planning.map_files import load_map_yaml, write_map_server
 from tofnav_cli.planning.maps import inflate_grid
 from tofnav_cli.planning.outcome import PlanOptions
@@ -64,6 +69,15 @@ def best_of(runs: int, func: Callable[[], object]) -> tuple[float, object]:
     return min(times) * 1000.0, out
 
 
+def lattice_attempt(grid: PlanningGrid, start: Pose, goal: Pose, config: Config, expansions: int) -> int:
+    """Expansions of a lattice search from ``start`` to ``goal`` cut at ``expansions`` (or its plan's)."""
+    try:
+        plan = plan_lattice(grid, start, goal, config.global_planner, config.robot, max_expansions=expansions)
+    except WorkFailed as failed:
+        return int(str(failed).split("expanded ")[1].split()[0])
+    return plan.settled
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", type=Path, help="a map_server YAML (default: the generated warehouse)")
@@ -71,6 +85,7 @@ def main() -> None:
     parser.add_argument("--goal", default=f"{COLS * RESOLUTION - 1.5},{ROWS * RESOLUTION - 1.5},0.0")
     parser.add_argument("--repeat", type=int, default=1, help="timed runs of each, after the warm-up run")
     parser.add_argument("--local", nargs="+", default=["none", "dwa", "rollout"])
+    parser.add_argument("--lattice", type=int, default=0, help="expansions of a lattice search (0: none)")
     args = parser.parse_args()
     config = Config()
     with tempfile.TemporaryDirectory() as tmp:
@@ -80,18 +95,22 @@ def main() -> None:
         grid = inflate_grid(load_map_yaml(map_yaml), config)
         start, goal = parse_pose(args.start, "start"), parse_pose(args.goal, "goal")
         print(f"map {map_yaml.name}: {grid.shape[1]} x {grid.shape[0]} cells; load average {os.getloadavg()}")
-        for planner, local in [("dijkstra", local) for local in args.local]:
-            options = PlanOptions(planner=planner, local=local)
-            plan_on_grid(grid, start, goal, config, options)
-            ms, outcome = best_of(args.repeat, lambda o=options: plan_on_grid(grid, start, goal, config, o, warm=False))  # type: ignore[misc]
-            local_s = outcome.local.metrics.get("simulated_s") if outcome.local is not None else None  # type: ignore[attr-defined]
-            print(f"plan {planner:8} local {local:8} {ms:9.1f} ms (simulated {local_s} s)")
         weights = cell_weights(grid.costs, config.global_planner, allow_unknown=False)
         r0, c0 = grid.cells_of(np.array([start[:2]]))
         flat = int(r0[0]) * grid.shape[1] + int(c0[0])
-        t0 = time.perf_counter()
-        dijkstra(graph(weights), indices=flat, min_only=True)
-        print(f"scipy dijkstra (graph build included) {(time.perf_counter() - t0) * 1000.0:9.1f} ms")
+        scipy_ms, _ = best_of(args.repeat, lambda: dijkstra(graph(weights), indices=flat, min_only=True))
+        print(f"scipy dijkstra (graph build included) {scipy_ms:9.1f} ms")
+        for local in args.local:
+            options = PlanOptions(planner="dijkstra", local=local)
+            plan_on_grid(grid, start, goal, config, options)
+            ms, outcome = best_of(args.repeat, lambda o=options: plan_on_grid(grid, start, goal, config, o, warm=False))  # type: ignore[misc]
+            local_s = outcome.local.metrics.get("simulated_s") if outcome.local is not None else None  # type: ignore[attr-defined]
+            print(f"plan dijkstra local {local:8} {ms:9.1f} ms {ms / scipy_ms:5.2f}x scipy (simulated {local_s} s)")
+        if args.lattice:
+            search = lambda: lattice_attempt(grid, start, goal, config, args.lattice)  # noqa: E731
+            search()
+            ms, expanded = best_of(args.repeat, search)
+            print(f"lattice search, {expanded} expansions {ms:9.1f} ms ({ms / max(1, expanded) * 1000:.1f} us each)")
         command = [sys.executable, "-m", "tofnav_cli", "plan", "--map", str(map_yaml), "--start", args.start]
         command += ["--goal", args.goal, "-o", str(Path(tmp) / "plan.mcap"), "--json", "--force"]
         t0 = time.perf_counter()

@@ -10,6 +10,7 @@ import pytest
 from tests.planning import lattice_python as reference
 from tofnav_cli.config import Config
 from tofnav_cli.mapping.inflation import LETHAL
+from tofnav_cli.planning.global_planner import cell_weights
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.lattice import arc_points, dubins_path, plan_lattice
 from tofnav_cli.planning.lattice_search import WORD_TURNS, path_cost
@@ -64,7 +65,7 @@ def test_a_search_that_gives_up_says_the_same() -> None:
 def test_primitives_shots_and_costs_on_random_poses() -> None:
     rng = np.random.default_rng(5)
     grid = _scattered()
-    weights = reference.cell_weights(grid.costs, CONFIG.global_planner, False)
+    weights = cell_weights(grid.costs, CONFIG.global_planner, False)
     finite = 0
     for _ in range(300):
         start = (float(rng.uniform(0.5, 7.0)), float(rng.uniform(-0.2, 5.5)), float(rng.uniform(-7, 7)))

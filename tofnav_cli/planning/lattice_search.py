@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -49,7 +50,7 @@ def _block_sum(a: Array, first: int, n: int) -> float:
     while i < n:
         res += a[first + i]
         i += 1
-    return res
+    return float(res)
 
 
 @njit(cache=True, nogil=True)
@@ -77,7 +78,7 @@ def _pairwise_sum(a: Array) -> float:
             runs[pending + 1, 0], runs[pending + 1, 1], runs[pending + 1, 2] = first + half, n - half, 0
             runs[pending + 2, 0], runs[pending + 2, 1], runs[pending + 2, 2] = first, half, 0
             pending += 3
-    return sums[0]
+    return float(sums[0])
 
 
 @njit(cache=True, nogil=True)
@@ -117,7 +118,7 @@ def path_cost(points: Array, weights: Array, spacing: float, ox: float, oy: floa
         w[i] = weights[r, c]
         if not math.isfinite(w[i]):
             return np.inf
-    return (_pairwise_sum(w) + 0.0) / n * (n * spacing) / res
+    return float((_pairwise_sum(w) + 0.0) / n * (n * spacing) / res)
 
 
 @njit(cache=True, nogil=True)
@@ -217,7 +218,7 @@ def _stack(chunks: list[Array]) -> Array:
 
 
 @njit(cache=True, nogil=True)
-def _grown(values: Array, size: int) -> Array:
+def _grown(values: npt.NDArray[Any], size: int) -> npt.NDArray[Any]:
     if size < values.size:
         return values
     out = np.empty(values.size * 2, values.dtype)
