@@ -11,7 +11,7 @@ the yardstick (best of the same number of runs), and every plan is given as a ra
 is timed too (`tofnav plan --map ... --json`, start-up included), with its own planning_ms.
 
     python benchmarks/plan_map.py [--map WAREHOUSE.yaml --start x,y,yaw --goal x,y,yaw] [--local none dwa rollout]
-        [--repeat R] [--lattice N]
+        [--repeat R] [--lattice N] [--no-command]
 """
 
 from __future__ import annotations
@@ -60,13 +60,16 @@ def warehouse(rows: int = ROWS, cols: int = COLS) -> PlanningGrid:
     return PlanningGrid(costs, RESOLUTION, (0.0, 0.0))
 
 
-def best_of(runs: int, func: Callable[[], object]) -> tuple[float, object]:
-    times, out = [], None
+def best_of(runs: int, func: Callable[[], object]) -> tuple[float, float, object]:
+    """Best wall-clock ms and best CPU ms (this process) of ``runs`` calls, and the last result. On a
+    shared machine the CPU time is the steadier figure."""
+    times, cpu, out = [], [], None
     for _ in range(runs):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = func()
         times.append(time.perf_counter() - t0)
-    return min(times) * 1000.0, out
+        cpu.append(time.process_time() - c0)
+    return min(times) * 1000.0, min(cpu) * 1000.0, out
 
 
 def lattice_attempt(grid: PlanningGrid, start: Pose, goal: Pose, config: Config, expansions: int) -> int:
@@ -86,6 +89,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1, help="timed runs of each, after the warm-up run")
     parser.add_argument("--local", nargs="+", default=["none", "dwa", "rollout"])
     parser.add_argument("--lattice", type=int, default=0, help="expansions of a lattice search (0: none)")
+    parser.add_argument("--no-command", action="store_true", help="leave out the timing of `tofnav plan --map`")
     args = parser.parse_args()
     config = Config()
     with tempfile.TemporaryDirectory() as tmp:
@@ -98,19 +102,26 @@ def main() -> None:
         weights = cell_weights(grid.costs, config.global_planner, allow_unknown=False)
         r0, c0 = grid.cells_of(np.array([start[:2]]))
         flat = int(r0[0]) * grid.shape[1] + int(c0[0])
-        scipy_ms, _ = best_of(args.repeat, lambda: dijkstra(graph(weights), indices=flat, min_only=True))
-        print(f"scipy dijkstra (graph build included) {scipy_ms:9.1f} ms")
+        scipy_ms, scipy_cpu, _ = best_of(args.repeat, lambda: dijkstra(graph(weights), indices=flat, min_only=True))
+        print(f"scipy dijkstra (graph build included) {scipy_ms:9.1f} ms, CPU {scipy_cpu:9.1f} ms")
         for local in args.local:
             options = PlanOptions(planner="dijkstra", local=local)
             plan_on_grid(grid, start, goal, config, options)
-            ms, outcome = best_of(args.repeat, lambda o=options: plan_on_grid(grid, start, goal, config, o, warm=False))  # type: ignore[misc]
+            plan = lambda o=options: plan_on_grid(grid, start, goal, config, o, warm=False)  # type: ignore[misc]  # noqa: E731
+            ms, cpu, outcome = best_of(args.repeat, plan)
             local_s = outcome.local.metrics.get("simulated_s") if outcome.local is not None else None  # type: ignore[attr-defined]
-            print(f"plan dijkstra local {local:8} {ms:9.1f} ms {ms / scipy_ms:5.2f}x scipy (simulated {local_s} s)")
+            print(
+                f"plan dijkstra local {local:8} {ms:9.1f} ms {ms / scipy_ms:5.2f}x scipy, "
+                f"CPU {cpu:9.1f} ms {cpu / scipy_cpu:5.2f}x scipy (simulated {local_s} s)"
+            )
         if args.lattice:
             search = lambda: lattice_attempt(grid, start, goal, config, args.lattice)  # noqa: E731
             search()
-            ms, expanded = best_of(args.repeat, search)
-            print(f"lattice search, {expanded} expansions {ms:9.1f} ms ({ms / max(1, expanded) * 1000:.1f} us each)")
+            ms, cpu, expanded = best_of(args.repeat, search)
+            each = cpu / max(1, int(expanded)) * 1000  # type: ignore[call-overload]
+            print(f"lattice search, {expanded} expansions {ms:9.1f} ms, CPU {cpu:9.1f} ms ({each:.1f} us each)")
+        if args.no_command:
+            return
         command = [sys.executable, "-m", "tofnav_cli", "plan", "--map", str(map_yaml), "--start", args.start]
         command += ["--goal", args.goal, "-o", str(Path(tmp) / "plan.mcap"), "--json", "--force"]
         t0 = time.perf_counter()
