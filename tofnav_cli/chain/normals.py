@@ -211,12 +211,16 @@ def _grid_kernel(
         yr = ys[r + m, m : m + width]
         zr = zs[r + m, m : m + width]
         halves = np.empty(width, np.int32)  # -1: no window (invalid pixel)
+        any_valid = False
         for c in range(width):
             if np.isnan(xr[c]):
                 halves[c] = -1
             else:
                 depth = max(zr[c], 1e-3)
                 halves[c] = min(max(int(radius * focal / depth) + 1, 1), max_half)
+                any_valid = True
+        if not any_valid:
+            continue  # no window in the row: its outputs keep their initial values
         n = np.zeros(width, np.float32)
         sx = np.zeros(width, np.float32)
         sy = np.zeros(width, np.float32)
@@ -237,7 +241,7 @@ def _grid_kernel(
             rr = r + i
             reach_r = abs(i - m)
             for j in range(2 * m + 1):
-                reach = max(reach_r, abs(j - m))
+                reach = np.int32(max(reach_r, abs(j - m)))  # int32 as the halves: no widening per column
                 xn = xs[rr, j : j + width]
                 yn = ys[rr, j : j + width]
                 zn = zs[rr, j : j + width]
@@ -253,9 +257,13 @@ def _grid_kernel(
                     ty[c] = dy if inside else np.float32(0.0)
                     tz[c] = dz if inside else np.float32(0.0)
                     tw[c] = np.float32(1.0) if inside else np.float32(0.0)
+                    # the extremes stored on every column (min or max with themselves where outside):
+                    # a store only where inside became a masked store, several times slower
+                    lo = hmin[c]
+                    hi = hmax[c]
                     h = hn[c]
-                    hmin[c] = min(hmin[c], h) if inside else hmin[c]
-                    hmax[c] = max(hmax[c], h) if inside else hmax[c]
+                    hmin[c] = min(lo, h if inside else lo)
+                    hmax[c] = max(hi, h if inside else hi)
                 for c in range(width):
                     dx = tx[c]
                     dy = ty[c]
