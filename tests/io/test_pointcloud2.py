@@ -127,3 +127,23 @@ def test_bad_layouts_name_the_topic() -> None:
     msg = pointcloud(MSGS, 1, [("x", 0, 7, 1), ("y", 4, 7, 1)], b"\0" * 8, 1, 1, 8)
     with pytest.raises(InputError, match="no field z"):
         xyz_and_channels(decode_pointcloud2(msg, "/cam/points"), "/cam/points")
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_a_group_of_fields_packs_the_bytes_of_one_field_at_a_time(dtype: type) -> None:
+    rng = np.random.default_rng(3)
+    xyz = rng.normal(size=(4, 5, 3)).astype(dtype)
+    xyz[1, 2] = np.nan
+    label = rng.integers(0, 5, size=(4, 5)).astype(np.uint8)
+    grouped = MSGS.pointcloud2(7, "cam", {("x", "y", "z"): xyz, "label": label}, 4, 5)
+    single = MSGS.pointcloud2(7, "cam", {"x": xyz[..., 0], "y": xyz[..., 1], "z": xyz[..., 2], "label": label}, 4, 5)
+    assert grouped.point_step == single.point_step == 13
+    assert [(f.name, f.offset, f.datatype) for f in grouped.fields] == [
+        (f.name, f.offset, f.datatype) for f in single.fields
+    ]
+    assert bytes(grouped.data) == bytes(single.data)
+    decoded = reference(
+        bytes(grouped.data), 13, 13 * 5, (4, 5), [(f.name, f.offset, f.datatype, 1) for f in grouped.fields], False
+    )
+    np.testing.assert_array_equal(decoded["y"], xyz[..., 1].astype(np.float32))
+    np.testing.assert_array_equal(decoded["label"], label)

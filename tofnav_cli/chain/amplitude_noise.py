@@ -22,6 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.chain.average import pixel_noise
+from tofnav_cli.core.arrays import finite_points
 from tofnav_cli.core.frames import ToFFrame
 
 Array = npt.NDArray[np.float64]
@@ -48,7 +49,7 @@ class NoiseFit:
 
 def row_second_differences(frame: ToFFrame) -> tuple[Array, Array]:
     """Amplitude of each pixel with both row neighbours valid, and the second difference of the ranges."""
-    valid = frame.valid & np.isfinite(frame.points).all(axis=-1) & np.isfinite(frame.amplitude)
+    valid = frame.valid & finite_points(frame.points) & np.isfinite(frame.amplitude)
     if not frame.organized or valid.shape[1] < 3:
         return np.zeros(0), np.zeros(0)
     rng = np.linalg.norm(frame.points.astype(np.float64), axis=-1)

@@ -20,6 +20,7 @@ import numpy.typing as npt
 from tofnav_cli.chain.holes import ZONE_NAMES
 from tofnav_cli.chain.pipeline import FrameResult
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.messages import CloudFields
 from tofnav_cli.io.reader import StreamKind
 from tofnav_cli.io.writer import DEFAULT_COMPRESSION, Compression
 from tofnav_cli.mapping.costmap import CostmapGrid
@@ -87,7 +88,7 @@ def write_filtered(writer: MessageWriter, result: FrameResult, log_ns: int) -> N
     shape = pts.shape[:-1]
     height, width = (shape[0], shape[1]) if len(shape) == 2 else (1, int(np.prod(shape)))
     labels = result.labels if result.labels.shape == shape else np.zeros(shape, np.uint8)
-    fields = {"x": pts[..., 0], "y": pts[..., 1], "z": pts[..., 2], "label": labels.astype(np.uint8)}
+    fields: CloudFields = {("x", "y", "z"): pts, "label": labels.astype(np.uint8)}
     msg = writer.msgs.pointcloud2(result.stamp_ns, result.frame_id, fields, height, width, dense=False)
     writer.write(FILTERED_TOPIC, "sensor_msgs/msg/PointCloud2", msg, log_ns)
 

@@ -260,11 +260,13 @@ class Chain:
         labels = classified.labels
         if labels.shape != pixels.valid.shape:
             labels = np.zeros(pixels.valid.shape, np.uint8)
+        filtered = np.array(kept.points, np.float32)  # a copy, NaN where removed
+        filtered[~kept.valid] = np.nan
         return FrameResult(
             index=frame.index,
             stamp_ns=frame.stamp_ns,
             frame_id=frame.frame_id,
-            filtered=np.where(kept.valid[..., None], kept.points, np.nan).astype(np.float32),
+            filtered=filtered,
             labels=labels,
             obstacles=voxels.obstacles,
             traversable=voxels.traversable,

@@ -26,6 +26,7 @@ from tofnav_cli.config import (
     PassThroughConfig,
     TraversabilityConfig,
 )
+from tofnav_cli.core.arrays import finite_points
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.core.transforms import invert
@@ -238,7 +239,7 @@ def rolling_costmap(config: CostmapConfig, footprint: list[list[float]]) -> Roll
 # --- pixel filters ----------------------------------------------------------------------------------
 def initial_pixels(frame: ToFFrame) -> Pixels:
     """The frame's finite valid points as float32 (the frame's own array when it is float32)."""
-    valid = frame.valid & np.isfinite(frame.points).all(axis=-1)
+    valid = frame.valid & finite_points(frame.points)
     # no stage writes into an array it was given, so the masks and the points are shared, not copied
     return Pixels(np.asarray(frame.points, np.float32), valid, valid)
 
@@ -296,7 +297,7 @@ def pixel_knn_normals(view: FrameView, pixels: BasePixels, config: NormalsConfig
     nrm, _ = normals.knn_normals(pixels.points[pixels.valid].astype(np.float64), config.neighbours)
     full = np.full(pixels.points.shape, np.nan)
     full[pixels.valid] = nrm
-    return Normals(full @ view.base_from_camera[:3, :3].T, pixels.valid & np.isfinite(full).all(axis=-1))
+    return Normals(full @ view.base_from_camera[:3, :3].T, pixels.valid & finite_points(full))
 
 
 def _classify(
@@ -431,7 +432,7 @@ def find_holes(
     zones = geometry.zones(view.base_from_camera)
     saturated = None
     if h.saturated_occludes:
-        ranged = view.frame.valid & np.isfinite(view.frame.points).all(axis=-1)
+        ranged = view.frame.valid & finite_points(view.frame.points)
         saturated = holes.saturated_pixels(ranged, view.frame.amplitude, amplitude_threshold)
     holes.check_zones(
         zones,

@@ -15,3 +15,16 @@ import numpy.typing as npt
 FloatArray: TypeAlias = npt.NDArray[np.floating[Any]]  # float16, float32 or float64
 IntArray: TypeAlias = npt.NDArray[np.integer[Any]]  # any signed or unsigned integer width
 Table: TypeAlias = npt.NDArray[np.bool_ | np.floating[Any] | np.integer[Any]]  # a grid of flags, metres or costs
+
+
+def finite_points(points: FloatArray) -> npt.NDArray[np.bool_]:
+    """Which points of a (..., 3) array have three finite coordinates.
+
+    The same mask as ``np.isfinite(points).all(axis=-1)``, one coordinate plane at a time: numpy's
+    reduction over a trailing axis of three runs its inner loop three elements long, some twenty times
+    slower on a 204 x 204 frame.
+    """
+    finite: npt.NDArray[np.bool_] = np.isfinite(points[..., 0])
+    for axis in range(1, points.shape[-1]):
+        finite &= np.isfinite(points[..., axis])
+    return finite

@@ -5,7 +5,7 @@ Only standard message types: sensor_msgs, nav_msgs, geometry_msgs, visualization
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -19,6 +19,9 @@ from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform
 _STORES: dict[int, Typestore] = {}
 
 UINT8, FLOAT32 = 2, 7  # sensor_msgs/PointField datatypes
+# a PointCloud2's fields by name (str); a tuple of names takes the last axis of its array, one name per
+# element. The keys are Any as Mapping is invariant in them: a dict of str keys is accepted as well.
+CloudFields = Mapping[Any, npt.NDArray[Any]]
 
 
 def typestore(ros_version: int = 2) -> Typestore:
@@ -57,19 +60,27 @@ class MessageFactory:
         self,
         stamp_ns: int,
         frame_id: str,
-        fields: dict[str, npt.NDArray[Any]],
+        fields: CloudFields,
         height: int,
         width: int,
         dense: bool = False,
     ) -> Any:
         """Fields packed in the given order, one point per pixel (organized when height > 1): uint8 arrays
-        as UINT8, everything else as FLOAT32."""
-        kinds = [(n, "u1" if np.asarray(a).dtype == np.uint8 else "<f4") for n, a in fields.items()]
-        packed = np.empty(height * width, dtype=np.dtype(kinds))
-        for name, array in fields.items():
-            packed[name] = np.asarray(array).reshape(-1)
+        as UINT8, everything else as FLOAT32. A tuple of names takes the last axis of its array, one name
+        per element (``{("x", "y", "z"): points}`` for a (..., 3) array)."""
+        count = height * width
+        kinds: list[tuple[str, str]] = []
+        for key, array in fields.items():
+            kind = "u1" if np.asarray(array).dtype == np.uint8 else "<f4"
+            kinds += [(n, kind) for n in (key if isinstance(key, tuple) else (key,))]
+        packed = np.empty(count, dtype=np.dtype(kinds))
+        for key, array in fields.items():
+            if isinstance(key, tuple):
+                _pack_group(packed, key, np.asarray(array).reshape(count, len(key)))
+            else:
+                packed[key] = np.asarray(array).reshape(-1)
         point_field = self._t("sensor_msgs/msg/PointField")
-        offsets = {n: int(packed.dtype.fields[n][1]) for n in fields} if packed.dtype.fields else {}
+        offsets = {n: int(packed.dtype.fields[n][1]) for n, _ in kinds} if packed.dtype.fields else {}
         step = packed.dtype.itemsize
         return self._t("sensor_msgs/msg/PointCloud2")(
             header=self.header(stamp_ns, frame_id),
@@ -270,3 +281,19 @@ class MessageFactory:
 
     def marker_array(self, markers: list[Any]) -> Any:
         return self._t("visualization_msgs/msg/MarkerArray")(markers=markers)
+
+
+def _pack_group(packed: npt.NDArray[np.void], names: tuple[str, ...], values: npt.NDArray[Any]) -> None:
+    """Fill the consecutive fields ``names`` of every record from the columns of ``values`` (N x k).
+
+    float32 columns in the records' byte order go in as one block of 4 k bytes per record: a field at a
+    time, numpy copies 4 bytes per step into records of another size, three times slower for x y z.
+    """
+    first = packed.dtype.fields[names[0]][1] if packed.dtype.fields else 0
+    block = np.dtype((np.void, 4 * len(names)))
+    if values.dtype == np.dtype("<f4") and packed.dtype.fields is not None:
+        target = np.ndarray(packed.shape, block, packed, int(first), (packed.dtype.itemsize,))
+        target[...] = np.ascontiguousarray(values).view(block).reshape(packed.shape)
+        return
+    for i, name in enumerate(names):
+        packed[name] = values[:, i]

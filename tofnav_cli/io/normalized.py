@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import LaserScan, Odometry, StampedTransform, ToFFrame
 from tofnav_cli.core.transforms import TransformBuffer, quaternion_from_matrix
+from tofnav_cli.io.messages import CloudFields
 from tofnav_cli.io.writer import RecordingWriter
 
 POINTS_TOPIC = "/tof/points"
@@ -24,10 +25,8 @@ TF_STATIC_TOPIC = "/tf_static"
 def write_frame(writer: RecordingWriter, frame: ToFFrame, topic: str = POINTS_TOPIC, log_ns: int | None = None) -> None:
     """One frame as an organized PointCloud2 (x y z amplitude intensity, float32)."""
     pts = frame.points
-    fields = {
-        "x": pts[..., 0],
-        "y": pts[..., 1],
-        "z": pts[..., 2],
+    fields: CloudFields = {
+        ("x", "y", "z"): pts,
         "amplitude": frame.amplitude,
         "intensity": frame.intensity,
     }
