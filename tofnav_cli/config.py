@@ -256,6 +256,17 @@ class JumpEdgeConfig:
     min_jump_m: float = param(
         0.05, "m", "3.1.2", "range steps shorter than this are noise, not jump edges", NON_NEGATIVE
     )
+    smooth_tolerance: float = param(
+        0.5,
+        "",
+        "beyond 3.1.2",
+        "a pixel whose steps to its neighbours above and below differ by at most this fraction of the longer"
+        " is on a smooth surface at grazing incidence and kept; 0: off",
+        within(0.0, 1.0),
+    )
+    keep_slivers: bool = param(
+        True, "", "beyond 3.1.2", "a pixel nearer than both its neighbours along an image axis (a thin upright) is kept"
+    )
 
 
 @dataclass

@@ -258,7 +258,10 @@ def average(view: FrameView, pixels: Pixels, buffer: TemporalAverage) -> Pixels:
 def jump_edge(view: FrameView, pixels: Pixels, config: JumpEdgeConfig) -> Pixels:
     if not view.organized:
         return pixels
-    valid = filters.jump_edge_filter(pixels.valid, pixels.points, config.max_angle_deg, config.min_jump_m)
+    c = config
+    valid = filters.jump_edge_filter(
+        pixels.valid, pixels.points, c.max_angle_deg, c.min_jump_m, c.smooth_tolerance, c.keep_slivers
+    )
     return replace(pixels, valid=valid)
 
 
