@@ -265,7 +265,11 @@ class JumpEdgeConfig:
         within(0.0, 1.0),
     )
     keep_slivers: bool = param(
-        True, "", "beyond 3.1.2", "a pixel nearer than both its neighbours along an image axis (a thin upright) is kept"
+        False,
+        "",
+        "beyond 3.1.2",
+        "a pixel nearer than both its neighbours along an image axis (a thin upright) is kept; off: under"
+        " constant range noise it keeps noisy pixels too",
     )
 
 

@@ -5,10 +5,10 @@ shows that the outputs are still byte-identical. Since then they were regenerate
 changes, each naming what changed: the run stopped copying the input frames by default and
 ``/tofnav/filtered`` kept only x y z and a uint8 label; the hole detector learnt saturated pixels and
 far runs (the hole scene's costmap, holes and CSV); the jump-edge filter learnt to keep surfaces at
-grazing incidence and slivers (``jump_edge.smooth_tolerance``, ``keep_slivers``: more pixels reach the
-classification: the filtered cloud, traversable points, costmaps, hole markers and CSV of both scenes
-changed, and the hole scene's obstacles with knn and open3d). Every other
-digest is still that of before the re-slicing. Regenerate them only for an intended change of the
+grazing incidence (``jump_edge.smooth_tolerance``: more pixels reach the classification, so the
+filtered cloud, traversable points, costmaps, hole markers and CSV of both scenes changed, and the hole
+scene's obstacles with knn and open3d). Every other digest is still that of before the re-slicing.
+Regenerate them only for an intended change of the
 outputs, from the tree whose outputs are the reference:
 
     PYTHONPATH=$PWD python -m tests.chain.output_digests tests/data/chain_digests.json

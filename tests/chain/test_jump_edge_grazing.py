@@ -1,4 +1,4 @@
-"""The jump-edge filter keeps surfaces at grazing incidence and thin uprights, and still drops flying pixels.
+"""The jump-edge filter keeps surfaces at grazing incidence (thin uprights on request), drops flying pixels.
 
 A kerb top a little above the climbable step, seen from 2 m, lies at about 7 deg from grazing: its rows
 are 6 cm apart in range, a step along the line of sight longer than the jump, so the thesis rule took
@@ -34,10 +34,12 @@ def _found(config: Config) -> tuple[float, float]:
 
 def test_a_kerb_top_at_grazing_incidence_and_a_thin_post_are_found() -> None:
     top, post = _found(Config())
-    assert top > 0.3 and post > 0.3
+    assert top > 0.3
+    slivers = Config()
+    slivers.jump_edge.keep_slivers = True
+    assert _found(slivers)[1] > 0.3
     thesis = Config()
     thesis.jump_edge.smooth_tolerance = 0.0
-    thesis.jump_edge.keep_slivers = False
     top, post = _found(thesis)
     assert top < 0.1 and post == 0.0  # the thesis rule: both were flying pixels
 

@@ -110,7 +110,7 @@ def _alike(a: tuple[float, float, float], b: tuple[float, float, float], toleran
     """Two steps between neighbouring points alike: their difference within ``tolerance`` of the longer."""
     d = np.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
     longer = max(np.sqrt(a[0] ** 2 + a[1] ** 2 + a[2] ** 2), np.sqrt(b[0] ** 2 + b[1] ** 2 + b[2] ** 2))
-    return d <= tolerance * longer  # NaN (an invalid pixel): not alike
+    return bool(d <= tolerance * longer)  # NaN (an invalid pixel): not alike
 
 
 @njit(cache=True, nogil=True)
