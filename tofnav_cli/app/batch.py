@@ -17,7 +17,7 @@ import logging
 import os
 import sys
 import tempfile
-import time
+import threading
 import uuid
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -252,11 +252,11 @@ def up_to_date(task: Task) -> bool:
     meta = tofnav_metadata(task.output)
     if meta is None or "configuration" not in meta or "run_options" not in meta:
         return False
-    return (
+    return (  # the input's digest last: it reads the whole input
         meta.get("tofnav_version") == __version__
-        and meta.get("input_digest") == input_digest(task.path)
         and configuration_digest(json.loads(meta["configuration"])) == configuration_digest(task.config.to_dict())
         and json.loads(meta["run_options"]) == json.loads(json.dumps(task.run_options()))
+        and meta.get("input_digest") == input_digest(task.path)
     )
 
 
@@ -283,17 +283,33 @@ def skipped_summary(task: Task) -> Summary:
 
 
 def _cancel_checker(event_name: str) -> Wrap:
-    """A wrap for a task's stream that raises ``BatchCancelled`` soon after the batch's event is set."""
+    """A wrap for a task's stream that raises ``BatchCancelled`` soon after the batch's event is set.
+
+    The task asks the scheduler once, as it starts (a task queued before the cancel ends at once);
+    then a thread of its own waits on the event at the scheduler, so that the run's own thread never
+    waits for a round trip (one every half second would hold it about 1 % of its time)."""
 
     def wrap(items: Iterator[Event]) -> Iterator[Event]:
         event = _distributed().Event(event_name)
-        checked = 0.0  # the first item checks: a task queued before the cancel ends at once
-        for item in items:
-            if time.monotonic() - checked > CANCEL_POLL_S:
-                checked = time.monotonic()
-                if event.is_set():
+        if event.is_set():
+            raise BatchCancelled
+        cancelled, ended = threading.Event(), threading.Event()
+
+        def watch() -> None:
+            with contextlib.suppress(Exception):  # the worker closing ends the wait too
+                while not ended.is_set():
+                    if event.wait(timeout=CANCEL_POLL_S):
+                        cancelled.set()
+                        return
+
+        threading.Thread(target=watch, name="tofnav-cancel-watch", daemon=True).start()
+        try:
+            for item in items:
+                if cancelled.is_set():
                     raise BatchCancelled
-            yield item
+                yield item
+        finally:
+            ended.set()
 
     return wrap
 
@@ -339,12 +355,17 @@ def worker_threads(jobs: int, cores: int | None = None) -> dict[str, str]:
 def _local_cluster(jobs: int, processes: bool, local_directory: str | None = None) -> Any:
     import dask
 
-    # the scheduler's workspace follows the configuration, the workers' the argument
-    config = {"temporary-directory": local_directory} if local_directory is not None else {}
+    distributed = _distributed()  # first: its defaults join dask's configuration as it is imported
+    # the scheduler's workspace follows the configuration, the workers' the argument; a worker is
+    # given its next run when it finishes one (not one ahead), so that the longest runs go first and
+    # no run waits behind another on a busy worker while one is idle
+    config: dict[str, Any] = {"distributed.scheduler.worker-saturation": 1.0}
+    if local_directory is not None:
+        config["temporary-directory"] = local_directory
     with dask.config.set(config):
         # a worker process takes its own environment (an in-process worker has none of its own)
         own_env = {"env": worker_threads(jobs)} if processes else {}
-        return _distributed().LocalCluster(
+        return distributed.LocalCluster(
             n_workers=jobs,
             threads_per_worker=1,
             processes=processes,
@@ -418,7 +439,14 @@ def _run_on(client: Any, tasks: list[Task], on_done: IndexedDone) -> None:
     event_name = f"tofnav-batch-{uuid.uuid4().hex}"
     event = dask.Event(event_name, client=client)
     futures = [
-        client.submit(_run_on_worker, task, event_name, pure=False, key=f"tofnav-{i}-{uuid.uuid4().hex}")
+        client.submit(
+            _run_on_worker,
+            task,
+            event_name,
+            pure=False,
+            key=f"tofnav-{i}-{uuid.uuid4().hex}",
+            priority=_input_bytes(task.path),  # the longest first: the batch ends sooner
+        )
         for i, task in enumerate(tasks)
     ]
     index = {future.key: i for i, future in enumerate(futures)}
@@ -433,6 +461,15 @@ def _run_on(client: Any, tasks: list[Task], on_done: IndexedDone) -> None:
     except BaseException:
         _cancel(client, event, futures)
         raise
+
+
+def _input_bytes(path: Path) -> int:
+    """The size of an input, a file or a directory: how long its run takes, roughly."""
+    with contextlib.suppress(OSError):
+        if path.is_dir():
+            return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+        return path.stat().st_size
+    return 0
 
 
 def _cancel(client: Any, event: Any, futures: list[Any], grace_s: float = 10.0) -> None:
