@@ -7,9 +7,12 @@ the resident memory of the process and of each worker process every 0.1 s. It re
 
 - the wall clock of each mode, the cores each used on average (CPU seconds / wall clock) and the
   speed-up (serial / 2 workers);
-- the ceiling of that speed-up on this machine: the 2-worker run's CPU seconds spread evenly over the
-  cores, ``wall_1 / (cpu_2 / cores)``; a serial run that already keeps more than one core busy leaves
-  less to gain;
+- the ceiling of that speed-up on this machine: the serial wall clock over the 2-worker run's CPU
+  seconds spread evenly over the cores, ``wall_1 / (cpu_2 / cores)``; a serial run that already keeps
+  more than one core busy leaves less to gain. On a shared machine the load stretches ``wall_1``, so
+  the same ceiling is also given with the CPU seconds of the serial run's main thread in its place
+  (the chain's own thread, which works through the kernels' parallel parts too: about the serial
+  wall clock of an idle machine, a little less), which the load does not change;
 - the batch's overhead per recording: the worker-slot seconds not spent in a run's own timed work
   (its ``seconds``: frames read, processed and written), ``(jobs * wall - sum(seconds)) / N``, for
   each mode; the 2-worker figure beyond the serial one is what the cluster adds per recording
@@ -60,6 +63,7 @@ class Sampled:
 
     main_mb: list[float] = field(default_factory=list)
     workers: dict[int, list[tuple[float, float]]] = field(default_factory=dict)  # pid -> (time, MB)
+    main_thread_cpu_s: float = 0.0  # the main process's main thread, user + system, at the last sample
 
 
 def _sample(pid: int, out: Sampled, done: threading.Event) -> None:
@@ -70,6 +74,9 @@ def _sample(pid: int, out: Sampled, done: threading.Event) -> None:
     while not done.is_set():
         try:
             out.main_mb.append(main.memory_info().rss / 2**20)
+            for thread in main.threads():
+                if thread.id == pid:
+                    out.main_thread_cpu_s = thread.user_time + thread.system_time
             for child in main.children(recursive=True):
                 if "spawn_main" in " ".join(child.cmdline()):  # a worker, not the resource tracker
                     out.workers.setdefault(child.pid, []).append((time.monotonic(), child.memory_info().rss / 2**20))
@@ -245,6 +252,11 @@ def report(
         f"ceiling on {cores} cores: {serial.wall_s / (two.cpu_s / cores):.2f}x "
         f"(the 2-worker CPU seconds over {cores} cores); with the serial run's CPU seconds: "
         f"{serial.wall_s / (serial.cpu_s / cores):.2f}x"
+    )
+    main_thread = serial.sampled.main_thread_cpu_s
+    print(
+        f"serial main thread {main_thread:.1f} CPU s: ceiling without the load "
+        f"{main_thread / (two.cpu_s / cores):.2f}x (main-thread CPU s / (cpu_2 / {cores}))"
     )
     print(f"run seconds, serial: {', '.join(f'{s:.1f}' for s in serial.run_seconds)}")
     print(f"run seconds, 2 workers: {', '.join(f'{s:.1f}' for s in two.run_seconds)}")

@@ -238,3 +238,24 @@ def test_local_workers_share_the_cores_out(monkeypatch: pytest.MonkeyPatch) -> N
     assert worker_threads(4, cores=2)["NUMBA_NUM_THREADS"] == "1"
     monkeypatch.setenv("NUMBA_NUM_THREADS", "2")
     assert worker_threads(2, cores=2) == {}
+
+
+def test_the_largest_inputs_run_first(tmp_path: Path) -> None:
+    """A single worker takes the runs largest input first, whatever the order they were given in."""
+    from distributed import LocalCluster
+
+    small, large = tmp_path / "small.mcap", tmp_path / "large.mcap"
+    write_recording(small, SCENE, 2)
+    write_recording(large, SCENE, 5)
+    assert small.stat().st_size < large.stat().st_size
+    outdir = tmp_path / "runs"
+    outdir.mkdir()
+    finished: list[str] = []
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0") as cluster:
+        done = run_batch(
+            tasks_for([small, large], outdir),
+            scheduler=cluster.scheduler_address,
+            on_done=lambda summary: finished.append(Path(summary["input"]).stem),
+        )
+    assert [s["frames"] for s in done] == [2, 5]  # in the order given
+    assert finished == ["large", "small"]

@@ -438,18 +438,16 @@ def _run_on(client: Any, tasks: list[Task], on_done: IndexedDone) -> None:
     check_visible(client, tasks)
     event_name = f"tofnav-batch-{uuid.uuid4().hex}"
     event = dask.Event(event_name, client=client)
+    # the largest inputs first, submitted (a free worker starts the first one it is given) and queued
+    sizes = [_input_bytes(task.path) for task in tasks]
+    order = sorted(range(len(tasks)), key=lambda i: -sizes[i])
     futures = [
         client.submit(
-            _run_on_worker,
-            task,
-            event_name,
-            pure=False,
-            key=f"tofnav-{i}-{uuid.uuid4().hex}",
-            priority=_input_bytes(task.path),  # the longest first: the batch ends sooner
+            _run_on_worker, tasks[i], event_name, pure=False, key=f"tofnav-{i}-{uuid.uuid4().hex}", priority=sizes[i]
         )
-        for i, task in enumerate(tasks)
+        for i in order
     ]
-    index = {future.key: i for i, future in enumerate(futures)}
+    index = {future.key: i for i, future in zip(order, futures, strict=True)}
     try:
         for future in dask.as_completed(futures):
             i = index[future.key]
