@@ -28,9 +28,12 @@ the resident memory of the process and of each worker process every 0.1 s. It re
   rows without the timing columns ``ms_*``), checked here: exit 1 when not.
 
     python benchmarks/batch.py [--recordings 4] [--frames 300] [--recordings-dir DIR] [--threads N]
+    python benchmarks/batch.py --idle-cost
 
 ``--threads N`` gives each worker N kernel threads (``NUMBA_NUM_THREADS``) instead of the cores
-shared out; ``--recordings-dir`` keeps the synthesized recordings for the next run.
+shared out; ``--recordings-dir`` keeps the synthesized recordings for the next run. ``--idle-cost``
+measures only the CPU an idle 2-worker cluster takes per second (dask's sampling: profiler, event-loop
+checks, system and memory monitors), with the batch's settings and with dask's defaults.
 
 Run it from the repository root (it imports ``tests.app.test_batch`` for the output comparison).
 """
@@ -155,6 +158,37 @@ def scheduler_overhead(tasks: int = 30) -> tuple[float, float]:
     return started, round_trip_ms
 
 
+def _cpu_s(processes: list[psutil.Process]) -> float:
+    return sum(p.cpu_times().user + p.cpu_times().system for p in processes)
+
+
+def idle_cluster_cost(batch_settings: bool, seconds: float = 20.0) -> tuple[float, float]:
+    """CPU ms per second of an idle 2-worker LocalCluster: the client process (scheduler and nannies)
+    and each worker, with the batch's settings or with dask's defaults."""
+    from distributed import Client
+
+    from tofnav_cli.app import batch
+
+    batch._quiet_dask()
+    settings = batch.QUIET_CLUSTER
+    if not batch_settings:
+        batch.QUIET_CLUSTER = {}
+    try:
+        with batch._local_cluster(2, True) as cluster, Client(cluster) as client:
+            client.submit(trivial_task, 0, pure=False).result()
+            me = psutil.Process()
+            workers = [p for p in me.children(recursive=True) if "spawn_main" in " ".join(p.cmdline())]
+            time.sleep(2.0)
+            client_0, workers_0, start = _cpu_s([me]), _cpu_s(workers), time.perf_counter()
+            time.sleep(seconds)
+            elapsed = time.perf_counter() - start
+            client_ms = (_cpu_s([me]) - client_0) / elapsed * 1000
+            worker_ms = (_cpu_s(workers) - workers_0) / elapsed / len(workers) * 1000
+    finally:
+        batch.QUIET_CLUSTER = settings
+    return client_ms, worker_ms
+
+
 def worker_memory(sampled: Sampled) -> list[tuple[int, float, float]]:
     """Per worker, in start order: peak MB over the second and over the last quarter of its samples:
     the later part of its first and of its second recording, when it ran two of about the same length
@@ -203,7 +237,18 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--recordings-dir", type=Path, help="keep the synthesized recordings here")
     parser.add_argument("--threads", type=int, help="kernel threads per worker (default: the cores shared out)")
+    parser.add_argument(
+        "--idle-cost", action="store_true", help="only the CPU an idle cluster takes, batch settings against dask's"
+    )
     args = parser.parse_args()
+    if args.idle_cost:
+        print(f"load average {_load()}")
+        for label, settings in (("dask's defaults", False), ("the batch's settings", True)):
+            client_ms, worker_ms = idle_cluster_cost(settings)
+            print(f"idle 2-worker LocalCluster, {label}: {client_ms:.1f} ms CPU/s in the client process, ", end="")
+            print(f"{worker_ms:.1f} ms CPU/s in each worker ({client_ms + 2 * worker_ms:.1f} ms CPU/s in all)")
+        print(f"load average {_load()}")
+        return
 
     with tempfile.TemporaryDirectory(prefix="tofnav-batch-") as tmp:
         folder = Path(tmp)

@@ -352,6 +352,19 @@ def worker_threads(jobs: int, cores: int | None = None) -> dict[str, str]:
     return {"NUMBA_NUM_THREADS": str(share), "OMP_NUM_THREADS": str(share)}
 
 
+# dask's own sampling, slowed down for the local cluster: by default each worker's profiler takes the
+# GIL from the run 100 times a second, and the event loops' health checks and the system and memory
+# monitors add the rest; idle, they cost the processes about 90 ms of CPU per second on two workers,
+# with these about 25 (docs/benchmarks.md). They serve dask's dashboard, which a batch does not show.
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 def _local_cluster(jobs: int, processes: bool, local_directory: str | None = None) -> Any:
     import dask
 
@@ -359,7 +372,7 @@ def _local_cluster(jobs: int, processes: bool, local_directory: str | None = Non
     # the scheduler's workspace follows the configuration, the workers' the argument; a worker is
     # given its next run when it finishes one (not one ahead), so that the longest runs go first and
     # no run waits behind another on a busy worker while one is idle
-    config: dict[str, Any] = {"distributed.scheduler.worker-saturation": 1.0}
+    config: dict[str, Any] = {"distributed.scheduler.worker-saturation": 1.0, **QUIET_CLUSTER}
     if local_directory is not None:
         config["temporary-directory"] = local_directory
     with dask.config.set(config):
