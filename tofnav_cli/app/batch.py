@@ -287,7 +287,7 @@ def _cancel_checker(event_name: str) -> Wrap:
 
     The task asks the scheduler once, as it starts (a task queued before the cancel ends at once);
     then a thread of its own waits on the event at the scheduler, so that the run's own thread never
-    waits for a round trip (one every half second would hold it about 1 % of its time)."""
+    waits for a round trip (one every half second held it 1.5 % of its time on a loaded machine)."""
 
     def wrap(items: Iterator[Event]) -> Iterator[Event]:
         event = _distributed().Event(event_name)
@@ -354,8 +354,8 @@ def worker_threads(jobs: int, cores: int | None = None) -> dict[str, str]:
 
 # dask's own sampling, slowed down for the local cluster: by default each worker's profiler takes the
 # GIL from the run 100 times a second, and the event loops' health checks and the system and memory
-# monitors add the rest; idle, they cost the processes about 90 ms of CPU per second on two workers,
-# with these about 25 (docs/benchmarks.md). They serve dask's dashboard, which a batch does not show.
+# monitors add the rest; idle, they cost a 2-worker cluster's processes about 135 ms of CPU per second,
+# with these 23 (docs/benchmarks.md). They serve dask's dashboard, which a batch does not show.
 QUIET_CLUSTER = {
     "distributed.worker.profile.enabled": False,
     "distributed.admin.tick.interval": "1s",
