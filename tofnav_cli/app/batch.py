@@ -17,7 +17,7 @@ import logging
 import os
 import sys
 import tempfile
-import time
+import threading
 import uuid
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -252,11 +252,11 @@ def up_to_date(task: Task) -> bool:
     meta = tofnav_metadata(task.output)
     if meta is None or "configuration" not in meta or "run_options" not in meta:
         return False
-    return (
+    return (  # the input's digest last: it reads the whole input
         meta.get("tofnav_version") == __version__
-        and meta.get("input_digest") == input_digest(task.path)
         and configuration_digest(json.loads(meta["configuration"])) == configuration_digest(task.config.to_dict())
         and json.loads(meta["run_options"]) == json.loads(json.dumps(task.run_options()))
+        and meta.get("input_digest") == input_digest(task.path)
     )
 
 
@@ -283,17 +283,33 @@ def skipped_summary(task: Task) -> Summary:
 
 
 def _cancel_checker(event_name: str) -> Wrap:
-    """A wrap for a task's stream that raises ``BatchCancelled`` soon after the batch's event is set."""
+    """A wrap for a task's stream that raises ``BatchCancelled`` soon after the batch's event is set.
+
+    The task asks the scheduler once, as it starts (a task queued before the cancel ends at once);
+    then a thread of its own waits on the event at the scheduler, so that the run's own thread never
+    waits for a round trip (one every half second held it 1.5 % of its time on a loaded machine)."""
 
     def wrap(items: Iterator[Event]) -> Iterator[Event]:
         event = _distributed().Event(event_name)
-        checked = 0.0  # the first item checks: a task queued before the cancel ends at once
-        for item in items:
-            if time.monotonic() - checked > CANCEL_POLL_S:
-                checked = time.monotonic()
-                if event.is_set():
+        if event.is_set():
+            raise BatchCancelled
+        cancelled, ended = threading.Event(), threading.Event()
+
+        def watch() -> None:
+            with contextlib.suppress(Exception):  # the worker closing ends the wait too
+                while not ended.is_set():
+                    if event.wait(timeout=CANCEL_POLL_S):
+                        cancelled.set()
+                        return
+
+        threading.Thread(target=watch, name="tofnav-cancel-watch", daemon=True).start()
+        try:
+            for item in items:
+                if cancelled.is_set():
                     raise BatchCancelled
-            yield item
+                yield item
+        finally:
+            ended.set()
 
     return wrap
 
@@ -336,15 +352,33 @@ def worker_threads(jobs: int, cores: int | None = None) -> dict[str, str]:
     return {"NUMBA_NUM_THREADS": str(share), "OMP_NUM_THREADS": str(share)}
 
 
+# dask's own sampling, slowed down for the local cluster: by default each worker's profiler takes the
+# GIL from the run 100 times a second, and the event loops' health checks and the system and memory
+# monitors add the rest; idle, they cost a 2-worker cluster's processes about 135 ms of CPU per second,
+# with these 23 (docs/benchmarks.md). They serve dask's dashboard, which a batch does not show.
+QUIET_CLUSTER = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.admin.system-monitor.disk": False,
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 def _local_cluster(jobs: int, processes: bool, local_directory: str | None = None) -> Any:
     import dask
 
-    # the scheduler's workspace follows the configuration, the workers' the argument
-    config = {"temporary-directory": local_directory} if local_directory is not None else {}
+    distributed = _distributed()  # first: its defaults join dask's configuration as it is imported
+    # the scheduler's workspace follows the configuration, the workers' the argument; a worker is
+    # given its next run when it finishes one (not one ahead), so that the longest runs go first and
+    # no run waits behind another on a busy worker while one is idle
+    config: dict[str, Any] = {"distributed.scheduler.worker-saturation": 1.0, **QUIET_CLUSTER}
+    if local_directory is not None:
+        config["temporary-directory"] = local_directory
     with dask.config.set(config):
         # a worker process takes its own environment (an in-process worker has none of its own)
         own_env = {"env": worker_threads(jobs)} if processes else {}
-        return _distributed().LocalCluster(
+        return distributed.LocalCluster(
             n_workers=jobs,
             threads_per_worker=1,
             processes=processes,
@@ -425,11 +459,16 @@ def _run_on(client: Any, tasks: list[Task], on_done: IndexedDone) -> None:
     check_visible(client, tasks)
     event_name = f"tofnav-batch-{uuid.uuid4().hex}"
     event = dask.Event(event_name, client=client)
+    # the largest inputs first, submitted (a free worker starts the first one it is given) and queued
+    sizes = [_input_bytes(task.path) for task in tasks]
+    order = sorted(range(len(tasks)), key=lambda i: -sizes[i])
     futures = [
-        client.submit(_run_on_worker, task, event_name, pure=False, key=f"tofnav-{i}-{uuid.uuid4().hex}")
-        for i, task in enumerate(tasks)
+        client.submit(
+            _run_on_worker, tasks[i], event_name, pure=False, key=f"tofnav-{i}-{uuid.uuid4().hex}", priority=sizes[i]
+        )
+        for i in order
     ]
-    index = {future.key: i for i, future in enumerate(futures)}
+    index = {future.key: i for i, future in zip(order, futures, strict=True)}
     try:
         for future in dask.as_completed(futures):
             i = index[future.key]
@@ -441,6 +480,15 @@ def _run_on(client: Any, tasks: list[Task], on_done: IndexedDone) -> None:
     except BaseException:
         _cancel(client, event, futures)
         raise
+
+
+def _input_bytes(path: Path) -> int:
+    """The size of an input, a file or a directory: how long its run takes, roughly."""
+    with contextlib.suppress(OSError):
+        if path.is_dir():
+            return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+        return path.stat().st_size
+    return 0
 
 
 def _cancel(client: Any, event: Any, futures: list[Any], grace_s: float = 10.0) -> None:
