@@ -113,3 +113,20 @@ def test_open3d_method_through_process_recording_is_scored(tmp_path: Path) -> No
     assert thesis["detected"] == 0
     assert small["detected"] > 5 and small["precision"] >= 0.9
     assert scores[10]["pixel_obstacle"]["precision"] >= 0.9
+
+
+def test_only_the_open3d_variant_imports_open3d() -> None:
+    """The default chain runs without Open3D's import (about 2 s): it is loaded on the variant's first use."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "import tofnav_cli.app.process\n"
+        "from tofnav_cli.chain import open3d_naive\n"
+        "before = 'open3d' in sys.modules\n"
+        "open3d_naive.voxel_down_sample(np.zeros((4, 3)), 0.1)\n"
+        "print(before, 'open3d' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]

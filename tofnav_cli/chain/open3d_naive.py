@@ -10,18 +10,25 @@ against (docs/quality.md).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import numpy.typing as npt
-import open3d as o3d
 from scipy.spatial import cKDTree
 
 from tofnav_cli.chain.traversability import camera_limit_accepts
 from tofnav_cli.io.labels import Label
 
+if TYPE_CHECKING:
+    import open3d as o3d
+
 Cloud = npt.NDArray[np.float64]
 
 
 def _point_cloud(points: Cloud) -> o3d.geometry.PointCloud:
+    # Open3D takes ~1.9 s to import; only this variant needs it, so every other run is spared that
+    import open3d as o3d
+
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points, np.float64)))
 
 
@@ -47,6 +54,8 @@ def estimate_normals(points: Cloud, neighbours: int) -> Cloud:
     """Open3D's ``estimate_normals`` (KNN search), oriented towards the camera at the origin."""
     if points.shape[0] == 0:
         return np.zeros((0, 3))
+    import open3d as o3d
+
     pcd = _point_cloud(points)
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(neighbours))
     pcd.orient_normals_towards_camera_location(np.zeros(3))
