@@ -4,6 +4,7 @@ Usage: python scripts/quality_matrix.py OUT_DIR [--seeds report|tune|N ...] [--q
        [--artifacts NAME ...] [--mountings thesis high low] [--kinds depth cloud raw]
        [--methods grid grid-noise knn open3d] [--frames N] [--flat-frames N] [--jobs N]
        [--convergence] [--convergence-steps N ...] [--bootstrap N] [--markdown FILE] [--json FILE]
+       [--config FILE]
 
 Every cell synthesizes, for each seed, the random layout of the seed (``tofnav datasets synth random``)
 and the same drive over flat ground with the cell's artifacts, mounting and input kind; runs
@@ -16,7 +17,8 @@ main chain, each cell also gives the spread of obstacle F1 and hole-cell recall 
 95 % bootstrap interval (seeds drawn with replacement, counts pooled); ``--convergence`` adds the
 pooled figures over the first 5, 10, 15, 20 seeds. The tables go to stdout (and ``--markdown``); the
 per-run scores are kept in OUT_DIR/scores/ and the recordings in OUT_DIR/recordings/, both reused when
-the script runs again.
+the script runs again. ``--config FILE`` runs every chain on that TOML over the defaults; its scores are
+kept under the digest of the file, beside the defaults' ones.
 
 The (cell, seed) runs go to ``--jobs`` workers (default: the cores) of the batch layer's dask cluster
 (``tofnav_cli.app.batch.local_client``); ``--jobs 1`` runs them one after the other in this process.
@@ -33,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
 import math
 import os
@@ -184,9 +187,10 @@ def cells(artifacts: list[str], mountings: list[str], kinds: list[str], full: bo
     return out
 
 
-def _config(method: str, tf_chain: list[TransformConfig] | None = None) -> Config:
-    """The default chain with ``normals.method``; a raw capture's mounting (no /tf_static) from the cell."""
-    config = load_config(None)
+def _config(method: str, tf_chain: list[TransformConfig] | None = None, base: Path | None = None) -> Config:
+    """The chain of ``base`` (a TOML over the defaults; the defaults when None) with ``normals.method``;
+    a raw capture's mounting (no /tf_static) from the cell."""
+    config = load_config(base)
     chain, _, mode = method.partition("-")
     config.normals.method = chain
     if mode:
@@ -230,18 +234,25 @@ def synth_cell(
 
 
 def score(
-    recording: Path, truth: Path, method: str, directory: Path, tf_chain: list[TransformConfig] | None
+    recording: Path,
+    truth: Path,
+    method: str,
+    directory: Path,
+    tf_chain: list[TransformConfig] | None,
+    base: Path | None = None,
 ) -> dict[str, Any]:
     run = directory / f"{recording.name}.{method}.{os.getpid()}.mcap"  # runs of the script side by side
     with open_recording(recording) as rec:
-        process_recording(rec, run, _config(method, tf_chain))
+        process_recording(rec, run, _config(method, tf_chain, base))
     scores = evaluate_run(run, truth)
     run.unlink()
     return {k: scores[k] for k in KEPT}
 
 
-def cache_path(work: Path, cell: Cell, seed: int, frames: int, flat_frames: int) -> Path:
-    return work / "scores" / f"{cell.key}-{seed}-{frames}-{flat_frames}.json"
+def cache_path(work: Path, cell: Cell, seed: int, frames: int, flat_frames: int, base: Path | None = None) -> Path:
+    """Scores of a configuration file are kept apart, under the digest of its bytes."""
+    tag = "" if base is None else "-" + hashlib.sha256(base.read_bytes()).hexdigest()[:12]
+    return work / "scores" / f"{cell.key}-{seed}-{frames}-{flat_frames}{tag}.json"
 
 
 def read_cache(path: Path) -> dict[str, Any]:
@@ -269,9 +280,10 @@ def run_cell(
     flat_frames: int,
     methods: list[str],
     render: Config | None = None,
+    base: Path | None = None,
 ) -> dict[str, Any]:
-    """Scores of every method on one cell and seed; cached in work/scores/."""
-    cache = cache_path(work, cell, seed, frames, flat_frames)
+    """Scores of every method on one cell and seed (the chain of ``base``); cached in work/scores/."""
+    cache = cache_path(work, cell, seed, frames, flat_frames, base)
     cached = read_cache(cache)
     if all(m in cached for m in methods):
         return cached
@@ -286,8 +298,8 @@ def run_cell(
             continue
         started = time.perf_counter()
         cached[method] = {
-            "scene": score(scene, scene_truth, method, recordings, mounting),
-            "flat": score(ground, ground_truth, method, recordings, mounting),
+            "scene": score(scene, scene_truth, method, recordings, mounting, base),
+            "flat": score(ground, ground_truth, method, recordings, mounting, base),
         }
         print(f"  {cell.key} seed {seed} {method}: {time.perf_counter() - started:.0f} s", file=sys.stderr)
     write_cache(cache, cached)
@@ -298,14 +310,20 @@ Unit = tuple[Cell, int]  # a cell and a seed: what one worker runs
 
 
 def run_units(
-    units: list[Unit], work: Path, frames: int, flat_frames: int, methods: list[str], jobs: int
+    units: list[Unit],
+    work: Path,
+    frames: int,
+    flat_frames: int,
+    methods: list[str],
+    jobs: int,
+    base: Path | None = None,
 ) -> dict[tuple[str, int], dict[str, Any]]:
     """Scores of every (cell, seed), by ``(cell.key, seed)``: cached ones read here, the others run one
     after the other (``jobs`` 1) or on the batch layer's local dask cluster."""
     out: dict[tuple[str, int], dict[str, Any]] = {}
     todo: list[Unit] = []
     for cell, seed in units:
-        cached = read_cache(cache_path(work, cell, seed, frames, flat_frames))
+        cached = read_cache(cache_path(work, cell, seed, frames, flat_frames, base))
         if all(m in cached for m in methods):
             out[(cell.key, seed)] = cached
         else:
@@ -314,7 +332,7 @@ def run_units(
     print(f"{len(units) - len(todo)} runs cached, {len(todo)} to run on {max(workers, 1)} worker(s)", file=sys.stderr)
     if workers <= 1:
         for cell, seed in todo:
-            out[(cell.key, seed)] = run_cell(cell, seed, work, frames, flat_frames, methods)
+            out[(cell.key, seed)] = run_cell(cell, seed, work, frames, flat_frames, methods, base=base)
         return out
     import distributed
 
@@ -326,8 +344,9 @@ def run_units(
     os.environ["PYTHONPATH"] = os.pathsep.join(p for p in (TREE, os.environ.get("PYTHONPATH")) if p)
     with local_client(workers) as client:
         futures = {
-            client.submit(run_cell, cell, seed, work, frames, flat_frames, methods, pure=False): (cell, seed)
-            for cell, seed in todo
+            client.submit(run_cell, cell, seed, work, frames, flat_frames, methods, None, base, pure=False): unit
+            for unit in todo
+            for cell, seed in [unit]
         }
         for done, future in enumerate(as_completed(futures), start=1):
             cell, seed = futures[future]
@@ -629,7 +648,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bootstrap", type=int, default=BOOTSTRAP_DRAWS, metavar="N", help="draws of the interval")
     parser.add_argument("--markdown", type=Path, default=None, help="also write the tables here")
     parser.add_argument("--json", type=Path, default=None, help="also write every figure here")
+    parser.add_argument(
+        "--config", type=Path, default=None, help="a TOML over the defaults for every chain (scores kept apart)"
+    )
     args = parser.parse_args(argv)
+    if args.config is not None:
+        args.config = args.config.resolve()
+        load_config(args.config)  # a bad file stops here, not in every worker
     if args.jobs < 1 or args.bootstrap < 1:
         parser.error("--jobs and --bootstrap take a whole number >= 1")
     seeds = _seeds(args.seeds) if args.seeds else (REPORT_SEEDS[:1] if args.quick else REPORT_SEEDS)
@@ -638,7 +663,8 @@ def main(argv: list[str] | None = None) -> int:
     names = args.artifacts or list(ARTIFACTS)
     matrix = cells(names, args.mountings, args.kinds, args.full, top_only=args.quick)
     print(f"{len(matrix)} cells x {len(seeds)} seeds x {len(args.methods)} methods", file=sys.stderr)
-    scores = run_units([(c, s) for c in matrix for s in seeds], args.out, frames, flat_frames, args.methods, args.jobs)
+    units = [(c, s) for c in matrix for s in seeds]
+    scores = run_units(units, args.out, frames, flat_frames, args.methods, args.jobs, args.config)
     main = main_method(args.methods)
     rows = []
     for cell in matrix:

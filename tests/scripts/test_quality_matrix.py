@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -75,3 +76,15 @@ def test_grid_noise_is_the_grid_chain_with_the_derived_threshold(qm: ModuleType)
     assert (noise.normals.method, noise.amplitude_filter.mode) == ("grid", "noise")
     assert (grid.normals.method, grid.amplitude_filter.mode) == ("grid", "threshold")
     assert qm._config("knn").normals.method == "knn"
+
+
+def test_config_file_sets_every_chain_and_keeps_its_scores_apart(qm: ModuleType, tmp_path: Path) -> None:
+    toml = tmp_path / "far.toml"
+    toml.write_text("[holes]\nfar_ray_end_sigmas = 2.5\n", encoding="utf-8")
+    assert qm._config("grid-noise", base=toml).holes.far_ray_end_sigmas == 2.5
+    assert qm._config("grid").holes.far_ray_end_sigmas != 2.5
+    cell = qm.cells(["none"], ["thesis"], ["depth"], False, top_only=True)[0]
+    default, tagged = qm.cache_path(tmp_path, cell, 100, 60, 30), qm.cache_path(tmp_path, cell, 100, 60, 30, toml)
+    assert default != tagged and default.parent == tagged.parent
+    toml.write_text("[holes]\nfar_ray_end_sigmas = 3.0\n", encoding="utf-8")
+    assert qm.cache_path(tmp_path, cell, 100, 60, 30, toml) != tagged
