@@ -67,6 +67,26 @@ def test_a_batch_scores_into_one_table_with_a_pooled_total(batch: tuple[Path, Pa
     assert printed.exit_code == 0 and "a.mcap" in printed.stdout and "total" in printed.stdout
 
 
+def test_the_batch_pools_the_well_seen_cells_of_its_runs(batch: tuple[Path, Path, Path], tmp_path: Path) -> None:
+    runs, truths, _ = batch
+    table = tmp_path / "scores.csv"
+    out = _json(["evaluate", f"{runs}/", "--truth-dir", str(truths), "-o", str(table)])
+    rows, total = out["runs"], out["total"]
+    assert isinstance(rows, list) and isinstance(total, dict)
+    each = [r["scores"]["obstacle_cells_well_seen"] for r in rows]
+    for key, field in (("true", "truth"), ("found", "found_truth"), ("detected", "detected")):
+        assert [r[f"obstacle_well_seen_{key}"] for r in rows] == [w[field] for w in each]
+        assert total[f"obstacle_well_seen_{key}"] == sum(w[field] for w in each)
+    assert 0 < total["obstacle_well_seen_true"] <= total["obstacle_true"]
+    found, true = total["obstacle_well_seen_found"], total["obstacle_well_seen_true"]
+    assert total["obstacle_well_seen_recall"] == pytest.approx(found / true)
+    with table.open() as handle:
+        written = list(csv.DictReader(handle))
+    assert written[2]["obstacle_well_seen_true"] == str(true)
+    printed = runner.invoke(app, ["evaluate", f"{runs}/", "--truth-dir", str(truths)])
+    assert printed.exit_code == 0 and f"R {total['obstacle_well_seen_recall']:.3f}" in printed.stdout
+
+
 def test_min_f1_gates_the_batch_naming_the_runs_below(batch: tuple[Path, Path, Path]) -> None:
     runs, truths, _ = batch
     out = _json(["evaluate", f"{runs}/", "--truth-dir", str(truths)])

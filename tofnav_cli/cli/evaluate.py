@@ -247,5 +247,11 @@ def _print_batch_table(run_dir: Path, rows: list[dict[str, Any]], total: dict[st
         )
     console = Console(emoji=False)
     console.print(table)
+    if total.get("obstacle_well_seen_true"):
+        console.print(
+            f"well-seen obstacle cells, all runs: R {total['obstacle_well_seen_recall']:.3f}, "
+            f"F1 {total['obstacle_well_seen_f1']:.3f} over {total['obstacle_well_seen_true']} true cells seen by "
+            "enough returns that the amplitude filter kept (each run's in --json and -o FILE.csv)"
+        )
     for note in notes:
         console.print(for_rich(note))

@@ -34,6 +34,12 @@ class ScoredRun:
         return cell_score(self.result["obstacle_cells"]) if self.result is not None else CellScore.of_counts(0, 0, 0, 0)
 
     @property
+    def obstacle_well_seen(self) -> CellScore | None:
+        """The well-seen obstacle cells' score; None when the run has none (no amplitude to judge by)."""
+        entry = None if self.result is None else self.result.get("obstacle_cells_well_seen")
+        return None if entry is None else cell_score(entry)
+
+    @property
     def hole_cells(self) -> CellScore:
         return cell_score(self.result["hole_cells"]) if self.result is not None else CellScore.of_counts(0, 0, 0, 0)
 
@@ -80,7 +86,7 @@ def score_row(scored: ScoredRun, min_f1: float | None) -> dict[str, Any]:
 
 
 def total_row(scored: list[ScoredRun], min_f1: float | None) -> dict[str, Any]:
-    """The pooled counts of every scored run."""
+    """The pooled counts of every scored run (the well-seen ones over the runs that have them)."""
     done = [s for s in scored if s.result is not None]
     return {"run": TOTAL, "input": f"{len(done)} of {len(scored)} runs scored", **_counts(done, min_f1)}
 
@@ -88,10 +94,14 @@ def total_row(scored: list[ScoredRun], min_f1: float | None) -> dict[str, Any]:
 def _counts(runs: list[ScoredRun], min_f1: float | None) -> dict[str, Any]:
     results = [s.result for s in runs if s.result is not None]
     row: dict[str, Any] = {}
+    well_seen = [w for w in (s.obstacle_well_seen for s in runs) if w is not None]
     for prefix, score in (
         ("obstacle", pooled([s.obstacle for s in runs])),
+        ("obstacle_well_seen", pooled(well_seen) if well_seen else None),
         ("hole_cell", pooled([s.hole_cells for s in runs])),
     ):
+        if score is None:  # no run could say which cells were well seen: the columns stay empty
+            continue
         # with nothing to find, precision and recall would read as a perfect score: left empty
         shown = not score.nothing_to_find
         row.update(
