@@ -136,11 +136,16 @@ class TransformConfig:
     rpy: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
+# Teo's camera orientation (roll pitch yaw, rad): front_laser -> camera; base_footprint and front_laser
+# are parallel, so it is also base_footprint -> camera (section 4.1)
+THESIS_CAMERA_RPY = (-2.090, 0.0, -1.5707)
+
+
 def _thesis_tf_chain() -> list[TransformConfig]:
     return [
         TransformConfig("base_footprint", "base_link", [0.0, 0.0, 0.2667], [0.0, 0.0, 0.0]),
         TransformConfig("base_link", "front_laser", [-0.590, 0.0, 0.050], [0.0, 0.0, 0.0]),
-        TransformConfig("front_laser", "camera", [0.130, 0.0, 0.0], [-2.090, 0.0, -1.5707]),
+        TransformConfig("front_laser", "camera", [0.130, 0.0, 0.0], list(THESIS_CAMERA_RPY)),
     ]
 
 
@@ -338,6 +343,14 @@ class TraversabilityConfig:
         "steepest traversable surface in the robot frame; < 0 derives it from the camera-frame limits",
         Range(high=90.0),
     )
+    limit_camera_rpy: list[float] = param(
+        list(THESIS_CAMERA_RPY),
+        "rad",
+        "4.1, 4.3",
+        "base_footprint -> camera roll pitch yaw that normal_limit_camera was stated for (Teo's camera): the "
+        "derived slope limit is the robot's, the same for every mounting of the camera",
+        Range(-2 * math.pi, 2 * math.pi, items=(3, 3)),
+    )
     max_step_m: float = param(0.05, "m", "robot", "highest step the 0.53 m tyres climb", NON_NEGATIVE)
     robot_height_m: float = param(1.0, "m", "robot", "overhangs below this height are obstacles", POSITIVE)
     ground_tolerance_m: float = param(
@@ -353,6 +366,20 @@ class TraversabilityConfig:
         "beyond 4.3",
         "a steep point lower than this above the ground plane is the wall of a hole, not an obstacle face",
         NON_NEGATIVE,
+    )
+    drivable_slopes: bool = param(
+        True,
+        "",
+        "3.3 (figure 6)",
+        "a point above the step that the ground reaches over traversable surface, pixel by pixel up the image, "
+        "is on a drivable slope, not an obstacle (organized frames, method grid)",
+    )
+    slope_rise_tolerance_m: float = param(
+        0.02,
+        "m",
+        "3.3",
+        "drivable slopes: rise allowed between neighbouring pixels beyond the slope limit's (height noise)",
+        Range(0.0, 1.0),
     )
 
 

@@ -176,16 +176,9 @@ class Geometry:
         self._holes = hole_config
         self._pass_through = pass_through_config
         self._ground_cache: dict[tuple[bytes, int, float], holes.GroundModel] = {}
-        self._slope_cache: dict[bytes, float] = {}
-
-    def slope(self, base_from_camera: Matrix) -> float:
-        key = base_from_camera[:3, :3].round(9).tobytes()
-        if key not in self._slope_cache:
-            t = self._traversability
-            self._slope_cache[key] = traversability.slope_limit_deg(
-                t.max_slope_deg, t.normal_limit_camera, base_from_camera
-            )
-        return self._slope_cache[key]
+        t = traversability_config
+        # the robot's slope limit: the same whatever the camera's mounting
+        self.slope_deg = traversability.slope_limit_deg(t.max_slope_deg, t.normal_limit_camera, t.limit_camera_rpy)
 
     def ground(self, view: FrameView, reach: float | None = None) -> holes.GroundModel | None:
         camera = view.camera
@@ -304,7 +297,11 @@ def pixel_knn_normals(view: FrameView, pixels: BasePixels, config: NormalsConfig
 
 
 def _classify(
-    heights: npt.NDArray[np.float64], normals_: Normals, slope_deg: float, t: TraversabilityConfig
+    heights: npt.NDArray[np.float64],
+    normals_: Normals,
+    slope_deg: float,
+    t: TraversabilityConfig,
+    supported: npt.NDArray[np.bool_] | None = None,
 ) -> npt.NDArray[np.uint8]:
     return traversability.classify(
         heights,
@@ -316,14 +313,21 @@ def _classify(
         robot_height_m=t.robot_height_m,
         ground_tolerance_m=t.ground_tolerance_m,
         min_face_height_m=t.min_face_height_m,
+        supported=supported,
     )
 
 
 def classify_pixels(
     view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
 ) -> Classified:
-    pixels = oriented.pixels
-    labels = _classify(pixels.base[..., 2], oriented.normals, geometry.slope(view.base_from_camera), config)
+    pixels, n = oriented.pixels, oriented.normals
+    supported = None
+    if config.drivable_slopes and pixels.base.ndim == 3:
+        base = np.where(pixels.valid[..., None], pixels.base, np.nan)
+        supported = traversability.slope_supported(
+            base, n.normals_base, n.has_normal, geometry.slope_deg, config.max_step_m, config.slope_rise_tolerance_m
+        )
+    labels = _classify(pixels.base[..., 2], n, geometry.slope_deg, config, supported)
     labels[~pixels.valid] = Label.NONE
     return Classified(pixels, labels, NO_VOXELS)
 
@@ -376,7 +380,7 @@ def classify_voxels(
     view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
 ) -> Classified:
     v = oriented.voxels
-    voxel_labels = _classify(v.cloud[:, 2], oriented.normals, geometry.slope(view.base_from_camera), config)
+    voxel_labels = _classify(v.cloud[:, 2], oriented.normals, geometry.slope_deg, config)
     table = np.concatenate([voxel_labels, [Label.NONE]]).astype(np.uint8)
     labels = table[v.pixel_voxel]
     _mark_below_ground(oriented.pixels, labels, config)

@@ -8,15 +8,32 @@ height. Points below the ground by more than the ground tolerance see into a hol
 The thesis states its limit in the camera frame of Teo's mounting: a normal (oriented to the camera)
 is traversable when n_y <= -0.2 (the x and z limits of 1 never bind a unit vector).
 :func:`derived_slope_limit_deg` turns it into a slope: the largest tilt from vertical that the camera
-limit accepts for every direction of tilt, for the given camera -> base rotation.
+limit accepts for every direction of tilt, for the given camera -> base rotation. The slope is the
+robot's: :func:`slope_limit_deg` derives it for the camera orientation the limit was stated for
+(``traversability.limit_camera_rpy``, Teo's), not for the recording's, so that the same ground is
+traversable under every mounting (the camera limit alone accepts 63 deg slopes from a camera pitched
+15 deg down).
+
+Drivable slopes (figure 6 draws a slope as traversable): the height rule measures a point against the
+ground plane, so a ramp the robot can drive up becomes an obstacle as soon as it rises above the step.
+:func:`slope_supported` finds the points that the ground reaches over traversable surface: going up
+the image (from near to far for an upright camera), a pixel is supported when a supported pixel of
+the row below (the same column or a diagonal one) leads to it with a rise no steeper than the slope
+limit and its normal, where it has one, is not steep; pixels within the step of the ground plane start
+the chains. A box top
+is reached only over its steep face, so it stays an obstacle.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from tofnav_cli.core.arrays import FloatArray
+from tofnav_cli.core.transforms import matrix_from_rpy
 from tofnav_cli.io.labels import Label
 
 
@@ -42,11 +59,68 @@ def derived_slope_limit_deg(limits: list[float], base_from_camera: npt.NDArray[n
     return float(np.degrees(worst))
 
 
-def slope_limit_deg(max_slope_deg: float, limits: list[float], base_from_camera: npt.NDArray[np.float64]) -> float:
-    """The configured slope limit, or the one derived from the camera-frame limits when negative."""
+def slope_limit_deg(max_slope_deg: float, limits: list[float], limit_camera_rpy: list[float]) -> float:
+    """The configured slope limit, or (when negative) the one the camera-frame limits give for the
+    camera orientation they were stated for (roll pitch yaw base -> camera)."""
     if max_slope_deg >= 0.0:
         return float(max_slope_deg)
-    return derived_slope_limit_deg(limits, base_from_camera)
+    return derived_slope_limit_deg(limits, matrix_from_rpy([0.0, 0.0, 0.0], limit_camera_rpy))
+
+
+@njit(cache=True, nogil=True)
+def _supported_kernel(
+    base: npt.NDArray[np.float64],
+    flat_ok: npt.NDArray[np.bool_],
+    max_rise_per_m: float,
+    max_step_m: float,
+    rise_tolerance_m: float,
+) -> npt.NDArray[np.bool_]:
+    h, w = flat_ok.shape
+    out = np.zeros((h, w), np.bool_)
+    for r in range(h - 1, -1, -1):
+        for c in range(w):
+            z = base[r, c, 2]
+            if not np.isfinite(z):
+                continue
+            if z <= max_step_m:
+                out[r, c] = True  # the ground the robot stands on, or a climbable step above it
+                continue
+            if r == h - 1 or not flat_ok[r, c]:
+                continue
+            for dc in range(-1, 2):
+                k = c + dc
+                if k < 0 or k >= w or not out[r + 1, k]:
+                    continue
+                dx = base[r, c, 0] - base[r + 1, k, 0]
+                dy = base[r, c, 1] - base[r + 1, k, 1]
+                rise = z - base[r + 1, k, 2]
+                if rise <= max_rise_per_m * np.sqrt(dx * dx + dy * dy) + rise_tolerance_m:
+                    out[r, c] = True
+                    break
+    return out
+
+
+def slope_supported(
+    base_points: FloatArray,
+    normals_base: FloatArray,
+    has_normal: npt.NDArray[np.bool_],
+    max_slope_deg: float,
+    max_step_m: float,
+    rise_tolerance_m: float,
+) -> npt.NDArray[np.bool_]:
+    """H x W: the pixels (base-frame points H x W x 3, NaN where removed) that the ground reaches over
+    traversable surface, row by row up the image (see the module's text)."""
+    nz = np.abs(np.asarray(normals_base, np.float64)[..., 2])
+    with np.errstate(invalid="ignore"):
+        # a pixel without a normal (too few neighbours far away) is judged by its rise alone
+        flat_ok = ~(np.asarray(has_normal, np.bool_) & (nz < math.cos(math.radians(max_slope_deg))))
+    return _supported_kernel(
+        np.ascontiguousarray(base_points, np.float64),
+        np.ascontiguousarray(flat_ok),
+        math.tan(math.radians(min(max_slope_deg, 89.9))),
+        float(max_step_m),
+        float(rise_tolerance_m),
+    )
 
 
 def classify(
@@ -59,6 +133,7 @@ def classify(
     robot_height_m: float,
     ground_tolerance_m: float,
     min_face_height_m: float | None = None,
+    supported: npt.NDArray[np.bool_] | None = None,
 ) -> npt.NDArray[np.uint8]:
     """Labels (Label.NONE for NaN heights) of points with base-frame heights and base-frame normals.
 
@@ -66,6 +141,8 @@ def classify(
     (...) or None (then steep surfaces are obstacles whatever their extent, as the thesis).
     ``min_face_height_m``: steep points lower than this are not obstacle faces (None: no limit). An
     obstacle's face rises from the ground; a steep face below the ground plane is the wall of a hole.
+    ``supported`` (...): points on a drivable slope (:func:`slope_supported`), which the height rule
+    leaves traversable (None: every point above the step is an obstacle).
     """
     z = np.asarray(heights, np.float64)
     nz = np.abs(np.asarray(normals_base, np.float64)[..., 2])
@@ -79,6 +156,8 @@ def classify(
         if min_face_height_m is not None:
             steep &= z >= min_face_height_m
         high = z > max_step_m
+        if supported is not None:
+            high &= ~np.asarray(supported, np.bool_)
         low = z < -ground_tolerance_m
         overhead = z >= robot_height_m
     labels[finite] = Label.GROUND

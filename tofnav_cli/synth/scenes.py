@@ -368,15 +368,15 @@ def max_slope_rad(config: Config) -> float:
 
     The thesis keeps a normal whose camera-frame y component is at most -normal_limit_camera[1]
     (pointing up in the image). For a camera pitched down by p, a surface tilted by s away from any
-    azimuth keeps that when cos(s + p) >= |limit|, so the limit is acos(|limit|) - p.
+    azimuth keeps that when cos(s + p) >= |limit|, so the limit is acos(|limit|) - p, p the pitch of
+    the camera orientation the limit was stated for (``traversability.limit_camera_rpy``): the robot's
+    limit, the same for every mounting.
     """
     if config.traversability.max_slope_deg >= 0:
         return math.radians(config.traversability.max_slope_deg)
     from tofnav_cli.core.transforms import matrix_from_rpy
 
-    m = np.eye(4)
-    for tf in config.frames.tf_chain:
-        m = m @ matrix_from_rpy(tf.translation, tf.rpy)
+    m = matrix_from_rpy([0.0, 0.0, 0.0], config.traversability.limit_camera_rpy)
     up_in_image = -m[:3, 1]  # camera -y in base_footprint
     pitch = math.acos(float(np.clip(up_in_image[2], -1.0, 1.0)))
     limit = abs(config.traversability.normal_limit_camera[1])
