@@ -65,6 +65,7 @@ def test_threshold_derived_from_a_recording_scales_with_its_amplitude(tmp_path: 
     """The same synthetic recording at 1x and 0.1x the CamCube's amplitude: thresholds 10 to 1 within 10%."""
     config = Config()
     config.amplitude_filter.mode = "noise"
+    config.amplitude_filter.noise_limit_m = LIMIT  # the thesis's 200 on the CamCube model
     thresholds = []
     for scale in (1.0, 0.1):
         out = tmp_path / f"a{scale}.mcap"
@@ -86,14 +87,14 @@ def test_run_reports_the_derived_threshold(tmp_path: Path) -> None:
     recording = tmp_path / "r.mcap"
     synthesize("random", recording, frames=3, seed=4, config=tiny_config(), artifacts={"amplitude_scale": 0.1})
     cfg = tmp_path / "noise.toml"
-    cfg.write_text('[amplitude_filter]\nmode = "noise"\n')
+    cfg.write_text(f'[amplitude_filter]\nmode = "noise"\nnoise_limit_m = {LIMIT}\n')
     out, report = tmp_path / "run.mcap", tmp_path / "report"
     args = ["process", "bag", str(recording), "-o", str(out), "--config", str(cfg), "--report", str(report), "--json"]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
     amplitude = json.loads(r.stdout)["amplitude_filter"]
     assert amplitude["applied"] and amplitude["mode"] == "noise" and 10.0 < amplitude["threshold"] < 40.0
-    assert amplitude["noise_model"]["frames"] == 3
+    assert amplitude["noise_model"]["frames"] == 3 and amplitude["noise_model"]["limit_m"] == LIMIT
     lines = [line for line in r.stderr.splitlines() if "amplitude threshold" in line]
     assert len(lines) == 1 and f"{amplitude['threshold']:.4g} derived from the range noise of 3 frames" in lines[0]
     assert f"threshold {amplitude['threshold']:g} (mode noise" in (report / "run.html").read_text()
