@@ -184,11 +184,11 @@ class AmplitudeFilterConfig:
         "recording reaches noise_limit_m",
     )
     noise_limit_m: float = param(
-        0.4,
+        0.063,
         "m",
         "3.1.2, 4.2",
-        "mode noise: largest range noise std of one return kept, chosen for detection (the average filter "
-        "weighs the noise it lets through); 0.063 = the noise model at the thesis threshold 200",
+        "mode noise: largest range noise std kept; the noise model at the thesis threshold 200, "
+        "hypot(12.5 / 200, 0.008)",
         above(0.0, 10.0),
     )
     noise_frames: int = param(
