@@ -467,7 +467,7 @@ class HoleConfig:
         FRACTION,
     )
     far_ray_cell_rays: int = param(
-        3,
+        2,
         "rays",
         "beyond 3.3.1",
         "far test: a cell that this many evidence rays passed over below the ground, from the ground plane to "
@@ -475,11 +475,26 @@ class HoleConfig:
         whole(0),
     )
     far_ray_end_sigmas: float = param(
-        1.0,
+        0.5,
         "",
         "beyond 3.3.1",
         "far test: such a ray's stretch below the ground ends this many std of its range noise before its return",
         NON_NEGATIVE,
+    )
+    far_ray_min_share: float = param(
+        0.6,
+        "",
+        "beyond 3.3.1",
+        "far test: share of the evidence rays headed over a cell that must pass over it; a ray whose stretch "
+        "ended at most far_ray_stop_reach_m short of the cell stopped before it (0 = off)",
+        FRACTION,
+    )
+    far_ray_stop_reach_m: float = param(
+        1.0,
+        "m",
+        "beyond 3.3.1",
+        "far test: how far past its stretch's end a ray counts as stopped short of a cell",
+        within(0.0, 10.0),
     )
     saturated_occludes: bool = param(
         True,

@@ -597,6 +597,8 @@ def ray_cells(
     end_sigmas: float,
     min_rays: int,
     min_hole_cells: int,
+    min_share: float = 0.0,
+    stop_reach_m: float = 0.0,
 ) -> npt.NDArray[np.float64]:
     """Centres (K x 2, base frame) of the cells that at least ``min_rays`` evidence rays passed over below the ground.
 
@@ -604,6 +606,11 @@ def ray_cells(
     between the two it ran below the ground, so every cell under that stretch lies over the hole, up to
     its far wall. The stretch ends at the raw return less ``end_sigmas`` times its range noise ``sigma``
     (std, m), so that noise does not carry it past the wall; a cell counts each ray once.
+
+    A cell must also hold ``min_share`` of the evidence rays that headed over it: a ray whose stretch
+    ended within ``stop_reach_m`` short of the cell, along its own line, stopped before it. Beyond a far
+    wall, only the rays that noise carried past it pass, and the rays that met the wall outnumber
+    them whatever the noise's size; over the hole, every ray aimed at the wall passes.
     """
     sel = evidence & np.isfinite(model.expected_range) & np.isfinite(raw_range)
     if min_rays <= 0 or not sel.any():
@@ -616,20 +623,35 @@ def ray_cells(
     start, end = start[keep], end[keep]
     crossing = model.expected_xy[sel][keep] - origin_xy[:2]
     step = cell_m / 2.0  # the horizontal run of a ray is shorter than its range: no cell is stepped over
-    n = np.ceil((end - start) / step).astype(np.int64) + 1
+    reach = max(float(stop_reach_m), 0.0) if min_share > 0.0 else 0.0
+    n_pass = np.ceil((end - start) / step).astype(np.int64) + 1
+    n_stop = np.full(start.size, int(np.ceil(reach / step)) if reach > 0.0 else 0, np.int64)
+    n = n_pass + n_stop
     ray = np.repeat(np.arange(start.size), n)
     offset = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-    t = np.minimum(start[ray] + offset * step, end[ray])
+    passed = offset < n_pass[ray]
+    t = np.where(
+        passed,
+        np.minimum(start[ray] + offset * step, end[ray]),
+        np.minimum(end[ray] + (offset - n_pass[ray] + 1) * step, end[ray] + reach),
+    )
     xy = origin_xy[:2] + crossing[ray] * (t / start[ray])[:, None]
     keys = np.floor(xy / cell_m).astype(np.int64)
     low = keys.min(axis=0)
     shape = keys.max(axis=0) - low + 1
-    if int(shape[0]) * int(shape[1]) > MAX_ZONE_TABLE:
+    size = int(shape[0]) * int(shape[1])
+    if size > MAX_ZONE_TABLE:
         return np.zeros((0, 2))
     flat = (keys[:, 0] - low[0]) * shape[1] + (keys[:, 1] - low[1])
-    pairs = np.unique(ray * int(shape[0] * shape[1]) + flat)  # each ray once per cell
-    counts = np.bincount(pairs % int(shape[0] * shape[1]), minlength=int(shape[0] * shape[1]))
-    ij = np.argwhere(keep_groups(counts.reshape(int(shape[0]), int(shape[1])) >= min_rays, min_hole_cells))
+    pair = ray * size + flat
+    passed_pairs = np.unique(pair[passed])  # each ray once per cell
+    counts = np.bincount(passed_pairs % size, minlength=size)
+    hole = counts >= min_rays
+    if reach > 0.0:
+        stopped_pairs = np.setdiff1d(np.unique(pair[~passed]), passed_pairs, assume_unique=True)
+        stopped = np.bincount(stopped_pairs % size, minlength=size)
+        hole &= counts >= min_share * (counts + stopped) - 1e-9
+    ij = np.argwhere(keep_groups(hole.reshape(int(shape[0]), int(shape[1])), min_hole_cells))
     out: npt.NDArray[np.float64] = ((ij + low + 0.5) * cell_m).astype(np.float64)
     return out
 

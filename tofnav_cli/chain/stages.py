@@ -500,6 +500,8 @@ def find_holes(
                         h.far_ray_end_sigmas,
                         h.far_ray_cell_rays,
                         h.min_hole_cells,
+                        h.far_ray_min_share,
+                        h.far_ray_stop_reach_m,
                     )
                 )
         if h.return_cell_points > 0 and below.any():
