@@ -369,13 +369,15 @@ COUNTS = (
     "holes_truth",
     "false_frames",
     "clear_frames",
+    "holes_detected",
+    "holes_true_detections",
 )
 
 
 def run_counts(run: dict[str, Any], method: str) -> npt.NDArray[np.float64]:
     """One (cell, seed) run's counts (COUNTS); the well-seen ones NaN in scores kept before they existed."""
     scene, flat = run[method]["scene"], run[method]["flat"]
-    ob, well = scene["obstacle_cells"], scene.get("obstacle_cells_well_seen")
+    ob, well, hole = scene["obstacle_cells"], scene.get("obstacle_cells_well_seen"), scene["hole_cells"]
     return np.array(
         [
             ob["detected"],
@@ -384,10 +386,12 @@ def run_counts(run: dict[str, Any], method: str) -> npt.NDArray[np.float64]:
             ob["truth"],
             math.nan if well is None else well["found_truth"],
             math.nan if well is None else well["truth"],
-            scene["hole_cells"]["found_truth"],
-            scene["hole_cells"]["truth"],
+            hole["found_truth"],
+            hole["truth"],
             flat["false_hole_frames"],
             flat["frames_without_hole"],
+            hole.get("detected", math.nan),
+            hole.get("true_positive_detections", math.nan),
         ],
         np.float64,
     )
@@ -414,6 +418,9 @@ def figures(counts: npt.NDArray[np.float64]) -> dict[str, npt.NDArray[np.float64
     precision = np.where(c["detected"] > 0, _ratio(c["true_positive_detections"], c["detected"]), 0.0)
     precision = np.where((c["detected"] == 0) & (c["truth"] == 0), 1.0, precision)
     recall, well_recall = _ratio(c["found_truth"], c["truth"]), _ratio(c["well_found"], c["well_truth"])
+    hole_precision = np.where(c["holes_detected"] > 0, _ratio(c["holes_true_detections"], c["holes_detected"]), 0.0)
+    hole_precision = np.where(c["holes_detected"] == 0, np.where(c["holes_truth"] == 0, 1.0, 0.0), hole_precision)
+    hole_precision = np.where(np.isnan(c["holes_detected"]), np.nan, hole_precision)
     return {
         "precision": precision,
         "recall": recall,
@@ -421,6 +428,7 @@ def figures(counts: npt.NDArray[np.float64]) -> dict[str, npt.NDArray[np.float64
         "well_recall": well_recall,
         "well_f1": _f1(precision, well_recall),
         "hole_recall": _ratio(c["holes_found"], c["holes_truth"]),
+        "hole_precision": hole_precision,
         "false_hole_rate": _ratio(c["false_frames"], c["clear_frames"]),
     }
 
@@ -555,9 +563,10 @@ def markdown(rows: list[Row], methods: list[str]) -> str:
     main = main_method(methods)
     head = (
         "| artifact | level | mounting | input | obstacle P / R / F1 | F1 seeds min .. max [95 % CI] "
-        "| well-seen R / F1 | hole-cell recall | hole R seeds min .. max [95 % CI] | false-hole frames, flat |"
+        "| well-seen R / F1 | hole-cell recall | hole R seeds min .. max [95 % CI] | hole-cell precision "
+        "| false-hole frames, flat |"
     )
-    rule = "|---|---|---|---|---|---|---|---|---|---|"
+    rule = "|---|---|---|---|---|---|---|---|---|---|---|"
     extra = [m for m in methods if m != main]
     for method in extra:
         head += f" {method}: F1 / hole R / flat |"
@@ -571,7 +580,8 @@ def markdown(rows: list[Row], methods: list[str]) -> str:
         prf = f"{_num(g['precision'])} / {_num(g['recall'])} / {_num(g['f1'])}"
         line = f"{_cell_columns(row.cell)} {prf} | {_spread(row.spread['f1'])} |"
         line += f" {_num(g['well_recall'])} / {_num(g['well_f1'])} |"
-        line += f" {_num(g['hole_recall'])} | {_spread(row.spread['hole_recall'])} | {flat} |"
+        line += f" {_num(g['hole_recall'])} | {_spread(row.spread['hole_recall'])} | {_num(g['hole_precision'])} |"
+        line += f" {flat} |"
         for method in extra:
             s = row.by_method[method]
             line += f" {_num(s['f1'])} / {_num(s['hole_recall'])} / {s['false_hole_frames']} |"

@@ -8,7 +8,9 @@ far runs (the hole scene's costmap, holes and CSV); the far test's rays learnt t
 passed over below the ground (the hole scene's costmap, holes and CSV again); the jump-edge filter
 learnt to keep surfaces at grazing incidence (``jump_edge.smooth_tolerance``: more pixels reach the
 classification, so the filtered cloud, traversable points, costmaps, hole markers and CSV of both
-scenes changed, and the hole scene's obstacles with knn and open3d). Every other digest is still that
+scenes changed, and the hole scene's obstacles with knn and open3d); the far rays learnt to stop at the far
+wall by the share of rays that reached a cell, with 2 rays a cell and half a std before the return (the
+hole scene's costmap, holes and CSV with every method). Every other digest is still that
 of before the re-slicing. Regenerate them only for an intended change of the outputs, from the tree
 whose outputs are the reference:
 

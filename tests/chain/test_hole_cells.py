@@ -12,8 +12,8 @@ import numpy as np
 from tests.chain.scenes import Pit, Scene, drive, truth_cells
 from tofnav_cli.chain.average import range_noise
 from tofnav_cli.chain.pipeline import run_chain
-from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.config import Config
+from tofnav_cli.core.frames import ToFFrame
 from tofnav_cli.evaluation.score import RunAccumulator
 from tofnav_cli.evaluation.truth_files import TruthGrid
 

@@ -59,6 +59,15 @@ def test_pooled_counts_over_seeds_and_failures(qm: ModuleType) -> None:
     assert nothing["f1"] is None and nothing["hole_recall"] is None and qm.failures(nothing) == []
 
 
+def test_hole_cell_precision_is_pooled_from_the_detections(qm: ModuleType) -> None:
+    runs = [_run(10, 10, 10, 10, (9, 10), (0, 10)), _run(10, 10, 10, 10, (9, 10), (0, 10))]
+    runs[0]["grid"]["scene"]["hole_cells"].update(detected=10, true_positive_detections=9)
+    runs[1]["grid"]["scene"]["hole_cells"].update(detected=30, true_positive_detections=15)
+    assert qm.pooled(runs, "grid")["hole_precision"] == pytest.approx(24 / 40)
+    # scores kept without the detections: no figure rather than a wrong one
+    assert qm.pooled([_run(10, 10, 10, 10, (9, 10), (0, 10))], "grid")["hole_precision"] is None
+
+
 def test_markdown_table_has_the_extra_chains(qm: ModuleType) -> None:
     cell = qm.Cell("wiggle", qm.ARTIFACTS["wiggle"][0], "thesis", "depth")
     runs = [_run(10, 10, 10, 10, (9, 10), (0, 10))]
