@@ -530,6 +530,15 @@ class HoleConfig:
         "a pixel without a range whose amplitude reaches the amplitude threshold is saturated (a near, bright "
         "surface): it is neither missing ground nor a hole zone's evidence",
     )
+    dim_ground_sigmas: float = param(
+        3.0,
+        "",
+        "3.1.1, beyond 3.3.1",
+        "a pixel that the amplitude filter removed but whose range lies on the ground plane within this many "
+        "std of its range noise (average_filter noise model) saw ground too dim to keep: it blocks a hole "
+        "zone's view and is not missing ground (0 = off, the thesis)",
+        NON_NEGATIVE,
+    )
 
 
 @dataclass

@@ -19,6 +19,7 @@ from tofnav_cli.core.frames import ToFFrame
 
 SATURATION_M = 1.2  # beyond the far edge of the thesis zones (1.03 m): the whole centre zone saturates
 FULL_SCALE_AMPLITUDE = 8000.0  # a saturated pixel's amplitude: far above any threshold
+DIM_FACTOR = 0.01  # a sensor this much darker: the zones' ground (amplitude 600 .. 30,000 here) below 200
 
 
 def _saturate(frame: ToFFrame) -> ToFFrame:
@@ -93,3 +94,36 @@ def test_saturated_pixels_need_an_amplitude_at_the_threshold() -> None:
     sat = holes.saturated_pixels(valid, amplitude, 200.0)
     assert sat is not None and sat.tolist() == [[False, True, False]]
     assert holes.saturated_pixels(valid, amplitude, 0.0) is None  # the filter is off: no scale to tell by
+
+
+def _darken(frame: ToFFrame, factor: float) -> ToFFrame:
+    """The frame as a sensor whose amplitude reads ``factor`` times the CamCube's (ranges unchanged)."""
+    return dataclasses.replace(frame, amplitude=(frame.amplitude * factor).astype(np.float32))
+
+
+def _dim_hole_frames(scene: Scene, config: Config, frames: int = 8) -> list[int]:
+    raw, tf, _ = drive(scene, frames, 0.03)
+    results = run_chain([_darken(f, DIM_FACTOR) for f in raw], tf, config)
+    return [r.index for r in results if r.holes.cells_xy.shape[0] > 0]
+
+
+def test_ground_too_dim_for_the_threshold_is_not_a_hole() -> None:
+    # the thesis threshold removes the zones' ground returns, which lie on the plane
+    assert _dim_hole_frames(Scene(), Config()) == []
+    off = Config()
+    off.holes.dim_ground_sigmas = 0.0
+    assert _dim_hole_frames(Scene(), off) != []  # the zones read their dim ground as missing ground
+
+
+def test_dim_returns_from_below_the_plane_stay_hole_evidence() -> None:
+    model = holes.ground_model(thesis_camera(0.5).pixel_rays(), base_from_camera(), 5.0)
+    rays = thesis_camera(0.5).pixel_rays()
+    ranged = np.isfinite(model.expected_range)
+    sigma = np.full(ranged.shape, 0.01, np.float32)
+    returned = np.zeros(ranged.shape, np.bool_)
+    on_ground = rays * np.nan_to_num(model.expected_range)[..., None]
+    in_pit = rays * np.nan_to_num(model.expected_range + 0.3)[..., None]  # 30 std beyond the plane
+    assert holes.dim_ground_pixels(on_ground, ranged, returned, model, sigma, 3.0)[ranged].all()  # type: ignore[index]
+    assert not holes.dim_ground_pixels(in_pit, ranged, returned, model, sigma, 3.0).any()  # type: ignore[union-attr]
+    assert not holes.dim_ground_pixels(on_ground, ranged, ~returned, model, sigma, 3.0).any()  # type: ignore[union-attr]
+    assert holes.dim_ground_pixels(on_ground, ranged, returned, model, sigma, 0.0) is None

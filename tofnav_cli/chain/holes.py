@@ -167,8 +167,10 @@ def check_zones(
 ) -> None:
     """The thesis test per zone: ground voxels (``leaf``) in the zone below ``min_points`` is a hole.
 
-    ``saturated`` (H x W): pixels without a range because a near, bright surface saturated them; they
-    block the zone's view like an object above the ground (a hole returns less light, not more).
+    ``saturated`` (H x W): pixels that saw no ground through no fault of the ground: without a range
+    because a near, bright surface saturated them, or ground too dim for the amplitude filter
+    (:func:`dim_ground_pixels`); they block the zone's view like an object above the ground (a hole
+    returns less light, not more, and a dim return from it lies below the plane).
     """
     if not zones:
         return
@@ -516,6 +518,29 @@ def saturated_pixels(
         return None
     with np.errstate(invalid="ignore"):
         out: npt.NDArray[np.bool_] = ~valid & (amplitude >= threshold)
+    return out
+
+
+def dim_ground_pixels(
+    points: npt.NDArray[np.floating],
+    ranged: npt.NDArray[np.bool_],
+    returned: npt.NDArray[np.bool_],
+    model: GroundModel,
+    sigma: npt.NDArray[np.floating],
+    sigmas: float,
+) -> npt.NDArray[np.bool_] | None:
+    """Pixels with a range that the amplitude filter removed, lying on the ground plane within ``sigmas``
+    std of their range noise ``sigma`` (None: off).
+
+    Such a pixel saw ground, too dim to keep (a sensor darker than the threshold's units): a hole zone
+    counts it as not seen, not as missing ground. A dim return from below the plane stays hole evidence.
+    """
+    if sigmas <= 0.0 or points.shape[:2] != model.expected_range.shape:
+        return None
+    raw_range = np.linalg.norm(points, axis=-1)
+    with np.errstate(invalid="ignore"):
+        on_plane = np.abs(raw_range - model.expected_range) <= sigmas * sigma
+    out: npt.NDArray[np.bool_] = ranged & ~returned & on_plane
     return out
 
 

@@ -437,10 +437,16 @@ def find_holes(
     pixels, labels = classified.pixels, classified.labels
     model = geometry.ground(view)
     zones = geometry.zones(view.base_from_camera)
-    saturated = None
+    # pixels that saw no ground through no fault of the ground: saturated, or ground too dim to keep
+    blocking = None
+    ranged = view.frame.valid & finite_points(view.frame.points)
     if h.saturated_occludes:
-        ranged = view.frame.valid & finite_points(view.frame.points)
-        saturated = holes.saturated_pixels(ranged, view.frame.amplitude, amplitude_threshold)
+        blocking = holes.saturated_pixels(ranged, view.frame.amplitude, amplitude_threshold)
+    if model is not None and h.dim_ground_sigmas > 0.0 and amplitude_threshold > 0.0:
+        sigma = range_noise(view.frame.amplitude, ranged.shape, noise.noise_scale, noise.noise_floor_m)
+        dim = holes.dim_ground_pixels(view.frame.points, ranged, pixels.returned, model, sigma, h.dim_ground_sigmas)
+        if dim is not None and dim.any():
+            blocking = dim if blocking is None else blocking | dim
     holes.check_zones(
         zones,
         pixels.base,
@@ -450,7 +456,7 @@ def find_holes(
         min_points=h.min_points,
         min_expected=h.zone_min_expected,
         max_occluded=h.zone_max_occluded,
-        saturated=saturated,
+        saturated=blocking,
     )
     cells: list[Cloud] = [holes.zone_cells(z, model, labels, h.cell_m) for z in zones if z.hole]
     evidence = np.zeros(pixels.valid.shape, np.bool_)
@@ -470,7 +476,7 @@ def find_holes(
             noise_scale=noise.noise_scale,
             noise_floor_m=noise.noise_floor_m,
         )
-        usable = raw.usable_gap if saturated is None else raw.usable_gap & ~saturated
+        usable = raw.usable_gap if blocking is None else raw.usable_gap & ~blocking
         evidence = holes.missing_ground_evidence(labels, model, h.edge_margin_px, usable)
         cells.append(
             holes.hole_cells(
