@@ -354,6 +354,14 @@ class TraversabilityConfig:
         "a steep point lower than this above the ground plane is the wall of a hole, not an obstacle face",
         NON_NEGATIVE,
     )
+    step_range_error_m: float = param(
+        0.03,
+        "m",
+        "beyond 3.3",
+        "range error along the line of sight that the step test allows for: a point stands higher than"
+        " max_step_m only by more than this error's vertical part (0: the thesis test)",
+        NON_NEGATIVE,
+    )
 
 
 @dataclass

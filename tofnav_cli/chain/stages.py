@@ -304,10 +304,19 @@ def pixel_knn_normals(view: FrameView, pixels: BasePixels, config: NormalsConfig
 
 
 def _classify(
-    heights: npt.NDArray[np.float64], normals_: Normals, slope_deg: float, t: TraversabilityConfig
+    points_base: npt.NDArray[np.float64],
+    normals_: Normals,
+    slope_deg: float,
+    t: TraversabilityConfig,
+    base_from_camera: Matrix,
 ) -> npt.NDArray[np.uint8]:
+    margin = (
+        traversability.height_uncertainty(points_base, base_from_camera[:3, 3], t.step_range_error_m)
+        if t.step_range_error_m > 0.0
+        else 0.0
+    )
     return traversability.classify(
-        heights,
+        points_base[..., 2],
         normals_.normals_base,
         normals_.has_normal,
         normals_.span,
@@ -316,6 +325,7 @@ def _classify(
         robot_height_m=t.robot_height_m,
         ground_tolerance_m=t.ground_tolerance_m,
         min_face_height_m=t.min_face_height_m,
+        step_margin_m=margin,
     )
 
 
@@ -323,7 +333,8 @@ def classify_pixels(
     view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
 ) -> Classified:
     pixels = oriented.pixels
-    labels = _classify(pixels.base[..., 2], oriented.normals, geometry.slope(view.base_from_camera), config)
+    b2c = view.base_from_camera
+    labels = _classify(pixels.base, oriented.normals, geometry.slope(b2c), config, b2c)
     labels[~pixels.valid] = Label.NONE
     return Classified(pixels, labels, NO_VOXELS)
 
@@ -376,7 +387,8 @@ def classify_voxels(
     view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
 ) -> Classified:
     v = oriented.voxels
-    voxel_labels = _classify(v.cloud[:, 2], oriented.normals, geometry.slope(view.base_from_camera), config)
+    b2c = view.base_from_camera
+    voxel_labels = _classify(v.cloud, oriented.normals, geometry.slope(b2c), config, b2c)
     table = np.concatenate([voxel_labels, [Label.NONE]]).astype(np.uint8)
     labels = table[v.pixel_voxel]
     _mark_below_ground(oriented.pixels, labels, config)

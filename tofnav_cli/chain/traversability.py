@@ -49,6 +49,20 @@ def slope_limit_deg(max_slope_deg: float, limits: list[float], base_from_camera:
     return derived_slope_limit_deg(limits, base_from_camera)
 
 
+def height_uncertainty(points_base: FloatArray, origin_base: FloatArray, range_error_m: float) -> FloatArray:
+    """The height error of points (..., 3) that a range error of ``range_error_m`` along the line of sight
+    from ``origin_base`` gives: the error times the vertical part of the unit ray.
+
+    The nearest ground is seen steeply and takes most of a range error as height; the far ground, seen at
+    grazing incidence, almost none.
+    """
+    ray = np.asarray(points_base, np.float64) - np.asarray(origin_base, np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vertical = np.abs(ray[..., 2]) / np.linalg.norm(ray, axis=-1)
+    out: FloatArray = range_error_m * np.nan_to_num(vertical, nan=0.0)
+    return out
+
+
 def classify(
     heights: FloatArray,
     normals_base: FloatArray,
@@ -59,6 +73,7 @@ def classify(
     robot_height_m: float,
     ground_tolerance_m: float,
     min_face_height_m: float | None = None,
+    step_margin_m: FloatArray | float = 0.0,
 ) -> npt.NDArray[np.uint8]:
     """Labels (Label.NONE for NaN heights) of points with base-frame heights and base-frame normals.
 
@@ -66,6 +81,8 @@ def classify(
     (...) or None (then steep surfaces are obstacles whatever their extent, as the thesis).
     ``min_face_height_m``: steep points lower than this are not obstacle faces (None: no limit). An
     obstacle's face rises from the ground; a steep face below the ground plane is the wall of a hole.
+    ``step_margin_m`` (scalar or shaped as ``heights``): how far above the climbable step a point must
+    stand to be higher than it, the uncertainty of its height (:func:`height_uncertainty`).
     """
     z = np.asarray(heights, np.float64)
     nz = np.abs(np.asarray(normals_base, np.float64)[..., 2])
@@ -78,7 +95,7 @@ def classify(
             steep &= (np.asarray(span) > max_step_m) & (z + np.asarray(span) > max_step_m)
         if min_face_height_m is not None:
             steep &= z >= min_face_height_m
-        high = z > max_step_m
+        high = z > max_step_m + np.asarray(step_margin_m, np.float64)
         low = z < -ground_tolerance_m
         overhead = z >= robot_height_m
     labels[finite] = Label.GROUND
