@@ -82,20 +82,23 @@ def classify(
     ``min_face_height_m``: steep points lower than this are not obstacle faces (None: no limit). An
     obstacle's face rises from the ground; a steep face below the ground plane is the wall of a hole.
     ``step_margin_m`` (scalar or shaped as ``heights``): how far above the climbable step a point must
-    stand to be higher than it, the uncertainty of its height (:func:`height_uncertainty`).
+    stand, and its neighbourhood's height span reach, to be higher than the step: the uncertainty of
+    its height (:func:`height_uncertainty`).
     """
     z = np.asarray(heights, np.float64)
     nz = np.abs(np.asarray(normals_base, np.float64)[..., 2])
+    margin = np.asarray(step_margin_m, np.float64)
     labels = np.zeros(z.shape, np.uint8)
     finite = np.isfinite(z)
     with np.errstate(invalid="ignore"):
         steep = has_normal & (nz < np.cos(np.radians(max_slope_deg)))
         if span is not None:
             # the surface must rise above the climbable step within the neighbourhood (z + span >= its top)
-            steep &= (np.asarray(span) > max_step_m) & (z + np.asarray(span) > max_step_m)
+            # and by more than its height's uncertainty: range noise alone spreads the nearest ground's heights
+            steep &= (np.asarray(span) > max_step_m + margin) & (z + np.asarray(span) > max_step_m)
         if min_face_height_m is not None:
             steep &= z >= min_face_height_m
-        high = z > max_step_m + np.asarray(step_margin_m, np.float64)
+        high = z > max_step_m + margin
         low = z < -ground_tolerance_m
         overhead = z >= robot_height_m
     labels[finite] = Label.GROUND
