@@ -381,6 +381,14 @@ class TraversabilityConfig:
         "drivable slopes: rise allowed between neighbouring pixels beyond the slope limit's (height noise)",
         Range(0.0, 1.0),
     )
+    step_range_error_m: float = param(
+        0.03,
+        "m",
+        "beyond 3.3",
+        "range error along the line of sight that the step test allows for: a point stands higher than"
+        " max_step_m only by more than this error's vertical part (0: the thesis test)",
+        NON_NEGATIVE,
+    )
 
 
 @dataclass

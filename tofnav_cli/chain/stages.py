@@ -297,14 +297,20 @@ def pixel_knn_normals(view: FrameView, pixels: BasePixels, config: NormalsConfig
 
 
 def _classify(
-    heights: npt.NDArray[np.float64],
+    points_base: npt.NDArray[np.float64],
     normals_: Normals,
     slope_deg: float,
     t: TraversabilityConfig,
+    base_from_camera: Matrix,
     supported: npt.NDArray[np.bool_] | None = None,
 ) -> npt.NDArray[np.uint8]:
+    margin = (
+        traversability.height_uncertainty(points_base, base_from_camera[:3, 3], t.step_range_error_m)
+        if t.step_range_error_m > 0.0
+        else 0.0
+    )
     return traversability.classify(
-        heights,
+        points_base[..., 2],
         normals_.normals_base,
         normals_.has_normal,
         normals_.span,
@@ -314,6 +320,7 @@ def _classify(
         ground_tolerance_m=t.ground_tolerance_m,
         min_face_height_m=t.min_face_height_m,
         supported=supported,
+        step_margin_m=margin,
     )
 
 
@@ -321,13 +328,14 @@ def classify_pixels(
     view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
 ) -> Classified:
     pixels, n = oriented.pixels, oriented.normals
+    b2c = view.base_from_camera
     supported = None
     if config.drivable_slopes and pixels.base.ndim == 3:
         base = np.where(pixels.valid[..., None], pixels.base, np.nan)
         supported = traversability.slope_supported(
             base, n.normals_base, n.has_normal, geometry.slope_deg, config.max_step_m, config.slope_rise_tolerance_m
         )
-    labels = _classify(pixels.base[..., 2], n, geometry.slope_deg, config, supported)
+    labels = _classify(pixels.base, n, geometry.slope_deg, config, b2c, supported)
     labels[~pixels.valid] = Label.NONE
     return Classified(pixels, labels, NO_VOXELS)
 
@@ -380,7 +388,8 @@ def classify_voxels(
     view: FrameView, oriented: Oriented, geometry: Geometry, config: TraversabilityConfig
 ) -> Classified:
     v = oriented.voxels
-    voxel_labels = _classify(v.cloud[:, 2], oriented.normals, geometry.slope_deg, config)
+    b2c = view.base_from_camera
+    voxel_labels = _classify(v.cloud, oriented.normals, geometry.slope_deg, config, b2c)
     table = np.concatenate([voxel_labels, [Label.NONE]]).astype(np.uint8)
     labels = table[v.pixel_voxel]
     _mark_below_ground(oriented.pixels, labels, config)

@@ -123,6 +123,20 @@ def slope_supported(
     )
 
 
+def height_uncertainty(points_base: FloatArray, origin_base: FloatArray, range_error_m: float) -> FloatArray:
+    """The height error of points (..., 3) that a range error of ``range_error_m`` along the line of sight
+    from ``origin_base`` gives: the error times the vertical part of the unit ray.
+
+    The nearest ground is seen steeply and takes most of a range error as height; the far ground, seen at
+    grazing incidence, almost none.
+    """
+    ray = np.asarray(points_base, np.float64) - np.asarray(origin_base, np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        vertical = np.abs(ray[..., 2]) / np.linalg.norm(ray, axis=-1)
+    out: FloatArray = range_error_m * np.nan_to_num(vertical, nan=0.0)
+    return out
+
+
 def classify(
     heights: FloatArray,
     normals_base: FloatArray,
@@ -134,6 +148,7 @@ def classify(
     ground_tolerance_m: float,
     min_face_height_m: float | None = None,
     supported: npt.NDArray[np.bool_] | None = None,
+    step_margin_m: FloatArray | float = 0.0,
 ) -> npt.NDArray[np.uint8]:
     """Labels (Label.NONE for NaN heights) of points with base-frame heights and base-frame normals.
 
@@ -143,19 +158,24 @@ def classify(
     obstacle's face rises from the ground; a steep face below the ground plane is the wall of a hole.
     ``supported`` (...): points on a drivable slope (:func:`slope_supported`), which the height rule
     leaves traversable (None: every point above the step is an obstacle).
+    ``step_margin_m`` (scalar or shaped as ``heights``): how far above the climbable step a point must
+    stand, and its neighbourhood's height span reach, to be higher than the step: the uncertainty of
+    its height (:func:`height_uncertainty`).
     """
     z = np.asarray(heights, np.float64)
     nz = np.abs(np.asarray(normals_base, np.float64)[..., 2])
+    margin = np.asarray(step_margin_m, np.float64)
     labels = np.zeros(z.shape, np.uint8)
     finite = np.isfinite(z)
     with np.errstate(invalid="ignore"):
         steep = has_normal & (nz < np.cos(np.radians(max_slope_deg)))
         if span is not None:
             # the surface must rise above the climbable step within the neighbourhood (z + span >= its top)
-            steep &= (np.asarray(span) > max_step_m) & (z + np.asarray(span) > max_step_m)
+            # and by more than its height's uncertainty: range noise alone spreads the nearest ground's heights
+            steep &= (np.asarray(span) > max_step_m + margin) & (z + np.asarray(span) > max_step_m)
         if min_face_height_m is not None:
             steep &= z >= min_face_height_m
-        high = z > max_step_m
+        high = z > max_step_m + margin
         if supported is not None:
             high &= ~np.asarray(supported, np.bool_)
         low = z < -ground_tolerance_m
