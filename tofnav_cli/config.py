@@ -368,11 +368,12 @@ class TraversabilityConfig:
         NON_NEGATIVE,
     )
     drivable_slopes: bool = param(
-        True,
+        False,
         "",
         "3.3 (figure 6)",
         "a point above the step that the ground reaches over traversable surface, pixel by pixel up the image, "
-        "is on a drivable slope, not an obstacle (organized frames, method grid)",
+        "is on a drivable slope, not an obstacle (organized frames, method grid; off: it also climbs the face "
+        "of a kerb just above the step through the face's smoothed edge normals)",
     )
     slope_rise_tolerance_m: float = param(
         0.02,

@@ -46,7 +46,9 @@ def _ramp_labels(mounting: str, slope_deg: float) -> tuple[npt.NDArray[np.uint8]
     """Labels of the ramp's pixels above the climbable step, after a few frames of a standing camera."""
     bfc = _base_from_camera(mounting)
     frame = _ramp_frame(bfc, 0.9, slope_deg)
-    chain = Chain(Config(), frame.camera)
+    config = Config()
+    config.traversability.drivable_slopes = True
+    chain = Chain(config, frame.camera)
     for _ in range(3):
         result = chain.process(frame, bfc, np.eye(4))
     heights = (frame.points.astype(np.float64) @ bfc[:3, :3].T + bfc[:3, 3])[..., 2]

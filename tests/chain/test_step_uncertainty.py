@@ -74,3 +74,17 @@ def test_the_height_uncertainty_is_the_vertical_part_of_the_range_error() -> Non
     origin = np.array([0.0, 0.0, 1.0])
     points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [3.0, 0.0, -3.0], [np.nan, 0.0, 0.0]])
     np.testing.assert_allclose(height_uncertainty(points, origin, 0.02), [0.02, 0.0, 0.02 * 4 / 5, 0.0])
+
+
+def test_a_kerb_just_above_the_step_stays_an_obstacle_by_default_and_not_with_drivable_slopes() -> None:
+    # the drivable-slope scan climbs its face through the face's smoothed edge normals: hence off
+    frame, hit = _first_frame(0.0)
+    with np.errstate(invalid="ignore"):
+        top = (hit[..., 0] > 1.6) & (hit[..., 0] < 1.8) & (hit[..., 2] > 0.059)
+    shares = []
+    for drivable in (False, True):
+        config = Config()
+        config.traversability.drivable_slopes = drivable
+        result = next(iter(run_chain([frame], transforms([(0, pose(0.0, 0.0, 0.0))]), config)))
+        shares.append(float((result.labels == Label.OBSTACLE)[top].mean()))
+    assert shares[0] > 0.5 > shares[1]

@@ -20,8 +20,10 @@ ground plane, so a ramp the robot can drive up becomes an obstacle as soon as it
 the image (from near to far for an upright camera), a pixel is supported when a supported pixel of
 the row below (the same column or a diagonal one) leads to it with a rise no steeper than the slope
 limit and its normal, where it has one, is not steep; pixels within the step of the ground plane start
-the chains. A box top
-is reached only over its steep face, so it stays an obstacle.
+the chains, support passes on only from a pixel whose own normal is not steep, and no rise between
+neighbours may exceed the climbable step (far from the camera neighbouring rows lie centimetres apart
+on the ground, and a kerb's edge would read as a slope). A box top is reached only over its steep
+face, so it stays an obstacle, also a kerb just above the step.
 """
 
 from __future__ import annotations
@@ -89,12 +91,15 @@ def _supported_kernel(
                 continue
             for dc in range(-1, 2):
                 k = c + dc
-                if k < 0 or k >= w or not out[r + 1, k]:
+                # support passes only over traversable surface: a steep face's foot below the step
+                # carries none, or every box just above the step would be reached over its face
+                if k < 0 or k >= w or not out[r + 1, k] or not flat_ok[r + 1, k]:
                     continue
                 dx = base[r, c, 0] - base[r + 1, k, 0]
                 dy = base[r, c, 1] - base[r + 1, k, 1]
                 rise = z - base[r + 1, k, 2]
-                if rise <= max_rise_per_m * np.sqrt(dx * dx + dy * dy) + rise_tolerance_m:
+                # a rise over the climbable step between neighbours is a step, however far apart they lie
+                if rise <= max_step_m and rise <= max_rise_per_m * np.sqrt(dx * dx + dy * dy) + rise_tolerance_m:
                     out[r, c] = True
                     break
     return out
