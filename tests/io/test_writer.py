@@ -69,3 +69,23 @@ def test_output_format_by_name() -> None:
     assert output_format_for("a.bag") == "ros1"
     assert output_format_for("dir/") == "ros2"
     assert output_format_for("a.mcap") == "mcap"
+
+
+def test_batched_messages_keep_their_order_across_new_topics(tmp_path: Path) -> None:
+    from tofnav_cli.io.writer import BATCH_MESSAGES
+
+    target = tmp_path / "order.mcap"
+    written = []
+    with RecordingWriter(target) as out:
+        for i in range(3 * BATCH_MESSAGES + 5):
+            topic = f"/t{i % 3}" if i < BATCH_MESSAGES else f"/t{i % 5}"  # topics that start mid-batch
+            scan_grid = out.msgs.occupancy_grid(i, "odom", np.full((2, 2), i % 100, np.int8), 0.1, (0.0, 0.0))
+            out.write(topic, "nav_msgs/msg/OccupancyGrid", scan_grid, i)
+            written.append((topic, i))
+    with target.open("rb") as handle:
+        reader = make_reader(handle, decoder_factories=[DecoderFactory()])
+        got = [
+            (ch.topic, m.log_time, int(d.data[0])) for _, ch, m, d in reader.iter_decoded_messages(log_time_order=False)
+        ]
+    assert [(t, s) for t, s, _ in got] == written
+    assert [v for _, s, v in got] == [s % 100 for _, s in written]

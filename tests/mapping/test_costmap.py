@@ -52,3 +52,20 @@ def test_window_rolls_with_the_robot_and_keeps_the_overlap() -> None:
     assert cm.origin_xy == (-1.0, -2.0)
     assert grid.lethal[40, 40]
     assert cm.voxels.shape == (80, 80, 10)
+
+
+def test_projection_equals_the_columns_values() -> None:
+    from tofnav_cli.mapping.costmap import V_HOLE, V_UNKNOWN, _project
+
+    rng = np.random.default_rng(5)
+    values = np.array([V_UNKNOWN, V_FREE, V_OBSTACLE, V_HOLE], np.uint8)
+    for p in ([0.7, 0.28, 0.01, 0.01], [0.25, 0.25, 0.25, 0.25], [1.0, 0.0, 0.0, 0.0]):
+        voxels = rng.choice(values, size=(37, 41, 10), p=p)
+        obstacle = (voxels == V_OBSTACLE).any(axis=2)
+        hole = (voxels == V_HOLE).any(axis=2) & ~obstacle
+        free = (voxels == V_FREE).any(axis=2)
+        costs = np.where(obstacle | hole, LETHAL, np.where(free, FREE, UNKNOWN)).astype(np.uint8)
+        got = _project(voxels)
+        np.testing.assert_array_equal(got[0], costs)
+        np.testing.assert_array_equal(got[1], obstacle)
+        np.testing.assert_array_equal(got[2], hole)

@@ -11,8 +11,8 @@ from scipy import ndimage
 
 from tests.planning import local_planner_numpy as reference
 from tofnav_cli.config import Config
+from tofnav_cli.mapping.distance import distance_cells
 from tofnav_cli.mapping.inflation import LETHAL
-from tofnav_cli.planning.distance import distance_cells
 from tofnav_cli.planning.global_planner import plan_global
 from tofnav_cli.planning.grid import PlanningGrid
 from tofnav_cli.planning.local_planner import CollisionChecker, follow_plan, simulate

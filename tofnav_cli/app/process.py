@@ -13,6 +13,7 @@ import csv
 import json
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -153,7 +154,7 @@ def process_recording(
     ``report_dir`` when it fails.
     """
     from tofnav_cli.io import normalized
-    from tofnav_cli.io.writer import AtomicFile, RecordingWriter, provenance
+    from tofnav_cli.io.writer import AtomicFile, RecordingWriter, input_digest, provenance
 
     output = Path(output)
     capture = recording.format == "camcube"
@@ -168,7 +169,7 @@ def process_recording(
     every = max(1, int(config.costmap.publish_every_frames))
     base, odom = config.frames.base_frame, config.frames.odom_frame
     calib_text = calibration.describe() if calibration is not None else None
-    meta = provenance(config.to_dict(), recording.path)
+    meta = provenance(config.to_dict(), recording.path, digest=False)
     if run_options is not None:
         meta["run_options"] = json.dumps(run_options, sort_keys=True)
     started = time.perf_counter()
@@ -177,6 +178,9 @@ def process_recording(
     frames = 0
     camera_source = "none"
     with ExitStack() as stack:
+        # the input's digest for the metadata, hashed beside the run (the pool closes after the writer)
+        hashing = stack.enter_context(ThreadPoolExecutor(1, thread_name_prefix="tofnav-digest"))
+        digest = hashing.submit(input_digest, Path(recording.path))
         out = stack.enter_context(RecordingWriter(output, "mcap", meta, written.compression))
         rows = None
         if csv_path is not None:
@@ -251,7 +255,7 @@ def process_recording(
             assert chain is not None and record is not None
             base_from_camera, odom_from_base = frame_transforms(plan.buffer, frame, config, recording.start_ns)
             if not kernels_warm:  # kernels loaded before the first frame counts (app/warmup.py)
-                warm_s = warm_chain(config, chain.camera, frame, base_from_camera, odom_from_base)
+                warm_s = warm_chain(chain, frame, base_from_camera, odom_from_base)
                 kernels_warm = True
             if warm_up:
                 chain.process(frame, base_from_camera, odom_from_base)
@@ -312,6 +316,7 @@ def process_recording(
         if window is not None:
             summary.window_lethal_cells = sorted(record.lethal_cells)
         summary.amplitude_filter = amplitude_setting.summary()
+        meta["input_digest"] = out.metadata["input_digest"] = digest.result()
         _, _, summary_csv, report_path = run_output_paths(output, csv_path, report_dir)
         if csv_path is not None and summary_csv is not None:
             summary.csv = str(csv_path)

@@ -14,31 +14,33 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.config import Config
-from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.frames import ToFFrame
+
+if TYPE_CHECKING:
+    from tofnav_cli.chain.pipeline import Chain
 
 WARM_FRAMES = 3  # the average filter compares a frame with the buffered ones from the second frame on
 WARM_GRID_CELLS = 40
 
 
 def warm_chain(
-    config: Config,
-    camera: CameraModel | None,
+    run: Chain,
     frame: ToFFrame,
     base_from_camera: npt.NDArray[np.float64],
     odom_from_base: npt.NDArray[np.float64],
 ) -> float:
-    """Run a chain of its own over copies of ``frame``; the seconds it took."""
+    """Run a chain of its own (the run's configuration and camera) over copies of ``frame``; the seconds
+    it took. The run's geometry caches are shared: the slope limit and ground models are computed once."""
     from tofnav_cli.chain.pipeline import Chain
 
     started = time.perf_counter()
-    chain = Chain(config, camera)
+    chain = Chain(run.config, run.camera, shares_geometry=run)
     for i in range(WARM_FRAMES):
         chain.process(dataclasses.replace(frame, index=i), base_from_camera, odom_from_base)
     return time.perf_counter() - started

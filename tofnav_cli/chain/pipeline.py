@@ -123,11 +123,12 @@ class RunState:
     geometry: st.Geometry
 
     @staticmethod
-    def from_config(config: Config) -> RunState:
+    def from_config(config: Config, geometry: st.Geometry | None = None) -> RunState:
+        """Fresh state; ``geometry`` (its caches depend only on the configuration) may be another run's."""
         return RunState(
             st.temporal_average(config.average_filter),
             st.rolling_costmap(config.costmap, config.robot.footprint),
-            st.Geometry(config.traversability, config.holes, config.pass_through),
+            geometry or st.Geometry(config.traversability, config.holes, config.pass_through),
         )
 
 
@@ -230,12 +231,19 @@ def chain_stages(config: Config, state: RunState) -> StageList[st.Mapped]:
 
 
 class Chain:
-    """The configured stages plus the per-run state (average buffer, rolling costmap, cached geometry)."""
+    """The configured stages plus the per-run state (average buffer, rolling costmap, cached geometry).
 
-    def __init__(self, config: Config, camera: CameraModel | None = None) -> None:
+    ``shares_geometry``: a chain of the same configuration whose geometry caches (slope limit, ground
+    models) this one uses too, as the kernels' warm-up does with the run's chain.
+    """
+
+    def __init__(self, config: Config, camera: CameraModel | None = None, shares_geometry: Chain | None = None) -> None:
         self.config = config
         self.camera = camera
-        self.state = RunState.from_config(config)
+        geometry: st.Geometry | None = None
+        if shares_geometry is not None and shares_geometry.config == config:
+            geometry = shares_geometry.state.geometry
+        self.state: RunState = RunState.from_config(config, geometry)
         self.stages = chain_stages(config, self.state)
 
     @property

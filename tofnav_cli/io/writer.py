@@ -33,6 +33,11 @@ COMPRESSIONS: tuple[Compression, ...] = ("lz4", "zstd", "none")
 # chain's outputs (docs/benchmarks.md, "Output compression")
 DEFAULT_COMPRESSION: Compression = "lz4"
 _MCAP_COMPRESSION = {"lz4": CompressionType.LZ4, "zstd": CompressionType.ZSTD, "none": CompressionType.NONE}
+# messages go to the MCAP writer's thread in batches of about this many bytes (or messages): one
+# hand-off per batch instead of one per message, each hand-off a thread switch and a future
+BATCH_BYTES = 1 << 20
+BATCH_MESSAGES = 32
+BATCHES_IN_FLIGHT = 8  # the bound on what waits for the writer's thread (~8 MB)
 
 
 def output_format_for(path: Path | str, explicit: str | None = None) -> OutputFormat:
@@ -62,14 +67,20 @@ def input_digest(path: Path) -> str:
     return "sha256:" + digest.hexdigest()
 
 
-def provenance(config: dict[str, Any] | None = None, input_path: Path | None = None, **extra: str) -> dict[str, str]:
-    """The metadata every output carries: tofnav version, command line, configuration, input digest."""
+def provenance(
+    config: dict[str, Any] | None = None, input_path: Path | None = None, *, digest: bool = True, **extra: str
+) -> dict[str, str]:
+    """The metadata every output carries: tofnav version, command line, configuration, input digest.
+
+    ``digest=False`` leaves the input digest empty for the caller to fill in before the output closes
+    (a run hashes its input on a thread of its own while it works: hashlib releases the GIL).
+    """
     meta = {"tofnav_version": __version__, "command_line": " ".join(["tofnav", *sys.argv[1:]])}
     if config is not None:
         meta["configuration"] = json.dumps(config, sort_keys=True)
     if input_path is not None:
         meta["input"] = str(input_path)
-        meta["input_digest"] = input_digest(Path(input_path))
+        meta["input_digest"] = input_digest(Path(input_path)) if digest else ""
     meta.update(extra)
     return meta
 
@@ -157,7 +168,9 @@ class RecordingWriter:
             self._mcap.start(profile="ros2", library=f"tofnav {__version__}")
             # every call on the MCAP writer goes through this one thread, in order: chunks are compressed
             # there while the caller prepares the next messages
-            self._worker = OrderedWorker(name="tofnav-mcap")
+            self._worker = OrderedWorker(depth=BATCHES_IN_FLIGHT, name="tofnav-mcap")
+            self._batch: list[tuple[int, int, bytes]] = []
+            self._batch_bytes = 0
         elif self.format == "ros2":
             from rosbags.rosbag2 import StoragePlugin
             from rosbags.rosbag2 import Writer as Ros2Writer
@@ -184,6 +197,7 @@ class RecordingWriter:
             return channel
         store = self.msgs.store
         if self.format == "mcap":
+            self._flush_batch()  # a schema or channel record goes after the messages before it
             if msgtype not in self._schemas:
                 msgdef, _ = store.generate_msgdef(msgtype, ros_version=2)
                 self._schemas[msgtype] = self._worker.call(
@@ -207,16 +221,29 @@ class RecordingWriter:
             data = store.serialize_cdr(message, msgtype)
             if self.format == "mcap":
                 # the mcap writer takes any buffer; copying the message into bytes would cost per frame
-                payload = cast(bytes, data)
-                self._worker.submit(self._mcap.add_message, channel, int(stamp_ns), payload, int(stamp_ns))
+                self._batch.append((channel, int(stamp_ns), cast(bytes, data)))
+                self._batch_bytes += len(data)
+                if self._batch_bytes >= BATCH_BYTES or len(self._batch) >= BATCH_MESSAGES:
+                    self._flush_batch()
             else:
                 self._bag2.write(channel, int(stamp_ns), data)
         self._counts[topic] = self._counts.get(topic, 0) + 1
+
+    def _flush_batch(self) -> None:
+        if self._batch:
+            batch, self._batch, self._batch_bytes = self._batch, [], 0
+            self._worker.submit(self._add_messages, batch)
+
+    def _add_messages(self, batch: list[tuple[int, int, bytes]]) -> None:
+        add = self._mcap.add_message
+        for channel, stamp_ns, payload in batch:
+            add(channel, stamp_ns, payload, stamp_ns)
 
     def close(self) -> None:
         """Finish the file and rename it into place."""
         if self.format == "mcap":
             try:
+                self._flush_batch()
                 self._worker.drain()
             finally:
                 self._worker.close(cancel=True)

@@ -100,31 +100,36 @@ def _trace_free(
 def _project(
     voxels: npt.NDArray[np.uint8],
 ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
-    """Columns to 2D: lethal with an obstacle or hole voxel, free with a free one, else unknown."""
+    """Columns to 2D: lethal with an obstacle or hole voxel, free with a free one, else unknown.
+
+    Each column's values become one bit set (bit v for value v, V_UNKNOWN .. V_HOLE): a loop without
+    branches that LLVM vectorises, several times faster than testing every voxel's value.
+    """
     rows, cols, levels = voxels.shape
-    costs = np.full((rows, cols), UNKNOWN, np.uint8)
-    obstacle = np.zeros((rows, cols), np.bool_)
-    hole = np.zeros((rows, cols), np.bool_)
-    for r in range(rows):
-        for c in range(cols):
-            seen_obstacle = False
-            seen_hole = False
-            seen_free = False
-            for k in range(levels):
-                v = voxels[r, c, k]
-                if v == V_OBSTACLE:
-                    seen_obstacle = True
-                elif v == V_HOLE:
-                    seen_hole = True
-                elif v == V_FREE:
-                    seen_free = True
-            obstacle[r, c] = seen_obstacle
-            hole[r, c] = seen_hole and not seen_obstacle
-            if seen_obstacle or seen_hole:
-                costs[r, c] = LETHAL
-            elif seen_free:
-                costs[r, c] = FREE
-    return costs, obstacle, hole
+    flat = voxels.reshape(rows * cols, levels)
+    cells = rows * cols
+    seen = np.zeros(cells, np.int32)
+    for i in range(cells):
+        bits = np.int32(0)
+        for k in range(levels):
+            bits |= np.int32(1) << np.int32(flat[i, k])
+        seen[i] = bits
+    costs = np.empty(cells, np.uint8)
+    obstacle = np.empty(cells, np.bool_)
+    hole = np.empty(cells, np.bool_)
+    for i in range(cells):
+        bits = seen[i]
+        seen_obstacle = (bits & (1 << V_OBSTACLE)) != 0
+        seen_hole = (bits & (1 << V_HOLE)) != 0
+        obstacle[i] = seen_obstacle
+        hole[i] = seen_hole and not seen_obstacle
+        if seen_obstacle or seen_hole:
+            costs[i] = LETHAL
+        elif (bits & (1 << V_FREE)) != 0:
+            costs[i] = FREE
+        else:
+            costs[i] = UNKNOWN
+    return costs.reshape(rows, cols), obstacle.reshape(rows, cols), hole.reshape(rows, cols)
 
 
 class RollingCostmap:

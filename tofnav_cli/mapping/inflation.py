@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
+
+from tofnav_cli.mapping.distance import distance_cells
 
 FREE = 0
 INSCRIBED = 253
@@ -60,8 +61,7 @@ def inflate(
     out = costs.copy()
     if not lethal.any():
         return out
-    distance_cells = ndimage.distance_transform_edt(~lethal)
-    distance = distance_cells * resolution
+    distance = distance_cells(~lethal) * resolution
     inflated = inflation_cost(distance, inscribed_radius, cost_scaling_factor)
     inflated[distance > inflation_radius] = FREE
     unknown = costs == UNKNOWN

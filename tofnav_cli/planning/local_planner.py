@@ -29,9 +29,9 @@ import numpy.typing as npt
 from tofnav_cli.config import LocalPlannerConfig, RobotConfig
 from tofnav_cli.core.arrays import Table
 from tofnav_cli.errors import InputError
+from tofnav_cli.mapping.distance import distance_cells
 from tofnav_cli.mapping.inflation import INSCRIBED, LETHAL, footprint_radii
 from tofnav_cli.planning import rollout
-from tofnav_cli.planning.distance import distance_cells
 from tofnav_cli.planning.grid import PlanningGrid
 
 LOCAL_PLANNERS = ("dwa", "rollout")

@@ -1,4 +1,4 @@
-"""Exact Euclidean distance transforms of planning grids, equal bit for bit to scipy's, several times faster.
+"""Exact Euclidean distance transforms of costmaps and planning grids, bit for bit scipy's, several times faster.
 
 scipy.ndimage.distance_transform_edt gives sqrt(dr^2 + dc^2) in float64 for the nearest zero cell, which
 is the square root of an integer. OpenCV's precise L2 transform (Felzenszwalb's exact algorithm) finds the
