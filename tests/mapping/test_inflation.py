@@ -2,6 +2,7 @@ import numpy as np
 import pytest
 
 from tofnav_cli.mapping.inflation import (
+    FREE,
     INSCRIBED,
     LETHAL,
     UNKNOWN,
@@ -50,3 +51,22 @@ def test_occupancy_translation() -> None:
     back = from_occupancy(occ)
     assert back[[0, 4, 5, 6]].tolist() == [0, 253, 254, 255]
     assert np.all(to_occupancy(back) == occ)
+
+
+def test_the_cost_table_gives_the_per_cell_formula() -> None:
+    from scipy import ndimage
+
+    rng = np.random.default_rng(11)
+    for trial in range(60):
+        rows, cols = (int(v) for v in rng.integers(1, 120, 2))
+        costs = rng.choice(np.array([FREE, 10, 100, 252, INSCRIBED, LETHAL, UNKNOWN], np.uint8), size=(rows, cols))
+        if trial % 4 == 0:
+            costs[costs == LETHAL] = FREE
+            costs[int(rng.integers(rows)), int(rng.integers(cols))] = LETHAL
+        resolution = float(rng.choice([0.025, 0.05, 0.3]))
+        inscribed, radius, scaling = float(rng.uniform(0, 0.5)), float(rng.choice([0.0, 0.8, 3.0, 50.0])), 10.0
+        distance = ndimage.distance_transform_edt(costs != LETHAL) * resolution
+        inflated = inflation_cost(distance, inscribed, scaling)
+        inflated[distance > radius] = FREE
+        want = np.where(costs == UNKNOWN, np.where(inflated >= INSCRIBED, inflated, costs), np.maximum(costs, inflated))
+        np.testing.assert_array_equal(inflate(costs, resolution, inscribed, radius, scaling), want)

@@ -160,6 +160,8 @@ class RollingCostmap:
         self.cost_scaling_factor = float(cost_scaling_factor)
         self.min_points_per_cell = max(1, int(min_points_per_cell))
         self.voxels = np.zeros((self.cells, self.cells, self.levels), np.uint8)  # rows y, cols x, levels z
+        # the window shifts into this buffer and the two swap: a fresh array per shift costs its pages again
+        self._spare = np.zeros_like(self.voxels)
         self.origin_cell: tuple[int, int] | None = None  # (ix, iy) of cell (0, 0) in whole cells of odom
 
     @property
@@ -180,7 +182,8 @@ class RollingCostmap:
         dx, dy = new[0] - self.origin_cell[0], new[1] - self.origin_cell[1]
         if dx == 0 and dy == 0:
             return
-        shifted = np.zeros_like(self.voxels)
+        shifted = self._spare
+        shifted.fill(V_UNKNOWN)
         n = self.cells
         if abs(dx) < n and abs(dy) < n:
             src_r = slice(max(dy, 0), n + min(dy, 0))
@@ -188,7 +191,7 @@ class RollingCostmap:
             src_c = slice(max(dx, 0), n + min(dx, 0))
             dst_c = slice(max(-dx, 0), n + min(-dx, 0))
             shifted[dst_r, dst_c] = self.voxels[src_r, src_c]
-        self.voxels = shifted
+        self._spare, self.voxels = self.voxels, shifted
         self.origin_cell = new
 
     def _index(

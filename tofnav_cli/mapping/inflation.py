@@ -56,19 +56,27 @@ def inflate(
     inflation_radius: float,
     cost_scaling_factor: float,
 ) -> Costs:
-    """Inflate the lethal cells of a costmap; unknown cells stay unknown unless within the inscribed radius."""
+    """Inflate the lethal cells of a costmap; unknown cells stay unknown unless within the inscribed radius.
+
+    A cell's distance is the square root of a whole number n of squared cells, so its inflated cost
+    depends on n alone: the costs come from a table over the n up to the inflation radius (each entry
+    computed as for a cell at that distance), every farther cell is free.
+    """
     lethal = costs == LETHAL
-    out = costs.copy()
     if not lethal.any():
-        return out
-    distance = distance_cells(~lethal) * resolution
-    inflated = inflation_cost(distance, inscribed_radius, cost_scaling_factor)
-    inflated[distance > inflation_radius] = FREE
+        return costs.copy()
+    squared = distance_cells(~lethal)
+    np.multiply(squared, squared, out=squared)
+    reach = inflation_radius / resolution
+    beyond = int(min(reach * reach, float(1 << 40))) + 2  # the first n surely farther than the radius
+    n = np.minimum(np.rint(squared), beyond).astype(np.intp)
+    distance = np.sqrt(np.arange(beyond + 1, dtype=np.float64)) * resolution
+    table = inflation_cost(distance, inscribed_radius, cost_scaling_factor)
+    table[distance > inflation_radius] = FREE
+    inflated = table[n]
     unknown = costs == UNKNOWN
-    known = ~unknown
-    out[known] = np.maximum(costs[known], inflated[known])
-    claim_unknown = unknown & (inflated >= INSCRIBED)
-    out[claim_unknown] = inflated[claim_unknown]
+    claimed = np.where(inflated >= INSCRIBED, inflated, costs)
+    out: Costs = np.where(unknown, claimed, np.maximum(costs, inflated))
     return out
 
 
