@@ -123,6 +123,8 @@ def neighbour_distances(points: FloatArray, k: int) -> npt.NDArray[np.float64]:
     """``cKDTree(points).query(points, k=k)[0]`` (finite points, k <= N): ascending, the point itself first."""
     pts = np.ascontiguousarray(points, np.float64).reshape(-1, 3)
     n = pts.shape[0]
+    if not 1 <= k <= n:
+        raise ValueError(f"{k} nearest of {n} points")
     low = pts.min(axis=0)
     extent = pts.max(axis=0) - low
     # cells of about k points on a surface through the two widest extents, at most 8 cells per point
