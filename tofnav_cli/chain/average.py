@@ -19,8 +19,10 @@ just entered the view cannot have more). Memory is bounded: the N - 1 buffered f
 live in N preallocated slots, reused as a ring.
 
 One compiled pass per frame does the work: it stores the newest frame in its slot (points, ranges, noise,
-the 2 x 2 blocks), carries each row's points into every buffered frame in one vectorised loop, settles
-most verdicts from the 2 x 2 block record, judges the rest pixel by pixel and writes the output image.
+the 2 x 2 blocks), then takes each row's valid points ``CHUNK`` at a time through every buffered frame:
+one vectorised loop carries them into that frame, one looks up their 2 x 2 block records, one settles
+most verdicts from those records (and adds the confirming surface to the points' sums), and the rest are
+judged pixel by pixel; last it writes the output image.
 :mod:`tofnav_cli.chain.average_reference` is the same filter as plain numpy, and gives the same bits.
 """
 
@@ -37,21 +39,50 @@ from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.compiled import prange
 
 Matrix = npt.NDArray[np.float64]
-NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE, PENDING = 0, 1, 2, 3, 4  # the verdict of a buffered frame
-DROPPED, IN_BLOCK = 5, 6  # where a point stands before that verdict (else OUTSIDE or PENDING)
+NO_INFO, CONFIRMS, CONTRADICTS, OUTSIDE = 0, 1, 2, 3  # the verdict of a buffered frame
 NOISE_NONE, NOISE_FIXED, NOISE_AMPLITUDE, NOISE_GIVEN = 0, 1, 2, 3  # how a pixel's range noise is known
 ROW_BLOCKS = 64  # rows are dealt to the threads in interleaved blocks: the work per row varies over the image
 # the surface record of a buffered pixel (float32): its range and range noise; for the 2 x 2 block it
 # starts (itself, right, below, diagonal) whether all four are valid, the other three ranges, the largest noise
 RANGE, NOISE, QUAD, RIGHT, BELOW, DIAGONAL, QUAD_NOISE = 0, 1, 2, 3, 4, 5, 6
 SURFACE_FIELDS = 8  # padded to 32 bytes
-# a point projected into a buffered frame: the point in that camera, its image location (and that rounded
-# down and to the nearest pixel), its range there
-QX, QY, QZ, U, V, FLOOR_U, FLOOR_V, NEAREST_U, NEAREST_V, EXPECTED = range(10)
-PROJECTION_FIELDS = 10
-# the votes on a point of the row: not yet contradicted (1, else 0), frames whose view held it, confirming
-# frames (the current one included)
-ALIVE, IN_VIEW, SUPPORT = 0, 1, 2
+# A row's valid points are worked CHUNK at a time in one float64 array of fields, each field CHUNK long
+# at a fixed offset: with one array and constant offsets the compiler sees that the loops' stores do not
+# overlap their loads and vectorises them without run-time checks. The fields: the point, its squared
+# noise, its votes (not yet contradicted, frames whose view held it, confirming frames with the current
+# one) and the sum of its confirming points; projected into one buffered frame, the point in that camera,
+# its image location (and that rounded down), its range there, whether it is outside that view; the
+# 2 x 2 block it falls in (whether it does, its four ranges, their largest noise); whether it confirmed.
+CHUNK = 64
+(
+    PX,
+    PY,
+    PZ,
+    OWN2,
+    ALIVE,
+    IN_VIEW,
+    SUPPORT,
+    TX,
+    TY,
+    TZ,
+    QX,
+    QY,
+    QZ,
+    U,
+    V,
+    FLOOR_U,
+    FLOOR_V,
+    EXPECTED,
+    OUT,
+    IN_BLOCK,
+    BLOCK_RANGE,
+    BLOCK_RIGHT,
+    BLOCK_BELOW,
+    BLOCK_DIAGONAL,
+    BLOCK_NOISE,
+    CONFIRMED,
+) = (field * CHUNK for field in range(26))
+CHUNK_FIELDS = 26
 
 
 class _Frame(NamedTuple):
@@ -140,13 +171,13 @@ def _filter_frame(
     First every valid pixel goes into slot ``current``: its point, its range and its range noise
     (``noise.mode``: :func:`pixel_noise` of the amplitude ``frame.noise_source``, that noise itself,
     ``noise.floor_m`` or 0). Then, row by row, the 2 x 2 blocks of that slot (:func:`_store_quads`) and the
-    verdicts of the buffered frames on the row's points, frame by frame in the order of ``slots`` (``motions``
-    k). A frame taken from the same pose (``motions.moved[k]`` false) sees every pixel: NO_INFO and OUTSIDE
-    contradict, only the pixel itself is compared, and no systematic term is added. A pixel is kept when no
-    frame contradicts and enough confirm: all of them when no frame moved, else ``min_frames`` (current
-    included) or the current frame plus every frame whose view held it, when those are fewer. ``out`` gets
-    the mean of the confirming points (NaN where not kept) in the current camera frame. Pixels are
-    independent, so rows run in parallel, in interleaved blocks.
+    verdicts of the buffered frames on the row's points, ``CHUNK`` points at a time, frame by frame in the
+    order of ``slots`` (``motions`` k). A frame taken from the same pose (``motions.moved[k]`` false) sees
+    every pixel: NO_INFO and OUTSIDE contradict, only the pixel itself is compared, and no systematic term
+    is added. A pixel is kept when no frame contradicts and enough confirm: all of them when no frame moved,
+    else ``min_frames`` (current included) or the current frame plus every frame whose view held it, when
+    those are fewer. ``out`` gets the mean of the confirming points (NaN where not kept) in the current
+    camera frame. Pixels are independent, so rows run in parallel, in interleaved blocks.
 
     The tolerance of a comparison (:func:`_tolerance`) follows the noise of both points.
     """
@@ -184,18 +215,8 @@ def _filter_frame(
                 ring_surface[current, r, c, NOISE] = sigma
     blocks = min(ROW_BLOCKS, height)
     for block in prange(blocks):
-        # per row: its valid pixels, their state, and their projection into one buffered frame
         cols = np.empty(width, np.int64)
-        p = np.empty((3, width))
-        own2 = np.empty(width)
-        votes = np.empty((3, width), np.int64)
-        total = np.empty((3, width))  # the sum of the confirming points
-        waiting = np.empty(width, np.int64)
-        q = np.empty((PROJECTION_FIELDS, width))
-        state = np.empty(width, np.int64)
-        block_surface = np.zeros((5, width))  # the 2 x 2 ranges, their largest noise
-        agree = np.empty(width, np.bool_)
-        hits = np.empty((3, width))
+        s = np.zeros(CHUNK_FIELDS * CHUNK)
         for r in range(block, height, blocks):
             _store_quads(ring_valid, ring_surface, current, r)
             n = 0
@@ -204,54 +225,53 @@ def _filter_frame(
                 out[r, c, 0] = np.nan
                 out[r, c, 1] = np.nan
                 out[r, c, 2] = np.nan
-                if not valid[r, c]:
-                    continue
-                cols[n] = c
-                for j in range(3):
-                    p[j, n] = np.float64(points[r, c, j])
-                    total[j, n] = p[j, n]
-                own = np.float64(ring_surface[current, r, c, NOISE])
-                own2[n] = own * own
-                votes[ALIVE, n] = 1
-                votes[IN_VIEW, n] = 0
-                votes[SUPPORT, n] = 1
-                n += 1
-            for k in range(frames):
-                rotation, translation = current_from_old[k, :3, :3], current_from_old[k, :3, 3]
-                _project(p, n, old_from_current[k, :3, :3], old_from_current[k, :3, 3], lens, q)
-                moved = moved_frames[k]
-                slot = slots[k]
-                tol = _Tolerance(tolerance.min_m, tolerance.systematic_m if moved else 0.0, tolerance.sigmas)
-                # the surface interpolated in the 2 x 2 block answers most points; the others are judged
-                # pixel by pixel
-                _gather_blocks(q, n, votes[ALIVE], ring_surface, slot, moved, state, block_surface)
-                _block_agreement(q, block_surface, own2, n, tol, agree, hits)
-                pending = 0
-                for i in range(n):
-                    where = state[i]
-                    if where == DROPPED:
-                        continue
-                    if where == IN_BLOCK and agree[i]:
-                        hit = (hits[0, i], hits[1, i], hits[2, i])
-                        _tally(i, CONFIRMS, hit, moved, votes, total, rotation, translation)
-                    elif where == OUTSIDE:
-                        _tally(i, OUTSIDE, (0.0, 0.0, 0.0), moved, votes, total, rotation, translation)
-                    else:
-                        waiting[pending] = i
-                        pending += 1
-                for j in range(pending):
-                    i = waiting[j]
-                    status, hit = _pixel_verdict(q, i, p, own2[i], ring, slot, tol, moved)
-                    _tally(i, status, hit, moved, votes, total, rotation, translation)
-            for i in range(n):
-                # a point that entered the view lately can only have the confirmations of the frames that saw it
-                support = votes[SUPPORT, i]
-                needed = frames + 1 if all_static else min(min_frames, votes[IN_VIEW, i] + 1)
-                if votes[ALIVE, i] and support >= needed:
-                    c = cols[i]
-                    keep[r, c] = True
-                    for j in range(3):
-                        out[r, c, j] = np.float32(total[j, i] / support)
+                if valid[r, c]:
+                    cols[n] = c
+                    n += 1
+            for first in range(0, n, CHUNK):
+                m = min(CHUNK, n - first)
+                for i in range(m):
+                    c = cols[first + i]
+                    s[PX + i] = np.float64(points[r, c, 0])
+                    s[PY + i] = np.float64(points[r, c, 1])
+                    s[PZ + i] = np.float64(points[r, c, 2])
+                    s[TX + i] = s[PX + i]
+                    s[TY + i] = s[PY + i]
+                    s[TZ + i] = s[PZ + i]
+                    own = np.float64(ring_surface[current, r, c, NOISE])
+                    s[OWN2 + i] = own * own
+                    s[ALIVE + i] = 1.0
+                    s[IN_VIEW + i] = 0.0
+                    s[SUPPORT + i] = 1.0
+                for k in range(frames):
+                    moved = moved_frames[k]
+                    slot = slots[k]
+                    tol = _Tolerance(tolerance.min_m, tolerance.systematic_m if moved else 0.0, tolerance.sigmas)
+                    _project(s, m, old_from_current, k, lens, 1 if moved else 0, height, width)
+                    if moved:
+                        # the surface interpolated in the 2 x 2 block answers most points; the others are judged
+                        # pixel by pixel
+                        _gather_blocks(s, m, ring_surface, slot)
+                        _block_agreement(s, m, tol, current_from_old, k)
+                    for i in range(m):
+                        if s[ALIVE + i] == 0.0 or s[CONFIRMED + i] != 0.0:
+                            continue
+                        if s[OUT + i] != 0.0:
+                            if not moved:
+                                s[ALIVE + i] = 0.0  # a frame from the same pose sees every pixel
+                            continue
+                        status, hit = _pixel_verdict(s, i, ring_points, ring_valid, ring_surface, slot, tol, moved)
+                        _tally(s, i, status, hit, current_from_old, k)
+                for i in range(m):
+                    # a point that entered the view lately can only have the confirmations of the frames that saw it
+                    support = s[SUPPORT + i]
+                    needed = frames + 1 if all_static else min(min_frames, int(s[IN_VIEW + i]) + 1)
+                    if s[ALIVE + i] != 0.0 and support >= needed:
+                        c = cols[first + i]
+                        keep[r, c] = True
+                        out[r, c, 0] = np.float32(s[TX + i] / support)
+                        out[r, c, 1] = np.float32(s[TY + i] / support)
+                        out[r, c, 2] = np.float32(s[TZ + i] / support)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -284,27 +304,34 @@ def _store_quads(ring_valid: npt.NDArray[np.bool_], ring_surface: npt.NDArray[np
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _project(
-    p: npt.NDArray[np.float64],
-    n: int,
-    rotation: npt.NDArray[np.float64],
-    translation: npt.NDArray[np.float64],
+    s: npt.NDArray[np.float64],
+    m: int,
+    old_from_current: npt.NDArray[np.float64],
+    k: int,
     lens: _Lens,
-    q: npt.NDArray[np.float64],
+    search: int,
+    height: int,
+    width: int,
 ) -> None:
-    """The points ``p[:, :n]`` carried into a buffered camera (``rotation`` p + ``translation``): the fields
-    of ``q`` (``QX`` ... ``EXPECTED``); the image location has the distortion applied and means nothing
-    behind the camera. One branch-free loop the compiler vectorises: the points are independent."""
-    # scalars, not array reads inside the loop: the compiler cannot tell that the writes to q leave them
-    r00, r01, r02 = rotation[0, 0], rotation[0, 1], rotation[0, 2]
-    r10, r11, r12 = rotation[1, 0], rotation[1, 1], rotation[1, 2]
-    r20, r21, r22 = rotation[2, 0], rotation[2, 1], rotation[2, 2]
-    t0, t1, t2 = translation[0], translation[1], translation[2]
+    """The chunk's points (``PX`` ...) carried into a buffered camera (``old_from_current``, 4 x 4): the
+    fields ``QX`` ... ``EXPECTED`` of ``s``, and ``OUT``: 1 behind that camera or with the nearest pixel off
+    its image by more than ``search`` pixels. The image location has the distortion applied and means
+    nothing behind the camera. The points are independent and every field of ``s`` lies at a fixed offset
+    in one array, so the compiler vectorises this loop without run-time alias checks."""
+    # scalars, not array reads inside the loop: the compiler cannot tell that the writes to s leave them
+    r00, r01, r02 = old_from_current[k, 0, 0], old_from_current[k, 0, 1], old_from_current[k, 0, 2]
+    r10, r11, r12 = old_from_current[k, 1, 0], old_from_current[k, 1, 1], old_from_current[k, 1, 2]
+    r20, r21, r22 = old_from_current[k, 2, 0], old_from_current[k, 2, 1], old_from_current[k, 2, 2]
+    t0, t1, t2 = old_from_current[k, 0, 3], old_from_current[k, 1, 3], old_from_current[k, 2, 3]
     fx, fy, cx, cy = lens.k[0, 0], lens.k[1, 1], lens.k[0, 2], lens.k[1, 2]
     k1, k2, p1, p2, k3 = lens.d[0], lens.d[1], lens.d[2], lens.d[3], lens.d[4]
-    for i in range(n):
-        qx = r00 * p[0, i] + r01 * p[1, i] + r02 * p[2, i] + t0
-        qy = r10 * p[0, i] + r11 * p[1, i] + r12 * p[2, i] + t1
-        qz = r20 * p[0, i] + r21 * p[1, i] + r22 * p[2, i] + t2
+    low_u, high_u = np.float64(-search), np.float64(width + search)
+    low_v, high_v = np.float64(-search), np.float64(height + search)
+    for i in range(m):
+        px, py, pz = s[PX + i], s[PY + i], s[PZ + i]
+        qx = r00 * px + r01 * py + r02 * pz + t0
+        qy = r10 * px + r11 * py + r12 * pz + t1
+        qz = r20 * px + r21 * py + r22 * pz + t2
         x = qx / qz
         y = qy / qz
         r2 = x * x + y * y
@@ -313,16 +340,85 @@ def _project(
         yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
         u = fx * xd + cx
         v = fy * yd + cy
-        q[QX, i] = qx
-        q[QY, i] = qy
-        q[QZ, i] = qz
-        q[U, i] = u
-        q[V, i] = v
-        q[FLOOR_U, i] = np.floor(u)
-        q[FLOOR_V, i] = np.floor(v)
-        q[NEAREST_U, i] = np.rint(u)
-        q[NEAREST_V, i] = np.rint(v)
-        q[EXPECTED, i] = np.sqrt(qx * qx + qy * qy + qz * qz)
+        nearest_u = np.rint(u)
+        nearest_v = np.rint(v)
+        s[QX + i] = qx
+        s[QY + i] = qy
+        s[QZ + i] = qz
+        s[U + i] = u
+        s[V + i] = v
+        s[FLOOR_U + i] = np.floor(u)
+        s[FLOOR_V + i] = np.floor(v)
+        s[EXPECTED + i] = np.sqrt(qx * qx + qy * qy + qz * qz)
+        # just outside the image its in-image neighbours still say something; a NaN location is outside
+        inside = (nearest_u >= low_u) & (nearest_u < high_u) & (nearest_v >= low_v) & (nearest_v < high_v)
+        s[OUT + i] = 0.0 if (qz > 1e-6) & inside else 1.0
+        s[CONFIRMED + i] = 0.0
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _gather_blocks(s: npt.NDArray[np.float64], m: int, ring_surface: npt.NDArray[np.float32], slot: int) -> None:
+    """Whether each live point of the chunk that is not ``OUT`` (:func:`_project`) falls IN_BLOCK of 2 x 2
+    valid pixels of buffered frame ``slot`` (``IN_BLOCK`` 1, their ranges and largest noise copied to
+    ``BLOCK_RANGE`` ... ``BLOCK_NOISE``); after motion only. Else the pixels must say (:func:`_pixel_verdict`)."""
+    height = ring_surface.shape[1]
+    width = ring_surface.shape[2]
+    for i in range(m):
+        s[IN_BLOCK + i] = 0.0
+        if s[ALIVE + i] == 0.0 or s[OUT + i] != 0.0:
+            continue
+        floor_u = s[FLOOR_U + i]
+        floor_v = s[FLOOR_V + i]
+        if 0.0 <= floor_u < width and 0.0 <= floor_v < height:
+            c0 = int(floor_u)
+            r0 = int(floor_v)
+            if ring_surface[slot, r0, c0, QUAD] != 0.0:
+                s[IN_BLOCK + i] = 1.0
+                s[BLOCK_RANGE + i] = ring_surface[slot, r0, c0, RANGE]
+                s[BLOCK_RIGHT + i] = ring_surface[slot, r0, c0, RIGHT]
+                s[BLOCK_BELOW + i] = ring_surface[slot, r0, c0, BELOW]
+                s[BLOCK_DIAGONAL + i] = ring_surface[slot, r0, c0, DIAGONAL]
+                s[BLOCK_NOISE + i] = ring_surface[slot, r0, c0, QUAD_NOISE]
+
+
+@njit(cache=True, nogil=True, inline="always", error_model="numpy")
+def _block_agreement(
+    s: npt.NDArray[np.float64], m: int, tol: _Tolerance, current_from_old: npt.NDArray[np.float64], k: int
+) -> None:
+    """For the points IN_BLOCK (:func:`_gather_blocks`): whether the range interpolated in the block
+    agrees with the point's range there; if so (``CONFIRMED`` 1) that surface on the carried ray (no pixel
+    beside it says more: it lies off the ray) is added to the point's total in the current camera
+    (``current_from_old``, 4 x 4) and counted. One branch-free loop over every point of the chunk (the
+    others compute values that are not kept), which the compiler vectorises."""
+    r00, r01, r02 = current_from_old[k, 0, 0], current_from_old[k, 0, 1], current_from_old[k, 0, 2]
+    r10, r11, r12 = current_from_old[k, 1, 0], current_from_old[k, 1, 1], current_from_old[k, 1, 2]
+    r20, r21, r22 = current_from_old[k, 2, 0], current_from_old[k, 2, 1], current_from_old[k, 2, 2]
+    t0, t1, t2 = current_from_old[k, 0, 3], current_from_old[k, 1, 3], current_from_old[k, 2, 3]
+    for i in range(m):
+        a = s[U + i] - s[FLOOR_U + i]
+        b = s[V + i] - s[FLOOR_V + i]
+        ranged = 0.0
+        ranged += ((1.0 - a) * (1.0 - b)) * s[BLOCK_RANGE + i]
+        ranged += (a * (1.0 - b)) * s[BLOCK_RIGHT + i]
+        ranged += ((1.0 - a) * b) * s[BLOCK_BELOW + i]
+        ranged += (a * b) * s[BLOCK_DIAGONAL + i]
+        expected = s[EXPECTED + i]
+        agree = abs(ranged - expected) <= _tolerance(tol, s[OWN2 + i], s[BLOCK_NOISE + i])
+        confirmed = agree & (s[IN_BLOCK + i] != 0.0)
+        scale = ranged / expected
+        hx = s[QX + i] * scale
+        hy = s[QY + i] * scale
+        hz = s[QZ + i] * scale
+        total_x = s[TX + i] + (r00 * hx + r01 * hy + r02 * hz + t0)
+        total_y = s[TY + i] + (r10 * hx + r11 * hy + r12 * hz + t1)
+        total_z = s[TZ + i] + (r20 * hx + r21 * hy + r22 * hz + t2)
+        count = 1.0 if confirmed else 0.0
+        s[TX + i] = total_x if confirmed else s[TX + i]
+        s[TY + i] = total_y if confirmed else s[TY + i]
+        s[TZ + i] = total_z if confirmed else s[TZ + i]
+        s[IN_VIEW + i] += count
+        s[SUPPORT + i] += count
+        s[CONFIRMED + i] = count
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
@@ -334,130 +430,52 @@ def _tolerance(tol: _Tolerance, own2: float, noise: float) -> float:
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
 def _tally(
+    s: npt.NDArray[np.float64],
     i: int,
     status: int,
     hit: tuple[float, float, float],
-    moved: bool,
-    votes: npt.NDArray[np.int64],
-    total: npt.NDArray[np.float64],
-    rotation: npt.NDArray[np.float64],
-    translation: npt.NDArray[np.float64],
+    current_from_old: npt.NDArray[np.float64],
+    k: int,
 ) -> None:
-    """Count the verdict of one buffered frame on point ``i`` in ``votes`` (ALIVE, IN_VIEW, SUPPORT); a
-    confirming point (``hit``, in that frame's camera) is added to ``total`` in the current camera
-    (``rotation`` hit + ``translation``)."""
-    if not moved and status in (NO_INFO, OUTSIDE):
-        status = CONTRADICTS
+    """Count the verdict of one buffered frame (:func:`_pixel_verdict`) on point ``i`` of the chunk
+    (``ALIVE``, ``IN_VIEW``, ``SUPPORT``); a confirming point (``hit``, in that frame's camera) is added to
+    its total in the current camera (``current_from_old``, 4 x 4)."""
     if status == CONTRADICTS:
-        votes[ALIVE, i] = 0  # dropped whatever the other frames say
+        s[ALIVE + i] = 0.0  # dropped whatever the other frames say
         return
-    if status != OUTSIDE:
-        votes[IN_VIEW, i] += 1
+    s[IN_VIEW + i] += 1.0
     if status == CONFIRMS:
-        votes[SUPPORT, i] += 1
+        s[SUPPORT + i] += 1.0
+        t = current_from_old
         for j in range(3):
-            total[j, i] += rotation[j, 0] * hit[0] + rotation[j, 1] * hit[1] + rotation[j, 2] * hit[2] + translation[j]
+            s[TX + j * CHUNK + i] += t[k, j, 0] * hit[0] + t[k, j, 1] * hit[1] + t[k, j, 2] * hit[2] + t[k, j, 3]
 
 
 @njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _gather_blocks(
-    q: npt.NDArray[np.float64],
-    n: int,
-    alive: npt.NDArray[np.int64],
-    ring_surface: npt.NDArray[np.float32],
-    slot: int,
-    moved: bool,
-    state: npt.NDArray[np.int64],
-    block_surface: npt.NDArray[np.float64],
-) -> None:
-    """Where each of the ``n`` projected points (:func:`_project`) stands in buffered frame ``slot``:
-    DROPPED (no longer alive), OUTSIDE that frame's view (behind the camera, or its nearest pixel off its
-    image, by more than one pixel after motion), IN_BLOCK of 2 x 2 valid pixels (their ranges and largest
-    noise copied to ``block_surface``; after motion only) or PENDING (the pixels must say,
-    :func:`_pixel_verdict`)."""
-    height = ring_surface.shape[1]
-    width = ring_surface.shape[2]
-    search = 1 if moved else 0
-    for i in range(n):
-        where = PENDING
-        if not alive[i]:
-            where = DROPPED
-        elif q[QZ, i] <= 1e-6:
-            where = OUTSIDE
-        else:
-            col = int(q[NEAREST_U, i])
-            row = int(q[NEAREST_V, i])
-            # just outside the image: its in-image neighbours still say something
-            if col < -search or col >= width + search or row < -search or row >= height + search:
-                where = OUTSIDE
-            elif search > 0:
-                c0 = int(q[FLOOR_U, i])
-                r0 = int(q[FLOOR_V, i])
-                if 0 <= c0 < width and 0 <= r0 < height and ring_surface[slot, r0, c0, QUAD] != 0.0:
-                    where = IN_BLOCK
-                    block_surface[0, i] = ring_surface[slot, r0, c0, RANGE]
-                    block_surface[1, i] = ring_surface[slot, r0, c0, RIGHT]
-                    block_surface[2, i] = ring_surface[slot, r0, c0, BELOW]
-                    block_surface[3, i] = ring_surface[slot, r0, c0, DIAGONAL]
-                    block_surface[4, i] = ring_surface[slot, r0, c0, QUAD_NOISE]
-        state[i] = where
-
-
-@njit(cache=True, nogil=True, inline="always", error_model="numpy")
-def _block_agreement(
-    q: npt.NDArray[np.float64],
-    block_surface: npt.NDArray[np.float64],
-    own2: npt.NDArray[np.float64],
-    n: int,
-    tol: _Tolerance,
-    agree: npt.NDArray[np.bool_],
-    hits: npt.NDArray[np.float64],
-) -> None:
-    """For the points IN_BLOCK (:func:`_gather_blocks`): whether the range interpolated in the block
-    agrees with the point's range there, and that surface on the carried ray (no pixel beside it says
-    more: it lies off the ray). One branch-free loop over every point (the others get values nobody
-    reads), which the compiler vectorises."""
-    for i in range(n):
-        a = q[U, i] - q[FLOOR_U, i]
-        b = q[V, i] - q[FLOOR_V, i]
-        ranged = 0.0
-        ranged += ((1.0 - a) * (1.0 - b)) * block_surface[0, i]
-        ranged += (a * (1.0 - b)) * block_surface[1, i]
-        ranged += ((1.0 - a) * b) * block_surface[2, i]
-        ranged += (a * b) * block_surface[3, i]
-        sig = block_surface[4, i]
-        expected = q[EXPECTED, i]
-        agree[i] = abs(ranged - expected) <= _tolerance(tol, own2[i], sig)
-        scale = ranged / expected
-        hits[0, i] = q[QX, i] * scale
-        hits[1, i] = q[QY, i] * scale
-        hits[2, i] = q[QZ, i] * scale
-
-
-@njit(cache=True, nogil=True, error_model="numpy")
 def _pixel_verdict(
-    q: npt.NDArray[np.float64],
+    s: npt.NDArray[np.float64],
     i: int,
-    p: npt.NDArray[np.float64],
-    own2: float,
-    ring: _RingArrays,
+    ring_points: npt.NDArray[np.float32],
+    ring_valid: npt.NDArray[np.bool_],
+    ring_surface: npt.NDArray[np.float32],
     slot: int,
     tol: _Tolerance,
     moved: bool,
 ) -> tuple[int, tuple[float, float, float]]:
-    """The verdict of buffered frame ``slot`` on the point ``p[:, i]`` (projected: ``q[:, i]``) that
-    :func:`_gather_blocks` left PENDING, from the pixel nearest to its projection and (after motion) its 8
+    """The verdict of buffered frame ``slot`` on point ``i`` of the chunk (projected: :func:`_project`) that
+    the 2 x 2 block did not confirm, from the pixel nearest to its projection and (after motion) its 8
     neighbours: the closest range that agrees confirms (with that pixel's point); none agreeing, NO_INFO
     when every valid pixel there lies nearer (the point is occluded from there) or none is valid while the
-    point lies farther from that camera than from the current one, else CONTRADICTS."""
-    ring_valid, ring_surface = ring.valid, ring.surface
+    point lies farther from that camera than from the current one, else CONTRADICTS (a frame from the same
+    pose sees every pixel: no NO_INFO)."""
     height = ring_valid.shape[1]
     width = ring_valid.shape[2]
     search = 1 if moved else 0
     min_tol = tol.min_m
-    expected = q[EXPECTED, i]
-    col = int(np.rint(q[U, i]))
-    row = int(np.rint(q[V, i]))
+    own2 = s[OWN2 + i]
+    expected = s[EXPECTED + i]
+    col = int(np.rint(s[U + i]))
+    row = int(np.rint(s[V + i]))
     best = np.inf
     source_r = -1  # the confirming pixel
     source_c = -1
@@ -492,12 +510,16 @@ def _pixel_verdict(
                         source_r = rr
                         source_c = cc
     if source_r >= 0:
-        source = ring.points[slot, source_r, source_c]
-        return CONFIRMS, (float(source[0]), float(source[1]), float(source[2]))
+        # element by element: a view of the pixel would count references on every call
+        hx = float(ring_points[slot, source_r, source_c, 0])
+        hy = float(ring_points[slot, source_r, source_c, 1])
+        hz = float(ring_points[slot, source_r, source_c, 2])
+        return CONFIRMS, (hx, hy, hz)
     nothing = (0.0, 0.0, 0.0)
+    px, py, pz = s[PX + i], s[PY + i], s[PZ + i]
     if moved and any_valid and nearer:
         return NO_INFO, nothing
-    if moved and not any_valid and expected > np.sqrt(p[0, i] ** 2 + p[1, i] ** 2 + p[2, i] ** 2):
+    if moved and not any_valid and expected > np.sqrt(px**2 + py**2 + pz**2):
         return NO_INFO, nothing  # farther from there: its amplitude may have fallen below the threshold
     return CONTRADICTS, nothing
 
