@@ -179,129 +179,192 @@ def _smallest_eigenvector3(
     return x * inv_norm, y * inv_norm, z * inv_norm
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _grid_kernel(
+# Window columns accumulated per pass over the sums: a literal, so that the loop over these offsets unrolls
+# inside the column loop and the running sums stay in registers for all of them.
+_BLOCK = 9
+# Columns of a row whose sums share one work array: a literal row stride, so that the vectoriser sees the
+# twelve sums apart without run-time overlap checks.
+_CHUNK = 256
+_SUMS = 12  # count, x, y, z, xx, xy, xz, yy, yz, zz, lowest and highest height
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _reach(reach_row: int, j: int, m: int) -> np.int32:
+    """The window half size an offset needs (Chebyshev distance); offsets past the window never count."""
+    if j > 2 * m:
+        return np.int32(1 << 30)
+    return np.int32(max(reach_row, abs(j - m)))
+
+
+Sums = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _add_offset(
+    t: Sums,
     xs: npt.NDArray[np.float32],
     ys: npt.NDArray[np.float32],
     zs: npt.NDArray[np.float32],
-    heights: npt.NDArray[np.float32],
+    hs: npt.NDArray[np.float32],
+    col: int,
+    x0: float,
+    y0: float,
+    z0: float,
+    use: bool,
+    r2: float,
+) -> Sums:
+    """The sums with one neighbour added: its deltas to the pixel and their products where it lies within
+    the radius and ``use`` (the offset inside the pixel's window), the extremes of its height. ``xs`` ...
+    ``hs`` are the neighbours' row of the four planes, ``col`` a column in it that is not negative (a column
+    loop's index plus a literal, so the index needs no wrap-around and the loads stay contiguous)."""
+    dx = xs[col] - x0
+    dy = ys[col] - y0
+    dz = zs[col] - z0
+    inside = (dx * dx + dy * dy + dz * dz <= r2) & use
+    zero = np.float32(0.0)
+    dx = dx if inside else zero
+    dy = dy if inside else zero
+    dz = dz if inside else zero
+    h = hs[col]
+    return (
+        t[0] + (np.float32(1.0) if inside else zero),
+        t[1] + dx,
+        t[2] + dy,
+        t[3] + dz,
+        t[4] + dx * dx,
+        t[5] + dx * dy,
+        t[6] + dx * dz,
+        t[7] + dy * dy,
+        t[8] + dy * dz,
+        t[9] + dz * dz,
+        min(t[10], h if inside else t[10]),
+        max(t[11], h if inside else t[11]),
+    )
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _grid_kernel(
+    planes: npt.NDArray[np.float32],
+    halves: npt.NDArray[np.int32],
     radius: float,
-    focal: float,
     max_half: int,
     min_count: int,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
     """Per pixel: the neighbourhood's covariance (centred on the pixel), its smallest eigenvector oriented
     to the camera, and the height span.
 
-    ``xs``, ``ys``, ``zs`` and ``heights`` are H x W planes padded by ``max_half`` pixels on every side;
-    an invalid or padding pixel has NaN coordinates, which fail the radius test. Each row accumulates the
-    sums of all its columns at once, one window offset after the other, with branch-free masks (inside the
-    metric radius, offset inside the pixel's own window) and few arrays per loop, so that the column loops
-    vectorise. The deltas to the pixel (at most the radius) and their products are summed in float32: at
-    most (2 * max_half + 1)^2 terms, the count exact."""
+    ``halves`` (H x W) is each pixel's window half size, -1 where invalid; ``planes`` its x, y, z and
+    height planes (4 x H' x W') padded by ``max_half`` pixels above, below and left and wide enough on the
+    right for whole blocks of ``_BLOCK`` columns; an invalid or padding pixel has NaN coordinates, which
+    fail the radius test. The sums are updated one window row and one block of columns at a time, every
+    pixel's offsets in row-major window order, with branch-free masks (inside the metric radius, offset
+    inside the pixel's own window). The deltas to the pixel (at most the radius) and their products are
+    summed in float32: at most (2 * max_half + 1)^2 terms, the count exact."""
     m = max(max_half, 0)
-    height = xs.shape[0] - 2 * m
-    width = xs.shape[1] - 2 * m
+    height, width = halves.shape
+    blocks = (2 * m + _BLOCK) // _BLOCK
     out = np.full((height, width, 3), np.nan)
     has = np.zeros((height, width), np.bool_)
     span = np.zeros((height, width), np.float32)
     r2 = np.float32(radius * radius)
+    zero = np.float32(0.0)
+    one = np.float32(1.0)
     for r in prange(height):  # rows are independent: every pixel writes only its own outputs
-        xr = xs[r + m, m : m + width]
-        yr = ys[r + m, m : m + width]
-        zr = zs[r + m, m : m + width]
-        halves = np.empty(width, np.int32)  # -1: no window (invalid pixel)
         any_valid = False
         for c in range(width):
-            if np.isnan(xr[c]):
-                halves[c] = -1
-            else:
-                depth = max(zr[c], 1e-3)
-                halves[c] = min(max(int(radius * focal / depth) + 1, 1), max_half)
-                any_valid = True
+            any_valid |= halves[r, c] >= 0
         if not any_valid:
             continue  # no window in the row: its outputs keep their initial values
-        n = np.zeros(width, np.float32)
-        sx = np.zeros(width, np.float32)
-        sy = np.zeros(width, np.float32)
-        sz = np.zeros(width, np.float32)
-        sxx = np.zeros(width, np.float32)
-        sxy = np.zeros(width, np.float32)
-        sxz = np.zeros(width, np.float32)
-        syy = np.zeros(width, np.float32)
-        syz = np.zeros(width, np.float32)
-        szz = np.zeros(width, np.float32)
-        hmin = heights[r + m, m : m + width].copy()
-        hmax = hmin.copy()
-        tx = np.empty(width, np.float32)  # the masked deltas of one offset
-        ty = np.empty(width, np.float32)
-        tz = np.empty(width, np.float32)
-        tw = np.empty(width, np.float32)
-        for i in range(2 * m + 1):
-            rr = r + i
-            reach_r = abs(i - m)
-            for j in range(2 * m + 1):
-                reach = np.int32(max(reach_r, abs(j - m)))  # int32 as the halves: no widening per column
-                xn = xs[rr, j : j + width]
-                yn = ys[rr, j : j + width]
-                zn = zs[rr, j : j + width]
-                hn = heights[rr, j : j + width]
-                # two loops: one loop over all of these arrays would need more runtime alias checks than
-                # the vectoriser accepts
-                for c in range(width):
-                    dx = xn[c] - xr[c]
-                    dy = yn[c] - yr[c]
-                    dz = zn[c] - zr[c]
-                    inside = (dx * dx + dy * dy + dz * dz <= r2) & (halves[c] >= reach)
-                    tx[c] = dx if inside else np.float32(0.0)
-                    ty[c] = dy if inside else np.float32(0.0)
-                    tz[c] = dz if inside else np.float32(0.0)
-                    tw[c] = np.float32(1.0) if inside else np.float32(0.0)
-                    # the extremes stored on every column (min or max with themselves where outside):
-                    # a store only where inside became a masked store, several times slower
-                    lo = hmin[c]
-                    hi = hmax[c]
-                    h = hn[c]
-                    hmin[c] = min(lo, h if inside else lo)
-                    hmax[c] = max(hi, h if inside else hi)
-                for c in range(width):
-                    dx = tx[c]
-                    dy = ty[c]
-                    dz = tz[c]
-                    n[c] += tw[c]
-                    sx[c] += dx
-                    sy[c] += dy
-                    sz[c] += dz
-                    sxx[c] += dx * dx
-                    sxy[c] += dx * dy
-                    sxz[c] += dx * dz
-                    syy[c] += dy * dy
-                    syz[c] += dy * dz
-                    szz[c] += dz * dz
-        for c in range(width):
-            if halves[c] < 0:
-                continue
-            span[r, c] = hmax[c] - hmin[c]
-            if n[c] < min_count:
-                continue
-            inv_k = 1.0 / np.float64(n[c])
-            mx = np.float64(sx[c]) * inv_k
-            my = np.float64(sy[c]) * inv_k
-            mz = np.float64(sz[c]) * inv_k
-            x, y, z = _smallest_eigenvector3(
-                np.float64(sxx[c]) * inv_k - mx * mx,
-                np.float64(sxy[c]) * inv_k - mx * my,
-                np.float64(sxz[c]) * inv_k - mx * mz,
-                np.float64(syy[c]) * inv_k - my * my,
-                np.float64(syz[c]) * inv_k - my * mz,
-                np.float64(szz[c]) * inv_k - mz * mz,
-            )
-            if x * xr[c] + y * yr[c] + z * zr[c] > 0.0:
-                x, y, z = -x, -y, -z
-            out[r, c, 0] = x
-            out[r, c, 1] = y
-            out[r, c, 2] = z
-            has[r, c] = True
+        acc = np.empty(_SUMS * _CHUNK, np.float32)
+        for c0 in range(0, width, _CHUNK):
+            cols = min(_CHUNK, width - c0)
+            cx = planes[0, r + m, m + c0 :]
+            cy = planes[1, r + m, m + c0 :]
+            cz = planes[2, r + m, m + c0 :]
+            own = halves[r, c0:]
+            for c in range(cols):
+                for s in range(10):
+                    acc[s * _CHUNK + c] = zero
+                acc[10 * _CHUNK + c] = planes[3, r + m, m + c0 + c]
+                acc[11 * _CHUNK + c] = planes[3, r + m, m + c0 + c]
+            for i in range(2 * m + 1):
+                rr = r + i
+                reach_row = abs(i - m)
+                for b in range(blocks):
+                    j0 = c0 + b * _BLOCK
+                    e0 = _reach(reach_row, b * _BLOCK, m)
+                    e1 = _reach(reach_row, b * _BLOCK + 1, m)
+                    e2 = _reach(reach_row, b * _BLOCK + 2, m)
+                    e3 = _reach(reach_row, b * _BLOCK + 3, m)
+                    e4 = _reach(reach_row, b * _BLOCK + 4, m)
+                    e5 = _reach(reach_row, b * _BLOCK + 5, m)
+                    e6 = _reach(reach_row, b * _BLOCK + 6, m)
+                    e7 = _reach(reach_row, b * _BLOCK + 7, m)
+                    e8 = _reach(reach_row, b * _BLOCK + 8, m)
+                    nx = planes[0, rr, j0:]  # one contiguous row per plane: the loads vectorise
+                    ny = planes[1, rr, j0:]
+                    nz = planes[2, rr, j0:]
+                    nh = planes[3, rr, j0:]
+                    for c in range(cols):
+                        x0 = cx[c]
+                        y0 = cy[c]
+                        z0 = cz[c]
+                        half = own[c]
+                        t = (
+                            acc[c],
+                            acc[_CHUNK + c],
+                            acc[2 * _CHUNK + c],
+                            acc[3 * _CHUNK + c],
+                            acc[4 * _CHUNK + c],
+                            acc[5 * _CHUNK + c],
+                            acc[6 * _CHUNK + c],
+                            acc[7 * _CHUNK + c],
+                            acc[8 * _CHUNK + c],
+                            acc[9 * _CHUNK + c],
+                            acc[10 * _CHUNK + c],
+                            acc[11 * _CHUNK + c],
+                        )
+                        # written out: LLVM does not unroll a loop over these offsets before vectorising
+                        t = _add_offset(t, nx, ny, nz, nh, c, x0, y0, z0, half >= e0, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 1, x0, y0, z0, half >= e1, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 2, x0, y0, z0, half >= e2, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 3, x0, y0, z0, half >= e3, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 4, x0, y0, z0, half >= e4, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 5, x0, y0, z0, half >= e5, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 6, x0, y0, z0, half >= e6, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 7, x0, y0, z0, half >= e7, r2)
+                        t = _add_offset(t, nx, ny, nz, nh, c + 8, x0, y0, z0, half >= e8, r2)
+                        for s in range(_SUMS):
+                            acc[s * _CHUNK + c] = t[s]
+            for c in range(cols):
+                col = c0 + c
+                if halves[r, col] < 0:
+                    continue
+                span[r, col] = acc[11 * _CHUNK + c] - acc[10 * _CHUNK + c]
+                count = acc[c]
+                if count < min_count:
+                    continue
+                inv_k = 1.0 / np.float64(count)
+                mx = np.float64(acc[_CHUNK + c]) * inv_k
+                my = np.float64(acc[2 * _CHUNK + c]) * inv_k
+                mz = np.float64(acc[3 * _CHUNK + c]) * inv_k
+                x, y, z = _smallest_eigenvector3(
+                    np.float64(acc[4 * _CHUNK + c]) * inv_k - mx * mx,
+                    np.float64(acc[5 * _CHUNK + c]) * inv_k - mx * my,
+                    np.float64(acc[6 * _CHUNK + c]) * inv_k - mx * mz,
+                    np.float64(acc[7 * _CHUNK + c]) * inv_k - my * my,
+                    np.float64(acc[8 * _CHUNK + c]) * inv_k - my * mz,
+                    np.float64(acc[9 * _CHUNK + c]) * inv_k - mz * mz,
+                )
+                px = planes[0, r + m, m + col]
+                py = planes[1, r + m, m + col]
+                pz = planes[2, r + m, m + col]
+                if x * px + y * py + z * pz > 0.0:
+                    x, y, z = -x, -y, -z
+                out[r, col, 0] = x
+                out[r, col, 1] = y
+                out[r, col, 2] = z
+                has[r, col] = True
     return out, has, span
 
 
@@ -311,25 +374,31 @@ def _padded_planes(
     valid: npt.NDArray[np.bool_],
     heights: npt.NDArray[np.float32],
     pad: int,
-) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-    """The x, y, z and height planes with ``pad`` pixels around; NaN coordinates where invalid or not
-    finite and in the padding, heights 0 there."""
+    radius: float,
+    focal: float,
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.int32]]:
+    """The x, y, z and height planes (4 x H' x W') with ``pad`` pixels above, below and left and whole
+    blocks of window columns on the right; NaN coordinates where invalid or not finite and in the padding,
+    heights 0 there. And each pixel's window half size, radius * focal / depth + 1 within [1, pad], -1
+    where invalid."""
     height, width = valid.shape
-    xs = np.full((height + 2 * pad, width + 2 * pad), np.nan, np.float32)
-    ys = xs.copy()
-    zs = xs.copy()
-    hs = np.zeros_like(xs)
+    right = (2 * pad + _BLOCK) // _BLOCK * _BLOCK - 1 - pad
+    planes = np.full((4, height + 2 * pad, width + pad + right), np.nan, np.float32)
+    planes[3] = 0.0
+    halves = np.full((height, width), -1, np.int32)
     for r in range(height):  # a copy: faster on one thread than a parallel region's start and join
         for c in range(width):
             x = points[r, c, 0]
             y = points[r, c, 1]
             z = points[r, c, 2]
-            hs[r + pad, c + pad] = heights[r, c]
+            planes[3, r + pad, c + pad] = heights[r, c]
             if valid[r, c] and np.isfinite(x) and np.isfinite(y) and np.isfinite(z):
-                xs[r + pad, c + pad] = x
-                ys[r + pad, c + pad] = y
-                zs[r + pad, c + pad] = z
-    return xs, ys, zs, hs
+                planes[0, r + pad, c + pad] = x
+                planes[1, r + pad, c + pad] = y
+                planes[2, r + pad, c + pad] = z
+                depth = max(z, 1e-3)
+                halves[r, c] = min(max(int(radius * focal / depth) + 1, 1), pad)
+    return planes, halves
 
 
 def grid_normals(
@@ -344,10 +413,12 @@ def grid_normals(
     """H x W x 3 normals (camera frame, oriented to the camera; NaN without enough neighbours), the
     mask of pixels with a normal, and the height span (max - min of ``heights``) of each neighbourhood."""
     max_half = int(max_half_window_px)
-    xs, ys, zs, hs = _padded_planes(
+    planes, halves = _padded_planes(
         np.ascontiguousarray(points, dtype=np.float32),
         np.ascontiguousarray(valid, dtype=np.bool_),
         np.ascontiguousarray(heights, dtype=np.float32),
         max(max_half, 0),
+        float(radius_m),
+        float(focal_px),
     )
-    return _grid_kernel(xs, ys, zs, hs, float(radius_m), float(focal_px), max_half, max(3, int(min_neighbours)))
+    return _grid_kernel(planes, halves, float(radius_m), max_half, max(3, int(min_neighbours)))
