@@ -196,7 +196,8 @@ def _reach(reach_row: int, j: int, m: int) -> np.int32:
     return np.int32(max(reach_row, abs(j - m)))
 
 
-Sums = tuple[float, float, float, float, float, float, float, float, float, float, float, float]
+F32 = np.float32
+Sums = tuple[F32, F32, F32, F32, F32, F32, F32, F32, F32, F32, F32, F32]
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -211,7 +212,7 @@ def _add_offset(
     y0: float,
     z0: float,
     use: bool,
-    r2: float,
+    r2: np.float32,
 ) -> Sums:
     """The sums with one neighbour added: its deltas to the pixel and their products where it lies within
     the radius and ``use`` (the offset inside the pixel's window), the extremes of its height. ``xs`` ...
@@ -268,7 +269,6 @@ def _grid_kernel(
     span = np.zeros((height, width), np.float32)
     r2 = np.float32(radius * radius)
     zero = np.float32(0.0)
-    one = np.float32(1.0)
     for r in prange(height):  # rows are independent: every pixel writes only its own outputs
         any_valid = False
         for c in range(width):
