@@ -119,11 +119,15 @@ def test_dim_returns_from_below_the_plane_stay_hole_evidence() -> None:
     model = holes.ground_model(thesis_camera(0.5).pixel_rays(), base_from_camera(), 5.0)
     rays = thesis_camera(0.5).pixel_rays()
     ranged = np.isfinite(model.expected_range)
-    sigma = np.full(ranged.shape, 0.01, np.float32)
+    amplitude = np.full(ranged.shape, 100.0)  # below the threshold; noise hypot(12.5 / 100, 0.008) = 0.125 m
     returned = np.zeros(ranged.shape, np.bool_)
     on_ground = rays * np.nan_to_num(model.expected_range)[..., None]
-    in_pit = rays * np.nan_to_num(model.expected_range + 0.3)[..., None]  # 30 std beyond the plane
-    assert holes.dim_ground_pixels(on_ground, ranged, returned, model, sigma, 3.0)[ranged].all()  # type: ignore[index]
-    assert not holes.dim_ground_pixels(in_pit, ranged, returned, model, sigma, 3.0).any()  # type: ignore[union-attr]
-    assert not holes.dim_ground_pixels(on_ground, ranged, ~returned, model, sigma, 3.0).any()  # type: ignore[union-attr]
-    assert holes.dim_ground_pixels(on_ground, ranged, returned, model, sigma, 0.0) is None
+    in_pit = rays * np.nan_to_num(model.expected_range + 0.5)[..., None]  # 4 std beyond the plane
+
+    def dim(points: np.ndarray, kept: np.ndarray, sigmas: float = 3.0) -> np.ndarray | None:
+        return holes.dim_ground_pixels(points, ranged, kept, model, amplitude, 12.5, 0.008, sigmas)
+
+    assert dim(on_ground, returned)[ranged].all()  # type: ignore[index]
+    assert not dim(in_pit, returned).any()  # type: ignore[union-attr]
+    assert not dim(on_ground, ~returned).any()  # type: ignore[union-attr]  (kept: not dim)
+    assert dim(on_ground, returned, 0.0) is None

@@ -521,27 +521,59 @@ def saturated_pixels(
     return out
 
 
+@njit(cache=True, nogil=True)
+def _dim_ground_kernel(
+    points: npt.NDArray[np.floating],
+    candidates: npt.NDArray[np.bool_],
+    expected_range: npt.NDArray[np.float64],
+    amplitude: npt.NDArray[np.floating],
+    noise_scale: float,
+    noise_floor_m: float,
+    sigmas: float,
+) -> npt.NDArray[np.bool_]:
+    out = np.zeros(candidates.shape[0], np.bool_)
+    for i in range(candidates.shape[0]):
+        if not candidates[i]:
+            continue
+        x, y, z = np.float64(points[i, 0]), np.float64(points[i, 1]), np.float64(points[i, 2])
+        expected = expected_range[i]
+        sigma = pixel_noise(np.float64(amplitude[i]), noise_scale, noise_floor_m)
+        # False for NaN: a ray that misses the ground plane, or an infinite noise
+        out[i] = abs(np.sqrt(x * x + y * y + z * z) - expected) <= sigmas * sigma
+    return out
+
+
 def dim_ground_pixels(
     points: npt.NDArray[np.floating],
     ranged: npt.NDArray[np.bool_],
     returned: npt.NDArray[np.bool_],
     model: GroundModel,
-    sigma: npt.NDArray[np.floating],
+    amplitude: npt.NDArray[np.floating] | None,
+    noise_scale: float,
+    noise_floor_m: float,
     sigmas: float,
 ) -> npt.NDArray[np.bool_] | None:
     """Pixels with a range that the amplitude filter removed, lying on the ground plane within ``sigmas``
-    std of their range noise ``sigma`` (None: off).
+    std of their range noise (the average filter's model, ``noise_scale`` / ``noise_floor_m``; None: off,
+    or no amplitude to judge the noise by).
 
     Such a pixel saw ground, too dim to keep (a sensor darker than the threshold's units): a hole zone
     counts it as not seen, not as missing ground. A dim return from below the plane stays hole evidence.
     """
-    if sigmas <= 0.0 or points.shape[:2] != model.expected_range.shape:
+    shape = model.expected_range.shape
+    if sigmas <= 0.0 or amplitude is None or points.shape[:2] != shape or amplitude.shape != shape:
         return None
-    raw_range = np.linalg.norm(points, axis=-1)
-    with np.errstate(invalid="ignore"):
-        on_plane = np.abs(raw_range - model.expected_range) <= sigmas * sigma
-    out: npt.NDArray[np.bool_] = ranged & ~returned & on_plane
-    return out
+    candidates = np.ascontiguousarray(ranged & ~returned).reshape(-1)
+    out = _dim_ground_kernel(
+        np.ascontiguousarray(points).reshape(-1, 3),
+        candidates,
+        np.ascontiguousarray(model.expected_range, np.float64).reshape(-1),
+        np.ascontiguousarray(amplitude).reshape(-1),
+        float(noise_scale),
+        float(noise_floor_m),
+        float(sigmas),
+    )
+    return out.reshape(shape)
 
 
 def keep_groups(mask: npt.NDArray[np.bool_], min_pixels: int) -> npt.NDArray[np.bool_]:

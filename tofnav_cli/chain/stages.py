@@ -452,8 +452,16 @@ def find_holes(
     if h.saturated_occludes:
         blocking = holes.saturated_pixels(ranged, view.frame.amplitude, amplitude_threshold)
     if model is not None and h.dim_ground_sigmas > 0.0 and amplitude_threshold > 0.0:
-        sigma = range_noise(view.frame.amplitude, ranged.shape, noise.noise_scale, noise.noise_floor_m)
-        dim = holes.dim_ground_pixels(view.frame.points, ranged, pixels.returned, model, sigma, h.dim_ground_sigmas)
+        dim = holes.dim_ground_pixels(
+            view.frame.points,
+            ranged,
+            pixels.returned,
+            model,
+            view.frame.amplitude,
+            noise.noise_scale,
+            noise.noise_floor_m,
+            h.dim_ground_sigmas,
+        )
         if dim is not None and dim.any():
             blocking = dim if blocking is None else blocking | dim
     holes.check_zones(

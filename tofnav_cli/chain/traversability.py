@@ -128,6 +128,21 @@ def slope_supported(
     )
 
 
+@njit(cache=True, nogil=True)
+def _vertical_share(points: npt.NDArray[np.float64], origin: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """|z| / length of each ray from ``origin`` to a point (N x 3); 0 where the point is not finite."""
+    n = points.shape[0]
+    out = np.zeros(n)
+    for i in range(n):
+        dx = points[i, 0] - origin[0]
+        dy = points[i, 1] - origin[1]
+        dz = points[i, 2] - origin[2]
+        length = np.sqrt(dx * dx + dy * dy + dz * dz)
+        if length > 0.0 and np.isfinite(length):  # False for NaN
+            out[i] = abs(dz) / length
+    return out
+
+
 def height_uncertainty(points_base: FloatArray, origin_base: FloatArray, range_error_m: float) -> FloatArray:
     """The height error of points (..., 3) that a range error of ``range_error_m`` along the line of sight
     from ``origin_base`` gives: the error times the vertical part of the unit ray.
@@ -135,10 +150,9 @@ def height_uncertainty(points_base: FloatArray, origin_base: FloatArray, range_e
     The nearest ground is seen steeply and takes most of a range error as height; the far ground, seen at
     grazing incidence, almost none.
     """
-    ray = np.asarray(points_base, np.float64) - np.asarray(origin_base, np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        vertical = np.abs(ray[..., 2]) / np.linalg.norm(ray, axis=-1)
-    out: FloatArray = range_error_m * np.nan_to_num(vertical, nan=0.0)
+    pts = np.ascontiguousarray(points_base, np.float64)
+    share = _vertical_share(pts.reshape(-1, 3), np.ascontiguousarray(origin_base, np.float64).reshape(3))
+    out: FloatArray = range_error_m * share.reshape(pts.shape[:-1])
     return out
 
 
