@@ -1,6 +1,6 @@
 """One background thread that runs submitted calls in the order given, with a bounded backlog.
 
-The MCAP writer compresses each full chunk with zstd, about 6 ms per 204x204 frame of output. zstd,
+The MCAP writer compresses each full chunk (lz4 by default, zstd or none on request). The compressor,
 the CRC and the file write release the GIL, so on a thread of their own they run while the caller goes
 on with the next frame; the bound keeps memory flat when the caller is faster than the disk.
 """
