@@ -48,7 +48,7 @@ demo: system-deps $(STAMP)
 	$(BIN)/tofnav demo -o $(DEMO_DIR)
 
 test: system-deps $(STAMP)
-	$(BIN)/python -m pytest -n 2 tests
+	$(BIN)/python -m pytest -n 2 --dist loadgroup tests
 
 lint: $(STAMP)
 	$(BIN)/ruff check tofnav_cli tests benchmarks scripts

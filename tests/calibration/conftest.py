@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from tofnav_cli.config import Config
-from tofnav_cli.io.calibration_files import depth_correction_yaml
 from tofnav_cli.io.truth_layout import truth_dir_for
 from tofnav_cli.synth import calibration_captures as cc
 
@@ -37,11 +38,42 @@ def truth(path: Path) -> dict:
     return json.loads((truth_dir_for(path) / "truth.json").read_text())
 
 
-@pytest.fixture(scope="session")
-def depth_yaml(wall_captures: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from tofnav_cli.calibration.depth import fit_depth_correction, read_wall_capture
+@dataclass(frozen=True)
+class CalibrationRun:
+    """A ``tofnav calibrate`` command as a user runs it with ``--json``: its summary and written file."""
 
-    data, unambiguous = read_wall_capture(wall_captures[0])
-    path = tmp_path_factory.mktemp("depth") / "depth.yaml"
-    path.write_text(depth_correction_yaml(fit_depth_correction(data, unambiguous)))
-    return path
+    summary: dict[str, Any]
+    output: Path
+    report_dir: Path | None = None
+
+
+def _calibrate(args: list[str]) -> dict[str, Any]:
+    from typer.testing import CliRunner
+
+    from tofnav_cli.cli.app import app
+
+    result = CliRunner().invoke(app, ["calibrate", *args, "--json"])
+    assert result.exit_code == 0, result.output
+    summary: dict[str, Any] = json.loads(result.stdout)
+    return summary
+
+
+@pytest.fixture(scope="session")
+def depth_run(wall_captures: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> CalibrationRun:
+    """The depth correction fitted on the noisy wall capture, checked on the noise-free one."""
+    out = tmp_path_factory.mktemp("depth") / "depth.yaml"
+    summary = _calibrate(["depth", str(wall_captures[0]), "--check", str(wall_captures[1]), "-o", str(out)])
+    return CalibrationRun(summary, out)
+
+
+@pytest.fixture(scope="session")
+def depth_yaml(depth_run: CalibrationRun) -> Path:
+    return depth_run.output
+
+
+@pytest.fixture(scope="session")
+def intrinsics_run(board_views: Path, tmp_path_factory: pytest.TempPathFactory) -> CalibrationRun:
+    base = tmp_path_factory.mktemp("intrinsics")
+    out, report = base / "calib" / "intrinsics.yaml", base / "rep"
+    args = [str(board_views), "--board", "8x6", "--square", "0.05", "-o", str(out), "--report", str(report)]
+    return CalibrationRun(_calibrate(["intrinsics", *args]), out, report)

@@ -7,37 +7,18 @@ from typer.testing import CliRunner
 from tofnav_cli.cli.app import app
 from tofnav_cli.io.calibration_files import load_camera_info_yaml, load_depth_correction, load_extrinsics_yaml
 
-from .conftest import truth
+from .conftest import CalibrationRun, truth
 
 runner = CliRunner()
 
 
-def test_intrinsics_command(board_views: Path, tmp_path: Path) -> None:
-    out = tmp_path / "calib" / "intrinsics.yaml"
-    result = runner.invoke(
-        app,
-        [
-            "calibrate",
-            "intrinsics",
-            str(board_views),
-            "--board",
-            "8x6",
-            "--square",
-            "0.05",
-            "-o",
-            str(out),
-            "--report",
-            str(tmp_path / "rep"),
-            "--json",
-        ],
-    )
-    assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout)
+def test_intrinsics_command(intrinsics_run: CalibrationRun, board_views: Path) -> None:
+    summary = intrinsics_run.summary
     assert summary["views_used"] >= 10 and summary["rms_reprojection_px"] < 0.3
     assert {"views", "coverage", "std_devs", "distortion_terms"} <= set(summary)
-    cam = load_camera_info_yaml(out)
+    cam = load_camera_info_yaml(intrinsics_run.output)
     assert abs(cam.fx / truth(board_views)["camera"]["fx"] - 1) < 0.006
-    assert (tmp_path / "rep" / "intrinsics.html").stat().st_size > 10_000
+    assert (intrinsics_run.report_dir / "intrinsics.html").stat().st_size > 10_000
 
 
 def test_intrinsics_bad_input_writes_nothing(tmp_path: Path) -> None:
@@ -58,25 +39,10 @@ def test_intrinsics_bad_input_writes_nothing(tmp_path: Path) -> None:
     assert result.exit_code == 2
 
 
-def test_depth_command(wall_captures: tuple[Path, Path], tmp_path: Path) -> None:
-    out = tmp_path / "depth.yaml"
-    result = runner.invoke(
-        app,
-        [
-            "calibrate",
-            "depth",
-            str(wall_captures[0]),
-            "--check",
-            str(wall_captures[1]),
-            "-o",
-            str(out),
-            "--json",
-        ],
-    )
-    assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout)
+def test_depth_command(depth_run: CalibrationRun) -> None:
+    summary = depth_run.summary
     assert summary["check_rms_after_m"] < 0.005 < summary["check_rms_before_m"]
-    assert load_depth_correction(out).pixel_offset_m.shape == (204, 204)
+    assert load_depth_correction(depth_run.output).pixel_offset_m.shape == (204, 204)
 
 
 def test_depth_without_distances(tmp_path: Path, wall_captures: tuple[Path, Path]) -> None:
@@ -142,7 +108,7 @@ def test_defaults_and_synth_commands(tmp_path: Path) -> None:
     assert len(read_amplitude_images(tmp_path / "b.mcap")) == 3
 
 
-def test_intrinsics_from_a_recording(board_views: Path, tmp_path: Path) -> None:
+def test_intrinsics_from_a_recording(board_views: Path, intrinsics_run: CalibrationRun, tmp_path: Path) -> None:
     from tofnav_cli.calibration.intrinsics import load_image_folder
     from tofnav_cli.io.writer import RecordingWriter
 
@@ -169,24 +135,7 @@ def test_intrinsics_from_a_recording(board_views: Path, tmp_path: Path) -> None:
         ],
     )
     assert result.exit_code == 0, result.output
-    folder = json.loads(
-        runner.invoke(
-            app,
-            [
-                "calibrate",
-                "intrinsics",
-                str(board_views),
-                "--board",
-                "8x6",
-                "--square",
-                "0.05",
-                "-o",
-                str(tmp_path / "f.yaml"),
-                "--json",
-            ],
-        ).stdout
-    )
-    assert json.loads(result.stdout)["camera"]["fx"] == folder["camera"]["fx"]
+    assert json.loads(result.stdout)["camera"] == intrinsics_run.summary["camera"]
 
 
 def test_synth_board_laser_noise_flag(tmp_path: Path) -> None:

@@ -19,6 +19,8 @@ from tests.browser import Rendered, render
 from tests.report.readers import figure, legend
 from tofnav_cli.cli.app import app
 
+from .conftest import CalibrationRun
+
 runner = CliRunner()
 
 
@@ -29,11 +31,8 @@ def _rendered(page: Path, tmp_path: Path) -> Rendered:
     return shown
 
 
-def test_intrinsics_report(board_views: Path, tmp_path: Path) -> None:
-    args = ["calibrate", "intrinsics", str(board_views), "--board", "8x6", "--square", "0.05"]
-    result = runner.invoke(app, [*args, "-o", str(tmp_path / "i.yaml"), "--report", str(tmp_path / "rep")])
-    assert result.exit_code == 0, result.output
-    shown = _rendered(tmp_path / "rep" / "intrinsics.html", tmp_path)
+def test_intrinsics_report(intrinsics_run: CalibrationRun, tmp_path: Path) -> None:
+    shown = _rendered(intrinsics_run.report_dir / "intrinsics.html", tmp_path)
     assert figure(shown, "Residuals, coverage, undistortion")
     assert "RMS reprojection (px)" in shown.text
 

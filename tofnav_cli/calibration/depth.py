@@ -26,7 +26,13 @@ import numpy.typing as npt
 from tofnav_cli.config import Config
 from tofnav_cli.core.arrays import FloatArray
 from tofnav_cli.core.camera import CameraModel
-from tofnav_cli.core.depth_correction import AMPLITUDE_REF, HARMONICS, DepthCorrection, apply_depth_correction
+from tofnav_cli.core.depth_correction import (
+    AMPLITUDE_REF,
+    HARMONICS,
+    DepthCorrection,
+    apply_depth_correction,
+    harmonic_terms,
+)
 from tofnav_cli.core.frames import LaserScan, ToFFrame
 from tofnav_cli.core.tof import unambiguous_range_m
 from tofnav_cli.errors import InputError
@@ -87,9 +93,8 @@ def accumulate_wall(
 
 def _design(d: Array, amp: Array, L: float) -> Array:
     cols = [np.ones_like(d), d]
-    for k in HARMONICS:
-        arg = 2.0 * np.pi * k * d / L
-        cols += [np.cos(arg), np.sin(arg)]
+    for cos_k, sin_k in harmonic_terms(d, L, list(HARMONICS)):
+        cols += [cos_k, sin_k]
     cols.append(np.log(np.maximum(amp, 1.0) / AMPLITUDE_REF))
     return np.stack(cols, axis=1)
 

@@ -230,7 +230,9 @@ def refine_corners_model(
         coef = np.linalg.lstsq(design, obs, rcond=None)[0]
         start[5], start[6] = coef[0], coef[0] + coef[1]
         try:
-            fit = least_squares(_checker_residual, start, method="lm", max_nfev=400, args=(fx, fy, obs))
+            fit = least_squares(
+                _checker_residual, start, jac=_checker_jacobian, method="lm", max_nfev=400, args=(fx, fy, obs)
+            )
         except (ValueError, np.linalg.LinAlgError):
             continue
         moved = float(np.hypot(fit.x[0] - x, fit.x[1] - y))
@@ -253,6 +255,45 @@ def _checker_model(
     white = e1 * e2 + (1.0 - e1) * (1.0 - e2)
     result: npt.NDArray[np.float64] = (lo + (hi - lo) * white) * (1.0 + rx * dx + ry * dy)
     return result
+
+
+def _checker_jacobian(
+    p: npt.NDArray[np.float64],
+    fx: npt.NDArray[np.float64],
+    fy: npt.NDArray[np.float64],
+    obs: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]:
+    """d model / d (x0, y0, a1, a2, sigma, lo, hi, rx, ry), one row per pixel (analytic: the fit
+    then needs one model evaluation per step instead of ten)."""
+    from scipy.special import erf
+
+    x0, y0, a1, a2, sigma, lo, hi, rx, ry = p
+    dx, dy = fx - x0, fy - y0
+    clipped = abs(sigma) < 0.05
+    s = np.sqrt(2.0) * (0.05 if clipped else abs(sigma))
+    s1, c1, s2, c2 = np.sin(a1), np.cos(a1), np.sin(a2), np.cos(a2)
+    u1 = (-dx * s1 + dy * c1) / s
+    u2 = (-dx * s2 + dy * c2) / s
+    e1, e2 = 0.5 * (1.0 + erf(u1)), 0.5 * (1.0 + erf(u2))
+    # d e / d u of 0.5 (1 + erf u)
+    g1, g2 = np.exp(-u1 * u1) / np.sqrt(np.pi), np.exp(-u2 * u2) / np.sqrt(np.pi)
+    white = e1 * e2 + (1.0 - e1) * (1.0 - e2)
+    ramp = 1.0 + rx * dx + ry * dy
+    level = lo + (hi - lo) * white
+    w1 = (hi - lo) * ramp * (2.0 * e2 - 1.0) * g1  # d model / d u1
+    w2 = (hi - lo) * ramp * (2.0 * e1 - 1.0) * g2
+    du_dsigma = 0.0 if clipped else -1.0 / sigma
+    jac = np.empty((fx.size, 9))
+    jac[:, 0] = (w1 * s1 + w2 * s2) / s - level * rx
+    jac[:, 1] = -(w1 * c1 + w2 * c2) / s - level * ry
+    jac[:, 2] = w1 * (-dx * c1 - dy * s1) / s
+    jac[:, 3] = w2 * (-dx * c2 - dy * s2) / s
+    jac[:, 4] = (w1 * u1 + w2 * u2) * du_dsigma
+    jac[:, 5] = (1.0 - white) * ramp
+    jac[:, 6] = white * ramp
+    jac[:, 7] = level * dx
+    jac[:, 8] = level * dy
+    return jac
 
 
 def _checker_residual(

@@ -163,11 +163,11 @@ def check_zones(
     min_points: int,
     min_expected: int,
     max_occluded: float,
-    saturated: npt.NDArray[np.bool_] | None = None,
+    blocking: npt.NDArray[np.bool_] | None = None,
 ) -> None:
     """The thesis test per zone: ground voxels (``leaf``) in the zone below ``min_points`` is a hole.
 
-    ``saturated`` (H x W): pixels that saw no ground through no fault of the ground: without a range
+    ``blocking`` (H x W): pixels that saw no ground through no fault of the ground: without a range
     because a near, bright surface saturated them, or ground too dim for the amplitude filter
     (:func:`dim_ground_pixels`); they block the zone's view like an object above the ground (a hole
     returns less light, not more, and a dim return from it lies below the plane).
@@ -198,8 +198,8 @@ def check_zones(
         expected, zone.expected_voxels = model.zone_cache[key]
         seen = flat_labels[expected]
         over = (seen == Label.OBSTACLE) | (seen == Label.OVERHEAD)
-        if saturated is not None:
-            over |= saturated.reshape(-1)[expected]
+        if blocking is not None:
+            over |= blocking.reshape(-1)[expected]
         blocked = int(np.count_nonzero(over))
         zone.occluded = bool(expected.size > 0 and blocked / max(expected.size, 1) > max_occluded)
         zone.checked = zone.expected_voxels >= min_expected and not zone.occluded

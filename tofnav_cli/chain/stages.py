@@ -473,7 +473,7 @@ def find_holes(
         min_points=h.min_points,
         min_expected=h.zone_min_expected,
         max_occluded=h.zone_max_occluded,
-        saturated=blocking,
+        blocking=blocking,
     )
     cells: list[Cloud] = [holes.zone_cells(z, model, labels, h.cell_m) for z in zones if z.hole]
     evidence = np.zeros(pixels.valid.shape, np.bool_)

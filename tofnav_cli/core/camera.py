@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,14 +76,9 @@ class CameraModel:
         return self.fx * xd + self.cx, self.fy * yd + self.cy
 
     def pixel_rays(self) -> Array:
-        """H x W x 3 unit rays through every pixel centre, distortion removed."""
-        u, v = np.meshgrid(np.arange(self.width, dtype=np.float64), np.arange(self.height, dtype=np.float64))
-        xd = (u - self.cx) / self.fx
-        yd = (v - self.cy) / self.fy
-        x, y = self.undistort_normalized(xd, yd)
-        rays = np.stack([x, y, np.ones_like(x)], axis=2)
-        out: Array = rays / np.linalg.norm(rays, axis=2, keepdims=True)
-        return out
+        """H x W x 3 unit rays through every pixel centre, distortion removed (read-only, made once per
+        camera: the 20 undistortion steps over the whole image cost more than most uses of the rays)."""
+        return _pixel_rays(self)
 
     def radial_to_points(self, distance: FloatArray) -> npt.NDArray[np.float32]:
         """Radial distance image (metres along the ray) -> H x W x 3 points; NaN where not finite or <= 0."""
@@ -110,3 +106,13 @@ class CameraModel:
             distortion=self.distortion,
             distortion_model=self.distortion_model,
         )
+
+
+@functools.lru_cache(maxsize=8)
+def _pixel_rays(camera: CameraModel) -> Array:
+    u, v = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height, dtype=np.float64))
+    x, y = camera.undistort_normalized((u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy)
+    rays = np.stack([x, y, np.ones_like(x)], axis=2)
+    out: Array = rays / np.linalg.norm(rays, axis=2, keepdims=True)
+    out.flags.writeable = False
+    return out

@@ -26,6 +26,23 @@ HARMONICS = (2, 4, 8)
 AMPLITUDE_REF = 1000.0
 
 
+def harmonic_terms(distance: Array, unambiguous_range_m: float, harmonics: list[int]) -> list[tuple[Array, Array]]:
+    """cos and sin of 2 pi k d / L for each harmonic k. A harmonic twice the one before comes from the
+    double-angle formulas instead of new trigonometric calls, which are most of a fit's time on a wall
+    capture of millions of pixel means."""
+    terms: list[tuple[Array, Array]] = []
+    previous = 0
+    for k in harmonics:
+        if terms and k == 2 * previous:
+            c, s = terms[-1]
+            terms.append((2.0 * c * c - 1.0, 2.0 * s * c))
+        else:
+            arg = 2.0 * np.pi * k * distance / unambiguous_range_m
+            terms.append((np.cos(arg), np.sin(arg)))
+        previous = k
+    return terms
+
+
 @dataclass
 class DepthCorrection:
     unambiguous_range_m: float
@@ -43,9 +60,9 @@ class DepthCorrection:
     def global_error(self, distance: Array, amplitude: Array) -> Array:
         d = np.asarray(distance, np.float64)
         out = self.constant_m + self.slope * d
-        for k, a, b in zip(self.harmonics, self.cos_m, self.sin_m, strict=True):
-            arg = 2.0 * np.pi * k * d / self.unambiguous_range_m
-            out = out + a * np.cos(arg) + b * np.sin(arg)
+        terms = harmonic_terms(d, self.unambiguous_range_m, self.harmonics)
+        for (cos_k, sin_k), a, b in zip(terms, self.cos_m, self.sin_m, strict=True):
+            out = out + a * cos_k + b * sin_k
         amp = np.maximum(np.asarray(amplitude, np.float64), 1.0)
         result: Array = out + self.amplitude_term_m * np.log(amp / self.amplitude_ref)
         return result

@@ -20,6 +20,7 @@ true ranges and reflectances into what the camera reports. Three kinds:
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
@@ -113,6 +114,7 @@ class Board:
         return out
 
 
+@functools.lru_cache(maxsize=4)
 def subpixel_rays(camera: CameraModel, supersample: int) -> Array:
     """H x W x S x 3 unit rays through a supersample x supersample grid inside every pixel."""
     offsets = (np.arange(supersample) + 0.5) / supersample - 0.5
@@ -123,6 +125,7 @@ def subpixel_rays(camera: CameraModel, supersample: int) -> Array:
     x, y = camera.undistort_normalized((uu - camera.cx) / camera.fx, (vv - camera.cy) / camera.fy)
     rays = np.stack([x, y, np.ones_like(x)], axis=-1)
     out: Array = rays / np.linalg.norm(rays, axis=-1, keepdims=True)
+    out.flags.writeable = False
     return out
 
 

@@ -7,6 +7,7 @@ the CamCube model. The scene synthesizer and the calibration captures both rende
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ EDGE_JUMP_M = 0.1  # a neighbour this much (plus EDGE_JUMP_REL of the range) fur
 EDGE_JUMP_REL = 0.1
 
 
+@functools.lru_cache(maxsize=4)
 def subpixel_rays(camera: CameraModel, n: int) -> npt.NDArray[np.float64]:
     """H x W x n^2 x 3 unit rays through an n x n grid of points inside every pixel (distortion removed)."""
     offsets = (np.arange(n) + 0.5) / n - 0.5
@@ -32,6 +34,7 @@ def subpixel_rays(camera: CameraModel, n: int) -> npt.NDArray[np.float64]:
             ray = np.stack([x, y, np.ones_like(x)], axis=2)
             rays[:, :, k] = ray / np.linalg.norm(ray, axis=2, keepdims=True)
             k += 1
+    rays.flags.writeable = False
     return rays
 
 
