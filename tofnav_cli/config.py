@@ -390,6 +390,23 @@ class TraversabilityConfig:
         " max_step_m only by more than this error's vertical part (0: the thesis test)",
         NON_NEGATIVE,
     )
+    dim_obstacle_sigmas: float = param(
+        0.0,
+        "std",
+        "beyond 3.3",
+        "method grid: a return the amplitude filter removed is obstacle evidence when it stands above max_step_m"
+        " by this many std of its height noise (the range noise model of [average_filter] for its amplitude, times"
+        " the vertical part of its ray) and below robot_height_m (0: dim returns are dropped, as in the thesis)",
+        NON_NEGATIVE,
+    )
+    dim_obstacle_support: int = param(
+        3,
+        "pixels",
+        "beyond 3.3",
+        "dim obstacle evidence counts only where this many of the 3 x 3 pixels around it are evidence"
+        " (an isolated outlier is one)",
+        whole(1, 9),
+    )
 
 
 @dataclass

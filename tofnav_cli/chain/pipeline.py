@@ -158,6 +158,7 @@ def pixel_stages(config: Config, state: RunState) -> StageList[st.BasePixels]:
 def grid_stages(config: Config, state: RunState) -> StageList[st.Classified]:
     """Normals and classification on the image grid at full resolution, then voxels per class."""
     n, t, o, leaf = config.normals, config.traversability, config.outliers, config.voxel.obstacle_leaf_m
+    noise, reach = config.average_filter, config.pass_through
     geometry = state.geometry
     return (
         pixel_stages(config, state)
@@ -165,6 +166,15 @@ def grid_stages(config: Config, state: RunState) -> StageList[st.Classified]:
         .then(Stage("classify", lambda v, x: st.classify_pixels(v, x, geometry, t), st.Classified.obstacle_pixels))
         .then(Stage("voxel", lambda _v, x: st.voxel_classified(x, leaf), lambda x: x.voxels.count()))
         .then_if(o.enabled, outlier_stage(o))
+        .then_if(
+            t.dim_obstacle_sigmas > 0.0,
+            Stage(
+                "dim_obstacles",
+                lambda v, x: st.dim_obstacles(v, x, t, noise, reach),
+                st.Classified.obstacle_pixels,
+                "dim_obstacles",
+            ),
+        )
     )
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from functools import cached_property
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -338,6 +339,49 @@ def classify_pixels(
     labels = _classify(pixels.base, n, geometry.slope_deg, config, b2c, supported)
     labels[~pixels.valid] = Label.NONE
     return Classified(pixels, labels, NO_VOXELS)
+
+
+def dim_obstacles(
+    view: FrameView,
+    classified: Classified,
+    t: TraversabilityConfig,
+    noise: AverageFilterConfig,
+    reach: PassThroughConfig,
+) -> Classified:
+    """Obstacle pixels among the returns that the amplitude filter removed (``dim_obstacle_sigmas``).
+
+    The thesis threshold is in the CamCube's units; a darker sensor, or a dark or far object, returns
+    ranges below it that are noisy but not wrong. Such a return is kept as an obstacle pixel when it
+    stands above the step by ``dim_obstacle_sigmas`` std of its height noise and below the robot, with
+    ``dim_obstacle_support`` of its 3 x 3 pixels doing the same. It marks the costmap and blocks the hole
+    zones like the other obstacle pixels; it is not averaged, voxelised or used for normals.
+    """
+    frame = view.frame
+    if not view.organized or frame.amplitude is None or t.dim_obstacle_sigmas <= 0.0:
+        return classified
+    pixels = classified.pixels
+    dim = frame.valid & finite_points(frame.points) & ~pixels.returned
+    if not dim.any():
+        return classified
+    kept, points, base = filters.pass_through_to_base(
+        dim, frame.points, reach.min_m, reach.max_m, view.base_from_camera
+    )
+    sigma = range_noise(frame.amplitude, dim.shape, noise.noise_scale, noise.noise_floor_m)
+    error = np.maximum(t.dim_obstacle_sigmas * sigma.astype(np.float64), t.step_range_error_m)
+    share = traversability.height_uncertainty(base, view.base_from_camera[:3, 3], 1.0)
+    with np.errstate(invalid="ignore"):
+        height = base[..., 2]
+        evidence = kept & (height - error * share > t.max_step_m) & (height < t.robot_height_m)
+    support = cv2.boxFilter(evidence.astype(np.uint8), -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    evidence &= support >= t.dim_obstacle_support
+    if not evidence.any():
+        return classified
+    labels = classified.labels.copy()
+    labels[evidence] = Label.OBSTACLE
+    merged_points, merged_base = pixels.points.copy(), pixels.base.copy()
+    merged_points[evidence], merged_base[evidence] = points[evidence], base[evidence]
+    merged = BasePixels(merged_points, pixels.valid | evidence, pixels.returned, merged_base)
+    return Classified(merged, labels, classified.voxels)
 
 
 def voxel_classified(classified: Classified, leaf_m: float) -> Classified:
