@@ -368,12 +368,12 @@ class TraversabilityConfig:
         NON_NEGATIVE,
     )
     drivable_slopes: bool = param(
-        False,
+        True,
         "",
         "3.3 (figure 6)",
         "a point above the step that the ground reaches over traversable surface, pixel by pixel up the image, "
-        "is on a drivable slope, not an obstacle (organized frames, method grid; off: it also climbs the face "
-        "of a kerb just above the step through the face's smoothed edge normals)",
+        "is on a drivable slope, not an obstacle (organized frames, method grid; it can also climb the face "
+        "of a kerb just above the step through the face's smoothed edge normals; false: the thesis's height rule)",
     )
     slope_rise_tolerance_m: float = param(
         0.02,
@@ -391,7 +391,7 @@ class TraversabilityConfig:
         NON_NEGATIVE,
     )
     dim_obstacle_sigmas: float = param(
-        0.0,
+        1.0,
         "std",
         "beyond 3.3",
         "method grid: a return the amplitude filter removed is obstacle evidence when it stands above max_step_m"

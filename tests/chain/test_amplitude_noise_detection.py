@@ -77,6 +77,7 @@ def test_a_wider_noise_limit_keeps_a_dark_kerb_top_at_every_scale(amplitude_scal
 def test_the_default_limit_the_thesis_equivalent_drops_it() -> None:
     config = Config()
     config.amplitude_filter.mode = "noise"
+    config.traversability.dim_obstacle_sigmas = 0.0  # the filter alone: the dim returns are dropped
     assert config.amplitude_filter.noise_limit_m == 0.063
     threshold, found = _top_found(config, 1.0)
     assert threshold > 230.0 and found == 0.0

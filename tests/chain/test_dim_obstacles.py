@@ -58,9 +58,33 @@ def test_a_box_seen_only_through_dim_returns_is_found() -> None:
     assert not (~_inside(cells, BOX)).any(), cells[~_inside(cells, BOX)]
 
 
+def _added_by_dim_returns(config: Config) -> int:
+    """Obstacle pixels that the dim-return rule adds on flat ground with isolated outliers."""
+    without = dataclasses.replace(config, traversability=dataclasses.replace(config.traversability))
+    without.traversability.dim_obstacle_sigmas = 0.0
+    return _run(Scene(), config, outliers=150)[1] - _run(Scene(), without, outliers=150)[1]
+
+
 def test_dim_ground_and_isolated_outliers_stay_clear() -> None:
-    cells, pixels = _run(Scene(), _config(3.0), outliers=150)
-    assert cells.shape[0] == 0 and pixels == 0
+    cells, _ = _run(Scene(), _config(3.0), outliers=150)
+    assert cells.shape[0] == 0 and _added_by_dim_returns(_config(3.0)) == 0
+    # the support of the 3 x 3 pixels around is what keeps them out
+    support_only = _config(3.0)
+    support_only.jump_edge.enabled = False
+    assert _added_by_dim_returns(support_only) == 0
     lone = _config(3.0)
+    lone.jump_edge.enabled = False
     lone.traversability.dim_obstacle_support = 1
-    assert _run(Scene(), lone, outliers=150)[1] > 0  # the support rule is what removes them
+    assert _added_by_dim_returns(lone) > 0
+
+
+def test_a_dim_return_beside_a_kept_one_across_a_range_jump_is_left_out() -> None:
+    from tofnav_cli.chain.stages import _beside_a_jump
+
+    points = np.zeros((3, 4, 3), np.float32)
+    points[..., 2] = [[2.0, 2.0, 2.0, 2.0], [2.0, 2.6, 2.0, 2.02], [2.0, 2.0, 2.0, 2.0]]
+    dim = np.zeros((3, 4), bool)
+    dim[1, 1] = dim[1, 3] = True
+    kept = ~dim
+    beside = _beside_a_jump(dim, kept, points, 0.05)
+    assert beside[1, 1] and not beside[1, 3] and beside.sum() == 1  # 0.6 m jump; 2 cm is noise

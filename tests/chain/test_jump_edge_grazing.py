@@ -33,9 +33,14 @@ def _found(config: Config) -> tuple[float, float]:
 
 
 def test_a_kerb_top_at_grazing_incidence_and_a_thin_post_are_found() -> None:
-    top, post = _found(Config())
+    # the jump-edge filter's part, without the drivable-slope scan, which carries part of this kerb top
+    # onto the drivable side (tests/chain/test_step_uncertainty.py)
+    heights = Config()
+    heights.traversability.drivable_slopes = False
+    top, post = _found(heights)
     assert top > 0.3
     slivers = Config()
+    slivers.traversability.drivable_slopes = False
     slivers.jump_edge.keep_slivers = True
     assert _found(slivers)[1] > 0.3
     thesis = Config()

@@ -115,14 +115,19 @@ def test_each_variant_is_one_typed_stage_list() -> None:
     cfg.outliers.enabled = False
     state = RunState.from_config(cfg)
     expected = {
-        grid_stages: ("amplitude", "jump_edge", "pass_through", "normals", "classify", "voxel"),
+        grid_stages: ("amplitude", "jump_edge", "pass_through", "normals", "classify", "voxel", "dim_obstacles"),
         knn_stages: ("amplitude", "jump_edge", "pass_through", "voxel", "normals", "classify"),
         open3d_stages: ("amplitude", "jump_edge", "pass_through", "voxel", "normals", "classify"),
     }
     for factory, names in expected.items():
         assert factory(cfg, state).names == names
     assert chain_stages(cfg, state).names[-2:] == ("holes", "costmap")
-    assert set(chain_stages(cfg, state).unorganized_skips) == {"jump_edge", "normals(grid)", "missing_ground"}
+    assert set(chain_stages(cfg, state).unorganized_skips) == {
+        "jump_edge",
+        "normals(grid)",
+        "dim_obstacles",
+        "missing_ground",
+    }
 
 
 def test_a_stage_returns_new_values_and_leaves_its_input() -> None:

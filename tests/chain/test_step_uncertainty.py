@@ -76,8 +76,9 @@ def test_the_height_uncertainty_is_the_vertical_part_of_the_range_error() -> Non
     np.testing.assert_allclose(height_uncertainty(points, origin, 0.02), [0.02, 0.0, 0.02 * 4 / 5, 0.0])
 
 
-def test_a_kerb_just_above_the_step_stays_an_obstacle_by_default_and_not_with_drivable_slopes() -> None:
-    # the drivable-slope scan climbs its face through the face's smoothed edge normals: hence off
+def test_a_kerb_just_above_the_step_is_an_obstacle_by_height_and_less_with_drivable_slopes() -> None:
+    # the drivable-slope scan (on by default: the ramps' tops of the quality matrix) climbs this face
+    # through its smoothed edge normals, a flaw that docs/chain.md names
     frame, hit = _first_frame(0.0)
     with np.errstate(invalid="ignore"):
         top = (hit[..., 0] > 1.6) & (hit[..., 0] < 1.8) & (hit[..., 2] > 0.059)

@@ -347,6 +347,7 @@ def dim_obstacles(
     t: TraversabilityConfig,
     noise: AverageFilterConfig,
     reach: PassThroughConfig,
+    edges: JumpEdgeConfig | None,
 ) -> Classified:
     """Obstacle pixels among the returns that the amplitude filter removed (``dim_obstacle_sigmas``).
 
@@ -354,15 +355,21 @@ def dim_obstacles(
     ranges below it that are noisy but not wrong. Such a return is kept as an obstacle pixel when it
     stands above the step by ``dim_obstacle_sigmas`` std of its height noise and below the robot, with
     ``dim_obstacle_support`` of its 3 x 3 pixels doing the same. It marks the costmap and blocks the hole
-    zones like the other obstacle pixels; it is not averaged, voxelised or used for normals.
+    zones like the other obstacle pixels; it is not averaged, voxelised or used for normals. With
+    ``edges`` a dim return beside a kept one across a range jump is not taken: a flying pixel between a
+    near edge and the background is dim too. (The jump-edge filter itself would take the range noise
+    of dim returns, several cm, for jumps: it removed most of a dark kerb top.)
     """
     frame = view.frame
     if not view.organized or frame.amplitude is None or t.dim_obstacle_sigmas <= 0.0:
         return classified
     pixels = classified.pixels
-    dim = frame.valid & finite_points(frame.points) & ~pixels.returned
+    ranged = frame.valid & finite_points(frame.points)
+    dim = ranged & ~pixels.returned
     if not dim.any():
         return classified
+    if edges is not None:
+        dim &= ~_beside_a_jump(dim, pixels.returned & ranged, frame.points, edges.min_jump_m)
     kept, points, base = filters.pass_through_to_base(
         dim, frame.points, reach.min_m, reach.max_m, view.base_from_camera
     )
@@ -382,6 +389,21 @@ def dim_obstacles(
     merged_points[evidence], merged_base[evidence] = points[evidence], base[evidence]
     merged = BasePixels(merged_points, pixels.valid | evidence, pixels.returned, merged_base)
     return Classified(merged, labels, classified.voxels)
+
+
+def _beside_a_jump(dim: BoolImage, kept: BoolImage, points: npt.NDArray[np.float32], min_jump_m: float) -> BoolImage:
+    """Dim pixels with a kept 4-neighbour whose range differs by more than ``min_jump_m``."""
+    rng = np.linalg.norm(np.asarray(points, np.float32), axis=-1)
+    out = np.zeros(dim.shape, np.bool_)
+    for axis in (0, 1):
+        step = np.abs(np.diff(rng, axis=axis)) > min_jump_m
+        head, tail = slice(None, -1), slice(1, None)
+        a = (head, slice(None)) if axis == 0 else (slice(None), head)
+        b = (tail, slice(None)) if axis == 0 else (slice(None), tail)
+        with np.errstate(invalid="ignore"):
+            out[a] |= dim[a] & kept[b] & step
+            out[b] |= dim[b] & kept[a] & step
+    return out
 
 
 def voxel_classified(classified: Classified, leaf_m: float) -> Classified:
