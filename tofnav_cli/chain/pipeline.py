@@ -159,7 +159,7 @@ def grid_stages(config: Config, state: RunState) -> StageList[st.Classified]:
     """Normals and classification on the image grid at full resolution, then voxels per class."""
     n, t, o, leaf = config.normals, config.traversability, config.outliers, config.voxel.obstacle_leaf_m
     noise, reach = config.average_filter, config.pass_through
-    edges = config.jump_edge if config.jump_edge.enabled else None
+    min_jump = config.jump_edge.min_jump_m if config.jump_edge.enabled else None
     geometry = state.geometry
     return (
         pixel_stages(config, state)
@@ -171,7 +171,7 @@ def grid_stages(config: Config, state: RunState) -> StageList[st.Classified]:
             t.dim_obstacle_sigmas > 0.0,
             Stage(
                 "dim_obstacles",
-                lambda v, x: st.dim_obstacles(v, x, t, noise, reach, edges),
+                lambda v, x: st.dim_obstacles(v, x, t, noise, reach, min_jump),
                 st.Classified.obstacle_pixels,
                 "dim_obstacles",
             ),

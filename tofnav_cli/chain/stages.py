@@ -347,7 +347,7 @@ def dim_obstacles(
     t: TraversabilityConfig,
     noise: AverageFilterConfig,
     reach: PassThroughConfig,
-    edges: JumpEdgeConfig | None,
+    min_jump_m: float | None,
 ) -> Classified:
     """Obstacle pixels among the returns that the amplitude filter removed (``dim_obstacle_sigmas``).
 
@@ -356,9 +356,10 @@ def dim_obstacles(
     stands above the step by ``dim_obstacle_sigmas`` std of its height noise and below the robot, with
     ``dim_obstacle_support`` of its 3 x 3 pixels doing the same. It marks the costmap and blocks the hole
     zones like the other obstacle pixels; it is not averaged, voxelised or used for normals. With
-    ``edges`` a dim return beside a kept one across a range jump is not taken: a flying pixel between a
-    near edge and the background is dim too. (The jump-edge filter itself would take the range noise
-    of dim returns, several cm, for jumps: it removed most of a dark kerb top.)
+    ``min_jump_m`` (the jump-edge filter's, None when it is off) a dim return beside a kept one across
+    a range jump is not taken: a flying pixel between a near edge and the background is dim too. (The
+    jump-edge filter itself would take the range noise of dim returns, several cm, for jumps: it
+    removed most of a dark kerb top.)
     """
     frame = view.frame
     if not view.organized or frame.amplitude is None or t.dim_obstacle_sigmas <= 0.0:
@@ -368,8 +369,8 @@ def dim_obstacles(
     dim = ranged & ~pixels.returned
     if not dim.any():
         return classified
-    if edges is not None:
-        dim &= ~_beside_a_jump(dim, pixels.returned & ranged, frame.points, edges.min_jump_m)
+    if min_jump_m is not None:
+        dim &= ~_beside_a_jump(dim, pixels.returned & ranged, frame.points, min_jump_m)
     kept, points, base = filters.pass_through_to_base(
         dim, frame.points, reach.min_m, reach.max_m, view.base_from_camera
     )
