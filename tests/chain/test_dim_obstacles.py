@@ -11,7 +11,10 @@ import dataclasses
 
 import numpy as np
 
-from tests.chain.scenes import Box, Scene, drive
+from tests.chain.scenes import Box, Scene, base_from_camera, drive
+from tofnav_cli.chain import filters
+from tofnav_cli.chain.dim_returns import DimRule, dim_obstacle_evidence, dim_rule
+from tofnav_cli.chain.dim_returns_reference import whole_image_rule
 from tofnav_cli.chain.pipeline import run_chain
 from tofnav_cli.config import Config
 from tofnav_cli.core.frames import ToFFrame
@@ -78,13 +81,50 @@ def test_dim_ground_and_isolated_outliers_stay_clear() -> None:
     assert _added_by_dim_returns(lone) > 0
 
 
-def test_a_dim_return_beside_a_kept_one_across_a_range_jump_is_left_out() -> None:
-    from tofnav_cli.chain.stages import _beside_a_jump
+def _rule(config: Config, min_jump_m: float) -> DimRule:
+    return dim_rule(config.traversability, config.average_filter, config.pass_through, min_jump_m)
 
+
+def test_a_dim_return_beside_a_kept_one_across_a_range_jump_is_left_out() -> None:
     points = np.zeros((3, 4, 3), np.float32)
     points[..., 2] = [[2.0, 2.0, 2.0, 2.0], [2.0, 2.6, 2.0, 2.02], [2.0, 2.0, 2.0, 2.0]]
+    points[..., 1] = -0.5  # 0.5 m above the camera's axis: y points down, the camera looks along +x
     dim = np.zeros((3, 4), bool)
     dim[1, 1] = dim[1, 3] = True
-    kept = ~dim
-    beside = _beside_a_jump(dim, kept, points, 0.05)
-    assert beside[1, 1] and not beside[1, 3] and beside.sum() == 1  # 0.6 m jump; 2 cm is noise
+    camera_in_base = np.array([[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 0], [0, 0, 0, 1]], float)
+    config = Config()
+    config.traversability.dim_obstacle_support = 1
+    amplitude = np.where(dim, 50.0, 500.0).astype(np.float32)
+    valid = np.ones((3, 4), bool)
+    with_jump = dim_obstacle_evidence(valid, ~dim, points, amplitude, camera_in_base, _rule(config, 0.05))
+    without = dim_obstacle_evidence(valid, ~dim, points, amplitude, camera_in_base, _rule(config, -1.0))
+    assert without.mask[1, 1] and without.mask[1, 3] and without.mask.sum() == 2  # both stand 0.5 m high
+    assert with_jump.mask[1, 3] and with_jump.mask.sum() == 1  # 0.6 m jump left out; 2 cm is noise
+    np.testing.assert_allclose(with_jump.base[1, 3], [2.02, 0.0, 0.5], atol=1e-6)
+
+
+def test_the_compiled_rule_marks_the_pixels_of_the_whole_image_rule() -> None:
+    """Random frames of dim and bright returns over steps, jumps, NaN and out-of-reach points."""
+    raw, _, _ = drive(Scene(boxes=[BOX, Box((2.5, 0.3, 0.0), (2.7, 0.6, 0.04))]), 2, 0.03)
+    rng = np.random.default_rng(3)
+    b2c = base_from_camera()
+    for seed, frame in enumerate(raw):
+        points = frame.points.astype(np.float32) * rng.normal(1.0, 0.01, (*frame.points.shape[:2], 1))
+        points = points.astype(np.float32)
+        points[rng.random(points.shape[:2]) < 0.01] = np.nan
+        points[rng.random(points.shape[:2]) < 0.01] *= 3.0  # beyond the pass-through
+        amplitude = (frame.amplitude * DARKER * rng.uniform(0.3, 1.5, frame.amplitude.shape)).astype(np.float32)
+        returned = amplitude >= 200.0
+        valid = frame.valid & (rng.random(points.shape[:2]) > 0.02)
+        for sigmas, support, jump, scale in ((1.0, 3, 0.15, 20.0), (3.0, 1, -1.0, 20.0), (0.5, 5, 0.05, 0.0)):
+            config = _config(sigmas)
+            config.traversability.dim_obstacle_support = support
+            config.average_filter.noise_scale = scale
+            rule = _rule(config, jump)
+            got = dim_obstacle_evidence(valid, returned, points, amplitude, b2c, rule)
+            want = whole_image_rule(valid, returned, points, amplitude, b2c, rule)
+            assert want.sum() > 0, (seed, sigmas)
+            np.testing.assert_array_equal(got.mask, want)
+            _, _, base = filters.pass_through_to_base(got.mask, points, 0.0, np.inf, b2c)
+            np.testing.assert_array_equal(got.base[got.mask], base[got.mask])
+            np.testing.assert_array_equal(got.points[got.mask], points[got.mask])

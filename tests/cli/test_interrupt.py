@@ -11,12 +11,14 @@ import time
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 from typer.testing import CliRunner
 
 from tests.chain.recordings import write_recording
 from tests.cli.test_process_evaluate import SCENE
 from tofnav_cli.cli.app import app
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.output_guard import PARTIAL
 
 runner = CliRunner()
 ROOT = Path(__file__).resolve().parents[2]
@@ -63,6 +65,25 @@ def _children(pid: int) -> list[int]:
     return found
 
 
+def _being_written(outdir: Path) -> list[Path]:
+    return [p for p in outdir.iterdir() if PARTIAL in p.name]
+
+
+def _wait_for_outputs(process: subprocess.Popen[str], outdir: Path, count: int, group: bool = False) -> None:
+    """Wait until ``count`` MCAPs are being written in ``outdir`` (or tofnav ended); on a timeout, stop it
+    and fail with what it printed, so that a slow machine's failure says where the run was."""
+    deadline = time.monotonic() + 300
+    while len([p for p in _being_written(outdir) if ".mcap" in p.name]) < count and process.poll() is None:
+        if time.monotonic() > deadline:
+            if group:
+                os.killpg(process.pid, signal.SIGKILL)
+            else:
+                process.kill()
+            out, err = process.communicate(timeout=30)
+            pytest.fail(f"the outputs were never started: {sorted(p.name for p in outdir.iterdir())}\n{out}\n{err}")
+        time.sleep(0.05)
+
+
 def _interrupt_once_writing(
     args: list[str], outdir: Path, writers: int
 ) -> tuple[subprocess.CompletedProcess[str], float, list[int]]:
@@ -77,10 +98,7 @@ def _interrupt_once_writing(
         # a test run in the background inherits an ignored SIGINT; tofnav must see the default
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # noqa: PLW1509 (no threads of ours)
     )
-    deadline = time.monotonic() + 240
-    while len([p for p in outdir.iterdir() if ".mcap" in p.name]) < writers and process.poll() is None:
-        assert time.monotonic() < deadline, "the outputs were never started"
-        time.sleep(0.05)
+    _wait_for_outputs(process, outdir, writers)
     children = _children(process.pid)
     process.send_signal(signal.SIGINT)
     start = time.monotonic()
@@ -141,10 +159,8 @@ def test_ctrl_c_to_the_process_group_during_a_local_cluster_batch(tmp_path: Path
         start_new_session=True,  # its own process group, as a shell gives a foreground job
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # noqa: PLW1509 (no threads of ours)
     )
-    deadline = time.monotonic() + 240
-    while len([p for p in outdir.iterdir() if ".mcap" in p.name]) < 2 and process.poll() is None:
-        assert time.monotonic() < deadline, "the outputs were never started"
-        time.sleep(0.05)
+    # one run being written: on a slow machine the other may have finished or not yet begun
+    _wait_for_outputs(process, outdir, 1, group=True)
     family = _descendants(process.pid)
     os.killpg(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=60)
@@ -154,7 +170,14 @@ def test_ctrl_c_to_the_process_group_during_a_local_cluster_batch(tmp_path: Path
     while (alive := [pid for pid in family if _running(pid)]) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert len(family) >= 2 and not alive, [_command_line(pid) for pid in alive]
-    assert list(outdir.iterdir()) == []
+    # nothing half-written is left; a run that finished before the interrupt keeps its whole output
+    assert _being_written(outdir) == []
+    finished = {p.name.partition(".")[0] for p in outdir.iterdir()}
+    assert finished <= {"b", "a"}
+    for run in finished:
+        with (outdir / f"{run}.mcap").open("rb") as handle:
+            summary = make_reader(handle).get_summary()  # None for an MCAP cut short
+        assert summary is not None and summary.statistics is not None and summary.statistics.message_count > 0
     assert [p for p in scratch.rglob("*") if p.is_file()] == []
     assert sorted(p.name for p in recordings[0].parent.iterdir()) == inputs_before
 

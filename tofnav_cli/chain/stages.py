@@ -10,12 +10,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from functools import cached_property
 
-import cv2
 import numpy as np
 import numpy.typing as npt
 
 from tofnav_cli.chain import filters, holes, normals, open3d_naive, outliers, traversability, voxel
 from tofnav_cli.chain.average import TemporalAverage, range_noise
+from tofnav_cli.chain.dim_returns import dim_obstacle_evidence, dim_rule
 from tofnav_cli.config import (
     AmplitudeFilterConfig,
     AverageFilterConfig,
@@ -365,46 +365,18 @@ def dim_obstacles(
     if not view.organized or frame.amplitude is None or t.dim_obstacle_sigmas <= 0.0:
         return classified
     pixels = classified.pixels
-    ranged = frame.valid & finite_points(frame.points)
-    dim = ranged & ~pixels.returned
-    if not dim.any():
-        return classified
-    if min_jump_m is not None:
-        dim &= ~_beside_a_jump(dim, pixels.returned & ranged, frame.points, min_jump_m)
-    kept, points, base = filters.pass_through_to_base(
-        dim, frame.points, reach.min_m, reach.max_m, view.base_from_camera
-    )
-    sigma = range_noise(frame.amplitude, dim.shape, noise.noise_scale, noise.noise_floor_m)
-    error = np.maximum(t.dim_obstacle_sigmas * sigma.astype(np.float64), t.step_range_error_m)
-    share = traversability.height_uncertainty(base, view.base_from_camera[:3, 3], 1.0)
-    with np.errstate(invalid="ignore"):
-        height = base[..., 2]
-        evidence = kept & (height - error * share > t.max_step_m) & (height < t.robot_height_m)
-    support = cv2.boxFilter(evidence.astype(np.uint8), -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    evidence &= support >= t.dim_obstacle_support
+    rule = dim_rule(t, noise, reach, min_jump_m)
+    b2c = view.base_from_camera
+    found = dim_obstacle_evidence(frame.valid, pixels.returned, frame.points, frame.amplitude, b2c, rule)
+    evidence = found.mask
     if not evidence.any():
         return classified
     labels = classified.labels.copy()
     labels[evidence] = Label.OBSTACLE
     merged_points, merged_base = pixels.points.copy(), pixels.base.copy()
-    merged_points[evidence], merged_base[evidence] = points[evidence], base[evidence]
+    merged_points[evidence], merged_base[evidence] = found.points[evidence], found.base[evidence]
     merged = BasePixels(merged_points, pixels.valid | evidence, pixels.returned, merged_base)
     return Classified(merged, labels, classified.voxels)
-
-
-def _beside_a_jump(dim: BoolImage, kept: BoolImage, points: npt.NDArray[np.float32], min_jump_m: float) -> BoolImage:
-    """Dim pixels with a kept 4-neighbour whose range differs by more than ``min_jump_m``."""
-    rng = np.linalg.norm(np.asarray(points, np.float32), axis=-1)
-    out = np.zeros(dim.shape, np.bool_)
-    for axis in (0, 1):
-        step = np.abs(np.diff(rng, axis=axis)) > min_jump_m
-        head, tail = slice(None, -1), slice(1, None)
-        a = (head, slice(None)) if axis == 0 else (slice(None), head)
-        b = (tail, slice(None)) if axis == 0 else (slice(None), tail)
-        with np.errstate(invalid="ignore"):
-            out[a] |= dim[a] & kept[b] & step
-            out[b] |= dim[b] & kept[a] & step
-    return out
 
 
 def voxel_classified(classified: Classified, leaf_m: float) -> Classified:
