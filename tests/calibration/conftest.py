@@ -40,30 +40,37 @@ def truth(path: Path) -> dict:
 
 @dataclass(frozen=True)
 class CalibrationRun:
-    """A ``tofnav calibrate`` command as a user runs it with ``--json``: its summary and written file."""
+    """A ``tofnav calibrate`` command as a user runs it: what it printed (its ``--json`` summary when
+    asked for), the file it wrote and its report."""
 
-    summary: dict[str, Any]
+    stdout: str
     output: Path
     report_dir: Path | None = None
 
+    @property
+    def summary(self) -> dict[str, Any]:
+        summary: dict[str, Any] = json.loads(self.stdout)
+        return summary
 
-def _calibrate(args: list[str]) -> dict[str, Any]:
+
+def _calibrate(args: list[str]) -> str:
     from typer.testing import CliRunner
 
     from tofnav_cli.cli.app import app
 
-    result = CliRunner().invoke(app, ["calibrate", *args, "--json"])
+    result = CliRunner().invoke(app, ["calibrate", *args])
     assert result.exit_code == 0, result.output
-    summary: dict[str, Any] = json.loads(result.stdout)
-    return summary
+    return result.stdout
 
 
 @pytest.fixture(scope="session")
 def depth_run(wall_captures: tuple[Path, Path], tmp_path_factory: pytest.TempPathFactory) -> CalibrationRun:
-    """The depth correction fitted on the noisy wall capture, checked on the noise-free one."""
-    out = tmp_path_factory.mktemp("depth") / "depth.yaml"
-    summary = _calibrate(["depth", str(wall_captures[0]), "--check", str(wall_captures[1]), "-o", str(out)])
-    return CalibrationRun(summary, out)
+    """The depth correction fitted on the noisy wall capture, checked on the noise-free one, with its
+    report and the lines it prints."""
+    base = tmp_path_factory.mktemp("depth")
+    out, report = base / "depth.yaml", base / "rep"
+    args = ["depth", str(wall_captures[0]), "--check", str(wall_captures[1]), "-o", str(out), "--report", str(report)]
+    return CalibrationRun(_calibrate(args), out, report)
 
 
 @pytest.fixture(scope="session")
@@ -76,4 +83,4 @@ def intrinsics_run(board_views: Path, tmp_path_factory: pytest.TempPathFactory) 
     base = tmp_path_factory.mktemp("intrinsics")
     out, report = base / "calib" / "intrinsics.yaml", base / "rep"
     args = [str(board_views), "--board", "8x6", "--square", "0.05", "-o", str(out), "--report", str(report)]
-    return CalibrationRun(_calibrate(["intrinsics", *args]), out, report)
+    return CalibrationRun(_calibrate(["intrinsics", *args, "--json"]), out, report)

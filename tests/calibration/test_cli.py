@@ -1,4 +1,5 @@
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -40,8 +41,12 @@ def test_intrinsics_bad_input_writes_nothing(tmp_path: Path) -> None:
 
 
 def test_depth_command(depth_run: CalibrationRun) -> None:
-    summary = depth_run.summary
-    assert summary["check_rms_after_m"] < 0.005 < summary["check_rms_before_m"]
+    # the noise-free check capture's per-pixel RMS is its systematic error: under 5 mm after correction
+    figures = re.findall(r"^check \S+: per-pixel error.*: ([\d.]+) mm -> ([\d.]+) mm$", depth_run.stdout, re.MULTILINE)
+    assert len(figures) == 1, depth_run.stdout
+    before, after = map(float, figures[0])
+    assert after < 5.0 < before
+    assert depth_run.stdout.splitlines()[-1] == str(depth_run.output)
     assert load_depth_correction(depth_run.output).pixel_offset_m.shape == (204, 204)
 
 

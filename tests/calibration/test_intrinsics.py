@@ -16,20 +16,22 @@ from tofnav_cli.config import Config
 from tofnav_cli.core.camera import CameraModel
 from tofnav_cli.core.transforms import matrix_from_quaternion
 from tofnav_cli.errors import InputError
+from tofnav_cli.io.calibration_files import load_camera_info_yaml
 from tofnav_cli.synth import calibration_captures as cc
 
-from .conftest import truth
+from .conftest import CalibrationRun, truth
 
 ORDINARY = CameraModel(320, 240, 300.0, 299.0, 162.5, 118.2, (-0.18, 0.05, 0.0, 0.0, 0.0))
 BOARD = cc.Board(cols=8, rows=6, square_m=0.03, margin_m=0.02)
 
 
-def test_tof_board_capture_against_truth(board_views: Path) -> None:
+def test_tof_board_capture_against_truth(board_views: Path, intrinsics_run: CalibrationRun) -> None:
+    """The camera that ``tofnav calibrate intrinsics`` wrote for the board views, against their truth."""
     true = truth(board_views)["camera"]
-    result = calibrate_intrinsics(load_image_folder(board_views), (8, 6), 0.05)
-    cam = result.camera
-    assert sum(v.used for v in result.views) >= 10  # views losing many corners to noise are rejected
-    assert result.rms_px < 0.3
+    cam = load_camera_info_yaml(intrinsics_run.output)
+    summary = intrinsics_run.summary
+    assert summary["views_used"] >= 10  # views losing many corners to noise are rejected
+    assert summary["rms_reprojection_px"] < 0.3
     # 16 views of a 204 x 204 image; docs/calibration.md gives the figures for 40 and 120 views
     assert abs(cam.fx / true["fx"] - 1) < 0.006 and abs(cam.fy / true["fy"] - 1) < 0.006
     assert abs(cam.cx - true["cx"]) < 2.0 and abs(cam.cy - true["cy"]) < 2.0

@@ -37,11 +37,9 @@ def test_intrinsics_report(intrinsics_run: CalibrationRun, tmp_path: Path) -> No
     assert "RMS reprojection (px)" in shown.text
 
 
-def test_depth_report_gives_the_command_line_figures(wall_captures: tuple[Path, Path], tmp_path: Path) -> None:
-    args = ["calibrate", "depth", str(wall_captures[0]), "--check", str(wall_captures[1])]
-    result = runner.invoke(app, [*args, "-o", str(tmp_path / "d.yaml"), "--report", str(tmp_path / "rep")])
-    assert result.exit_code == 0, result.output
-    shown = _rendered(tmp_path / "rep" / "depth.html", tmp_path)
+def test_depth_report_gives_the_command_line_figures(depth_run: CalibrationRun, tmp_path: Path) -> None:
+    assert depth_run.report_dir is not None
+    shown = _rendered(depth_run.report_dir / "depth.html", tmp_path)
     assert legend(figure(shown, "Distance error before and after correction")) == [
         "fit data: before",
         "fit data: after",
@@ -50,8 +48,8 @@ def test_depth_report_gives_the_command_line_figures(wall_captures: tuple[Path, 
     ]
     assert figure(shown, "Per-pixel offset").attrs["data-colorbar"] == "per-pixel offset (mm)"
     # every before -> after figure of the command line is in the report, under the same words
-    figures = re.findall(r"^(fit data|check \S+): (.+): ([\d.]+) mm -> ([\d.]+) mm$", result.stdout, re.MULTILINE)
-    assert len(figures) == 4, result.stdout
+    figures = re.findall(r"^(fit data|check \S+): (.+): ([\d.]+) mm -> ([\d.]+) mm$", depth_run.stdout, re.MULTILINE)
+    assert len(figures) == 4, depth_run.stdout
     for _, label, before, after in figures:
         assert re.search(rf"{re.escape(label)} {re.escape(before)} {re.escape(after)}", shown.text), label
 
