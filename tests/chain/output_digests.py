@@ -11,10 +11,17 @@ classification, so the filtered cloud, traversable points, costmaps, hole marker
 scenes changed, and the hole scene's obstacles with knn and open3d); the far rays learnt to stop at the far
 wall by the share of rays that reached a cell, with 2 rays a cell and half a std before the return (the
 hole scene's costmap, holes and CSV with every method). Every other digest is still that
-of before the re-slicing. Regenerate them only for an intended change of the outputs, from the tree
-whose outputs are the reference:
+of before the re-slicing.
 
-    PYTHONPATH=$PWD python -m tests.chain.output_digests tests/data/chain_digests.json
+The bytes of a float computation depend on the machine and the numeric libraries (the vector width
+numpy's and LLVM's math take, the version of numpy and numba): the same tree renders other bytes on
+another CPU. The file therefore holds one reference set per numeric environment, each the digests of
+the two synthetic inputs and of every run on them; the input digests say which set a machine's runs
+are held to. A set is added only from a tree whose outputs match an existing set on that set's
+machine, so that every set pins the same chain. On a machine whose inputs match no set, from such a
+tree (or for an intended change of the outputs, after which the sets of other machines are dropped):
+
+    PYTHONPATH=$PWD python -m tests.chain.output_digests tests/data/chain_digests.json [--replace]
 """
 
 from __future__ import annotations
@@ -78,7 +85,8 @@ def run_digests(recording: Path, method: str, directory: Path) -> dict[str, Any]
 
 
 def all_digests() -> dict[str, Any]:
-    out: dict[str, Any] = {"frames": FRAMES, "seed": SEED, "inputs": {}, "runs": {}}
+    """This machine's reference set: the digests of the two inputs and of every run on them."""
+    out: dict[str, Any] = {"inputs": {}, "runs": {}}
     with tempfile.TemporaryDirectory() as tmp:
         directory = Path(tmp)
         for scene in SCENES:
@@ -89,6 +97,20 @@ def all_digests() -> dict[str, Any]:
     return out
 
 
+def reference_for(stored: dict[str, Any], inputs: dict[str, Any]) -> dict[str, Any] | None:
+    """The stored set whose input digests are these, or None."""
+    return next((ref for ref in stored["references"] if ref["inputs"] == inputs), None)
+
+
+def updated(stored: dict[str, Any] | None, ours: dict[str, Any], replace: bool) -> dict[str, Any]:
+    """The file with this machine's set in place of any set for the same inputs (alone with ``replace``)."""
+    kept = [] if stored is None or replace else [r for r in stored["references"] if r["inputs"] != ours["inputs"]]
+    return {"frames": FRAMES, "seed": SEED, "references": [*kept, ours]}
+
+
 if __name__ == "__main__":
-    target = Path(sys.argv[1]) if len(sys.argv) > 1 else DIGESTS
-    target.write_text(json.dumps(all_digests(), indent=1, sort_keys=True) + "\n")
+    args = [a for a in sys.argv[1:] if a != "--replace"]
+    target = Path(args[0]) if args else DIGESTS
+    previous = json.loads(target.read_text()) if target.exists() else None
+    result = updated(previous, all_digests(), "--replace" in sys.argv)
+    target.write_text(json.dumps(result, indent=1, sort_keys=True) + "\n")

@@ -13,8 +13,10 @@ from tests.chain.output_digests import (
     SCENES,
     SEED,
     message_digests,
+    reference_for,
     run_digests,
     synthesize_scene,
+    updated,
 )
 
 STORED: dict[str, Any] = json.loads(DIGESTS.read_text())
@@ -26,20 +28,45 @@ def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return {scene: synthesize_scene(scene, directory) for scene in SCENES}
 
 
-def test_the_stored_digests_are_for_these_recordings(recordings: dict[str, Path]) -> None:
+@pytest.fixture(scope="module")
+def reference(recordings: dict[str, Path]) -> dict[str, Any]:
+    """The stored set of this machine's numeric environment, known by the digests of its inputs."""
     assert (STORED["frames"], STORED["seed"]) == (FRAMES, SEED)
-    for scene, path in recordings.items():
-        # a changed synthetic recording is not a change of the chain: regenerate from the reference tree
-        assert message_digests(path) == STORED["inputs"][scene], f"the synthetic {scene} recording changed"
+    inputs = {scene: message_digests(path) for scene, path in recordings.items()}
+    found = reference_for(STORED, inputs)
+    # a changed synthetic recording is not a change of the chain; a new machine needs its own set
+    assert found is not None, (
+        f"the synthetic recordings match none of the {len(STORED['references'])} stored reference sets: "
+        "the synthesizer changed, or this machine's float math differs (tests/chain/output_digests.py)"
+    )
+    return found
+
+
+def test_the_stored_digests_are_for_these_recordings(reference: dict[str, Any]) -> None:
+    assert set(reference["inputs"]) == set(SCENES)
+    assert set(reference["runs"]) == {f"{scene}-{method}" for scene in SCENES for method in METHODS}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("scene", SCENES)
-def test_outputs_are_byte_identical(recordings: dict[str, Path], scene: str, method: str, tmp_path: Path) -> None:
+def test_outputs_are_byte_identical(
+    recordings: dict[str, Path], reference: dict[str, Any], scene: str, method: str, tmp_path: Path
+) -> None:
     got = run_digests(recordings[scene], method, tmp_path)
-    want = STORED["runs"][f"{scene}-{method}"]
+    want = reference["runs"][f"{scene}-{method}"]
     assert got["topics"].keys() == want["topics"].keys()
     for topic, digest in want["topics"].items():
         assert got["topics"][topic] == digest, f"{scene}, normals.method = {method}: {topic} differs"
     assert got["csv"] == want["csv"], f"{scene}, normals.method = {method}: the per-frame CSV differs"
+
+
+def test_a_new_machine_adds_its_set_and_replace_keeps_only_it() -> None:
+    first = {"inputs": {"courtyard": "a"}, "runs": {"x": 1}}
+    second = {"inputs": {"courtyard": "b"}, "runs": {"x": 2}}
+    both = updated(updated(None, first, replace=False), second, replace=False)
+    assert both["references"] == [first, second]
+    assert reference_for(both, {"courtyard": "b"}) == second and reference_for(both, {"courtyard": "c"}) is None
+    again = updated(both, {"inputs": {"courtyard": "a"}, "runs": {"x": 3}}, replace=False)
+    assert again["references"] == [second, {"inputs": {"courtyard": "a"}, "runs": {"x": 3}}]
+    assert updated(both, first, replace=True)["references"] == [first]
