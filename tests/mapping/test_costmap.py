@@ -69,3 +69,39 @@ def test_projection_equals_the_columns_values() -> None:
         np.testing.assert_array_equal(got[0], costs)
         np.testing.assert_array_equal(got[1], obstacle)
         np.testing.assert_array_equal(got[2], hole)
+
+
+def _evidence_costmap(frames: int) -> RollingCostmap:
+    footprint = Config().robot.footprint
+    return RollingCostmap(0.05, 4.0, 0.1, 1.0, 5.0, 5.0, footprint, 0.8, 10.0, 3, frames)
+
+
+def test_evidence_counts_a_voxels_points_over_recent_frames() -> None:
+    # two points a frame in one voxel: under three in any one frame, four over two frames
+    pair = np.array([[1.01, -0.61, 0.04], [1.03, -0.62, 0.06]])
+    nothing = np.zeros((0, 3))
+    per_frame, over_two = _evidence_costmap(1), _evidence_costmap(2)
+    for cm in (per_frame, over_two):
+        cm.update([0.0, 0.0, 0.3], [0.0, 0.0], pair, nothing)
+    assert not per_frame.grid().lethal.any() and not over_two.grid().lethal.any()
+    for cm in (per_frame, over_two):
+        cm.update([0.0, 0.0, 0.3], [0.0, 0.0], pair, nothing)
+    assert not per_frame.grid().lethal.any()
+    rows, cols = np.nonzero(over_two.grid().lethal)
+    assert (rows.tolist(), cols.tolist()) == ([27], [60])  # the cell of (1.02, -0.62), window from -2 m
+
+
+def test_evidence_older_than_its_frames_and_other_voxels_do_not_count() -> None:
+    one = np.array([[1.02, 0.62, 0.05]])
+    nothing = np.zeros((0, 3))
+    cm = _evidence_costmap(2)
+    for points in (one, nothing, one, nothing, one):  # never two of them within two frames
+        cm.update([0.0, 0.0, 0.3], [0.0, 0.0], points, nothing)
+    assert not cm.grid().lethal.any()
+    # beside it in odom, after the window moved by whole cells: points of different voxels never add up
+    cm.update([0.5, -0.5, 0.3], [0.5, -0.5], np.array([[1.02, 0.62, 0.05], [1.07, 0.62, 0.05]]), nothing)
+    assert not cm.grid().lethal.any()
+    cm.update([0.5, -0.5, 0.3], [0.5, -0.5], np.array([[1.04, 0.61, 0.05], [1.01, 0.64, 0.05]]), nothing)
+    rows, cols = np.nonzero(cm.grid().lethal)
+    assert cm.origin_xy == (-1.5, -2.5)
+    assert (rows.tolist(), cols.tolist()) == ([62], [50])  # (1.02, 0.62): three points over two frames

@@ -227,6 +227,7 @@ def rolling_costmap(config: CostmapConfig, footprint: list[list[float]]) -> Roll
         inflation_radius=config.inflation_radius_m,
         cost_scaling_factor=config.cost_scaling_factor,
         min_points_per_cell=config.min_points_per_cell,
+        evidence_frames=config.evidence_frames,
     )
 
 

@@ -10,6 +10,7 @@ window (``width_m`` square) follows the robot in whole cells; memory is fixed by
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -147,6 +148,7 @@ class RollingCostmap:
         inflation_radius: float,
         cost_scaling_factor: float,
         min_points_per_cell: int = 1,
+        evidence_frames: int = 1,
     ) -> None:
         self.resolution = float(resolution)
         self.z_resolution = float(z_resolution)
@@ -159,6 +161,11 @@ class RollingCostmap:
         self.inflation_radius = float(inflation_radius)
         self.cost_scaling_factor = float(cost_scaling_factor)
         self.min_points_per_cell = max(1, int(min_points_per_cell))
+        # per recent frame, its obstacle voxels (whole voxels of odom, flattened) and their point counts:
+        # a voxel is marked when its points over these frames reach min_points_per_cell
+        self._evidence: deque[tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = deque(
+            maxlen=max(1, int(evidence_frames))
+        )
         self.voxels = np.zeros((self.cells, self.cells, self.levels), np.uint8)  # rows y, cols x, levels z
         # the window shifts into this buffer and the two swap: a fresh array per shift costs its pages again
         self._spare = np.zeros_like(self.voxels)
@@ -256,6 +263,35 @@ class RollingCostmap:
             row, col, lev = np.unravel_index(uniq[counts >= min_points], self.voxels.shape)
         self.voxels[row, col, lev] = value
 
+    def mark_with_evidence(self, points: FloatArray, origin: npt.ArrayLike) -> None:
+        """Mark obstacle voxels whose points over the last ``evidence_frames`` frames, this one among
+        them, reach ``min_points_per_cell``; with one frame, :meth:`mark`."""
+        if self._evidence.maxlen == 1:
+            self.mark(points, origin, V_OBSTACLE, self.min_points_per_cell)
+            return
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        o = np.asarray(origin, np.float64)[:3]
+        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
+        pts = pts[near]
+        gx = np.floor(pts[:, 0] / self.resolution).astype(np.int64)
+        gy = np.floor(pts[:, 1] / self.resolution).astype(np.int64)
+        lev = np.floor(np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9) / self.z_resolution)
+        # (x, y, level) of odom as one key: the window moves, odom's voxels stay
+        key = (gx * (1 << 24) + (gy + (1 << 23))) * self.levels + lev.astype(np.int64)
+        uniq, counts = np.unique(key, return_counts=True)
+        self._evidence.append((uniq, counts))
+        keys = np.concatenate([k for k, _ in self._evidence])
+        total_keys, where = np.unique(keys, return_inverse=True)
+        totals = np.bincount(where, weights=np.concatenate([c for _, c in self._evidence]))
+        # only this frame's voxels are marked: the older ones were judged in their own frame
+        marked = total_keys[(totals >= self.min_points_per_cell) & np.isin(total_keys, uniq)]
+        lev_m, xy = marked % self.levels, marked // self.levels
+        gx_m, gy_m = xy // (1 << 24), xy % (1 << 24) - (1 << 23)
+        ix, iy = self.origin_cell or (0, 0)
+        col, row = gx_m - ix, gy_m - iy
+        inside = (col >= 0) & (col < self.cells) & (row >= 0) & (row < self.cells)
+        self.voxels[row[inside], col[inside], lev_m[inside]] = V_OBSTACLE
+
     def set_free(self, points: FloatArray) -> None:
         """Free the voxels of seen ground points (heights clamped into the grid), unless occupied."""
         pts = np.asarray(points, np.float64).reshape(-1, 3).copy()
@@ -287,7 +323,7 @@ class RollingCostmap:
         self.clear(camera_origin, clearing)
         if ground is not None:
             self.set_free(ground)
-        self.mark(obstacles, camera_origin, V_OBSTACLE, self.min_points_per_cell)
+        self.mark_with_evidence(obstacles, camera_origin)
         if holes is not None:
             self.mark(holes, camera_origin, V_HOLE)
         return self.grid()
