@@ -581,10 +581,10 @@ class CostmapConfig:
         True, "", "3.4.2", "grid method: mark the costmap from every obstacle pixel, not from the 0.08 m voxels"
     )
     min_points_per_cell: int = param(
-        3, "points", "3.4.2", "obstacle points a voxel needs to be marked, counted over evidence_frames", whole(1)
+        4, "points", "3.4.2", "obstacle points a voxel needs to be marked, counted over evidence_frames", whole(1)
     )
     evidence_frames: int = param(
-        1,
+        5,
         "frames",
         "3.4.2",
         "a voxel's obstacle points are counted over this many frames, its last among them (1: in one frame)",

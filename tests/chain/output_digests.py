@@ -17,9 +17,10 @@ The bytes of a float computation depend on the machine and the numeric libraries
 numpy's and LLVM's math take, the version of numpy and numba): the same tree renders other bytes on
 another CPU. The file therefore holds one reference set per numeric environment, each the digests of
 the two synthetic inputs and of every run on them; the input digests say which set a machine's runs
-are held to. A set is added only from a tree whose outputs match an existing set on that set's
-machine, so that every set pins the same chain. On a machine whose inputs match no set, from such a
-tree (or for an intended change of the outputs, after which the sets of other machines are dropped):
+are held to; on a machine whose inputs match no set the tests are skipped, saying so. A set is added
+only from a tree whose outputs match an existing set on that set's machine, so that every set pins the
+same chain. On a machine whose inputs match no set, from such a tree (or for an intended change of the
+outputs, after which the sets of other machines are dropped):
 
     PYTHONPATH=$PWD python -m tests.chain.output_digests tests/data/chain_digests.json [--replace]
 """

@@ -26,7 +26,7 @@ def batch(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, Path]:
     inputs.mkdir()
     truths.mkdir()
     write_recording(inputs / "a.mcap", SCENE, 4)
-    write_recording(inputs / "b.mcap", SCENE, 4, step_m=0.05)
+    write_recording(inputs / "b.mcap", SCENE, 4, step_m=0.1)  # a longer drive: another F1 than a
     for name in ("a", "b"):
         shutil.copytree(inputs / f"{name}.mcap.truth", truths / f"{name}.mcap.truth")
     args = ["process", "bag", str(inputs / "a.mcap"), str(inputs / "b.mcap"), "-o", f"{runs}/", "--jobs", "1"]
