@@ -586,7 +586,7 @@ class CostmapConfig:
     evidence_frames: int = param(
         5,
         "frames",
-        "3.4.2",
+        "beyond 3.4.2",
         "a voxel's obstacle points are counted over this many frames, its last among them (1: in one frame)",
         whole(1),
     )
