@@ -228,6 +228,8 @@ def rolling_costmap(config: CostmapConfig, footprint: list[list[float]]) -> Roll
         cost_scaling_factor=config.cost_scaling_factor,
         min_points_per_cell=config.min_points_per_cell,
         evidence_frames=config.evidence_frames,
+        evidence_share=config.evidence_share,
+        evidence_share_points=config.evidence_share_points,
     )
 
 
@@ -594,9 +596,11 @@ def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, confi
         return out
 
     obstacles, traversable = c.voxels.obstacles, c.voxels.traversable
-    marks = obstacles
+    marks, support = obstacles, None
     if config.mark_full_resolution and grid and c.labels.size:
         marks = c.pixels.base[c.labels == Label.OBSTACLE]
+        if config.evidence_share > 0.0:
+            support = to_odom(c.pixels.base[c.labels == Label.GROUND])
     clearing = np.concatenate([obstacles, traversable])
     grid_ = costmap.update(
         view.odom_from_camera[:3, 3],
@@ -605,5 +609,6 @@ def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, confi
         to_odom(clearing),
         to_odom(traversable),
         to_odom(found.points),
+        support,
     )
     return Mapped(found, grid_)

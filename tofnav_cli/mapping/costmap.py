@@ -97,6 +97,17 @@ def _trace_free(
                 voxels[row, col, lev] = V_FREE
 
 
+def _counts_at(
+    keys: npt.NDArray[np.int64], counts: npt.NDArray[np.int64], at: npt.NDArray[np.int64]
+) -> npt.NDArray[np.int64]:
+    """The counts of the sorted unique ``keys`` at ``at`` (0 where a key is missing)."""
+    if keys.size == 0:
+        return np.zeros(at.size, np.int64)
+    i = np.minimum(np.searchsorted(keys, at), keys.size - 1)
+    out: npt.NDArray[np.int64] = np.where(keys[i] == at, counts[i], 0)
+    return out
+
+
 @njit(cache=True, nogil=True)
 def _project(
     voxels: npt.NDArray[np.uint8],
@@ -149,6 +160,8 @@ class RollingCostmap:
         cost_scaling_factor: float,
         min_points_per_cell: int = 1,
         evidence_frames: int = 1,
+        evidence_share: float = 0.0,
+        evidence_share_points: int = 2,
     ) -> None:
         self.resolution = float(resolution)
         self.z_resolution = float(z_resolution)
@@ -163,9 +176,10 @@ class RollingCostmap:
         self.min_points_per_cell = max(1, int(min_points_per_cell))
         # per recent frame, its obstacle voxels (whole voxels of odom, flattened) and their point counts:
         # a voxel is marked when its points over these frames reach min_points_per_cell
-        self._evidence: deque[tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = deque(
-            maxlen=max(1, int(evidence_frames))
-        )
+        Keys = npt.NDArray[np.int64]
+        self._evidence: deque[tuple[Keys, Keys, Keys, Keys]] = deque(maxlen=max(1, int(evidence_frames)))
+        self.evidence_share = float(evidence_share)
+        self.evidence_share_points = max(1, int(evidence_share_points))
         self.voxels = np.zeros((self.cells, self.cells, self.levels), np.uint8)  # rows y, cols x, levels z
         # the window shifts into this buffer and the two swap: a fresh array per shift costs its pages again
         self._spare = np.zeros_like(self.voxels)
@@ -263,34 +277,52 @@ class RollingCostmap:
             row, col, lev = np.unravel_index(uniq[counts >= min_points], self.voxels.shape)
         self.voxels[row, col, lev] = value
 
-    def mark_with_evidence(self, points: FloatArray, origin: npt.ArrayLike) -> None:
-        """Mark obstacle voxels whose points over the last ``evidence_frames`` frames, this one among
-        them, reach ``min_points_per_cell``; with one frame, :meth:`mark`."""
-        if self._evidence.maxlen == 1:
-            self.mark(points, origin, V_OBSTACLE, self.min_points_per_cell)
-            return
-        pts = np.asarray(points, np.float64).reshape(-1, 3)
-        o = np.asarray(origin, np.float64)[:3]
-        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
-        pts = pts[near]
+    def _voxel_keys(self, pts: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
+        """(x, y, level) of odom as one key per point: the window moves, odom's voxels stay."""
         gx = np.floor(pts[:, 0] / self.resolution).astype(np.int64)
         gy = np.floor(pts[:, 1] / self.resolution).astype(np.int64)
         lev = np.floor(np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9) / self.z_resolution)
-        # (x, y, level) of odom as one key: the window moves, odom's voxels stay
-        key = (gx * (1 << 24) + (gy + (1 << 23))) * self.levels + lev.astype(np.int64)
-        uniq, counts = np.unique(key, return_counts=True)
-        self._evidence.append((uniq, counts))
-        keys = np.concatenate([k for k, _ in self._evidence])
-        total_keys, where = np.unique(keys, return_inverse=True)
-        totals = np.bincount(where, weights=np.concatenate([c for _, c in self._evidence]))
-        # only this frame's voxels are marked: the older ones were judged in their own frame
-        marked = total_keys[(totals >= self.min_points_per_cell) & np.isin(total_keys, uniq)]
-        lev_m, xy = marked % self.levels, marked // self.levels
-        gx_m, gy_m = xy // (1 << 24), xy % (1 << 24) - (1 << 23)
+        out: npt.NDArray[np.int64] = (gx * (1 << 24) + (gy + (1 << 23))) * self.levels + lev.astype(np.int64)
+        return out
+
+    def _in_reach(self, points: FloatArray, origin: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        near = (np.linalg.norm(pts - origin, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
+        out: npt.NDArray[np.float64] = pts[near]
+        return out
+
+    def mark_with_evidence(self, points: FloatArray, origin: npt.ArrayLike, ground: FloatArray | None = None) -> None:
+        """Mark obstacle voxels whose points over the last ``evidence_frames`` frames, this one among
+        them, reach ``min_points_per_cell``, or, with ``evidence_share``, at least ``evidence_share_points``
+        that are that share of the voxel's obstacle and ``ground`` points; with one frame and no share,
+        :meth:`mark`."""
+        if self._evidence.maxlen == 1 and self.evidence_share <= 0.0:
+            self.mark(points, origin, V_OBSTACLE, self.min_points_per_cell)
+            return
+        o = np.asarray(origin, np.float64)[:3]
+        obstacle_keys, obstacle_counts = np.unique(self._voxel_keys(self._in_reach(points, o)), return_counts=True)
+        if self.evidence_share > 0.0 and ground is not None:
+            ground_keys, ground_counts = np.unique(self._voxel_keys(self._in_reach(ground, o)), return_counts=True)
+        else:
+            ground_keys, ground_counts = np.zeros(0, np.int64), np.zeros(0, np.int64)
+        self._evidence.append((obstacle_keys, obstacle_counts, ground_keys, ground_counts))
+        # only this frame's voxels are judged: the older ones were judged in their own frame
+        seen = np.zeros(obstacle_keys.size, np.int64)
+        besides = np.zeros(obstacle_keys.size, np.int64)
+        for keys, counts, g_keys, g_counts in self._evidence:
+            seen += _counts_at(keys, counts, obstacle_keys)
+            besides += _counts_at(g_keys, g_counts, obstacle_keys)
+        marked = seen >= self.min_points_per_cell
+        if self.evidence_share > 0.0:
+            share = seen >= self.evidence_share * (seen + besides)
+            marked |= share & (seen >= self.evidence_share_points)
+        chosen = obstacle_keys[marked]
+        lev, xy = chosen % self.levels, chosen // self.levels
+        gx, gy = xy // (1 << 24), xy % (1 << 24) - (1 << 23)
         ix, iy = self.origin_cell or (0, 0)
-        col, row = gx_m - ix, gy_m - iy
+        col, row = gx - ix, gy - iy
         inside = (col >= 0) & (col < self.cells) & (row >= 0) & (row < self.cells)
-        self.voxels[row[inside], col[inside], lev_m[inside]] = V_OBSTACLE
+        self.voxels[row[inside], col[inside], lev[inside]] = V_OBSTACLE
 
     def set_free(self, points: FloatArray) -> None:
         """Free the voxels of seen ground points (heights clamped into the grid), unless occupied."""
@@ -317,13 +349,14 @@ class RollingCostmap:
         clearing: FloatArray,
         ground: FloatArray | None = None,
         holes: FloatArray | None = None,
+        support: FloatArray | None = None,
     ) -> CostmapGrid:
         """One frame (all points in the odometry frame): recentre, clear, free the ground, mark, project."""
         self.recentre(centre_xy)
         self.clear(camera_origin, clearing)
         if ground is not None:
             self.set_free(ground)
-        self.mark_with_evidence(obstacles, camera_origin)
+        self.mark_with_evidence(obstacles, camera_origin, support)
         if holes is not None:
             self.mark(holes, camera_origin, V_HOLE)
         return self.grid()
