@@ -586,6 +586,21 @@ def find_holes(
     return Holes(classified, result, holes.marker_points(cells_xy, h.cell_m, h.marker_spacing_m, HOLE_MARK_HEIGHT_M))
 
 
+def share_support(view: FrameView, c: Classified) -> Cloud:
+    """The base points that speak against an obstacle voxel in the share rule: the ground pixels, and the
+    returns that the amplitude filter removed and the dim-return rule did not take (a dim obstacle pixel
+    counts against the dim returns around it that stayed under the step)."""
+    frame = view.frame
+    ground: Cloud = c.pixels.base[c.labels == Label.GROUND]
+    if not view.organized:
+        return ground
+    dim = frame.valid & ~c.pixels.returned & (c.labels != Label.OBSTACLE) & finite_points(frame.points)
+    pts = np.asarray(frame.points[dim], np.float64)
+    m = view.base_from_camera
+    out: Cloud = np.concatenate([ground, pts @ m[:3, :3].T + m[:3, 3]])
+    return out
+
+
 def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, config: CostmapConfig, grid: bool) -> Mapped:
     """Mark and clear the rolling costmap; ``grid``: the labels are full-resolution pixel labels."""
     c = found.classified
@@ -600,7 +615,7 @@ def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, confi
     if config.mark_full_resolution and grid and c.labels.size:
         marks = c.pixels.base[c.labels == Label.OBSTACLE]
         if config.evidence_share > 0.0:
-            support = to_odom(c.pixels.base[c.labels == Label.GROUND])
+            support = to_odom(share_support(view, c))
     clearing = np.concatenate([obstacles, traversable])
     grid_ = costmap.update(
         view.odom_from_camera[:3, 3],
