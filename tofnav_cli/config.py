@@ -594,8 +594,9 @@ class CostmapConfig:
         0.0,
         "",
         "beyond 3.4.2",
-        "grid method: a voxel is also marked when its obstacle points over evidence_frames are this share of"
-        " its obstacle and ground pixels, and at least evidence_share_points (0: off)",
+        "grid method: a voxel is also marked when the obstacle points of its column over evidence_frames are"
+        " this share of the column's pixels (ground and dim returns too), and at least evidence_share_points"
+        " (0: off)",
         within(0.0, 1.0),
     )
     evidence_share_points: int = param(

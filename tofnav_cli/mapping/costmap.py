@@ -177,7 +177,7 @@ class RollingCostmap:
         # per recent frame, its obstacle voxels (whole voxels of odom, flattened) and their point counts:
         # a voxel is marked when its points over these frames reach min_points_per_cell
         Keys = npt.NDArray[np.int64]
-        self._evidence: deque[tuple[Keys, Keys, Keys, Keys]] = deque(maxlen=max(1, int(evidence_frames)))
+        self._evidence: deque[tuple[Keys, Keys, Keys, Keys, Keys, Keys]] = deque(maxlen=max(1, int(evidence_frames)))
         self.evidence_share = float(evidence_share)
         self.evidence_share_points = max(1, int(evidence_share_points))
         self.voxels = np.zeros((self.cells, self.cells, self.levels), np.uint8)  # rows y, cols x, levels z
@@ -293,29 +293,36 @@ class RollingCostmap:
 
     def mark_with_evidence(self, points: FloatArray, origin: npt.ArrayLike, ground: FloatArray | None = None) -> None:
         """Mark obstacle voxels whose points over the last ``evidence_frames`` frames, this one among
-        them, reach ``min_points_per_cell``, or, with ``evidence_share``, at least ``evidence_share_points``
-        that are that share of the voxel's obstacle and ``ground`` points; with one frame and no share,
-        :meth:`mark`."""
+        them, reach ``min_points_per_cell``; with ``evidence_share``, also those whose column's obstacle
+        points over those frames are at least ``evidence_share_points`` and that share of the column's
+        obstacle and ``ground`` points. With one frame and no share, :meth:`mark`."""
         if self._evidence.maxlen == 1 and self.evidence_share <= 0.0:
             self.mark(points, origin, V_OBSTACLE, self.min_points_per_cell)
             return
         o = np.asarray(origin, np.float64)[:3]
-        obstacle_keys, obstacle_counts = np.unique(self._voxel_keys(self._in_reach(points, o)), return_counts=True)
-        if self.evidence_share > 0.0 and ground is not None:
-            ground_keys, ground_counts = np.unique(self._voxel_keys(self._in_reach(ground, o)), return_counts=True)
-        else:
-            ground_keys, ground_counts = np.zeros(0, np.int64), np.zeros(0, np.int64)
-        self._evidence.append((obstacle_keys, obstacle_counts, ground_keys, ground_counts))
+        keys = self._voxel_keys(self._in_reach(points, o))
+        obstacle_keys, obstacle_counts = np.unique(keys, return_counts=True)
+        empty = np.zeros(0, np.int64)
+        column_keys, column_counts, ground_keys, ground_counts = empty, empty, empty, empty
+        if self.evidence_share > 0.0:
+            column_keys, column_counts = np.unique(keys // self.levels, return_counts=True)
+            if ground is not None:
+                ground_columns = self._voxel_keys(self._in_reach(ground, o)) // self.levels
+                ground_keys, ground_counts = np.unique(ground_columns, return_counts=True)
+        self._evidence.append((obstacle_keys, obstacle_counts, column_keys, column_counts, ground_keys, ground_counts))
         # only this frame's voxels are judged: the older ones were judged in their own frame
+        columns = obstacle_keys // self.levels
         seen = np.zeros(obstacle_keys.size, np.int64)
-        besides = np.zeros(obstacle_keys.size, np.int64)
-        for keys, counts, g_keys, g_counts in self._evidence:
-            seen += _counts_at(keys, counts, obstacle_keys)
-            besides += _counts_at(g_keys, g_counts, obstacle_keys)
+        in_column = np.zeros(obstacle_keys.size, np.int64)
+        against = np.zeros(obstacle_keys.size, np.int64)
+        for v_keys, v_counts, c_keys, c_counts, g_keys, g_counts in self._evidence:
+            seen += _counts_at(v_keys, v_counts, obstacle_keys)
+            in_column += _counts_at(c_keys, c_counts, columns)
+            against += _counts_at(g_keys, g_counts, columns)
         marked = seen >= self.min_points_per_cell
         if self.evidence_share > 0.0:
-            share = seen >= self.evidence_share * (seen + besides)
-            marked |= share & (seen >= self.evidence_share_points)
+            share = in_column >= self.evidence_share * (in_column + against)
+            marked |= share & (in_column >= self.evidence_share_points)
         chosen = obstacle_keys[marked]
         lev, xy = chosen % self.levels, chosen // self.levels
         gx, gy = xy // (1 << 24), xy % (1 << 24) - (1 << 23)
