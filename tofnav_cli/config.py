@@ -590,18 +590,6 @@ class CostmapConfig:
         "a voxel's obstacle points are counted over this many frames, its last among them (1: in one frame)",
         whole(1),
     )
-    evidence_share: float = param(
-        0.0,
-        "",
-        "beyond 3.4.2",
-        "grid method: a voxel is also marked when the obstacle points of its column over evidence_frames are"
-        " this share of the column's pixels (ground and dim returns too), and at least evidence_share_points"
-        " (0: off)",
-        within(0.0, 1.0),
-    )
-    evidence_share_points: int = param(
-        2, "points", "beyond 3.4.2", "the fewest obstacle points the share rule marks a voxel with", whole(1)
-    )
     publish_every_frames: int = param(
         5,
         "frames",

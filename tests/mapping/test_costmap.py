@@ -105,21 +105,3 @@ def test_evidence_older_than_its_frames_and_other_voxels_do_not_count() -> None:
     rows, cols = np.nonzero(cm.grid().lethal)
     assert cm.origin_xy == (-1.5, -2.5)
     assert (rows.tolist(), cols.tolist()) == ([62], [50])  # (1.02, 0.62): three points over two frames
-
-
-def test_a_voxel_whose_pixels_are_mostly_obstacle_points_is_marked_with_the_share_rule() -> None:
-    footprint = Config().robot.footprint
-    share = RollingCostmap(0.05, 4.0, 0.1, 1.0, 5.0, 5.0, footprint, 0.8, 10.0, 4, 5, 0.3, 2)
-    top = np.array([[1.02, 0.62, 0.06]])
-    ground_here = np.array([[1.03, 0.63, 0.04]])  # the same voxel: a return of the top under the step
-    ground_beside = np.array([[1.03 + 0.05 * k, 0.63, 0.01] for k in range(1, 6)])  # other voxels
-    nothing = np.zeros((0, 3))
-    share.update([0.0, 0.0, 0.3], [0.0, 0.0], top, nothing, support=np.vstack([ground_here, ground_beside]))
-    assert not share.grid().lethal.any()  # one point: under evidence_share_points
-    share.update([0.0, 0.0, 0.3], [0.0, 0.0], top, nothing, support=np.vstack([ground_here, ground_beside]))
-    rows, cols = np.nonzero(share.grid().lethal)
-    assert (rows.tolist(), cols.tolist()) == ([52], [60])  # 2 of 4 pixels over two frames: share 0.5
-    crowded = RollingCostmap(0.05, 4.0, 0.1, 1.0, 5.0, 5.0, footprint, 0.8, 10.0, 4, 5, 0.3, 2)
-    for _ in range(2):
-        crowded.update([0.0, 0.0, 0.3], [0.0, 0.0], top, nothing, support=np.repeat(ground_here, 3, axis=0))
-    assert not crowded.grid().lethal.any()  # 2 of 8: under the share

@@ -228,8 +228,6 @@ def rolling_costmap(config: CostmapConfig, footprint: list[list[float]]) -> Roll
         cost_scaling_factor=config.cost_scaling_factor,
         min_points_per_cell=config.min_points_per_cell,
         evidence_frames=config.evidence_frames,
-        evidence_share=config.evidence_share,
-        evidence_share_points=config.evidence_share_points,
     )
 
 
@@ -586,21 +584,6 @@ def find_holes(
     return Holes(classified, result, holes.marker_points(cells_xy, h.cell_m, h.marker_spacing_m, HOLE_MARK_HEIGHT_M))
 
 
-def share_support(view: FrameView, c: Classified) -> Cloud:
-    """The base points that speak against an obstacle voxel in the share rule: the ground pixels, and the
-    returns that the amplitude filter removed and the dim-return rule did not take (a dim obstacle pixel
-    counts against the dim returns around it that stayed under the step)."""
-    frame = view.frame
-    ground: Cloud = c.pixels.base[c.labels == Label.GROUND]
-    if not view.organized:
-        return ground
-    dim = frame.valid & ~c.pixels.returned & (c.labels != Label.OBSTACLE) & finite_points(frame.points)
-    pts = np.asarray(frame.points[dim], np.float64)
-    m = view.base_from_camera
-    out: Cloud = np.concatenate([ground, pts @ m[:3, :3].T + m[:3, 3]])
-    return out
-
-
 def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, config: CostmapConfig, grid: bool) -> Mapped:
     """Mark and clear the rolling costmap; ``grid``: the labels are full-resolution pixel labels."""
     c = found.classified
@@ -611,11 +594,9 @@ def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, confi
         return out
 
     obstacles, traversable = c.voxels.obstacles, c.voxels.traversable
-    marks, support = obstacles, None
+    marks = obstacles
     if config.mark_full_resolution and grid and c.labels.size:
         marks = c.pixels.base[c.labels == Label.OBSTACLE]
-        if config.evidence_share > 0.0:
-            support = to_odom(share_support(view, c))
     clearing = np.concatenate([obstacles, traversable])
     grid_ = costmap.update(
         view.odom_from_camera[:3, 3],
@@ -624,6 +605,5 @@ def update_costmap(view: FrameView, found: Holes, costmap: RollingCostmap, confi
         to_odom(clearing),
         to_odom(traversable),
         to_odom(found.points),
-        support,
     )
     return Mapped(found, grid_)

@@ -160,8 +160,6 @@ class RollingCostmap:
         cost_scaling_factor: float,
         min_points_per_cell: int = 1,
         evidence_frames: int = 1,
-        evidence_share: float = 0.0,
-        evidence_share_points: int = 2,
     ) -> None:
         self.resolution = float(resolution)
         self.z_resolution = float(z_resolution)
@@ -176,10 +174,10 @@ class RollingCostmap:
         self.min_points_per_cell = max(1, int(min_points_per_cell))
         # per recent frame, its obstacle voxels (whole voxels of odom, flattened) and their point counts:
         # a voxel is marked when its points over these frames reach min_points_per_cell
-        Keys = npt.NDArray[np.int64]
-        self._evidence: deque[tuple[Keys, Keys, Keys, Keys, Keys, Keys]] = deque(maxlen=max(1, int(evidence_frames)))
-        self.evidence_share = float(evidence_share)
-        self.evidence_share_points = max(1, int(evidence_share_points))
+        # per recent frame, its obstacle voxels (sorted keys of odom's voxels) and their point counts
+        self._evidence: deque[tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = deque(
+            maxlen=max(1, int(evidence_frames))
+        )
         self.voxels = np.zeros((self.cells, self.cells, self.levels), np.uint8)  # rows y, cols x, levels z
         # the window shifts into this buffer and the two swap: a fresh array per shift costs its pages again
         self._spare = np.zeros_like(self.voxels)
@@ -291,39 +289,20 @@ class RollingCostmap:
         out: npt.NDArray[np.float64] = pts[near]
         return out
 
-    def mark_with_evidence(self, points: FloatArray, origin: npt.ArrayLike, ground: FloatArray | None = None) -> None:
+    def mark_with_evidence(self, points: FloatArray, origin: npt.ArrayLike) -> None:
         """Mark obstacle voxels whose points over the last ``evidence_frames`` frames, this one among
-        them, reach ``min_points_per_cell``; with ``evidence_share``, also those whose column's obstacle
-        points over those frames are at least ``evidence_share_points`` and that share of the column's
-        obstacle and ``ground`` points. With one frame and no share, :meth:`mark`."""
-        if self._evidence.maxlen == 1 and self.evidence_share <= 0.0:
+        them, reach ``min_points_per_cell``; with one frame, :meth:`mark`."""
+        if self._evidence.maxlen == 1:
             self.mark(points, origin, V_OBSTACLE, self.min_points_per_cell)
             return
         o = np.asarray(origin, np.float64)[:3]
-        keys = self._voxel_keys(self._in_reach(points, o))
-        obstacle_keys, obstacle_counts = np.unique(keys, return_counts=True)
-        empty = np.zeros(0, np.int64)
-        column_keys, column_counts, ground_keys, ground_counts = empty, empty, empty, empty
-        if self.evidence_share > 0.0:
-            column_keys, column_counts = np.unique(keys // self.levels, return_counts=True)
-            if ground is not None:
-                ground_columns = self._voxel_keys(self._in_reach(ground, o)) // self.levels
-                ground_keys, ground_counts = np.unique(ground_columns, return_counts=True)
-        self._evidence.append((obstacle_keys, obstacle_counts, column_keys, column_counts, ground_keys, ground_counts))
+        keys, counts = np.unique(self._voxel_keys(self._in_reach(points, o)), return_counts=True)
+        self._evidence.append((keys, counts))
         # only this frame's voxels are judged: the older ones were judged in their own frame
-        columns = obstacle_keys // self.levels
-        seen = np.zeros(obstacle_keys.size, np.int64)
-        in_column = np.zeros(obstacle_keys.size, np.int64)
-        against = np.zeros(obstacle_keys.size, np.int64)
-        for v_keys, v_counts, c_keys, c_counts, g_keys, g_counts in self._evidence:
-            seen += _counts_at(v_keys, v_counts, obstacle_keys)
-            in_column += _counts_at(c_keys, c_counts, columns)
-            against += _counts_at(g_keys, g_counts, columns)
-        marked = seen >= self.min_points_per_cell
-        if self.evidence_share > 0.0:
-            share = in_column >= self.evidence_share * (in_column + against)
-            marked |= share & (in_column >= self.evidence_share_points)
-        chosen = obstacle_keys[marked]
+        seen = np.zeros(keys.size, np.int64)
+        for frame_keys, frame_counts in self._evidence:
+            seen += _counts_at(frame_keys, frame_counts, keys)
+        chosen = keys[seen >= self.min_points_per_cell]
         lev, xy = chosen % self.levels, chosen // self.levels
         gx, gy = xy // (1 << 24), xy % (1 << 24) - (1 << 23)
         ix, iy = self.origin_cell or (0, 0)
@@ -356,14 +335,13 @@ class RollingCostmap:
         clearing: FloatArray,
         ground: FloatArray | None = None,
         holes: FloatArray | None = None,
-        support: FloatArray | None = None,
     ) -> CostmapGrid:
         """One frame (all points in the odometry frame): recentre, clear, free the ground, mark, project."""
         self.recentre(centre_xy)
         self.clear(camera_origin, clearing)
         if ground is not None:
             self.set_free(ground)
-        self.mark_with_evidence(obstacles, camera_origin, support)
+        self.mark_with_evidence(obstacles, camera_origin)
         if holes is not None:
             self.mark(holes, camera_origin, V_HOLE)
         return self.grid()
