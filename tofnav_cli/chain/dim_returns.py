@@ -102,7 +102,6 @@ def _candidates(
     amplitude: npt.NDArray[np.floating],
     rot: npt.NDArray[np.float64],
     trans: npt.NDArray[np.float64],
-    origin: npt.NDArray[np.float64],
     sigmas: float,
     min_error: float,
     max_step: float,
@@ -135,7 +134,7 @@ def _candidates(
             else:
                 sigma = np.float64(np.float32(floor_m))
             error = max(sigmas * sigma, min_error)
-            dx, dy, dz = bx - origin[0], by - origin[1], bz - origin[2]
+            dx, dy, dz = bx - trans[0], by - trans[1], bz - trans[2]  # from the camera, at trans in base
             length = np.sqrt(dx * dx + dy * dy + dz * dz)
             share = abs(dz) / length if length > 0.0 and np.isfinite(length) else 0.0
             if bz - error * share > max_step and bz < robot_height:
@@ -187,7 +186,6 @@ def dim_obstacle_evidence(
         pts,
         amp,
         np.ascontiguousarray(m[:3, :3]),
-        np.ascontiguousarray(m[:3, 3]),
         np.ascontiguousarray(m[:3, 3]),
         float(rule.sigmas),
         float(rule.min_error_m),

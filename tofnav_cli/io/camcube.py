@@ -32,8 +32,8 @@ from tofnav_cli.io.writer import commit_path, discard_path, temporary_path
 
 FRAME_KINDS = ("distance", "phase")
 ZIP_MEMBER_TIME = (1980, 1, 1, 0, 0, 0)  # the zip epoch, for every member: same arrays, same bytes
-# deflate's fastest level: noisy float32 frames compress to the same size at level 6 (0.73 and 0.90 of
-# the bytes for range and amplitude), in a third of the time
+# deflate's fastest level: noisy float32 frames shrink by 0.5 % more at level 6, which takes 1.3 to 1.6
+# times as long (benchmarks/frame_archives.py, docs/benchmarks.md)
 ZIP_LEVEL = 1
 Image = npt.NDArray[np.float32]
 

@@ -25,6 +25,9 @@ V_UNKNOWN = 0
 V_FREE = 1
 V_OBSTACLE = 2
 V_HOLE = 3
+# a voxel of odom as one int64 key: (x cell * KEY_ROW + y cell + KEY_ROW / 2) * levels + level, for
+# cells within +-KEY_ROW / 2 (420 km at 0.05 m) of the odom origin
+KEY_ROW = 1 << 24
 
 
 @dataclass
@@ -172,9 +175,8 @@ class RollingCostmap:
         self.inflation_radius = float(inflation_radius)
         self.cost_scaling_factor = float(cost_scaling_factor)
         self.min_points_per_cell = max(1, int(min_points_per_cell))
-        # per recent frame, its obstacle voxels (whole voxels of odom, flattened) and their point counts:
+        # per recent frame, its obstacle voxels (sorted keys of odom's voxels) and their point counts:
         # a voxel is marked when its points over these frames reach min_points_per_cell
-        # per recent frame, its obstacle voxels (sorted keys of odom's voxels) and their point counts
         self._evidence: deque[tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = deque(
             maxlen=max(1, int(evidence_frames))
         )
@@ -263,11 +265,7 @@ class RollingCostmap:
         pts = np.asarray(points, np.float64).reshape(-1, 3)
         if pts.shape[0] == 0:
             return
-        o = np.asarray(origin, np.float64)[:3]
-        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
-        pts = pts[near].copy()
-        pts[:, 2] = np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9)
-        row, col, lev, inside = self._index(pts)
+        row, col, lev, inside = self._index(self._in_reach(pts, origin))
         row, col, lev = row[inside], col[inside], lev[inside]
         if min_points > 1 and row.size:
             flat = np.ravel_multi_index((row, col, lev), self.voxels.shape)
@@ -275,18 +273,21 @@ class RollingCostmap:
             row, col, lev = np.unravel_index(uniq[counts >= min_points], self.voxels.shape)
         self.voxels[row, col, lev] = value
 
+    def _in_reach(self, points: FloatArray, origin: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """The points within the marking range and below the maximum height, heights clamped into the grid."""
+        pts = np.asarray(points, np.float64).reshape(-1, 3)
+        o = np.asarray(origin, np.float64)[:3]
+        near = (np.linalg.norm(pts - o, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
+        out: npt.NDArray[np.float64] = pts[near]  # a copy: boolean indexing
+        out[:, 2] = np.clip(out[:, 2], 0.0, self.levels * self.z_resolution - 1e-9)
+        return out
+
     def _voxel_keys(self, pts: npt.NDArray[np.float64]) -> npt.NDArray[np.int64]:
         """(x, y, level) of odom as one key per point: the window moves, odom's voxels stay."""
         gx = np.floor(pts[:, 0] / self.resolution).astype(np.int64)
         gy = np.floor(pts[:, 1] / self.resolution).astype(np.int64)
-        lev = np.floor(np.clip(pts[:, 2], 0.0, self.levels * self.z_resolution - 1e-9) / self.z_resolution)
-        out: npt.NDArray[np.int64] = (gx * (1 << 24) + (gy + (1 << 23))) * self.levels + lev.astype(np.int64)
-        return out
-
-    def _in_reach(self, points: FloatArray, origin: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        pts = np.asarray(points, np.float64).reshape(-1, 3)
-        near = (np.linalg.norm(pts - origin, axis=1) <= self.obstacle_range) & (pts[:, 2] <= self.max_obstacle_height)
-        out: npt.NDArray[np.float64] = pts[near]
+        lev = np.floor(pts[:, 2] / self.z_resolution).astype(np.int64)
+        out: npt.NDArray[np.int64] = (gx * KEY_ROW + (gy + KEY_ROW // 2)) * self.levels + lev
         return out
 
     def mark_with_evidence(self, points: FloatArray, origin: npt.ArrayLike) -> None:
@@ -295,8 +296,7 @@ class RollingCostmap:
         if self._evidence.maxlen == 1:
             self.mark(points, origin, V_OBSTACLE, self.min_points_per_cell)
             return
-        o = np.asarray(origin, np.float64)[:3]
-        keys, counts = np.unique(self._voxel_keys(self._in_reach(points, o)), return_counts=True)
+        keys, counts = np.unique(self._voxel_keys(self._in_reach(points, origin)), return_counts=True)
         self._evidence.append((keys, counts))
         # only this frame's voxels are judged: the older ones were judged in their own frame
         seen = np.zeros(keys.size, np.int64)
@@ -304,9 +304,8 @@ class RollingCostmap:
             seen += _counts_at(frame_keys, frame_counts, keys)
         chosen = keys[seen >= self.min_points_per_cell]
         lev, xy = chosen % self.levels, chosen // self.levels
-        gx, gy = xy // (1 << 24), xy % (1 << 24) - (1 << 23)
         ix, iy = self.origin_cell or (0, 0)
-        col, row = gx - ix, gy - iy
+        col, row = xy // KEY_ROW - ix, xy % KEY_ROW - KEY_ROW // 2 - iy
         inside = (col >= 0) & (col < self.cells) & (row >= 0) & (row < self.cells)
         self.voxels[row[inside], col[inside], lev[inside]] = V_OBSTACLE
 
